@@ -12,7 +12,9 @@ import pytest
 
 import encircle.cli
 from encircle import ValidationError
-from encircle.bench import GROUPS, BenchConfig, format_report, register, run_suite
+from benchmarks.suite import GROUPS, BenchConfig, format_report, run_suite
+from encircle.cli import bench as bench_command
+from encircle.cli.bench import register
 
 TINY = BenchConfig(
     solves=30,
@@ -62,9 +64,13 @@ def test_every_row_is_reported(report) -> None:
             assert r.median > 0 and (r.p99 is None or r.p99 >= r.median)
 
 
-def test_rows_carry_the_facts_they_claim(report) -> None:
+def test_cvxpy_row_answers_the_same_qp(report) -> None:
+    pytest.importorskip("cvxpy", reason="the cvxpy row needs the bench extra")
     cvx = next(r for r in report.rows if r.group == "tube-qp" and "cvxpy" in r.name)
     assert cvx.extra["max_input_error"] < 1e-3  # the same QP, answered by another solver
+
+
+def test_rows_carry_the_facts_they_claim(report) -> None:
     warm = next(r for r in report.rows if r.group == "batch" and "warm" in r.name)
     assert warm.extra["max_error_vs_daqp"] < 1e-9
     assert "hit rate 1.0000" in warm.note
@@ -95,7 +101,7 @@ def test_report_prints_machine_table_and_targets(report) -> None:
 
 
 def test_cli_subcommand_writes_json(tmp_path, monkeypatch) -> None:
-    monkeypatch.setattr(encircle.cli, "COMMAND_MODULES", ("encircle.bench",))
+    monkeypatch.setattr(encircle.cli, "COMMAND_MODULES", ("encircle.cli.bench",))
     out = tmp_path / "bench.json"
     status = encircle.cli.main(["bench", "--quick", "--only", "egp", "--json", str(out)])
     assert status == 0
@@ -131,3 +137,16 @@ def test_python_m_benchmarks_runs_from_the_repo_root() -> None:
     )
     assert res.returncode == 0, res.stderr
     assert "--quick" in res.stdout and "--json" in res.stdout
+
+
+def test_cli_groups_match_the_suite() -> None:
+    assert bench_command.GROUPS == GROUPS
+
+
+def test_bench_outside_a_clone_is_one_line(monkeypatch, tmp_path, capsys) -> None:
+    monkeypatch.setattr(bench_command, "find_suite", lambda: None)
+    monkeypatch.delitem(sys.modules, "benchmarks.suite", raising=False)
+    monkeypatch.setattr(encircle.cli, "COMMAND_MODULES", ("encircle.cli.bench",))
+    assert encircle.cli.main(["bench", "--quick"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "source tree" in err[0]

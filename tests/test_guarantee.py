@@ -12,7 +12,7 @@ import daqp
 import numpy as np
 import pytest
 
-import encircle.tube
+import encircle.tube.solvers.daqp_
 from encircle import EVADERS, Scenario, ValidationError, hull_margin, simulate
 from encircle.observation import Observation
 from encircle.partition import AnglePartition
@@ -181,7 +181,7 @@ def test_capture_bound_on_random_starts(norm: str) -> None:
 
 
 class FaultInjector:
-    """Stands in for the ``daqp`` module inside :mod:`encircle.tube`.
+    """Stands in for the ``daqp`` module inside the DAQP backend of the tube.
 
     Models are real DAQP models; while armed, each ``solve`` fails with probability ``rate``
     in the way ``kind`` says: an error exit flag, a non-optimal status, a NaN solution, or
@@ -326,7 +326,7 @@ def test_injected_solver_failures_keep_encirclement(
 ) -> None:
     """A third of the guardians' solves (from step 1 on) fail; encirclement is kept."""
     injector = FaultInjector(kind, seed=11, rate=0.3)
-    monkeypatch.setattr(encircle.tube, "daqp", injector)
+    monkeypatch.setattr(encircle.tube.solvers.daqp_, "daqp", injector)
     total = 0
     for j, s in enumerate(_starts(norm, 3, seed=20)):
         for ev in ("widest-gap", "random"):
@@ -358,7 +358,7 @@ def test_builtin_injected_failures_with_law_cache(norm: str) -> None:
 def test_falsifier_against_a_failing_solver(monkeypatch: pytest.MonkeyPatch) -> None:
     """The falsifier finds nothing against egp-tmpc whose solver errors half the time."""
     injector = FaultInjector("error-status", seed=5, rate=0.5)
-    monkeypatch.setattr(encircle.tube, "daqp", injector)
+    monkeypatch.setattr(encircle.tube.solvers.daqp_, "daqp", injector)
     s = Scenario.paper()
     r = falsify(s, lambda: InjectingEGP(s.tube, injector), budget=12, seed_evaders=("widest-gap",))
     assert r.solver_failures > 50
@@ -394,7 +394,7 @@ def test_solver_failure_at_the_first_step_keeps_encirclement(
             strat = InjectingEGP(s.tube, None, max_laws=None, builtin_rate=1.0, seed=j)
         else:
             injector = FaultInjector("error-status", seed=j, rate=1.0)
-            monkeypatch.setattr(encircle.tube, "daqp", injector)
+            monkeypatch.setattr(encircle.tube.solvers.daqp_, "daqp", injector)
             strat = InjectingEGP(s.tube, injector, from_step=0)
         strat.from_step = 0
         ep = simulate(s, strat, "widest-gap", seed=0, max_steps=10)

@@ -244,7 +244,7 @@ def test_solver_exception_is_a_counted_failure_with_fallback() -> None:
     x = np.array([5.0, 40.0])
     tube.reset(x)
     x = x + tube.control(x).u + np.array([0.6, 0.6])
-    tube._model = _RaisingModel()  # type: ignore[assignment]
+    tube._backend._model = _RaisingModel()  # type: ignore[attr-defined]
     step = tube.control(x)
     assert step.source == "shifted" and step.failed and tube.failures == 1
     assert lim.pursuer.contains(step.u)

@@ -13,7 +13,8 @@ from hypothesis import strategies as st
 from encircle import InputSet, Limits, TubeSettings, ValidationError
 from encircle.partition import AnglePartition
 from encircle.tube import SectorTube
-from encircle.tube_batch import LawCache, TubeBatch, touching_rows
+from encircle.tube import LawCache, TubeBatch
+from encircle.tube.explicit import touching_rows
 
 EXACT = 1e-9
 
@@ -249,7 +250,7 @@ def test_bad_input_is_rejected_with_the_field_named() -> None:
 
 
 def test_a_crashing_solver_is_reported_as_solver_error(monkeypatch) -> None:
-    import encircle.tube_batch as tb
+    import encircle.tube.solvers.daqp_ as backend
     from encircle import SolverError
 
     class Crashing:
@@ -271,6 +272,6 @@ def test_a_crashing_solver_is_reported_as_solver_error(monkeypatch) -> None:
         Model = Crashing
 
     batch = TubeBatch(make_tube("inf", 1.1))
-    monkeypatch.setattr(tb, "daqp", FakeDaqp)
-    with pytest.raises(SolverError, match="boom"):
+    monkeypatch.setattr(backend, "daqp", FakeDaqp)
+    with pytest.raises(SolverError, match="daqp failed on the tube QP"):
         batch.solve([[0.0, 60.0]])

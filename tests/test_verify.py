@@ -328,7 +328,7 @@ def _lyapunov_terms(geo, x, settings):  # type: ignore[no-untyped-def]
 @pytest.mark.parametrize("norm", ["inf", "2"])
 def test_lemma3_ingredients_along_episodes(norm: str) -> None:
     """F2 (|z_K| <= |z_0|), F4 (the decrease) and F5 (V <= U) on adversarial episodes."""
-    from encircle.verify import _tube_geometry
+    from encircle.verify.bounds import _tube_geometry
 
     rng = np.random.default_rng(12)
     for j in range(2):
@@ -425,8 +425,8 @@ def test_bound_edge_cases() -> None:
 @pytest.fixture
 def verify_cli(monkeypatch: pytest.MonkeyPatch) -> None:
     mods = tuple(encircle.cli.COMMAND_MODULES)
-    if "encircle.verify_commands" not in mods:
-        monkeypatch.setattr(encircle.cli, "COMMAND_MODULES", (*mods, "encircle.verify_commands"))
+    if "encircle.cli.verify" not in mods:
+        monkeypatch.setattr(encircle.cli, "COMMAND_MODULES", (*mods, "encircle.cli.verify"))
 
 
 @pytest.mark.usefixtures("verify_cli")
@@ -482,7 +482,7 @@ def test_verify_commands_module_is_light() -> None:
     import sys
 
     code = (
-        "import sys, encircle.verify_commands; "
+        "import sys, encircle.cli.verify; "
         "bad = [m for m in ('matplotlib', 'pandas', 'dask', 'gymnasium', 'pettingzoo', "
         "'encircle.verify') if m in sys.modules]; print(bad)"
     )

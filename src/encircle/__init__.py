@@ -13,6 +13,7 @@ Quick start::
     print(ep.summary())
 """
 
+from encircle.episode import Episode, load_episode
 from encircle.errors import (
     EncircleError,
     EpisodeFormatError,
@@ -31,7 +32,7 @@ from encircle.observation import Observation
 from encircle.partition import EGP, AnglePartition, find_egp, theorem1_holds
 from encircle.scenario import Limits, Scenario, TubeSettings, load_scenario
 from encircle.sets import InputSet
-from encircle.simulate import Episode, load_episode, simulate
+from encircle.simulate import simulate
 from encircle.strategies import STRATEGIES, PursuitStrategy, make_strategy
 from encircle.tube import SectorTube
 

@@ -1,7 +1,8 @@
 """Exception hierarchy of encircle.
 
-Every error the library raises on purpose derives from :class:`EncircleError`, and each
-subclass also derives from the matching built-in exception, so callers may catch either
+Every error the library raises on purpose derives from :class:`EncircleError` and is
+defined in this module (the experiments' errors too), and each subclass also derives from
+the matching built-in exception, so callers may catch either
 ``encircle.ScenarioError`` or plain ``ValueError``. Messages name the offending field and
 value.
 """
@@ -12,14 +13,16 @@ __all__ = [
     "EncircleError",
     "ScenarioError",
     "ValidationError",
-    "NotEncircledError",
     "NoEGPError",
+    "NotEncircledError",
+    "StartsCapturedError",
     "InfeasibleError",
     "SolverError",
     "RegistryError",
     "EpisodeFormatError",
     "UsageError",
     "EncoderUnavailableError",
+    "ConformanceError",
 ]
 
 
@@ -35,12 +38,20 @@ class ScenarioError(ValidationError):
     """A scenario field, or a scenario file, is invalid."""
 
 
-class NotEncircledError(ValidationError):
-    """The evader is not inside the convex hull of the pursuers where that is required."""
-
-
 class NoEGPError(EncircleError, ValueError):
     """No encirclement guaranteed partition exists for the configuration."""
+
+
+class NotEncircledError(NoEGPError, ValidationError):
+    """The evader is not strictly inside the pursuers' convex hull where that is required.
+
+    The most common reason why no EGP exists, so it is also a :class:`NoEGPError`
+    (catching that catches both).
+    """
+
+
+class StartsCapturedError(ScenarioError):
+    """A scenario's evader is captured at ``t = 0``: there is no game to play."""
 
 
 class InfeasibleError(EncircleError, RuntimeError):
@@ -68,3 +79,7 @@ class UsageError(EncircleError, RuntimeError):
 
 class EncoderUnavailableError(EncircleError, RuntimeError):
     """An output format needs an external encoder (e.g. ffmpeg for MP4) that is missing."""
+
+
+class ConformanceError(EncircleError, AssertionError):
+    """A strategy or evader breaks its contract (:mod:`encircle.testing`)."""

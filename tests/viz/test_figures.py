@@ -23,22 +23,24 @@ from encircle.scenario import Scenario
 from encircle.simulate import Episode
 from encircle.strategies import STRATEGIES
 from encircle.viz import PlotArtists, save_figure
-from encircle.viz import commands as viz_commands
+from encircle.cli import viz as viz_commands
+from encircle.metrics import (
+    bottom_boundary_distance,
+    bottom_boundary_escape,
+    lower_chain,
+    polygon_indices,
+)
 from encircle.viz.figures import (
     DEFAULT_EVADER,
     METHODS,
     FigureData,
-    bottom_boundary_distance,
-    bottom_boundary_escape,
     compute_figure_data,
     erp_cases,
     fig_comparison,
     fig_erp_grid,
     fig_snapshots,
     figure_stems,
-    lower_chain,
     make_all_figures,
-    polygon_indices,
     snapshot_times,
     write_figures,
 )
@@ -292,8 +294,8 @@ def test_compute_figure_data_is_deterministic(data: FigureData) -> None:
 @pytest.fixture()
 def cli(monkeypatch: pytest.MonkeyPatch) -> None:
     modules = encircle.cli.COMMAND_MODULES
-    if "encircle.viz.commands" not in modules:  # until the lead lists it in cli.py
-        monkeypatch.setattr(encircle.cli, "COMMAND_MODULES", (*modules, "encircle.viz.commands"))
+    if "encircle.cli.viz" not in modules:  # until the lead lists it in cli.py
+        monkeypatch.setattr(encircle.cli, "COMMAND_MODULES", (*modules, "encircle.cli.viz"))
 
 
 def test_figures_command_writes_every_file(

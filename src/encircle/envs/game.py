@@ -21,15 +21,16 @@ from encircle.errors import (
     InfeasibleError,
     NoEGPError,
     NotEncircledError,
-    ScenarioError,
+    StartsCapturedError,
     UsageError,
     ValidationError,
 )
 from encircle.evaders import make_evader
-from encircle.geometry import geom_tol, hull_margin, nearest_distance
+from encircle.game import Game
+from encircle.geometry import hull_margin, nearest_distance
 from encircle.observation import Observation
 from encircle.scenario import Scenario, load_scenario
-from encircle.sets import CONTAINS_RTOL, InputSet
+from encircle.sets import InputSet
 from encircle.strategies import PursuitStrategy, make_strategy
 
 __all__ = [
@@ -57,10 +58,6 @@ MAX_DRAWS = 100
 #: Errors of a strategy's ``reset`` that mean "this initial state does not suit me"
 #: (a family draw is then rejected and redrawn).
 _REJECTIONS: tuple[type[EncircleError], ...] = (NotEncircledError, NoEGPError, InfeasibleError)
-
-
-class StartsCapturedError(ScenarioError):
-    """A scenario's evader is captured at ``t = 0``: there is no game to play."""
 
 
 def action_to_input(action: ArrayLike, input_set: InputSet) -> NDArray[np.float64]:
@@ -362,6 +359,7 @@ class GameDriver:
         self.length_scale = as_positive(length_scale, "length_scale")
         self.n_pursuers = n
         self.scenario: Scenario = self.base
+        self.game = Game(self.base)
         self.strategy: PursuitStrategy | None = None
         self.evader_policy: Any = None
         self.t = 0
@@ -438,7 +436,7 @@ class GameDriver:
                 f"{sc.capture_radius:g})"
             )
         seeds = rng.integers(0, 2**63, size=2)
-        obs = Observation(0, _readonly(sc.evader.copy()), _readonly(sc.pursuers.copy()))
+        obs = Game.observe(0, sc.evader, sc.pursuers)
         strategy: PursuitStrategy | None = None
         if self.strategy_spec is not None:
             strategy = make_strategy(self.strategy_spec, sc, **self.strategy_options)
@@ -450,6 +448,7 @@ class GameDriver:
             if callable(reset):
                 reset(obs, sc.limits, np.random.default_rng(int(seeds[1])))
         self.scenario = sc
+        self.game = Game(sc)
         self.strategy = strategy
         self.evader_policy = policy
         self.limit = sc.max_steps if self.max_steps is None else self.max_steps
@@ -464,8 +463,8 @@ class GameDriver:
 
     # -- observations ---------------------------------------------------------------------
     def observation(self) -> Observation:
-        """The state at the current step, as the built-in policies see it."""
-        return Observation(self.t, _readonly(self.evader.copy()), _readonly(self.pursuers.copy()))
+        """The state at the current step, as the built-in policies see it (read-only copies)."""
+        return Game.observe(self.t, self.evader, self.pursuers)
 
     def relative(self, first: int = 0) -> NDArray[np.float32]:
         """The observation vector, shape ``(2N,)``, float32.
@@ -484,7 +483,7 @@ class GameDriver:
         return float(hull_margin(self.pursuers, self.evader))
 
     def _encircled(self) -> bool:
-        return bool(self.margin() >= -geom_tol(self.pursuers, self.evader))
+        return Game.encirclement(self.pursuers, self.evader)[1]
 
     def info(self) -> dict[str, Any]:
         """Info dictionary of the current state (fresh objects)."""
@@ -530,8 +529,8 @@ class GameDriver:
             The evader's box action; ``None`` when the evader is scripted.
         """
         self.check_running()
-        sc = self.scenario
-        limits = sc.limits
+        game = self.game
+        limits = game.limits
         obs = self.observation()
         n = self.n_pursuers
         up = np.zeros((n, 2))
@@ -542,11 +541,11 @@ class GameDriver:
         if self.scripted:
             if self.strategy is None:  # cannot happen after reset; keeps mypy and readers sure
                 raise UsageError("scripted pursuers without a strategy")
-            u = _check_strategy_inputs(self.strategy.act(obs), limits.pursuer, n, sc)
+            u = game.pursuer_inputs(self.strategy.act(obs), self.strategy.name)
             idx = list(self.scripted)
             up[idx] = u[idx]
         if self.evader_policy is not None:
-            ue = limits.evader.project(_check_evader_input(self.evader_policy(obs)))
+            ue = game.evader_input(self.evader_policy(obs), _policy_name(self.evader_policy))
         else:
             if evader_action is None:
                 raise ValidationError("the evader's action is missing")
@@ -554,14 +553,13 @@ class GameDriver:
             if a.shape != (2,):
                 raise ValidationError(f"evader action must have shape (2,), got {a.shape}")
             ue = action_to_input(a, limits.evader)
-        self.pursuers = self.pursuers + up
-        self.evader = self.evader + ue
+        self.pursuers, self.evader = game.move(self.pursuers, self.evader, up, ue)
         self.t += 1
-        near = nearest_distance(self.pursuers, self.evader)
-        captured = near <= sc.capture_radius
-        margin = self.margin()
-        encircled = bool(margin >= -geom_tol(self.pursuers, self.evader))
-        escaped_now = (not captured) and self.encircled and not encircled and not self.escaped
+        near = game.nearest(self.pursuers, self.evader)
+        captured = game.captured(self.pursuers, self.evader)
+        margin, encircled = game.encirclement(self.pursuers, self.evader)
+        # the rule of encircle.game: leaving the hull on the capture step is an escape too
+        escaped_now = self.encircled and not encircled and not self.escaped
         self.escaped = self.escaped or escaped_now
         self.encircled = encircled
         terminated = bool(captured or (escaped_now and self.terminate_on_escape))
@@ -583,6 +581,13 @@ class GameDriver:
         return tr
 
 
+def _policy_name(policy: Any) -> str:
+    name = getattr(policy, "name", None)
+    if isinstance(name, str):
+        return name
+    return str(getattr(policy, "__name__", type(policy).__name__))
+
+
 def _index(i: Any, n: int) -> int:
     if isinstance(i, bool) or not isinstance(i, (int, np.integer)) or not 0 <= i < n:
         raise ValidationError(f"scripted pursuer index must be an integer in [0, {n}), got {i!r}")
@@ -592,33 +597,6 @@ def _index(i: Any, n: int) -> int:
 def _readonly(a: NDArray[np.float64]) -> NDArray[np.float64]:
     a.setflags(write=False)
     return a
-
-
-def _check_strategy_inputs(u: Any, U: InputSet, n: int, sc: Scenario) -> NDArray[np.float64]:
-    arr = np.asarray(u, dtype=float)
-    if arr.shape != (n, 2):
-        raise ValidationError(f"the strategy returned inputs of shape {arr.shape}, need ({n}, 2)")
-    if not np.all(np.isfinite(arr)):
-        raise ValidationError(f"the strategy returned non-finite inputs {arr.tolist()}")
-    if not np.all(U.contains(arr, rtol=CONTAINS_RTOL)):
-        bad = int(np.argmax(U.norm_of(arr)))
-        raise ValidationError(
-            f"the strategy returned input {arr[bad].tolist()} for pursuer {bad}, outside U "
-            f"(speed bound {U.radius}, norm {U.norm}) in scenario {sc.name!r}"
-        )
-    return np.asarray(U.project(arr))
-
-
-def _check_evader_input(u: Any) -> NDArray[np.float64]:
-    try:
-        arr = np.asarray(u, dtype=float)
-    except (TypeError, ValueError) as exc:
-        raise ValidationError(f"the evader policy returned a non-numeric input {u!r}") from exc
-    if arr.shape != (2,) or not np.all(np.isfinite(arr)):
-        raise ValidationError(
-            f"the evader policy must return a finite (2,) input, got {arr.tolist()}"
-        )
-    return arr
 
 
 class GameViews:

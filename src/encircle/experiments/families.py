@@ -39,6 +39,18 @@ Whether an *encirclement guaranteed partition* exists is not part of the precond
 egp-tmpc may find none for a valid initial state (most often in ``"near-degenerate"``),
 and an experiment records that as an outcome (:mod:`encircle.experiments.executors`).
 
+Random starts for the guarantee (:func:`sample_encircled_start`)
+----------------------------------------------------------------
+Pursuers uniform in ``[-arena, arena]^2``; the evader either uniform in the same box, or
+(with probability ``near_edge``) at a uniform point of the middle half of a random hull
+edge moved inward by a distance uniform in ``(0, 2 u_e]`` -- one or two evader steps from
+escaping. A draw is rejected unless it satisfies the precondition above, an EGP with
+``sectors`` sectors exists and every guardian's tube QP is feasible at ``t = 0``
+(egp-tmpc's ``reset`` succeeds): the preconditions of the guarantee.
+
+All samplers of the package live here: the figures' configurations
+(:func:`encircle.viz.figures.erp_cases`) draw through :func:`uniform_positions` too.
+
 The draws depend only on the generator, the family and ``n_pursuers`` (and on ``u_e`` and
 ``r_c`` of ``base``): the same generator state gives the same positions for every speed
 ratio and norm, so those axes are compared on identical initial states.
@@ -47,15 +59,18 @@ ratio and norm, so those axes are compared on identical initial states.
 from __future__ import annotations
 
 import math
+from typing import Literal
 
 import numpy as np
 from numpy.typing import NDArray
 
 from encircle._validate import as_int, as_positive
-from encircle.errors import ScenarioError, ValidationError
+from encircle.errors import InfeasibleError, NotEncircledError, ScenarioError, ValidationError
 from encircle.geometry import convex_hull, geom_tol, hull_margin, nearest_distance
-from encircle.scenario import Scenario
+from encircle.observation import Observation
+from encircle.scenario import Scenario, TubeSettings
 from encircle.sets import NORMS
+from encircle.strategies.egp_tmpc import EGPTubeMPC
 
 __all__ = [
     "FAMILIES",
@@ -68,6 +83,8 @@ __all__ = [
     "NEAR_EDGE_SPAN",
     "MAX_TRIES",
     "sample_scenario",
+    "sample_encircled_start",
+    "uniform_positions",
     "satisfies_precondition",
 ]
 
@@ -129,8 +146,33 @@ def satisfies_precondition(
     return nearest_distance(pursuers, evader) > capture_radius
 
 
+def uniform_positions(
+    rng: np.random.Generator, n: int, half_width: float = ARENA
+) -> NDArray[np.float64]:
+    """``n`` points uniform in ``[-half_width, half_width]^2`` (one ``rng.uniform`` call)."""
+    out: NDArray[np.float64] = rng.uniform(-half_width, half_width, size=(n, 2))
+    return out
+
+
 def _uniform_box(rng: np.random.Generator, n: int) -> NDArray[np.float64]:
-    return rng.uniform(-ARENA, ARENA, size=(n, 2))
+    return uniform_positions(rng, n, ARENA)
+
+
+def _pick_edge(
+    hull: NDArray[np.float64], pick: float, side: Literal["left", "right"]
+) -> tuple[int, NDArray[np.float64], NDArray[np.float64]]:
+    """An edge of a CCW hull chosen with probability proportional to its length.
+
+    Returns the index ``k`` of its first vertex, the edge vector and its inward unit
+    normal. ``pick`` is uniform in ``[0, 1)``; ``side`` is the ``searchsorted`` side (the
+    two samplers were written with different ones; both are kept for reproducibility).
+    """
+    edges = np.roll(hull, -1, axis=0) - hull
+    lengths = np.hypot(edges[:, 0], edges[:, 1])
+    cumulative = np.cumsum(lengths) / lengths.sum()
+    k = min(int(np.searchsorted(cumulative, pick, side=side)), len(hull) - 1)
+    normal = np.array([-edges[k, 1], edges[k, 0]]) / lengths[k]  # inward: hull is CCW
+    return k, edges[k], normal
 
 
 def _draw_uniform(rng: np.random.Generator, n: int, u_e: float) -> tuple[NDArray, NDArray]:
@@ -166,14 +208,9 @@ def _draw_near_degenerate(rng: np.random.Generator, n: int, u_e: float) -> tuple
     pick, along, inward = rng.uniform(size=3)
     if len(hull) < 3:  # collinear draw: no interior; rejected by the precondition
         return pursuers, hull[0].copy()
-    nxt = np.roll(hull, -1, axis=0)
-    edges = nxt - hull
-    lengths = np.hypot(edges[:, 0], edges[:, 1])
-    cumulative = np.cumsum(lengths) / lengths.sum()
-    k = min(int(np.searchsorted(cumulative, pick, side="right")), len(hull) - 1)
+    k, edge, normal = _pick_edge(hull, pick, side="right")
     s = 0.5 + NEAR_EDGE_SPAN * (along - 0.5)
-    point = hull[k] + s * edges[k]
-    normal = np.array([-edges[k, 1], edges[k, 0]]) / lengths[k]  # inward: hull is CCW
+    point = hull[k] + s * edge
     depth = u_e * (1.0 - inward)  # in (0, u_e]
     return pursuers, point + depth * normal
 
@@ -264,4 +301,106 @@ def sample_scenario(
         f"family {family!r} with n_pursuers={n}, capture_radius={r_c!r}: no draw in "
         f"{MAX_TRIES} tries put the evader strictly inside the hull and outside the "
         "capture radius"
+    )
+
+
+def sample_encircled_start(
+    rng: np.random.Generator,
+    *,
+    norm: str = "inf",
+    n_pursuers: int = 5,
+    speed_ratio: float = 1.1,
+    evader_speed: float = 1.0,
+    capture_radius: float = 5.0,
+    arena: float = 100.0,
+    near_edge: float = 0.5,
+    sectors: int = 4,
+    max_steps: int = 1000,
+    tube: TubeSettings | None = None,
+    max_tries: int = 1000,
+) -> Scenario:
+    """A random initial state from which egp-tmpc's guarantee applies (module docstring).
+
+    Parameters
+    ----------
+    rng : numpy.random.Generator
+        Source of randomness; the result is a function of its state.
+    norm : {"inf", "2"}
+        Norm of both input sets.
+    n_pursuers : int
+        ``N >= sectors``.
+    speed_ratio : float
+        ``u_p / u_e >= 1``.
+    evader_speed, capture_radius : float
+        ``u_e > 0`` and ``r_c > 0``.
+    arena : float
+        Half-width of the box the pursuers (and a free evader) are drawn in.
+    near_edge : float
+        Probability of putting the evader within ``2 u_e`` inside a hull edge.
+    sectors : int
+        EGP sectors egp-tmpc will use.
+    max_steps : int
+        Step limit of the returned scenario.
+    tube : TubeSettings, optional
+        Tube settings (default: the paper's).
+    max_tries : int
+        Draws before giving up.
+
+    Returns
+    -------
+    Scenario
+        Named ``"random-<norm>"``.
+
+    Raises
+    ------
+    ValidationError
+        A bad argument, or no acceptable draw in ``max_tries`` tries.
+    """
+    if not isinstance(rng, np.random.Generator):
+        raise ValidationError(f"rng must be a numpy.random.Generator, got {type(rng).__name__}")
+    n = as_int(n_pursuers, "n_pursuers", minimum=4)
+    M = as_int(sectors, "sectors", minimum=4)
+    if n < M:
+        raise ValidationError(f"n_pursuers must be >= sectors={M}, got {n}")
+    ratio = as_positive(speed_ratio, "speed_ratio")
+    if ratio < 1:
+        raise ValidationError(f"speed_ratio must be >= 1 for egp-tmpc, got {speed_ratio!r}")
+    u_e = as_positive(evader_speed, "evader_speed")
+    half = as_positive(arena, "arena")
+    p_edge = float(near_edge)
+    if not 0.0 <= p_edge <= 1.0:
+        raise ValidationError(f"near_edge must be in [0, 1], got {near_edge!r}")
+    tries = as_int(max_tries, "max_tries", minimum=1)
+    base = Scenario(
+        pursuers=np.zeros((n, 2)),
+        evader=np.zeros(2),
+        pursuer_speed=ratio * u_e,
+        evader_speed=u_e,
+        capture_radius=capture_radius,
+        norm=norm,  # type: ignore[arg-type]
+        max_steps=max_steps,
+        tube=tube if tube is not None else TubeSettings(),
+        name=f"random-{norm}",
+    )
+    limits = base.limits
+    for _ in range(tries):
+        P = uniform_positions(rng, n, half)
+        free = rng.uniform(-half, half, size=2)
+        pick, along, inward, which = rng.uniform(size=4)
+        e = free
+        hull = convex_hull(P)
+        if which < p_edge and len(hull) >= 3:
+            k, edge, normal = _pick_edge(hull, pick, side="left")
+            e = hull[k] + (0.25 + 0.5 * along) * edge + 2.0 * u_e * (1.0 - inward) * normal
+        if not satisfies_precondition(P, e, base.capture_radius):
+            continue
+        obs = Observation(0, e, P)
+        try:
+            EGPTubeMPC(base.tube, sectors=M).reset(obs, limits, np.random.default_rng(0))
+        except (NotEncircledError, InfeasibleError):
+            continue
+        return base.with_(pursuers=P, evader=e)
+    raise ValidationError(
+        f"no acceptable start in max_tries={tries} draws (norm {norm!r}, n_pursuers={n}, "
+        f"capture_radius={capture_radius!r}, arena={arena!r})"
     )

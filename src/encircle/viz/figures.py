@@ -62,10 +62,15 @@ from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.patches import Circle, Polygon
 from matplotlib.text import Text
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import NDArray
 
 from encircle.errors import ValidationError
-from encircle.geometry import convex_hull, geom_tol, segment_distance
+from encircle.geometry import convex_hull
+from encircle.metrics import (
+    bottom_boundary_distance,
+    bottom_boundary_escape,
+    polygon_indices,
+)
 from encircle.viz.plots import (
     CHASER_COLOR,
     EVADER_COLOR,
@@ -79,9 +84,9 @@ from encircle.viz.plots import (
 )
 
 if TYPE_CHECKING:
+    from encircle.episode import Episode
     from encircle.partition import EGP
     from encircle.scenario import Scenario
-    from encircle.simulate import Episode
 
 __all__ = [
     "METHODS",
@@ -91,10 +96,6 @@ __all__ = [
     "ERPCase",
     "ERPGrid",
     "FigureData",
-    "polygon_indices",
-    "bottom_boundary_distance",
-    "bottom_boundary_escape",
-    "lower_chain",
     "snapshot_times",
     "erp_cases",
     "fig_erp_grid",
@@ -142,131 +143,7 @@ ARROW_COLOR = "#2ca02c"
 PRINT_DPI = 300
 
 
-# -- the polygon and its bottom boundary ---------------------------------------------------
-
-
-def polygon_indices(episode: Episode) -> NDArray[np.intp]:
-    """Pursuers whose convex hull is *the polygon* of the paper's snapshots.
-
-    Parameters
-    ----------
-    episode : Episode
-        A simulated or loaded episode.
-
-    Returns
-    -------
-    ndarray of int
-        ``episode.info["guardians"]`` when present and non-empty (an egp-tmpc episode: the
-        paper connects "only these 4 pursuers"), else all pursuers.
-
-    Raises
-    ------
-    ValidationError
-        The recorded guardians are not valid pursuer indices.
-    """
-    n = int(episode.pursuers.shape[1])
-    guardians = (episode.info or {}).get("guardians")
-    if guardians:
-        idx = np.asarray(list(guardians), dtype=np.intp).reshape(-1)
-        if np.any(idx < 0) or np.any(idx >= n):
-            raise ValidationError(
-                f"episode.info['guardians'] = {list(guardians)} is not a set of indices of "
-                f"the {n} pursuers"
-            )
-        return idx
-    return np.arange(n, dtype=np.intp)
-
-
-def lower_chain(points: ArrayLike) -> NDArray[np.float64]:
-    """Vertices of the lower chain of the convex hull of ``points``, left to right.
-
-    The lower chain is made of the hull edges whose outward normal has a negative ``y``
-    component (in counter-clockwise order, the edges with ``dx > 0``). A hull that is a
-    non-vertical segment is its own lower chain.
-
-    Parameters
-    ----------
-    points : array_like, shape (N, 2)
-
-    Returns
-    -------
-    ndarray, shape (K, 2)
-        ``K >= 2`` vertices with strictly increasing ``x``, or ``K = 0`` when the hull has
-        no non-vertical edge (a single point, or points on one vertical line).
-    """
-    hull = convex_hull(points)
-    n = hull.shape[0]
-    if n < 2:
-        return np.zeros((0, 2))
-    if n == 2:  # convex_hull sorts a segment's two ends by (x, y)
-        return hull.copy() if hull[1, 0] > hull[0, 0] else np.zeros((0, 2))
-    nxt = np.roll(hull, -1, axis=0)
-    down = np.flatnonzero(nxt[:, 0] > hull[:, 0])
-    # the edges with dx > 0 of a convex polygon form one run; order it left to right
-    starts = hull[down]
-    order = np.argsort(starts[:, 0], kind="stable")
-    chain = np.vstack([starts[order], nxt[down][order][-1:]])
-    return np.asarray(chain, dtype=float)
-
-
-def _signed_bottom_distance(points: NDArray[np.float64], q: NDArray[np.float64]) -> float:
-    chain = lower_chain(points)
-    if chain.shape[0] < 2:
-        return math.nan
-    dist = min(segment_distance(q, chain[k], chain[k + 1]) for k in range(chain.shape[0] - 1))
-    # l(x) on the chain's x range, extended along the first and last edges beyond it
-    k = int(np.clip(np.searchsorted(chain[:, 0], q[0]) - 1, 0, chain.shape[0] - 2))
-    a, b = chain[k], chain[k + 1]
-    level = a[1] + (b[1] - a[1]) * (q[0] - a[0]) / (b[0] - a[0])
-    return dist if q[1] >= level else -dist
-
-
-def bottom_boundary_distance(episode: Episode) -> NDArray[np.float64]:
-    """Signed distance from the evader to the polygon's bottom boundary, per step.
-
-    The polygon is the hull of :func:`polygon_indices`; its bottom boundary its
-    :func:`lower_chain` (see the module docstring for the definition and the sign).
-
-    Parameters
-    ----------
-    episode : Episode
-        A simulated or loaded episode.
-
-    Returns
-    -------
-    ndarray, shape (T+1,)
-        Positive while the evader is on or above the bottom boundary, negative once it is
-        below (escaped through it); NaN where the polygon has no non-vertical edge.
-    """
-    idx = polygon_indices(episode)
-    P = np.asarray(episode.pursuers, dtype=float)[:, idx, :]
-    E = np.asarray(episode.evader, dtype=float)
-    return np.array([_signed_bottom_distance(P[t], E[t]) for t in range(E.shape[0])])
-
-
-def bottom_boundary_escape(episode: Episode) -> int | None:
-    """First step at which the evader is below the polygon's bottom boundary.
-
-    "Below" is by more than the tolerance of the encirclement test
-    (:func:`~encircle.geometry.geom_tol` of the configuration), so an evader held exactly
-    on the boundary, as the tube MPC may do, has not escaped.
-
-    Parameters
-    ----------
-    episode : Episode
-        A simulated or loaded episode.
-
-    Returns
-    -------
-    int or None
-        The step, or None if the evader never went below.
-    """
-    b = bottom_boundary_distance(episode)
-    P = np.asarray(episode.pursuers, dtype=float)
-    E = np.asarray(episode.evader, dtype=float)
-    tols = np.array([geom_tol(P[t], E[t]) for t in range(E.shape[0])])
-    below = np.flatnonzero(b < -tols)
-    return int(below[0]) if below.size else None
+# the polygon and its bottom boundary live in encircle.metrics
 
 
 def snapshot_times(steps: int, count: int = 4) -> tuple[int, ...]:
@@ -392,6 +269,7 @@ def erp_cases(
     -------
     ERPGrid
     """
+    from encircle.experiments.families import uniform_positions
     from encircle.partition import find_egp
 
     for name, value, low in (
@@ -419,7 +297,7 @@ def erp_cases(
                 f"max_draws={max_draws} draws did not fill the grid "
                 f"({[len(c) for c in columns]} of {per_column} per column)"
             )
-        P = rng.uniform(-half_width, half_width, size=(int(n_pursuers), 2))
+        P = uniform_positions(rng, int(n_pursuers), half_width)
         for c, m in enumerate(ms):
             if len(columns[c]) < per_column:
                 egp = find_egp(P, origin, m)
@@ -817,7 +695,7 @@ def _episodes_list(episodes: Sequence[Episode] | Mapping[str, Episode]) -> list[
     eps = list(episodes.values()) if isinstance(episodes, Mapping) else list(episodes)
     if not eps:
         raise ValidationError("episodes must hold at least one Episode")
-    from encircle.simulate import Episode as _Episode
+    from encircle.episode import Episode as _Episode
 
     for ep in eps:
         if not isinstance(ep, _Episode):

@@ -41,8 +41,8 @@ from encircle.errors import ValidationError
 from encircle.geometry import convex_hull
 
 if TYPE_CHECKING:
+    from encircle.episode import Episode
     from encircle.partition import EGP
-    from encircle.simulate import Episode
 
 __all__ = [
     "PlotArtists",

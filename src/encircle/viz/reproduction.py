@@ -36,8 +36,8 @@ import numpy as np
 from encircle.errors import ValidationError
 
 if TYPE_CHECKING:
+    from encircle.episode import Episode
     from encircle.scenario import Scenario
-    from encircle.simulate import Episode
     from encircle.viz.figures import FigureData
 
 __all__ = [
@@ -90,12 +90,12 @@ class Outcome:
     min_hull_margin : float
         Smallest signed distance to the hull boundary (negative: outside).
     min_bottom_distance : float
-        Smallest :func:`~encircle.viz.figures.bottom_boundary_distance`.
+        Smallest :func:`~encircle.metrics.bottom_boundary_distance`.
     bottom_escape : int or None
-        :func:`~encircle.viz.figures.bottom_boundary_escape`.
+        :func:`~encircle.metrics.bottom_boundary_escape`.
     min_polygon_margin : float
         Smallest signed distance to the boundary of the polygon
-        (:func:`~encircle.viz.figures.polygon_indices`: the guardians for egp-tmpc).
+        (:func:`~encircle.metrics.polygon_indices`: the guardians for egp-tmpc).
     solver_failures : int
         QP failures for which a fallback was used.
     """
@@ -118,7 +118,7 @@ class Outcome:
     def of(cls, episode: Episode) -> Outcome:
         """Measure an episode."""
         from encircle.geometry import hull_margin
-        from encircle.viz.figures import (
+        from encircle.metrics import (
             bottom_boundary_distance,
             bottom_boundary_escape,
             polygon_indices,
@@ -1053,13 +1053,9 @@ _TOUCH = 1e-6
 
 def _polygon_margins(episode: Episode) -> np.ndarray:
     """Signed distance from the evader to the boundary of the polygon, per step."""
-    from encircle.geometry import hull_margin
-    from encircle.viz.figures import polygon_indices
+    from encircle.metrics import polygon_margins
 
-    idx = polygon_indices(episode)
-    P = np.asarray(episode.pursuers, dtype=float)
-    E = np.asarray(episode.evader, dtype=float)
-    return np.array([hull_margin(P[t, idx], E[t]) for t in range(E.shape[0])])
+    return polygon_margins(episode)
 
 
 def _first_touch(episode: Episode, level: float = _TOUCH) -> int | None:
@@ -1072,7 +1068,7 @@ def _bottom_at_start(
     data: FigureData,
 ) -> list[tuple[tuple[tuple[float, float], ...], list[str]]]:
     """Vertices of the polygon's bottom boundary at t = 0, with the methods sharing them."""
-    from encircle.viz.figures import lower_chain, polygon_indices
+    from encircle.metrics import lower_chain, polygon_indices
 
     groups: dict[tuple[tuple[float, float], ...], list[str]] = {}
     for m, ep in data.episodes.items():

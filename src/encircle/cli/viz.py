@@ -148,7 +148,7 @@ def _cmd_figures(args: argparse.Namespace, out: TextIO) -> int:
 
 
 def _cmd_animate(args: argparse.Namespace, out: TextIO) -> int:
-    from encircle.simulate import load_episode
+    from encircle.episode import load_episode
     from encircle.viz.animate import animate_episode, frame_count
 
     episode = load_episode(args.episode)

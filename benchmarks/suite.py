@@ -1,4 +1,4 @@
-"""The benchmark suite: ``encircle bench [--quick] [--json PATH]`` or ``python -m benchmarks``.
+"""The benchmark suite: ``python -m benchmarks [--quick] [--json PATH]`` or ``encircle bench``.
 
 Every figure is measured in one run on the machine at hand and printed side by side with
 its median and 99th percentile; each row names the machine (cores, CPU model) and the
@@ -27,7 +27,7 @@ Rows
     A whole paper-scenario episode through :func:`~encircle.simulate.simulate`, end to
     end (strategy built from its name, EGP, tube set-up, every step, metrics), no plots.
 ``batch``
-    :class:`~encircle.tube_batch.TubeBatch` on 10,000 states of one sector: cold (empty
+    :class:`~encircle.tube.batch.TubeBatch` on 10,000 states of one sector: cold (empty
     cache), warm (the same states again), and the next step of all 10,000 with the
     previous regions as hints; amortised per QP, with the largest deviation from DAQP on
     a sample.
@@ -76,7 +76,7 @@ __all__ = [
     "machine_info",
     "run_suite",
     "format_report",
-    "register",
+    "run_command",
     "main",
 ]
 
@@ -694,8 +694,7 @@ def _group_batch(cfg: BenchConfig, tag: str, log: TextIO | None) -> list[BenchRo
     import daqp
 
     from encircle.scenario import TubeSettings
-    from encircle.tube import SectorTube
-    from encircle.tube_batch import TubeBatch
+    from encircle.tube import SectorTube, TubeBatch
 
     rows: list[BenchRow] = []
     B = cfg.batch
@@ -1186,38 +1185,8 @@ def format_report(report: BenchReport) -> str:
 # -- command line ----------------------------------------------------------------------------
 
 
-def register(subparsers: Any) -> None:
-    """Add the ``bench`` subcommand.
-
-    Parameters
-    ----------
-    subparsers : argparse._SubParsersAction
-        What ``ArgumentParser.add_subparsers`` returned.
-    """
-    p = subparsers.add_parser(
-        "bench",
-        help="run the benchmark suite and print its table (medians, p99, ratios, targets)",
-        description=(
-            "Run the benchmark suite: tube QP paths side by side (encircle, cvxpy, the "
-            "bare solver call), team steps, a whole episode, the batched path, EGP at "
-            "scale, horizon scaling and sweep memory. Prints one table; --json saves it."
-        ),
-    )
-    p.add_argument("--quick", action="store_true", help="fewer repetitions (about a minute)")
-    p.add_argument("--json", metavar="PATH", default=None, help="also write the results as JSON")
-    p.add_argument(
-        "--only",
-        metavar="GROUP",
-        action="append",
-        choices=GROUPS,
-        default=None,
-        help=f"run only this group (repeatable): {', '.join(GROUPS)}",
-    )
-    p.add_argument("--no-cvxpy", action="store_true", help="skip the cvxpy row")
-    p.set_defaults(handler=_cmd_bench)
-
-
-def _cmd_bench(args: argparse.Namespace, out: TextIO) -> int:
+def run_command(args: argparse.Namespace, out: TextIO) -> int:
+    """Run the suite for parsed ``bench`` options; print the table to ``out``."""
     cfg = BenchConfig.quick() if args.quick else BenchConfig()
     if args.only:
         cfg = replace(cfg, groups=tuple(args.only))
@@ -1248,19 +1217,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     int
         Exit status.
     """
-    from encircle.cli import EXIT_USAGE, PROG
-    from encircle.errors import EncircleError
+    from encircle.cli import Parser, run_parser
+    from encircle.cli.bench import register
 
-    parser = argparse.ArgumentParser(prog="python -m benchmarks", add_help=True)
-    sub = parser.add_subparsers(dest="command")
-    register(sub)
-    try:
-        args = parser.parse_args(["bench", *(sys.argv[1:] if argv is None else list(argv))])
-    except SystemExit as exc:
-        return exc.code if isinstance(exc.code, int) else EXIT_USAGE
-    try:
-        status: int = args.handler(args, sys.stdout)
-    except (EncircleError, OSError) as exc:
-        print(f"{PROG}: error: {exc}", file=sys.stderr)
-        return EXIT_USAGE
-    return status
+    parser = Parser(prog="python -m benchmarks")
+    register(parser.add_subparsers(dest="command", parser_class=Parser))
+    return run_parser(parser, ["bench", *(sys.argv[1:] if argv is None else list(argv))])

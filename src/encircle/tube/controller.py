@@ -1,4 +1,4 @@
-"""Tube MPC holding one pursuer in one sector (Section IV-B).
+"""The tube MPC controller holding one guardian in one sector (Section IV-B).
 
 Relative dynamics, eq. (rt_system): ``x(t+1) = x(t) + u(t) + w(t)`` with ``x = p - e``,
 ``u in U`` the pursuer's input and ``w = -u_e in W`` the evader's (unknown) input. The
@@ -60,13 +60,14 @@ The QP, eq. (TMPCOp), is condensed to the variables ``y = (z_0, v_0, ..., v_{K-1
 tubes of identical data); each step only the bounds of the error constraint change.
 
 Each step first tries the **explicit law** of the previous active set, then the other
-active sets met so far (:class:`encircle.tube_batch.LawCache`): on a critical region the
+active sets met so far (:class:`encircle.tube.explicit.LawCache`): on a critical region the
 optimum is affine in ``x``, and a law is used only where its optimality certificate
 (primal feasibility of every constraint to the solver's tolerance, right-signed active
 multipliers) holds at the current ``x``, so its answer *is* the QP's optimum. Otherwise
-(a miss) the persistent DAQP workspace is updated in place and solved warm-started from
-its previous active set, and the new active set's law is cached. Laws are used for states
-within :data:`~encircle.tube_batch.DOMAIN_STEPS` pursuer steps of the evader (beyond, the
+(a miss) the persistent QP backend workspace (:mod:`encircle.tube.solvers`, DAQP by
+default) is updated in place and solved warm-started from its previous active set, and
+the new active set's law is cached. Laws are used for states within
+:data:`~encircle.tube.explicit.DOMAIN_STEPS` pursuer steps of the evader (beyond, the
 rounding of the positions themselves exceeds the solver's tolerance, and DAQP answers).
 
 Which laws a tube holds belongs to the tube instance and is cleared by
@@ -80,28 +81,22 @@ paper's distances (tested to 1e-9), not bit for bit: inputs differ from a solver
 from __future__ import annotations
 
 import math
-from functools import lru_cache
-from typing import Literal, NamedTuple
+from typing import NamedTuple
 
-import daqp
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from encircle.errors import InfeasibleError, UsageError, ValidationError
 from encircle.scenario import Limits, TubeSettings
-from encircle.sets import InputSet
-from encircle.tube_batch import DOMAIN_STEPS, PRIMAL_TOL, LawCache, ParametricQP
+from encircle.tube.explicit import DOMAIN_STEPS, PRIMAL_TOL, LawCache
+from encircle.tube.qp import ParametricQP, build_qp
+from encircle.tube.sets import TUBE_MARGIN, Mode, tightened_halfplanes, tube_sets
+from encircle.tube.solvers import DEFAULT_SOLVER, make_backend
 
-__all__ = ["TUBE_MARGIN", "MAX_LAWS", "TubeStep", "SectorTube", "tightened_halfplanes"]
+__all__ = ["MAX_LAWS", "TubeStep", "SectorTube"]
 
 _ZERO2 = np.zeros(2)
 _ZERO2.setflags(write=False)
-
-#: Margin of the tube constraints, relative to the evader's speed bound (see the module
-#: docstring): 1e-7 * u_e. Rounding at positions of size 1e3 * u_e is ~1e-13 * u_e and the
-#: solver's primal tolerance is _PRIMAL_TOL, both far below it; it costs the pursuer 1e-7 of
-#: the evader's step.
-TUBE_MARGIN = 1e-7
 
 #: DAQP primal feasibility tolerance for the tube QP (DAQP's default, 1e-6, is above the
 #: margin and would let the solution violate the tightened sets by more than it). The
@@ -112,8 +107,6 @@ _PRIMAL_TOL = PRIMAL_TOL
 #: 2-10 active sets per guardian; 64 bounds the memory (64 * m * 3 floats) and the cost of
 #: the all-laws check on a miss of the previous law.
 MAX_LAWS = 64
-
-Mode = Literal["slack", "hold"]
 
 
 class TubeStep(NamedTuple):
@@ -142,20 +135,6 @@ class TubeStep(NamedTuple):
     failed: bool
 
 
-def tightened_halfplanes(
-    A: NDArray[np.float64], W: InputSet, extra: float = 0.0
-) -> NDArray[np.float64]:
-    """Right-hand sides ``b`` with ``{z : A z <= b} = {x : A x <= 0} (-) (W (+) extra*B)``.
-
-    Exact Pontryagin difference of a polyhedral cone and a symmetric convex set through the
-    support function: ``b_i = -(h_W(a_i) + extra * ||a_i||_*)``, ``B`` the unit ball of
-    ``W``'s norm. This is ``X_bar`` of Sec. IV-B-2 (with ``extra = 0``); it needs only the
-    true ``W`` (not its polygonal stand-in) because the state guarantee is
-    ``x(t+1) = z_1 + w`` with ``w in W``.
-    """
-    return -(W.support(A) + extra * W.dual_norm_of(A))
-
-
 def _readonly(a: NDArray[np.float64]) -> NDArray[np.float64]:
     a.setflags(write=False)
     return a
@@ -177,96 +156,6 @@ def _as_state(x: ArrayLike, field: str) -> NDArray[np.float64]:
     return xv
 
 
-@lru_cache(maxsize=64)
-def _build_qp(
-    A_bytes: bytes,
-    up: float,
-    ue: float,
-    norm: str,
-    K: int,
-    QRP_bytes: bytes,
-    sides: int,
-    eps: float,
-    room: float,
-    slack: bool,
-) -> ParametricQP:
-    """The condensed QP of one sector as a :class:`ParametricQP` in ``x`` (read-only).
-
-    A pure function of its (hashable) arguments, cached: tubes of identical data (the same
-    sector of the same scenario in every episode of a sweep) share one copy.
-    """
-    A = np.frombuffer(A_bytes, dtype=float).reshape(2, 2)
-    Q, R, P = np.frombuffer(QRP_bytes, dtype=float).reshape(3, 2, 2)
-    W = InputSet(ue, norm)  # type: ignore[arg-type]
-    disk = norm == "2"
-    I2 = np.eye(2)
-    b_x = tightened_halfplanes(A, W, eps)
-    inf = math.inf
-    if slack:
-        n = 2 + 2 * K
-        # z_k = T_k y: T = [1 ... 1]' (x) I for z_0, lower-triangular (x) I for the v's
-        T = np.hstack([np.kron(np.ones((K + 1, 1)), I2), np.kron(np.tri(K + 1, K, -1), I2)])
-        Qbig = np.zeros((2 * (K + 1), 2 * (K + 1)))
-        Qbig[: 2 * K, : 2 * K] = np.kron(np.eye(K), Q)
-        Qbig[2 * K :, 2 * K :] = P
-        H = T.T @ Qbig @ T
-        H[2:, 2:] += np.kron(np.eye(K), R)
-        H = 2.0 * H
-        rows = [np.kron(np.eye(K + 1), A) @ T]
-        up_b = [np.tile(b_x, K + 1)]
-        dep_u = [np.zeros((2 * (K + 1), 2))]
-        if disk:
-            # error set x - z0 in the circumscribed polygon of radius W+eps:
-            # -C z0 <= r - C x
-            Cn, _ = W.halfplanes_outer(sides)
-            err = np.zeros((sides, n))
-            err[:, 0:2] = -Cn
-            rows.append(err)
-            up_b.append(np.full(sides, ue + eps))
-            dep_u.append(-Cn)
-            # U_bar: the polygon inscribed in the disk of radius `room`, for every v_k
-            Cu, bu = InputSet(room, "2").halfplanes_inner(sides)
-            rows.append(np.hstack([np.zeros((sides * K, 2)), np.kron(np.eye(K), Cu)]))
-            up_b.append(np.tile(bu, K))
-            dep_u.append(np.zeros((sides * K, 2)))
-            s_up = np.full(n, inf)
-            s_lo = np.full(n, -inf)
-            s_E = np.zeros((n, 2))
-        else:
-            r = ue + eps
-            s_up = np.concatenate([[r, r], np.full(2 * K, room)])
-            s_lo = np.concatenate([[-r, -r], np.full(2 * K, -room)])
-            s_E = np.zeros((n, 2))
-            s_E[0:2] = I2
-    else:
-        n = 2
-        H = 2.0 * (K * Q + P)
-        rows = [A.copy()]
-        up_b = [b_x]
-        dep_u = [np.zeros((2, 2))]
-        if disk:
-            Cn, r_in = W.halfplanes_inner(sides)
-            rows.append(-Cn)
-            up_b.append(r_in)
-            dep_u.append(-Cn)
-            s_up = np.full(n, inf)
-            s_lo = np.full(n, -inf)
-            s_E = np.zeros((n, 2))
-        else:
-            s_up = np.full(2, ue)
-            s_lo = np.full(2, -ue)
-            s_E = I2.copy()
-    Amat = np.vstack(rows)
-    mA = Amat.shape[0]
-    G = np.vstack([np.eye(n), Amat])
-    bu0 = np.concatenate([s_up, *up_b])
-    bl0 = np.concatenate([s_lo, np.full(mA, -inf)])
-    Eu = np.vstack([s_E, *dep_u])
-    El = np.vstack([s_E, np.zeros((mA, 2))])
-    H, f, G, bu0, Eu, bl0, El = (_readonly(a) for a in (H, np.zeros(n), G, bu0, Eu, bl0, El))
-    return ParametricQP(H, f, G, bu0, Eu, bl0, El, n_simple=n)
-
-
 class SectorTube:
     """Tube MPC for one guardian in one sector: eq. (TMPCOp) plus eq. (rtmpc_ctrl_law).
 
@@ -282,7 +171,9 @@ class SectorTube:
         Relative margin ``eps / u_e`` (default :data:`TUBE_MARGIN`).
     max_laws : int, optional
         Capacity of the explicit-law cache (default :data:`MAX_LAWS`); 0 solves every
-        step with DAQP (the warm-started solver path alone).
+        step with the QP backend (the warm-started solver path alone).
+    solver : str, optional
+        Registered QP backend (:data:`encircle.tube.solvers.SOLVERS`), default ``"daqp"``.
 
     Raises
     ------
@@ -298,6 +189,7 @@ class SectorTube:
         margin: float = TUBE_MARGIN,
         *,
         max_laws: int = MAX_LAWS,
+        solver: str = DEFAULT_SOLVER,
     ) -> None:
         try:
             self.A = np.array(A, dtype=float)
@@ -321,19 +213,19 @@ class SectorTube:
         self.settings = settings
         self.K = K = settings.horizon
         self.sides = sides = settings.disk_sides
-        self.eps = eps = margin * max(W.radius, 1e-12 * max(U.radius, 1.0))
+        # the tightened sets' scalars: margin, error-set radius, room for v, mode
+        self.sets = ts = tube_sets(U, W, sides, margin)
+        self.eps = eps = ts.eps
         disk = U.norm == "2"
-        # radius of the enlarged error set S (+) eps*B and of the room left for v
-        r_s = (W.radius + eps) / math.cos(math.pi / sides) if disk else W.radius + eps
-        room = U.radius - r_s
-        self.mode: Mode = "slack" if room > eps else "hold"
+        room = ts.room
+        self.mode: Mode = ts.mode
         self.failures = 0
         self.holds = 0
         self._inject_failures = 0
         self._slack = slack = self.mode == "slack"
         self._u_radius = float(U.radius)
         QRP = np.stack([np.asarray(m, dtype=float) for m in (settings.Q, settings.R, settings.P)])
-        self._qp = qp = _build_qp(
+        self._qp = qp = build_qp(
             self.A.tobytes(),
             float(U.radius),
             float(W.radius),
@@ -361,7 +253,9 @@ class SectorTube:
             self._dep_E = qp.Eu[dep].copy()
         self._max_laws = max_laws
         self._laws: LawCache | None = None
-        self._model: daqp.Model | None = None
+        self.solver = solver
+        self._backend = make_backend(solver, _PRIMAL_TOL)
+        self._backend.setup(self._H, self._f, self._Amat, n)
         # the plan as the condensed QP variable y = (z_0, v_0, ..., v_{K-1}) (slack) or z_0;
         # after a law hit it is `_pending` (law, x0, x1) and only its head y[0:4] is known
         self._y: NDArray[np.float64] | None = None
@@ -432,7 +326,7 @@ class SectorTube:
         ValidationError
             If ``x0`` is not two finite numbers.
         """
-        self._model = None
+        self._backend.invalidate()
         self._y = None
         self._pending = None
         self._plan_x = None
@@ -573,46 +467,31 @@ class SectorTube:
         return TubeStep(np.array((u0, u1)), np.array((h[0], h[1])), v0, source, failed)
 
     def _solve(self, x: NDArray[np.float64]) -> bool:
-        """Solve at ``x`` with DAQP; on success store the plan and return True."""
+        """Solve at ``x`` with the QP backend; on success store the plan and return True."""
         bup, blo = self._bounds(x)
-        try:
-            model = self._model
-            if model is None:
-                model = daqp.Model()
-                model.setup(
-                    self._H, self._f, self._Amat, bup, blo, np.zeros(bup.size, dtype=np.int32)
-                )
-                model.settings = {"primal_tol": _PRIMAL_TOL}
-                self._model = model
-            else:
-                model.update(bupper=bup, blower=blo)
-            y, _, exitflag, info = model.solve()
-            y = np.asarray(y, dtype=float)
-            finite = y.shape == (self.n_vars,) and bool(np.isfinite(y).all())
-        except Exception:  # a solver error of any kind is a failed solve (see the module)
-            y, exitflag, info, finite = None, -100, None, False
+        res = self._backend.solve(bup, blo)
         injected = self._inject_failures > 0
         if injected:
             self._inject_failures -= 1
+            self._backend.invalidate()
         laws = self._laws
-        if exitflag >= 1 and not injected and finite:
-            assert y is not None and info is not None
+        if res.optimal and not injected:
+            y = res.y
+            assert y is not None
             self._set_plan(y)
             self._plan_x = (x.item(0), x.item(1))
-            if laws is not None:
+            if laws is not None and res.lam is not None:
                 laws.misses += 1
-                laws.add(info["lam"], x, y)
+                laws.add(res.lam, x, y)
             return True
-        # a hold-mode QP emptied by rounding is the designed hold, not a failure
-        designed = exitflag == -1 and not injected and self.mode == "hold"
+        # a hold-mode QP reported empty is the designed hold, not a failure
+        designed = res.status == "infeasible" and not injected and self.mode == "hold"
         self._last_failed = not designed
         if self._y is not None:
             if designed:
                 self.holds += 1
             else:
                 self.failures += 1
-        # a failed solve can leave the workspace in a bad state: rebuild it next time
-        self._model = None
         return False
 
     _last_failed = False

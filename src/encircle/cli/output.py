@@ -1,0 +1,127 @@
+"""Printing helpers shared by the commands (scenarios, episodes, partitions).
+
+Angles are printed in degrees, always with the unit (``°``); the library itself returns
+radians.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from typing import TYPE_CHECKING, Any, TextIO
+
+import numpy as np
+
+from encircle.scenario import Scenario
+
+if TYPE_CHECKING:
+    from encircle.episode import Episode
+    from encircle.partition import EGP
+
+#: Help text of every ``--scenario`` option.
+SCENARIO_HELP = "a built-in scenario name (see `encircle list`) or a TOML file (default: paper)"
+
+
+def safe_name(text: str) -> str:
+    """File-name-safe form of ``text`` (anything but letters, digits, ``.-_`` becomes ``_``)."""
+    return re.sub(r"[^A-Za-z0-9._-]+", "_", text)
+
+
+def fmt_point(p: Any) -> str:
+    """``(x, y)`` with ``%g`` numbers."""
+    return "(" + ", ".join(f"{float(v):g}" for v in p) + ")"
+
+
+def deg(rad: float) -> str:
+    """An angle given in radians, printed in degrees with its unit."""
+    return f"{math.degrees(rad):.1f}°"
+
+
+def describe_scenario(sc: Scenario) -> str:
+    """One line: N, the evader's start, speeds, capture radius, norm."""
+    return (
+        f"{sc.n_pursuers} pursuers, evader at {fmt_point(sc.evader)}, "
+        f"u_p {sc.pursuer_speed:g}, u_e {sc.evader_speed:g}, r_c {sc.capture_radius:g}, "
+        f"norm {sc.norm}"
+    )
+
+
+def print_scenario(sc: Scenario, out: TextIO) -> None:
+    """Print the scenario line."""
+    print(f"scenario {sc.name}: {describe_scenario(sc)}", file=out)
+
+
+def print_episode(ep: Episode, out: TextIO) -> None:
+    """Print an episode's summary (outcome, margin, timing, EGP in degrees)."""
+    print_scenario(ep.scenario, out)
+    print(f"{ep.strategy} vs {ep.evader_policy} (seed {ep.seed}):", file=out)
+    if ep.captured:
+        print(f"  captured at step {ep.capture_step}", file=out)
+    else:
+        print(f"  not captured in {ep.steps} steps", file=out)
+    if ep.encirclement_kept:
+        print(f"  encirclement kept (min hull margin {ep.min_hull_margin:.3g})", file=out)
+    else:
+        print(
+            f"  encirclement lost at step {ep.first_violation} "
+            f"(min hull margin {ep.min_hull_margin:.3g})",
+            file=out,
+        )
+    ct = np.asarray(ep.compute_time) * 1e6
+    if ct.size:
+        print(
+            f"  compute time per step: median {np.median(ct):.1f} µs, "
+            f"p99 {np.percentile(ct, 99):.1f} µs ({ct.size} steps)",
+            file=out,
+        )
+    if ep.solver_failures:
+        print(f"  solver failures (fallback used): {ep.solver_failures}", file=out)
+    egp = ep.info.get("egp")
+    if isinstance(egp, dict) and egp.get("exists"):
+        widths = ", ".join(deg(w) for w in egp["widths"])
+        print(
+            f"  EGP: start {deg(float(egp['start']) % (2 * math.pi))}, widths {widths}", file=out
+        )
+        # pursuers[m] is the pursuer chosen for sector m (EGP.to_dict())
+        guardians: list[int] = list(egp.get("pursuers") or [])
+        print(
+            "  guardians (sector: pursuer): "
+            + ", ".join(f"{m}: P{i}" for m, i in enumerate(guardians)),
+            file=out,
+        )
+        chasers: list[int] = list(ep.info.get("chasers") or [])
+        print(
+            "  chasers: " + (", ".join(f"P{i}" for i in chasers) if chasers else "none"),
+            file=out,
+        )
+
+
+def print_partition(egp: EGP, sc: Scenario, sectors: int, out: TextIO) -> None:
+    """Print an EGP sector by sector (angles in degrees), or why none exists."""
+    if not egp.exists or egp.partition is None:
+        print(f"no EGP with {sectors} sectors exists:", file=out)
+        print(f"  {egp.reason}", file=out)
+        return
+    part = egp.partition
+    M = part.n_sectors
+    print(f"EGP with {M} sectors, start {deg(part.start % (2 * math.pi))}:", file=out)
+    bounds = part.boundaries
+    for m in range(M):
+        i = int(egp.pursuers[m])
+        lo = float(bounds[m]) % (2 * math.pi)
+        hi = lo + float(part.widths[m])
+        d = sc.pursuers[i] - sc.evader
+        alpha = math.atan2(float(d[1]), float(d[0])) % (2 * math.pi)
+        print(
+            f"  sector {m}: [{deg(lo)}, {deg(hi)})  width {deg(float(part.widths[m]))}  "
+            f"pursuer P{i} at {fmt_point(sc.pursuers[i])} (angle {deg(alpha)})",
+            file=out,
+        )
+    print(f"  widths sum to {deg(float(np.sum(part.widths)))}", file=out)
+    pairs = part.widths + np.roll(part.widths, -1)
+    holds = part.is_encirclement_guaranteed()
+    print(
+        f"  Theorem 1 (theta_m + theta_m+1 <= 180° for every m): "
+        f"{'holds' if holds else 'FAILS'} (largest pair {deg(float(pairs.max()))})",
+        file=out,
+    )

@@ -1,0 +1,87 @@
+"""``encircle run``: play one game, print its summary, save the episode and a figure."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+from typing import Any, TextIO
+
+from encircle.cli.output import SCENARIO_HELP, print_episode, safe_name
+from encircle.scenario import load_scenario
+
+
+def register(sub: Any) -> None:
+    """Add the ``run`` subcommand."""
+    run = sub.add_parser(
+        "run",
+        help="play one game, print its summary, save the episode and a figure",
+        description="Play one game, print its summary, save the episode and a figure of it.",
+    )
+    run.add_argument("--scenario", default="paper", metavar="NAME_OR_TOML", help=SCENARIO_HELP)
+    run.add_argument(
+        "--strategy", default="egp-tmpc", metavar="NAME", help="pursuit strategy (egp-tmpc)"
+    )
+    run.add_argument("--evader", default="widest-gap", metavar="NAME", help="evader (widest-gap)")
+    run.add_argument("--seed", type=int, default=0, metavar="INT", help="random seed (0)")
+    run.add_argument(
+        "--norm", choices=("inf", "2"), default=None, help="override the scenario's input norm"
+    )
+    run.add_argument(
+        "--max-steps", type=int, default=None, metavar="INT", help="override max_steps"
+    )
+    run.add_argument("--out", default="out", metavar="DIR", help="output directory (out/)")
+    run.add_argument(
+        "--format", choices=("npz", "json"), default="npz", help="episode file format (npz)"
+    )
+    run.add_argument("--no-plot", action="store_true", help="do not write the figure")
+    run.add_argument(
+        "--animate",
+        nargs="?",
+        const="gif",
+        choices=("gif", "mp4"),
+        default=None,
+        help="also write an animation of the episode (gif, the default, or mp4)",
+    )
+    run.add_argument("--fps", type=int, default=10, metavar="N", help="animation frame rate (10)")
+    run.add_argument(
+        "--stride", type=int, default=1, metavar="K", help="animate every K-th step (1)"
+    )
+    run.add_argument(
+        "--quiet", action="store_true", help="print only the paths of the files written"
+    )
+    run.set_defaults(handler=_cmd_run)
+
+
+def _cmd_run(args: argparse.Namespace, out: TextIO) -> int:
+    from encircle.evaders import EVADERS
+    from encircle.simulate import simulate
+    from encircle.strategies import STRATEGIES
+
+    scenario = load_scenario(args.scenario)
+    if args.norm is not None and args.norm != scenario.norm:
+        scenario = scenario.with_(norm=args.norm, name=f"{scenario.name}-norm{args.norm}")
+    # resolve the names before doing any work: a typo is reported with the list of names
+    STRATEGIES.get(args.strategy)
+    EVADERS.get(args.evader)
+    out_dir = Path(args.out)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    stem = out_dir / safe_name(f"{scenario.name}-{args.strategy}-{args.evader}-seed{args.seed}")
+    episode = simulate(
+        scenario, args.strategy, args.evader, seed=args.seed, max_steps=args.max_steps
+    )
+    if not args.quiet:
+        print_episode(episode, out)
+    written = [episode.save(stem.with_name(f"{stem.name}.{args.format}"))]
+    if not args.no_plot:
+        from encircle.viz import plot_episode, save_figure
+
+        figure = plot_episode(episode).figure
+        written += save_figure(figure, stem, formats=("png",))
+    if args.animate is not None:
+        from encircle.viz.animate import animate_episode
+
+        target = stem.with_name(f"{stem.name}.{args.animate}")
+        written.append(animate_episode(episode, target, fps=args.fps, stride=args.stride))
+    for path in written:
+        print(path if args.quiet else f"wrote {path}", file=out)
+    return 0

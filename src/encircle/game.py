@@ -1,0 +1,176 @@
+"""The one game step: input checks, projection, state update, capture, encirclement.
+
+Every player of the game, :func:`encircle.simulate`, the environments of
+:mod:`encircle.envs` and the falsifier of :mod:`encircle.verify` (which plays through
+``simulate``), steps through :class:`Game`, so they cannot disagree on a rule.
+
+The rules
+---------
+* **Simultaneous moves** (the information structure of Problem 1): at step ``t`` the
+  pursuers' strategy and the evader both see the state at ``t`` (an
+  :class:`~encircle.observation.Observation` of read-only *copies*: a policy that writes
+  to what it sees changes nothing in the game); neither sees the other's input.
+* **Pursuer inputs** must be ``(N, 2)``, finite and inside ``U``; inputs outside ``U`` by
+  no more than the rounding tolerance (:data:`~encircle.sets.CONTAINS_RTOL`) are
+  projected onto it, anything further out is an error that names the strategy.
+* **The evader's input** is checked for shape and finiteness, then projected onto ``W``
+  (so a user callable may return a direction of any length).
+* **State update** by the agents' :class:`~encircle.dynamics.Dynamics` (eq. 1 for the
+  paper's single integrators).
+* **Capture** (Definition 2): some pursuer within ``r_c`` (Euclidean) of the evader.
+* **Encirclement** (Definition 1): the evader in the closed convex hull of the pursuers,
+  judged with the signed hull margin and the tolerance
+  :func:`~encircle.geometry.geom_tol`. An evader outside the hull at the step it is
+  captured has escaped (the capture does not undo it).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from encircle.dynamics import SINGLE_INTEGRATOR, Dynamics
+from encircle.errors import ValidationError
+from encircle.geometry import geom_tol, hull_margin
+from encircle.observation import Observation
+from encircle.scenario import Scenario
+from encircle.sets import CONTAINS_RTOL, InputSet
+
+__all__ = [
+    "Game",
+    "check_pursuer_inputs",
+    "check_evader_input",
+    "project_input",
+    "read_only_copy",
+]
+
+
+def read_only_copy(a: NDArray[np.float64]) -> NDArray[np.float64]:
+    """A read-only view of a read-only copy of ``a`` (its flag cannot be set back)."""
+    c = np.array(a, dtype=float)
+    c.setflags(write=False)
+    v: NDArray[np.float64] = c.view()
+    v.setflags(write=False)
+    return v
+
+
+def check_pursuer_inputs(u: Any, U: InputSet, n: int, who: str) -> NDArray[np.float64]:
+    """The strategy's inputs, checked and (within rounding) projected onto ``U``.
+
+    Raises
+    ------
+    ValidationError
+        Wrong shape, non-finite values, or an input outside ``U`` by more than rounding;
+        the message names the strategy ``who``.
+    """
+    arr = np.asarray(u, dtype=float)
+    if arr.shape != (n, 2):
+        raise ValidationError(
+            f"strategy {who!r} returned inputs of shape {arr.shape}, need ({n}, 2)"
+        )
+    if not np.isfinite(arr).all():
+        raise ValidationError(f"strategy {who!r} returned non-finite inputs {arr.tolist()}")
+    # U.norm_of(arr).max(), inlined: the box norm is max |u_k|, the disk's np.hypot
+    norm = np.abs(arr).max() if U.norm == "inf" else np.hypot(arr[:, 0], arr[:, 1]).max()
+    if norm <= U.radius:
+        # inside U: contained, and the projection would return it unchanged, bit for bit
+        return arr
+    if not np.all(U.contains(arr, rtol=CONTAINS_RTOL)):
+        bad = int(np.argmax(U.norm_of(arr)))
+        raise ValidationError(
+            f"strategy {who!r} returned input {arr[bad].tolist()} for pursuer {bad}, outside "
+            f"U (speed bound {U.radius}, norm {U.norm})"
+        )
+    return np.asarray(U.project(arr))
+
+
+def project_input(W: InputSet, arr: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``W.project(arr)`` for one input, skipping the work when it is already inside."""
+    a0, a1 = arr.item(0), arr.item(1)
+    # W.norm_of(arr), inlined: max |u_k| for the box, np.hypot for the disk
+    norm = max(abs(a0), abs(a1)) if W.norm == "inf" else float(np.hypot(a0, a1))
+    if norm <= W.radius:
+        return arr  # the projection of a point inside is the point itself, bit for bit
+    return np.asarray(W.project(arr))
+
+
+def check_evader_input(u: Any, who: str) -> NDArray[np.float64]:
+    """The evader's input as a finite ``(2,)`` array, or an error naming the evader."""
+    try:
+        arr = np.asarray(u, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise ValidationError(f"evader {who!r} returned a non-numeric input {u!r}") from exc
+    if arr.shape != (2,):
+        raise ValidationError(f"evader {who!r} returned an input of shape {arr.shape}, need (2,)")
+    if not np.isfinite(arr).all():
+        raise ValidationError(f"evader {who!r} returned a non-finite input {arr.tolist()}")
+    return arr
+
+
+class Game:
+    """The rules of one scenario's game (see the module docstring).
+
+    Parameters
+    ----------
+    scenario : Scenario
+        Limits (``U``, ``W``), capture radius and number of pursuers.
+    dynamics : Dynamics, optional
+        The pursuers' and the evader's dynamics (default: eq. 1).
+    """
+
+    def __init__(self, scenario: Scenario, dynamics: Dynamics = SINGLE_INTEGRATOR) -> None:
+        if not isinstance(scenario, Scenario):
+            raise ValidationError(f"scenario must be a Scenario, got {type(scenario).__name__}")
+        self.scenario = scenario
+        self.limits = scenario.limits
+        self.U: InputSet = self.limits.pursuer
+        self.W: InputSet = self.limits.evader
+        self.capture_radius = float(scenario.capture_radius)
+        self.n_pursuers = scenario.n_pursuers
+        self.dynamics = dynamics
+
+    @staticmethod
+    def observe(t: int, evader: NDArray[np.float64], pursuers: NDArray[np.float64]) -> Observation:
+        """What the players see at step ``t``: read-only copies of the positions."""
+        return Observation(t, read_only_copy(evader), read_only_copy(pursuers))
+
+    def pursuer_inputs(self, u: Any, who: str) -> NDArray[np.float64]:
+        """:func:`check_pursuer_inputs` against this game's ``U``."""
+        return check_pursuer_inputs(u, self.U, self.n_pursuers, who)
+
+    def evader_input(self, u: Any, who: str) -> NDArray[np.float64]:
+        """The evader's input, checked and projected onto ``W``."""
+        return project_input(self.W, check_evader_input(u, who))
+
+    def move(
+        self,
+        pursuers: NDArray[np.float64],
+        evader: NDArray[np.float64],
+        up: NDArray[np.float64],
+        ue: NDArray[np.float64],
+        out_pursuers: NDArray[np.float64] | None = None,
+        out_evader: NDArray[np.float64] | None = None,
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """Both sides move by their dynamics (eq. 1), simultaneously."""
+        step = self.dynamics.step
+        return step(pursuers, up, out_pursuers), step(evader, ue, out_evader)
+
+    def captured(self, pursuers: NDArray[np.float64], evader: NDArray[np.float64]) -> bool:
+        """Definition 2: the nearest pursuer within ``r_c`` (Euclidean)."""
+        d = pursuers - evader
+        return float(np.hypot(d[:, 0], d[:, 1]).min()) <= self.capture_radius
+
+    def nearest(self, pursuers: NDArray[np.float64], evader: NDArray[np.float64]) -> float:
+        """Distance from the evader to the nearest pursuer."""
+        d = pursuers - evader
+        return float(np.hypot(d[:, 0], d[:, 1]).min())
+
+    @staticmethod
+    def encirclement(
+        pursuers: NDArray[np.float64], evader: NDArray[np.float64]
+    ) -> tuple[float, bool]:
+        """``(signed hull margin, encircled)`` by Definition 1 with the closed hull."""
+        margin = float(hull_margin(pursuers, evader))
+        return margin, bool(margin >= -geom_tol(pursuers, evader))

@@ -1,0 +1,195 @@
+"""Everything computed from a trajectory: margins, outcomes, the polygon's boundary.
+
+:class:`~encircle.episode.Episode` records :func:`step_metrics`; the figures, the
+reproduction report and the experiments read the functions here and compute nothing of
+their own.
+
+The polygon and its bottom boundary
+-----------------------------------
+*The polygon* of the paper's snapshots is the hull of the guardians for an egp-tmpc
+episode (the paper connects "only these 4 pursuers") and of all pursuers otherwise
+(:func:`polygon_indices`). Its *bottom boundary* is the lower chain of that hull
+(:func:`lower_chain`); :func:`bottom_boundary_distance` is the evader's signed distance to
+it (negative below), and :func:`bottom_boundary_escape` the first step below it by more
+than the encirclement test's tolerance.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import TYPE_CHECKING
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from encircle.errors import ValidationError
+from encircle.geometry import (
+    GEOM_RTOL,
+    convex_hull,
+    geom_tol,
+    hull_margin,
+    hull_margins,
+    segment_distance,
+)
+
+if TYPE_CHECKING:
+    from encircle.episode import Episode
+
+__all__ = [
+    "step_metrics",
+    "polygon_indices",
+    "polygon_margins",
+    "lower_chain",
+    "bottom_boundary_distance",
+    "bottom_boundary_escape",
+]
+
+
+def step_metrics(
+    P: NDArray[np.float64], E: NDArray[np.float64]
+) -> tuple[NDArray[np.float64], NDArray[np.bool_], NDArray[np.float64]]:
+    """Per-step hull margin, encirclement and nearest distance, vectorised over steps.
+
+    The same values, bit for bit, as calling :func:`~encircle.geometry.hull_margin`,
+    :func:`~encircle.geometry.geom_tol` and :func:`~encircle.geometry.nearest_distance` step
+    by step, the test of :meth:`encircle.game.Game.encirclement` (the same elementwise
+    operations; maxima and minima are exact).
+    """
+    margins = hull_margins(P, E)
+    scale = np.maximum(np.abs(P).max(axis=(1, 2)), np.abs(E).max(axis=1))
+    tols = GEOM_RTOL * np.maximum(scale, 1.0)
+    d = P - E[:, None, :]
+    nearest = np.hypot(d[..., 0], d[..., 1]).min(axis=1)
+    return margins, margins >= -tols, nearest
+
+
+def polygon_indices(episode: Episode) -> NDArray[np.intp]:
+    """Pursuers whose convex hull is *the polygon* of the paper's snapshots.
+
+    Parameters
+    ----------
+    episode : Episode
+        A simulated or loaded episode.
+
+    Returns
+    -------
+    ndarray of int
+        ``episode.info["guardians"]`` when present and non-empty (an egp-tmpc episode: the
+        paper connects "only these 4 pursuers"), else all pursuers.
+
+    Raises
+    ------
+    ValidationError
+        The recorded guardians are not valid pursuer indices.
+    """
+    n = int(episode.pursuers.shape[1])
+    guardians = (episode.info or {}).get("guardians")
+    if guardians:
+        idx = np.asarray(list(guardians), dtype=np.intp).reshape(-1)
+        if np.any(idx < 0) or np.any(idx >= n):
+            raise ValidationError(
+                f"episode.info['guardians'] = {list(guardians)} is not a set of indices of "
+                f"the {n} pursuers"
+            )
+        return idx
+    return np.arange(n, dtype=np.intp)
+
+
+def lower_chain(points: ArrayLike) -> NDArray[np.float64]:
+    """Vertices of the lower chain of the convex hull of ``points``, left to right.
+
+    The lower chain is made of the hull edges whose outward normal has a negative ``y``
+    component (in counter-clockwise order, the edges with ``dx > 0``). A hull that is a
+    non-vertical segment is its own lower chain.
+
+    Parameters
+    ----------
+    points : array_like, shape (N, 2)
+
+    Returns
+    -------
+    ndarray, shape (K, 2)
+        ``K >= 2`` vertices with strictly increasing ``x``, or ``K = 0`` when the hull has
+        no non-vertical edge (a single point, or points on one vertical line).
+    """
+    hull = convex_hull(points)
+    n = hull.shape[0]
+    if n < 2:
+        return np.zeros((0, 2))
+    if n == 2:  # convex_hull sorts a segment's two ends by (x, y)
+        return hull.copy() if hull[1, 0] > hull[0, 0] else np.zeros((0, 2))
+    nxt = np.roll(hull, -1, axis=0)
+    down = np.flatnonzero(nxt[:, 0] > hull[:, 0])
+    # the edges with dx > 0 of a convex polygon form one run; order it left to right
+    starts = hull[down]
+    order = np.argsort(starts[:, 0], kind="stable")
+    chain = np.vstack([starts[order], nxt[down][order][-1:]])
+    return np.asarray(chain, dtype=float)
+
+
+def _signed_bottom_distance(points: NDArray[np.float64], q: NDArray[np.float64]) -> float:
+    chain = lower_chain(points)
+    if chain.shape[0] < 2:
+        return math.nan
+    dist = min(segment_distance(q, chain[k], chain[k + 1]) for k in range(chain.shape[0] - 1))
+    # l(x) on the chain's x range, extended along the first and last edges beyond it
+    k = int(np.clip(np.searchsorted(chain[:, 0], q[0]) - 1, 0, chain.shape[0] - 2))
+    a, b = chain[k], chain[k + 1]
+    level = a[1] + (b[1] - a[1]) * (q[0] - a[0]) / (b[0] - a[0])
+    return dist if q[1] >= level else -dist
+
+
+def bottom_boundary_distance(episode: Episode) -> NDArray[np.float64]:
+    """Signed distance from the evader to the polygon's bottom boundary, per step.
+
+    The polygon is the hull of :func:`polygon_indices`; its bottom boundary its
+    :func:`lower_chain` (see the module docstring for the definition and the sign).
+
+    Parameters
+    ----------
+    episode : Episode
+        A simulated or loaded episode.
+
+    Returns
+    -------
+    ndarray, shape (T+1,)
+        Positive while the evader is on or above the bottom boundary, negative once it is
+        below (escaped through it); NaN where the polygon has no non-vertical edge.
+    """
+    idx = polygon_indices(episode)
+    P = np.asarray(episode.pursuers, dtype=float)[:, idx, :]
+    E = np.asarray(episode.evader, dtype=float)
+    return np.array([_signed_bottom_distance(P[t], E[t]) for t in range(E.shape[0])])
+
+
+def bottom_boundary_escape(episode: Episode) -> int | None:
+    """First step at which the evader is below the polygon's bottom boundary.
+
+    "Below" is by more than the tolerance of the encirclement test
+    (:func:`~encircle.geometry.geom_tol` of the configuration), so an evader held exactly
+    on the boundary, as the tube MPC may do, has not escaped.
+
+    Parameters
+    ----------
+    episode : Episode
+        A simulated or loaded episode.
+
+    Returns
+    -------
+    int or None
+        The step, or None if the evader never went below.
+    """
+    b = bottom_boundary_distance(episode)
+    P = np.asarray(episode.pursuers, dtype=float)
+    E = np.asarray(episode.evader, dtype=float)
+    tols = np.array([geom_tol(P[t], E[t]) for t in range(E.shape[0])])
+    below = np.flatnonzero(b < -tols)
+    return int(below[0]) if below.size else None
+
+
+def polygon_margins(episode: Episode) -> NDArray[np.float64]:
+    """Signed distance from the evader to the boundary of the polygon, per step."""
+    idx = polygon_indices(episode)
+    P = np.asarray(episode.pursuers, dtype=float)
+    E = np.asarray(episode.evader, dtype=float)
+    return np.array([hull_margin(P[t, idx], E[t]) for t in range(E.shape[0])])
