@@ -5,6 +5,7 @@ site_description: >-
 docs_dir: docs
 site_dir: site
 strict: true
+# the site works offline and from file:// (no CDN: KaTeX and Pygments' CSS are vendored)
 validation:
   omitted_files: warn
   absolute_links: warn
@@ -13,16 +14,36 @@ validation:
 theme:
   name: readthedocs
   navigation_depth: 3
+  # the theme would load highlight.js from a CDN: code is highlighted at build time by
+  # Pygments instead (pymdownx.highlight, css/pygments.css), so the site works offline
+  highlightjs: false
 exclude_docs: |
   hooks/
+  *.py
 hooks:
   - docs/hooks/cli_reference.py
+  - docs/hooks/api_pages.py
+  - docs/hooks/import_rules.py
 markdown_extensions:
   - toc:
       permalink: true
   - admonition
   - tables
-  - fenced_code
+  - pymdownx.highlight:
+      use_pygments: true
+  - pymdownx.superfences
+  - attr_list
+  - md_in_html
+  # $...$ and $$...$$ become <span|div class="arithmatex">; js/math.js typesets them
+  - pymdownx.arithmatex:
+      generic: true
+extra_css:
+  - css/katex/katex.min.css
+  - css/pygments.css
+  - css/extra.css
+extra_javascript:
+  - js/katex/katex.min.js
+  - js/math.js
 plugins:
   - search
   - mkdocstrings:
@@ -31,6 +52,9 @@ plugins:
         python:
           paths: [src]
           options:
+            extensions:
+              # reST roles, math, tables, literal blocks and #: comments -> Markdown
+              - docs/griffe_sphinx_roles.py:SphinxRoles
             docstring_style: numpy
             docstring_section_style: table
             show_source: false
@@ -48,18 +72,49 @@ nav:
   - Home: index.md
   - Quickstart: quickstart.md
   - Concepts: concepts.md
+  - Architecture: architecture.md
   - Extending: extending.md
   - Command line: cli.md
   - Environments: environments.md
+  - Episode viewer: viewer.md
   - Reproduction: reproduction.md
   - Experiments: experiments.md
   - Verification: verification.md
   - API reference:
       - Overview: api.md
-      - Game and geometry: api/core.md
-      - Partition and tube MPC: api/partition-tube.md
+      - Core (scenario, sets, geometry): api/core.md
+      - Errors: api/errors.md
+      - Dynamics: api/dynamics.md
+      - Partition (EGP): api/partition.md
+      - Tube MPC:
+          - encircle.tube: api/tube/index.md
+          - sets: api/tube/sets.md
+          - qp: api/tube/qp.md
+          - solvers: api/tube/solvers.md
+          - explicit: api/tube/explicit.md
+          - controller: api/tube/controller.md
+          - batch: api/tube/batch.md
+          - double integrator: api/tube/double-integrator.md
+      - Game, simulation, episodes, metrics: api/game.md
       - Strategies: api/strategies.md
       - Evaders: api/evaders.md
-      - Simulation: api/simulate.md
+      - Several evaders: api/assignment.md
+      - Conformance checks: api/testing.md
+      - Capture-time lower bound: api/capture-bound.md
+      - Verification:
+          - encircle.verify: api/verify/index.md
+          - falsifier: api/verify/falsifier.md
+          - bounds: api/verify/bounds.md
+          - campaign: api/verify/campaign.md
+      - Experiments:
+          - encircle.experiments: api/experiments/index.md
+          - plan: api/experiments/plan.md
+          - families: api/experiments/families.md
+          - executors: api/experiments/executors.md
+          - store: api/experiments/store.md
+          - analysis: api/experiments/analysis.md
+          - commands: api/experiments/commands.md
+      - Plots, figures, animations, viewer: api/viz.md
+      - Export (MCAP, Rerun): api/export.md
       - Environments: api/envs.md
-      - Plots: api/viz.md
+      - Command line and progress: api/cli.md

@@ -34,7 +34,7 @@ def test_run_paper_writes_episode_and_png(
     assert "captured at step" in out
     assert "encirclement kept" in out
     assert re.search(r"median [\d.]+ µs, p99 [\d.]+ µs", out)
-    assert "EGP: start" in out and "guardians" in out and "chasers" in out
+    assert "partition (centred EGP): start" in out and "guardians" in out and "chasers" in out
     npz = tmp_path / "paper-egp-tmpc-widest-gap-seed0.npz"
     png = npz.with_suffix(".png")
     assert f"wrote {npz}" in out and f"wrote {png}" in out

@@ -767,8 +767,8 @@ def _run_cli(argv: list[str], where: Path) -> tuple[int, str, str]:
     cwd = os.getcwd()
     mods = tuple(encircle.cli.COMMAND_MODULES)
     with pytest.MonkeyPatch.context() as mp:
-        if "encircle.verify_commands" not in mods:
-            mp.setattr(encircle.cli, "COMMAND_MODULES", (*mods, "encircle.verify_commands"))
+        if "encircle.cli.verify" not in mods:
+            mp.setattr(encircle.cli, "COMMAND_MODULES", (*mods, "encircle.cli.verify"))
         os.chdir(where)
         try:
             with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):

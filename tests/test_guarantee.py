@@ -12,6 +12,7 @@ import daqp
 import numpy as np
 import pytest
 
+import encircle.tube.controller
 import encircle.tube.solvers.daqp_
 from encircle import EVADERS, Scenario, ValidationError, hull_margin, simulate
 from encircle.observation import Observation
@@ -262,7 +263,8 @@ class InjectingEGP(EGPTubeMPC):
         from_step: int = 1,
         seed: int = 0,
     ) -> None:
-        super().__init__(tube)
+        # the paper's formulation and partition: the tubes are rebuilt from the EGP below
+        super().__init__(tube, formulation="paper", partition="paper")
         self.injector, self.max_laws = injector, max_laws
         self.builtin_rate, self.from_step = builtin_rate, from_step
         self.rng = np.random.default_rng(seed)
@@ -327,6 +329,8 @@ def test_injected_solver_failures_keep_encirclement(
     """A third of the guardians' solves (from step 1 on) fail; encirclement is kept."""
     injector = FaultInjector(kind, seed=11, rate=0.3)
     monkeypatch.setattr(encircle.tube.solvers.daqp_, "daqp", injector)
+    # no second backend: every injected failure must reach the recursively feasible plan
+    monkeypatch.setattr(encircle.tube.controller, "FALLBACK_SOLVER", None)
     total = 0
     for j, s in enumerate(_starts(norm, 3, seed=20)):
         for ev in ("widest-gap", "random"):
@@ -339,6 +343,29 @@ def test_injected_solver_failures_keep_encirclement(
             _assert_guardians_in_sectors(ep)
             total += hit
     assert total > 20  # the failures really happened
+
+
+@pytest.mark.parametrize("norm", ["inf", "2"])
+def test_the_second_backend_answers_every_injected_misfire(
+    norm: str, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """With HiGHS behind DAQP, DAQP's failures are rescued and counted apart from fallbacks.
+
+    Every injected DAQP failure is either rescued by HiGHS or (when HiGHS also fails: its
+    "solve error" status on a few of these QPs) a counted fallback; nothing is lost.
+    """
+    injector = FaultInjector("error-status", seed=13, rate=0.3)
+    monkeypatch.setattr(encircle.tube.solvers.daqp_, "daqp", injector)
+    total = 0
+    for j, s in enumerate(_starts(norm, 2, seed=21)):
+        before = injector.injected
+        ep = simulate(s, InjectingEGP(s.tube, injector), "random", seed=j)
+        hit = injector.injected - before
+        assert ep.solver_failures + ep.rescued == hit, (ep.solver_failures, ep.rescued, hit)
+        assert ep.rescued >= 0.8 * hit
+        assert ep.encirclement_kept
+        total += hit
+    assert total > 5
 
 
 @pytest.mark.parametrize("norm", ["inf", "2"])
@@ -359,6 +386,7 @@ def test_falsifier_against_a_failing_solver(monkeypatch: pytest.MonkeyPatch) -> 
     """The falsifier finds nothing against egp-tmpc whose solver errors half the time."""
     injector = FaultInjector("error-status", seed=5, rate=0.5)
     monkeypatch.setattr(encircle.tube.solvers.daqp_, "daqp", injector)
+    monkeypatch.setattr(encircle.tube.controller, "FALLBACK_SOLVER", None)
     s = Scenario.paper()
     r = falsify(s, lambda: InjectingEGP(s.tube, injector), budget=12, seed_evaders=("widest-gap",))
     assert r.solver_failures > 50
@@ -395,6 +423,7 @@ def test_solver_failure_at_the_first_step_keeps_encirclement(
         else:
             injector = FaultInjector("error-status", seed=j, rate=1.0)
             monkeypatch.setattr(encircle.tube.solvers.daqp_, "daqp", injector)
+            monkeypatch.setattr(encircle.tube.controller, "FALLBACK_SOLVER", None)
             strat = InjectingEGP(s.tube, injector, from_step=0)
         strat.from_step = 0
         ep = simulate(s, strat, "widest-gap", seed=0, max_steps=10)

@@ -308,3 +308,50 @@ def test_find_egp_bad_input(kwargs: dict, match: str) -> None:
     extra = {"margin": args.pop("margin")} if "margin" in args else {}
     with pytest.raises(ValidationError, match=match):
         find_egp(args["pursuers"], args["evader"], args["sectors"], **extra)
+
+
+# -- the centred partition (an LP), against a brute-force grid -------------------------------
+
+
+def _clearance_grid(alpha: np.ndarray, steps: int) -> float:
+    """Best clearance over a grid of boundary angles (M = 4), checking Theorem 1."""
+    import itertools
+
+    M = alpha.size
+    prev = np.concatenate([[alpha[-1] - 2 * math.pi], alpha[:-1]])
+    grids = [np.linspace(prev[m], alpha[m], steps) for m in range(M)]
+    best = -1.0
+    for phi in itertools.product(*grids):
+        phi = np.array(phi)
+        widths = np.diff(np.concatenate([phi, [phi[0] + 2 * math.pi]]))
+        if np.any(widths + np.roll(widths, -1) > math.pi + 1e-12):
+            continue
+        c = min(float(np.min(phi - prev)), float(np.min(alpha - phi)))
+        best = max(best, c)
+    return best
+
+
+def test_centred_partition_is_optimal_against_a_grid() -> None:
+    from encircle.partition import centred_partition
+
+    rng = np.random.default_rng(5)
+    done = 0
+    while done < 12:
+        alpha = np.sort(rng.uniform(0, 2 * math.pi, size=4))
+        gaps = np.diff(np.concatenate([alpha, [alpha[0] + 2 * math.pi]]))
+        if gaps.max() >= math.pi - 0.05:
+            continue
+        part = centred_partition(alpha)
+        assert theorem1_holds(part.widths)
+        # every guardian in its own sector, with the LP's clearance
+        bounds = part.start + np.concatenate([[0.0], np.cumsum(part.widths)[:-1]])
+        ahead = np.mod(alpha - bounds, 2 * math.pi)
+        assert np.all(ahead < part.widths)
+        c_lp = float(min(ahead.min(), (part.widths - ahead).min()))
+        steps = 31
+        c_grid = _clearance_grid(alpha, steps)
+        spacing = float(np.max(np.concatenate([alpha, [alpha[0] + 2 * math.pi]])[1:] - alpha))
+        assert c_lp >= c_grid - 1e-9  # no grid point beats the LP
+        if c_grid >= 0:  # and where the grid has a feasible point, it comes close
+            assert c_lp <= c_grid + spacing / (steps - 1) + 1e-9
+        done += 1

@@ -237,14 +237,19 @@ class _RaisingModel:
         raise RuntimeError("solver crashed")
 
 
-def test_solver_exception_is_a_counted_failure_with_fallback() -> None:
+def test_solver_exception_is_a_counted_failure_with_fallback(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    import encircle.tube.controller
+
+    monkeypatch.setattr(encircle.tube.controller, "FALLBACK_SOLVER", None)  # DAQP alone
     lim = limits(1.1, 1.0, "2")
     A = sector(0.3, math.pi / 2)
     tube = SectorTube(A, lim, TubeSettings(), max_laws=0)
     x = np.array([5.0, 40.0])
     tube.reset(x)
     x = x + tube.control(x).u + np.array([0.6, 0.6])
-    tube._backend._model = _RaisingModel()  # type: ignore[attr-defined]
+    tube._backend.inner._model = _RaisingModel()  # type: ignore[attr-defined]
     step = tube.control(x)
     assert step.source == "shifted" and step.failed and tube.failures == 1
     assert lim.pursuer.contains(step.u)

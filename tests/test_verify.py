@@ -335,7 +335,7 @@ def test_lemma3_ingredients_along_episodes(norm: str) -> None:
         s = sample_encircled_start(rng, norm=norm, n_pursuers=4, max_steps=25)
         s = s.with_(pursuers=s.evader + 0.25 * (s.pursuers - s.evader))  # closer: faster
         try:
-            ep = simulate(s, "egp-tmpc", ("widest-gap", "random")[j], seed=j)
+            ep = simulate(s, "egp-tmpc-paper", ("widest-gap", "random")[j], seed=j)
         except ValidationError:
             continue
         assert ep.solver_failures == 0

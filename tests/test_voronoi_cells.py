@@ -347,3 +347,77 @@ def test_exact_bounded_cell_matches_scipy_without_mirrors():
         )
         checked += 1
     assert checked >= 5
+
+
+def _exact_cell(e, P, b):
+    """The clipped cell in rational arithmetic (brute force, independent of the clipping):
+    every pairwise intersection of the constraint lines kept if it satisfies all of them
+    exactly, then their convex hull (exact monotone chain)."""
+    from fractions import Fraction
+
+    ex, ey = Fraction(float(e[0])), Fraction(float(e[1]))
+    fb = Fraction(float(b))
+    lines = []  # a x + c y <= r
+    for px_, py_ in P:
+        px, py = Fraction(float(px_)), Fraction(float(py_))
+        if (px, py) != (ex, ey):
+            lines.append((px - ex, py - ey, (px * px + py * py - ex * ex - ey * ey) / 2))
+    one, zero = Fraction(1), Fraction(0)
+    lines += [(one, zero, ex + fb), (-one, zero, fb - ex), (zero, one, ey + fb)]
+    lines += [(zero, -one, fb - ey)]
+    pts = set()
+    for i, (a1, c1, r1) in enumerate(lines):
+        for a2, c2, r2 in lines[i + 1 :]:
+            det = a1 * c2 - a2 * c1
+            if det != 0:
+                x, y = (r1 * c2 - r2 * c1) / det, (a1 * r2 - a2 * r1) / det
+                if all(a * x + c * y <= r for a, c, r in lines):
+                    pts.add((x, y))
+    pts = sorted(pts)
+
+    def cross(o, p, q):
+        return (p[0] - o[0]) * (q[1] - o[1]) - (p[1] - o[1]) * (q[0] - o[0])
+
+    hull = []
+    for chain in (pts, pts[::-1]):
+        part = []
+        for p in chain:
+            while len(part) >= 2 and cross(part[-2], part[-1], p) <= 0:
+                part.pop()
+            part.append(p)
+        hull += part[:-1]
+    return np.array([[float(x), float(y)] for x, y in hull])
+
+
+def _to_boundary(points: np.ndarray, poly: np.ndarray) -> float:
+    a, b = poly, np.roll(poly, -1, axis=0)
+    ab = b - a
+    worst = 0.0
+    for p in points:
+        t = np.clip(np.einsum("ij,ij->i", p - a, ab) / np.einsum("ij,ij->i", ab, ab), 0, 1)
+        worst = max(worst, float(np.hypot(*(a + t[:, None] * ab - p).T).min()))
+    return worst
+
+
+def test_matches_the_exact_rational_cell():
+    rng = np.random.default_rng(7)
+    scenes = []
+    for n in (5, 10, 20):
+        for outside in (False, True):
+            e = rng.uniform(-50, 50, 2)
+            ang = rng.uniform(0, 0.8 * np.pi if outside else 2 * np.pi, n)
+            r = rng.uniform(20, 140, n)
+            scenes.append((e, e + np.column_stack([r * np.cos(ang), r * np.sin(ang)]), 150.0))
+    for _ in range(12):  # lattices: coincident, collinear, cocircular, on the evader
+        P = rng.integers(-3, 4, size=(int(rng.integers(1, 8)), 2)).astype(float)
+        scenes.append((rng.integers(-3, 4, size=2).astype(float), P, 4.0))
+    for e, P, b in scenes:
+        cell = evader_cell(e, P, b)
+        ref = _exact_cell(e, P, b)
+        scale = max(1.0, b, float(np.abs(P - e).max()))
+        err = max(_to_boundary(ref, cell.vertices), _to_boundary(cell.vertices, ref))
+        assert err <= 1e-14 * scale
+        ref_area = 0.5 * abs(
+            float(np.sum(ref[:, 0] * np.roll(ref[:, 1], -1) - np.roll(ref[:, 0], -1) * ref[:, 1]))
+        )
+        assert cell.area == pytest.approx(ref_area, rel=1e-12)

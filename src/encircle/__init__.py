@@ -13,6 +13,7 @@ Quick start::
     print(ep.summary())
 """
 
+from encircle.capture_bound import CaptureTimeBound, capture_time_bound
 from encircle.episode import Episode, load_episode
 from encircle.errors import (
     EncircleError,
@@ -43,6 +44,7 @@ __all__ = [
     "EVADERS",
     "STRATEGIES",
     "AnglePartition",
+    "CaptureTimeBound",
     "EncircleError",
     "Episode",
     "EpisodeFormatError",
@@ -62,6 +64,7 @@ __all__ = [
     "UsageError",
     "ValidationError",
     "__version__",
+    "capture_time_bound",
     "find_egp",
     "hull_margin",
     "is_captured",

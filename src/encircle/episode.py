@@ -71,7 +71,9 @@ class Episode:
     capture_step : int or None
         First ``t`` with the capture condition, or None.
     solver_failures : int
-        Steps on which a QP failed and a fallback was used.
+        True fallbacks: steps on which no backend solved a guardian's QP and the
+        recursively feasible plan (shifted or held) was used. Designed holds and solves the
+        second backend rescued are in ``info`` (:attr:`holds`, :attr:`rescued`).
     info : dict
         Strategy facts (for egp-tmpc: the EGP, guardians, chasers).
     """
@@ -115,6 +117,33 @@ class Episode:
         """Smallest hull margin over the episode."""
         return float(self.hull_margin.min())
 
+    @property
+    def margin_achieved(self) -> float:
+        """Smallest hull margin from ``t = 0`` up to capture (or the end): what was kept."""
+        end = self.capture_step if self.capture_step is not None else self.steps
+        return float(self.hull_margin[: end + 1].min())
+
+    @property
+    def margin_kept(self) -> bool:
+        """The scenario's ``encirclement_margin`` held at every step up to capture.
+
+        Compared with no tolerance: ``hull_margin >= encirclement_margin`` exactly (the
+        tube's own margin ``eps`` is far below any margin a user asks for). With the default
+        margin 0 this is the closed hull of Definition 1 without the rounding tolerance of
+        :attr:`encirclement_kept`.
+        """
+        return self.margin_achieved >= self.scenario.encirclement_margin
+
+    @property
+    def holds(self) -> int:
+        """Designed holds of the tube (hold mode: the plan kept on purpose)."""
+        return int(self.info.get("holds", 0))
+
+    @property
+    def rescued(self) -> int:
+        """Solves the primary QP backend missed and the second backend answered."""
+        return int(self.info.get("rescued", 0))
+
     def summary(self) -> str:
         """A few human-readable lines."""
         ct = self.compute_time
@@ -127,11 +156,16 @@ class Episode:
         )
         fv = self.first_violation
         enc = "encirclement kept" if self.encirclement_kept else f"encirclement lost at step {fv}"
+        delta = self.scenario.encirclement_margin
+        if delta > 0:
+            enc += f" (margin {self.margin_achieved:.4g} vs required {delta:g}: "
+            enc += "kept)" if self.margin_kept else "VIOLATED)"
         return (
             f"{self.scenario.name}: {self.strategy} vs {self.evader_policy} (seed {self.seed}): "
             f"{cap}; {enc}; min hull margin {self.min_hull_margin:.4g}; "
             f"controller time per step median {med:.1f} us, p99 {p99:.1f} us; "
-            f"solver failures {self.solver_failures}"
+            f"solver: {self.solver_failures} fallbacks, {self.rescued} rescued by the "
+            f"second backend, {self.holds} designed holds"
         )
 
     # -- persistence --------------------------------------------------------------------
@@ -163,6 +197,17 @@ class Episode:
         with p.open("wb") as fh:
             np.savez_compressed(fh, meta=np.array(json.dumps(self._meta())), **arrays)
         return p
+
+    def to_html(self, path: str | Path | None = None, *, title: str | None = None) -> str:
+        """The interactive viewer of this episode (:mod:`encircle.viz.viewer`) as HTML text.
+
+        With ``path``, the page is also written there.
+        """
+        from encircle.viz.viewer import episode_html, write_viewer
+
+        if path is not None:
+            write_viewer(self, Path(path), title=title)
+        return episode_html(self, title=title)
 
     @classmethod
     def load(cls, path: str | Path) -> Episode:

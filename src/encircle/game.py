@@ -17,6 +17,11 @@ The rules
   (so a user callable may return a direction of any length).
 * **State update** by the agents' :class:`~encircle.dynamics.Dynamics` (eq. 1 for the
   paper's single integrators).
+* **Noise** (:class:`Noise`, when the scenario bounds it): the pursuers' strategy sees
+  every position with an error of at most ``position_noise`` (in the scenario's norm; the
+  evader sees the truth), and each pursuer's applied input is its command plus an error of
+  at most ``input_noise``; the commanded input is checked against ``U``, the applied one
+  moves the pursuer and is recorded.
 * **Capture** (Definition 2): some pursuer within ``r_c`` (Euclidean) of the evader.
 * **Encirclement** (Definition 1): the evader in the closed convex hull of the pursuers,
   judged with the signed hull margin and the tolerance
@@ -40,6 +45,7 @@ from encircle.sets import CONTAINS_RTOL, InputSet
 
 __all__ = [
     "Game",
+    "Noise",
     "check_pursuer_inputs",
     "check_evader_input",
     "project_input",
@@ -174,3 +180,69 @@ class Game:
         """``(signed hull margin, encircled)`` by Definition 1 with the closed hull."""
         margin = float(hull_margin(pursuers, evader))
         return margin, bool(margin >= -geom_tol(pursuers, evader))
+
+
+def _ball_uniform(
+    rng: np.random.Generator, radius: float, norm: str, n: int
+) -> NDArray[np.float64]:
+    """``n`` points uniform in the ball of ``radius`` (box for "inf", disk for "2")."""
+    if norm == "inf":
+        out: NDArray[np.float64] = rng.uniform(-radius, radius, size=(n, 2))
+        return out
+    r = radius * np.sqrt(rng.uniform(size=n))
+    phi = rng.uniform(0.0, 2.0 * np.pi, size=n)
+    return np.column_stack([r * np.cos(phi), r * np.sin(phi)])
+
+
+def _extreme_toward(v: NDArray[np.float64], radius: float, norm: str) -> NDArray[np.float64]:
+    """The point of the ball's boundary in the direction of each row of ``v`` (0 for 0)."""
+    n = np.abs(v).max(axis=-1) if norm == "inf" else np.hypot(v[..., 0], v[..., 1])
+    safe = np.where(n > 0, n, 1.0)
+    out: NDArray[np.float64] = np.where((n > 0)[..., None], v * (radius / safe)[..., None], 0.0)
+    return out
+
+
+class Noise:
+    """Bounded sensing and actuation noise of a scenario, drawn from one generator.
+
+    ``"uniform"``: uniform in the bound. ``"adversarial"``: the extreme point of the bound
+    that hurts most in a stated sense: every observed pursuer shifted toward the evader
+    and the observed evader away from the pursuers' centroid (the team believes itself
+    closer and the evader farther out than they are), and every applied input against its
+    command (the pursuers are slower than they plan).
+    """
+
+    def __init__(self, scenario: Scenario, rng: np.random.Generator) -> None:
+        self.position = float(scenario.position_noise)
+        self.input = float(scenario.input_noise)
+        self.norm = scenario.norm
+        self.adversarial = scenario.noise == "adversarial"
+        self.rng = rng
+
+    @property
+    def active(self) -> bool:
+        """Whether there is any noise to draw."""
+        return self.position > 0 or self.input > 0
+
+    def observe(
+        self, evader: NDArray[np.float64], pursuers: NDArray[np.float64]
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """The positions as the pursuers observe them: ``(evader, pursuers)``."""
+        if self.position == 0:
+            return evader, pursuers
+        nu = self.position
+        if self.adversarial:
+            dp = _extreme_toward(evader - pursuers, nu, self.norm)
+            de = _extreme_toward((evader - pursuers.mean(axis=0))[None, :], nu, self.norm)[0]
+        else:
+            d = _ball_uniform(self.rng, nu, self.norm, pursuers.shape[0] + 1)
+            dp, de = d[1:], d[0]
+        return evader + de, pursuers + dp
+
+    def apply(self, up: NDArray[np.float64]) -> NDArray[np.float64]:
+        """The applied inputs: the commands plus their errors."""
+        if self.input == 0:
+            return up
+        if self.adversarial:
+            return up - _extreme_toward(up, self.input, self.norm)
+        return up + _ball_uniform(self.rng, self.input, self.norm, up.shape[0])

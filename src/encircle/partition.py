@@ -72,6 +72,7 @@ from encircle.geometry import TWO_PI, angles, geom_tol, wrap_angle
 
 __all__ = [
     "ANGLE_MARGIN",
+    "centred_partition",
     "AnglePartition",
     "EGP",
     "theorem1_holds",
@@ -511,3 +512,81 @@ def find_egp(
     ordered[sec] = chosen
     part = res.partition
     return EGP(True, part.start, part.widths, ordered, e, "", part)
+
+
+def centred_partition(
+    guardian_angles: ArrayLike, *, margin: float = ANGLE_MARGIN
+) -> AnglePartition:
+    """The EGP for these guardians whose guardians are farthest (in angle) from every ray.
+
+    The paper's QP, eq. (ERPQP), pulls the start ray toward angle 0 (its ``theta_bar^2``
+    term) and can leave a guardian ``margin`` from a ray; a guardian on a ray must spend
+    its tube's room keeping out of the neighbouring sector. This LP keeps one guardian per
+    sector and Theorem 1, and maximises the smallest angular clearance ``c`` between a
+    guardian and its sector's rays:
+
+        max c  s.t.  alpha_{m-1} + c <= phi_m <= alpha_m - c,
+                     phi_{m+2} - phi_m <= pi  (theta_m + theta_{m+1} <= pi), cyclically,
+
+    over the boundary angles ``phi_m`` (sector ``m`` is ``[phi_m, phi_{m+1})`` and holds
+    ``alpha_m``, with ``phi_M = phi_0 + 2 pi``), solved with HiGHS
+    (:func:`scipy.optimize.linprog`), deterministic.
+
+    Parameters
+    ----------
+    guardian_angles : array_like, shape (M,)
+        The guardians' angles around the evader, ``M >= 4``, sorted increasingly in
+        ``[alpha_0, alpha_0 + 2 pi)``; sector ``m`` will hold ``alpha_m``.
+    margin : float
+        Smallest clearance accepted (the strict inequalities of eq. (ERPQP)).
+
+    Returns
+    -------
+    AnglePartition
+
+    Raises
+    ------
+    NoEGPError
+        The guardians admit no EGP with clearance ``margin`` (a gap wider than pi).
+    """
+    from scipy.optimize import linprog
+
+    a = np.asarray(guardian_angles, dtype=float).reshape(-1)
+    M = a.size
+    if M < 4 or not np.all(np.isfinite(a)) or np.any(np.diff(a) <= 0) or a[-1] - a[0] >= TWO_PI:
+        raise ValidationError(
+            f"guardian_angles must be >= 4 increasing angles within one turn, got {a.tolist()}"
+        )
+    prev = np.concatenate([[a[-1] - TWO_PI], a[:-1]])  # alpha_{m-1}
+    # variables: phi_0..phi_{M-1}, c ; minimise -c
+    n = M + 1
+    rows: list[NDArray[np.float64]] = []
+    rhs: list[float] = []
+    for m in range(M):
+        r = np.zeros(n)
+        r[m], r[M] = -1.0, 1.0  # alpha_{m-1} + c - phi_m <= 0
+        rows.append(r)
+        rhs.append(-float(prev[m]))
+        r = np.zeros(n)
+        r[m], r[M] = 1.0, 1.0  # phi_m + c <= alpha_m
+        rows.append(r)
+        rhs.append(float(a[m]))
+        r = np.zeros(n)  # phi_{m+2} - phi_m <= pi (with the wrap-around of 2 pi)
+        j = m + 2
+        r[j % M] += 1.0
+        r[m] -= 1.0
+        rows.append(r)
+        rhs.append(math.pi - TWO_PI * (j // M))
+    cost = np.zeros(n)
+    cost[M] = -1.0
+    bounds = [(None, None)] * M + [(0.0, math.pi)]
+    res = linprog(cost, A_ub=np.array(rows), b_ub=np.array(rhs), bounds=bounds, method="highs")
+    if res.status != 0 or res.x is None or -res.fun < margin:
+        raise NoEGPError(
+            f"the guardians at {np.degrees(a).round(3).tolist()} degrees admit no EGP with "
+            f"clearance {margin} rad"
+        )
+    phi = np.asarray(res.x[:M], dtype=float)
+    widths = np.diff(np.concatenate([phi, [phi[0] + TWO_PI]]))
+    widths = widths * (TWO_PI / widths.sum())  # remove the LP's rounding of the sum
+    return AnglePartition(float(phi[0]), widths)

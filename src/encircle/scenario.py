@@ -48,7 +48,14 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover - exercised on Python 3.10 only
     import tomli as tomllib
 
-__all__ = ["TubeSettings", "Scenario", "Limits", "load_scenario", "builtin_scenarios"]
+__all__ = [
+    "TubeSettings",
+    "Scenario",
+    "Limits",
+    "NOISE_MODES",
+    "load_scenario",
+    "builtin_scenarios",
+]
 
 #: The horizon K of eq. (TMPCOp). The paper does not state it; K = 10 is long enough for
 #: the nominal trajectory to reach the tightened sector's apex region from a pursuer within
@@ -124,11 +131,21 @@ class Limits:
         The evader's input set ``W`` of eq. (2).
     capture_radius : float
         ``r_c`` of Definition 2.
+    encirclement_margin : float
+        ``delta``: the Euclidean distance from the evader to the boundary of the pursuers'
+        hull that a guaranteeing strategy must keep (0: the closed hull of Definition 1).
+    position_noise : float
+        Bound, in the scenario's norm, on the error of every position the pursuers observe.
+    input_noise : float
+        Bound, in the scenario's norm, on the additive error of each pursuer's applied input.
     """
 
     pursuer: InputSet
     evader: InputSet
     capture_radius: float
+    encirclement_margin: float = 0.0
+    position_noise: float = 0.0
+    input_noise: float = 0.0
 
     @property
     def norm(self) -> Norm:
@@ -145,8 +162,17 @@ _TOP_FIELDS = (
     "capture_radius",
     "norm",
     "max_steps",
+    "encirclement_margin",
+    "position_noise",
+    "input_noise",
+    "noise",
     "tube",
 )
+
+#: How :func:`encircle.simulate` draws the noise of a scenario with noise bounds:
+#: ``"uniform"`` in the bound, or ``"adversarial"``, the extreme point that hurts most (the
+#: observed pursuers shifted toward the evader, each applied input against its command).
+NOISE_MODES: tuple[str, ...] = ("uniform", "adversarial")
 
 
 @dataclass(frozen=True, eq=False)
@@ -167,6 +193,14 @@ class Scenario:
         Norm of both input sets.
     max_steps : int
         Step limit of a simulation (>= 1).
+    encirclement_margin : float
+        ``delta >= 0``, a distance: the evader must stay at least this far inside the
+        pursuers' hull (0: the closed hull of Definition 1). Guaranteed by egp-tmpc.
+    position_noise, input_noise : float
+        Bounds (>= 0, in the scenario's norm) on the error of every position the pursuers
+        observe and on the additive error of each pursuer's applied input (0: none).
+    noise : {"uniform", "adversarial"}
+        How the simulator draws that noise (:data:`NOISE_MODES`).
     tube : TubeSettings
         Settings of eq. (TMPCOp).
     name : str
@@ -182,6 +216,10 @@ class Scenario:
     max_steps: int = 1000
     tube: TubeSettings = field(default_factory=TubeSettings)
     name: str = "custom"
+    encirclement_margin: float = 0.0
+    position_noise: float = 0.0
+    input_noise: float = 0.0
+    noise: str = "uniform"
 
     def __post_init__(self) -> None:
         err = ScenarioError
@@ -195,6 +233,10 @@ class Scenario:
             raise ScenarioError(f"norm must be one of {NORMS}, got {self.norm!r}")
         steps = as_int(self.max_steps, "max_steps", minimum=1, maximum=10_000_000, error=err)
         set_(self, "max_steps", steps)
+        for key in ("encirclement_margin", "position_noise", "input_noise"):
+            set_(self, key, as_nonnegative(getattr(self, key), key, error=err))
+        if self.noise not in NOISE_MODES:
+            raise ScenarioError(f"noise must be one of {NOISE_MODES}, got {self.noise!r}")
         tube: Any = self.tube
         if isinstance(tube, dict):
             set_(self, "tube", _tube_from_dict(tube))
@@ -216,7 +258,20 @@ class Scenario:
             pursuer=InputSet(self.pursuer_speed, self.norm),
             evader=InputSet(self.evader_speed, self.norm),
             capture_radius=self.capture_radius,
+            encirclement_margin=self.encirclement_margin,
+            position_noise=self.position_noise,
+            input_noise=self.input_noise,
         )
+
+    def strategy_options(self, strategy: str) -> dict[str, Any]:
+        """Options this scenario (file) gives for the strategy registered as ``strategy``.
+
+        The ``[tube]`` table is the option ``tube`` of the tube-MPC strategies
+        (``egp-tmpc``, ``egp-tmpc-paper``); other strategies get none.
+        """
+        if strategy in ("egp-tmpc", "egp-tmpc-paper"):
+            return {"tube": self.tube}
+        return {}
 
     def with_(self, **changes: Any) -> Scenario:
         """A copy with some fields changed (validated again)."""
@@ -255,6 +310,11 @@ class Scenario:
             "capture_radius": self.capture_radius,
             "norm": self.norm,
             "max_steps": self.max_steps,
+            **{
+                k: getattr(self, k)
+                for k in ("encirclement_margin", "position_noise", "input_noise", "noise")
+                if getattr(self, k) != _DEFAULTS[k]
+            },
             "tube": self.tube.to_dict(),
         }
 
@@ -299,7 +359,8 @@ class Scenario:
         d = self.to_dict()
         lines = [f"name = {_toml_value(d['name'])}"]
         for key in _TOP_FIELDS[1:-1]:
-            lines.append(f"{key} = {_toml_value(d[key])}")
+            if key in d:
+                lines.append(f"{key} = {_toml_value(d[key])}")
         lines.append("")
         lines.append("[tube]")
         for key, value in d["tube"].items():
@@ -311,6 +372,16 @@ class Scenario:
 
     def __hash__(self) -> int:
         return hash(repr(self.to_dict()))
+
+
+#: Defaults of the optional fields (omitted from :meth:`Scenario.to_dict` when unchanged,
+#: so files of scenarios without them read the same as before).
+_DEFAULTS: dict[str, Any] = {
+    "encirclement_margin": 0.0,
+    "position_noise": 0.0,
+    "input_noise": 0.0,
+    "noise": "uniform",
+}
 
 
 def _tube_from_dict(data: Any) -> TubeSettings:

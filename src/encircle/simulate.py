@@ -27,7 +27,7 @@ from encircle._validate import as_int
 from encircle.episode import Episode, load_episode
 from encircle.errors import ValidationError
 from encircle.evaders import make_evader
-from encircle.game import Game
+from encircle.game import Game, Noise
 from encircle.metrics import step_metrics
 from encircle.scenario import Scenario
 from encircle.strategies import PursuitStrategy, make_strategy
@@ -86,7 +86,9 @@ def simulate(
     game = Game(scenario)
     limits = game.limits
     ss = np.random.SeedSequence(seed)
-    rng_strategy, rng_evader = (np.random.default_rng(s) for s in ss.spawn(2))
+    # the first two streams are the same whether or not a third is spawned (SeedSequence)
+    rng_strategy, rng_evader, rng_noise = (np.random.default_rng(s) for s in ss.spawn(3))
+    noise = Noise(scenario, rng_noise)
 
     N = scenario.n_pursuers
     P = np.empty((T_max + 1, N, 2))
@@ -100,7 +102,10 @@ def simulate(
     capture_step: int | None = 0 if game.captured(P[0], E[0]) else None
     if capture_step is None and T_max > 0:
         obs = game.observe(0, E[0], P[0])
-        strat.reset(obs, limits, rng_strategy)
+        if noise.active:
+            strat.reset(game.observe(0, *noise.observe(E[0], P[0])), limits, rng_strategy)
+        else:
+            strat.reset(obs, limits, rng_strategy)
         reset = getattr(pol, "reset", None)
         if callable(reset):
             reset(obs, limits, rng_evader)
@@ -108,12 +113,17 @@ def simulate(
         clock = time.perf_counter_ns
         observe, pursuer_inputs, evader_input = game.observe, game.pursuer_inputs, game.evader_input
         move, captured = game.move, game.captured
+        noisy = noise.active
         for t in range(T_max):
             obs = observe(t, E[t], P[t])
+            seen = observe(t, *noise.observe(E[t], P[t])) if noisy else obs
             t0 = clock()
-            u = strat.act(obs)
+            u = strat.act(seen)
             ct[t] = (clock() - t0) * 1e-9
-            up = UP[t] = pursuer_inputs(u, name)
+            up = pursuer_inputs(u, name)
+            if noisy:
+                up = noise.apply(up)
+            UP[t] = up
             ue = UE[t] = evader_input(pol(obs), who)
             T = t + 1
             move(P[t], E[t], up, ue, P[T], E[T])

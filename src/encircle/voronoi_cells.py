@@ -47,6 +47,40 @@ Degenerate input (convention: never an error)
   not longer than ``tol`` are removed, so such a pursuer is *not* a neighbour.
 * A bisector that coincides with a box side (a pursuer exactly at the evader's mirror image)
   makes that side the shared edge of the pursuer.
+
+Why hand-written: measured against the libraries
+------------------------------------------------
+``python benchmarks/bench_voronoi_cell.py`` computes the same clipped cell with SciPy's
+:class:`~scipy.spatial.HalfspaceIntersection` (Qhull; bisector and box half-planes, the
+evader as interior point), SciPy's :class:`~scipy.spatial.Voronoi` (Qhull; the evader, the
+pursuers and the evader's four mirror images) and Shapely 2.2's ``voronoi_polygons`` (GEOS;
+the evader's polygon cut by the box), and checks each against an exact reference (every
+pairwise intersection of the constraint lines in rational arithmetic, kept if it satisfies
+every constraint exactly). Over 300 random scenes (N = 5, 10, 20, evader inside and outside
+the hull), 500 small-lattice scenes (coincident, collinear, cocircular points, pursuers on
+the evader), the 62 states of the paper scenario's Voronoi episode and seven hand-made
+degenerate scenes, all four are exact to a few ulps (largest vertex error 4.1e-16 of the
+scene's scale here, 7.6e-16 for Qhull's half-spaces), with two exceptions: the mirrored
+Qhull Voronoi diagram returns a wrong cell for a cell 1e-6 across in the default box
+(Qhull's precision at the box's scale), and this clipping, which interpolates along the
+box's edges, is exact to 2.3e-16 of the box's scale there, i.e. 2.4e-8 relative to that
+tiny cell's own area (within :data:`~encircle.geometry.GEOM_RTOL` of the scale, as stated
+above). CPU time per call on the development machine (2 shared cores, best of 7 runs of 200
+scenes), for the part a library would replace (the clipped vertices):
+
+=====  ==================  =======================  ===============  ================
+N      this clipping       Qhull half-spaces        Qhull Voronoi    Shapely/GEOS
+=====  ==================  =======================  ===============  ================
+5      86 us               304 us                   249 us           543 us
+10     219 us              464 us                   483 us           779 us
+20     318 us              465 us                   727 us           1072 us
+=====  ==================  =======================  ===============  ================
+
+(the whole :func:`evader_cell`, with validation, owners and shared edges, which any
+version needs: 437, 745 and 891 us). No library is faster on these sizes, and none gives
+the edge owners, the tolerance conventions above or the "on the evader" rule without the
+same post-processing, so the hand-written clipping stays; the Voronoi strategy's results
+are unchanged, bit for bit.
 """
 
 from __future__ import annotations

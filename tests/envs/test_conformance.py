@@ -50,7 +50,8 @@ GYM_CASES: list[tuple[str, dict[str, Any]]] = [
 @pytest.mark.parametrize(("env_id", "kwargs"), GYM_CASES)
 def test_gymnasium_check_env(env_id: str, kwargs: dict[str, Any]) -> None:
     made = gymnasium.make(env_id, render_mode="rgb_array", **kwargs)
-    with no_warnings():
+    # check_env also builds the "human" mode; headless, that mode warns and falls back
+    with no_warnings(allowed=("no display",)):
         check_env(made.unwrapped)
     made.close()
 

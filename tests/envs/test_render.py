@@ -61,16 +61,6 @@ def test_render_without_mode_warns_and_returns_none() -> None:
         assert e.render() is None
 
 
-def test_human_mode_where_no_display_exists_is_a_clear_error(
-    monkeypatch: pytest.MonkeyPatch,
-) -> None:
-    monkeypatch.setattr(render, "RENDER_MODES", ("rgb_array",))
-    with pytest.raises(ValidationError, match="render_mode 'human' needs a display"):
-        EvaderEnv(render_mode="human")
-    with pytest.raises(ValidationError, match="render_mode 'human' needs a display"):
-        parallel_env(render_mode="human")
-
-
 @pytest.mark.parametrize(
     ("env", "platform", "available"),
     [
@@ -96,9 +86,9 @@ def test_display_detection(
 
 
 def test_metadata_lists_the_modes_of_this_machine() -> None:
-    assert "rgb_array" in render.RENDER_MODES
-    assert EvaderEnv.metadata["render_modes"] == list(render.RENDER_MODES)
-    assert ("human" in render.RENDER_MODES) == render.human_render_available()
+    # "human" is always offered: without a display it falls back (a warning, no window)
+    assert EvaderEnv.metadata["render_modes"] == ["human", "rgb_array"]
+    assert list(render.RENDER_MODES) == ["human", "rgb_array"]
 
 
 def test_human_renderer_needs_an_interactive_backend(monkeypatch: pytest.MonkeyPatch) -> None:

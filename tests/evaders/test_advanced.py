@@ -47,6 +47,7 @@ CASES = [
     ("lookahead", {}, True),
     ("lookahead", {"depth": 1, "horizon": 3, "headings": 0}, True),
     ("lookahead", {"model": "voronoi", "depth": 1, "horizon": 2, "headings": 4}, True),
+    ("dominance", {}, False),  # may move below full speed when that survives longest
 ]
 CASE_IDS = [f"{n}-{'-'.join(f'{k}={v}' for k, v in o.items()) or 'default'}" for n, o, _ in CASES]
 
@@ -114,7 +115,7 @@ def test_all_six_registered_with_summaries_and_classes():
         assert EVADERS.get(name) is cls and cls.name == name
         assert EVADERS.summary(name)
         assert isinstance(make_evader(name), Evader)
-    assert {n for n, _, _ in CASES} == set(ADVANCED)
+    assert {n for n, _, _ in CASES} == {*ADVANCED, "dominance"}
     # the core four are still there
     assert {"straight", "flee-nearest", "widest-gap", "random"} <= set(EVADERS.names())
 

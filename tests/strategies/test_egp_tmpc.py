@@ -30,12 +30,14 @@ def test_paper_scenario_keeps_encirclement_and_captures(norm: str, evader: str) 
 
 
 @pytest.mark.parametrize("norm", ["inf", "2"])
-def test_guardians_stay_in_their_sectors(norm: str) -> None:
+@pytest.mark.parametrize("strategy", ["egp-tmpc", "egp-tmpc-paper"])
+def test_guardians_stay_in_their_sectors(norm: str, strategy: str) -> None:
     """The fixed assignment: the t=0 guardians hold their closed sectors at every step."""
     s = Scenario.paper(norm)  # type: ignore[arg-type]
-    ep = simulate(s, "egp-tmpc", "widest-gap", seed=0)
+    ep = simulate(s, strategy, "widest-gap", seed=0)
     egp = ep.info["egp"]
-    part = AnglePartition(egp["start"], np.array(egp["widths"]))
+    held = ep.info.get("partition", egp)  # egp-tmpc: the centred boundaries it holds
+    part = AnglePartition(held["start"], np.array(held["widths"]))
     guardians = ep.info["guardians"]
     assert guardians == egp["pursuers"]
     for m, g in enumerate(guardians):
@@ -105,8 +107,8 @@ def test_guardian_too_close_to_start() -> None:
         evader=[0, 0],
         capture_radius=0.1,
     )
-    with pytest.raises(InfeasibleError, match="guardian 0"):
-        simulate(s, "egp-tmpc", "straight")
+    with pytest.raises(InfeasibleError, match="sector 0 pursuer 0: tube QP infeasible"):
+        simulate(s, "egp-tmpc-paper", "straight")
 
 
 def test_more_sectors() -> None:

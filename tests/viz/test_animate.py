@@ -1,4 +1,4 @@
-"""Animations: frame schedule, GIF frames counted with PIL, MP4 header, encoder errors, CLI."""
+"""Animations: frame schedule, fast frames against full draws, GIF and MP4 content, errors, CLI."""
 
 from __future__ import annotations
 
@@ -10,26 +10,31 @@ import numpy as np
 import pytest
 from PIL import Image
 
-import encircle.cli
+import encircle
 from encircle.cli import main
 from encircle.errors import EncoderUnavailableError, ValidationError
 from encircle.scenario import Scenario
-from encircle.simulate import Episode, simulate
 from encircle.viz import animate as animate_module
-from encircle.viz.animate import animate_episode, find_ffmpeg, frame_count, frame_times
+from encircle.viz.animate import (
+    animate_episode,
+    find_ffmpeg,
+    frame_count,
+    frame_times,
+    render_frames,
+)
+from encircle.viz.plots import EVADER_COLOR
 
 
 @pytest.fixture(scope="module")
-def short() -> Episode:
+def short() -> encircle.Episode:
     """Seven steps of the paper game (egp-tmpc: sectors, guardians and a chaser)."""
-    return simulate(Scenario.paper(), "egp-tmpc", "straight", seed=0, max_steps=7)
+    return encircle.simulate(Scenario.paper(), "egp-tmpc", "straight", seed=0, max_steps=7)
 
 
-@pytest.fixture()
-def cli(monkeypatch: pytest.MonkeyPatch) -> None:
-    modules = encircle.cli.COMMAND_MODULES
-    if "encircle.viz.commands" not in modules:  # until the lead lists it in cli.py
-        monkeypatch.setattr(encircle.cli, "COMMAND_MODULES", (*modules, "encircle.viz.commands"))
+@pytest.fixture(scope="module")
+def rendered(short: encircle.Episode) -> list[np.ndarray]:
+    """The blitted frames of ``short`` at stride 2, 43 dpi (t = 0, 2, 4, 6, 7; 275 pixels)."""
+    return list(render_frames(short, 2, dpi=43))
 
 
 def _gif_frames(path: Path) -> list[np.ndarray]:
@@ -58,47 +63,72 @@ def test_frame_schedule_hand_checked() -> None:
         frame_count(-1, 1)
 
 
-def test_gif_has_the_expected_frames(short: Episode, tmp_path: Path) -> None:
+def test_gif_has_the_expected_frames(
+    short: encircle.Episode,
+    rendered: list[np.ndarray],
+    tmp_path: Path,
+    capsys: pytest.CaptureFixture[str],
+) -> None:
     assert short.steps == 7
-    path = animate_episode(short, tmp_path / "sub" / "short.gif", fps=5, stride=2, dpi=40)
+    path = animate_episode(short, tmp_path / "sub" / "short.gif", fps=5, stride=2, dpi=43)
     assert path == tmp_path / "sub" / "short.gif"
+    assert capsys.readouterr().err == ""  # no progress bar off a terminal
     frames = _gif_frames(path)
     assert len(frames) == frame_count(7, 2) == 5
-    assert frames[0].shape == (256, 256, 3)  # 6.4 in at 40 dpi
+    assert frames[0].shape == (275, 275, 3)  # int(6.4 in * 43 dpi)
     # the time counter (at least) changes from frame to frame
     assert all(not np.array_equal(a, b) for a, b in itertools.pairwise(frames))
     with Image.open(path) as im:
         assert im.info.get("duration") == 200  # 5 fps
+    # each decoded frame is the rendered frame, up to the 256-colour palette
+    for got, want in zip(frames, rendered, strict=True):
+        d = _diff(got, want)
+        assert np.mean(d) < 0.25  # a shifted white alone would give ~3
+        assert np.percentile(d, 99.9) <= 24
+        assert np.all(got[0, 0] == 255)  # the white margin stays white
+    blue = np.array([int(EVADER_COLOR[k : k + 2], 16) for k in (1, 3, 5)])
+    assert np.sum(np.all(np.abs(frames[-1].astype(int) - blue) <= 12, axis=-1)) > 10
+    # same episode, same bytes
+    again = animate_episode(short, tmp_path / "again.gif", fps=5, stride=2, dpi=43)
+    assert again.read_bytes() == path.read_bytes()
 
 
 def test_gif_follow_view_and_single_frame(tmp_path: Path) -> None:
     sc = Scenario(pursuers=[[3.0, 0.0], [0.0, 3.0], [-3.0, 0.0], [0.0, -3.0]], evader=[0.0, 0.0])
-    caught = simulate(sc, "direct-charge", "straight", seed=0)
+    caught = encircle.simulate(sc, "direct-charge", "straight", seed=0)
     assert caught.steps == 0 and caught.capture_step == 0
-    assert len(_gif_frames(animate_episode(caught, tmp_path / "one.gif", dpi=30))) == 1
-    dc = simulate(Scenario.paper(), "direct-charge", "widest-gap", seed=0, max_steps=4)
-    path = animate_episode(dc, tmp_path / "follow.gif", dpi=30, view="follow")
+    assert len(_gif_frames(animate_episode(caught, tmp_path / "one.gif", dpi=20))) == 1
+    dc = encircle.simulate(Scenario.paper(), "direct-charge", "widest-gap", seed=0, max_steps=4)
+    path = animate_episode(dc, tmp_path / "follow.gif", dpi=20, view="follow")
     assert len(_gif_frames(path)) == 5
 
 
-def test_mp4_when_an_encoder_exists(short: Episode, tmp_path: Path) -> None:
-    path = animate_episode(short, tmp_path / "short.mp4", fps=4, stride=1, dpi=40)
-    data = path.read_bytes()
-    assert len(data) > 1_000
-    assert data[4:8] == b"ftyp"  # ISO base media file (MP4) header box
+def test_mp4_when_an_encoder_exists(
+    short: encircle.Episode, rendered: list[np.ndarray], tmp_path: Path
+) -> None:
     import imageio_ffmpeg  # the test extra installs encircle[anim]
 
     assert find_ffmpeg() is not None
-    n_frames, _secs = imageio_ffmpeg.count_frames_and_secs(str(path))
-    assert n_frames == frame_count(short.steps, 1) == 8
+    # 6.4 in at 43 dpi is 275 pixels: H.264 needs even sides, the last row/column goes
+    path = animate_episode(short, tmp_path / "short.mp4", fps=4, stride=2, dpi=43)
+    data = path.read_bytes()
+    assert len(data) > 1_000
+    assert data[4:8] == b"ftyp"  # ISO base media file (MP4) header box
+    reader = imageio_ffmpeg.read_frames(str(path))
+    assert tuple(next(reader)["size"]) == (274, 274)
+    decoded = [np.frombuffer(f, dtype=np.uint8).reshape(274, 274, 3) for f in reader]
+    assert rendered[0].shape == (275, 275, 3)
+    assert len(decoded) == len(rendered) == frame_count(short.steps, 2) == 5
+    for got, want in zip(decoded, rendered, strict=True):
+        # lossy (H.264, 4:2:0 chroma), but the picture, its orientation and colours hold
+        assert np.mean(_diff(got, want[:274, :274])) < 4.0
 
 
 def test_mp4_without_encoder_is_a_clear_error(
-    short: Episode,
+    short: encircle.Episode,
     tmp_path: Path,
     monkeypatch: pytest.MonkeyPatch,
     capsys: pytest.CaptureFixture[str],
-    cli: None,
 ) -> None:
     monkeypatch.setattr(animate_module, "find_ffmpeg", lambda: None)
     target = tmp_path / "x.mp4"
@@ -112,7 +142,7 @@ def test_mp4_without_encoder_is_a_clear_error(
     assert "ffmpeg" in err[0] and "encircle[anim]" in err[0]
 
 
-def test_bad_arguments(short: Episode, tmp_path: Path) -> None:
+def test_bad_arguments(short: encircle.Episode, tmp_path: Path) -> None:
     with pytest.raises(ValidationError, match=r"unknown animation format '\.avi'"):
         animate_episode(short, tmp_path / "a.avi")
     with pytest.raises(ValidationError, match="fps"):
@@ -125,7 +155,7 @@ def test_bad_arguments(short: Episode, tmp_path: Path) -> None:
 
 
 def test_animate_command(
-    short: Episode, tmp_path: Path, capsys: pytest.CaptureFixture[str], cli: None
+    short: encircle.Episode, tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     npz = short.save(tmp_path / "short.npz")
     assert main(["animate", str(npz), "--stride", "3", "--dpi", "30", "--fps", "4"]) == 0
@@ -151,3 +181,58 @@ def test_find_ffmpeg_prefers_imageio_then_path(
     assert find_ffmpeg() == str(fake)
     monkeypatch.setenv("PATH", str(tmp_path / "nowhere"))
     assert find_ffmpeg() is None
+
+
+def _diff(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    return np.abs(a.astype(np.int16) - b.astype(np.int16)).max(axis=-1)
+
+
+def _close_to_full_draw(fast: np.ndarray, full: np.ndarray) -> None:
+    assert fast.shape == full.shape and fast.dtype == full.dtype == np.uint8
+    d = _diff(fast, full)
+    # the only differences: the grid under (not over) rays and trails, and one level of
+    # rounding in the composited legend and status box
+    assert np.mean(d > 1) < 0.01
+    assert np.mean(d) < 0.2
+
+
+def test_blitted_frames_match_full_draws(
+    short: encircle.Episode, rendered: list[np.ndarray]
+) -> None:
+    full = list(render_frames(short, 7, dpi=43, blit=False))  # t = 0 and 7
+    assert len(full) == 2
+    _close_to_full_draw(rendered[0], full[0])
+    _close_to_full_draw(rendered[-1], full[-1])
+    # the frames show the game moving (not one frame repeated)
+    assert all(_diff(a, b).max() > 64 for a, b in itertools.pairwise(rendered))
+
+
+@pytest.mark.slow
+def test_blitted_frames_match_full_draws_when_following(short: encircle.Episode) -> None:
+    fast = list(render_frames(short, 3, dpi=40, view="follow"))
+    full = list(render_frames(short, 3, dpi=40, view="follow", blit=False))
+    assert len(fast) == len(full) == 4
+    for a, b in zip(fast, full, strict=True):
+        _close_to_full_draw(a, b)
+
+
+def test_failed_encoding_leaves_no_file(
+    short: encircle.Episode, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    broken = tmp_path / "ffmpeg"
+    broken.write_text("#!/bin/sh\necho 'Unknown encoder h264' >&2\nexit 1\n")
+    broken.chmod(0o755)
+    monkeypatch.setattr(animate_module, "find_ffmpeg", lambda: str(broken))
+    target = tmp_path / "out.mp4"
+    with pytest.raises(EncoderUnavailableError, match="ffmpeg failed: Unknown encoder h264"):
+        animate_episode(short, target, dpi=20)
+    assert not target.exists()
+
+
+def test_progress_bar_when_asked(
+    short: encircle.Episode, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    animate_episode(short, tmp_path / "shown.gif", stride=4, dpi=20, progress=True)
+    err = capsys.readouterr().err
+    n = frame_count(short.steps, 4)
+    assert "animate shown.gif" in err and f"{n}/{n}" in err

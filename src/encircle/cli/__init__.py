@@ -60,6 +60,7 @@ COMMAND_MODULES: tuple[str, ...] = (
     "encircle.cli.egp",
     "encircle.cli.listing",
     "encircle.cli.viz",
+    "encircle.cli.view",
     "encircle.cli.bench",
     "encircle.cli.verify",
     "encircle.experiments.commands",

@@ -74,16 +74,31 @@ def print_episode(ep: Episode, out: TextIO) -> None:
             f"p99 {np.percentile(ct, 99):.1f} µs ({ct.size} steps)",
             file=out,
         )
-    if ep.solver_failures:
-        print(f"  solver failures (fallback used): {ep.solver_failures}", file=out)
+    delta = ep.scenario.encirclement_margin
+    if delta > 0:
+        verdict = "kept" if ep.margin_kept else "VIOLATED"
+        print(
+            f"  encirclement margin: achieved {ep.margin_achieved:.4g} "
+            f"(required {delta:g}): {verdict}",
+            file=out,
+        )
+    if "holds" in ep.info:
+        print(
+            f"  tube solves: {ep.solver_failures} fallbacks to the shifted/held plan, "
+            f"{ep.rescued} rescued by the second backend, {ep.holds} designed holds",
+            file=out,
+        )
     egp = ep.info.get("egp")
     if isinstance(egp, dict) and egp.get("exists"):
-        widths = ", ".join(deg(w) for w in egp["widths"])
+        used = ep.info.get("partition")
+        part = used if isinstance(used, dict) else egp
+        label = "partition (centred EGP)" if isinstance(used, dict) else "EGP"
+        widths = ", ".join(deg(w) for w in part["widths"])
         print(
-            f"  EGP: start {deg(float(egp['start']) % (2 * math.pi))}, widths {widths}", file=out
+            f"  {label}: start {deg(float(part['start']) % (2 * math.pi))}, widths {widths}",
+            file=out,
         )
-        # pursuers[m] is the pursuer chosen for sector m (EGP.to_dict())
-        guardians: list[int] = list(egp.get("pursuers") or [])
+        guardians: list[int] = list(ep.info.get("guardians") or egp.get("pursuers") or [])
         print(
             "  guardians (sector: pursuer): "
             + ", ".join(f"{m}: P{i}" for m, i in enumerate(guardians)),

@@ -47,6 +47,9 @@ def register(sub: Any) -> None:
         "--stride", type=int, default=1, metavar="K", help="animate every K-th step (1)"
     )
     run.add_argument(
+        "--view", action="store_true", help="also write the interactive HTML viewer (.html)"
+    )
+    run.add_argument(
         "--quiet", action="store_true", help="print only the paths of the files written"
     )
     run.set_defaults(handler=_cmd_run)
@@ -82,6 +85,10 @@ def _cmd_run(args: argparse.Namespace, out: TextIO) -> int:
 
         target = stem.with_name(f"{stem.name}.{args.animate}")
         written.append(animate_episode(episode, target, fps=args.fps, stride=args.stride))
+    if args.view:
+        from encircle.viz.viewer import write_viewer
+
+        written.append(write_viewer(episode, stem.with_name(f"{stem.name}.html")))
     for path in written:
         print(path if args.quiet else f"wrote {path}", file=out)
     return 0

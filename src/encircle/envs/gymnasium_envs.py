@@ -59,7 +59,13 @@ from gymnasium import spaces
 from numpy.typing import NDArray
 
 from encircle.envs.game import ACTION_BOUND, GameDriver, GameViews, Rewards
-from encircle.envs.render import RENDER_FPS, RENDER_MODES, Renderer, check_render_mode
+from encircle.envs.render import (
+    RENDER_FPS,
+    RENDER_MODES,
+    Renderer,
+    check_render_mode,
+    opens_window,
+)
 from encircle.errors import UsageError, ValidationError
 from encircle.scenario import Scenario
 from encircle.strategies import PursuitStrategy
@@ -88,6 +94,7 @@ class _PursuitEnv(GameViews, gymnasium.Env[ObsT, ActT]):
 
     def __init__(self, driver: GameDriver, render_mode: str | None) -> None:
         self.render_mode = check_render_mode(render_mode)
+        self._render_window = opens_window(self.render_mode)  # False: headless fallback
         self._driver = driver
         self._renderer: Renderer | None = None
         self.observation_space = _obs_space(driver.n_pursuers)
@@ -115,7 +122,9 @@ class _PursuitEnv(GameViews, gymnasium.Env[ObsT, ActT]):
         super().reset(seed=seed)
         self._driver.reset(self.np_random, options)
         if self.render_mode is not None and self._renderer is None:
-            self._renderer = Renderer(self.render_mode, self._driver.n_pursuers)
+            self._renderer = Renderer(
+                self.render_mode, self._driver.n_pursuers, window=self._render_window
+            )
         if self._renderer is not None:
             self._renderer.reset(
                 self._driver.pursuers, self._driver.evader, self.scenario.capture_radius

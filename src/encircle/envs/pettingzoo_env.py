@@ -57,7 +57,13 @@ from pettingzoo.utils import parallel_to_aec
 
 from encircle.envs.game import ACTION_BOUND, GameDriver, GameViews, Rewards
 from encircle.envs.gymnasium_envs import OBS_BOUND
-from encircle.envs.render import RENDER_FPS, RENDER_MODES, Renderer, check_render_mode
+from encircle.envs.render import (
+    RENDER_FPS,
+    RENDER_MODES,
+    Renderer,
+    check_render_mode,
+    opens_window,
+)
 from encircle.errors import UsageError, ValidationError
 from encircle.scenario import Scenario
 from encircle.strategies import PursuitStrategy
@@ -130,6 +136,7 @@ class PursuitParallelEnv(GameViews, ParallelEnv):  # type: ignore[misc]
         render_mode: str | None = None,
     ) -> None:
         self.render_mode = check_render_mode(render_mode)
+        self._render_window = opens_window(self.render_mode)  # False: headless fallback
         self._driver = GameDriver(
             scenario,
             family=family,
@@ -221,7 +228,9 @@ class PursuitParallelEnv(GameViews, ParallelEnv):  # type: ignore[misc]
         self._driver.reset(self._rng, options)
         self.agents = list(self.possible_agents)
         if self.render_mode is not None and self._renderer is None:
-            self._renderer = Renderer(self.render_mode, self._driver.n_pursuers)
+            self._renderer = Renderer(
+                self.render_mode, self._driver.n_pursuers, window=self._render_window
+            )
         if self._renderer is not None:
             self._renderer.reset(
                 self._driver.pursuers, self._driver.evader, self.scenario.capture_radius

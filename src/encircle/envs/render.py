@@ -7,13 +7,31 @@ initial positions (padded); it only grows, never shrinks, when an agent leaves i
 
 * ``"rgb_array"`` draws into a matplotlib :class:`~matplotlib.figure.Figure` on the
   non-interactive Agg canvas (no pyplot, no global state, works headless) and returns a
-  ``uint8`` array of shape ``(H, W, 3)``.
+  ``uint8`` array of shape ``(H, W, 3)``. The static part (axes, grid, ticks) is drawn
+  again only when the view grows; otherwise it is restored from a pixel buffer and only
+  the moving artists are drawn over it (blitting, as :mod:`encircle.viz.animate` does; the
+  grid then lies under the hull's faint fill instead of over it).
 * ``"human"`` draws into a :mod:`matplotlib.pyplot` window and pauses ``1 / fps`` seconds
-  per frame. It needs a display and an interactive matplotlib backend. Whether one exists
-  is decided by :func:`human_render_available` when :mod:`encircle.envs` is imported: it
-  sets the environments' ``metadata["render_modes"]``, and asking for ``"human"`` where it
-  is unavailable is a :class:`~encircle.errors.ValidationError` naming ``render_mode``
-  (never a silent fallback).
+  per frame; ``render()`` returns None. It needs a display and an interactive matplotlib
+  backend.
+
+``metadata["render_modes"]`` is always :data:`RENDER_MODES` (both modes), whatever the
+machine: the modes are the environment's, not the display's. (Gymnasium's ``make`` wraps an
+environment that does not list ``"human"`` in its pygame ``HumanRendering`` wrapper, which
+fails headless.)
+
+Without a display (headless): fall back, with a warning
+    Whether a window can open is decided **at construction**, by :func:`opens_window`:
+    no window when :func:`human_render_available` is false (no ``DISPLAY`` or
+    ``WAYLAND_DISPLAY`` on Linux and the BSDs, or ``MPLBACKEND`` naming a non-interactive
+    backend) or when matplotlib's backend resolves to a non-interactive one. Then the
+    environment is built all the same, with one :class:`HeadlessRenderWarning` (a
+    ``UserWarning``) saying so, and ``render()`` draws nothing and returns None, as
+    ``"human"`` does (no window, no pause, matplotlib not imported). Training scripts and
+    conformance tests (PettingZoo's ``render_test``, which always builds a ``"human"``
+    environment first) so run unchanged on a headless machine. To make it an error
+    instead: ``warnings.simplefilter("error", HeadlessRenderWarning)`` (raised at
+    construction).
 
 Matplotlib is imported only when a renderer is built.
 """
@@ -22,6 +40,7 @@ from __future__ import annotations
 
 import os
 import sys
+import warnings
 from collections import deque
 from typing import Any
 
@@ -31,7 +50,16 @@ from numpy.typing import NDArray
 from encircle.errors import ValidationError
 from encircle.geometry import convex_hull
 
-__all__ = ["RENDER_FPS", "RENDER_MODES", "FRAME_SIZE", "human_render_available", "Renderer"]
+__all__ = [
+    "FRAME_SIZE",
+    "RENDER_FPS",
+    "RENDER_MODES",
+    "HeadlessRenderWarning",
+    "Renderer",
+    "check_render_mode",
+    "human_render_available",
+    "opens_window",
+]
 
 #: Frames per second of ``"human"`` rendering (also ``metadata["render_fps"]``).
 RENDER_FPS = 10
@@ -62,26 +90,66 @@ def human_render_available() -> bool:
     return True
 
 
-#: The render modes of this machine: ``"rgb_array"`` always, ``"human"`` where
-#: :func:`human_render_available`.
-RENDER_MODES: tuple[str, ...] = (
-    ("human", "rgb_array") if human_render_available() else ("rgb_array",)
-)
+#: The render modes of the environments (their ``metadata["render_modes"]``), on every
+#: machine; ``"human"`` without a display falls back (see the module docstring).
+RENDER_MODES: tuple[str, ...] = ("human", "rgb_array")
+
+
+class HeadlessRenderWarning(UserWarning):
+    """``render_mode="human"`` where no window can open: nothing will be shown."""
 
 
 def check_render_mode(render_mode: str | None) -> str | None:
-    """Validate ``render_mode`` against :data:`RENDER_MODES` (clear error otherwise)."""
+    """Validate ``render_mode``: None or one of :data:`RENDER_MODES`.
+
+    Raises
+    ------
+    ValidationError
+        Any other value.
+    """
     if render_mode is None or render_mode in RENDER_MODES:
         return render_mode
-    if render_mode == "human":
-        raise ValidationError(
-            "render_mode 'human' needs a display and an interactive matplotlib backend, and "
-            f"none is available here (DISPLAY={os.environ.get('DISPLAY')!r}, "
-            f"MPLBACKEND={os.environ.get('MPLBACKEND')!r}); use render_mode 'rgb_array'"
+    raise ValidationError(f"render_mode must be None or one of {RENDER_MODES}, got {render_mode!r}")
+
+
+def _backend_is_interactive(backend: str) -> bool:
+    backend = backend.strip().lower()
+    return not (backend in _NON_INTERACTIVE or backend.startswith("module://"))
+
+
+def opens_window(render_mode: str | None) -> bool:
+    """Whether an environment built with ``render_mode`` shows a window (decided once).
+
+    True only for ``"human"`` where :func:`human_render_available` holds and matplotlib's
+    backend (resolved here, which imports :mod:`matplotlib.pyplot`) is interactive. For
+    ``"human"`` without either, warns :class:`HeadlessRenderWarning` (one line, naming
+    ``render_mode`` and the reason) and returns False; the caller falls back to drawing
+    nothing.
+    """
+    if render_mode != "human":
+        return False
+    chosen = os.environ.get("MPLBACKEND", "").strip()
+    if chosen and not _backend_is_interactive(chosen):
+        reason = f"MPLBACKEND={chosen!r} is not an interactive backend"
+    elif not human_render_available():
+        reason = (
+            f"no display (DISPLAY={os.environ.get('DISPLAY')!r}, "
+            f"WAYLAND_DISPLAY={os.environ.get('WAYLAND_DISPLAY')!r})"
         )
-    raise ValidationError(
-        f"render_mode must be None or one of {(*RENDER_MODES, 'human')}, got {render_mode!r}"
+    else:
+        import matplotlib
+
+        backend = str(matplotlib.get_backend())
+        if _backend_is_interactive(backend):
+            return True
+        reason = f"matplotlib's backend {backend!r} is not interactive"
+    warnings.warn(
+        f"render_mode 'human': {reason}; no window will open and render() returns None "
+        "(use render_mode 'rgb_array' for frames)",
+        HeadlessRenderWarning,
+        stacklevel=3,
     )
+    return False
 
 
 class Renderer:
@@ -95,23 +163,31 @@ class Renderer:
         Number of pursuers drawn.
     size : int
         Frame width and height in pixels (``"rgb_array"``).
+    window : bool
+        ``"human"`` only: False builds the headless fallback, which draws nothing
+        (:func:`opens_window` decides).
     """
 
-    def __init__(self, mode: str, n_pursuers: int, size: int = FRAME_SIZE) -> None:
+    def __init__(
+        self, mode: str, n_pursuers: int, size: int = FRAME_SIZE, *, window: bool = True
+    ) -> None:
+        self.mode = mode
+        self._pyplot: Any = None
+        self._headless = mode == "human" and not window
+        if self._headless:
+            return
         from matplotlib.colors import to_rgb
         from matplotlib.lines import Line2D
         from matplotlib.patches import Circle, Polygon
 
         from encircle.viz.plots import EVADER_COLOR, HULL_COLOR, PURSUER_COLOR
 
-        self.mode = mode
-        self._pyplot: Any = None
         if mode == "human":
             import matplotlib
             import matplotlib.pyplot as plt
 
             backend = str(matplotlib.get_backend()).lower()
-            if backend in _NON_INTERACTIVE or backend.startswith("module://"):
+            if not _backend_is_interactive(backend):
                 raise ValidationError(
                     f"render_mode 'human' needs an interactive matplotlib backend, got "
                     f"{backend!r}; use render_mode 'rgb_array'"
@@ -158,9 +234,30 @@ class Renderer:
             maxlen=TRAIL + 1
         )
         self._limits = np.array([-1.0, 1.0, -1.0, 1.0])
+        # "rgb_array" blits: the static part (axes, grid, ticks) is drawn again only when
+        # the view changes, the moving artists (and the frame, which a full draw puts over
+        # them) every frame, in a full draw's order
+        self._moving: list[Any] = []
+        self._background: Any = None
+        self._background_limits: tuple[float, ...] | None = None
+        if mode != "human":
+            moving = {id(a) for a in (self._hull, self._capture, *self._trails, *self._marks)}
+            moving |= {id(self._title)} | {id(a) for a in ax.spines.values()}
+            self._moving = [a for a in ax.get_children() if id(a) in moving]
+            self._moving.sort(key=lambda a: a.get_zorder())
+            for artist in self._moving:
+                artist.set_animated(True)  # a canvas draw leaves them out
+
+    def __getstate__(self) -> dict[str, Any]:
+        state = self.__dict__.copy()
+        state["_background"] = None  # a pixel buffer of the canvas: redrawn when needed
+        state["_background_limits"] = None
+        return state
 
     def reset(self, pursuers: NDArray[np.float64], evader: NDArray[np.float64], r_c: float) -> None:
         """Start a new episode at these positions (fixes the view)."""
+        if self._headless:
+            return
         self._history.clear()
         self._capture.set_radius(r_c)
         pts = np.vstack([pursuers, evader[None, :]])
@@ -172,10 +269,14 @@ class Renderer:
 
     def record(self, pursuers: NDArray[np.float64], evader: NDArray[np.float64]) -> None:
         """Append the current positions to the trail."""
+        if self._headless:
+            return
         self._history.append((pursuers.copy(), evader.copy()))
 
     def render(self, status: str) -> NDArray[np.uint8] | None:
         """Draw the current frame: an ``(H, W, 3)`` uint8 array, or None in ``"human"`` mode."""
+        if self._headless:
+            return None
         P = np.stack([p for p, _ in self._history])
         E = np.stack([e for _, e in self._history])
         n = P.shape[1]
@@ -200,8 +301,18 @@ class Renderer:
             self.canvas.draw_idle()
             self._pyplot.pause(1.0 / RENDER_FPS)
             return None
-        self.canvas.draw()
-        rgba = np.asarray(self.canvas.buffer_rgba())  # type: ignore[attr-defined]
+        canvas: Any = self.canvas  # matplotlib's Agg methods are untyped
+        view = tuple(float(v) for v in lim)
+        if self._background is None or view != self._background_limits:
+            canvas.draw()
+            self._background = canvas.copy_from_bbox(self.figure.bbox)
+            self._background_limits = view
+        else:
+            canvas.restore_region(self._background)
+        renderer = canvas.get_renderer()
+        for artist in self._moving:
+            artist.draw(renderer)
+        rgba = np.asarray(canvas.buffer_rgba())
         frame: NDArray[np.uint8] = np.array(rgba[..., :3])
         return frame
 

@@ -23,6 +23,7 @@ from encircle.evaders.advanced import (
 )
 from encircle.evaders.base import Evader, EvaderPolicy, ResettableEvader
 from encircle.evaders.basic import FleeNearest, RandomEvader, Straight, WidestGap
+from encircle.evaders.dominance import DominanceEvader
 from encircle.registry import Registry
 
 __all__ = [
@@ -41,6 +42,7 @@ __all__ = [
     "MaxMin",
     "Zigzag",
     "LookAhead",
+    "DominanceEvader",
 ]
 
 #: The built-in evaders by name.
@@ -88,6 +90,11 @@ EVADERS.register(
     LookAhead.name,
     LookAhead,
     summary="adversarial look-ahead: searches move sequences against a pursuer model",
+)
+EVADERS.register(
+    DominanceEvader.name,
+    DominanceEvader,
+    summary="re-plans the certified capture-time lower-bound escape every step",
 )
 
 

@@ -18,27 +18,68 @@ half-open convention), and the new guardian's plan is not the shifted plan that 
 feasibility is about. Here **the guardians chosen at t = 0 keep their sectors for the whole
 game**: each guardian's tube is recursively feasible, so the guarantee holds at every step
 without any further communication. Chasers never take over a sector.
+
+Encirclement margin (``limits.encirclement_margin = delta > 0``)
+-----------------------------------------------------------------
+*Claim.* If every guardian ``m`` satisfies ``a . x_m <= -delta`` for the four unit normals
+``a`` of the rays bounding the two convex cones ``C_{m-1} = P_{m-1} u P_m`` and
+``C_m = P_m u P_{m+1}`` (its own two rays, the start ray of sector ``m-1`` and the end ray
+of sector ``m+1``), then the evader is at Euclidean distance at least ``delta`` from the
+boundary of the guardians' hull, hence of all pursuers' hull.
+
+*Proof.* Theorem 1 (``theta_m + theta_{m+1} <= pi``) makes each ``C_m`` a convex cone with
+apex at the evader, the intersection of the two half-planes of its bounding rays. The
+constraints say ``x_m`` and ``x_{m+1}`` both lie in the erosion ``C_m (-) delta B`` (the
+half-planes shifted by ``delta``), a convex set, so the polygon edge ``[x_m, x_{m+1}]`` lies
+in it too. Every point ``y`` of that erosion has ``y + delta B`` inside ``C_m``; the apex
+(the evader) is on the boundary of ``C_m``, so ``|y| >= delta``: every edge of the polygon
+``x_0 .. x_{M-1}`` is at distance ``>= delta`` from the evader. The polygon contains the
+evader (Theorem 1, closed sectors), so the disk ``delta B`` around the evader is inside
+the polygon, which is inside the hull of the guardians. QED.
+
+The tube of guardian ``m`` therefore holds it in ``X^delta = {x : A x <= -delta}`` with the
+four rows (:class:`~encircle.tube.controller.SectorTube` with ``offsets``); at ``t = 0``
+the start must allow it (the hull margin of the guardians at least ``delta`` and each tube
+able to reach its tightened set), otherwise :meth:`EGPTubeMPC.reset` refuses with the
+largest margin it can certify for this start.
+
+Noise
+-----
+With ``position_noise = nu_p`` and ``input_noise = nu_u`` the tubes use the enlarged sets of
+:func:`encircle.tube.sets.first_step_sets` (true error ``W + D + 2N``, measured error
+``W + D + 4N``); the guarantee above holds for the *true* positions.
 """
 
 from __future__ import annotations
 
 import math
-from typing import Any
+from typing import Any, NoReturn
 
 import numpy as np
 from numpy.typing import NDArray
 
 from encircle._validate import as_int
-from encircle.errors import InfeasibleError, NotEncircledError, UsageError, ValidationError
+from encircle.errors import (
+    InfeasibleError,
+    NoEGPError,
+    NotEncircledError,
+    UsageError,
+    ValidationError,
+)
+from encircle.geometry import angles, hull_margin
 from encircle.observation import Observation
-from encircle.partition import EGP, find_egp
+from encircle.partition import EGP, AnglePartition, centred_partition, find_egp
 from encircle.scenario import Limits, TubeSettings
 from encircle.sets import InputSet
 from encircle.strategies.base import PursuitStrategy
 from encircle.strategies.direct_charge import direct_charge_inputs
 from encircle.tube import SectorTube
+from encircle.tube.controller import FORMULATIONS, Formulation
 
-__all__ = ["EGPTubeMPC"]
+__all__ = ["EGPTubeMPC", "PARTITIONS"]
+
+#: Boundary rules of the EGP: the paper's QP, or the same guardians centred (max clearance).
+PARTITIONS: tuple[str, ...] = ("centred", "paper")
 
 #: Up to this many chasers, Direct Charge is evaluated on floats (:func:`_toward`, ~1 us
 #: per chaser); beyond, on arrays (:func:`~encircle.strategies.direct_charge.
@@ -75,22 +116,53 @@ def _toward(U: InputSet, d0: float, d1: float) -> tuple[float, float]:
 
 
 class EGPTubeMPC(PursuitStrategy):
-    """Algorithm 2 of the paper (``"egp-tmpc"``).
+    """Algorithm 2 of the paper (``"egp-tmpc"``; ``"egp-tmpc-paper"`` as written).
 
     Parameters
     ----------
-    tube : TubeSettings, optional
+    tube : TubeSettings or dict, optional
         Horizon and weights of eq. (TMPCOp) (default: the paper's, K = 10).
     sectors : int
         Number of EGP sectors ``M`` (the paper uses 4, the minimum of Corollary 1).
+    formulation : {"first-step", "paper"}
+        The tube QP (:data:`encircle.tube.controller.FORMULATIONS`). ``"paper"`` is eq.
+        (TMPCOp) as written: the first input is tightened like every other, so a guardian
+        flanking an evader that runs along its ray closes in at ``u_p - u_e`` at most.
+        ``"first-step"`` (default) uses that the current state is *measured*: the first
+        input may be any ``u in U`` with ``x + u`` in the tightened sector, and only the
+        later nominal inputs are tightened; recursive feasibility and the sector
+        constraint hold as before (proof in :mod:`encircle.tube.controller`), and the
+        guardian closes in at the physically available rate.
+    partition : {"centred", "paper"}
+        ``"paper"``: the boundaries of eq. (ERPQP) (its ``theta_bar^2`` term can leave a
+        guardian ``delta`` from a ray); ``"centred"`` (default): the same guardians, with the
+        boundaries that keep them farthest from the rays
+        (:func:`encircle.partition.centred_partition`).
     """
 
     name = "egp-tmpc"
 
-    def __init__(self, tube: TubeSettings | None = None, sectors: int = 4) -> None:
+    def __init__(
+        self,
+        tube: TubeSettings | dict[str, Any] | None = None,
+        sectors: int = 4,
+        formulation: Formulation = "first-step",
+        partition: str = "centred",
+    ) -> None:
+        if isinstance(tube, dict):
+            tube = TubeSettings(**tube)
+        if tube is not None and not isinstance(tube, TubeSettings):
+            raise ValidationError(f"tube must be a TubeSettings or a table, got {tube!r}")
         self.tube_settings = tube if tube is not None else TubeSettings()
         self.sectors = as_int(sectors, "sectors", minimum=4)
+        if formulation not in FORMULATIONS:
+            raise ValidationError(f"formulation must be one of {FORMULATIONS}, got {formulation!r}")
+        if partition not in PARTITIONS:
+            raise ValidationError(f"partition must be one of {PARTITIONS}, got {partition!r}")
+        self.formulation: Formulation = formulation
+        self.partition_rule = partition
         self.egp: EGP | None = None
+        self.partition: AnglePartition | None = None
         self.guardians: NDArray[np.intp] = np.zeros(0, dtype=np.intp)
         self.tubes: list[SectorTube] = []
         self._chasers: NDArray[np.intp] = np.zeros(0, dtype=np.intp)
@@ -98,41 +170,201 @@ class EGPTubeMPC(PursuitStrategy):
         self._chaser_list: list[int] = []
         self._n_pursuers = 0
         self._limits: Limits | None = None
+        self.replacements: list[str] = []
 
     def reset(self, observation: Observation, limits: Limits, rng: np.random.Generator) -> None:
         """Algorithm 1 (the EGP) and one tube QP per sector, built once.
 
+        Guardian choice that does not fail silently: when the chosen guardian's tube cannot
+        start, the other pursuers of that sector are tried (those farthest from its rays
+        first), then partitions with more sectors; only when every one fails is the start
+        refused, with each sector's reason.
+
         Raises
         ------
         ValidationError
-            Fewer pursuers than sectors, or ``u_p < u_e``.
+            Fewer pursuers than sectors, ``u_p < u_e``, a margin or noise the paper's
+            formulation cannot carry, or noise too large for the pursuers' speed.
         NotEncircledError
             No EGP exists (the evader is not strictly encircled, or too few pursuers at
             distinct directions).
         InfeasibleError
-            A guardian is too close to the evader for its tube to start.
+            No pursuer of some sector can start a tube (the message says why), or the start
+            does not allow ``limits.encirclement_margin`` (the message gives the largest
+            margin that would).
         """
         self._limits = limits
-        egp = find_egp(observation.pursuers, observation.evader, self.sectors)
-        if not egp.exists:
-            raise NotEncircledError(f"egp-tmpc cannot start: {egp.reason}")
-        part = egp.require()
-        self.egp = egp
-        self.guardians = egp.pursuers.copy()
-        self._guardian_list = [int(i) for i in self.guardians]
+        delta = float(limits.encirclement_margin)
+        noisy = limits.position_noise > 0 or limits.input_noise > 0
+        if self.formulation == "paper" and (delta > 0 or noisy):
+            raise ValidationError(
+                "the paper's formulation keeps no encirclement margin and assumes no noise "
+                f"(encirclement_margin={delta!r}, position_noise={limits.position_noise!r}, "
+                f"input_noise={limits.input_noise!r}); use formulation='first-step'"
+            )
         n = observation.pursuers.shape[0]
+        if n < self.sectors:
+            raise ValidationError(
+                f"an EGP with sectors={self.sectors} needs at least {self.sectors} pursuers, "
+                f"got {n}"
+            )
         self._n_pursuers = n
+        rel = observation.pursuers - observation.evader
+        reasons: list[str] = []
+        for M in range(self.sectors, n + 1):
+            egp = find_egp(observation.pursuers, observation.evader, M)
+            if not egp.exists:
+                if self.sectors == M:
+                    raise NotEncircledError(f"egp-tmpc cannot start: {egp.reason}")
+                continue
+            picked = self._start_tubes(egp, rel, limits, reasons)
+            if picked is not None:
+                self.egp = egp
+                self.partition, self.guardians, self.tubes = picked
+                break
+            if self.formulation == "paper":
+                break  # the paper's rule: the EGP's guardians, as chosen
+        else:
+            self._refuse(observation, limits, reasons)
+        if not self.tubes:
+            self._refuse(observation, limits, reasons)
+        self._guardian_list = [int(i) for i in self.guardians]
         self._chasers = np.setdiff1d(np.arange(n), self.guardians)
         self._chaser_list = [int(i) for i in self._chasers]
-        self.tubes = []
+        if delta > 0:
+            margin0 = hull_margin(observation.pursuers[self.guardians], observation.evader)
+            if margin0 < delta:
+                self._refuse(observation, limits, reasons)
+
+    def _refuse(self, observation: Observation, limits: Limits, reasons: list[str]) -> NoReturn:
+        """Raise the one-line refusal; with a margin, name the largest margin that works."""
+        delta = float(limits.encirclement_margin)
+        if delta <= 0:
+            raise InfeasibleError("egp-tmpc cannot start: " + "; ".join(reasons))
+        works = self._largest_margin(observation, limits)
+        raise InfeasibleError(
+            f"encirclement_margin={delta:g} is more than this start allows (the guardians' "
+            f"hull and one step of their tubes); encirclement_margin <= {works:.6g} would work"
+        )
+
+    def _largest_margin(self, observation: Observation, limits: Limits) -> float:
+        """A margin that this start allows (a lower bound on the largest one).
+
+        With the EGP's guardians and the centred boundaries: the smaller of the guardians'
+        hull margin at ``t = 0`` and, per sector, the largest ``delta`` for which some
+        ``u in U`` puts ``x + u`` in the tightened ``X^delta`` (a 3-variable LP, HiGHS).
+        """
+        from scipy.optimize import linprog
+
+        egp = find_egp(observation.pursuers, observation.evader, self.sectors)
+        if not egp.exists:
+            return 0.0
         rel = observation.pursuers - observation.evader
-        for m, i in enumerate(self.guardians):
-            tube = SectorTube(part.halfplanes(m), limits, self.tube_settings)
+        alpha = angles(rel[egp.pursuers])
+        try:
+            part = centred_partition(alpha[0] + np.mod(alpha - alpha[0], 2.0 * math.pi))
+        except NoEGPError:
+            part = egp.require()
+        best = hull_margin(observation.pursuers[egp.pursuers], observation.evader)
+        U = limits.pursuer
+        M = part.n_sectors
+        r_true = limits.evader.radius + limits.input_noise + 2.0 * limits.position_noise
+        S = InputSet(r_true, U.norm)
+        for m in range(M):
+            prev, nxt = part.halfplanes((m - 1) % M)[0], part.halfplanes((m + 1) % M)[1]
+            A = np.vstack([part.halfplanes(m), prev, nxt])
+            h = S.support(A) + 2e-7 * max(limits.evader.radius, 1e-12) * S.dual_norm_of(A)
+            x = rel[int(egp.pursuers[m])]
+            rows = [np.column_stack([A, np.ones(4)])]
+            rhs = [-h - A @ x]
+            if U.norm == "2":
+                C, d = InputSet(U.radius, "2").halfplanes_inner(self.tube_settings.disk_sides)
+                rows.append(np.column_stack([C, np.zeros(len(d))]))
+                rhs.append(d)
+                bounds: list[tuple[float | None, float | None]] = [
+                (None, None),
+                (None, None),
+                (0.0, None),
+            ]
+            else:
+                bounds = [(-U.radius, U.radius), (-U.radius, U.radius), (0.0, None)]
+            res = linprog(
+                [0.0, 0.0, -1.0],
+                A_ub=np.vstack(rows),
+                b_ub=np.concatenate(rhs),
+                bounds=bounds,
+                method="highs",
+            )
+            best = min(best, float(res.x[2]) if res.status == 0 else 0.0)
+        return max(best, 0.0)
+
+    def _start_tubes(
+        self,
+        egp: EGP,
+        rel: NDArray[np.float64],
+        limits: Limits,
+        reasons: list[str],
+    ) -> tuple[AnglePartition, NDArray[np.intp], list[SectorTube]] | None:
+        """Tubes for every sector of ``egp`` (trying other pursuers of a sector), or None."""
+        base = egp.require()
+        M = base.n_sectors
+        if self.partition_rule == "centred":
+            alpha = angles(rel[egp.pursuers])
+            a0 = alpha[0]
+            unwrapped = a0 + np.mod(alpha - a0, 2.0 * math.pi)
             try:
-                tube.reset(rel[i])
-            except InfeasibleError as exc:
-                raise InfeasibleError(f"guardian {int(i)} of sector {m}: {exc}") from None
-            self.tubes.append(tube)
+                part = centred_partition(unwrapped)
+            except NoEGPError:
+                part = base
+        else:
+            part = base
+        delta = float(limits.encirclement_margin)
+        owner = part.sector_of(rel)
+        guardians: list[int] = []
+        tubes: list[SectorTube] = []
+        self.replacements = []
+        for m in range(M):
+            A = part.halfplanes(m)
+            offsets = None
+            if self.formulation == "first-step":
+                prev = part.halfplanes((m - 1) % M)[0]
+                nxt = part.halfplanes((m + 1) % M)[1]
+                if delta > 0:
+                    # keep every point of the guardians' polygon delta from the evader: the
+                    # rays of the two convex cones P_{m-1} u P_m and P_m u P_{m+1}, shifted
+                    A = np.vstack([A, prev, nxt])
+                    offsets = np.full(4, -delta)
+            first = int(egp.pursuers[m])
+            others = [int(j) for j in np.flatnonzero(owner == m) if int(j) != first]
+            clearance = {j: -float(np.max(part.halfplanes(m) @ rel[j])) for j in others}
+            candidates = [first, *sorted(others, key=lambda j: (-clearance[j], j))]
+            if self.formulation == "paper":
+                candidates = [first]
+            started = None
+            for j in candidates:
+                tube = SectorTube(
+                    A,
+                    limits,
+                    self.tube_settings,
+                    formulation=self.formulation,
+                    offsets=offsets,
+                    position_noise=limits.position_noise,
+                    input_noise=limits.input_noise,
+                )
+                try:
+                    tube.reset(rel[j])
+                except InfeasibleError as exc:
+                    reasons.append(f"M={M} sector {m} pursuer {j}: {exc}")
+                    continue
+                started = (j, tube)
+                if j != first:
+                    self.replacements.append(f"sector {m}: pursuer {j} replaces {first}")
+                break
+            if started is None:
+                return None
+            guardians.append(started[0])
+            tubes.append(started[1])
+        return part, np.array(guardians, dtype=np.intp), tubes
 
     def act(self, observation: Observation) -> NDArray[np.float64]:
         """Guardians: tube MPC on their own relative position; chasers: Direct Charge.
@@ -168,19 +400,40 @@ class EGPTubeMPC(PursuitStrategy):
         return u
 
     def info(self) -> dict[str, Any]:
-        """The EGP, the guardians and the tube modes."""
+        """The EGP, the guardians, the tube modes and the solver accounting.
+
+        ``holds``: designed holds (hold mode, both backends report the QP empty: the
+        polygon stand-in of ``U`` excludes the exact cancelling input, or rounding);
+        ``rescued``: solves the primary backend missed and the second backend answered;
+        ``fallbacks``: true fallbacks to the shifted or held plan (also
+        :attr:`solver_failures`).
+        """
         if self.egp is None:
             return {}
-        return {
+        out: dict[str, Any] = {
             "egp": self.egp.to_dict(),
             "guardians": [int(i) for i in self.guardians],
             "chasers": [int(i) for i in self._chasers],
             "tube_mode": self.tubes[0].mode if self.tubes else None,
             "horizon": self.tube_settings.horizon,
             "holds": int(sum(t.holds for t in self.tubes)),
+            "rescued": int(sum(t.rescued for t in self.tubes)),
+            "fallbacks": self.solver_failures,
         }
+        if self.formulation != "paper" or self.partition_rule != "paper":
+            assert self.partition is not None
+            out["formulation"] = self.formulation
+            out["partition"] = self.partition.to_dict()
+            out["replacements"] = list(self.replacements)
+            out["tube"] = {
+                "halfplanes": [
+                    {"A": t.A.tolist(), "b": t.tightened_state_set()[1].tolist()}
+                    for t in self.tubes
+                ]
+            }
+        return out
 
     @property
     def solver_failures(self) -> int:
-        """QP failures (fallback used) summed over the guardians."""
+        """True fallbacks (shifted or held plan after a failed solve), over the guardians."""
         return int(sum(t.failures for t in self.tubes))

@@ -44,6 +44,30 @@ only if time has passed since it was computed: a failure at the very state the p
 computed (or last used) for, such as the first step after :meth:`SectorTube.reset`, keeps
 the plan as it is, which is valid there.
 
+The first-step formulation (``formulation="first-step"``)
+--------------------------------------------------------
+The state ``x`` is *measured*: no error set is needed at ``k = 0``. The plan is
+``y = (z_1, v_1, ..., v_{K-1})`` with ``z_{k+1} = z_k + v_k``; the input is
+``u = z_1 - x`` and the constraints are ``u in U_in`` (the box, or the polygon inscribed in
+the disk), ``z_k in X_bar = X (-) S`` for ``k = 1..K`` and ``v_k in U_bar = U_in (-) S``
+(the same condensed QP as the paper's, :func:`encircle.tube.qp.build_condensed_qp`, with
+``z_1`` in the role of ``z_0`` and ``U_in`` in the role of the error set).
+
+*Sector kept.* ``x(t+1) = x + u + w = z_1 + w`` with ``z_1 in X (-) S`` and ``w in W
+subset S``, so ``x(t+1) in X``.
+
+*Recursive feasibility.* At ``t+1`` the shifted plan ``(z_2, v_2, ..., v_{K-1}, 0)`` is
+feasible: its input is ``z_2 - x(t+1) = v_1 - w``, in ``U_in`` because ``v_1 in U_in (-)
+S`` and ``w in S``; ``z_2 .. z_K`` are in ``X_bar`` as before, and the repeated terminal
+``z_K`` (``v = 0``) stays there. In hold mode (no room, ``u_p = u_e``) the candidate is the
+held ``z_1`` itself, with input ``z_1 - x(t+1) = -w``, a valid input since ``|w| <= u_e =
+u_p``. With noise the same argument runs with ``S_true`` and ``S_meas`` of
+:class:`~encircle.tube.sets.FirstStepSets`.
+
+Compared with the paper's formulation, the first input is not tightened: a guardian
+flanking an evader that runs along its ray can use all of ``U`` (in the disk norm it closes
+in at ``sqrt(u_p^2 - u_e^2)`` instead of ``u_p - u_e``).
+
 Euclidean norm
 --------------
 For the disk the sets are replaced on the safe side by regular polygons with
@@ -81,19 +105,37 @@ paper's distances (tested to 1e-9), not bit for bit: inputs differ from a solver
 from __future__ import annotations
 
 import math
-from typing import NamedTuple
+from typing import Literal, NamedTuple
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+import encircle.tube.solvers as _solvers
 from encircle.errors import InfeasibleError, UsageError, ValidationError
 from encircle.scenario import Limits, TubeSettings
+from encircle.sets import InputSet
 from encircle.tube.explicit import DOMAIN_STEPS, PRIMAL_TOL, LawCache
-from encircle.tube.qp import ParametricQP, build_qp
-from encircle.tube.sets import TUBE_MARGIN, Mode, tightened_halfplanes, tube_sets
-from encircle.tube.solvers import DEFAULT_SOLVER, make_backend
+from encircle.tube.qp import ErrorSpec, ParametricQP, build_condensed_qp, build_qp
+from encircle.tube.sets import (
+    TUBE_MARGIN,
+    first_step_sets,
+    input_polygon_inner,
+    polygon_offset,
+    tightened_halfplanes,
+    tube_sets,
+)
+from encircle.tube.solvers import DEFAULT_SOLVER, SOLVERS, QPBackend, make_backend
 
-__all__ = ["MAX_LAWS", "TubeStep", "SectorTube"]
+#: The second backend, where its library is installed (None: DAQP alone).
+FALLBACK_SOLVER: str | None = getattr(_solvers, "FALLBACK_SOLVER", None)
+
+__all__ = ["MAX_LAWS", "FORMULATIONS", "Formulation", "TubeStep", "SectorTube"]
+
+#: ``"paper"``: eq. (TMPCOp) as written, ``y = (z_0, v_0, ...)`` with ``x - z_0 in S``.
+#: ``"first-step"``: the current state is known, so the first step is not tightened:
+#: ``u = z_1 - x in U``, ``z_1, ..., z_K in X_bar``, ``v_1, ... in U_bar``.
+Formulation = Literal["paper", "first-step"]
+FORMULATIONS: tuple[str, ...] = ("paper", "first-step")
 
 _ZERO2 = np.zeros(2)
 _ZERO2.setflags(write=False)
@@ -133,6 +175,12 @@ class TubeStep(NamedTuple):
     v0: NDArray[np.float64]
     source: str
     failed: bool
+
+
+def _isotropic(M: object) -> bool:
+    """Whether a 2x2 weight is a multiple of the identity."""
+    m = np.asarray(M, dtype=float)
+    return bool(m[0, 1] == 0.0 and m[1, 0] == 0.0 and m[0, 0] == m[1, 1])
 
 
 def _readonly(a: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -190,15 +238,47 @@ class SectorTube:
         *,
         max_laws: int = MAX_LAWS,
         solver: str = DEFAULT_SOLVER,
+        formulation: Formulation = "paper",
+        offsets: ArrayLike | None = None,
+        position_noise: float = 0.0,
+        input_noise: float = 0.0,
     ) -> None:
+        if formulation not in FORMULATIONS:
+            raise ValidationError(
+                f"formulation must be one of {FORMULATIONS}, got {formulation!r}"
+            )
+        self.formulation: Formulation = formulation
+        first = formulation == "first-step"
         try:
             self.A = np.array(A, dtype=float)
         except (TypeError, ValueError, OverflowError):
             self.A = np.full((0,), np.nan)
-        if self.A.shape != (2, 2) or not np.all(np.isfinite(self.A)):
+        rows_ok = self.A.ndim == 2 and self.A.shape[1:] == (2,) and self.A.shape[0] >= 1
+        if not (rows_ok and (first or self.A.shape == (2, 2))) or not np.all(np.isfinite(self.A)):
+            want = "(k, 2)" if first else "2x2"
             raise ValidationError(
-                f"sector halfplanes A must be a finite 2x2 array, got {_short(A)}"
+                f"sector halfplanes A must be a finite {want} array, got {_short(A)}"
             )
+        self.offsets = np.zeros(self.A.shape[0])
+        if offsets is not None:
+            if not first:
+                raise ValidationError("offsets need formulation='first-step'")
+            b = np.asarray(offsets, dtype=float)
+            if b.shape != (self.A.shape[0],) or not np.all(np.isfinite(b)) or np.any(b > 0):
+                raise ValidationError(
+                    f"offsets must be {self.A.shape[0]} finite numbers <= 0, got {_short(offsets)}"
+                )
+            self.offsets = b
+        nu_p = float(position_noise)
+        nu_u = float(input_noise)
+        if not (math.isfinite(nu_p) and math.isfinite(nu_u) and nu_p >= 0 and nu_u >= 0):
+            raise ValidationError(
+                f"position_noise and input_noise must be finite and >= 0, got "
+                f"{position_noise!r}, {input_noise!r}"
+            )
+        if (nu_p or nu_u) and not first:
+            raise ValidationError("noise bounds need formulation='first-step'")
+        self.position_noise, self.input_noise = nu_p, nu_u
         U, W = limits.pursuer, limits.evader
         if U.norm != W.norm:
             raise ValidationError(f"norms differ: pursuer {U.norm!r}, evader {W.norm!r}")
@@ -213,29 +293,78 @@ class SectorTube:
         self.settings = settings
         self.K = K = settings.horizon
         self.sides = sides = settings.disk_sides
-        # the tightened sets' scalars: margin, error-set radius, room for v, mode
-        self.sets = ts = tube_sets(U, W, sides, margin)
-        self.eps = eps = ts.eps
         disk = U.norm == "2"
-        room = ts.room
-        self.mode: Mode = ts.mode
+        QRP = np.stack([np.asarray(m, dtype=float) for m in (settings.Q, settings.R, settings.P)])
         self.failures = 0
         self.holds = 0
+        self.rescued = 0
         self._inject_failures = 0
-        self._slack = slack = self.mode == "slack"
         self._u_radius = float(U.radius)
-        QRP = np.stack([np.asarray(m, dtype=float) for m in (settings.Q, settings.R, settings.P)])
-        self._qp = qp = build_qp(
-            self.A.tobytes(),
-            float(U.radius),
-            float(W.radius),
-            U.norm,
-            K,
-            QRP.tobytes(),
-            sides,
-            eps,
-            room,
-            slack,
+        if first:
+            fs = first_step_sets(U, W, sides, margin, nu_p, nu_u)
+            if fs.r_meas > U.radius * (1.0 + 1e-12):
+                raise ValidationError(
+                    f"tube MPC with input_noise={nu_u!r} and position_noise={nu_p!r} needs "
+                    f"pursuer_speed >= evader_speed + input_noise + 4*position_noise = "
+                    f"{fs.r_meas!r}, got pursuer_speed={U.radius!r}"
+                )
+            self.sets_first_step = fs
+            self.eps = eps = fs.eps
+            self.mode = "slack" if (fs.mode == "slack" and K >= 2) else "hold"
+            self._slack = slack = self.mode == "slack"
+            # X_bar = X (-) (S_true (+) eps B): exact through the support function
+            b_x = self.offsets + tightened_halfplanes(self.A, InputSet(fs.r_true, U.norm), eps)
+            err: ErrorSpec
+            inp: ErrorSpec | None = None
+            if disk:
+                C_in, d_in = input_polygon_inner(float(U.radius), sides)
+                err = ("poly", C_in.tobytes(), d_in.tobytes())
+                if slack:
+                    C_v, d_v = polygon_offset(fs.room, sides)
+                    inp = ("poly", C_v.tobytes(), d_v.tobytes())
+            else:
+                err = ("box", float(U.radius))
+                if slack:
+                    inp = ("box", fs.room)
+            self._qp = qp = build_condensed_qp(
+                np.ascontiguousarray(self.A).tobytes(),
+                np.ascontiguousarray(b_x).tobytes(),
+                K - 1,
+                QRP.tobytes(),
+                err,
+                inp,
+            )
+            self._b_x: NDArray[np.float64] = b_x
+        else:
+            # the tightened sets' scalars: margin, error-set radius, room for v, mode
+            self.sets = ts = tube_sets(U, W, sides, margin)
+            self.eps = eps = ts.eps
+            room = ts.room
+            self.mode = ts.mode
+            self._slack = slack = self.mode == "slack"
+            self._qp = qp = build_qp(
+                self.A.tobytes(),
+                float(U.radius),
+                float(W.radius),
+                U.norm,
+                K,
+                QRP.tobytes(),
+                sides,
+                eps,
+                room,
+                slack,
+            )
+            self._b_x = tightened_halfplanes(self.A, W, eps)
+        # the input is z_1 - x (first-step formulation, and the paper's hold mode: z_0 - x)
+        self._z_only = first or not slack
+        # first-step hold mode in the disk norm with isotropic weights: solved exactly on the
+        # true disk U (no polygon), see _hold_disk
+        self._exact_hold = bool(
+            first
+            and not slack
+            and disk
+            and _isotropic(settings.Q)
+            and _isotropic(settings.P)
         )
         self.n_vars = n = qp.n_vars
         self._disk = disk
@@ -245,7 +374,7 @@ class SectorTube:
         # working bound vectors, updated in place at the x-dependent entries only
         self._bup = qp.bu0.copy()
         self._blo = qp.bl0.copy()
-        self._err_r = W.radius + (eps if slack else 0.0)
+        self._err_r = float(U.radius) if first else W.radius + (eps if slack else 0.0)
         if disk:
             dep = np.flatnonzero(np.any(qp.Eu != 0.0, axis=1))
             self._dep = dep
@@ -256,6 +385,11 @@ class SectorTube:
         self.solver = solver
         self._backend = make_backend(solver, _PRIMAL_TOL)
         self._backend.setup(self._H, self._f, self._Amat, n)
+        # the second, exact backend that answers whenever the first does not say "optimal"
+        self._backup: QPBackend | None = None
+        if FALLBACK_SOLVER is not None and solver != FALLBACK_SOLVER and FALLBACK_SOLVER in SOLVERS:
+            self._backup = make_backend(FALLBACK_SOLVER, _PRIMAL_TOL)
+            self._backup.setup(self._H, self._f, self._Amat, n)
         # the plan as the condensed QP variable y = (z_0, v_0, ..., v_{K-1}) (slack) or z_0;
         # after a law hit it is `_pending` (law, x0, x1) and only its head y[0:4] is known
         self._y: NDArray[np.float64] | None = None
@@ -331,7 +465,8 @@ class SectorTube:
         self._pending = None
         self._plan_x = None
         self.failures = self.holds = 0
-        self._laws = LawCache(self._qp, self._max_laws, self.law_domain) if self._max_laws else None
+        use_laws = self._max_laws and not self._exact_hold
+        self._laws = LawCache(self._qp, self._max_laws, self.law_domain) if use_laws else None
         x = _as_state(x0, "x0")
         if not self._solve(x):
             raise InfeasibleError(
@@ -435,12 +570,12 @@ class SectorTube:
         the solver's rounding (a no-op beyond ~1e-10); scalar arithmetic is ~10x faster
         than arrays here.
         """
-        if self._slack:
-            u0 = h[2] + h[0] - x0
-            u1 = h[3] + h[1] - x1
-        else:
+        if self._z_only:
             u0 = 0.0 + h[0] - x0
             u1 = 0.0 + h[1] - x1
+        else:
+            u0 = h[2] + h[0] - x0
+            u1 = h[3] + h[1] - x1
         r = self._u_radius
         if self._disk:
             # squared norm and a correctly rounded sqrt: the batched path
@@ -466,10 +601,87 @@ class SectorTube:
         v0 = np.array((h[2], h[3])) if self._slack else _ZERO2
         return TubeStep(np.array((u0, u1)), np.array((h[0], h[1])), v0, source, failed)
 
+    def _hold_disk(self, x: NDArray[np.float64]) -> NDArray[np.float64] | None:
+        """The hold-mode problem on the true disk, solved exactly.
+
+        ``argmin |z|`` over ``z = z_1 = x + u`` with ``A z <= b_bar`` and
+        ``|z - x|_2 <= u_p``. With ``Q = qI`` and ``P = pI`` the hold-mode cost ``z'((K-1)Q + P)z`` is a multiple
+        of ``|z|^2``, so the optimum is the point of a convex 2-D set nearest to the origin.
+        By the KKT conditions it lies in the relative interior of a face of the set: the
+        origin itself, the foot of the perpendicular on one line ``a_j z = b_j``, the point
+        of the circle nearest to the origin, a vertex of two lines, or an intersection of a
+        line with the circle. All candidates are enumerated and the feasible one nearest to
+        the origin is returned (None if none is feasible to 1e-12 relative). Unlike the
+        polygon stand-in of ``U``, this admits the exactly cancelling input ``u = -w`` of
+        recursive feasibility, so at ``u_p = u_e`` the guardian is never forced to hold.
+        """
+        A, b = self.A, self._b_x
+        r = self._u_radius
+        x0, x1 = float(x[0]), float(x[1])
+        cands: list[tuple[float, float]] = [(0.0, 0.0)]
+        nx = math.hypot(x0, x1)
+        if nx > 0:
+            f = 1.0 - r / nx if nx > r else 0.0
+            cands.append((x0 * f, x1 * f))
+        rows = [(float(A[j, 0]), float(A[j, 1]), float(b[j])) for j in range(A.shape[0])]
+        for a0, a1, bj in rows:
+            nn = a0 * a0 + a1 * a1
+            cands.append((bj * a0 / nn, bj * a1 / nn))
+            # line a.z = bj with the circle |z - x| = r: z = p0 + t d
+            p0 = (bj * a0 / nn, bj * a1 / nn)
+            d0, d1 = -a1, a0
+            q0, q1 = p0[0] - x0, p0[1] - x1
+            B = q0 * d0 + q1 * d1
+            C = q0 * q0 + q1 * q1 - r * r
+            disc = B * B - nn * C
+            if disc >= -1e-12 * (B * B + abs(nn * C)):  # a tangent line counts once
+                sq = math.sqrt(max(disc, 0.0))
+                for t in ((-B - sq) / nn, (-B + sq) / nn):
+                    cands.append((p0[0] + t * d0, p0[1] + t * d1))
+        for i in range(len(rows)):
+            for j in range(i + 1, len(rows)):
+                a0, a1, bi = rows[i]
+                c0, c1, bj = rows[j]
+                det = a0 * c1 - a1 * c0
+                if abs(det) > 1e-12:
+                    cands.append(((bi * c1 - bj * a1) / det, (a0 * bj - c0 * bi) / det))
+        if self._y is not None:
+            # the held plan: feasible in exact arithmetic (|z_1 - x| = |w| <= u_e = u_p)
+            cands.append((float(self._head[0]), float(self._head[1])))
+        scale = max(1.0, nx, r)
+        tol = 1e-12 * scale
+        best: tuple[float, float] | None = None
+        best_n = math.inf
+        for z0, z1 in cands:
+            if math.hypot(z0 - x0, z1 - x1) > r + tol:
+                continue
+            if any(a0 * z0 + a1 * z1 > bj + tol for a0, a1, bj in rows):
+                continue
+            n2 = z0 * z0 + z1 * z1
+            if n2 < best_n:
+                best_n, best = n2, (z0, z1)
+        if best is None:
+            return None
+        return np.array(best)
+
     def _solve(self, x: NDArray[np.float64]) -> bool:
         """Solve at ``x`` with the QP backend; on success store the plan and return True."""
+        if self._exact_hold and not self._inject_failures:
+            z = self._hold_disk(x)
+            if z is not None:
+                self._set_plan(z)
+                self._plan_x = (x.item(0), x.item(1))
+                return True
         bup, blo = self._bounds(x)
         res = self._backend.solve(bup, blo)
+        # a certified "infeasible" is final; anything else not optimal goes to the backup
+        if res.status == "failed" and self._backup is not None and self._inject_failures == 0:
+            second = self._backup.solve(bup, blo)
+            if second.optimal:
+                self.rescued += 1
+                res = second
+            elif second.status == "infeasible":
+                res = second
         injected = self._inject_failures > 0
         if injected:
             self._inject_failures -= 1
@@ -484,7 +696,7 @@ class SectorTube:
                 laws.misses += 1
                 laws.add(res.lam, x, y)
             return True
-        # a hold-mode QP reported empty is the designed hold, not a failure
+        # a hold-mode QP that both backends report empty is the designed hold, not a failure
         designed = res.status == "infeasible" and not injected and self.mode == "hold"
         self._last_failed = not designed
         if self._y is not None:
@@ -510,5 +722,5 @@ class SectorTube:
         return z, v.copy()
 
     def tightened_state_set(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        """``(A, b)`` of ``X_bar`` as used in the QP (including the margin)."""
-        return self.A.copy(), tightened_halfplanes(self.A, self.W, self.eps)
+        """``(A, b)`` of ``X_bar`` as used in the QP (including the margin and offsets)."""
+        return self.A.copy(), np.array(self._b_x)

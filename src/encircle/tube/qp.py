@@ -13,6 +13,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from functools import lru_cache
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -21,7 +22,7 @@ from encircle.errors import ValidationError
 from encircle.sets import InputSet
 from encircle.tube.sets import error_set_polygon, input_set_polygon, tightened_halfplanes
 
-__all__ = ["ParametricQP", "build_qp"]
+__all__ = ["ParametricQP", "build_qp", "build_condensed_qp", "ErrorSpec"]
 
 
 def _readonly(a: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -90,6 +91,109 @@ class ParametricQP:
             return self.bu0 + self.Eu @ xv, self.bl0 + self.El @ xv
 
 
+#: The set ``x - y_0 in E`` of the state-dependent constraint: ``("box", r)`` for the box of
+#: radius ``r`` (simple bounds), or ``("poly", C, d)`` for ``{e : C e <= d}`` (bytes).
+ErrorSpec = tuple[Any, ...]
+
+
+@lru_cache(maxsize=128)
+def build_condensed_qp(
+    A_bytes: bytes,
+    b_bytes: bytes,
+    K: int,
+    QRP_bytes: bytes,
+    err: ErrorSpec,
+    inp: ErrorSpec | None,
+) -> ParametricQP:
+    """The condensed tube QP over ``y = (y_0, v_1.., v_K)`` (or ``y_0`` alone), parametric in ``x``.
+
+    ``y_0`` is the first nominal state of the plan (``z_0`` in eq. (TMPCOp); ``z_1`` in the
+    first-step formulation), ``z_k = y_0 + sum_{l<k} v_l`` for ``k = 0..K``. Constraints:
+    ``A z_k <= b`` for every ``k``, ``x - y_0 in E`` (``err``; the only part that depends
+    on ``x``), and ``v_k in V`` (``inp``; None: no ``v``, "hold" mode, ``y = y_0``). Cost
+    ``sum_{k<K} z_k'Q z_k + z_K'P z_K + sum_k v_k'R v_k`` (hold mode: ``y_0'(KQ + P) y_0``).
+    A pure function of its hashable arguments, cached.
+    """
+    A = np.frombuffer(A_bytes, dtype=float).reshape(-1, 2)
+    b_x = np.frombuffer(b_bytes, dtype=float)
+    Q, R, P = np.frombuffer(QRP_bytes, dtype=float).reshape(3, 2, 2)
+    I2 = np.eye(2)
+    inf = math.inf
+    k_rows = A.shape[0]
+    if inp is not None:
+        n = 2 + 2 * K
+        # z_k = T_k y: T = [1 ... 1]' (x) I for y_0, lower-triangular (x) I for the v's
+        T = np.hstack([np.kron(np.ones((K + 1, 1)), I2), np.kron(np.tri(K + 1, K, -1), I2)])
+        Qbig = np.zeros((2 * (K + 1), 2 * (K + 1)))
+        Qbig[: 2 * K, : 2 * K] = np.kron(np.eye(K), Q)
+        Qbig[2 * K :, 2 * K :] = P
+        H = T.T @ Qbig @ T
+        H[2:, 2:] += np.kron(np.eye(K), R)
+        H = 2.0 * H
+        rows = [np.kron(np.eye(K + 1), A) @ T]
+        up_b = [np.tile(b_x, K + 1)]
+        dep_u = [np.zeros((k_rows * (K + 1), 2))]
+        s_up = np.full(n, inf)
+        s_lo = np.full(n, -inf)
+        s_E = np.zeros((n, 2))
+        if err[0] == "poly":
+            # x - y0 in {C e <= d}:  -C y0 <= d - C x
+            Cn = np.frombuffer(err[1], dtype=float).reshape(-1, 2)
+            d_err = np.frombuffer(err[2], dtype=float)
+            e_rows = np.zeros((Cn.shape[0], n))
+            e_rows[:, 0:2] = -Cn
+            rows.append(e_rows)
+            up_b.append(d_err)
+            dep_u.append(-Cn)
+        else:
+            r = float(err[1])
+            s_up[0:2] = r
+            s_lo[0:2] = -r
+            s_E[0:2] = I2
+        if inp[0] == "poly":
+            Cu = np.frombuffer(inp[1], dtype=float).reshape(-1, 2)
+            bu = np.frombuffer(inp[2], dtype=float)
+            rows.append(np.hstack([np.zeros((Cu.shape[0] * K, 2)), np.kron(np.eye(K), Cu)]))
+            up_b.append(np.tile(bu, K))
+            dep_u.append(np.zeros((Cu.shape[0] * K, 2)))
+        else:
+            room = float(inp[1])
+            s_up[2:] = room
+            s_lo[2:] = -room
+    else:
+        n = 2
+        H = 2.0 * (K * Q + P)
+        rows = [A.copy()]
+        up_b = [b_x.copy()]
+        dep_u = [np.zeros((k_rows, 2))]
+        if err[0] == "poly":
+            Cn = np.frombuffer(err[1], dtype=float).reshape(-1, 2)
+            rows.append(-Cn)
+            up_b.append(np.frombuffer(err[2], dtype=float).copy())
+            dep_u.append(-Cn)
+            s_up = np.full(n, inf)
+            s_lo = np.full(n, -inf)
+            s_E = np.zeros((n, 2))
+        else:
+            r = float(err[1])
+            s_up = np.full(2, r)
+            s_lo = np.full(2, -r)
+            s_E = I2.copy()
+    Amat = np.vstack(rows)
+    mA = Amat.shape[0]
+    G = np.vstack([np.eye(n), Amat])
+    bu0 = np.concatenate([s_up, *up_b])
+    bl0 = np.concatenate([s_lo, np.full(mA, -inf)])
+    Eu = np.vstack([s_E, *dep_u])
+    El = np.vstack([s_E, np.zeros((mA, 2))])
+    H, f, G, bu0, Eu, bl0, El = (_readonly(a) for a in (H, np.zeros(n), G, bu0, Eu, bl0, El))
+    return ParametricQP(H, f, G, bu0, Eu, bl0, El, n_simple=n)
+
+
+def _poly(C: NDArray[np.float64], d: NDArray[np.float64]) -> ErrorSpec:
+    return ("poly", np.ascontiguousarray(C, dtype=float).tobytes(), np.asarray(d, float).tobytes())
+
+
 @lru_cache(maxsize=64)
 def build_qp(
     A_bytes: bytes,
@@ -103,78 +207,32 @@ def build_qp(
     room: float,
     slack: bool,
 ) -> ParametricQP:
-    """The condensed QP of one sector as a :class:`ParametricQP` in ``x`` (read-only).
+    """The condensed QP of eq. (TMPCOp) for one sector as a :class:`ParametricQP` in ``x``.
 
-    A pure function of its (hashable) arguments, cached: tubes of identical data (the same
-    sector of the same scenario in every episode of a sweep) share one copy.
+    The paper's formulation: ``y = (z_0, v_0, ..., v_{K-1})``, ``x - z_0 in S (+) eps*B``,
+    ``z_k in X_bar`` for ``k = 0..K``, ``v_k in U_bar`` (slack mode); ``y = z_0`` with
+    ``x - z_0 in S`` (hold mode). The sets are those of :mod:`encircle.tube.sets`. A pure
+    function of its (hashable) arguments, cached: tubes of identical data (the same sector
+    of the same scenario in every episode of a sweep) share one copy.
     """
-    A = np.frombuffer(A_bytes, dtype=float).reshape(2, 2)
-    Q, R, P = np.frombuffer(QRP_bytes, dtype=float).reshape(3, 2, 2)
+    A = np.frombuffer(A_bytes, dtype=float).reshape(-1, 2)
     W = InputSet(ue, norm)  # type: ignore[arg-type]
     disk = norm == "2"
-    I2 = np.eye(2)
     b_x = tightened_halfplanes(A, W, eps)
-    inf = math.inf
+    err: ErrorSpec
+    inp: ErrorSpec | None
     if slack:
-        n = 2 + 2 * K
-        # z_k = T_k y: T = [1 ... 1]' (x) I for z_0, lower-triangular (x) I for the v's
-        T = np.hstack([np.kron(np.ones((K + 1, 1)), I2), np.kron(np.tri(K + 1, K, -1), I2)])
-        Qbig = np.zeros((2 * (K + 1), 2 * (K + 1)))
-        Qbig[: 2 * K, : 2 * K] = np.kron(np.eye(K), Q)
-        Qbig[2 * K :, 2 * K :] = P
-        H = T.T @ Qbig @ T
-        H[2:, 2:] += np.kron(np.eye(K), R)
-        H = 2.0 * H
-        rows = [np.kron(np.eye(K + 1), A) @ T]
-        up_b = [np.tile(b_x, K + 1)]
-        dep_u = [np.zeros((2 * (K + 1), 2))]
         if disk:
-            # error set x - z0 in the circumscribed polygon of radius W+eps:
-            # -C z0 <= r - C x
-            Cn, d_err = error_set_polygon(W, sides, eps, slack=True)
-            err = np.zeros((sides, n))
-            err[:, 0:2] = -Cn
-            rows.append(err)
-            up_b.append(d_err)
-            dep_u.append(-Cn)
+            # error set x - z0 in the circumscribed polygon of radius W+eps
+            err = _poly(*error_set_polygon(W, sides, eps, slack=True))
             # U_bar: the polygon inscribed in the disk of radius `room`, for every v_k
-            Cu, bu = input_set_polygon(room, sides)
-            rows.append(np.hstack([np.zeros((sides * K, 2)), np.kron(np.eye(K), Cu)]))
-            up_b.append(np.tile(bu, K))
-            dep_u.append(np.zeros((sides * K, 2)))
-            s_up = np.full(n, inf)
-            s_lo = np.full(n, -inf)
-            s_E = np.zeros((n, 2))
+            inp = _poly(*input_set_polygon(room, sides))
         else:
-            r = ue + eps
-            s_up = np.concatenate([[r, r], np.full(2 * K, room)])
-            s_lo = np.concatenate([[-r, -r], np.full(2 * K, -room)])
-            s_E = np.zeros((n, 2))
-            s_E[0:2] = I2
+            err = ("box", ue + eps)
+            inp = ("box", room)
     else:
-        n = 2
-        H = 2.0 * (K * Q + P)
-        rows = [A.copy()]
-        up_b = [b_x]
-        dep_u = [np.zeros((2, 2))]
-        if disk:
-            Cn, r_in = error_set_polygon(W, sides, eps, slack=False)
-            rows.append(-Cn)
-            up_b.append(r_in)
-            dep_u.append(-Cn)
-            s_up = np.full(n, inf)
-            s_lo = np.full(n, -inf)
-            s_E = np.zeros((n, 2))
-        else:
-            s_up = np.full(2, ue)
-            s_lo = np.full(2, -ue)
-            s_E = I2.copy()
-    Amat = np.vstack(rows)
-    mA = Amat.shape[0]
-    G = np.vstack([np.eye(n), Amat])
-    bu0 = np.concatenate([s_up, *up_b])
-    bl0 = np.concatenate([s_lo, np.full(mA, -inf)])
-    Eu = np.vstack([s_E, *dep_u])
-    El = np.vstack([s_E, np.zeros((mA, 2))])
-    H, f, G, bu0, Eu, bl0, El = (_readonly(a) for a in (H, np.zeros(n), G, bu0, Eu, bl0, El))
-    return ParametricQP(H, f, G, bu0, Eu, bl0, El, n_simple=n)
+        inp = None
+        err = _poly(*error_set_polygon(W, sides, eps, slack=False)) if disk else ("box", ue)
+    return build_condensed_qp(
+        np.ascontiguousarray(A).tobytes(), b_x.tobytes(), K, QRP_bytes, err, inp
+    )

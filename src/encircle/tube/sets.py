@@ -42,6 +42,10 @@ __all__ = [
     "tightened_halfplanes",
     "error_set_polygon",
     "input_set_polygon",
+    "FirstStepSets",
+    "first_step_sets",
+    "input_polygon_inner",
+    "polygon_offset",
 ]
 
 #: Margin of the tube constraints, relative to the evader's speed bound: 1e-7 * u_e.
@@ -118,3 +122,77 @@ def input_set_polygon(room: float, sides: int) -> tuple[NDArray[np.float64], NDA
     """``(C, d)`` of ``U_bar`` in the disk norm: the polygon inscribed in radius ``room``."""
     C, d = InputSet(room, "2").halfplanes_inner(sides)
     return C, d
+
+
+# -- the first-step formulation, with margins and bounded noise -----------------------------
+
+
+@dataclass(frozen=True)
+class FirstStepSets:
+    """The scalar data of a first-step tube (:mod:`encircle.tube.controller`).
+
+    With a guardian's measured relative state ``x_hat = x + n`` (``n`` in ``N``, the sum of
+    the errors on its own and on the evader's observed position, so ``N = 2 nu_p B``), the
+    applied input ``u + d`` (``d`` in ``D = nu_u B``) and the evader's ``w`` in ``W``:
+
+    * ``x(t+1) = x_hat + u - n + d + w``; with ``u = z_1 - x_hat`` the *true* error
+      ``x(t+1) - z_1 = d + w - n`` lies in ``S_true = W (+) D (+) N`` (radius
+      ``r_true = u_e + nu_u + 2 nu_p``), so ``z_1 in X (-) S_true`` keeps ``x(t+1)`` in ``X``;
+    * the *measured* error ``x_hat(t+1) - z_1`` lies in ``S_meas = S_true (+) N`` (radius
+      ``r_meas = u_e + nu_u + 4 nu_p``), which the nominal inputs must be able to cancel:
+      ``U_bar = U_in (-) S_meas``.
+
+    Attributes
+    ----------
+    eps : float
+        Margin against rounding (enlarges ``S_true``, tightens ``U_bar``).
+    r_true, r_meas : float
+        Radii of ``S_true`` and ``S_meas`` in the scenario's norm, without ``eps``.
+    room : float
+        Offset of ``U_bar``'s faces (box: its radius): ``u_in - r_meas - eps`` with
+        ``u_in`` the inradius of ``U_in`` (``u_p`` for the box, ``u_p cos(pi/sides)`` for
+        the inscribed polygon of the disk).
+    mode : {"slack", "hold"}
+        "slack" when ``room > eps``: the plan has nominal inputs; else "hold".
+    """
+
+    eps: float
+    r_true: float
+    r_meas: float
+    room: float
+    mode: Mode
+
+
+def first_step_sets(
+    U: InputSet,
+    W: InputSet,
+    sides: int,
+    margin: float = TUBE_MARGIN,
+    position_noise: float = 0.0,
+    input_noise: float = 0.0,
+) -> FirstStepSets:
+    """The margin, disturbance radii, input room and mode of a first-step tube."""
+    eps = margin * max(W.radius, 1e-12 * max(U.radius, 1.0))
+    r_true = W.radius + input_noise + 2.0 * position_noise
+    r_meas = W.radius + input_noise + 4.0 * position_noise
+    u_in = U.radius * math.cos(math.pi / sides) if U.norm == "2" else U.radius
+    room = u_in - r_meas - eps
+    return FirstStepSets(eps, r_true, r_meas, room, "slack" if room > eps else "hold")
+
+
+def input_polygon_inner(
+    radius: float, sides: int
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """``(C, d)`` of the regular ``sides``-gon inscribed in the disk of ``radius``."""
+    return InputSet(radius, "2").halfplanes_inner(sides)
+
+
+def polygon_offset(offset: float, sides: int) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """``(C, d)`` of the regular polygon with the normals of :func:`input_polygon_inner`.
+
+    ``{v : C v <= offset}``: the Pontryagin difference of two polygons with the same
+    normals subtracts their offsets, so ``U_in (-) (circumscribed polygon of S_meas)`` is
+    this polygon with ``offset = u_in - r_meas``.
+    """
+    C, _ = InputSet(1.0, "2").halfplanes_inner(sides)
+    return C, np.full(sides, offset)

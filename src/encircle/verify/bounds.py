@@ -29,7 +29,8 @@ from numpy.typing import NDArray
 from encircle._validate import as_int
 from encircle.episode import Episode
 from encircle.errors import InfeasibleError, ValidationError
-from encircle.partition import find_egp
+from encircle.geometry import angles
+from encircle.partition import centred_partition, find_egp
 from encircle.scenario import Limits, Scenario, TubeSettings
 from encircle.tube import SectorTube
 
@@ -300,7 +301,7 @@ def capture_bound(
     guardians = np.zeros(0, dtype=np.intp)
     if strategy == "direct-charge":
         chasers = np.arange(scenario.n_pursuers)
-    elif strategy == "egp-tmpc":
+    elif strategy in ("egp-tmpc", "egp-tmpc-paper"):
         M = as_int(sectors, "sectors", minimum=4)
         if scenario.n_pursuers < M:
             return CaptureBound(
@@ -319,14 +320,20 @@ def capture_bound(
         guardians = egp.pursuers
         chasers = np.setdiff1d(np.arange(scenario.n_pursuers), guardians)
         scale = max(1.0, float(np.max(np.abs(P0))), float(np.max(np.abs(e0))))
-        geos = [
-            _tube_geometry(egp.partition.halfplanes(m), limits, scenario.tube) for m in range(M)
-        ]
+        part = egp.partition
+        if strategy == "egp-tmpc":  # the sectors it holds: the centred boundaries
+            alpha = angles(P0[guardians] - e0)
+            part = centred_partition(alpha[0] + np.mod(alpha - alpha[0], 2.0 * math.pi))
+        geos = [_tube_geometry(part.halfplanes(m), limits, scenario.tube) for m in range(M)]
+        # Lemma 2 holds for both formulations (x(t+1) = z + w with z in X_bar either way)
         floors = tuple(_guardian_floor(g, scale) for g in geos)
-        found = [
-            _guardian_steps(g, P0[i] - e0, scenario.tube, r_c)
-            for g, i in zip(geos, guardians, strict=True)
-        ]
+        if strategy == "egp-tmpc-paper":
+            found = [
+                _guardian_steps(g, P0[i] - e0, scenario.tube, r_c)
+                for g, i in zip(geos, guardians, strict=True)
+            ]
+        else:  # Lemma 3 is a statement about the paper's tube QP
+            found = [(None, "Lemma 3 is proved for egp-tmpc-paper's formulation") for _ in geos]
         g_steps = tuple(n for n, _ in found)
         g_notes = [note for n, note in found if n is None]
     else:

@@ -1,13 +1,14 @@
 """Animations of episodes: GIF (always) and MP4 (where an ffmpeg encoder exists).
 
-:func:`animate_episode` reads an :class:`~encircle.simulate.Episode` only (a fresh one or
-one loaded with :func:`~encircle.simulate.load_episode`) and writes one frame per shown
-step. Each frame shows the pursuers (red squares; for egp-tmpc the guardians red and the
-chasers light red), the evader (blue circle) with its capture disk (radius ``r_c``,
-dotted), the paths travelled so far, the convex hull of all pursuers (brown, dashed), the
-polygon of the guardians (brown, solid) and the EGP's sector boundary rays drawn from the
-evader's current position (egp-tmpc: the partition is fixed in the evader-centred frame,
-so its rays move with the evader), a time counter and the encirclement/capture status.
+:func:`animate_episode` reads an :class:`~encircle.Episode` only (a fresh one or one loaded
+with :func:`~encircle.load_episode`) and writes one frame per shown step. Each frame shows
+the pursuers (red squares; for egp-tmpc the guardians red and the chasers light red), the
+evader (blue circle) with its capture disk (radius ``r_c``, dotted), the paths travelled so
+far, the convex hull of all pursuers (brown, dashed), the polygon of the guardians (brown,
+solid) and the EGP's sector boundary rays drawn from the evader's current position
+(egp-tmpc: the partition is fixed in the evader-centred frame, so its rays move with the
+evader), a time counter and the encirclement/capture status. :func:`render_frames` yields
+the same frames as arrays.
 
 Frames
 ------
@@ -16,50 +17,114 @@ The frames show the states ``t = 0, stride, 2*stride, ...`` and always the final
 (:func:`frame_count`); an episode of ``T = 0`` steps gives one frame. The time counter
 differs between any two frames, so no encoder merges frames as duplicates.
 
+How frames are drawn (speed)
+----------------------------
+The figure is built once, on matplotlib's Agg canvas (no pyplot figure, no backend
+selected), and every frame only updates the artists' data (``set_data``, ``set_xy``). In
+the ``"shared"`` view the static part (axes, grid, ticks, labels, title) is drawn once and
+restored from a pixel buffer each frame (*blitting*); the moving artists are drawn on top
+in the order a full draw uses (by ``zorder``). The legend, which never changes, and the
+status box, which changes rarely, are drawn once into transparent sprites and composited
+(an Agg image draw, equal to drawing them to within one level of 255). In the ``"follow"``
+view the limits, hence the ticks, change every frame, so the static part is redrawn each
+frame (slower). The one difference from drawing every frame from scratch is that the grid
+(lines of alpha 0.5) is under the sector rays and trails instead of over them:
+``render_frames(..., blit=False)`` draws from scratch, and the tests compare the two.
+
+Frames are streamed to the encoder as they are drawn; no frame is kept, so memory does not
+grow with the episode (a GIF holds one previous frame and a 32 MB colour table). A progress
+bar (:func:`encircle.progress.progress`) shows on a terminal.
+
+Measured with ``python benchmarks/bench_animate.py`` on the paper episode
+(``Scenario.paper("2")``, egp-tmpc vs widest-gap, seed 0; 285 frames then) at 100 dpi, on
+the 2 shared cores of the development machine at a load of about 2: before (matplotlib's
+``PillowWriter``, a full draw per frame) 477 ms/frame; now 30 to 34 ms/frame for GIF and
+33 ms/frame for MP4 in the shared view (drawing alone 28 ms/frame, a full draw 409), and
+186 ms/frame (GIF) in the follow view. At a load of about 9 the wall times triple; the CPU
+time per frame then was 38 ms (GIF) and 21 ms (MP4, without ffmpeg's own) against 262 and
+172 ms before.
+
 Encoders
 --------
-GIF goes through :class:`matplotlib.animation.PillowWriter` (Pillow ships with
-matplotlib). MP4 (H.264) goes through :class:`matplotlib.animation.FFMpegWriter` with the
-ffmpeg executable of ``imageio-ffmpeg`` (``pip install "encircle[anim]"``) when that is
-importable, else an ``ffmpeg`` on ``PATH`` (:func:`find_ffmpeg`); with neither, asking
-for ``.mp4`` raises :class:`~encircle.errors.EncoderUnavailableError` saying so, and nothing is
-written. No pyplot figure is created and no backend is selected.
+GIF is written with Pillow (which ships with matplotlib), frame by frame: one global
+palette of 256 colours taken from the first and the last frame (which between them show
+every artist the animation uses; the frequent colours exactly), every colour mapped to its
+nearest palette entry without dithering, and every frame after the first stored as the
+rectangle that changed. It loops
+forever; each frame lasts ``int(1000 / fps)`` ms. MP4 (H.264, ``yuv420p``) is written by
+piping the raw RGBA frames into the ffmpeg executable of ``imageio-ffmpeg``
+(``pip install "encircle[anim]"``) when that is importable, else an ``ffmpeg`` on ``PATH``
+(:func:`find_ffmpeg`); H.264 needs even sides, so an odd last pixel row or column is
+dropped. With no ffmpeg, asking for ``.mp4`` raises
+:class:`~encircle.errors.EncoderUnavailableError` saying so, and nothing is written. A
+failed encoding removes the partial file.
 """
 
 from __future__ import annotations
 
+import contextlib
 import math
 import shutil
+import subprocess
+import tempfile
+from collections.abc import Iterator, Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import IO, TYPE_CHECKING, Any
 
 import numpy as np
+from matplotlib.artist import Artist
+from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.patches import Circle, Polygon
+from matplotlib.text import Text
 from numpy.typing import NDArray
 
-from encircle.errors import EncoderUnavailableError, ValidationError
+from encircle.errors import EncircleError, EncoderUnavailableError, ValidationError
 from encircle.geometry import convex_hull
+from encircle.progress import progress as progress_bar
 from encircle.viz.plots import CHASER_COLOR, EVADER_COLOR, HULL_COLOR, PURSUER_COLOR, SECTOR_COLORS
 
 if TYPE_CHECKING:
-    from encircle.simulate import Episode
+    from encircle import Episode
 
 __all__ = [
     "ANIMATION_FORMATS",
+    "VIEWS",
     "frame_times",
     "frame_count",
     "find_ffmpeg",
+    "render_frames",
     "animate_episode",
 ]
 
 #: File suffixes :func:`animate_episode` writes.
 ANIMATION_FORMATS: tuple[str, ...] = (".gif", ".mp4")
 
+#: The views of :func:`animate_episode` and :func:`render_frames`.
+VIEWS: tuple[str, ...] = ("shared", "follow")
+
 #: Frame size in inches; at the default 100 dpi a 640 x 640 pixel frame (even sides, as
 #: H.264 with yuv420p needs).
 FRAME_INCHES = 6.4
+
+#: Axes placement in the figure, fixed: a layout engine would move the axes between frames
+#: as the ticks change.
+_LAYOUT = {"left": 0.11, "right": 0.97, "bottom": 0.08, "top": 0.94}
+
+#: Status boxes kept as sprites (the status changes with the margin's first decimal; the
+#: cache is cleared when full, so memory stays bounded).
+_SPRITE_CACHE_SIZE = 64
+
+#: Colours of the GIF palette (the GIF maximum).
+_GIF_COLORS = 256
+
+#: Palette entries given to the most frequent colours exactly (see :class:`_GifStream`):
+#: half, measured best on the paper episode (mean error 0.027 levels, largest 34; all 256
+#: by frequency loses the hue of thin curved lines, none exact shifts white).
+_GIF_EXACT = 128
+
+_RGBA = NDArray[np.uint8]
 
 
 def _positive_int(value: Any, name: str) -> int:
@@ -244,9 +309,36 @@ class _Frames:
             handles.append(Line2D([], [], color=HULL_COLOR, lw=1.8, label="guardians' polygon"))
         if self.rays.size:
             handles.append(Line2D([], [], color=SECTOR_COLORS[0], lw=1.3, label="EGP sectors"))
-        ax.legend(handles=handles, loc="lower left", fontsize=8, framealpha=0.85)
+        self.legend = ax.legend(handles=handles, loc="lower left", fontsize=8, framealpha=0.85)
         if view == "shared":
             self._set_view(self.whole)
+
+    def moving(self) -> list[Artist]:
+        """The artists a blitted frame draws over the static background, in drawing order.
+
+        Everything that changes between frames, and what a full draw puts above it (the
+        axes' frame, the legend): in the order of :meth:`matplotlib.axes.Axes.draw` (the
+        children sorted by ``zorder``, ties in child order).
+        """
+        moving: list[Artist] = [
+            *self.ray_lines,
+            self.hull,
+            self.guard_poly,
+            *self.trails,
+            self.e_trail,
+            self.lead_pts,
+            self.chaser_pts,
+            self.e_pt,
+            self.disk,
+            self.clock,
+            self.status,
+            self.legend,
+            *self.ax.spines.values(),
+        ]
+        chosen = {id(a) for a in moving}
+        ordered = [a for a in self.ax.get_children() if id(a) in chosen]
+        ordered.sort(key=lambda a: a.get_zorder())
+        return ordered
 
     @staticmethod
     def _square(
@@ -261,7 +353,8 @@ class _Frames:
         self.ax.set_xlim(lim[0], lim[1])
         self.ax.set_ylim(lim[2], lim[3])
 
-    def draw(self, t: int) -> None:
+    def update(self, t: int) -> None:
+        """Set every artist to the state at step ``t`` (and the view, when following)."""
         P, E, ep = self.P, self.E, self.ep
         e = E[t]
         if self.view == "follow":
@@ -305,6 +398,319 @@ def _polygon_xy(points: NDArray[np.float64]) -> NDArray[np.float64]:
     return hull
 
 
+class _Sprite:
+    """An artist drawn once on a transparent layer, composited where it was drawn."""
+
+    def __init__(self, canvas: Any, artist: Artist) -> None:
+        renderer = canvas.get_renderer()
+        keep = canvas.copy_from_bbox(canvas.figure.bbox)
+        renderer.clear()  # transparent
+        artist.draw(renderer)
+        layer = np.asarray(canvas.buffer_rgba())
+        rows = np.flatnonzero(layer[..., 3].any(axis=1))
+        cols = np.flatnonzero(layer[..., 3].any(axis=0))
+        self.image: _RGBA | None = None
+        self.x = self.y = 0
+        if rows.size:
+            r0, r1, c0, c1 = int(rows[0]), int(rows[-1]) + 1, int(cols[0]), int(cols[-1]) + 1
+            # Agg's draw_image takes the rows bottom-up, from (x, y) = bottom-left corner
+            self.image = np.ascontiguousarray(layer[r0:r1, c0:c1][::-1])
+            self.x, self.y = c0, layer.shape[0] - r1
+        canvas.restore_region(keep)
+
+    def draw(self, canvas: Any) -> None:
+        if self.image is not None:
+            renderer = canvas.get_renderer()
+            gc = renderer.new_gc()
+            renderer.draw_image(gc, self.x, self.y, self.image)
+            gc.restore()
+
+
+class _FramePainter:
+    """Draws the frames of one episode on one Agg canvas (see the module docstring)."""
+
+    def __init__(self, episode: Episode, view: str, dpi: int, *, blit: bool) -> None:
+        figure = Figure(figsize=(FRAME_INCHES, FRAME_INCHES), dpi=dpi)
+        self.canvas: Any = FigureCanvasAgg(figure)  # matplotlib's Agg methods are untyped
+        figure.subplots_adjust(**_LAYOUT)
+        self.frames = _Frames(episode, figure, view)
+        self.blit = blit
+        self.static_view = view == "shared"
+        self.order = self.frames.moving()
+        self.background: Any = None
+        self.legend: _Sprite | None = None
+        self.status: dict[tuple[str, str], _Sprite] = {}  # by (text, colour)
+        if blit:
+            for artist in self.order:
+                artist.set_animated(True)  # a canvas draw leaves them out
+
+    def _background(self) -> None:
+        if self.background is None or not self.static_view:
+            self.canvas.draw()  # the static artists only
+            if self.static_view:
+                self.background = self.canvas.copy_from_bbox(self.canvas.figure.bbox)
+        else:
+            self.canvas.restore_region(self.background)
+
+    def _status_sprite(self, status: Text) -> _Sprite:
+        key = (status.get_text(), str(status.get_color()))
+        sprite = self.status.get(key)
+        if sprite is None:
+            if len(self.status) >= _SPRITE_CACHE_SIZE:
+                self.status.clear()
+            sprite = self.status[key] = _Sprite(self.canvas, status)
+        return sprite
+
+    def frame(self, t: int) -> _RGBA:
+        """The RGBA frame of step ``t``: a view of the canvas, valid until the next call."""
+        frames = self.frames
+        frames.update(t)
+        if not self.blit:
+            self.canvas.draw()
+            return np.asarray(self.canvas.buffer_rgba())
+        self._background()
+        renderer = self.canvas.get_renderer()
+        for artist in self.order:
+            if artist is frames.legend:
+                if self.legend is None:
+                    self.legend = _Sprite(self.canvas, artist)
+                self.legend.draw(self.canvas)
+            elif artist is frames.status:
+                self._status_sprite(frames.status).draw(self.canvas)
+            else:
+                artist.draw(renderer)
+        return np.asarray(self.canvas.buffer_rgba())
+
+
+def _check_view(view: Any) -> str:
+    if view not in VIEWS:
+        raise ValidationError(f"view must be one of {list(VIEWS)}, got {view!r}")
+    return str(view)
+
+
+def _check_episode(episode: Any) -> None:
+    import encircle
+
+    if not isinstance(episode, encircle.Episode):
+        raise ValidationError(f"episode must be an Episode, got {episode!r}")
+
+
+def render_frames(
+    episode: Episode,
+    stride: int = 1,
+    *,
+    dpi: int = 100,
+    view: str = "shared",
+    blit: bool = True,
+) -> Iterator[NDArray[np.uint8]]:
+    """The frames of :func:`animate_episode`, as RGB arrays, one per shown step.
+
+    Parameters
+    ----------
+    episode : Episode
+        A simulated or loaded episode.
+    stride : int
+        Show every ``stride``-th step (>= 1); the final state is always shown
+        (:func:`frame_times`).
+    dpi : int
+        Resolution; a frame is ``int(6.4 * dpi)`` pixels square.
+    view : {"shared", "follow"}
+        As in :func:`animate_episode`.
+    blit : bool
+        True (default): redraw only what changes (see the module docstring). False: draw
+        every frame from scratch (slow; the reference the fast frames are checked against).
+
+    Yields
+    ------
+    ndarray of uint8, shape (H, W, 3)
+        A new array per frame.
+
+    Raises
+    ------
+    ValidationError
+        Not an episode, or a bad ``stride``/``dpi``/``view``.
+    """
+    _check_episode(episode)
+    times = frame_times(episode.steps, stride)
+    painter = _FramePainter(episode, _check_view(view), _positive_int(dpi, "dpi"), blit=blit)
+    for t in times:
+        yield np.array(painter.frame(int(t))[..., :3])
+
+
+def _colour_keys(rgba: _RGBA) -> NDArray[np.intp]:
+    """Each pixel's colour as one integer ``R + 256 G + 65536 B`` (alpha dropped)."""
+    packed = np.ascontiguousarray(rgba).view("<u4")[..., 0]
+    keys: NDArray[np.intp] = (packed & 0xFFFFFF).astype(np.intp)
+    return keys
+
+
+def _unpack(keys: NDArray[np.intp]) -> NDArray[np.intp]:
+    """The ``(K, 3)`` RGB colours of colour keys (:func:`_colour_keys`)."""
+    rgb: NDArray[np.intp] = np.stack([keys & 255, (keys >> 8) & 255, keys >> 16], axis=1)
+    return rgb
+
+
+class _GifStream:
+    """A GIF written frame by frame (Pillow's encoder, one global palette).
+
+    The palette: the :data:`_GIF_EXACT` most frequent colours of the palette frames,
+    exactly (background, grid, text, markers), and the rest of the 256 entries chosen by
+    Pillow's maximum-coverage quantizer among their other colours, each counted once (the
+    antialiasing shades of thin lines, too rare to be among the most frequent, keep their
+    hue). Every colour goes to its nearest palette entry (Euclidean RGB), looked up in a
+    table filled as new colours appear; Pillow's own mapping onto a given palette is
+    approximate (it turns white into (252, 252, 252)).
+    """
+
+    def __init__(self, file: IO[bytes], fps: int, palette_frames: Sequence[_RGBA]) -> None:
+        from PIL import Image
+
+        self.file = file
+        self.duration = int(1000 / fps)
+        keys = np.concatenate([_colour_keys(f).ravel() for f in palette_frames])
+        colours, counts = np.unique(keys, return_counts=True)
+        by_count = colours[np.argsort(-counts, kind="stable")]
+        palette = _unpack(by_count[:_GIF_EXACT])
+        rest = by_count[_GIF_EXACT:]
+        if rest.size:
+            spare = min(_GIF_COLORS - _GIF_EXACT, rest.size)
+            strip = Image.fromarray(_unpack(rest).astype(np.uint8)[None, :, :])
+            chosen = strip.quantize(spare, method=Image.Quantize.MAXCOVERAGE).getpalette() or []
+            extra = np.asarray(chosen[: 3 * spare], dtype=np.intp).reshape(-1, 3)
+            palette = np.concatenate([palette, extra])
+        self.palette = palette
+        padded = np.zeros((_GIF_COLORS, 3), dtype=np.uint8)
+        padded[: len(palette)] = palette
+        self.palette_bytes = padded.tobytes()
+        self.lut = np.full(1 << 24, -1, dtype=np.int16)  # colour key -> palette index
+        self._learn(colours)
+        self.previous: NDArray[np.uint8] | None = None
+
+    def _learn(self, keys: NDArray[np.intp]) -> None:
+        """Give each colour of ``keys`` (unique) its nearest palette entry."""
+        pal = self.palette.astype(np.int32)
+        for chunk in np.array_split(keys, max(1, len(keys) // 2048)):
+            rgb = _unpack(chunk).astype(np.int32)
+            dist = ((rgb[:, None, :] - pal[None, :, :]) ** 2).sum(axis=2)
+            self.lut[chunk] = np.argmin(dist, axis=1)
+
+    def _indices(self, rgba: _RGBA) -> NDArray[np.uint8]:
+        keys = _colour_keys(rgba)
+        index = self.lut[keys]
+        unseen = index < 0
+        if unseen.any():
+            self._learn(np.unique(keys[unseen]))
+            index = self.lut[keys]
+        out: NDArray[np.uint8] = index.astype(np.uint8)
+        return out
+
+    def _image(self, index: NDArray[np.uint8]) -> Any:
+        from PIL import Image
+
+        image = Image.fromarray(np.ascontiguousarray(index))  # mode "L" ...
+        image.putpalette(self.palette_bytes)  # ... now "P"
+        return image
+
+    def write(self, rgba: _RGBA) -> None:
+        from PIL import GifImagePlugin
+
+        index = self._indices(rgba)
+        if self.previous is None:
+            image = self._image(index)
+            header, _ = GifImagePlugin.getheader(image, info={"loop": 0})
+            chunks = [*header, *GifImagePlugin.getdata(image, duration=self.duration)]
+        else:
+            changed = index != self.previous
+            rows = np.flatnonzero(changed.any(axis=1))
+            cols = np.flatnonzero(changed.any(axis=0))
+            if rows.size:
+                r0, r1, c0, c1 = int(rows[0]), int(rows[-1]) + 1, int(cols[0]), int(cols[-1]) + 1
+            else:  # an unchanged frame still lasts its time: store one pixel again
+                r0, r1, c0, c1 = 0, 1, 0, 1
+            part = self._image(index[r0:r1, c0:c1])
+            chunks = GifImagePlugin.getdata(part, offset=(c0, r0), duration=self.duration)
+        for chunk in chunks:
+            self.file.write(chunk)
+        self.previous = index
+
+    def close(self) -> None:
+        self.file.write(b";")  # the GIF trailer
+
+
+class _FfmpegPipe:
+    """An MP4 (H.264) written by an ffmpeg process reading raw RGBA frames on its stdin."""
+
+    def __init__(self, exe: str, path: Path, fps: int, size: tuple[int, int]) -> None:
+        self.size = size
+        self.path = path
+        self.log = tempfile.TemporaryFile()  # noqa: SIM115 (closed by close/abort)
+        args = [
+            exe,
+            "-f",
+            "rawvideo",
+            "-vcodec",
+            "rawvideo",
+            "-s",
+            f"{size[0]}x{size[1]}",
+            "-pix_fmt",
+            "rgba",
+            "-framerate",
+            str(fps),
+            "-loglevel",
+            "error",
+            "-i",
+            "pipe:",
+            "-vcodec",
+            "h264",
+            "-pix_fmt",
+            "yuv420p",
+            "-metadata",
+            f"title={path.stem}",
+            "-y",
+            str(path),
+        ]
+        self.process = subprocess.Popen(
+            args, stdin=subprocess.PIPE, stdout=subprocess.DEVNULL, stderr=self.log
+        )
+        stdin = self.process.stdin
+        if stdin is None:  # pragma: no cover - Popen with stdin=PIPE always gives one
+            raise EncoderUnavailableError(f"path {str(path)!r}: cannot open a pipe to ffmpeg")
+        self.stdin: IO[bytes] = stdin
+
+    def _failure(self) -> EncircleError:
+        self.log.seek(0)
+        message = self.log.read().decode(errors="replace").strip().splitlines()
+        detail = message[-1] if message else f"exit status {self.process.returncode}"
+        return EncoderUnavailableError(f"path {str(self.path)!r}: ffmpeg failed: {detail}")
+
+    def write(self, rgba: _RGBA) -> None:
+        w, h = self.size
+        frame = rgba if rgba.shape[:2] == (h, w) else np.ascontiguousarray(rgba[:h, :w])
+        try:
+            self.stdin.write(frame.data)
+        except (BrokenPipeError, OSError):
+            self.process.wait()
+            raise self._failure() from None
+
+    def close(self) -> None:
+        with contextlib.suppress(BrokenPipeError, OSError):
+            self.stdin.close()
+        code = self.process.wait()
+        try:
+            if code != 0:
+                raise self._failure()
+        finally:
+            self.log.close()
+
+    def abort(self) -> None:
+        if self.process.poll() is None:
+            self.process.kill()
+        self.process.wait()
+        with contextlib.suppress(BrokenPipeError, OSError):
+            self.stdin.close()
+        self.log.close()
+
+
 def animate_episode(
     episode: Episode,
     path: str | Path,
@@ -313,6 +719,7 @@ def animate_episode(
     *,
     dpi: int = 100,
     view: str = "shared",
+    progress: bool | None = None,
 ) -> Path:
     """Write an animation of ``episode`` to ``path`` (``.gif`` or ``.mp4``).
 
@@ -329,11 +736,15 @@ def animate_episode(
         Show every ``stride``-th step (>= 1); the final state is always shown. The
         animation has :func:`frame_count` ``(episode.steps, stride)`` frames.
     dpi : int
-        Resolution; a frame is ``6.4 * dpi`` pixels square (rounded to even sides for MP4).
+        Resolution; a frame is ``int(6.4 * dpi)`` pixels square (an odd side loses its
+        last pixel in MP4).
     view : {"shared", "follow"}
         ``"shared"``: one fixed view of the whole episode; ``"follow"``: every frame
         frames the current state (at least ``6 r_c`` wide), zooming in as the pursuers
-        close in.
+        close in (every frame redraws its ticks: several times slower).
+    progress : bool or None
+        Progress bar on standard error (:func:`encircle.progress.progress`): None
+        (default) shows it only on a terminal, False never, True always.
 
     Returns
     -------
@@ -343,15 +754,14 @@ def animate_episode(
     Raises
     ------
     ValidationError
-        An unknown suffix, a bad ``fps``/``stride``/``dpi``/``view``, or ``.mp4`` without
-        an ffmpeg encoder (the message says how to get one).
+        An unknown suffix, or a bad ``fps``/``stride``/``dpi``/``view``.
+    EncoderUnavailableError
+        ``.mp4`` without an ffmpeg encoder (the message says how to get one), or ffmpeg
+        failing (its last message line is quoted).
     OSError
         The file cannot be written.
     """
-    from encircle.simulate import Episode as _Episode
-
-    if not isinstance(episode, _Episode):
-        raise ValidationError(f"episode must be an Episode, got {episode!r}")
+    _check_episode(episode)
     out = Path(path)
     suffix = out.suffix.lower()
     if suffix not in ANIMATION_FORMATS:
@@ -362,14 +772,8 @@ def animate_episode(
     fps_ = _positive_int(fps, "fps")
     dpi_ = _positive_int(dpi, "dpi")
     times = frame_times(episode.steps, stride)
-    if view not in ("shared", "follow"):
-        raise ValidationError(f"view must be 'shared' or 'follow', got {view!r}")
-
-    import matplotlib as mpl
-    from matplotlib.animation import AbstractMovieWriter, FFMpegWriter, PillowWriter
-
-    rc: dict[Any, Any] = {}  # matplotlib's stubs type the keys as a Literal of rc names
-    writer: AbstractMovieWriter
+    view_ = _check_view(view)
+    exe: str | None = None
     if suffix == ".mp4":
         exe = find_ffmpeg()
         if exe is None:
@@ -378,18 +782,35 @@ def animate_episode(
                 f"the 'anim' extra, pip install \"encircle[anim]\", for imageio-ffmpeg, or "
                 f"put ffmpeg on PATH); a .gif needs no encoder"
             )
-        rc["animation.ffmpeg_path"] = exe
-        writer = FFMpegWriter(fps=fps_, codec="h264", metadata={"title": out.stem})
-    else:
-        writer = PillowWriter(fps=fps_)
 
+    painter = _FramePainter(episode, view_, dpi_, blit=True)
     out.parent.mkdir(parents=True, exist_ok=True)
-    # a fixed layout: a layout engine would move the axes between frames as ticks change
-    figure = Figure(figsize=(FRAME_INCHES, FRAME_INCHES))
-    figure.subplots_adjust(left=0.11, right=0.97, bottom=0.08, top=0.94)
-    frames = _Frames(episode, figure, view)
-    with mpl.rc_context(rc), writer.saving(figure, str(out), dpi_):
-        for t in times:
-            frames.draw(int(t))
-            writer.grab_frame()
+    bar = progress_bar(times, desc=f"animate {out.name}", enabled=progress)
+    started = done = False
+    try:
+        if exe is not None:
+            w, h = painter.canvas.get_width_height(physical=True)
+            started = True
+            pipe = _FfmpegPipe(exe, out, fps_, (w - w % 2, h - h % 2))
+            try:
+                for t in bar:
+                    pipe.write(painter.frame(int(t)))
+            except BaseException:
+                pipe.abort()
+                raise
+            pipe.close()
+        else:
+            last = np.array(painter.frame(int(times[-1])))
+            first = painter.frame(int(times[0]))
+            started = True
+            with out.open("wb") as file:
+                gif = _GifStream(file, fps_, [first, last])
+                for t in bar:
+                    gif.write(painter.frame(int(t)))
+                gif.close()
+        done = True
+    finally:
+        bar.close()
+        if started and not done:
+            out.unlink(missing_ok=True)
     return out
