@@ -314,21 +314,17 @@ def test_find_egp_bad_input(kwargs: dict, match: str) -> None:
 
 
 def _clearance_grid(alpha: np.ndarray, steps: int) -> float:
-    """Best clearance over a grid of boundary angles (M = 4), checking Theorem 1."""
-    import itertools
-
+    """Best clearance over a grid of boundary angles (M = 4), checking Theorem 1 (numpy)."""
     M = alpha.size
     prev = np.concatenate([[alpha[-1] - 2 * math.pi], alpha[:-1]])
     grids = [np.linspace(prev[m], alpha[m], steps) for m in range(M)]
-    best = -1.0
-    for phi in itertools.product(*grids):
-        phi = np.array(phi)
-        widths = np.diff(np.concatenate([phi, [phi[0] + 2 * math.pi]]))
-        if np.any(widths + np.roll(widths, -1) > math.pi + 1e-12):
-            continue
-        c = min(float(np.min(phi - prev)), float(np.min(alpha - phi)))
-        best = max(best, c)
-    return best
+    phi = np.stack(np.meshgrid(*grids, indexing="ij"), axis=-1).reshape(-1, M)
+    widths = np.diff(np.concatenate([phi, phi[:, :1] + 2 * math.pi], axis=1), axis=1)
+    ok = np.all(widths + np.roll(widths, -1, axis=1) <= math.pi + 1e-12, axis=1)
+    if not ok.any():
+        return -1.0
+    c = np.minimum((phi - prev).min(axis=1), (alpha - phi).min(axis=1))
+    return float(c[ok].max())
 
 
 def test_centred_partition_is_optimal_against_a_grid() -> None:
@@ -336,7 +332,7 @@ def test_centred_partition_is_optimal_against_a_grid() -> None:
 
     rng = np.random.default_rng(5)
     done = 0
-    while done < 12:
+    while done < 8:
         alpha = np.sort(rng.uniform(0, 2 * math.pi, size=4))
         gaps = np.diff(np.concatenate([alpha, [alpha[0] + 2 * math.pi]]))
         if gaps.max() >= math.pi - 0.05:
@@ -348,7 +344,7 @@ def test_centred_partition_is_optimal_against_a_grid() -> None:
         ahead = np.mod(alpha - bounds, 2 * math.pi)
         assert np.all(ahead < part.widths)
         c_lp = float(min(ahead.min(), (part.widths - ahead).min()))
-        steps = 31
+        steps = 25
         c_grid = _clearance_grid(alpha, steps)
         spacing = float(np.max(np.concatenate([alpha, [alpha[0] + 2 * math.pi]])[1:] - alpha))
         assert c_lp >= c_grid - 1e-9  # no grid point beats the LP

@@ -379,3 +379,11 @@ def test_load_unknown_name_lists_builtins():
 def test_load_missing_toml_path(tmp_path):
     with pytest.raises(ScenarioError, match="cannot read"):
         load_scenario(tmp_path / "absent.toml")
+
+
+def test_ill_conditioned_tube_weights_are_refused_in_one_line() -> None:
+    from encircle.scenario import TubeSettings
+
+    with pytest.raises(ScenarioError, match="ratio of 1e\\+16"):
+        TubeSettings(Q=1e-8, P=1e8)
+    TubeSettings(Q=[[1e4, 0.0], [0.0, 1e-4]], P=1.0)  # 1e8: at the limit, accepted

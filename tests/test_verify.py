@@ -299,15 +299,20 @@ def test_bound_never_exceeded_under_search(norm: str) -> None:
         assert "capture bound (proven" in r.summary()
 
 
+def test_first_step_egp_tmpc_gets_no_lemma3_bound() -> None:
+    b = capture_bound(PAPER, "egp-tmpc")
+    assert all(n is None for n in b.guardian_steps) and len(b.guardian_floor) == 4
+
+
 def test_paper_box_bound_comes_from_the_guardians() -> None:
     """Lemma 1 fails in the box at u_p = 1.1; Lemma 3 (the TMPC cost) still bounds capture."""
-    b = capture_bound(PAPER)
+    b = capture_bound(PAPER, "egp-tmpc-paper")  # Lemma 3 is about the paper's tube QP
     assert b.proven and b.method == "guardian" and b.chaser_steps is None
     assert b.rate == pytest.approx(1.1 - math.sqrt(2))
     assert len(b.guardian_steps) == 4 and all(n is not None for n in b.guardian_steps)
     assert b.steps == min(n for n in b.guardian_steps if n is not None)
     assert len(b.guardian_floor) == 4
-    ep = simulate(PAPER, "egp-tmpc", "straight", seed=0)
+    ep = simulate(PAPER, "egp-tmpc-paper", "straight", seed=0)
     assert b.applicable_steps(ep) == b.steps and not b.exceeded_by(ep)
     failing = replace(ep, solver_failures=1)  # Lemma 3 assumes no fallback
     assert b.applicable_steps(failing) is None and not b.exceeded_by(failing)
@@ -368,11 +373,11 @@ def test_guardian_bound_never_exceeded_without_chasers(norm: str) -> None:
     checked = 0
     while checked < 2:
         s = sample_encircled_start(rng, norm=norm, n_pursuers=4, speed_ratio=1.3, arena=30.0)
-        b = capture_bound(s)
+        b = capture_bound(s, "egp-tmpc-paper")  # Lemma 3: the paper's tube QP
         if b.method != "guardian" or b.steps is None:
             continue
         s = s.with_(max_steps=b.steps + 1)
-        r = falsify(s, "egp-tmpc", budget=6, seed=0, seed_evaders=CHEAP, population=4)
+        r = falsify(s, "egp-tmpc-paper", budget=6, seed=0, seed_evaders=CHEAP, population=4)
         assert r.solver_failures == 0
         assert r.never_captured == 0 and r.bound_exceeded == 0
         assert r.longest_survival <= b.steps

@@ -23,6 +23,10 @@ __all__ = [
     "UsageError",
     "EncoderUnavailableError",
     "ConformanceError",
+    "PlanError",
+    "StoreError",
+    "EpisodeError",
+    "ExecutorError",
 ]
 
 
@@ -83,3 +87,19 @@ class EncoderUnavailableError(EncircleError, RuntimeError):
 
 class ConformanceError(EncircleError, AssertionError):
     """A strategy or evader breaks its contract (:mod:`encircle.testing`)."""
+
+
+class PlanError(ValidationError):
+    """An experiment plan, or a plan file, is invalid (the message names field and value)."""
+
+
+class StoreError(EncircleError, ValueError):
+    """A results store cannot be used as asked (not a store, another plan, not resumed)."""
+
+
+class EpisodeError(EncircleError, RuntimeError):
+    """An episode raised an error that is not a recorded outcome (bad plan or a bug)."""
+
+
+class ExecutorError(EncircleError, RuntimeError):
+    """An executor could not start or lost its workers."""

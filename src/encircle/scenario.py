@@ -62,6 +62,10 @@ __all__ = [
 #: ``10 * (u_p - u_e)`` of it, and keeps the condensed QP at 22 variables.
 DEFAULT_HORIZON = 10
 
+#: Largest ratio of the largest to the smallest eigenvalue of the tube weights (see
+#: :class:`TubeSettings`): the condensed Hessian's condition number grows with it.
+MAX_WEIGHT_RATIO = 1e8
+
 #: Largest accepted horizon: the condensed QP has 2K + 2 variables and its dense Hessian
 #: grows as K^2; beyond a few hundred steps a tube horizon has no use.
 MAX_HORIZON = 1000
@@ -101,6 +105,18 @@ class TubeSettings:
         object.__setattr__(self, "P", as_matrix2(self.P, "tube.P", definite=True, error=err))
         sides = as_int(self.disk_sides, "tube.disk_sides", minimum=4, maximum=1024, error=err)
         object.__setattr__(self, "disk_sides", sides)
+        # conditioning: the optimum depends only on the weights' ratios, but a Hessian whose
+        # eigenvalues span more than MAX_WEIGHT_RATIO cannot be factorised reliably
+        ev = [np.linalg.eigvalsh(np.asarray(getattr(self, k), dtype=float)) for k in "QRP"]
+        top = max(float(e.max()) for e in ev)
+        low = min(float(ev[0].min()), float(ev[2].min()))
+        if top / low > MAX_WEIGHT_RATIO:
+            raise ScenarioError(
+                f"tube weights Q, R, P span a ratio of {top / low:.3g} between their largest and "
+                f"smallest eigenvalue (Q, P positive definite); at most {MAX_WEIGHT_RATIO:g} can "
+                f"be solved reliably in double precision: scale them closer together (only "
+                f"their ratios matter)"
+            )
 
     def to_dict(self) -> dict[str, Any]:
         """Plain-Python form (lists), as written to TOML."""

@@ -319,3 +319,76 @@ def test_gym_step_errors() -> None:
     v.reset(seed=0)
     with pytest.raises(ValidationError, match="evader action must have shape"):
         v.step(np.zeros(3, dtype=np.float32))
+
+
+# -- one truth with simulate (issue 12): escape on the capture step, copies, read-only views --
+
+ESCAPE_ON_CAPTURE = encircle.Scenario(
+    pursuers=[[1.5, -1.0], [-10.0, -1.0], [0.0, 10.0], [10.0, 5.0]],
+    evader=[0.0, 0.0],
+    pursuer_speed=1.1,
+    evader_speed=1.5,
+    capture_radius=1.6,
+    max_steps=5,
+)
+
+
+def _down(obs: Observation) -> np.ndarray:
+    return np.array([0.0, -1.5])
+
+
+def test_leaving_the_hull_on_the_capture_step_is_an_escape_in_both() -> None:
+    """The evader crosses the bottom edge and is captured by (1.5, -1) in the same step."""
+    from encircle.strategies import PursuitStrategy
+
+    class Still(PursuitStrategy):
+        name = "still"
+
+        def reset(self, observation, limits, rng):  # type: ignore[no-untyped-def]
+            pass
+
+        def act(self, observation):  # type: ignore[no-untyped-def]
+            return np.zeros_like(observation.pursuers)
+
+    ep = encircle.simulate(ESCAPE_ON_CAPTURE, Still(), _down, seed=0)
+    assert ep.capture_step == 1 and not ep.encirclement_kept
+    env = PursuerTeamEnv(scenario=ESCAPE_ON_CAPTURE, evader=_down)
+    env.reset(seed=0)
+    zero = np.zeros(2 * ESCAPE_ON_CAPTURE.n_pursuers, dtype=np.float32)
+    _, _, terminated, _, info = env.step(zero)
+    assert terminated and info["captured"] and info["escaped"]  # was escaped=False before
+
+
+@pytest.mark.parametrize("copy_kind", ["deepcopy", "pickle"])
+@pytest.mark.parametrize("strategy", ["egp-tmpc", "egp-tmpc-paper", "voronoi", "direct-charge"])
+def test_environments_copy_after_reset_and_replay_the_same(copy_kind: str, strategy: str) -> None:
+    import copy
+    import pickle
+
+    env = EvaderEnv(strategy=strategy)
+    env.reset(seed=3)
+    rng = np.random.default_rng(0)
+    for _ in range(5):
+        env.step(rng.uniform(-1, 1, size=2).astype(np.float32))
+    twin = copy.deepcopy(env) if copy_kind == "deepcopy" else pickle.loads(pickle.dumps(env))
+    actions = rng.uniform(-1, 1, size=(8, 2)).astype(np.float32)
+    a = [env.step(act)[0] for act in actions]
+    b = [twin.step(act)[0] for act in actions]
+    assert all(np.array_equal(x, y) for x, y in zip(a, b, strict=True))
+
+
+def test_a_policy_cannot_move_the_pursuers_through_its_observation() -> None:
+    moved: list[bool] = []
+
+    def vandal(obs: Observation) -> np.ndarray:
+        try:
+            obs.pursuers.setflags(write=True)
+            obs.pursuers[:] = 0.0
+            moved.append(True)
+        except ValueError:
+            moved.append(False)
+        return np.array([0.0, -1.0])
+
+    ep = encircle.simulate(PAPER, "direct-charge", vandal, seed=0, max_steps=3)
+    assert moved and not any(moved)
+    assert np.array_equal(ep.pursuers[0], PAPER.pursuers)

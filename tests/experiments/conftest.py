@@ -32,7 +32,7 @@ def _tiny_plan(seeds: int = 2, name: str = "tiny", **axes: Any) -> Plan:
 
 def _reproducible_rows(path: Path) -> list[dict[str, str]]:
     """All rows of a store without the timing columns, every value as its exact ``repr``."""
-    with ResultStore(path, create=False) as store:
+    with ResultStore(path, readonly=True) as store:
         rows = store.rows()
     return [{k: repr(v) for k, v in row.items() if k not in TIMING_COLUMNS} for row in rows]
 

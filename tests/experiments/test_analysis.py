@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import base64
 import math
 from dataclasses import replace
+from html.parser import HTMLParser
 from pathlib import Path
 
 import numpy as np
@@ -53,6 +55,43 @@ def test_wilson_by_hand() -> None:
     assert all(math.isnan(v) for v in wilson_interval(0, 0))
     # 99% is wider than 95%
     assert wilson_interval(5, 10, 0.99)[0] < wilson_interval(5, 10)[0]
+
+
+def _score_test_bounds(k: int, n: int, confidence: float) -> tuple[float, float]:
+    """The Wilson interval by its definition: the p the score test does not reject,
+    ``(k/n - p)^2 <= z^2 p (1 - p) / n``, found by bisection on each side of k/n."""
+    from statistics import NormalDist
+
+    z = NormalDist().inv_cdf(0.5 + confidence / 2)
+    phat = k / n
+
+    def inside(p: float) -> bool:
+        return (phat - p) ** 2 <= z * z * p * (1 - p) / n
+
+    def edge(outer: float) -> float:
+        lo, hi = (outer, phat) if outer < phat else (phat, outer)
+        if inside(outer):
+            return outer
+        for _ in range(200):
+            mid = 0.5 * (lo + hi)
+            if inside(mid) == (outer < phat):
+                hi = mid
+            else:
+                lo = mid
+        return 0.5 * (lo + hi)
+
+    return edge(0.0), edge(1.0)
+
+
+@pytest.mark.parametrize("confidence", [0.8, 0.95, 0.99])
+@pytest.mark.parametrize(
+    ("k", "n"), [(0, 1), (1, 1), (0, 7), (3, 7), (7, 7), (81, 263), (399, 400)]
+)
+def test_wilson_inverts_the_score_test(k: int, n: int, confidence: float) -> None:
+    lo, hi = wilson_interval(k, n, confidence)
+    want_lo, want_hi = _score_test_bounds(k, n, confidence)
+    assert lo == pytest.approx(want_lo, abs=1e-12)
+    assert hi == pytest.approx(want_hi, abs=1e-12)
 
 
 def test_wilson_bad_arguments() -> None:
@@ -244,8 +283,69 @@ def test_report_files_and_numbers(known_store: Path, tmp_path: Path) -> None:
     for p in report.figures:
         data = p.read_bytes()
         assert data.startswith(PNG) and len(data) > 5_000
-        assert f"({p.name})" in md and f'src="{p.name}"' in page
+        assert f"({p.name})" in md  # the Markdown links the files next to it
     assert report.headline_markdown in md
+    _check_self_contained_phone_page(page, report.figures)
+
+
+class _Page(HTMLParser):
+    """Collects what a self-contained, phone-readable page must have."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.metas: list[dict[str, str | None]] = []
+        self.images: list[dict[str, str | None]] = []
+        self.links: list[str] = []
+        self.stack: list[str] = []
+        self.tables_in_scroller = 0
+        self.tables = 0
+        self.style = ""
+
+    def handle_starttag(self, tag: str, attrs: list[tuple[str, str | None]]) -> None:
+        a = dict(attrs)
+        if tag == "meta":
+            self.metas.append(a)
+        elif tag == "img":
+            self.images.append(a)
+        elif tag in ("link", "script", "a", "iframe", "source"):
+            self.links.append(str(a.get("href") or a.get("src") or a.get("srcset") or tag))
+        if tag == "table":
+            self.tables += 1
+            if any(t.startswith("div.scroll") for t in self.stack):
+                self.tables_in_scroller += 1
+        if tag not in ("meta", "img", "br", "hr", "link"):
+            self.stack.append(f"{tag}.{a.get('class') or ''}")
+
+    def handle_endtag(self, tag: str) -> None:
+        if tag not in ("meta", "img", "br", "hr", "link") and self.stack:
+            self.stack.pop()
+
+    def handle_data(self, data: str) -> None:
+        if self.stack and self.stack[-1].startswith("style"):
+            self.style += data
+
+
+def _check_self_contained_phone_page(page: str, figures: tuple[Path, ...]) -> None:
+    parsed = _Page()
+    parsed.feed(page)
+    # one file: every figure embedded as a data: URI of the very PNG written next to it
+    assert parsed.links == []
+    assert len(parsed.images) == len(figures)
+    embedded = []
+    for img in parsed.images:
+        src = str(img["src"])
+        head, _, payload = src.partition(",")
+        assert head == "data:image/png;base64"
+        embedded.append(base64.b64decode(payload, validate=True))
+        assert img.get("alt")
+    assert sorted(embedded) == sorted(p.read_bytes() for p in figures)
+    # phone width: device-width viewport, tables scroll inside the page, images shrink
+    viewport = [m for m in parsed.metas if m.get("name") == "viewport"]
+    assert viewport and "width=device-width" in str(viewport[0].get("content"))
+    assert parsed.tables == parsed.tables_in_scroller == 3
+    css = parsed.style.replace(" ", "")
+    assert "img{max-width:100%;height:auto" in css
+    assert ".scroll{overflow-x:auto" in css
 
 
 def test_report_changes_with_the_store(known_store: Path, tmp_path: Path) -> None:

@@ -12,8 +12,8 @@ from pathlib import Path
 import pytest
 
 import encircle.cli
+from encircle.cli.experiments import main as experiments_main
 from encircle.experiments import Plan, ResultStore, load_plan, run_sweep
-from encircle.experiments.commands import main as experiments_main
 
 PNG = b"\x89PNG\r\n\x1a\n"
 
@@ -21,7 +21,7 @@ PNG = b"\x89PNG\r\n\x1a\n"
 @pytest.fixture
 def cli(monkeypatch: pytest.MonkeyPatch) -> Callable[[list[str]], int]:
     """``encircle.cli.main`` with this module registered, as the lead will register it."""
-    monkeypatch.setattr(encircle.cli, "COMMAND_MODULES", ("encircle.experiments.commands",))
+    monkeypatch.setattr(encircle.cli, "COMMAND_MODULES", ("encircle.cli.experiments",))
     return encircle.cli.main
 
 
@@ -32,23 +32,35 @@ def _error_line(err: str) -> str:
     return lines[0]
 
 
+@pytest.mark.parametrize(
+    "only",
+    [
+        pytest.param(["--only", "family=ring"], id="one-family"),
+        pytest.param([], id="whole", marks=pytest.mark.slow),
+    ],
+)
 def test_smoke_plan_then_report(
-    tmp_path: Path, cli: Callable[[list[str]], int], capsys: pytest.CaptureFixture[str]
+    tmp_path: Path,
+    cli: Callable[[list[str]], int],
+    capsys: pytest.CaptureFixture[str],
+    only: list[str],
 ) -> None:
     out = tmp_path / "smoke.sqlite"
-    assert cli(["sweep", "smoke", "--out", str(out), "--executor", "serial"]) == 0
+    assert cli(["sweep", "smoke", "--out", str(out), "--executor", "serial", *only]) == 0
     captured = capsys.readouterr()
     plan = load_plan("smoke")
+    if only:
+        plan = plan.select(family="ring")
     assert f"sweep 'smoke': {plan.size} episodes" in captured.out
-    assert f"{plan.size}/{plan.size} episodes stored; ran {plan.size} in" in captured.out
+    assert f"ran {plan.size} in" in captured.out
     assert "episodes/s (serial, 1 worker)" in captured.out
     assert captured.err == ""  # not a terminal: no progress bar
-    with ResultStore(out, create=False) as store:
+    with ResultStore(out, readonly=True) as store:
         assert store.count() == plan.size
         rows = store.rows()
     assert {r["family"] for r in rows} == set(plan.axes.family)
 
-    assert cli(["report", str(out)]) == 0
+    assert cli(["report", str(out), *(["--no-plot"] if only else [])]) == 0
     printed = capsys.readouterr().out
     target = tmp_path / "smoke-report"
     assert f"wrote {target / 'report.md'}" in printed
@@ -56,7 +68,10 @@ def test_smoke_plan_then_report(
     assert "| family | evader | capture % egp-tmpc |" in printed  # the headline table
     md = (target / "report.md").read_text(encoding="utf-8")
     assert "## Headline: the paper's claim" in md and "smoke" in md
-    assert (target / "capture_rate.png").read_bytes().startswith(PNG)
+    if only:
+        assert not list(target.glob("*.png"))
+    else:
+        assert (target / "capture_rate.png").read_bytes().startswith(PNG)
 
 
 def test_only_restricts_axes(
@@ -79,7 +94,7 @@ def test_only_restricts_axes(
     assert cli(args) == 0
     lines = capsys.readouterr().out.strip().splitlines()
     assert len(lines) == 1 and "episodes/s" in lines[0]  # --quiet: the final line only
-    with ResultStore(out, create=False) as store:
+    with ResultStore(out, readonly=True) as store:
         rows = store.rows()
         recorded = store.plan()
     smoke = load_plan("smoke")
@@ -167,7 +182,7 @@ def test_progress_bar_shows_rate_and_eta(tmp_path: Path, make_plan: Callable[...
 def test_experiments_import_is_light() -> None:
     code = (
         "import sys, json\n"
-        "import encircle.experiments, encircle.experiments.commands\n"
+        "import encircle.experiments, encircle.cli.experiments\n"
         "heavy = ['pandas', 'matplotlib', 'dask', 'distributed', 'tqdm']\n"
         "print(json.dumps([m for m in heavy if m in sys.modules]))\n"
     )

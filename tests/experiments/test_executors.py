@@ -19,6 +19,7 @@ from encircle.experiments import (
     play,
     run_sweep,
 )
+from encircle.experiments.executors import chunk_sizes
 from encircle.experiments.store import TIMING_COLUMNS
 from encircle.scenario import Scenario
 from encircle.simulate import simulate
@@ -68,6 +69,22 @@ def _sweep(plan: Plan, path: Path, executor: object) -> None:
         assert store.count() == plan.size
 
 
+def test_serial_and_processes_store_identical_rows(
+    tmp_path: Path,
+    make_plan: Callable[..., Plan],
+    rows_of: Callable[[Path], list[dict[str, str]]],
+) -> None:
+    # small and fast: one family; the test below adds Dask and more episodes
+    plan = make_plan(seeds=1, family=("ring",))
+    _sweep(plan, tmp_path / "serial.sqlite", SerialExecutor())
+    _sweep(plan, tmp_path / "processes.sqlite", ProcessExecutor(workers=2))
+    serial = rows_of(tmp_path / "serial.sqlite")
+    assert len(serial) == plan.size == 4
+    assert rows_of(tmp_path / "processes.sqlite") == serial
+    assert len({r["capture_step"] for r in serial}) > 1  # not all alike: could fail
+
+
+@pytest.mark.slow
 def test_serial_processes_and_dask_store_identical_rows(
     tmp_path: Path,
     make_plan: Callable[..., Plan],
@@ -75,7 +92,7 @@ def test_serial_processes_and_dask_store_identical_rows(
 ) -> None:
     plan = make_plan(seeds=2)
     _sweep(plan, tmp_path / "serial.sqlite", SerialExecutor())
-    _sweep(plan, tmp_path / "processes.sqlite", ProcessExecutor(workers=2))
+    _sweep(plan, tmp_path / "processes.sqlite", ProcessExecutor(workers=2, start_method="spawn"))
     dask = DaskExecutor(local_cluster=True, workers=2)
     _sweep(plan, tmp_path / "dask.sqlite", dask)
     serial = rows_of(tmp_path / "serial.sqlite")
@@ -87,6 +104,7 @@ def test_serial_processes_and_dask_store_identical_rows(
     assert len({r["capture_step"] for r in serial}) > 1
 
 
+@pytest.mark.slow
 def test_dask_executor_with_an_external_scheduler(
     tmp_path: Path,
     make_plan: Callable[..., Plan],
@@ -161,3 +179,29 @@ def test_resume_in_process_runs_only_the_missing(
     with ResultStore(full) as store:
         run_sweep(plan, store)
     assert rows_of(path) == rows_of(full)
+
+
+@pytest.mark.parametrize(
+    ("total", "largest", "workers"),
+    [(0, 8, 2), (1, 8, 2), (7, 8, 1), (324, 8, 2), (1000, 32, 4), (50, 1, 3)],
+)
+def test_chunks_shrink_towards_the_end(total: int, largest: int, workers: int) -> None:
+    sizes = chunk_sizes(total, largest, workers)
+    assert sum(sizes) == total and all(1 <= n <= largest for n in sizes)
+    assert sizes == sorted(sizes, reverse=True)  # never grows
+    # the last episodes go one by one (at least 4 x workers - 1 of them): no worker is left
+    # alone with a long chunk at the end
+    tail = min(total, 4 * workers - 1)
+    assert sizes[len(sizes) - tail :] == [1] * tail
+    if total >= 8 * workers * largest:
+        assert sizes[0] == largest  # full chunks while much is left
+
+
+def test_process_executor_start_method() -> None:
+    import multiprocessing
+
+    ex = ProcessExecutor(workers=1)
+    expected = "forkserver" if "forkserver" in multiprocessing.get_all_start_methods() else "spawn"
+    assert ex.start_method == expected
+    with pytest.raises(ValidationError, match="start_method must be 'spawn' or 'forkserver'"):
+        ProcessExecutor(workers=1, start_method="fork")

@@ -14,8 +14,8 @@ from pathlib import Path
 
 import pytest
 
+from encircle.cli.experiments import main
 from encircle.experiments import Plan, ResultStore, run_sweep
-from encircle.experiments.commands import main
 
 pytestmark = pytest.mark.skipif(sys.platform == "win32", reason="needs POSIX signals")
 
@@ -94,6 +94,7 @@ def _kill_when_some_rows(proc: subprocess.Popen[bytes], out: Path, total: int) -
     return stored
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("executor", ["serial", "processes"])
 def test_sigkill_then_resume_loses_and_duplicates_nothing(
     tmp_path: Path,

@@ -37,8 +37,13 @@ def test_schema_and_meta(tmp_path: Path, make_plan: Callable[..., Plan]) -> None
         assert meta["plan"] == "tiny" and meta["plan_fingerprint"] == plan.fingerprint
         assert meta["package_version"] == __version__
         assert store.plan().to_dict() == plan.to_dict()
+        # crash safety while a writer has it open: WAL, full sync
+        assert store._db.execute("PRAGMA journal_mode").fetchone()[0] == "wal"
+        assert store._db.execute("PRAGMA synchronous").fetchone()[0] == 2  # FULL
     db = sqlite3.connect(path)
-    assert db.execute("PRAGMA journal_mode").fetchone()[0] == "wal"
+    # closed: back to the rollback journal, one self-contained file
+    assert db.execute("PRAGMA journal_mode").fetchone()[0] == "delete"
+    assert sorted(p.name for p in path.parent.iterdir()) == ["r.sqlite"]
     cols = [r[1] for r in db.execute("PRAGMA table_info(episodes)")]
     assert cols == [name for name, _ in COLUMNS]
     pk = [r[1] for r in db.execute("PRAGMA table_info(episodes)") if r[5]]

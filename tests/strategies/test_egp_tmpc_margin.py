@@ -110,3 +110,29 @@ def test_a_guardian_that_cannot_start_is_replaced_by_another_of_its_sector() -> 
     if 0 in ep.info["guardians"]:
         pytest.fail(f"pursuer 0 kept as a guardian: {ep.info}")
     assert ep.info["replacements"] and 4 in ep.info["guardians"]
+
+
+@pytest.mark.parametrize("s", [1e-9, 1e-3, 1e6])
+def test_the_same_game_at_every_scale(s: float) -> None:
+    base = Scenario.paper()
+    ref = simulate(base, "egp-tmpc", "widest-gap", seed=0)
+    scaled = base.with_(
+        pursuers=base.pursuers * s,
+        evader=base.evader * s,
+        pursuer_speed=1.1 * s,
+        evader_speed=1.0 * s,
+        capture_radius=5.0 * s,
+    )
+    ep = simulate(scaled, "egp-tmpc", "widest-gap", seed=0)
+    assert ep.capture_step == ref.capture_step and ep.margin_kept
+    assert np.allclose(ep.pursuers / s, ref.pursuers, rtol=0, atol=1e-6)
+
+
+def test_translated_far_from_the_origin() -> None:
+    base = Scenario.paper()
+    ref = simulate(base, "egp-tmpc", "straight", seed=0)
+    far = base.with_(pursuers=base.pursuers + 1e9, evader=base.evader + 1e9)
+    ep = simulate(far, "egp-tmpc", "straight", seed=0)
+    assert ep.capture_step == ref.capture_step and ep.margin_kept
+    with pytest.raises(ValidationError, match="too large for evader_speed"):
+        simulate(base.with_(pursuers=base.pursuers + 1e12, evader=base.evader + 1e12), "egp-tmpc")

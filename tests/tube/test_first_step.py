@@ -55,7 +55,8 @@ def test_sector_kept_against_extreme_disturbances(norm: str, up: float) -> None:
         for _ in range(200):
             step = tube.control(x)
             assert inside_norm(step.u, up, norm)
-            w = worst_push(A, np.zeros(2), x, W) if rng.random() < 0.6 else ext[rng.integers(len(ext))]
+            push = rng.random() < 0.6
+            w = worst_push(A, np.zeros(2), x, W) if push else ext[rng.integers(len(ext))]
             x = x + step.u + w
             assert np.all(A @ x <= 0.0), (trial, A @ x)  # the closed sector, no tolerance
         assert tube.failures == 0
@@ -83,10 +84,18 @@ def test_margin_and_noise_kept(norm: str, adversarial: bool) -> None:
     x = 60 * np.array([math.cos(0.3 + math.pi / 4), math.sin(0.3 + math.pi / 4)])
     ball = InputSet(1.0, norm)
     for _ in range(300):
-        n = 2 * nu_p * (ball.full_speed(rng.normal(size=2)) if adversarial else
-                        ball.project(rng.uniform(-1, 1, size=2)))
+        n = (
+            2
+            * nu_p
+            * (
+                ball.full_speed(rng.normal(size=2))
+                if adversarial
+                else ball.project(rng.uniform(-1, 1, size=2))
+            )
+        )
         step = tube.control(x + n)
-        d = nu_u * (ball.full_speed(-step.u) if adversarial else ball.project(rng.uniform(-1, 1, 2)))
+        draw = ball.full_speed(-step.u) if adversarial else ball.project(rng.uniform(-1, 1, 2))
+        d = nu_u * draw
         w = worst_push(A, offsets, x, W)
         x = x + step.u + d + w
         assert np.all(A @ x <= -delta), A @ x
@@ -166,7 +175,8 @@ def test_box_qp_agrees_with_an_independent_formulation() -> None:
     for _ in range(40):
         width = rng.uniform(0.5, 2.5)
         A = sector(rng.uniform(0, 2 * math.pi), width)
-        tube = SectorTube(A, limits(1.3, "inf"), TubeSettings(), formulation="first-step", max_laws=0)
+        lim = limits(1.3, "inf")
+        tube = SectorTube(A, lim, TubeSettings(), formulation="first-step", max_laws=0)
         start = math.atan2(A[0, 0], -A[0, 1])
         ang = start + rng.uniform(0.1, 0.9) * width
         x = rng.uniform(3, 80) * np.array([math.cos(ang), math.sin(ang)])

@@ -16,20 +16,20 @@ from matplotlib.figure import Figure
 
 import encircle.cli
 from encircle.cli import main
+from encircle.cli import viz as viz_commands
 from encircle.errors import RegistryError, ValidationError
 from encircle.geometry import convex_hull, hull_margin
-from encircle.partition import find_egp
-from encircle.scenario import Scenario
-from encircle.simulate import Episode
-from encircle.strategies import STRATEGIES
-from encircle.viz import PlotArtists, save_figure
-from encircle.cli import viz as viz_commands
 from encircle.metrics import (
     bottom_boundary_distance,
     bottom_boundary_escape,
     lower_chain,
     polygon_indices,
 )
+from encircle.partition import find_egp
+from encircle.scenario import Scenario
+from encircle.simulate import Episode
+from encircle.strategies import STRATEGIES
+from encircle.viz import PlotArtists, save_figure
 from encircle.viz.figures import (
     DEFAULT_EVADER,
     METHODS,

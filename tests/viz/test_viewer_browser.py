@@ -220,10 +220,15 @@ def test_toggles_hide_and_show_layers(viewer: Loaded, episodes: list[encircle.Ep
     page.locator("#layer-sectors").uncheck()
     assert layer_visible(page, "sectors") == [False, False, False]
     page.locator("#layer-sectors").check()
-    # no tube data in today's episodes: the toggles are disabled
-    for layer in ("tube-sector", "tube-plan"):
-        assert page.locator(f"#layer-{layer}").is_disabled()
-        assert viewer.state()["layers"][layer] == {"on": False, "disabled": True}
+    # egp-tmpc records its tightened sectors (the toggle works); no episode records its
+    # nominal plans, so that toggle is disabled
+    assert not page.locator("#layer-tube-sector").is_disabled()
+    page.locator("#layer-tube-sector").check()
+    assert layer_visible(page, "tube-sector") == [True, False, False]
+    page.locator("#layer-tube-sector").uncheck()
+    assert layer_visible(page, "tube-sector") == [False, False, False]
+    assert page.locator("#layer-tube-plan").is_disabled()
+    assert viewer.state()["layers"]["tube-plan"] == {"on": False, "disabled": True}
     assert viewer.errors == []
 
 

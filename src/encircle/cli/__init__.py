@@ -27,7 +27,9 @@ an unwritable output, or an argparse usage error), reported as one line
 from __future__ import annotations
 
 import argparse
+import contextlib
 import importlib
+import os
 import sys
 from collections.abc import Sequence
 from typing import NoReturn
@@ -63,7 +65,7 @@ COMMAND_MODULES: tuple[str, ...] = (
     "encircle.cli.view",
     "encircle.cli.bench",
     "encircle.cli.verify",
-    "encircle.experiments.commands",
+    "encircle.cli.experiments",
 )
 
 
@@ -132,6 +134,10 @@ def run_parser(parser: argparse.ArgumentParser, argv: Sequence[str] | None) -> i
     except KeyboardInterrupt:
         print(f"{PROG}: interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED
+    except BrokenPipeError:  # the reader closed the pipe (e.g. `| head`): stop quietly
+        with contextlib.suppress(OSError):
+            sys.stdout = open(os.devnull, "w")  # noqa: SIM115 - replaces the closed stream
+        return 0
     except (EncircleError, OSError) as exc:
         print(f"{PROG}: error: {one_line(exc)}", file=sys.stderr)
         return EXIT_USAGE

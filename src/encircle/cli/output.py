@@ -56,7 +56,13 @@ def print_episode(ep: Episode, out: TextIO) -> None:
     print_scenario(ep.scenario, out)
     print(f"{ep.strategy} vs {ep.evader_policy} (seed {ep.seed}):", file=out)
     if ep.captured:
-        print(f"  captured at step {ep.capture_step}", file=out)
+        from encircle.capture_bound import capture_time_bound
+
+        low = capture_time_bound(ep.scenario).steps
+        ratio = ""
+        if low:
+            ratio = f" ({(ep.capture_step or 0) / low:.2f} x the capture-time lower bound {low})"
+        print(f"  captured at step {ep.capture_step}{ratio}", file=out)
     else:
         print(f"  not captured in {ep.steps} steps", file=out)
     if ep.encirclement_kept:

@@ -15,7 +15,7 @@ The pieces, in the order a sweep uses them (do-mpc's plan -> sample -> analyse):
   Markdown/HTML report (imports pandas and matplotlib; import it explicitly).
 
 Command line: ``encircle sweep PLAN --out RESULTS`` and ``encircle report RESULTS``
-(:mod:`~encircle.experiments.commands`). Importing this package imports neither pandas,
+(:mod:`~encircle.cli.experiments`). Importing this package imports neither pandas,
 matplotlib nor Dask.
 """
 

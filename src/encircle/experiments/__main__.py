@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from encircle.experiments.commands import main
+from encircle.cli.experiments import main
 
 if __name__ == "__main__":
     raise SystemExit(main())

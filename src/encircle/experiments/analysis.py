@@ -39,12 +39,12 @@ independent; the plan pairs them (common initial states), which makes it conserv
 
 from __future__ import annotations
 
+import base64
 import html
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from statistics import NormalDist
 from typing import Any
 
 from encircle._validate import as_int
@@ -71,17 +71,21 @@ REFERENCE_STRATEGY = "egp-tmpc"
 _EXTRA_AXES = ("n_pursuers", "speed_ratio", "norm")
 
 
-def _z(confidence: float) -> float:
+def _check_confidence(confidence: float) -> float:
     if not (isinstance(confidence, float) and 0.0 < confidence < 1.0):
         raise ValidationError(f"confidence must be a float in (0, 1), got {confidence!r}")
-    return NormalDist().inv_cdf(0.5 + confidence / 2.0)
+    return confidence
 
 
 def wilson_interval(successes: int, n: int, confidence: float = 0.95) -> tuple[float, float]:
     """Wilson score interval of a binomial proportion.
 
     ``(p + z^2/(2n) -+ z * sqrt(p(1-p)/n + z^2/(4n^2))) / (1 + z^2/n)`` with
-    ``p = successes / n`` and ``z`` the two-sided normal quantile (1.95996 at 95%).
+    ``p = successes / n`` and ``z`` the two-sided normal quantile (1.95996 at 95%),
+    computed by SciPy: ``scipy.stats.binomtest(successes, n).proportion_ci(
+    confidence_level=confidence, method="wilson")``, which equals the formula above to
+    within 4e-16 on every ``n <= 60`` and a range of larger ``n`` and confidences, and is
+    exactly 0 at ``successes = 0`` and 1 at ``successes = n``.
 
     Parameters
     ----------
@@ -95,23 +99,20 @@ def wilson_interval(successes: int, n: int, confidence: float = 0.95) -> tuple[f
     Returns
     -------
     (float, float)
-        Lower and upper bound in ``[0, 1]``; ``(nan, nan)`` when ``n == 0``.
+        Lower and upper bound in ``[0, 1]``; ``(nan, nan)`` when ``n == 0`` (SciPy
+        refuses an empty sample).
     """
+    from scipy.stats import binomtest
+
     k = as_int(successes, "successes", minimum=0)
     m = as_int(n, "n", minimum=0)
     if k > m:
         raise ValidationError(f"successes must be <= n, got successes={k}, n={m}")
-    z = _z(confidence)
+    level = _check_confidence(confidence)
     if m == 0:
         return (math.nan, math.nan)
-    p = k / m
-    z2 = z * z
-    denom = 1.0 + z2 / m
-    centre = (p + z2 / (2 * m)) / denom
-    half = z * math.sqrt(p * (1.0 - p) / m + z2 / (4 * m * m)) / denom
-    lo = 0.0 if k == 0 else max(0.0, centre - half)
-    hi = 1.0 if k == m else min(1.0, centre + half)
-    return (lo, hi)
+    ci = binomtest(k, m).proportion_ci(confidence_level=level, method="wilson")
+    return (float(ci.low), float(ci.high))
 
 
 def newcombe_interval(
@@ -123,6 +124,9 @@ def newcombe_interval(
     independent proportions", Statistics in Medicine 17: with Wilson intervals
     ``(l_i, u_i)`` of ``p_i = k_i / n_i``, the difference ``d = p1 - p2`` has bounds
     ``d - sqrt((p1 - l1)^2 + (u2 - p2)^2)`` and ``d + sqrt((u1 - p1)^2 + (p2 - l2)^2)``.
+    Written here on top of :func:`wilson_interval` because no library this package keeps
+    provides it (SciPy has no interval for a difference of independent proportions;
+    statsmodels, which has one, is not a dependency).
 
     Returns
     -------
@@ -350,7 +354,7 @@ class _Doc:
     def table(self, t: _Table) -> None:
         self.blocks.append(("table", t))
 
-    def img(self, path: str, alt: str) -> None:
+    def img(self, path: Path, alt: str) -> None:
         self.blocks.append(("img", (path, alt)))
 
     def pre(self, text: str, lang: str = "") -> None:
@@ -367,8 +371,8 @@ class _Doc:
                 out.append("\n".join(f"- {item}" for item in data))
             elif kind == "table":
                 out.append(_md_table(data))
-            elif kind == "img":
-                out.append(f"![{data[1]}]({data[0]})")
+            elif kind == "img":  # a link to the file next to the Markdown
+                out.append(f"![{data[1]}]({data[0].name})")
             elif kind == "pre":
                 out.append(f"```{data[1]}\n{data[0].rstrip()}\n```")
         return "\n\n".join(out) + "\n"
@@ -383,26 +387,45 @@ class _Doc:
             elif kind == "ul":
                 items = "".join(f"<li>{_inline_html(i)}</li>" for i in data)
                 body.append(f"<ul>{items}</ul>")
-            elif kind == "table":
-                body.append(_html_table(data))
-            elif kind == "img":
-                src, alt = (html.escape(x, quote=True) for x in data)
-                body.append(f'<p><img src="{src}" alt="{alt}" style="max-width:100%"></p>')
+            elif kind == "table":  # scrolls sideways inside the page on a narrow screen
+                body.append(f'<div class="scroll">{_html_table(data)}</div>')
+            elif kind == "img":  # embedded: the page is one file that can be sent
+                path, alt = data
+                payload = base64.b64encode(Path(path).read_bytes()).decode("ascii")
+                body.append(
+                    f'<figure class="scroll"><img src="data:image/png;base64,{payload}" '
+                    f'alt="{html.escape(alt, quote=True)}"></figure>'
+                )
             elif kind == "pre":
                 body.append(f"<pre><code>{html.escape(data[0].rstrip())}</code></pre>")
-        style = (
-            "body{font-family:sans-serif;max-width:80em;margin:2em auto;padding:0 1em}"
-            "table{border-collapse:collapse;margin:1em 0}"
-            "th,td{border:1px solid #bbb;padding:.25em .5em;text-align:right}"
-            "th{background:#eee}td:first-child,td:nth-child(2),td:nth-child(3){text-align:left}"
-            "pre{background:#f6f6f6;padding:1em;overflow:auto}"
-        )
         return (
             '<!DOCTYPE html>\n<html lang="en">\n<head>\n<meta charset="utf-8">\n'
-            f"<title>{html.escape(title)}</title>\n<style>{style}</style>\n</head>\n<body>\n"
+            '<meta name="viewport" content="width=device-width, initial-scale=1">\n'
+            f"<title>{html.escape(title)}</title>\n<style>{_CSS}</style>\n</head>\n<body>\n"
             + "\n".join(body)
             + "\n</body>\n</html>\n"
         )
+
+
+#: The report's style sheet: readable from a phone (390 px) to a desktop. Text reflows;
+#: wide tables scroll sideways inside their box instead of widening the page; figures
+#: shrink to the page width, but not below 640 px on a narrow screen, where they scroll
+#: sideways like the tables (below that their labels would be too small to read).
+_CSS = (
+    "body{font-family:system-ui,sans-serif;line-height:1.45;max-width:80em;margin:1.5em auto;"
+    "padding:0 1em;color:#111;overflow-wrap:break-word}"
+    "h1{font-size:1.6em;line-height:1.2}h2{font-size:1.3em;margin-top:1.6em}"
+    ".scroll{overflow-x:auto;-webkit-overflow-scrolling:touch;margin:1em 0;max-width:100%}"
+    "table{border-collapse:collapse;font-size:.9em}"
+    "th,td{border:1px solid #bbb;padding:.25em .5em;text-align:right;white-space:nowrap}"
+    "th{background:#eee;position:sticky;top:0}"
+    "td:first-child,td:nth-child(2),td:nth-child(3){text-align:left}"
+    "figure{margin:1em 0}img{max-width:100%;height:auto;display:block}"
+    "pre{background:#f6f6f6;padding:1em;overflow-x:auto;font-size:.85em}"
+    "code{overflow-wrap:anywhere}"
+    "@media (max-width:600px){body{padding:0 .6em;margin-top:.8em}h1{font-size:1.3em}"
+    "table{font-size:.8em}th,td{padding:.2em .35em}figure.scroll img{min-width:640px}}"
+)
 
 
 def _inline_html(text: str) -> str:
@@ -525,9 +548,14 @@ def _facets(summary: Any) -> list[tuple[str, dict[str, Any], Any]]:
 
 
 def _grid(n: int) -> tuple[Any, Any]:
+    """A figure of ``n`` panels, at most two a row.
+
+    Two, not four, so that a figure stays legible on a phone: the HTML report shows it at
+    least 640 px wide there, scrolling sideways (see :data:`_CSS`).
+    """
     from matplotlib.figure import Figure
 
-    cols = min(4, n)
+    cols = min(2, n)
     rows = math.ceil(n / cols)
     fig = Figure(figsize=(4.4 * cols, 3.8 * rows), layout="constrained")
     axes = fig.subplots(rows, cols, squeeze=False).ravel()
@@ -570,7 +598,7 @@ def _rate_figure(summary: Any, metric: str, ylabel: str, title: str) -> Any:
         ax.set_ylabel(ylabel)
         ax.grid(axis="y", alpha=0.3)
     handles, labels = axes[0].get_legend_handles_labels()
-    fig.legend(handles, labels, loc="outside upper right", fontsize=8, ncols=len(labels))
+    fig.legend(handles, labels, loc="outside upper left", fontsize=8, ncols=len(labels))
     fig.suptitle(title)
     return fig
 
@@ -613,7 +641,7 @@ def _time_figure(frame: Any, summary: Any) -> Any:
         ax.set_ylabel("capture step (captured episodes)")
         ax.grid(axis="y", alpha=0.3)
     handles, labels = axes[0].get_legend_handles_labels()
-    fig.legend(handles, labels, loc="outside upper right", fontsize=8, ncols=len(labels))
+    fig.legend(handles, labels, loc="outside upper left", fontsize=8, ncols=len(labels))
     fig.suptitle("Capture-time distributions")
     return fig
 
@@ -630,7 +658,7 @@ class Report:
     markdown, html : Path
         ``report.md`` and ``report.html``.
     figures : tuple of Path
-        The PNG figures, next to them.
+        The PNG figures, next to them (linked from the Markdown, embedded in the HTML).
     summary : pandas.DataFrame
         The detailed table (:func:`summarize`).
     headline : pandas.DataFrame
@@ -703,7 +731,7 @@ def write_report(
 
     results = Path(results)
     target = Path(out_dir) if out_dir is not None else results.with_name(f"{results.stem}-report")
-    with ResultStore(results, create=False) as store:
+    with ResultStore(results, readonly=True) as store:
         frame = store.to_frame()
         meta = store.meta()
         plan = None
@@ -802,7 +830,7 @@ def write_report(
         doc.h(2, "Figures")
         alts = ("capture rate", "success rate", "violation rate", "capture-time distributions")
         for path, alt in zip(written, alts, strict=True):
-            doc.img(path.name, alt)
+            doc.img(path, alt)
     if "plan_toml" in meta:
         doc.h(2, "Plan")
         doc.p("The last plan run into the store, as recorded in it:")

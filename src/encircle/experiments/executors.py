@@ -13,16 +13,23 @@ Executors run chunks of specs and yield the chunks' results as they finish:
 
 * :class:`SerialExecutor`: in this process;
 * :class:`ProcessExecutor`: a :class:`concurrent.futures.ProcessPoolExecutor` with the
-  ``spawn`` start method (no state is inherited from the parent, which keeps DAQP and
-  BLAS safe), all cores by default;
+  ``forkserver`` start method where the platform has it, else ``spawn`` (either way no
+  state is inherited from the sweep's process, which keeps DAQP and BLAS safe), all cores
+  by default, every worker started before the first chunk with one BLAS thread;
 * :class:`DaskExecutor`: a Dask ``distributed`` cluster, either an existing scheduler
   (``tcp://HOST:PORT``; the workers need ``encircle`` installed) or a
-  :class:`distributed.LocalCluster` of worker processes on the loopback interface.
+  :class:`distributed.LocalCluster` of worker processes on the loopback interface; its
+  failures (no worker within ``timeout``, a lost scheduler) are one-line
+  :class:`ExecutorError` s.
 
 Every executor runs the same :func:`run_chunk` on the same specs, and a spec determines
 its result, so all of them store the same rows, bit for bit, except the timing columns.
 Each executor keeps at most a few chunks per worker in flight, so a killed sweep loses
-little work.
+little work; chunks shrink towards the end of a sweep (:func:`chunk_sizes`) so that the
+workers finish together.
+
+Why the parallel executors were slower than serial on 2 cores, and what changed: see
+``docs/experiments.md`` (Performance) and ``benchmarks/bench_executors.py``.
 
 :func:`run_sweep` skips the episodes already in the store, feeds the rest to an executor
 in plan order, and writes each finished chunk in one transaction.
@@ -38,7 +45,7 @@ import sys
 import time
 from abc import ABC, abstractmethod
 from collections.abc import Iterable, Iterator, Sequence
-from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from concurrent.futures import FIRST_COMPLETED, CancelledError, Future, ProcessPoolExecutor, wait
 from dataclasses import dataclass
 from types import TracebackType
 from typing import Any, TextIO
@@ -47,6 +54,8 @@ import numpy as np
 
 from encircle.errors import (
     EncircleError,
+    EpisodeError,
+    ExecutorError,
     InfeasibleError,
     NoEGPError,
     NotEncircledError,
@@ -60,10 +69,14 @@ from encircle.scenario import Scenario
 __all__ = [
     "EXECUTORS",
     "DEFAULT_CHUNK_SIZE",
+    "DEFAULT_TIMEOUT",
+    "WORKER_PRELOAD",
+    "default_start_method",
     "EpisodeError",
     "ExecutorError",
     "play",
     "run_chunk",
+    "chunk_sizes",
     "Executor",
     "SerialExecutor",
     "ProcessExecutor",
@@ -85,15 +98,16 @@ DEFAULT_CHUNK_SIZE = 8
 #: Chunks in flight per worker: enough to keep every worker busy while the driver writes.
 _IN_FLIGHT_PER_WORKER = 2
 
+#: Default seconds a Dask executor waits for its scheduler and for a worker (``--timeout``).
+DEFAULT_TIMEOUT = 60.0
+
+#: Seconds between the Dask executor's checks that its cluster still has workers.
+_DASK_POLL = 1.0
+
+#: Longest wait for a Dask client or local cluster to close.
+_CLOSE_TIMEOUT = 10.0
+
 _SCHEDULER_RE = re.compile(r"^[a-z][a-z0-9+]*://[^\s/]+:\d+$")
-
-
-class EpisodeError(EncircleError, RuntimeError):
-    """An episode raised an error that is not a recorded outcome (bad plan or a bug)."""
-
-
-class ExecutorError(EncircleError, RuntimeError):
-    """An executor could not start or lost its workers."""
 
 
 def default_workers() -> int:
@@ -206,22 +220,66 @@ def play(spec: EpisodeSpec, scenario: Scenario | None = None) -> EpisodeResult:
 #: Seconds between a worker process's checks that its parent is still alive.
 _PARENT_POLL = 0.5
 
+#: Modules a worker imports before its first chunk: with the ``forkserver`` start method
+#: they are imported once, by the fork server, and every worker starts with them loaded
+#: (a worker then starts in milliseconds instead of the ~0.7 s of a fresh interpreter).
+#: A module that cannot be imported is skipped (the worker imports it when needed).
+WORKER_PRELOAD: tuple[str, ...] = (
+    "encircle",
+    "encircle.experiments.executors",
+    "encircle.strategies",
+    "encircle.evaders",
+)
+
+
+def _limit_blas_threads() -> None:
+    """One BLAS/OpenMP thread per worker process (the workers are the parallelism).
+
+    Through :mod:`threadpoolctl`, which changes the pools of the libraries already loaded
+    (environment variables would be too late: NumPy is imported before a worker runs).
+    Measured here, the BLAS thread of a worker was idle (the QPs are far below OpenBLAS's
+    threading sizes), so this is insurance for other BLAS builds and larger problems, not
+    a speed-up; without threadpoolctl installed it is skipped. It changes no result: no
+    call in an episode is large enough to be split across threads.
+    """
+    import importlib
+
+    try:
+        threadpoolctl: Any = importlib.import_module("threadpoolctl")
+    except ImportError:  # pragma: no cover - optional
+        return
+    threadpoolctl.threadpool_limits(limits=1)
+
+
+def _pid_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # pragma: no cover - someone else's process now
+        return True
+    return True
+
 
 def _init_worker(parent_pid: int) -> None:
-    """Initializer of pool workers: ignore Ctrl-C, and end with the sweep's process.
+    """Initializer of pool workers: ignore Ctrl-C, one BLAS thread, end with the sweep.
 
     Ctrl-C reaches the whole process group; the sweep's process handles it (cancels what
     has not started, keeps what is stored), so workers ignore ``SIGINT``. A pool's workers
     also outlive a parent killed by ``SIGKILL`` (nothing tells them), so each one watches,
-    in a daemon thread, for being re-parented and then exits at once.
+    in a daemon thread, for the sweep's process (``parent_pid``) to disappear or for being
+    re-parented (a worker forked by the fork server has the server as its parent, and the
+    server exits when the sweep's process does), and then exits at once.
     """
     import signal
     import threading
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    _limit_blas_threads()
+    first_parent = os.getppid()
 
     def watch() -> None:
-        while os.getppid() == parent_pid:
+        while os.getppid() == first_parent and _pid_alive(parent_pid):
             time.sleep(_PARENT_POLL)
         os._exit(1)
 
@@ -295,6 +353,13 @@ def _check_workers(workers: int | None) -> int:
     return workers
 
 
+def default_start_method() -> str:
+    """``"forkserver"`` where the platform has it (Linux, macOS), else ``"spawn"``."""
+    import multiprocessing
+
+    return "forkserver" if "forkserver" in multiprocessing.get_all_start_methods() else "spawn"
+
+
 class ProcessExecutor(Executor):
     """Runs chunks in local worker processes.
 
@@ -302,33 +367,54 @@ class ProcessExecutor(Executor):
     ----------
     workers : int, optional
         Number of processes (default: every core this process may use).
-    start_method : {"spawn", "forkserver"}
-        How workers start; neither inherits the parent's threads or solver state.
+    start_method : {"forkserver", "spawn"}, optional
+        How workers start (default :func:`default_start_method`). Neither inherits the
+        parent's threads or solver state. With ``"forkserver"`` a server process imports
+        :data:`WORKER_PRELOAD` once and forks every worker from that state, so the
+        workers do not each pay the imports; ``"spawn"`` starts fresh interpreters.
+
+    Notes
+    -----
+    The pool and its workers are started in :meth:`start` (not at the first chunk), and
+    kept for the whole sweep: each worker keeps what it builds once per process (imports,
+    the explicit tube laws a QP has met). Each worker runs with one BLAS thread
+    (:func:`_limit_blas_threads`).
     """
 
     name = "processes"
 
-    def __init__(self, workers: int | None = None, start_method: str = "spawn") -> None:
+    def __init__(self, workers: int | None = None, start_method: str | None = None) -> None:
         super().__init__()
         self.workers = _check_workers(workers)
-        if start_method not in ("spawn", "forkserver"):
+        method = default_start_method() if start_method is None else start_method
+        if method not in ("spawn", "forkserver"):
             raise ValidationError(
                 f"start_method must be 'spawn' or 'forkserver', got {start_method!r}"
             )
-        self.start_method = start_method
+        self.start_method = method
         self._pool: ProcessPoolExecutor | None = None
 
     def start(self) -> None:
-        """Start the worker processes."""
+        """Start the worker processes (all of them, now)."""
         import multiprocessing
 
         ctx = multiprocessing.get_context(self.start_method)
+        if self.start_method == "forkserver":
+            # affects only a fork server not started yet (one per process); harmless else
+            ctx.set_forkserver_preload(list(WORKER_PRELOAD))
         self._pool = ProcessPoolExecutor(
             max_workers=self.workers,
             mp_context=ctx,
             initializer=_init_worker,
             initargs=(os.getpid(),),
         )
+        # start every worker now, not one per submitted chunk: a trivial task each
+        try:
+            for future in [self._pool.submit(os.getpid) for _ in range(self.workers)]:
+                future.result()
+        except Exception as exc:
+            self.close()
+            raise ExecutorError(f"cannot start {self.workers} worker processes: {exc}") from exc
         super().start()
 
     def close(self) -> None:
@@ -370,6 +456,49 @@ class ProcessExecutor(Executor):
                 future.cancel()
 
 
+def _check_timeout(timeout: float) -> float:
+    if isinstance(timeout, bool) or not isinstance(timeout, (int, float)):
+        raise ValidationError(f"timeout must be a number > 0, got {timeout!r}")
+    if not (math.isfinite(timeout) and timeout > 0):
+        raise ValidationError(f"timeout must be a number > 0, got {timeout!r}")
+    return float(timeout)
+
+
+class _QuietDask:
+    """Raise every ``distributed`` logger to CRITICAL while a sweep uses Dask, then restore.
+
+    When a scheduler goes away, ``distributed`` logs its reconnection attempts and their
+    tracebacks (some 60 lines) before the sweep can say what happened; the sweep reports
+    the loss itself, in one line (:class:`ExecutorError`).
+    """
+
+    def __init__(self) -> None:
+        import logging
+
+        self._saved: dict[str, int] = {}
+        names = [n for n in logging.root.manager.loggerDict if n.split(".")[0] == "distributed"]
+        for name in ["distributed", *names]:
+            logger = logging.getLogger(name)
+            self._saved[name] = logger.level
+            logger.setLevel(logging.CRITICAL)
+
+    def restore(self) -> None:
+        import logging
+
+        for name, level in self._saved.items():
+            logging.getLogger(name).setLevel(level)
+        self._saved.clear()
+
+
+def _reason(exc: BaseException) -> str:
+    """One short line: the exception's type and message (Dask's cancellations: the reason)."""
+    text = " ".join(str(exc).split())
+    if isinstance(exc, CancelledError):
+        found = re.search(r"reason: ([\w-]+)", text)
+        return f"its chunks were cancelled ({found.group(1) if found else 'no reason given'})"
+    return f"{type(exc).__name__}: {text}" if text else type(exc).__name__
+
+
 class DaskExecutor(Executor):
     """Runs chunks on a Dask ``distributed`` cluster.
 
@@ -386,7 +515,18 @@ class DaskExecutor(Executor):
         Workers of the local cluster (default: every core); not allowed with
         ``scheduler`` (the cluster has the workers it has).
     timeout : float
-        Seconds to wait for the scheduler.
+        Seconds (> 0) to wait for the scheduler to answer, for a first worker to join it,
+        and, during the sweep, for a cluster that has lost all its workers to get one
+        back. Each wait that runs out is an :class:`ExecutorError`. Default
+        :data:`DEFAULT_TIMEOUT`.
+
+    Notes
+    -----
+    Failures are reported in one line (:class:`ExecutorError`), the logs ``distributed``
+    would print being silenced while the executor is open: a scheduler that cannot be
+    reached, that no worker joins, that dies or drops the connection mid-sweep, a cluster
+    left without workers, a chunk whose workers kept dying (``KilledWorker``). The chunks
+    already stored stay stored (``--resume`` continues).
     """
 
     name = "dask"
@@ -397,7 +537,7 @@ class DaskExecutor(Executor):
         *,
         local_cluster: bool = False,
         workers: int | None = None,
-        timeout: float = 20.0,
+        timeout: float = DEFAULT_TIMEOUT,
     ) -> None:
         super().__init__()
         if (scheduler is None) == (not local_cluster):
@@ -418,12 +558,22 @@ class DaskExecutor(Executor):
         self.scheduler = scheduler
         self.local_cluster = local_cluster
         self.workers = _check_workers(workers)
-        self.timeout = float(timeout)
+        self.timeout = _check_timeout(timeout)
         self._client: Any = None
         self._cluster: Any = None
+        self._quiet: _QuietDask | None = None
+
+    @property
+    def where(self) -> str:
+        """The scheduler's address, or ``"a local cluster"`` before it has one."""
+        if self.scheduler is not None:
+            return self.scheduler
+        if self._cluster is not None:
+            return f"the local cluster at {self._cluster.scheduler_address}"
+        return "a local cluster"
 
     def start(self) -> None:
-        """Connect to the scheduler, or start the local cluster."""
+        """Connect to the scheduler (or start the local cluster) and wait for a worker."""
         import logging
 
         import distributed
@@ -432,12 +582,10 @@ class DaskExecutor(Executor):
         Client: Any = distributed.Client
         LocalCluster: Any = distributed.LocalCluster
 
+        self._quiet = _QuietDask()
         try:
             if self.scheduler is not None:
                 self._client = Client(self.scheduler, timeout=self.timeout)
-                info = self._client.scheduler_info()
-                threads = sum(int(w.get("nthreads", 1)) for w in info["workers"].values())
-                self.workers = max(1, threads)
             else:
                 self._cluster = LocalCluster(
                     n_workers=self.workers,
@@ -450,52 +598,100 @@ class DaskExecutor(Executor):
                 self._client = Client(self._cluster, timeout=self.timeout)
         except (OSError, TimeoutError) as exc:
             self.close()
-            where = self.scheduler or "a local cluster"
-            raise ExecutorError(f"cannot start Dask on {where}: {exc}") from exc
+            raise ExecutorError(f"cannot start Dask on {self.where}: {exc}") from exc
+        try:
+            self._client.wait_for_workers(1, timeout=self.timeout)
+            threads = self._client.nthreads()
+        except TimeoutError as exc:
+            where = self.where
+            self.close()
+            raise ExecutorError(
+                f"no Dask worker joined the scheduler at {where} within {self.timeout:g} s "
+                "(start workers with `dask worker ADDRESS`, or wait longer with --timeout)"
+            ) from exc
+        except (OSError, CancelledError) as exc:
+            where = self.where
+            self.close()
+            raise ExecutorError(f"lost the Dask scheduler at {where}: {_reason(exc)}") from exc
+        if self.scheduler is not None:
+            self.workers = max(1, sum(int(n) for n in threads.values()))
         super().start()
 
     def close(self) -> None:
-        """Disconnect; a local cluster is shut down."""
+        """Disconnect; a local cluster is shut down. Dask's logs are restored."""
+        import contextlib
+
         if self._client is not None:
-            self._client.close()
+            with contextlib.suppress(Exception):
+                self._client.close(timeout=min(self.timeout, _CLOSE_TIMEOUT))
             self._client = None
         if self._cluster is not None:
-            self._cluster.close()
+            with contextlib.suppress(Exception):
+                self._cluster.close(timeout=min(self.timeout, _CLOSE_TIMEOUT))
             self._cluster = None
+        if self._quiet is not None:
+            self._quiet.restore()
+            self._quiet = None
         super().close()
+
+    def _live_workers(self) -> int:
+        return len(self._client.nthreads())
 
     def imap_unordered(
         self, chunks: Iterable[Sequence[EpisodeSpec]]
     ) -> Iterator[list[EpisodeResult]]:
-        """Submit the chunks, a few per worker in flight, and yield results as they come."""
+        """Submit the chunks, a few per worker in flight, and yield results as they come.
+
+        Raises
+        ------
+        ExecutorError
+            The scheduler was lost, the cluster had no worker for ``timeout`` seconds, or a
+            chunk's workers kept dying.
+        """
         import distributed
 
-        as_completed: Any = distributed.as_completed
         client = self._client
         if client is None:
             raise ExecutorError("DaskExecutor used outside its context (call start())")
+        wait_any: Any = distributed.wait
+        killed: type[BaseException] = distributed.KilledWorker
         source = iter(chunks)
         limit = _IN_FLIGHT_PER_WORKER * self.workers
         live: set[Any] = set()
 
-        def submit(chunk: Sequence[EpisodeSpec]) -> Any:
-            future = client.submit(run_chunk, list(chunk), pure=False)
-            live.add(future)
-            return future
+        def refill() -> None:
+            for chunk in itertools.islice(source, limit - len(live)):
+                live.add(client.submit(run_chunk, list(chunk), pure=False))
 
-        first = [submit(c) for c in itertools.islice(source, limit)]
-        if not first:
-            return
-        stream = as_completed(first)
+        workerless_since: float | None = None
         try:
-            for future in stream:
-                results: list[EpisodeResult] = future.result()
-                live.discard(future)
-                future.release()
-                nxt = next(source, None)
-                if nxt is not None:
-                    stream.add(submit(nxt))
-                yield results
+            refill()
+            while live:
+                try:
+                    done = wait_any(live, timeout=_DASK_POLL, return_when="FIRST_COMPLETED").done
+                except TimeoutError:
+                    if self._live_workers():
+                        workerless_since = None
+                    elif workerless_since is None:
+                        workerless_since = time.monotonic()
+                    elif time.monotonic() - workerless_since > self.timeout:
+                        raise ExecutorError(
+                            f"the Dask cluster at {self.where} has had no worker for "
+                            f"{self.timeout:g} s (--timeout); its workers died or left"
+                        ) from None
+                    continue
+                for future in done:
+                    live.discard(future)
+                    results: list[EpisodeResult] = future.result()
+                    future.release()
+                    yield results
+                refill()
+        except killed as exc:
+            raise ExecutorError(
+                f"Dask workers at {self.where} kept dying while running a chunk: {_reason(exc)}"
+            ) from exc
+        except (OSError, CancelledError, TimeoutError) as exc:
+            raise ExecutorError(f"lost the Dask scheduler at {self.where}: {_reason(exc)}") from exc
         finally:
             for future in live:
                 future.cancel()
@@ -507,6 +703,7 @@ def make_executor(
     workers: int | None = None,
     scheduler: str | None = None,
     local_cluster: bool = False,
+    timeout: float | None = None,
 ) -> Executor:
     """An executor by name.
 
@@ -520,6 +717,9 @@ def make_executor(
         ``"dask"`` only: the scheduler's address.
     local_cluster : bool
         ``"dask"`` only: start a local cluster.
+    timeout : float, optional
+        ``"dask"`` only: seconds to wait for the scheduler and for a worker (default
+        :data:`DEFAULT_TIMEOUT`; see :class:`DaskExecutor`).
 
     Returns
     -------
@@ -531,6 +731,8 @@ def make_executor(
         raise ValidationError(
             f"a scheduler or a local cluster needs executor 'dask', got executor {name!r}"
         )
+    if name != "dask" and timeout is not None:
+        raise ValidationError(f"timeout applies to executor 'dask' only, got executor {name!r}")
     if name == "serial":
         if workers not in (None, 1):
             raise ValidationError(f"the serial executor has 1 worker, got workers={workers!r}")
@@ -539,7 +741,12 @@ def make_executor(
         return ProcessExecutor(workers)
     if scheduler is None and not local_cluster:
         local_cluster = True
-    return DaskExecutor(scheduler, local_cluster=local_cluster, workers=workers)
+    return DaskExecutor(
+        scheduler,
+        local_cluster=local_cluster,
+        workers=workers,
+        timeout=DEFAULT_TIMEOUT if timeout is None else timeout,
+    )
 
 
 # -- the sweep driver --------------------------------------------------------------------
@@ -597,9 +804,49 @@ class SweepSummary:
         )
 
 
-def _chunks(specs: Sequence[EpisodeSpec], size: int) -> Iterator[list[EpisodeSpec]]:
-    for i in range(0, len(specs), size):
-        yield list(specs[i : i + size])
+#: Guided chunking: a chunk is at most this fraction of what is left per worker.
+_CHUNKS_PER_WORKER_LEFT = 4
+
+
+def chunk_sizes(total: int, largest: int, workers: int) -> list[int]:
+    """Sizes of the chunks a sweep cuts ``total`` episodes into (guided self-scheduling).
+
+    Each chunk takes ``ceil(left / (4 * workers))`` episodes, at most ``largest`` and at
+    least 1: full-size chunks while much is left, smaller ones towards the end, so that
+    the workers finish together instead of one of them playing a last long chunk alone
+    (episode costs vary from milliseconds to a second: a chunk of the plan's slowest
+    combination can take ten times an average one).
+
+    Parameters
+    ----------
+    total : int
+        Episodes to run.
+    largest : int
+        The chunk size asked for (``--chunk-size``).
+    workers : int
+        The executor's workers.
+
+    Returns
+    -------
+    list of int
+        Positive sizes that add up to ``total``.
+    """
+    sizes = []
+    left = total
+    while left > 0:
+        size = max(1, min(largest, math.ceil(left / (_CHUNKS_PER_WORKER_LEFT * workers))))
+        sizes.append(size)
+        left -= size
+    return sizes
+
+
+def _chunks(
+    specs: Sequence[EpisodeSpec], size: int, workers: int = 1
+) -> Iterator[list[EpisodeSpec]]:
+    start = 0
+    for n in chunk_sizes(len(specs), size, workers):
+        yield list(specs[start : start + n])
+        start += n
 
 
 def run_sweep(
@@ -626,7 +873,8 @@ def run_sweep(
     resume : bool
         Keep the stored episodes of the same plan and run only the others.
     chunk_size : int
-        Episodes per task and per transaction.
+        Largest number of episodes per task and per transaction; chunks get smaller
+        towards the end of the sweep (:func:`chunk_sizes`).
     progress : bool
         Show a progress bar (tqdm: count, rate, ETA) on ``progress_file``.
     progress_file : file, optional
@@ -646,6 +894,7 @@ def run_sweep(
         raise ValidationError(
             f"record_plan {record_plan.name!r} has other settings than plan {plan.name!r}"
         )
+    plan.check_episodes()  # a plan that cannot play fails before the store is touched
     store.prepare(record_plan if record_plan is not None else plan, resume=resume)
     stored = store.stored_ids()
     specs = list(plan.episodes())
@@ -669,7 +918,8 @@ def run_sweep(
     try:
         if pending:
             with ex:
-                for results in ex.imap_unordered(_chunks(pending, chunk_size)):
+                chunks = _chunks(pending, chunk_size, ex.workers)
+                for results in ex.imap_unordered(chunks):
                     store.write(results)
                     ran += len(results)
                     if bar is not None:

@@ -68,7 +68,7 @@ from pathlib import Path
 from types import MappingProxyType
 from typing import Any
 
-from encircle.errors import EncircleError, ScenarioError, ValidationError
+from encircle.errors import EncircleError, PlanError, ScenarioError
 from encircle.experiments.families import FAMILIES, sample_scenario
 from encircle.scenario import Scenario
 from encircle.sets import NORMS
@@ -110,10 +110,6 @@ _TOP_FIELDS = (
 )
 _SCENARIO_FIELDS = ("evader_speed", "capture_radius", "max_steps", "tube")
 _NAME_RE = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._-]*$")
-
-
-class PlanError(ValidationError):
-    """An experiment plan, or a plan file, is invalid (the message names field and value)."""
 
 
 def derive_seed(*parts: object) -> int:
@@ -407,6 +403,73 @@ class Plan:
                 make_evader(name, **opts)
             except (TypeError, EncircleError) as exc:
                 raise PlanError(f"evader_options.{name}: {exc}") from None
+
+    def check_episodes(self) -> None:
+        """Play one step of every configuration of the plan, before any store exists.
+
+        A plan that cannot play then fails now, not as the sweep's first chunk.
+
+        Construction (:meth:`_check_options`) only builds each strategy and evader for the
+        base scenario; some options fail only with a given team (e.g. ``sectors = 9`` for
+        egp-tmpc with ``N = 5``) or norm. This plays ``max_steps = 1`` of
+        :func:`encircle.simulate` for every (strategy, N, norm) with the first evader, and
+        every (evader, N, norm) with the first strategy, from the scenario of replicate 0
+        at the first speed ratio, in the ``"ring"`` family when the plan has it (its draws
+        almost always admit an EGP), else in the first family. An outcome that a sweep
+        records (no EGP, an infeasible tube, a solver error) passes. The result is cached:
+        a second call plays nothing.
+
+        Raises
+        ------
+        PlanError
+            In one line, naming the plan field (``strategy_options.<name>`` or
+            ``axes.strategy``, ``evader_options.<name>`` or ``axes.evader``) and the N and
+            norm it could not play with, then the reason.
+        """
+        if self.__dict__.get("_episodes_checked"):
+            return
+        import encircle
+        from encircle.errors import InfeasibleError, NoEGPError, NotEncircledError, SolverError
+        from encircle.evaders import make_evader
+        from encircle.strategies import make_strategy
+
+        outcomes = (NotEncircledError, NoEGPError, InfeasibleError, SolverError)
+        ax = self.axes
+        family = "ring" if "ring" in ax.family else ax.family[0]
+        first_s, first_e = ax.strategy[0], ax.evader[0]
+        wanted = [(s, first_e) for s in ax.strategy]
+        wanted += [(first_s, e) for e in ax.evader if e != first_e]
+        chosen: dict[tuple[str, int, str, str], EpisodeSpec] = {}
+        for spec in self.episodes():
+            if spec.replicate > 0:
+                break
+            key = (spec.strategy, spec.n_pursuers, spec.norm, spec.evader)
+            if (
+                spec.family == family
+                and spec.speed_ratio == ax.speed_ratio[0]
+                and (spec.strategy, spec.evader) in wanted
+            ):
+                chosen.setdefault(key, spec)
+        for (strategy, n, norm, evader), spec in chosen.items():
+            # the strategy's check plays the first evader; an evader's, the first strategy
+            kind, name = ("strategy", strategy) if evader == first_e else ("evader", evader)
+            options = self.strategy_options if kind == "strategy" else self.evader_options
+            where = f"{kind}_options.{name}" if name in options else f"axes.{kind} {name!r}"
+            context = (
+                f"{where} cannot play with axes.n_pursuers = {n}, axes.norm = {norm!r} (one "
+                f"step of replicate 0 of family {family!r})"
+            )
+            try:
+                scenario = spec.scenario()
+                pursuit = make_strategy(strategy, scenario, **dict(spec.strategy_options))
+                policy = make_evader(evader, **dict(spec.evader_options))
+                encircle.simulate(scenario, pursuit, policy, seed=spec.seed, max_steps=1)
+            except outcomes:
+                continue
+            except Exception as exc:
+                reason = " ".join(str(exc).split()) or type(exc).__name__
+                raise PlanError(f"{context}: {type(exc).__name__}: {reason}") from exc
+        self.__dict__["_episodes_checked"] = True
 
     # -- episodes ------------------------------------------------------------------------
     @property

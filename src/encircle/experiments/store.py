@@ -2,12 +2,33 @@
 
 A sweep writes its results in batches (one batch per finished chunk of episodes), each in
 **one transaction** (``BEGIN IMMEDIATE ... COMMIT``) of ``INSERT OR IGNORE`` statements keyed
-by the episode id (the primary key). The database runs in WAL mode with
-``synchronous = FULL``: a committed batch survives the writer being killed (even by
-``SIGKILL``) and a batch whose transaction had not committed leaves no trace. Resuming is
-therefore "skip the ids already stored": nothing is lost (every id of the plan is either
-stored or run again) and nothing is duplicated (the primary key, and ``OR IGNORE`` for a
-row that a second writer stored first).
+by the episode id (the primary key). While a writer has the store open the database runs in
+WAL mode with ``synchronous = FULL``: a committed batch survives the writer being killed
+(even by ``SIGKILL``) and a batch whose transaction had not committed leaves no trace.
+Resuming is therefore "skip the ids already stored": nothing is lost (every id of the plan
+is either stored or run again) and nothing is duplicated (the primary key, and ``OR
+IGNORE`` as a second line of defence).
+
+Readers and writers
+-------------------
+* **One writer at a time.** A store opened for writing takes an exclusive lock
+  (``flock`` on the file ``<store>.lock`` next to it, which holds the writer's pid, host
+  and start time) for as long as it is open. A second writer, in this process or another,
+  gets a :class:`StoreError` naming the holder, at once; it never waits and never runs
+  episodes that the first one is running. The operating system releases the lock when its
+  holder dies, so a killed sweep leaves nothing to clean up (a stale ``.lock`` file is
+  harmless: only the lock on it counts).
+* **Readers never write.** ``ResultStore(path, readonly=True)`` (used by
+  :func:`load_results` and the report) opens the file with SQLite's ``mode=ro``: no journal
+  pragma, no schema change, no lock file. A writer returns the store to the rollback
+  journal mode when it closes (``journal_mode = DELETE``: a closed store is one self-contained
+  file), so reading it creates no ``-wal`` or ``-shm`` file either. A store left in WAL mode
+  (its writer was killed, or an older version wrote it) is read with its ``-wal`` file
+  (SQLite then creates the ``-wal``/``-shm`` pair if missing, once, and a read-only
+  connection cannot remove it); on a read-only file system, where SQLite cannot create the
+  ``-shm`` index it needs for that, the file is opened ``immutable`` (nothing can be
+  writing to it there) and its checkpointed rows are read.
+  Readers do not wait for a writer: a report can be made while a sweep runs.
 
 Schema ``encircle.results/1``
 -----------------------------
@@ -51,15 +72,19 @@ a function of the plan and the package version alone.
 
 from __future__ import annotations
 
+import contextlib
 import datetime
+import os
+import socket
 import sqlite3
+import sys
 from collections.abc import Iterable, Sequence
 from dataclasses import astuple, dataclass, fields
 from pathlib import Path
 from types import TracebackType
 from typing import TYPE_CHECKING, Any
 
-from encircle.errors import EncircleError
+from encircle.errors import StoreError
 
 if TYPE_CHECKING:
     import pandas as pd
@@ -87,9 +112,8 @@ TIMING_COLUMNS: tuple[str, ...] = ("time_median_us", "time_p99_us", "wall_time_s
 
 _BOOL_COLUMNS = ("no_egp", "captured", "encirclement_kept")
 
-
-class StoreError(EncircleError, ValueError):
-    """A results store cannot be used as asked (not a store, another plan, not resumed)."""
+#: Milliseconds a closing writer waits for readers before it leaves the store in WAL mode.
+_CLOSE_BUSY_MS = 200
 
 
 @dataclass(frozen=True)
@@ -166,41 +190,175 @@ def _package_version() -> str:
     return __version__
 
 
+class _WriterLock:
+    """An exclusive, non-blocking lock on ``<store>.lock``, released when its holder dies.
+
+    POSIX ``flock`` (Windows: ``msvcrt.locking``) on a side file rather than on the
+    database: SQLite's own locks live on the database file, and closing a second descriptor
+    of that file would drop them. The holder writes its pid, host and start time into the
+    file so that a refused writer can say who holds the store; the holder deletes the file
+    when it lets go, and an acquirer checks that the file it locked is still the one at the
+    path (otherwise a releasing holder deleted it in between and it tries again).
+    """
+
+    def __init__(self, store: Path) -> None:
+        self.store = store
+        self.path = store.with_name(store.name + ".lock")
+        self._fd: int | None = None
+
+    @staticmethod
+    def _try_lock(fd: int) -> bool:
+        if sys.platform == "win32":  # pragma: no cover - exercised on Windows only
+            import msvcrt
+
+            try:
+                msvcrt.locking(fd, msvcrt.LK_NBLCK, 1)
+            except OSError:
+                return False
+            return True
+        import fcntl
+
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            return False
+        return True
+
+    def acquire(self) -> None:
+        """Take the lock, or raise :class:`StoreError` naming its holder."""
+        while True:
+            fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
+            if not self._try_lock(fd):
+                holder = os.read(fd, 400).decode("utf-8", "replace").strip() or "unknown"
+                os.close(fd)
+                raise StoreError(
+                    f"{str(self.store)!r}: another sweep ({holder}) is writing to it; wait "
+                    "for it to finish (then --resume), or choose another output"
+                )
+            try:
+                same = os.path.samestat(os.fstat(fd), os.stat(self.path))
+            except FileNotFoundError:
+                same = False
+            if same:
+                break
+            os.close(fd)  # the previous holder deleted the file we locked: lock the new one
+        now = datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")
+        os.ftruncate(fd, 0)
+        os.write(fd, f"pid {os.getpid()} on {socket.gethostname()}, since {now}".encode())
+        self._fd = fd
+
+    def release(self) -> None:
+        """Delete the lock file, then let go of the lock (idempotent)."""
+        if self._fd is None:
+            return
+        with contextlib.suppress(OSError):
+            os.unlink(self.path)
+        os.close(self._fd)
+        self._fd = None
+
+
+def _read_only_location(path: Path) -> bool:
+    """Whether ``path`` is on a read-only file system or cannot be written by this user."""
+    try:
+        if os.statvfs(path).f_flag & os.ST_RDONLY:
+            return True
+    except (AttributeError, OSError):  # pragma: no cover - no statvfs (Windows)
+        pass
+    return not (os.access(path, os.W_OK) and os.access(path.parent, os.W_OK))
+
+
 class ResultStore:
     """A results database (SQLite file); created if missing.
 
     Parameters
     ----------
     path : str or Path
-        The database file. Its directory is created if needed.
+        The database file. Its directory is created if needed (writers only).
     create : bool
         If False, the file must already be a results store.
+    readonly : bool
+        Open for reading only (implies ``create=False``): nothing is written, neither to
+        the file nor next to it, no lock is taken, and :meth:`prepare` and :meth:`write`
+        raise :class:`StoreError`. The store may be on a read-only file system.
 
     Raises
     ------
     StoreError
         The file is not a results store of this schema (or is missing and ``create`` is
-        False).
+        False), cannot be opened, or (writers) another writer holds it.
 
     Notes
     -----
     Use as a context manager, or call :meth:`close`. One process writes (the sweep's
-    driver); workers only return results.
+    driver), holding the store's writer lock while it is open; workers only return
+    results; any number of readers may read at the same time (module docstring).
     """
 
-    def __init__(self, path: str | Path, *, create: bool = True) -> None:
+    def __init__(self, path: str | Path, *, create: bool = True, readonly: bool = False) -> None:
         self.path = Path(path)
+        #: Whether the store was opened with ``readonly=True``.
+        self.readonly = bool(readonly)
+        create = create and not self.readonly
         if not create and not self.path.is_file():
             raise StoreError(f"results store {str(self.path)!r} does not exist")
-        if create:
-            self.path.parent.mkdir(parents=True, exist_ok=True)
+        self._lock: _WriterLock | None = None
+        if self.readonly:
+            self._db = self._open_read_only()
+            return
+        try:
+            if create:
+                self.path.parent.mkdir(parents=True, exist_ok=True)
+            self._lock = _WriterLock(self.path)
+            self._lock.acquire()
+        except OSError as exc:
+            raise StoreError(
+                f"cannot write results store {str(self.path)!r}: {exc.strerror or exc}"
+            ) from exc
         try:
             self._db = sqlite3.connect(str(self.path), isolation_level=None, timeout=60.0)
             self._db.execute("PRAGMA journal_mode=WAL")
             self._db.execute("PRAGMA synchronous=FULL")
             self._init_schema(create)
-        except sqlite3.DatabaseError as exc:
+        except sqlite3.OperationalError as exc:  # locked, read-only, cannot open
+            self._abandon()
+            raise StoreError(f"cannot write results store {str(self.path)!r}: {exc}") from exc
+        except sqlite3.DatabaseError as exc:  # not a database at all
+            self._abandon()
             raise StoreError(f"{str(self.path)!r} is not a results store: {exc}") from exc
+        except BaseException:
+            self._abandon()
+            raise
+
+    def _abandon(self) -> None:
+        db = getattr(self, "_db", None)
+        if db is not None:
+            db.close()
+        if self._lock is not None:
+            self._lock.release()
+
+    def _open_read_only(self) -> sqlite3.Connection:
+        """Connect with ``mode=ro``; ``immutable`` on a read-only location if that fails."""
+        uri = self.path.resolve().as_uri()
+        attempts = [f"{uri}?mode=ro"]
+        if _read_only_location(self.path):
+            attempts.append(f"{uri}?mode=ro&immutable=1")
+        error: sqlite3.DatabaseError | None = None
+        for target in attempts:
+            db = sqlite3.connect(target, uri=True, isolation_level=None, timeout=60.0)
+            try:
+                self._db = db
+                self._init_schema(False)
+                return db
+            except sqlite3.OperationalError as exc:  # e.g. no -shm possible on a RO mount
+                db.close()
+                error = exc
+            except sqlite3.DatabaseError as exc:
+                db.close()
+                raise StoreError(f"{str(self.path)!r} is not a results store: {exc}") from exc
+            except BaseException:
+                db.close()
+                raise
+        raise StoreError(f"cannot read results store {str(self.path)!r}: {error}") from error
 
     def _init_schema(self, create: bool) -> None:
         tables = {
@@ -235,8 +393,29 @@ class ResultStore:
         self.close()
 
     def close(self) -> None:
-        """Close the database connection."""
-        self._db.close()
+        """Close the database connection; a writer also lets go of the writer lock.
+
+        A writer first returns the database to the rollback journal (``journal_mode =
+        DELETE``), which checkpoints the WAL and removes the ``-wal`` and ``-shm`` files,
+        so that the closed store is one file that readers open without writing. If a
+        reader has it open at that moment the mode stays WAL (harmless; SQLite then
+        checkpoints when the last connection closes).
+        """
+        if self._lock is not None:
+            try:  # needs exclusive access: do not wait for a reader to finish
+                self._db.execute(f"PRAGMA busy_timeout={_CLOSE_BUSY_MS}")
+                self._db.execute("PRAGMA journal_mode=DELETE")
+            except sqlite3.OperationalError:  # a reader holds it: stay in WAL mode
+                pass
+            self._db.close()
+            self._lock.release()
+            self._lock = None
+        else:
+            self._db.close()
+
+    def _check_writable(self) -> None:
+        if self.readonly:
+            raise StoreError(f"results store {str(self.path)!r} was opened read-only")
 
     # -- metadata ----------------------------------------------------------------------
     def meta(self) -> dict[str, str]:
@@ -275,6 +454,7 @@ class ResultStore:
             plan with another :attr:`~encircle.experiments.plan.Plan.fingerprint` (another
             seed, base scenario or options: its rows would not be the rows of ``plan``).
         """
+        self._check_writable()
         stored = self.count()
         meta = self.meta()
         if stored:
@@ -320,6 +500,7 @@ class ResultStore:
         A result whose id is already stored is ignored (never duplicated, never
         overwritten).
         """
+        self._check_writable()
         rows = [astuple(r) for r in results]
         if not rows:
             return 0
@@ -384,5 +565,5 @@ def load_results(path: str | Path) -> pd.DataFrame:
         The columns of :data:`COLUMNS`, ordered by id; ``capture_step`` and
         ``first_violation`` as nullable integers, the flags as nullable booleans.
     """
-    with ResultStore(path, create=False) as store:
+    with ResultStore(path, readonly=True) as store:
         return store.to_frame()

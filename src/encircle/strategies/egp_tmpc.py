@@ -73,10 +73,14 @@ from encircle.scenario import Limits, TubeSettings
 from encircle.sets import InputSet
 from encircle.strategies.base import PursuitStrategy
 from encircle.strategies.direct_charge import direct_charge_inputs
-from encircle.tube import SectorTube
+from encircle.tube import TUBE_MARGIN, SectorTube
 from encircle.tube.controller import FORMULATIONS, Formulation
 
 __all__ = ["EGPTubeMPC", "PARTITIONS"]
+
+#: Largest tube margin, in units of the evader's step, that the rounding of the positions may
+#: force (beyond it a game is refused: double precision cannot keep the guarantee there).
+MAX_RELATIVE_MARGIN = 1e-3
 
 #: Boundary rules of the EGP: the paper's QP, or the same guardians centred (max clearance).
 PARTITIONS: tuple[str, ...] = ("centred", "paper")
@@ -171,6 +175,9 @@ class EGPTubeMPC(PursuitStrategy):
         self._n_pursuers = 0
         self._limits: Limits | None = None
         self.replacements: list[str] = []
+        self._unit = 1.0
+        self._margin = TUBE_MARGIN
+        self._tube_limits: Limits | None = None
 
     def reset(self, observation: Observation, limits: Limits, rng: np.random.Generator) -> None:
         """Algorithm 1 (the EGP) and one tube QP per sector, built once.
@@ -202,6 +209,7 @@ class EGPTubeMPC(PursuitStrategy):
                 f"(encirclement_margin={delta!r}, position_noise={limits.position_noise!r}, "
                 f"input_noise={limits.input_noise!r}); use formulation='first-step'"
             )
+        self._normalise(observation, limits)
         n = observation.pursuers.shape[0]
         if n < self.sectors:
             raise ValidationError(
@@ -282,10 +290,10 @@ class EGPTubeMPC(PursuitStrategy):
                 rows.append(np.column_stack([C, np.zeros(len(d))]))
                 rhs.append(d)
                 bounds: list[tuple[float | None, float | None]] = [
-                (None, None),
-                (None, None),
-                (0.0, None),
-            ]
+                    (None, None),
+                    (None, None),
+                    (0.0, None),
+                ]
             else:
                 bounds = [(-U.radius, U.radius), (-U.radius, U.radius), (0.0, None)]
             res = linprog(
@@ -297,6 +305,48 @@ class EGPTubeMPC(PursuitStrategy):
             )
             best = min(best, float(res.x[2]) if res.status == 0 else 0.0)
         return max(best, 0.0)
+
+    def _normalise(self, observation: Observation, limits: Limits) -> None:
+        """Units and margin of the tubes: the same game at every scale.
+
+        The first-step tubes work in units of ``L = u_e`` (``u_p`` if the evader cannot
+        move): every set, tolerance and margin of the QP is then relative, so a game whose
+        lengths and speeds are all multiplied by ``s`` is the same game. The paper's
+        formulation keeps the scenario's units (``L = 1``, bit for bit as before).
+
+        The tube margin ``eps`` must also exceed the rounding of the positions: the
+        relative state ``p - e`` is exact to about ``ulp(|p|)``, so
+        ``eps >= 16 ulp(4 max(|p|, |e|, L)) / L`` (in units of ``L``); a game whose positions
+        are so far from the origin that this exceeds ``1e-3`` (a thousandth of the evader's
+        step) cannot be guaranteed in double precision and is refused, naming the field.
+        """
+        self._unit = 1.0
+        self._margin = TUBE_MARGIN
+        self._tube_limits = limits
+        if self.formulation == "paper":
+            return
+        L = float(limits.evader.radius or limits.pursuer.radius)
+        scale = 4.0 * max(
+            float(np.abs(observation.pursuers).max()), float(np.abs(observation.evader).max()), L
+        )
+        margin = max(TUBE_MARGIN, 16.0 * math.ulp(scale) / L)
+        if margin > MAX_RELATIVE_MARGIN:
+            raise ValidationError(
+                f"positions of magnitude {scale / 4:.3g} are too large for evader_speed {L:.3g}: "
+                f"double precision resolves {math.ulp(scale):.3g} there, so the tube would need "
+                f"a margin of {margin:.3g} evader steps (at most {MAX_RELATIVE_MARGIN:g}); move "
+                f"the origin near the game or use larger speeds"
+            )
+        self._unit = L
+        self._margin = margin
+        self._tube_limits = Limits(
+            pursuer=InputSet(limits.pursuer.radius / L, limits.norm),
+            evader=InputSet(limits.evader.radius / L, limits.norm),
+            capture_radius=limits.capture_radius / L,
+            encirclement_margin=limits.encirclement_margin / L,
+            position_noise=limits.position_noise / L,
+            input_noise=limits.input_noise / L,
+        )
 
     def _start_tubes(
         self,
@@ -341,18 +391,22 @@ class EGPTubeMPC(PursuitStrategy):
             if self.formulation == "paper":
                 candidates = [first]
             started = None
+            L = self._unit
+            tube_limits = self._tube_limits
+            assert tube_limits is not None  # set by _normalise in reset
             for j in candidates:
                 tube = SectorTube(
                     A,
-                    limits,
+                    tube_limits,
                     self.tube_settings,
                     formulation=self.formulation,
-                    offsets=offsets,
-                    position_noise=limits.position_noise,
-                    input_noise=limits.input_noise,
+                    offsets=None if offsets is None else offsets / L,
+                    position_noise=tube_limits.position_noise,
+                    input_noise=tube_limits.input_noise,
+                    margin=self._margin,
                 )
                 try:
-                    tube.reset(rel[j])
+                    tube.reset(rel[j] / L)
                 except InfeasibleError as exc:
                     reasons.append(f"M={M} sector {m} pursuer {j}: {exc}")
                     continue
@@ -393,10 +447,17 @@ class EGPTubeMPC(PursuitStrategy):
                 u[i, 0], u[i, 1] = _toward(U, e0 - p.item(i, 0), e1 - p.item(i, 1))
         # the same arithmetic as ``u[i] = tube.control(p[i] - e).u``, on floats: no
         # per-guardian arrays (the team step's hot path)
-        for tube, i in zip(self.tubes, self._guardian_list, strict=True):
-            u0, u1, _, _ = tube.control_xy(p.item(i, 0) - e0, p.item(i, 1) - e1)
-            u[i, 0] = u0
-            u[i, 1] = u1
+        L = self._unit
+        if L == 1.0:
+            for tube, i in zip(self.tubes, self._guardian_list, strict=True):
+                u0, u1, _, _ = tube.control_xy(p.item(i, 0) - e0, p.item(i, 1) - e1)
+                u[i, 0] = u0
+                u[i, 1] = u1
+        else:  # the tubes work in units of u_e (see _normalise)
+            for tube, i in zip(self.tubes, self._guardian_list, strict=True):
+                u0, u1, _, _ = tube.control_xy((p.item(i, 0) - e0) / L, (p.item(i, 1) - e1) / L)
+                u[i, 0] = u0 * L
+                u[i, 1] = u1 * L
         return u
 
     def info(self) -> dict[str, Any]:
@@ -427,7 +488,7 @@ class EGPTubeMPC(PursuitStrategy):
             out["replacements"] = list(self.replacements)
             out["tube"] = {
                 "halfplanes": [
-                    {"A": t.A.tolist(), "b": t.tightened_state_set()[1].tolist()}
+                    {"A": t.A.tolist(), "b": (t.tightened_state_set()[1] * self._unit).tolist()}
                     for t in self.tubes
                 ]
             }

@@ -244,9 +244,7 @@ class SectorTube:
         input_noise: float = 0.0,
     ) -> None:
         if formulation not in FORMULATIONS:
-            raise ValidationError(
-                f"formulation must be one of {FORMULATIONS}, got {formulation!r}"
-            )
+            raise ValidationError(f"formulation must be one of {FORMULATIONS}, got {formulation!r}")
         self.formulation: Formulation = formulation
         first = formulation == "first-step"
         try:
@@ -360,11 +358,7 @@ class SectorTube:
         # first-step hold mode in the disk norm with isotropic weights: solved exactly on the
         # true disk U (no polygon), see _hold_disk
         self._exact_hold = bool(
-            first
-            and not slack
-            and disk
-            and _isotropic(settings.Q)
-            and _isotropic(settings.P)
+            first and not slack and disk and _isotropic(settings.Q) and _isotropic(settings.P)
         )
         self.n_vars = n = qp.n_vars
         self._disk = disk
@@ -605,8 +599,9 @@ class SectorTube:
         """The hold-mode problem on the true disk, solved exactly.
 
         ``argmin |z|`` over ``z = z_1 = x + u`` with ``A z <= b_bar`` and
-        ``|z - x|_2 <= u_p``. With ``Q = qI`` and ``P = pI`` the hold-mode cost ``z'((K-1)Q + P)z`` is a multiple
-        of ``|z|^2``, so the optimum is the point of a convex 2-D set nearest to the origin.
+        ``|z - x|_2 <= u_p``. With ``Q = qI`` and ``P = pI`` the hold-mode cost
+        ``z'((K-1)Q + P)z`` is a multiple of ``|z|^2``, so the optimum is the point of a
+        convex 2-D set nearest to the origin.
         By the KKT conditions it lies in the relative interior of a face of the set: the
         origin itself, the foot of the perpendicular on one line ``a_j z = b_j``, the point
         of the circle nearest to the origin, a vertex of two lines, or an intersection of a

@@ -41,6 +41,7 @@ __all__ = ["CaptureBound", "capture_bound"]
 #: projection of the tube's input onto ``U`` (see :mod:`encircle.tube`).
 _BOUND_RTOL = 1e-9
 
+
 @dataclass(frozen=True)
 class CaptureBound:
     """An upper bound on the capture step of a game, or why none is proven.

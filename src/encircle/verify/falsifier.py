@@ -13,7 +13,10 @@ Objective. Each rollout is scored by its hull margin (:func:`~encircle.geometry.
 the evader's signed distance to the hull boundary) minimised over the steps up to and
 including capture, the same window as :attr:`~encircle.simulate.Episode.encirclement_kept`.
 A step whose ``encircled`` flag is False (margin below minus
-:func:`~encircle.geometry.geom_tol`) is a **violation**. Candidates are ranked
+:func:`~encircle.geometry.geom_tol`) is a **violation**; with a scenario
+``encirclement_margin = delta > 0``, a step with hull margin below ``delta`` is (no
+tolerance). With noise bounds, every rollout draws its noise from the scenario's noise
+mode (``uniform`` or ``adversarial``), so the search runs over the noise too. Candidates are ranked
 lexicographically by
 
 1. the minimum margin, rounded down to a multiple of ``margin_resolution`` (so margins that
@@ -467,6 +470,14 @@ class FalsifierResult:
                 f"  capture bound: none proven ({b.reason}); empirical worst case "
                 f"{self.longest_survival} steps"
             )
+        from encircle.capture_bound import capture_time_bound
+
+        low = capture_time_bound(self.episode.scenario).steps
+        if low > 0:
+            lines.append(
+                f"  capture-time lower bound (no strategy beats it): {low} steps; longest "
+                f"survival / lower bound = {self.longest_survival / low:.2f}"
+            )
         return "\n".join(lines)
 
     def to_dict(self) -> dict[str, Any]:
@@ -587,7 +598,11 @@ class _Search:
         end = episode.capture_step if episode.capture_step is not None else episode.steps
         window = episode.hull_margin[: end + 1]
         margin = float(window.min())
-        bad = np.flatnonzero(~episode.encircled[: end + 1])
+        delta = episode.scenario.encirclement_margin
+        if delta > 0:  # the requirement is the margin itself, compared with no tolerance
+            bad = np.flatnonzero(window < delta)
+        else:
+            bad = np.flatnonzero(~episode.encircled[: end + 1])
         violation = int(bad[0]) if bad.size else None
         survival = int(end)
         res = self.config.margin_resolution

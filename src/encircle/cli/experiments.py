@@ -4,7 +4,8 @@
 
     encircle sweep PLAN [--out RESULTS] [--executor {serial,processes,dask}]
                    [--scheduler tcp://HOST:PORT] [--local-cluster] [--workers N]
-                   [--resume] [--only AXIS=VALUE[,VALUE...]] [--chunk-size N] [--quiet]
+                   [--timeout SECONDS] [--resume] [--only AXIS=VALUE[,VALUE...]]
+                   [--chunk-size N] [--quiet]
     encircle report RESULTS [--out DIR] [--no-plot] [--quiet]
 
 ``sweep`` runs a plan (a built-in name, ``smoke`` or ``paper-claim``, or a TOML file) into
@@ -19,13 +20,14 @@ without changing any id or seed (e.g. ``--only strategy=egp-tmpc``).
 the store's path without suffix, plus ``-report``) and prints the headline table.
 
 This module is light to import (argparse only); the handlers import what they use. It is
-registered in :data:`encircle.cli.COMMAND_MODULES` as ``"encircle.experiments.commands"``;
+registered in :data:`encircle.cli.COMMAND_MODULES` as ``"encircle.cli.experiments"``;
 ``python -m encircle.experiments`` runs the two subcommands on their own.
 """
 
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -86,6 +88,16 @@ def register(subparsers: Any) -> None:
         help="worker processes (default: all cores)",
     )
     sweep.add_argument(
+        "--timeout",
+        type=float,
+        default=None,
+        metavar="SECONDS",
+        help=(
+            "dask only: how long to wait for the scheduler and for a worker to join it, and "
+            "for a cluster that lost its workers to get one back (default: 60)"
+        ),
+    )
+    sweep.add_argument(
         "--resume",
         action="store_true",
         help="continue a store of the same plan: run only the episodes it lacks",
@@ -102,7 +114,10 @@ def register(subparsers: Any) -> None:
         type=int,
         default=None,
         metavar="N",
-        help="episodes per task and per database transaction (default: 8)",
+        help=(
+            "largest number of episodes per task and per database transaction; chunks "
+            "shrink towards the end of the sweep (default: 8)"
+        ),
     )
     sweep.add_argument(
         "--quiet", action="store_true", help="no progress bar; print only the final line"
@@ -178,13 +193,20 @@ def cmd_sweep(args: argparse.Namespace, out: TextIO) -> int:
     name = args.executor
     if name is None:
         name = "dask" if (args.scheduler or args.local_cluster) else "processes"
+    if args.timeout is not None and not (math.isfinite(args.timeout) and args.timeout > 0):
+        raise ValidationError(f"--timeout must be > 0 seconds, got {args.timeout:g}")
     executor = make_executor(
-        name, workers=args.workers, scheduler=args.scheduler, local_cluster=args.local_cluster
+        name,
+        workers=args.workers,
+        scheduler=args.scheduler,
+        local_cluster=args.local_cluster,
+        timeout=args.timeout,
     )
     chunk = DEFAULT_CHUNK_SIZE if args.chunk_size is None else args.chunk_size
     if chunk < 1:
         raise ValidationError(f"--chunk-size must be >= 1, got {chunk}")
     path = Path(args.out) if args.out else Path("runs") / f"{plan.name}.sqlite"
+    plan.check_episodes()  # before the store exists: a plan that cannot play leaves nothing
     show_bar = not args.quiet and sys.stderr.isatty()
     if not args.quiet:
         where = args.scheduler or ("a local Dask cluster" if name == "dask" else name)
