@@ -9,10 +9,10 @@ import sys
 from pathlib import Path
 
 import pytest
+from benchmarks.suite import GROUPS, BenchConfig, format_report, run_suite
 
 import encircle.cli
 from encircle import ValidationError
-from benchmarks.suite import GROUPS, BenchConfig, format_report, run_suite
 from encircle.cli import bench as bench_command
 from encircle.cli.bench import register
 

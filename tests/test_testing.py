@@ -72,11 +72,11 @@ def test_not_a_strategy_is_caught() -> None:
 
 def test_broken_evaders_are_caught() -> None:
     with pytest.raises(ConformanceError, match="non-finite"):
-        check_evader(lambda: (lambda obs: np.array([np.nan, 0.0])))
+        check_evader(lambda: lambda obs: np.array([np.nan, 0.0]))
     with pytest.raises(ConformanceError, match="shape"):
-        check_evader(lambda: (lambda obs: np.zeros(3)))
+        check_evader(lambda: lambda obs: np.zeros(3))
     with pytest.raises(ConformanceError, match="same seed"):
-        check_evader(lambda: (lambda obs: np.random.default_rng().normal(size=2)))
+        check_evader(lambda: lambda obs: np.random.default_rng().normal(size=2))
 
 
 def test_a_conformance_error_is_an_encircle_error() -> None:

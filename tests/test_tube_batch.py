@@ -12,8 +12,7 @@ from hypothesis import strategies as st
 
 from encircle import InputSet, Limits, TubeSettings, ValidationError
 from encircle.partition import AnglePartition
-from encircle.tube import SectorTube
-from encircle.tube import LawCache, TubeBatch
+from encircle.tube import LawCache, SectorTube, TubeBatch
 from encircle.tube.explicit import touching_rows
 
 EXACT = 1e-9
