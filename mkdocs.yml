@@ -96,6 +96,7 @@ nav:
           - batch: api/tube/batch.md
           - double integrator: api/tube/double-integrator.md
       - Game, simulation, episodes, metrics: api/game.md
+      - Batched engine: api/batch.md
       - Strategies: api/strategies.md
       - Evaders: api/evaders.md
       - Several evaders: api/assignment.md

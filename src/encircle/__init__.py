@@ -13,6 +13,7 @@ Quick start::
     print(ep.summary())
 """
 
+from encircle.batch import BatchTable, simulate_batch, simulate_batch_table
 from encircle.capture_bound import CaptureTimeBound, capture_time_bound
 from encircle.episode import Episode, load_episode
 from encircle.errors import (
@@ -44,6 +45,7 @@ __all__ = [
     "EVADERS",
     "STRATEGIES",
     "AnglePartition",
+    "BatchTable",
     "CaptureTimeBound",
     "EncircleError",
     "Episode",
@@ -74,5 +76,7 @@ __all__ = [
     "make_evader",
     "make_strategy",
     "simulate",
+    "simulate_batch",
+    "simulate_batch_table",
     "theorem1_holds",
 ]

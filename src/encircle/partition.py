@@ -498,7 +498,8 @@ def find_egp(
         if gap > math.pi - 2 * margin:
             reason = (
                 f"the evader is not strictly encircled: largest angular gap between "
-                f"pursuers is {gap:.6g} rad (needs <= pi - 2*margin)"
+                f"pursuers is {gap:.6g} rad = {math.degrees(gap):.4g}° (needs <= pi - 2*margin "
+                f"= {math.degrees(math.pi - 2 * margin):.4g}°)"
             )
         else:
             reason = f"no {M} pursuers at distinct directions (margin {margin}) encircle it"

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import base64
 import math
+from collections.abc import Callable
 from dataclasses import replace
 from html.parser import HTMLParser
 from pathlib import Path
@@ -366,3 +367,29 @@ def test_report_errors(tmp_path: Path) -> None:
     ResultStore(empty).close()
     with pytest.raises(ValidationError, match="no episodes"):
         write_report(empty)
+
+
+def test_the_report_links_each_cells_worst_episode_to_its_viewer(
+    tmp_path: Path, make_plan: Callable[..., Plan]
+) -> None:
+    """The linked viewer replays the stored episode: same capture step as the stored row."""
+    import json
+    import re
+
+    from encircle.experiments import run_sweep
+
+    plan = make_plan(seeds=1, family=("ring",), strategy=("egp-tmpc",), evader=("random",))
+    store = tmp_path / "v.sqlite"
+    with ResultStore(store) as handle:
+        run_sweep(plan, handle)
+    report = write_report(store, tmp_path / "rep", figures=False)
+    text = report.html.read_text("utf-8")
+    links = re.findall(r'href="(viewers/[^"]+\.html)"', text)
+    assert len(links) == 1
+    page = (tmp_path / "rep" / links[0]).read_text("utf-8")
+    with ResultStore(store, readonly=True) as s:
+        (row,) = s.rows()
+    data = json.loads(
+        re.search(r'<script type="application/json"[^>]*>(.*?)</script>', page, re.S).group(1)
+    )
+    assert data["episodes"][0]["capture_step"] == row["capture_step"]

@@ -127,3 +127,16 @@ def test_unsatisfiable_settings_stop_after_bounded_tries() -> None:
     base = Scenario.paper().with_(capture_radius=500.0)  # larger than the arena
     with pytest.raises(ScenarioError, match=r"no draw in 1000 tries"):
         sample_scenario("uniform", np.random.default_rng(0), base=base)
+
+
+def test_the_guarantee_sampler_counts_its_rejections_by_reason() -> None:
+    from collections import Counter
+
+    from encircle.experiments.families import sample_encircled_start
+
+    seen: Counter[str] = Counter()
+    rng = np.random.default_rng(0)
+    for _ in range(10):
+        sample_encircled_start(rng, near_edge=0.0, rejections=seen)  # evader anywhere
+    assert seen["not strictly encircled or captured"] > 0
+    assert set(seen) <= {"not strictly encircled or captured", "no EGP", "tube cannot start"}

@@ -136,3 +136,18 @@ def test_translated_far_from_the_origin() -> None:
     assert ep.capture_step == ref.capture_step and ep.margin_kept
     with pytest.raises(ValidationError, match="too large for evader_speed"):
         simulate(base.with_(pursuers=base.pursuers + 1e12, evader=base.evader + 1e12), "egp-tmpc")
+
+
+def test_the_start_margin_is_judged_through_the_noise() -> None:
+    """A start whose true hull margin (0.49) is below delta = 0.5 must be refused even when
+    the noisy observation shows more; the suggested margin then holds from t = 0 on."""
+    from encircle.experiments.families import sample_encircled_start
+
+    rng = np.random.default_rng([7, 147])
+    s = sample_encircled_start(rng, norm="inf", n_pursuers=int(rng.integers(4, 8)), max_steps=400)
+    s = s.with_(position_noise=0.02, input_noise=0.02, encirclement_margin=0.5)
+    with pytest.raises(InfeasibleError, match="would work") as info:
+        simulate(s, "egp-tmpc", "straight", seed=147)
+    works = float(re.search(r"<= ([0-9.e+-]+) would work", str(info.value)).group(1))
+    ep = simulate(s.with_(encirclement_margin=works), "egp-tmpc", "straight", seed=147)
+    assert ep.margin_kept and ep.margin_achieved >= works

@@ -141,7 +141,13 @@ def _cmd_verify(args: argparse.Namespace, out: TextIO) -> int:
     out_dir.mkdir(parents=True, exist_ok=True)
     name = re.sub(r"[^A-Za-z0-9._-]+", "_", f"{scenario.name}-{args.strategy}-verify-seed")
     stem = out_dir / f"{name}{args.seed}"
-    result = falsify(scenario, args.strategy, seed=args.seed, config=config)
+    result = falsify(
+        scenario,
+        args.strategy,
+        seed=args.seed,
+        config=config,
+        progress=None if not args.quiet else False,
+    )
     if not args.quiet:
         print(result.summary(), file=out)
     written = result.save(stem, format=args.format)

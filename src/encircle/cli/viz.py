@@ -133,14 +133,18 @@ def _split(text: str) -> list[str]:
 
 
 def _cmd_figures(args: argparse.Namespace, out: TextIO) -> int:
+    from encircle.progress import progress
     from encircle.viz.figures import _check_formats, compute_figure_data, write_figures
 
     start = time.perf_counter()
     fmts = _check_formats(_split(args.formats))  # before simulating: a typo fails fast
-    data = compute_figure_data(evader=args.evader, seed=args.seed)
-    for ep in data.episodes.values():
-        print(ep.summary().split("; controller time")[0], file=out)
-    written = write_figures(data, Path(args.out), fmts, dpi=args.dpi)
+    with progress(2, desc="figures (simulate, draw)") as bar:
+        data = compute_figure_data(evader=args.evader, seed=args.seed)
+        bar.update()
+        for ep in data.episodes.values():
+            print(ep.summary().split("; controller time")[0], file=out)
+        written = write_figures(data, Path(args.out), fmts, dpi=args.dpi)
+        bar.update()
     for path in written:
         print(f"wrote {path}", file=out)
     print(f"{len(written)} files in {time.perf_counter() - start:.1f} s", file=out)
@@ -161,9 +165,11 @@ def _cmd_animate(args: argparse.Namespace, out: TextIO) -> int:
 
 
 def _cmd_reproduce(args: argparse.Namespace, out: TextIO) -> int:
+    from encircle.progress import progress
     from encircle.viz.reproduction import build_report
 
     start = time.perf_counter()
+    bar = progress(1, desc="reproduce (simulate, draw, write)")
     written = build_report(
         args.out,
         seeds=args.seeds,
@@ -174,6 +180,8 @@ def _cmd_reproduce(args: argparse.Namespace, out: TextIO) -> int:
         evaders=None if args.evaders is None else _split(args.evaders),
         erp_draws=args.erp_draws,
     )
+    bar.update()
+    bar.close()
     for path in written:
         print(f"wrote {path}", file=out)
     print(f"{len(written)} files in {time.perf_counter() - start:.1f} s", file=out)

@@ -52,9 +52,13 @@ from encircle.envs.pettingzoo_env import (
     parallel_env,
     pursuer_name,
 )
-from encircle.envs.render import RENDER_MODES, human_render_available
+from encircle.envs.render import RENDER_MODES, HeadlessRenderWarning, human_render_available
+from encircle.envs.vector import EvaderVectorEnv
 
 __all__ = [
+    "EvaderVectorEnv",
+    "HeadlessRenderWarning",
+    "VECTOR_ENTRY_POINTS",
     "ENV_IDS",
     "EVADER",
     "OBS_BOUND",
@@ -82,11 +86,22 @@ ENV_IDS: dict[str, str] = {
 }
 
 
+#: Vector entry points (``gymnasium.make_vec(..., vectorization_mode="vector_entry_point")``):
+#: the batched engine of :mod:`encircle.batch` behind one vector environment.
+VECTOR_ENTRY_POINTS: dict[str, str] = {
+    "encircle/Evader-v0": "encircle.envs.vector:EvaderVectorEnv",
+}
+
+
 def register_envs() -> None:
     """Register :data:`ENV_IDS` with Gymnasium (done at import; calling again is a no-op)."""
     for env_id, entry_point in ENV_IDS.items():
         if env_id not in gymnasium.registry:
-            gymnasium.register(id=env_id, entry_point=entry_point)
+            gymnasium.register(
+                id=env_id,
+                entry_point=entry_point,
+                vector_entry_point=VECTOR_ENTRY_POINTS.get(env_id),
+            )
 
 
 register_envs()

@@ -42,6 +42,7 @@ from __future__ import annotations
 import base64
 import html
 import math
+import re
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -50,7 +51,7 @@ from typing import Any
 from encircle._validate import as_int
 from encircle.errors import ValidationError
 from encircle.experiments.families import FAMILIES
-from encircle.experiments.plan import PlanError
+from encircle.experiments.plan import Plan, PlanError
 from encircle.experiments.store import ResultStore
 
 __all__ = [
@@ -428,9 +429,12 @@ _CSS = (
 )
 
 
+_LINK = re.compile(r"\[([^\]]+)\]\(([^)\s]+)\)")
+
+
 def _inline_html(text: str) -> str:
-    """Escape, then render the only inline Markdown the report uses: ``code`` and **bold**."""
-    out = html.escape(text)
+    """Escape, then render the inline Markdown the report uses: ``code``, **bold**, links."""
+    out = _LINK.sub(r'<a href="\2">\1</a>', html.escape(text))
     parts = out.split("`")
     out = "".join(f"<code>{p}</code>" if i % 2 else p for i, p in enumerate(parts))
     parts = out.split("**")
@@ -700,8 +704,67 @@ def _claim_sentences(head: Any) -> list[str]:
     return out
 
 
+#: At most this many worst-episode viewers are written per report (one per cell, in table
+#: order): each replays one episode.
+MAX_VIEWERS = 48
+
+_CELL_KEYS = ("strategy", "evader", "family", "n_pursuers", "speed_ratio", "norm")
+
+
+def _worst_episodes(frame: Any, plan: Plan, target: Path, limit: int) -> list[str]:
+    """Replay each cell's worst episode and write its viewer; Markdown list items.
+
+    The worst episode of a cell is the played one with the smallest hull margin if any lost
+    the encirclement, else one not captured, else the one captured last. Episodes are
+    replayed from their plan ids (same seeds, so the same game) and written with
+    :func:`encircle.viz.viewer.write_viewer` into ``viewers/`` next to the report.
+    """
+    from encircle.cli.output import safe_name
+    from encircle.evaders import make_evader
+    from encircle.simulate import simulate
+    from encircle.strategies import make_strategy
+    from encircle.viz.viewer import write_viewer
+
+    played = frame[frame["status"] == "played"]
+    if played.empty:
+        return []
+    specs = {spec.id: spec for spec in plan.episodes()}
+    keys = [k for k in _CELL_KEYS if k in played.columns]
+    items: list[str] = []
+    (target / "viewers").mkdir(exist_ok=True)
+    for cell, rows in played.groupby(keys, sort=False):
+        if len(items) >= limit:
+            break
+        lost = rows[rows["encirclement_kept"] == False]  # noqa: E712 - a pandas mask
+        if len(lost):
+            row, why = lost.loc[lost["min_hull_margin"].idxmin()], "lost encirclement"
+        elif (~rows["captured"].astype(bool)).any():
+            row, why = rows[~rows["captured"].astype(bool)].iloc[0], "not captured"
+        else:
+            row, why = rows.loc[rows["capture_step"].idxmax()], "captured last"
+        spec = specs.get(str(row["id"]))
+        if spec is None:
+            continue
+        sc = spec.scenario()
+        episode = simulate(
+            sc,
+            make_strategy(spec.strategy, sc, **dict(spec.strategy_options)),
+            make_evader(spec.evader, **dict(spec.evader_options)),
+            seed=spec.seed,
+        )
+        name = safe_name(spec.id) + ".html"
+        write_viewer(episode, target / "viewers" / name, title=spec.id)
+        label = " / ".join(str(v) for v in (cell if isinstance(cell, tuple) else (cell,)))
+        items.append(f"[{label}](viewers/{name}): {why} (step {episode.steps})")
+    return items
+
+
 def write_report(
-    results: str | Path, out_dir: str | Path | None = None, *, figures: bool = True
+    results: str | Path,
+    out_dir: str | Path | None = None,
+    *,
+    figures: bool = True,
+    viewers: bool = True,
 ) -> Report:
     """Write the Markdown and HTML report of a results store, with its figures.
 
@@ -715,6 +778,9 @@ def write_report(
     figures : bool
         Draw the figures (capture rates, success rates, violation rates, capture-time
         distributions); without them the report holds the tables only.
+    viewers : bool
+        Replay each cell's worst episode (at most :data:`MAX_VIEWERS`) and link its
+        interactive viewer page from the report (needs the plan recorded in the store).
 
     Returns
     -------
@@ -831,6 +897,17 @@ def write_report(
         alts = ("capture rate", "success rate", "violation rate", "capture-time distributions")
         for path, alt in zip(written, alts, strict=True):
             doc.img(path, alt)
+    if viewers and plan is not None:
+        items = _worst_episodes(frame, plan, target, MAX_VIEWERS)
+        if items:
+            doc.h(2, "Worst episode of each cell")
+            doc.p(
+                "Each link opens the interactive viewer (one self-contained HTML file) of the "
+                "cell's worst episode, replayed from its seeds: the smallest hull margin among "
+                "episodes that lost the encirclement, else one not captured, else the last "
+                f"capture (at most {MAX_VIEWERS} cells)."
+            )
+            doc.ul(items)
     if "plan_toml" in meta:
         doc.h(2, "Plan")
         doc.p("The last plan run into the store, as recorded in it:")

@@ -59,6 +59,7 @@ ratio and norm, so those axes are compared on identical initial states.
 from __future__ import annotations
 
 import math
+from collections import Counter
 from typing import Literal
 
 import numpy as np
@@ -318,8 +319,13 @@ def sample_encircled_start(
     max_steps: int = 1000,
     tube: TubeSettings | None = None,
     max_tries: int = 1000,
+    rejections: Counter[str] | None = None,
 ) -> Scenario:
     """A random initial state from which egp-tmpc's guarantee applies (module docstring).
+
+    Rejected draws are not dropped silently: with ``rejections`` (a
+    :class:`collections.Counter`) each one is counted under its reason (``"not strictly
+    encircled or captured"``, ``"no EGP"``, ``"tube cannot start"``).
 
     Parameters
     ----------
@@ -393,11 +399,19 @@ def sample_encircled_start(
             k, edge, normal = _pick_edge(hull, pick, side="left")
             e = hull[k] + (0.25 + 0.5 * along) * edge + 2.0 * u_e * (1.0 - inward) * normal
         if not satisfies_precondition(P, e, base.capture_radius):
+            if rejections is not None:
+                rejections["not strictly encircled or captured"] += 1
             continue
         obs = Observation(0, e, P)
         try:
             EGPTubeMPC(base.tube, sectors=M).reset(obs, limits, np.random.default_rng(0))
-        except (NotEncircledError, InfeasibleError):
+        except NotEncircledError:
+            if rejections is not None:
+                rejections["no EGP"] += 1
+            continue
+        except InfeasibleError:
+            if rejections is not None:
+                rejections["tube cannot start"] += 1
             continue
         return base.with_(pursuers=P, evader=e)
     raise ValidationError(

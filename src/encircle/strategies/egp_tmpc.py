@@ -240,8 +240,13 @@ class EGPTubeMPC(PursuitStrategy):
         self._chasers = np.setdiff1d(np.arange(n), self.guardians)
         self._chaser_list = [int(i) for i in self._chasers]
         if delta > 0:
+            # the start itself must keep delta; observed through noise of at most nu_p per
+            # position, the hull margin is off by at most 2 nu_p (Euclidean: sqrt(2) nu_p per
+            # point in the box norm), as it is 1-Lipschitz in every point
+            per_point = math.sqrt(2.0) if limits.norm == "inf" else 1.0
+            slack = 2.0 * per_point * float(limits.position_noise)
             margin0 = hull_margin(observation.pursuers[self.guardians], observation.evader)
-            if margin0 < delta:
+            if margin0 < delta + slack:
                 self._refuse(observation, limits, reasons)
 
     def _refuse(self, observation: Observation, limits: Limits, reasons: list[str]) -> NoReturn:
@@ -250,6 +255,9 @@ class EGPTubeMPC(PursuitStrategy):
         if delta <= 0:
             raise InfeasibleError("egp-tmpc cannot start: " + "; ".join(reasons))
         works = self._largest_margin(observation, limits)
+        if works > 0:  # rounded down to 6 significant digits: the printed value does work
+            exp = math.floor(math.log10(works)) - 5
+            works = math.floor(works / 10.0**exp * (1 - 1e-12)) * 10.0**exp
         raise InfeasibleError(
             f"encirclement_margin={delta:g} is more than this start allows (the guardians' "
             f"hull and one step of their tubes); encirclement_margin <= {works:.6g} would work"
@@ -273,7 +281,10 @@ class EGPTubeMPC(PursuitStrategy):
             part = centred_partition(alpha[0] + np.mod(alpha - alpha[0], 2.0 * math.pi))
         except NoEGPError:
             part = egp.require()
-        best = hull_margin(observation.pursuers[egp.pursuers], observation.evader)
+        per_point = math.sqrt(2.0) if limits.norm == "inf" else 1.0
+        best = hull_margin(observation.pursuers[egp.pursuers], observation.evader) - (
+            2.0 * per_point * float(limits.position_noise)
+        )
         U = limits.pursuer
         M = part.n_sectors
         r_true = limits.evader.radius + limits.input_noise + 2.0 * limits.position_noise

@@ -558,6 +558,7 @@ class _Search:
     max_steps: int
     bound: CaptureBound
     start: float = field(default_factory=time.perf_counter)
+    bar: Any = None
     rollouts: int = 0
     margins: list[float] = field(default_factory=list)
     survivals: list[int] = field(default_factory=list)
@@ -616,6 +617,8 @@ class _Search:
         self.strategy_name = episode.strategy
         rec = self.record(episode)
         self.rollouts += 1
+        if self.bar is not None:
+            self.bar.update()
         self.phases[phase] += 1
         self.margins.append(rec.margin)
         self.survivals.append(rec.survival)
@@ -646,6 +649,7 @@ def falsify(
     seed: int = 0,
     config: FalsifierConfig | None = None,
     strategy_options: dict[str, Any] | None = None,
+    progress: bool | None = False,
     **settings: Any,
 ) -> FalsifierResult:
     """Search the evader's input sequences for a loss of encirclement before capture.
@@ -664,6 +668,9 @@ def falsify(
         The settings; alternatively give its fields as keyword arguments (``budget=...``).
     strategy_options : dict, optional
         Options of a registered strategy (e.g. ``{"sectors": 5}``).
+    progress : bool or None
+        A progress bar over the rollout budget (:func:`encircle.progress.progress`): None
+        shows it on a terminal only; False (the default, for library use) never.
     **settings
         Fields of :class:`FalsifierConfig`, when ``config`` is not given.
 
@@ -710,6 +717,9 @@ def falsify(
         name = ""  # a factory: nothing is known before it is called
     bound = capture_bound(scenario, name, sectors=sectors)
     search = _Search(scenario, strategy, options, config, seed, max_steps, bound)
+    from encircle.progress import progress as _progress
+
+    search.bar = _progress(config.budget, desc="verify", enabled=progress)
     rng = np.random.default_rng(seed)
     W = scenario.limits.evader
 
@@ -791,6 +801,8 @@ def falsify(
         "replayed_from": best_ep.evader_policy,
     }
     episode = replace(replay, info=info)
+    if search.bar is not None:
+        search.bar.close()
     return FalsifierResult(
         scenario=scenario,
         strategy=search.strategy_name or _spec_name(strategy),

@@ -1,0 +1,428 @@
+"""The evader's Voronoi cell in many episodes at once, bit for bit :func:`evader_cell`.
+
+:func:`evader_cells` computes, for ``n`` states, what :func:`encircle.voronoi_cells.
+evader_cell` computes for one: the box of half-side ``b`` centred on the evader, clipped
+by each pursuer's bisector half-plane in pursuer order (Sutherland-Hodgman with the same
+tolerances), the edge owners and each pursuer's shared edge. The polygons of all states
+are padded arrays ``(n, K)``; each clip is evaluated for all states at once with the
+scalar code's operations in its order (``s = a0 x + a1 y - b``, ``t = s_k / (s_k -
+s_{k+1})``, ``x_k + t (x_{k+1} - x_k)``), and the emitted vertices are compacted in
+order. The distances the scalar code measures with :func:`math.hypot` are computed with
+the same bits by :func:`encircle.batch._pyhypot.py_hypot`.
+
+The one sequential part of the scalar clip, merging vertices closer than the tolerance
+(``_dedupe``), changes nothing unless two consecutive emitted vertices (or the last and
+the first) are within the tolerance; the few states where that happens are clipped again
+by a line-by-line replica of the scalar code on Python floats.
+
+:class:`BatchCells` gives what the Voronoi strategy and the Voronoi evaders read:
+neighbours, shared-edge midpoints, whether the virtual box cuts the cell, centroids and
+farthest vertices (the vertices in the scalar cell's canonical order, from the smallest
+angle seen from the evader).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from encircle.batch._pyhypot import py_hypot
+from encircle.geometry import GEOM_RTOL, TWO_PI
+from encircle.voronoi_cells import BOUNDARY, ON_EVADER_TOLS, SUBTRACTION_ULPS
+
+__all__ = ["BatchCells", "evader_cells"]
+
+F64 = NDArray[np.float64]
+I64 = NDArray[np.intp]
+
+_EPS = float(np.finfo(float).eps)
+
+_Vertex = tuple[float, float, int]
+
+
+# -- the scalar replica (rare states) ---------------------------------------------------
+def _dedupe_row(poly: list[_Vertex], tol: float) -> list[_Vertex]:
+    out: list[_Vertex] = []
+    for x, y, owner in poly:
+        if out and math.hypot(x - out[-1][0], y - out[-1][1]) <= tol:
+            out[-1] = (out[-1][0], out[-1][1], owner)
+        else:
+            out.append((x, y, owner))
+    while len(out) > 3 and math.hypot(out[-1][0] - out[0][0], out[-1][1] - out[0][1]) <= tol:
+        out.pop()
+    return out
+
+
+def _clip_row(
+    poly: list[_Vertex], a0: float, a1: float, b: float, label: int, tol: float
+) -> list[_Vertex]:
+    tol_s = tol * math.hypot(a0, a1)
+    s = [a0 * x + a1 * y - b for x, y, _ in poly]
+    if max(s) <= tol_s:
+        return poly
+    out: list[_Vertex] = []
+    K = len(poly)
+    for k in range(K):
+        x0, y0, owner = poly[k]
+        x1, y1, _ = poly[(k + 1) % K]
+        sc, sn = s[k], s[(k + 1) % K]
+        if sc <= tol_s:
+            if sn <= tol_s:
+                out.append((x0, y0, owner))
+            elif sc >= -tol_s:
+                out.append((x0, y0, label))
+            else:
+                t = sc / (sc - sn)
+                out.append((x0, y0, owner))
+                out.append((x0 + t * (x1 - x0), y0 + t * (y1 - y0), label))
+        elif sn < -tol_s:
+            t = sc / (sc - sn)
+            out.append((x0 + t * (x1 - x0), y0 + t * (y1 - y0), owner))
+    return _dedupe_row(out, tol)
+
+
+# -- the batched clip --------------------------------------------------------------------
+#: A relative margin on the bound ``hypot(dx, dy) <= |dx| + |dy|`` (the sum is rounded).
+_SUM_MARGIN = 1e-12
+
+
+def _above(dx: F64, dy: F64, tol: F64) -> NDArray[np.bool_]:
+    """``math.hypot(dx, dy) > tol`` elementwise, with ``math.hypot`` only where needed.
+
+    ``max(|dx|, |dy|) <= hypot(dx, dy) <= |dx| + |dy|`` (a correctly or faithfully rounded
+    hypot never falls below the larger coordinate, a float), so the comparison is decided
+    without it unless ``tol`` lies between the two bounds.
+    """
+    ax, ay = np.abs(dx), np.abs(dy)
+    tol_b = np.broadcast_to(tol, ax.shape)
+    out = np.maximum(ax, ay) > tol_b
+    unsure = np.flatnonzero(~out & ((ax + ay) * (1.0 + _SUM_MARGIN) > tol_b))
+    if unsure.size:
+        exact = py_hypot(dx.ravel()[unsure], dy.ravel()[unsure])
+        out.ravel()[unsure] = exact > tol_b.ravel()[unsure]
+    return out
+
+
+@dataclass
+class _Polys:
+    """Padded polygons: vertices ``(X, Y)`` and owners ``own`` of shape (n, K), counts."""
+
+    X: F64
+    Y: F64
+    own: I64
+    cnt: I64
+
+    def widen(self, K: int) -> None:
+        extra = K - self.X.shape[1]
+        if extra > 0:
+            n = self.X.shape[0]
+            self.X = np.hstack([self.X, np.zeros((n, extra))])
+            self.Y = np.hstack([self.Y, np.zeros((n, extra))])
+            self.own = np.hstack([self.own, np.full((n, extra), BOUNDARY, dtype=np.intp)])
+
+    def row(self, r: int) -> list[_Vertex]:
+        c = int(self.cnt[r])
+        return list(
+            zip(
+                self.X[r, :c].tolist(),
+                self.Y[r, :c].tolist(),
+                self.own[r, :c].tolist(),
+                strict=True,
+            )
+        )
+
+    def set_row(self, r: int, poly: list[_Vertex]) -> None:
+        self.widen(len(poly))
+        c = len(poly)
+        self.X[r, :c] = [v[0] for v in poly]
+        self.Y[r, :c] = [v[1] for v in poly]
+        self.own[r, :c] = [v[2] for v in poly]
+        self.cnt[r] = c
+
+
+def _clip_all(
+    polys: _Polys,
+    rows: I64,
+    a0: F64,
+    a1: F64,
+    hyp_a: F64,
+    c: F64,
+    label: int,
+    tol: F64,
+) -> None:
+    """Clip the polygons of ``rows`` by ``a0 x + a1 y <= c`` (``_clip`` of each)."""
+    if rows.size == 0:
+        return
+    if rows.size == polys.cnt.size:  # every state (the common case): no gathering copies
+        X, Y, own, cnt = polys.X, polys.Y, polys.own, polys.cnt
+    else:
+        X, Y, own, cnt = polys.X[rows], polys.Y[rows], polys.own[rows], polys.cnt[rows]
+    K = X.shape[1]
+    kk = np.arange(K)
+    valid = kk[None, :] < cnt[:, None]
+    tol_s = tol * hyp_a
+    s = (a0[:, None] * X + a1[:, None] * Y) - c[:, None]
+    smax = np.where(valid, s, -np.inf).max(axis=1)
+    go = ~(smax <= tol_s)
+    if not np.any(go):
+        return
+    sel = np.flatnonzero(go)
+    if sel.size < rows.size:
+        rows, X, Y, own, cnt, s, valid = (
+            rows[sel],
+            X[sel],
+            Y[sel],
+            own[sel],
+            cnt[sel],
+            s[sel],
+            valid[sel],
+        )
+        tol_s, tol_r = tol_s[sel], tol[sel]
+    else:
+        tol_r = tol
+    n = rows.size
+    nxt = (kk[None, :] + 1) % cnt[:, None]
+    r_idx = np.arange(n)[:, None]
+    sn, Xn, Yn = s[r_idx, nxt], X[r_idx, nxt], Y[r_idx, nxt]
+    ts = tol_s[:, None]
+    in_c = s <= ts
+    in_n = sn <= ts
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = s / (s - sn)
+        ix = X + t * (Xn - X)
+        iy = Y + t * (Yn - Y)
+    keep_here = in_c & in_n
+    start_clip = in_c & ~in_n & (s >= -ts)
+    cross_out = in_c & ~in_n & ~(s >= -ts)
+    enter = ~in_c & (sn < -ts)
+    # slot 1: the vertex itself (owner or label) or the entry point; slot 2: the exit point
+    e1 = valid & (keep_here | start_clip | cross_out | enter)
+    e2 = valid & cross_out
+    x1 = np.where(enter, ix, X)
+    y1 = np.where(enter, iy, Y)
+    o1 = np.where(start_clip, label, own)
+    VX = np.stack([x1, ix], axis=2).reshape(n, 2 * K)
+    VY = np.stack([y1, iy], axis=2).reshape(n, 2 * K)
+    VO = np.stack([o1, np.full_like(own, label)], axis=2).reshape(n, 2 * K)
+    flags = np.stack([e1, e2], axis=2).reshape(n, 2 * K)
+    new_cnt = flags.sum(axis=1)
+    L = int(new_cnt.max())
+    pos = np.cumsum(flags, axis=1) - 1
+    rr, cc = np.nonzero(flags)
+    NX, NY = np.zeros((n, L)), np.zeros((n, L))
+    NO = np.full((n, L), BOUNDARY, dtype=np.intp)
+    NX[rr, pos[rr, cc]] = VX[rr, cc]
+    NY[rr, pos[rr, cc]] = VY[rr, cc]
+    NO[rr, pos[rr, cc]] = VO[rr, cc]
+    # _dedupe changes nothing unless consecutive vertices (or the last and the first of
+    # more than three) are within tol: find the states where it would
+    jj = np.arange(L)
+    prev = np.maximum(jj - 1, 0)
+    gap_ok = _above(NX - NX[:, prev], NY - NY[:, prev], tol_r[:, None])
+    near = (jj[None, :] >= 1) & (jj[None, :] < new_cnt[:, None]) & ~gap_ok
+    last = np.maximum(new_cnt - 1, 0)
+    ar = np.arange(n)
+    wrap_ok = _above(NX[ar, last] - NX[:, 0], NY[ar, last] - NY[:, 0], tol_r)
+    rare = near.any(axis=1) | ((new_cnt > 3) & ~wrap_ok)
+    polys.widen(L)
+    W = polys.X.shape[1]
+    fast = np.flatnonzero(~rare)
+    if fast.size:
+        fr = rows[fast]
+        polys.X[fr, :L] = NX[fast]
+        polys.Y[fr, :L] = NY[fast]
+        polys.own[fr, :L] = NO[fast]
+        if W > L:
+            polys.own[fr, L:] = BOUNDARY
+        polys.cnt[fr] = new_cnt[fast]
+    for k in np.flatnonzero(rare).tolist():
+        r = int(rows[k])
+        poly = list(
+            zip(
+                X[k, : cnt[k]].tolist(),
+                Y[k, : cnt[k]].tolist(),
+                own[k, : cnt[k]].tolist(),
+                strict=True,
+            )
+        )
+        out = _clip_row(
+            poly, float(a0[sel][k]), float(a1[sel][k]), float(c[sel][k]), label, float(tol_r[k])
+        )
+        polys.set_row(r, out)
+
+
+@dataclass(frozen=True, eq=False)
+class BatchCells:
+    """The evader cells of ``n`` states (see the module docstring).
+
+    Attributes
+    ----------
+    evader : ndarray, shape (n, 2)
+    X, Y : ndarray, shape (n, K)
+        Vertices in the evader-centred frame, in clipping order (padded past ``count``).
+    owners : ndarray of int, shape (n, K)
+        Owner of the edge starting at each vertex, after the shared-edge relabelling.
+    count : ndarray of int, shape (n,)
+    shared : ndarray, shape (n, N, 2, 2)
+        Each pursuer's shared edge, absolute coordinates (NaN: not a neighbour).
+    start : ndarray of int, shape (n,)
+        Index of the vertex of smallest angle (the first of the canonical order).
+    """
+
+    evader: F64
+    X: F64
+    Y: F64
+    owners: I64
+    count: I64
+    shared: F64
+    start: I64
+
+    @property
+    def neighbours(self) -> NDArray[np.bool_]:
+        """Whether each pursuer shares an edge with the evader's cell, ``(n, N)``."""
+        out: NDArray[np.bool_] = ~np.isnan(self.shared[:, :, 0, 0])
+        return out
+
+    @property
+    def midpoints(self) -> F64:
+        """Midpoint of each shared edge, ``(n, N, 2)`` (NaN for non-neighbours)."""
+        out: F64 = 0.5 * (self.shared[:, :, 0] + self.shared[:, :, 1])
+        return out
+
+    @property
+    def clipped(self) -> NDArray[np.bool_]:
+        """Whether the virtual box cuts each cell (an edge owned by the boundary)."""
+        valid = np.arange(self.X.shape[1])[None, :] < self.count[:, None]
+        out: NDArray[np.bool_] = np.any(valid & (self.owners == BOUNDARY), axis=1)
+        return out
+
+    def vertices(self) -> tuple[F64, F64]:
+        """Absolute vertices in canonical order, ``(VX, VY)`` of shape (n, K) (padded)."""
+        K = self.X.shape[1]
+        kk = np.arange(K)[None, :]
+        idx = (kk + self.start[:, None]) % self.count[:, None]
+        ar = np.arange(self.X.shape[0])[:, None]
+        VX = self.X[ar, idx] + self.evader[:, 0:1]
+        VY = self.Y[ar, idx] + self.evader[:, 1:2]
+        return VX, VY
+
+    def centroids(self) -> F64:
+        """Area centroid of each cell, as :attr:`EvaderCell.centroid` computes it."""
+        VX, VY = self.vertices()
+        n = VX.shape[0]
+        out = np.empty((n, 2))
+        ex, ey = self.evader[:, 0:1], self.evader[:, 1:2]
+        for K in np.unique(self.count).tolist():
+            rows = np.flatnonzero(self.count == K)
+            x = VX[rows, :K] - ex[rows]
+            y = VY[rows, :K] - ey[rows]
+            xn, yn = np.roll(x, -1, axis=1), np.roll(y, -1, axis=1)
+            cross = x * yn - xn * y
+            a6 = 3.0 * cross.sum(axis=1)
+            cx = ((x + xn) * cross).sum(axis=1) / a6
+            cy = ((y + yn) * cross).sum(axis=1) / a6
+            out[rows, 0] = self.evader[rows, 0] + cx
+            out[rows, 1] = self.evader[rows, 1] + cy
+        return out
+
+    def farthest_vertices(self) -> F64:
+        """The vertex farthest from the evader (first in canonical order on ties)."""
+        VX, VY = self.vertices()
+        valid = np.arange(VX.shape[1])[None, :] < self.count[:, None]
+        rx, ry = VX - self.evader[:, 0:1], VY - self.evader[:, 1:2]
+        dist = np.where(valid, np.hypot(rx, ry), -np.inf)
+        k = np.argmax(dist, axis=1)
+        ar = np.arange(VX.shape[0])
+        return np.column_stack([VX[ar, k], VY[ar, k]])
+
+
+def evader_cells(E: F64, P: F64, box_half_size: F64) -> BatchCells:
+    """The evader's Voronoi cell of every state, bit for bit :func:`evader_cell`.
+
+    Parameters
+    ----------
+    E : ndarray, shape (n, 2)
+        Evader positions (finite).
+    P : ndarray, shape (n, N, 2)
+        Pursuer positions (finite).
+    box_half_size : ndarray, shape (n,)
+        Half-side (> 0) of each state's virtual box.
+
+    Returns
+    -------
+    BatchCells
+    """
+    n, N = P.shape[0], P.shape[1]
+    b = np.asarray(box_half_size, dtype=float)
+    rel = P - E[:, None, :]
+    absolute = np.maximum(np.abs(E).max(axis=1), np.abs(P).max(axis=(1, 2)))
+    local = np.maximum(np.maximum(1.0, b), np.abs(rel).max(axis=(1, 2)))
+    tol = GEOM_RTOL * local + SUBTRACTION_ULPS * _EPS * absolute
+    dx, dy = rel[..., 0], rel[..., 1]
+    d = py_hypot(dx, dy)  # (n, N)
+    has_line = ~(d <= (ON_EVADER_TOLS * tol)[:, None])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ax, ay = dx / d, dy / d
+        hyp_a = py_hypot(ax, ay)  # the clip's tol * math.hypot(a0, a1), exact
+    cc = 0.5 * d
+    mb = -b
+    polys = _Polys(
+        X=np.column_stack([b, b, mb, mb]),
+        Y=np.column_stack([mb, b, b, mb]),
+        own=np.full((n, 4), BOUNDARY, dtype=np.intp),
+        cnt=np.full(n, 4, dtype=np.intp),
+    )
+    for i in range(N):
+        rows = np.flatnonzero(has_line[:, i])
+        _clip_all(polys, rows, ax[rows, i], ay[rows, i], hyp_a[rows, i], cc[rows, i], i, tol[rows])
+    X, Y, own, cnt = polys.X, polys.Y, polys.own, polys.cnt
+    K = X.shape[1]
+    kk = np.arange(K)[None, :]
+    valid = kk < cnt[:, None]
+    ar = np.arange(n)[:, None]
+    nxt = (kk + 1) % cnt[:, None]
+    Xn, Yn = X[ar, nxt], Y[ar, nxt]
+    long_edge = _above(Xn - X, Yn - Y, tol[:, None])
+    # every pursuer's edges at once: an edge is a pursuer's if its bisector carries it, or
+    # it was created by that pursuer's clip; the scalar loop's relabelling of boundary
+    # edges changes no later pursuer's test, so the first pursuer claiming one keeps it
+    A_x, A_y, C = ax[:, :, None], ay[:, :, None], cc[:, :, None]
+    with np.errstate(invalid="ignore"):
+        on = np.abs(A_x * X[:, None, :] + A_y * Y[:, None, :] - C) <= tol[:, None, None]
+    on_n = np.take_along_axis(on, np.broadcast_to(nxt[:, None, :], on.shape), axis=2)
+    label = np.arange(N)[None, :, None]
+    edges = (
+        valid[:, None, :]
+        & has_line[:, :, None]
+        & ((on & on_n & long_edge[:, None, :]) | (own[:, None, :] == label))
+    )
+    any_edge = edges.any(axis=2)
+    ends_x = np.concatenate([X, Xn], axis=1)[:, None, :]
+    ends_y = np.concatenate([Y, Yn], axis=1)[:, None, :]
+    mask = np.concatenate([edges, edges], axis=2)
+    with np.errstate(invalid="ignore"):
+        along = A_y * -ends_x + A_x * ends_y
+    lo = np.argmin(np.where(mask, along, np.inf), axis=2)[..., None]
+    hi = np.argmax(np.where(mask, along, -np.inf), axis=2)[..., None]
+    bx = np.broadcast_to(ends_x, along.shape)
+    by = np.broadcast_to(ends_y, along.shape)
+    shared = np.full((n, N, 2, 2), np.nan)
+    shared[:, :, 0, 0] = np.take_along_axis(bx, lo, axis=2)[..., 0]
+    shared[:, :, 0, 1] = np.take_along_axis(by, lo, axis=2)[..., 0]
+    shared[:, :, 1, 0] = np.take_along_axis(bx, hi, axis=2)[..., 0]
+    shared[:, :, 1, 1] = np.take_along_axis(by, hi, axis=2)[..., 0]
+    shared[~any_edge] = np.nan
+    claim = edges & (own == BOUNDARY)[:, None, :]
+    own = np.where(claim.any(axis=1), np.argmax(claim, axis=1), own)
+    # canonical start: the vertex of smallest angle in [0, 2 pi) seen from the evader
+    with np.errstate(invalid="ignore"):
+        raw = np.mod(np.arctan2(Y, X), TWO_PI)
+    ang = np.where(raw >= TWO_PI, 0.0, raw)
+    start = np.argmin(np.where(valid, ang, np.inf), axis=1)
+    shared = shared + E[:, None, None, :]
+    return BatchCells(
+        evader=E, X=X, Y=Y, owners=own, count=cnt, shared=shared, start=start.astype(np.intp)
+    )

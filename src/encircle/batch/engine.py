@@ -1,0 +1,648 @@
+"""The batched game engine: many episodes in lock-step, equal to :func:`encircle.simulate`.
+
+``simulate_batch(scenarios, strategy, evader, seeds)`` plays ``B`` independent episodes of
+the same number of pursuers, strategy and evader kind (starts, seeds, speeds, norms,
+capture radii, noise bounds and step limits may all differ) as arrays of shape
+``(B, N, 2)``, one step of all running episodes at a time; an episode that ends (capture
+or its step limit) drops out. Each episode is the one :func:`encircle.simulate` plays
+with the same scenario, names and seed: the same capture step and outcome and the same
+positions and inputs, bit for bit (the tests check every built-in strategy against every
+built-in evader). What makes that hold:
+
+* the same generators: ``numpy.random.SeedSequence(seed).spawn(3)`` gives the strategy's,
+  the evader's and the noise's streams, as in ``simulate``;
+* the same rules, vectorised with the same operations: the strategy's inputs are checked
+  (shape, finiteness, inside ``U`` up to :data:`~encircle.sets.CONTAINS_RTOL`, else an error
+  naming the strategy and the episode) and projected onto ``U`` when outside by rounding;
+  the evader's input is checked and projected onto ``W``; both move by eq. (1)
+  (``p + u``); capture is the nearest pursuer within ``r_c`` (``numpy.hypot``);
+* noise (:class:`encircle.game.Noise`) drawn by each episode's own object, in the order
+  of ``simulate`` (the observation at ``reset``, then per step the observation and the
+  applied inputs);
+* the strategies and evaders of :mod:`encircle.batch.strategies` and
+  :mod:`encircle.batch.evaders`, equal to the scalar ones row by row;
+* the per-step metrics of :mod:`encircle.batch.metrics`, equal to
+  :func:`encircle.metrics.step_metrics`.
+
+The one field that differs is ``compute_time``: the wall time of a batched strategy call
+is shared evenly among the episodes it served (a per-episode scalar strategy is timed
+episode by episode); it is not part of the reproducible output in ``simulate`` either.
+
+:func:`simulate_batch_table` plays the same games without recording trajectories and
+returns one row of outcomes per episode (:class:`BatchTable`), the cheap form for sweeps:
+its margins are computed step by step on the fly, and an episode whose strategy cannot
+start (no EGP, an infeasible tube) is a row with that status, as the experiments record
+it, instead of an error.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Iterator, Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from encircle.batch import _sets
+from encircle.batch._common import EpisodeConstants, observation
+from encircle.batch.evaders import BatchEvader, make_batch_evader
+from encircle.batch.metrics import hull_margins, step_metrics
+from encircle.batch.strategies import BatchStrategy, make_batch_strategy
+from encircle.episode import Episode
+from encircle.errors import (
+    EncircleError,
+    InfeasibleError,
+    NoEGPError,
+    SolverError,
+    ValidationError,
+)
+from encircle.game import Noise
+from encircle.geometry import GEOM_RTOL
+from encircle.scenario import Scenario
+from encircle.sets import CONTAINS_RTOL
+from encircle.strategies import make_strategy
+
+__all__ = [
+    "BatchTable",
+    "STATUSES",
+    "check_evader_inputs",
+    "check_pursuer_inputs",
+    "simulate_batch",
+    "simulate_batch_table",
+]
+
+F64 = NDArray[np.float64]
+I64 = NDArray[np.intp]
+
+#: Outcomes of :func:`simulate_batch_table` rows, as :mod:`encircle.experiments` names them:
+#: ``"no-egp"`` (the strategy's reset found no EGP), ``"infeasible"`` (a guardian's tube
+#: cannot start), ``"solver-error"`` (a QP failure without fallback at reset).
+STATUSES: tuple[str, ...] = ("played", "no-egp", "infeasible", "solver-error")
+
+_MAX_STEPS = 10_000_000
+
+
+def _status_of(exc: BaseException) -> str | None:
+    if isinstance(exc, NoEGPError):
+        return "no-egp"
+    if isinstance(exc, InfeasibleError):
+        return "infeasible"
+    if isinstance(exc, SolverError):
+        return "solver-error"
+    return None
+
+
+def _as_seed(value: Any, k: int) -> int | None:
+    if value is None:
+        return None
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 0:
+        raise ValidationError(f"seeds[{k}] must be an integer >= 0 or None, got {value!r}")
+    return int(value)
+
+
+def _as_max_steps(value: Any) -> int | None:
+    if value is None:
+        return None
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
+        raise ValidationError(f"max_steps must be an integer, got {value!r}")
+    if not 0 <= int(value) <= _MAX_STEPS:
+        raise ValidationError(f"max_steps must be in [0, {_MAX_STEPS}], got {value!r}")
+    return int(value)
+
+
+def _prepare(
+    scenarios: Scenario | Sequence[Scenario], seeds: Sequence[int | None] | None
+) -> tuple[list[Scenario], list[int | None]]:
+    if seeds is not None and (isinstance(seeds, (str, bytes)) or not hasattr(seeds, "__len__")):
+        raise ValidationError(f"seeds must be a sequence of integers or None, got {seeds!r}")
+    if isinstance(scenarios, Scenario):
+        if seeds is None:
+            raise ValidationError("seeds are needed with a single scenario (one per episode)")
+        scs = [scenarios] * len(seeds)
+    else:
+        scs = list(scenarios)
+    for k, sc in enumerate(scs):
+        if not isinstance(sc, Scenario):
+            raise ValidationError(f"scenarios[{k}] must be a Scenario, got {type(sc).__name__}")
+    seed_list: list[int | None] = [None] * len(scs)
+    if seeds is not None:
+        seed_list = [_as_seed(s, k) for k, s in enumerate(seeds)]
+    if len(seed_list) != len(scs):
+        raise ValidationError(
+            f"seeds must have one entry per scenario: {len(seed_list)} seeds for "
+            f"{len(scs)} scenarios"
+        )
+    if scs:
+        n = scs[0].n_pursuers
+        for k, sc in enumerate(scs):
+            if sc.n_pursuers != n:
+                raise ValidationError(
+                    f"every scenario of a batch needs the same number of pursuers: "
+                    f"scenarios[0] has {n}, scenarios[{k}] has {sc.n_pursuers}"
+                )
+    return scs, seed_list
+
+
+def check_pursuer_inputs(u: F64, idx: I64, c: EpisodeConstants, n_pursuers: int, who: str) -> F64:
+    """:func:`encircle.game.check_pursuer_inputs` for the episodes ``idx`` at once.
+
+    Raises
+    ------
+    ValidationError
+        Wrong shape, non-finite values, or an input outside ``U`` by more than rounding;
+        the message names the strategy ``who`` and the episode.
+    """
+    if u.shape != (idx.size, n_pursuers, 2):
+        raise ValidationError(
+            f"strategy {who!r} returned inputs of shape {u.shape[1:]}, need ({n_pursuers}, 2)"
+        )
+    finite = np.isfinite(u).all(axis=(1, 2))
+    if not finite.all():
+        r = int(np.flatnonzero(~finite)[0])
+        raise ValidationError(
+            f"strategy {who!r} returned non-finite inputs {u[r].tolist()} in episode {int(idx[r])}"
+        )
+    ur, box = c.u_radius[idx], c.box[idx]
+    norms = _sets.norm_of(u, box[:, None])
+    outside = np.flatnonzero(~(norms.max(axis=1) <= ur))
+    if outside.size == 0:
+        return u
+    for r in outside.tolist():
+        ok = _sets.contains(u[r], ur[r : r + 1], box[r : r + 1], CONTAINS_RTOL)
+        if not np.all(ok):
+            bad = int(np.argmax(norms[r]))
+            norm = "inf" if box[r] else "2"
+            raise ValidationError(
+                f"strategy {who!r} returned input {u[r, bad].tolist()} for pursuer {bad} in "
+                f"episode {int(idx[r])}, outside U (speed bound {float(ur[r])}, norm {norm})"
+            )
+    u = u.copy()
+    u[outside] = _sets.project(u[outside], ur[outside][:, None], box[outside][:, None])
+    return u
+
+
+def check_evader_inputs(ue: F64, idx: I64, c: EpisodeConstants, who: str) -> F64:
+    """:func:`encircle.game.project_input` after the evader input checks, all at once."""
+    if ue.shape != (idx.size, 2):
+        raise ValidationError(f"evader {who!r} returned inputs of shape {ue.shape}, need (2,)")
+    finite = np.isfinite(ue).all(axis=1)
+    if not finite.all():
+        r = int(np.flatnonzero(~finite)[0])
+        raise ValidationError(
+            f"evader {who!r} returned a non-finite input {ue[r].tolist()} in episode {int(idx[r])}"
+        )
+    wr, box = c.w_radius[idx], c.box[idx]
+    out = np.flatnonzero(~(_sets.norm_of(ue, box) <= wr))
+    if out.size == 0:
+        return ue
+    ue = ue.copy()
+    ue[out] = _sets.project(ue[out], wr[out], box[out])
+    return ue
+
+
+@dataclass
+class _History:
+    """Growing per-episode records ``(B, capacity, ...)``."""
+
+    B: int
+    N: int
+    cap: int
+    P: F64 = field(init=False)
+    E: F64 = field(init=False)
+    UP: F64 = field(init=False)
+    UE: F64 = field(init=False)
+    CT: F64 = field(init=False)
+
+    def __post_init__(self) -> None:
+        self.P = np.empty((self.B, self.cap + 1, self.N, 2))
+        self.E = np.empty((self.B, self.cap + 1, 2))
+        self.UP = np.empty((self.B, self.cap, self.N, 2))
+        self.UE = np.empty((self.B, self.cap, 2))
+        self.CT = np.empty((self.B, self.cap))
+
+    def ensure(self, t: int, limit: int) -> None:
+        """Room for step index ``t`` (inputs) and state index ``t + 1``."""
+        if t < self.cap:
+            return
+        new = min(max(2 * self.cap, t + 1), limit)
+        for name in ("P", "E", "UP", "UE", "CT"):
+            old = getattr(self, name)
+            extra = new - self.cap
+            pad = np.empty((self.B, extra, *old.shape[2:]))
+            setattr(self, name, np.concatenate([old, pad], axis=1))
+        self.cap = new
+
+
+class _Run:
+    """One batch of games played to the end (the shared loop of both entry points)."""
+
+    def __init__(
+        self,
+        scenarios: list[Scenario],
+        strategy: str,
+        evader: str,
+        seeds: list[int | None],
+        max_steps: int | None,
+        strategy_options: Mapping[str, Any] | None,
+        evader_options: Mapping[str, Any] | None,
+        record: bool,
+        record_errors: bool,
+    ) -> None:
+        self.scenarios = scenarios
+        self.seeds = seeds
+        self.B = B = len(scenarios)
+        self.N = N = scenarios[0].n_pursuers
+        self.c = c = EpisodeConstants.of(scenarios)
+        self._strategy_spec = strategy
+        self._strategy_options = dict(strategy_options or {})
+        self.strategy: BatchStrategy = make_batch_strategy(strategy, c, self._strategy_options)
+        self.evader: BatchEvader = make_batch_evader(evader, c, dict(evader_options or {}))
+        self.T_max = np.array(
+            [sc.max_steps if max_steps is None else max_steps for sc in scenarios], dtype=np.intp
+        )
+        self.P = np.array([sc.pursuers for sc in scenarios], dtype=float).reshape(B, N, 2)
+        self.E = np.array([sc.evader for sc in scenarios], dtype=float).reshape(B, 2)
+        self.T = np.zeros(B, dtype=np.intp)
+        self.capture_step = np.full(B, -1, dtype=np.intp)
+        self.started = np.zeros(B, dtype=bool)
+        self.status = ["played"] * B
+        self.messages = [""] * B
+        self.record = record
+        self.record_errors = record_errors
+        self.noise: list[Noise | None] = [None] * B
+        cap = int(min(int(self.T_max.max()) if B else 0, 64))
+        self.hist = _History(B, N, cap) if record else None
+        # on-the-fly outcomes (table mode)
+        self.min_margin = np.full(B, np.inf)
+        self.first_violation = np.full(B, -1, dtype=np.intp)
+
+    # -- start ----------------------------------------------------------------------------
+    def start(self) -> None:
+        """Capture at t = 0, then reset every strategy and evader (``simulate``'s order)."""
+        d = self.P - self.E[:, None, :]
+        cap0 = np.hypot(d[..., 0], d[..., 1]).min(axis=1) <= self.c.capture_radius
+        self.capture_step[cap0] = 0
+        if self.hist is not None:
+            self.hist.P[:, 0] = self.P
+            self.hist.E[:, 0] = self.E
+        if not self.record:
+            self._margins(np.arange(self.B), self.P, self.E, 0)
+        for b in range(self.B):
+            if cap0[b] or self.T_max[b] == 0:
+                continue
+            sc = self.scenarios[b]
+            ss = np.random.SeedSequence(self.seeds[b])
+            rng_strategy, rng_evader, rng_noise = (np.random.default_rng(s) for s in ss.spawn(3))
+            noise = Noise(sc, rng_noise)
+            limits = sc.limits
+            e0, p0 = self.E[b], self.P[b]
+            obs = observation(0, e0, p0)
+            try:
+                if noise.active:
+                    seen = observation(0, *noise.observe(e0.copy(), p0.copy()))
+                    self.strategy.reset(b, seen, limits, rng_strategy)
+                else:
+                    self.strategy.reset(b, obs, limits, rng_strategy)
+            except EncircleError as exc:
+                status = _status_of(exc)
+                if not self.record_errors or status is None:
+                    raise type(exc)(f"episode {b} (seed {self.seeds[b]}): {exc}") from exc
+                self.status[b], self.messages[b] = status, str(exc)
+                continue
+            self.evader.reset(b, obs, limits, rng_evader)
+            self.noise[b] = noise if noise.active else None
+            self.started[b] = True
+
+    # -- the loop -------------------------------------------------------------------------
+    def _margins(self, idx: I64, P: F64, E: F64, t: int) -> None:
+        """Fold the margins of the states ``(P, E)`` at index ``t`` into the outcomes."""
+        if idx.size == 0:
+            return
+        m = hull_margins(P, E)
+        scale = np.maximum(np.abs(P).max(axis=(1, 2)), np.abs(E).max(axis=1))
+        bad = m < -(GEOM_RTOL * np.maximum(scale, 1.0))
+        self.min_margin[idx] = np.minimum(self.min_margin[idx], m)
+        first = idx[bad & (self.first_violation[idx] < 0)]
+        self.first_violation[first] = t
+
+    def play(self) -> None:
+        """Step every running episode until all have ended."""
+        running = self.started.copy()
+        if not running.any():
+            return
+        clock = time.perf_counter_ns
+        hist = self.hist
+        limit = int(self.T_max[running].max())
+        for t in range(limit):
+            idx = np.flatnonzero(running)
+            if idx.size == 0:
+                break
+            Et, Pt = self.E[idx], self.P[idx]
+            Es, Ps = Et, Pt
+            noisy = [(r, self.noise[b]) for r, b in enumerate(idx.tolist()) if self.noise[b]]
+            if noisy:
+                Es, Ps = Et.copy(), Pt.copy()
+                for r, nz in noisy:
+                    assert nz is not None
+                    Es[r], Ps[r] = nz.observe(Et[r], Pt[r])
+            tt = np.full(idx.size, t, dtype=np.intp)
+            t0 = clock()
+            u, times = self.strategy.act(tt, idx, Es, Ps)
+            dt = (clock() - t0) * 1e-9
+            up = check_pursuer_inputs(
+                np.asarray(u, dtype=float), idx, self.c, self.N, self.strategy.name
+            )
+            if noisy:
+                up = up.copy()
+                for r, nz in noisy:
+                    assert nz is not None
+                    up[r] = nz.apply(up[r])
+            ue_raw = np.asarray(self.evader.act(tt, idx, Et, Pt), dtype=float)
+            ue = check_evader_inputs(ue_raw, idx, self.c, self.evader.name)
+            Pn = Pt + up
+            En = Et + ue
+            self.P[idx], self.E[idx] = Pn, En
+            self.T[idx] = t + 1
+            if hist is not None:
+                hist.ensure(t, limit)
+                hist.UP[idx, t] = up
+                hist.UE[idx, t] = ue
+                hist.CT[idx, t] = times if times is not None else dt / idx.size
+                hist.P[idx, t + 1] = Pn
+                hist.E[idx, t + 1] = En
+            else:
+                self._margins(idx, Pn, En, t + 1)
+            d = Pn - En[:, None, :]
+            caught = np.hypot(d[..., 0], d[..., 1]).min(axis=1) <= self.c.capture_radius[idx]
+            self.capture_step[idx[caught]] = t + 1
+            ended = caught | (t + 1 >= self.T_max[idx])
+            running[idx[ended]] = False
+            for b in idx[ended].tolist():
+                self.strategy.finish(b)
+
+    # -- results --------------------------------------------------------------------------
+    def _facts(self, b: int) -> tuple[int, dict[str, Any]]:
+        """``(solver_failures, info)`` of episode ``b``'s strategy.
+
+        An episode that never started (captured at ``t = 0``, or no steps allowed) reports
+        what ``simulate`` reports for it: the facts of a strategy that was built but never
+        reset.
+        """
+        if self.started[b]:
+            return self.strategy.solver_failures(b), self.strategy.info(b)
+        if self.status[b] != "played":
+            return 0, {}
+        fresh = make_strategy(self._strategy_spec, self.scenarios[b], **self._strategy_options)
+        return int(fresh.solver_failures), fresh.info()
+
+    def episodes(self) -> list[Episode]:
+        """One :class:`~encircle.episode.Episode` per game."""
+        hist = self.hist
+        assert hist is not None
+        T = self.T
+        offsets = np.concatenate([[0], np.cumsum(T + 1)])
+        allP = np.concatenate([hist.P[b, : T[b] + 1] for b in range(self.B)]) if self.B else None
+        allE = np.concatenate([hist.E[b, : T[b] + 1] for b in range(self.B)]) if self.B else None
+        if allP is not None and allE is not None:
+            margins, encircled, nearest = step_metrics(allP, allE)
+        out = []
+        for b in range(self.B):
+            lo, hi = int(offsets[b]), int(offsets[b + 1])
+            Tb = int(T[b])
+            cs = int(self.capture_step[b])
+            failures, info = self._facts(b)
+            out.append(
+                Episode(
+                    scenario=self.scenarios[b],
+                    strategy=self.strategy.name,
+                    evader_policy=self.evader.name,
+                    seed=self.seeds[b],
+                    pursuers=hist.P[b, : Tb + 1].copy(),
+                    evader=hist.E[b, : Tb + 1].copy(),
+                    pursuer_inputs=hist.UP[b, :Tb].copy(),
+                    evader_inputs=hist.UE[b, :Tb].copy(),
+                    encircled=encircled[lo:hi].copy(),
+                    hull_margin=margins[lo:hi].copy(),
+                    nearest_distance=nearest[lo:hi].copy(),
+                    compute_time=hist.CT[b, :Tb].copy(),
+                    captured=cs >= 0,
+                    capture_step=cs if cs >= 0 else None,
+                    solver_failures=failures,
+                    info=info,
+                )
+            )
+        return out
+
+    def table(self, wall: float) -> BatchTable:
+        """The outcome rows."""
+        played = np.array([s == "played" for s in self.status], dtype=bool)
+        cs = self.capture_step
+        margin_req = np.array([sc.encirclement_margin for sc in self.scenarios], dtype=float)
+        facts = [self._facts(b) for b in range(self.B)]
+        return BatchTable(
+            strategy=self.strategy.name,
+            evader=self.evader.name,
+            seeds=list(self.seeds),
+            status=list(self.status),
+            message=list(self.messages),
+            captured=played & (cs >= 0),
+            capture_step=np.where(played, cs, -1),
+            steps=np.where(played, self.T, 0),
+            encirclement_kept=played & (self.first_violation < 0),
+            first_violation=np.where(played, self.first_violation, -1),
+            min_hull_margin=np.where(played, self.min_margin, np.nan),
+            margin_kept=played & (self.min_margin >= margin_req),
+            solver_failures=np.array([f[0] for f in facts], dtype=np.int64),
+            info=[f[1] for f in facts],
+            wall_time_s=wall,
+        )
+
+
+@dataclass(frozen=True, eq=False)
+class BatchTable:
+    """Per-episode outcomes of :func:`simulate_batch_table`, as arrays of length ``B``.
+
+    Every field of a played episode equals the :class:`~encircle.episode.Episode`
+    property of the same name (``capture_step`` and ``first_violation`` use -1 for None).
+    Rows whose strategy could not start have their ``status`` (:data:`STATUSES`) and
+    ``message``, ``captured = False``, ``steps = 0`` and a NaN margin.
+
+    Attributes
+    ----------
+    strategy, evader : str
+        Names of the strategy and the evader.
+    seeds : list of int or None
+    status, message : list of str
+    captured : ndarray of bool
+    capture_step : ndarray of int
+    steps : ndarray of int
+    encirclement_kept : ndarray of bool
+    first_violation : ndarray of int
+    min_hull_margin : ndarray of float
+    margin_kept : ndarray of bool
+        ``min_hull_margin >= scenario.encirclement_margin``.
+    solver_failures : ndarray of int
+    info : list of dict
+        The strategy's ``info()`` per episode.
+    wall_time_s : float
+        Wall time of the whole batch.
+    """
+
+    strategy: str
+    evader: str
+    seeds: list[int | None]
+    status: list[str]
+    message: list[str]
+    captured: NDArray[np.bool_]
+    capture_step: NDArray[np.intp]
+    steps: NDArray[np.intp]
+    encirclement_kept: NDArray[np.bool_]
+    first_violation: NDArray[np.intp]
+    min_hull_margin: F64
+    margin_kept: NDArray[np.bool_]
+    solver_failures: NDArray[np.int64]
+    info: list[dict[str, Any]]
+    wall_time_s: float
+
+    def __len__(self) -> int:
+        return len(self.status)
+
+    @property
+    def episodes_per_second(self) -> float:
+        """Episodes of the batch per second of its wall time."""
+        return len(self) / self.wall_time_s if self.wall_time_s > 0 else float("inf")
+
+    def rows(self) -> Iterator[dict[str, Any]]:
+        """One plain-Python dictionary per episode (None for missing steps and margins)."""
+        for k in range(len(self)):
+            played = self.status[k] == "played"
+            cs, fv = int(self.capture_step[k]), int(self.first_violation[k])
+            yield {
+                "strategy": self.strategy,
+                "evader": self.evader,
+                "seed": self.seeds[k],
+                "status": self.status[k],
+                "message": self.message[k],
+                "captured": bool(self.captured[k]),
+                "capture_step": cs if cs >= 0 else None,
+                "steps": int(self.steps[k]),
+                "encirclement_kept": bool(self.encirclement_kept[k]) if played else None,
+                "first_violation": fv if fv >= 0 else None,
+                "min_hull_margin": float(self.min_hull_margin[k]) if played else None,
+                "margin_kept": bool(self.margin_kept[k]) if played else None,
+                "solver_failures": int(self.solver_failures[k]),
+            }
+
+
+def simulate_batch(
+    scenarios: Scenario | Sequence[Scenario],
+    strategy: str,
+    evader: str,
+    seeds: Sequence[int | None] | None,
+    *,
+    max_steps: int | None = None,
+    strategy_options: Mapping[str, Any] | None = None,
+    evader_options: Mapping[str, Any] | None = None,
+) -> list[Episode]:
+    """Play ``B`` games in lock-step; each equals ``simulate(scenario, strategy, evader, seed)``.
+
+    Parameters
+    ----------
+    scenarios : Scenario or sequence of Scenario
+        One per episode, all with the same number of pursuers, or one scenario for every
+        seed.
+    strategy : str
+        A registered strategy name (``encircle.STRATEGIES.names()``), built per episode
+        for its scenario as :func:`encircle.simulate` builds it.
+    evader : str
+        A registered evader name (``encircle.EVADERS.names()``).
+    seeds : sequence of int or None
+        One seed per episode (None: fresh entropy, as in ``simulate``).
+    max_steps : int, optional
+        Overrides every scenario's ``max_steps``.
+    strategy_options, evader_options : mapping, optional
+        Keyword options of the strategy's factory and the evader's class (as
+        :func:`encircle.make_strategy` and :func:`encircle.make_evader` take them).
+
+    Returns
+    -------
+    list of Episode
+        In the order of ``scenarios``; every field but ``compute_time`` is the one
+        ``simulate`` records (see the module docstring).
+
+    Raises
+    ------
+    ValidationError
+        Mismatched lengths, scenarios of different team sizes, bad seeds or
+        ``max_steps``, or inputs a policy returns that the game rejects.
+    RegistryError
+        An unknown strategy or evader name.
+    EncircleError
+        Whatever an episode's strategy raises at its start (for egp-tmpc:
+        ``NotEncircledError``, ``InfeasibleError``), of the same type, its message
+        prefixed with the episode's index and seed.
+    """
+    scs, seed_list = _prepare(scenarios, seeds)
+    if not scs:
+        return []
+    run = _Run(
+        scs,
+        strategy,
+        evader,
+        seed_list,
+        _as_max_steps(max_steps),
+        strategy_options,
+        evader_options,
+        record=True,
+        record_errors=False,
+    )
+    run.start()
+    run.play()
+    return run.episodes()
+
+
+def simulate_batch_table(
+    scenarios: Scenario | Sequence[Scenario],
+    strategy: str,
+    evader: str,
+    seeds: Sequence[int | None] | None,
+    *,
+    max_steps: int | None = None,
+    strategy_options: Mapping[str, Any] | None = None,
+    evader_options: Mapping[str, Any] | None = None,
+) -> BatchTable:
+    """Play the games of :func:`simulate_batch` and keep only their outcomes.
+
+    Nothing per step is stored: the hull margins are folded into the outcomes as the
+    games go. An episode whose strategy cannot start (no EGP, an infeasible tube, a
+    solver error at reset) is a row with that status rather than an error.
+
+    Parameters
+    ----------
+    scenarios, strategy, evader, seeds, max_steps, strategy_options, evader_options
+        As for :func:`simulate_batch`.
+
+    Returns
+    -------
+    BatchTable
+    """
+    t0 = time.perf_counter()
+    scs, seed_list = _prepare(scenarios, seeds)
+    if not scs:
+        raise ValidationError("simulate_batch_table needs at least one scenario")
+    run = _Run(
+        scs,
+        strategy,
+        evader,
+        seed_list,
+        _as_max_steps(max_steps),
+        strategy_options,
+        evader_options,
+        record=False,
+        record_errors=True,
+    )
+    run.start()
+    run.play()
+    return run.table(time.perf_counter() - t0)

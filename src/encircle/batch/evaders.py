@@ -1,0 +1,431 @@
+"""The built-in evaders for many episodes at once, bit for bit the scalar ones.
+
+Each class here plays one registered evader (:data:`encircle.EVADERS`) in every episode
+of a batch: :meth:`BatchEvader.act` takes the true positions of the active episodes,
+``E (n, 2)`` and ``P (n, N, 2)``, and returns their inputs ``(n, 2)``, each row equal, bit
+for bit, to what the scalar evader returns for that episode's observation (the tests check
+every one against it). The operations are the scalar evader's, in the same order, on
+arrays: the same NumPy functions on the same values (``arctan2``, ``hypot``, sorting,
+``argmax`` with the first index on ties), row-wise sums over the same number of terms
+(NumPy's row-wise sum of a contiguous block adds in the same order as its sum of one
+row), and :func:`math.cos` / :func:`math.sin` per element where the scalar code calls them
+on floats.
+
+Vectorised: ``straight``, ``flee-nearest``, ``widest-gap``, ``random``, ``repulsion``,
+``zigzag``, ``max-min``, ``voronoi-centroid`` and ``voronoi-vertex`` (the last two on the
+batched Voronoi cell of :mod:`encircle.batch.cells`). Every other evader, the searching
+ones (``lookahead``, ``dominance``) and any user-registered name, runs per episode through
+its own scalar instance (:class:`ScalarEvaders`), which is exact by construction.
+
+The random evader draws each episode's inputs from that episode's generator in blocks
+(:data:`RANDOM_BLOCK` steps per call); a block call of :meth:`numpy.random.Generator.
+uniform` or ``integers`` yields the same values, in the same order, as that many calls
+of one step each (tested), so the episode sees the same sequence as under
+:func:`encircle.simulate`.
+"""
+
+from __future__ import annotations
+
+import math
+from abc import ABC, abstractmethod
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from encircle.batch import _sets
+from encircle.batch._common import (
+    HEADING_SNAP,
+    TWO_PI,
+    EpisodeConstants,
+    observation,
+    unit_headings,
+)
+from encircle.batch.cells import BatchCells, evader_cells
+from encircle.errors import ValidationError
+from encircle.evaders import Straight, make_evader
+from encircle.observation import Observation
+from encircle.scenario import Limits
+
+__all__ = [
+    "BatchEvader",
+    "ScalarEvaders",
+    "VECTORISED_EVADERS",
+    "RANDOM_BLOCK",
+    "make_batch_evader",
+]
+
+F64 = NDArray[np.float64]
+
+#: Steps of random inputs drawn per generator call (see the module docstring).
+RANDOM_BLOCK = 64
+
+#: Repulsion's "the pushes cancel" threshold (``_CANCEL_RTOL`` of the scalar evader).
+_CANCEL_RTOL = 1e-12
+
+
+def _policy_name(policy: Any) -> str:
+    name = getattr(policy, "name", None)
+    if isinstance(name, str):
+        return name
+    return str(getattr(policy, "__name__", type(policy).__name__))
+
+
+class BatchEvader(ABC):
+    """One evader kind played in every episode of a batch.
+
+    Parameters
+    ----------
+    prototype : object
+        A scalar instance built from the name and options (validates them; its options
+        are read from it).
+    constants : EpisodeConstants
+        The episodes' input sets.
+    """
+
+    def __init__(self, prototype: Any, constants: EpisodeConstants) -> None:
+        self.prototype = prototype
+        self.name = _policy_name(prototype)
+        self.c = constants
+        self.B = len(constants.scenarios)
+
+    def reset(self, b: int, obs: Observation, limits: Limits, rng: np.random.Generator) -> None:
+        """Start episode ``b`` (default: nothing to remember)."""
+        return None
+
+    @abstractmethod
+    def act(self, t: NDArray[np.intp], idx: NDArray[np.intp], E: F64, P: F64) -> F64:
+        """Inputs ``(n, 2)`` of the episodes ``idx`` at their steps ``t`` (true positions)."""
+
+    def info(self, b: int) -> dict[str, Any]:
+        """Facts about episode ``b`` (none for the built-in evaders)."""
+        return {}
+
+
+class ScalarEvaders(BatchEvader):
+    """Any evader, played per episode by its own scalar instance (exact by construction)."""
+
+    def __init__(
+        self, prototype: Any, constants: EpisodeConstants, spec: Any, options: dict[str, Any]
+    ) -> None:
+        super().__init__(prototype, constants)
+        self._policies: list[Any] = [None] * self.B
+        self._spec, self._options = spec, options
+
+    def reset(self, b: int, obs: Observation, limits: Limits, rng: np.random.Generator) -> None:
+        """Build episode ``b``'s evader and reset it if it has a ``reset``."""
+        pol = make_evader(self._spec, **self._options)
+        reset = getattr(pol, "reset", None)
+        if callable(reset):
+            reset(obs, limits, rng)
+        self._policies[b] = pol
+
+    def act(self, t: NDArray[np.intp], idx: NDArray[np.intp], E: F64, P: F64) -> F64:
+        """Each episode's evader on its own observation."""
+        out = np.empty((idx.size, 2))
+        for r, b in enumerate(idx.tolist()):
+            u = self._policies[b](observation(int(t[r]), E[r], P[r]))
+            try:
+                arr = np.asarray(u, dtype=float)
+            except (TypeError, ValueError) as exc:
+                raise ValidationError(
+                    f"evader {self.name!r} returned a non-numeric input {u!r}"
+                ) from exc
+            if arr.shape != (2,):
+                raise ValidationError(
+                    f"evader {self.name!r} returned an input of shape {arr.shape}, need (2,)"
+                )
+            out[r] = arr
+        return out
+
+    def info(self, b: int) -> dict[str, Any]:
+        """The scalar evader's ``info()`` if it has one."""
+        pol = self._policies[b]
+        info = getattr(pol, "info", None)
+        return dict(info()) if callable(info) else {}
+
+
+class _Straight(BatchEvader):
+    """``straight``: a constant input per episode (the scalar instance's own answer)."""
+
+    def __init__(self, prototype: Any, constants: EpisodeConstants) -> None:
+        super().__init__(prototype, constants)
+        self._u = np.zeros((self.B, 2))
+
+    def reset(self, b: int, obs: Observation, limits: Limits, rng: np.random.Generator) -> None:
+        """The constant input ``full_speed(heading)`` of episode ``b``."""
+        pol = Straight(heading=self.prototype.heading)
+        pol.reset(obs, limits, rng)
+        self._u[b] = pol(obs)
+
+    def act(self, t: NDArray[np.intp], idx: NDArray[np.intp], E: F64, P: F64) -> F64:
+        """The stored inputs."""
+        out: F64 = self._u[idx]
+        return out
+
+
+def _offsets(E: F64, P: F64) -> tuple[F64, NDArray[np.bool_]]:
+    """Offsets ``p^i - e`` and which have a direction (the scalar ``_offsets`` keeps those)."""
+    d = P - E[:, None, :]
+    return d, np.any(d != 0.0, axis=2)
+
+
+def _widest_gap_headings(d: F64, kept: NDArray[np.bool_]) -> tuple[F64, NDArray[np.bool_]]:
+    """Bisector of the widest gap per row (``_widest_gap_heading``), and rows that have one."""
+    with np.errstate(invalid="ignore"):
+        raw = np.mod(np.arctan2(d[..., 1], d[..., 0]), TWO_PI)
+    a = np.where(raw >= TWO_PI, 0.0, raw)  # wrap_angle
+    a = np.sort(np.where(kept, a, np.inf), axis=1)
+    count = kept.sum(axis=1)
+    n, N = a.shape
+    has = count > 0
+    last = np.maximum(count - 1, 0)
+    rows = np.arange(n)
+    gaps = np.full((n, N), -np.inf)
+    if N > 1:
+        with np.errstate(invalid="ignore"):
+            inner = a[:, 1:] - a[:, :-1]
+        gaps[:, :-1] = np.where(np.arange(N - 1)[None, :] < last[:, None], inner, -np.inf)
+    wrap = (a[:, 0] + TWO_PI) - a[rows, last]
+    gaps[rows, last] = np.where(has, wrap, -np.inf)
+    k = np.argmax(gaps, axis=1)
+    heading = a[rows, k] + 0.5 * gaps[rows, k]
+    return np.where(has, heading, 0.0), has
+
+
+class _WidestGap(BatchEvader):
+    """``widest-gap``: full speed along the bisector of the widest angular gap."""
+
+    def act(self, t: NDArray[np.intp], idx: NDArray[np.intp], E: F64, P: F64) -> F64:
+        """Inputs of the episodes ``idx``."""
+        d, kept = _offsets(E, P)
+        heading, has = _widest_gap_headings(d, kept)
+        u = _sets.full_speed(unit_headings(heading), self.c.w_radius[idx], self.c.box[idx])
+        out: F64 = np.where(has[:, None], u, 0.0)
+        return out
+
+
+class _Zigzag(BatchEvader):
+    """``zigzag``: the widest-gap bisector plus or minus the amplitude, square wave."""
+
+    def act(self, t: NDArray[np.intp], idx: NDArray[np.intp], E: F64, P: F64) -> F64:
+        """Inputs of the episodes ``idx`` at step ``t``."""
+        d, kept = _offsets(E, P)
+        escape, has = _widest_gap_headings(d, kept)
+        period = self.prototype.period
+        sign = np.where((t % period) < period / 2, 1.0, -1.0)
+        heading = escape + sign * self.prototype.amplitude
+        u = _sets.full_speed(unit_headings(heading), self.c.w_radius[idx], self.c.box[idx])
+        out: F64 = np.where(has[:, None], u, 0.0)
+        return out
+
+
+class _FleeNearest(BatchEvader):
+    """``flee-nearest``: full speed directly away from the nearest pursuer."""
+
+    def act(self, t: NDArray[np.intp], idx: NDArray[np.intp], E: F64, P: F64) -> F64:
+        """Inputs of the episodes ``idx``."""
+        d, kept = _offsets(E, P)
+        dist = np.where(kept, np.hypot(d[..., 0], d[..., 1]), np.inf)
+        i = np.argmin(dist, axis=1)
+        has = np.asarray(kept.any(axis=1))
+        di = d[np.arange(idx.size), i]
+        m = np.maximum(np.abs(di[:, 0]), np.abs(di[:, 1]))
+        away = -di / np.where(has, m, 1.0)[:, None]
+        u = _sets.full_speed(away, self.c.w_radius[idx], self.c.box[idx])
+        out: F64 = np.where(has[:, None], u, 0.0)
+        return out
+
+
+def _grouped_by_count(kept: NDArray[np.bool_]) -> list[tuple[int, NDArray[np.intp]]]:
+    """Rows grouped by their number of kept entries (``count``, rows), count > 0."""
+    count = kept.sum(axis=1)
+    return [(int(c), np.flatnonzero(count == c)) for c in np.unique(count).tolist() if c > 0]
+
+
+class _Repulsion(BatchEvader):
+    """``repulsion``: full speed along the inverse-distance weighted sum of pushes."""
+
+    def act(self, t: NDArray[np.intp], idx: NDArray[np.intp], E: F64, P: F64) -> F64:
+        """Inputs of the episodes ``idx``."""
+        d, kept = _offsets(E, P)
+        out = np.zeros((idx.size, 2))
+        power = self.prototype.power
+        for c, rows in _grouped_by_count(kept):
+            # the kept offsets of each row, in pursuer order, as one contiguous block
+            dk = d[rows][kept[rows]].reshape(rows.size, c, 2)
+            m = np.maximum(np.abs(dk[..., 0]), np.abs(dk[..., 1]))
+            dn = dk / m[..., None]
+            dist_n = np.hypot(dn[..., 0], dn[..., 1])
+            unit = dn / dist_n[..., None]
+            dist = m * dist_n
+            w = (dist.min(axis=1)[:, None] / dist) ** power
+            push = -(w[..., None] * unit).sum(axis=1)
+            total = w.sum(axis=1)
+            size = np.array([math.hypot(x, y) for x, y in push.tolist()])
+            go = ~(size <= _CANCEL_RTOL * total)
+            if np.any(go):
+                sel = rows[go]
+                out[sel] = _sets.full_speed(
+                    push[go], self.c.w_radius[idx[sel]], self.c.box[idx[sel]]
+                )
+        return out
+
+
+class _MaxMin(BatchEvader):
+    """``max-min``: the candidate move maximising the distance after a Direct Charge step."""
+
+    def __init__(self, prototype: Any, constants: EpisodeConstants) -> None:
+        super().__init__(prototype, constants)
+        self._cand: F64 | None = None
+
+    def reset(self, b: int, obs: Observation, limits: Limits, rng: np.random.Generator) -> None:
+        """Episode ``b``'s candidate moves (extreme points, then the sampled headings)."""
+        W = limits.evader
+        ext = W.extreme_points(4)
+        ext[np.abs(ext) < HEADING_SNAP * W.radius] = 0.0
+        headings = int(self.prototype.headings)
+        ang = TWO_PI * (np.arange(headings) + 0.0) / headings
+        d = np.column_stack([np.cos(ang), np.sin(ang)])
+        d[np.abs(d) < HEADING_SNAP] = 0.0
+        cand = np.vstack([ext, W.full_speed(d)])
+        if self._cand is None:
+            self._cand = np.zeros((self.B, *cand.shape))
+        self._cand[b] = cand
+
+    def act(self, t: NDArray[np.intp], idx: NDArray[np.intp], E: F64, P: F64) -> F64:
+        """Inputs of the episodes ``idx``."""
+        assert self._cand is not None  # reset first
+        cand = self._cand[idx]  # (n, C, 2)
+        ur, box = self.c.u_radius[idx][:, None], self.c.box[idx][:, None]
+        nxt = P + _sets.toward(E[:, None, :] - P, ur, box)
+        pos = E[:, None, :] + cand
+        gap = pos[:, :, None, :] - nxt[:, None, :, :]
+        nearest = np.hypot(gap[..., 0], gap[..., 1]).min(axis=2)
+        best = np.argmax(nearest, axis=1)
+        out: F64 = cand[np.arange(idx.size), best]
+        return out
+
+
+class _Random(BatchEvader):
+    """``random``: each episode's inputs from its own generator, drawn in blocks."""
+
+    def __init__(self, prototype: Any, constants: EpisodeConstants) -> None:
+        super().__init__(prototype, constants)
+        self._rngs: list[np.random.Generator | None] = [None] * self.B
+        self._buf: list[F64] = [np.zeros((0, 2))] * self.B
+        self._pos = np.zeros(self.B, dtype=np.intp)
+        self._extreme = prototype.mode == "extreme"
+        self._corners = np.zeros((self.B, 4, 2))
+
+    def reset(self, b: int, obs: Observation, limits: Limits, rng: np.random.Generator) -> None:
+        """Keep episode ``b``'s generator (and its box corners)."""
+        self._rngs[b] = rng
+        self._buf[b] = np.zeros((0, 2))
+        self._pos[b] = 0
+        if limits.evader.norm == "inf":
+            self._corners[b] = limits.evader.extreme_points()
+
+    def _draw(self, b: int) -> F64:
+        """The next block of inputs of episode ``b`` (the scalar evader's draws, in order)."""
+        rng = self._rngs[b]
+        assert rng is not None
+        r = float(self.c.w_radius[b])
+        k = RANDOM_BLOCK
+        if self.c.box[b]:
+            if self._extreme:
+                corners: F64 = self._corners[b][rng.integers(4, size=k)]
+                return corners
+            out: F64 = rng.uniform(-r, r, size=(k, 2))
+            return out
+        if self._extreme:
+            theta = rng.uniform(0.0, TWO_PI, size=k).tolist()
+            rho = [r] * k
+        else:
+            raw = rng.random(size=2 * k).tolist()
+            # uniform(0, 2 pi) is 0 + 2 pi * next_double, then uniform() is next_double
+            theta = [0.0 + (TWO_PI - 0.0) * v for v in raw[0::2]]
+            rho = [r * math.sqrt(v) for v in raw[1::2]]
+        return np.array(
+            [(p * math.cos(h), p * math.sin(h)) for p, h in zip(rho, theta, strict=True)]
+        )
+
+    def act(self, t: NDArray[np.intp], idx: NDArray[np.intp], E: F64, P: F64) -> F64:
+        """The input of every episode ``idx`` at this step."""
+        out = np.empty((idx.size, 2))
+        pos = self._pos
+        for r, b in enumerate(idx.tolist()):
+            j = int(pos[b])
+            buf = self._buf[b]
+            if j >= buf.shape[0]:
+                buf = self._buf[b] = self._draw(b)
+                j = 0
+            out[r] = buf[j]
+            pos[b] = j + 1
+        return out
+
+
+class _VoronoiEvader(BatchEvader):
+    """``voronoi-centroid`` and ``voronoi-vertex`` on the batched cell."""
+
+    def __init__(self, prototype: Any, constants: EpisodeConstants, centroid: bool) -> None:
+        super().__init__(prototype, constants)
+        self._centroid = centroid
+        self._box = float(prototype.box_half_size)
+
+    def act(self, t: NDArray[np.intp], idx: NDArray[np.intp], E: F64, P: F64) -> F64:
+        """Inputs of the episodes ``idx``: toward the cell's centroid or farthest vertex."""
+        cells: BatchCells = evader_cells(E, P, np.full(idx.size, self._box))
+        target = cells.centroids() if self._centroid else cells.farthest_vertices()
+        out: F64 = _sets.toward(target - E, self.c.w_radius[idx], self.c.box[idx])
+        return out
+
+
+#: The registered evaders played by a vectorised class (all others run per episode).
+VECTORISED_EVADERS: tuple[str, ...] = (
+    "straight",
+    "flee-nearest",
+    "widest-gap",
+    "random",
+    "repulsion",
+    "zigzag",
+    "max-min",
+    "voronoi-centroid",
+    "voronoi-vertex",
+)
+
+
+def make_batch_evader(
+    spec: str, constants: EpisodeConstants, options: dict[str, Any] | None = None
+) -> BatchEvader:
+    """The batched player of the registered evader ``spec`` with ``options``.
+
+    Raises
+    ------
+    RegistryError
+        ``spec`` is not a registered evader name (the message lists them).
+    ValidationError, TypeError
+        Bad options (as the scalar evader's constructor raises them).
+    """
+    opts = dict(options or {})
+    if not isinstance(spec, str):
+        raise ValidationError(f"evader must be a registered evader name, got {spec!r}")
+    proto = make_evader(spec, **opts)
+    kinds: dict[str, type[BatchEvader]] = {
+        "straight": _Straight,
+        "flee-nearest": _FleeNearest,
+        "widest-gap": _WidestGap,
+        "random": _Random,
+        "repulsion": _Repulsion,
+        "zigzag": _Zigzag,
+        "max-min": _MaxMin,
+    }
+    # only the built-in classes themselves (a user class registered under a built-in name,
+    # or a subclass, is played by its own scalar code)
+    builtin = type(proto).__module__.startswith("encircle.evaders.")
+    own_name = getattr(proto, "name", None)
+    if builtin and spec in kinds and own_name == spec:
+        return kinds[spec](proto, constants)
+    if builtin and spec in ("voronoi-centroid", "voronoi-vertex") and own_name == spec:
+        return _VoronoiEvader(proto, constants, centroid=spec == "voronoi-centroid")
+    return ScalarEvaders(proto, constants, spec, opts)

@@ -1,0 +1,200 @@
+"""The batched engine's parts against the scalar code they replicate, and its errors.
+
+Each vectorised piece is compared, bit for bit, with the scalar function it stands for on
+random and degenerate inputs (coincident and collinear pursuers, pursuers on the evader,
+lattice points, tiny boxes); the NumPy behaviours the pieces rely on (``vecdot`` of
+2-vectors, row-wise sums, block draws of a generator) are checked on their own.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+import encircle
+from encircle.batch import simulate_batch, simulate_batch_table
+from encircle.batch._common import EpisodeConstants
+from encircle.batch._pyhypot import py_hypot
+from encircle.batch.cells import evader_cells
+from encircle.batch.engine import check_pursuer_inputs
+from encircle.batch.metrics import hull_margins, step_metrics
+from encircle.batch.strategies import ScalarStrategies, make_batch_strategy
+from encircle.geometry import hull_margin
+from encircle.geometry import hull_margins as geometry_hull_margins
+from encircle.metrics import step_metrics as scalar_step_metrics
+from encircle.voronoi_cells import evader_cell
+
+
+def _states(rng: np.random.Generator, S: int, N: int) -> tuple[np.ndarray, np.ndarray]:
+    P = rng.uniform(-100, 100, (S, N, 2))
+    E = rng.uniform(-120, 120, (S, 2))
+    k = S // 8
+    P[:k, 1] = P[:k, 0]  # coincident pursuers
+    P[k : 2 * k, 2] = 0.5 * (P[k : 2 * k, 0] + P[k : 2 * k, 1])  # collinear
+    P[2 * k : 3 * k] = np.round(P[2 * k : 3 * k] / 25) * 25  # lattice: ties everywhere
+    E[2 * k : 3 * k] = np.round(E[2 * k : 3 * k] / 25) * 25
+    P[3 * k : 4 * k, 0] = E[3 * k : 4 * k]  # a pursuer on the evader
+    P[4 * k : 5 * k] = E[4 * k : 5 * k, None] + rng.uniform(-1e-6, 1e-6, (k, N, 2))
+    return P, E
+
+
+def test_py_hypot_is_math_hypot() -> None:
+    rng = np.random.default_rng(0)
+    n = 20_000
+    x = rng.standard_normal(n) * np.exp2(rng.integers(-50, 50, n).astype(float))
+    y = rng.standard_normal(n) * np.exp2(rng.integers(-50, 50, n).astype(float))
+    x[:100], y[:100] = 0.0, rng.standard_normal(100)
+    x[100:200] = np.arange(100.0)
+    y[100:200] = np.arange(100.0) * 0.75  # exact Pythagorean cases
+    x[200:210] = 1e-310  # subnormal: left to math.hypot
+    got = py_hypot(x, y)
+    want = np.array([math.hypot(a, b) for a, b in zip(x.tolist(), y.tolist(), strict=True)])
+    assert got.tobytes() == want.tobytes()
+
+
+def test_vecdot_is_the_dot_of_two_vectors() -> None:
+    # encircle.geometry.segment_distance computes `a @ b` of 2-vectors (one fused product
+    # on some machines); the batched margins rely on numpy.vecdot using the same kernel
+    rng = np.random.default_rng(1)
+    a, b = rng.normal(size=(5000, 2)) * 100, rng.normal(size=(5000, 2)) * 100
+    want = np.array([float(a[i] @ b[i]) for i in range(a.shape[0])])
+    assert np.vecdot(a, b).tobytes() == want.tobytes()
+
+
+def test_row_sums_add_like_one_row() -> None:
+    rng = np.random.default_rng(2)
+    for c in range(1, 14):
+        X = rng.normal(size=(200, c)) * 10.0 ** rng.uniform(-8, 8, (200, c))
+        rows = np.array([X[r].sum() for r in range(200)])
+        assert X.sum(axis=1).tobytes() == rows.tobytes()
+        Y = rng.normal(size=(200, c, 2)) * 10.0 ** rng.uniform(-8, 8, (200, c, 2))
+        rows2 = np.array([Y[r].sum(axis=0) for r in range(200)])
+        assert Y.sum(axis=1).tobytes() == rows2.tobytes()
+
+
+def test_block_draws_are_the_per_step_draws() -> None:
+    for draw in (
+        lambda g, k: g.integers(4, size=k),
+        lambda g, k: g.uniform(-1.5, 1.5, size=(k, 2)),
+        lambda g, k: g.uniform(0.0, 2 * math.pi, size=k),
+    ):
+        a, b = np.random.default_rng(3), np.random.default_rng(3)
+        block = draw(a, 64)
+        steps = np.array([draw(b, 1)[0] for _ in range(64)])
+        assert np.asarray(block).tobytes() == steps.tobytes()
+
+
+@pytest.mark.parametrize("N", [3, 5, 8])
+def test_hull_margins_equal_geometry(N: int) -> None:
+    rng = np.random.default_rng(N)
+    P, E = _states(rng, 800, N)
+    want = np.array([hull_margin(P[s], E[s]) for s in range(P.shape[0])])
+    assert hull_margins(P, E, per_state=True).tobytes() == want.tobytes()
+    assert hull_margins(P, E).tobytes() == geometry_hull_margins(P, E).tobytes()
+    for got, ref in zip(step_metrics(P, E), scalar_step_metrics(P, E), strict=True):
+        assert got.tobytes() == ref.tobytes()
+
+
+@pytest.mark.parametrize("N", [3, 5, 7])
+def test_cells_equal_evader_cell(N: int) -> None:
+    rng = np.random.default_rng(10 + N)
+    P, E = _states(rng, 240, N)
+    b = np.full(P.shape[0], 150.0)
+    b[-30:] = rng.uniform(0.5, 20.0, 30)  # boxes that cut the cell
+    cells = evader_cells(E, P, b)
+    VX, VY = cells.vertices()
+    mids, nb, clipped = cells.midpoints, cells.neighbours, cells.clipped
+    cen, far = cells.centroids(), cells.farthest_vertices()
+    for s in range(P.shape[0]):
+        ref = evader_cell(E[s], P[s], b[s])
+        K = ref.vertices.shape[0]
+        assert int(cells.count[s]) == K
+        assert np.column_stack([VX[s, :K], VY[s, :K]]).tobytes() == ref.vertices.tobytes()
+        assert np.array_equal(nb[s], ref.neighbours)
+        assert mids[s].tobytes() == ref.midpoints.tobytes()
+        assert bool(clipped[s]) == ref.clipped
+        assert cen[s].tobytes() == ref.centroid.tobytes()
+        assert far[s].tobytes() == ref.farthest_vertex().tobytes()
+
+
+def test_scalar_fallback_equals_vectorised_strategy() -> None:
+    scenarios = [encircle.Scenario.paper(), encircle.Scenario.paper("2")]
+    c = EpisodeConstants.of(scenarios)
+    vec = make_batch_strategy("voronoi", c)
+    fallback = ScalarStrategies("voronoi", c, "voronoi", {})
+    rng = np.random.default_rng(4)
+    for b, sc in enumerate(scenarios):
+        obs = encircle.Observation(0, sc.evader, sc.pursuers)
+        vec.reset(b, obs, sc.limits, rng)
+        fallback.reset(b, obs, sc.limits, rng)
+    idx = np.arange(2)
+    E = np.array([sc.evader for sc in scenarios])
+    P = np.array([sc.pursuers for sc in scenarios])
+    t = np.zeros(2, dtype=np.intp)
+    assert vec.act(t, idx, E, P)[0].tobytes() == fallback.act(t, idx, E, P)[0].tobytes()
+    assert [vec.info(b) for b in idx] == [fallback.info(b) for b in idx]
+
+
+def test_episodes_that_never_step_equal_simulate() -> None:
+    sc = encircle.Scenario.paper()
+    caught = sc.with_(pursuers=[[1.0, 0.0], *sc.pursuers[1:].tolist()])
+    for strategy in ("voronoi", "egp-tmpc"):
+        got = simulate_batch([caught, sc], strategy, "straight", [0, 1], max_steps=0)
+        for ep, s in zip(got, (caught, sc), strict=True):
+            ref = encircle.simulate(s, strategy, "straight", seed=0, max_steps=0)
+            assert (ep.steps, ep.capture_step, ep.info) == (ref.steps, ref.capture_step, ref.info)
+            assert ep.pursuers.tobytes() == ref.pursuers.tobytes()
+    ep = simulate_batch([caught], "voronoi", "straight", [0])[0]
+    assert ep.capture_step == 0 and ep.steps == 0
+
+
+def test_a_start_without_egp_is_an_error_or_a_status() -> None:
+    outside = encircle.Scenario.paper().with_(evader=[200.0, 0.0])
+    with pytest.raises(encircle.NotEncircledError, match="episode 1"):
+        simulate_batch([encircle.Scenario.paper(), outside], "egp-tmpc", "straight", [0, 1])
+    table = simulate_batch_table(
+        [encircle.Scenario.paper(), outside], "egp-tmpc", "straight", [0, 1], max_steps=5
+    )
+    assert table.status == ["played", "no-egp"]
+    assert "egp-tmpc cannot start" in table.message[1]
+    rows = list(table.rows())
+    assert rows[1]["captured"] is False and rows[1]["min_hull_margin"] is None
+    assert rows[0]["steps"] == 5
+
+
+def test_input_checks_name_the_strategy_and_the_episode() -> None:
+    scenarios = [encircle.Scenario.paper(), encircle.Scenario.paper("2")]
+    c = EpisodeConstants.of(scenarios)
+    idx = np.array([0, 1])
+    u = np.zeros((2, 5, 2))
+    u[1, 3] = (1.1, 0.1)  # outside the disk of radius 1.1
+    with pytest.raises(encircle.ValidationError, match=r"'mine'.*pursuer 3 in episode 1"):
+        check_pursuer_inputs(u, idx, c, 5, "mine")
+    u[1, 3] = (1.1 * (1 + 1e-12), 0.0)  # outside by rounding only: projected
+    out = check_pursuer_inputs(u, idx, c, 5, "mine")
+    assert out[1, 3].tolist() == [1.1, 0.0]
+    u[0, 0] = np.nan
+    with pytest.raises(encircle.ValidationError, match="non-finite"):
+        check_pursuer_inputs(u, idx, c, 5, "mine")
+
+
+def test_rejects_bad_batches() -> None:
+    paper = encircle.Scenario.paper()
+    four = paper.with_(pursuers=paper.pursuers[:4])
+    with pytest.raises(encircle.ValidationError, match="same number of pursuers"):
+        simulate_batch([paper, four], "voronoi", "straight", [0, 1])
+    with pytest.raises(encircle.ValidationError, match="one entry per scenario"):
+        simulate_batch([paper, paper], "voronoi", "straight", [0])
+    with pytest.raises(encircle.ValidationError, match=r"seeds\[1\]"):
+        simulate_batch([paper, paper], "voronoi", "straight", [0, -1])
+    with pytest.raises(encircle.ValidationError, match="max_steps"):
+        simulate_batch(paper, "voronoi", "straight", [0], max_steps=-1)
+    with pytest.raises(encircle.ValidationError, match="seeds are needed"):
+        simulate_batch(paper, "voronoi", "straight", None)
+    with pytest.raises(encircle.RegistryError, match="widest-gap"):
+        simulate_batch(paper, "voronoi", "no-such-evader", [0])
+    with pytest.raises(encircle.RegistryError, match="voronoi"):
+        simulate_batch(paper, "no-such-strategy", "straight", [0])
+    assert simulate_batch([], "voronoi", "straight", []) == []
