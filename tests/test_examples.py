@@ -11,6 +11,7 @@ from pathlib import Path
 from types import ModuleType
 
 import numpy as np
+import pytest
 
 from encircle.simulate import load_episode
 
@@ -66,6 +67,7 @@ def test_paper_scenario(tmp_path: Path) -> None:
     assert ep.strategy == "egp-tmpc" and ep.encirclement_kept and ep.captured
 
 
+@pytest.mark.slow
 def test_custom_evader(tmp_path: Path) -> None:
     out = run("custom_evader.py", cwd=tmp_path)
     rows = [line.split() for line in out.splitlines()[1:-1]]
@@ -76,12 +78,14 @@ def test_custom_evader(tmp_path: Path) -> None:
     assert ["paper", "direct-charge", "break-nearest-edge", "no"] in [r[:4] for r in rows]
 
 
+@pytest.mark.slow
 def test_rl_environments(tmp_path: Path) -> None:
     out = run("rl_environments.py", "--out", "frames", cwd=tmp_path)
     assert "escaped: False" in out and "encirclement kept: True" in out
     assert (tmp_path / "frames" / "evader-v0-frame.png").read_bytes().startswith(PNG_SIGNATURE)
 
 
+@pytest.mark.slow
 def test_learn_evader_runs_and_egp_tmpc_holds(tmp_path: Path) -> None:
     out = run("learn_evader.py", "--out", "learn.json", cwd=tmp_path)
     assert out.splitlines()[-2] == "egp-tmpc: highest escape rate of any evader above: 0.000"

@@ -89,6 +89,7 @@ def test_team_step_equals_each_guardians_tube_control(norm: str) -> None:
         e = e + W.full_speed(rng.normal(size=2))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("norm", ["inf", "2"])
 @pytest.mark.parametrize("up", [1.1, 1.0])
 def test_law_cache_agrees_with_the_solver_path(norm: str, up: float) -> None:

@@ -261,6 +261,7 @@ def test_margin_positive_iff_gap_below_pi(pts, e):
     assert (margin > 0) == (gap < math.pi)
 
 
+@pytest.mark.slow
 @PROPS
 @given(pts=st.lists(point, min_size=3, max_size=9).map(np.array), e=point)
 def test_margin_agrees_with_scipy(pts, e):

@@ -91,6 +91,7 @@ def _check(report: GuaranteeReport, starts: int) -> None:
     assert report.episodes >= starts * (len(report.evaders) + 1)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("norm", ["inf", "2"])
 def test_guarantee_small_sample(norm: str) -> None:
     """30 random starts per norm, each under one library evader (rotating through all but
@@ -118,6 +119,7 @@ def test_lookahead_evader_on_paper_scenario() -> None:
         assert ep.encirclement_kept and ep.hull_margin.min() >= 0
 
 
+@pytest.mark.slow
 def test_guarantee_report_is_independent_of_workers() -> None:
     kw: dict[str, Any] = {"seed": 4, "evaders": ("widest-gap",), "extra_rollouts": 2}
     one = check_guarantee("inf", 3, max_steps=60, **kw)

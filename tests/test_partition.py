@@ -62,6 +62,7 @@ def counterexample(part: AnglePartition) -> np.ndarray:
 # -- Theorem 1 ------------------------------------------------------------------------------
 
 
+@pytest.mark.slow
 @settings(max_examples=150, deadline=None)
 @given(seed=st.integers(0, 2**32 - 1), M=st.integers(3, 8))
 def test_theorem1_iff_every_pick_encircles(seed: int, M: int) -> None:
@@ -151,6 +152,7 @@ def lp_feasible(alphas: np.ndarray, margin: float) -> bool:
     return bool(res.status == 0)
 
 
+@pytest.mark.slow
 def test_closed_form_feasibility_matches_lp() -> None:
     rng = np.random.default_rng(7)
     agree = {True: 0, False: 0}

@@ -434,6 +434,7 @@ def verify_cli(monkeypatch: pytest.MonkeyPatch) -> None:
         monkeypatch.setattr(encircle.cli, "COMMAND_MODULES", (*mods, "encircle.cli.verify"))
 
 
+@pytest.mark.slow
 @pytest.mark.usefixtures("verify_cli")
 def test_cli_verify_direct_charge_exit_1(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]

@@ -189,6 +189,7 @@ def test_common_random_numbers(make_plan: Callable[..., Plan]) -> None:
     assert len({next(iter(v)) for v in sims.values()}) == len(sims)
 
 
+@pytest.mark.slow
 def test_ids_and_seeds_do_not_depend_on_the_process(make_plan: Callable[..., Plan]) -> None:
     plan = make_plan()
     here = [(s.id, s.scenario_seed, s.seed) for s in plan.episodes()]

@@ -298,6 +298,7 @@ def cli(monkeypatch: pytest.MonkeyPatch) -> None:
         monkeypatch.setattr(encircle.cli, "COMMAND_MODULES", (*modules, "encircle.cli.viz"))
 
 
+@pytest.mark.slow
 def test_figures_command_writes_every_file(
     tmp_path: Path, capsys: pytest.CaptureFixture[str], cli: None
 ) -> None:
@@ -340,6 +341,7 @@ def test_commands_register_on_a_fresh_parser() -> None:
     assert args.out == "docs" and args.seeds == 5 and not args.quick
 
 
+@pytest.mark.slow
 def test_write_figures_api(data: FigureData, tmp_path: Path) -> None:
     only = FigureData(data.scenario, data.evader, data.seed, {"voronoi": data.episodes["voronoi"]})
     written = write_figures(only, tmp_path, "png", dpi=30)
@@ -351,6 +353,7 @@ def test_write_figures_api(data: FigureData, tmp_path: Path) -> None:
         make_all_figures(tmp_path, formats="gif")
 
 
+@pytest.mark.slow
 def test_figures_are_the_same_bytes_twice(data: FigureData, tmp_path: Path) -> None:
     again = compute_figure_data(methods=("egp-tmpc", "direct-charge"))
     first = {k: data.episodes[k] for k in again.episodes}
@@ -395,6 +398,7 @@ def test_erp_statistics_small() -> None:
     assert all(stats.exists[m] + stats.none <= 40 for m in stats.exists)
 
 
+@pytest.mark.slow
 def test_render_report_states_measured_outcomes(data: FigureData) -> None:
     study = run_study(evaders=("flee-nearest", "straight"), seeds=(0, 1))
     stats = erp_statistics(seed=1, draws=30)
@@ -416,6 +420,7 @@ def test_render_report_states_measured_outcomes(data: FigureData) -> None:
     assert "against all 2 evaders" in closing  # egp-tmpc kept against both
 
 
+@pytest.mark.slow
 def test_reproduce_command_quick(
     tmp_path: Path, capsys: pytest.CaptureFixture[str], cli: None
 ) -> None:
