@@ -98,3 +98,17 @@ def test_initially_captured() -> None:
     s = Scenario(pursuers=[[1, 0], [-10, 10], [-10, -10], [10, -10]], evader=[0, 0])
     ep = simulate(s, "egp-tmpc", "straight")
     assert ep.captured and ep.capture_step == 0 and ep.steps == 0
+
+
+def test_random_bytes_are_not_an_episode_and_get_no_unpickling_advice(tmp_path) -> None:
+    import numpy as np
+    import pytest
+
+    from encircle.episode import load_episode
+    from encircle.errors import EpisodeFormatError
+
+    p = tmp_path / "random.npz"
+    p.write_bytes(np.random.default_rng(0).bytes(4096))
+    with pytest.raises(EpisodeFormatError) as info:
+        load_episode(p)
+    assert "allow_pickle" not in str(info.value) and "unsafely" not in str(info.value)

@@ -234,7 +234,10 @@ def load_episode(path: str | Path) -> Episode:
     except EpisodeFormatError:
         raise
     except (OSError, ValueError, KeyError, EOFError, OverflowError, zipfile.BadZipFile) as exc:
-        raise EpisodeFormatError(f"cannot read episode {str(p)!r}: {exc}") from exc
+        text = str(exc)
+        if "pickle" in text:  # NumPy's advice to load it unsafely is not ours to pass on
+            text = "not an episode file (no .npz archive of arrays); it is never unpickled"
+        raise EpisodeFormatError(f"cannot read episode {str(p)!r}: {text}") from exc
     try:
         scenario = Scenario.from_dict(meta["scenario"], source=f"{p}:scenario")
         return Episode(
