@@ -323,6 +323,7 @@ def _starts(norm: str, n: int, seed: int) -> list[Scenario]:
     ]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("norm", ["inf", "2"])
 @pytest.mark.parametrize("kind", FaultInjector.KINDS)
 def test_injected_solver_failures_keep_encirclement(

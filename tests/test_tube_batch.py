@@ -88,6 +88,7 @@ def adversarial_states(tube: SectorTube, rng: np.random.Generator, n: int) -> np
     return np.array(out)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("norm", ["inf", "2"])
 @pytest.mark.parametrize("up", [1.1, 1.0, 2.0])
 @pytest.mark.parametrize("K", [1, 10])

@@ -104,6 +104,7 @@ def _check_pair(strategy: str, evader: str, full: bool) -> None:
     assert batch[0].captured  # the capture step itself is compared
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("evader", EVADERS)
 @pytest.mark.parametrize("strategy", STRATEGIES)
 def test_batch_equals_simulate(strategy: str, evader: str) -> None:

@@ -86,6 +86,7 @@ def test_block_draws_are_the_per_step_draws() -> None:
         assert np.asarray(block).tobytes() == steps.tobytes()
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("N", [3, 5, 8])
 def test_hull_margins_equal_geometry(N: int) -> None:
     rng = np.random.default_rng(N)

@@ -50,8 +50,9 @@ GYM_CASES: list[tuple[str, dict[str, Any]]] = [
 @pytest.mark.parametrize(("env_id", "kwargs"), GYM_CASES)
 def test_gymnasium_check_env(env_id: str, kwargs: dict[str, Any]) -> None:
     made = gymnasium.make(env_id, render_mode="rgb_array", **kwargs)
-    # check_env also builds the "human" mode; headless, that mode warns and falls back
-    with no_warnings(allowed=("no display",)):
+    # check_env also builds the "human" mode; headless (no display, or a non-interactive
+    # MPLBACKEND as in CI) that mode warns HeadlessRenderWarning and falls back
+    with no_warnings(allowed=("render_mode 'human':",)):
         check_env(made.unwrapped)
     made.close()
 
@@ -76,18 +77,21 @@ PARALLEL_CASES: list[dict[str, Any]] = [
 ]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("kwargs", PARALLEL_CASES)
 def test_pettingzoo_parallel_api(kwargs: dict[str, Any]) -> None:
     with no_warnings():
         parallel_api_test(parallel_env(**kwargs), num_cycles=1000)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("kwargs", PARALLEL_CASES)
 def test_pettingzoo_parallel_seed(kwargs: dict[str, Any]) -> None:
     with no_warnings():
         parallel_seed_test(lambda: parallel_env(**kwargs))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("kwargs", [PARALLEL_CASES[0], PARALLEL_CASES[1]])
 def test_pettingzoo_aec_api_and_seed(kwargs: dict[str, Any]) -> None:
     with no_warnings(allowed=(NAMING_ADVICE,)):

@@ -159,6 +159,7 @@ def test_lookahead_model_must_be_registered():
 
 
 # -- contract -----------------------------------------------------------------------------
+@pytest.mark.slow
 @pytest.mark.parametrize("norm", NORMS)
 @pytest.mark.parametrize(("name", "options", "full"), CASES, ids=CASE_IDS)
 def test_output_is_valid_and_at_documented_speed(name, options, full, norm):
@@ -202,6 +203,7 @@ def test_degenerate_configurations_give_valid_inputs(name, options, full, norm, 
 
 
 # -- determinism --------------------------------------------------------------------------
+@pytest.mark.slow
 @pytest.mark.parametrize("norm", NORMS)
 @pytest.mark.parametrize(("name", "options", "full"), CASES, ids=CASE_IDS)
 def test_same_seed_same_bits(name, options, full, norm):
@@ -387,6 +389,7 @@ def test_lookahead_model_resets_and_fallbacks():
 
 
 # -- conformance: every registered evader against every registered strategy ----------------
+@pytest.mark.slow
 @pytest.mark.parametrize("norm", NORMS)
 @pytest.mark.parametrize("strategy", STRATEGIES.names())
 def test_every_evader_plays_every_strategy(strategy, norm):

@@ -256,6 +256,7 @@ def test_headline_verdicts(known_store: Path) -> None:
     assert head.loc["uniform", "success verdict"] == "contradicted (worse than direct-charge)"
 
 
+@pytest.mark.slow
 def test_report_files_and_numbers(known_store: Path, tmp_path: Path) -> None:
     report = write_report(known_store, tmp_path / "rep")
     md = report.markdown.read_text(encoding="utf-8")

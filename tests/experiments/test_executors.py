@@ -69,6 +69,7 @@ def _sweep(plan: Plan, path: Path, executor: object) -> None:
         assert store.count() == plan.size
 
 
+@pytest.mark.slow
 def test_serial_and_processes_store_identical_rows(
     tmp_path: Path,
     make_plan: Callable[..., Plan],
@@ -161,6 +162,7 @@ def test_unreachable_scheduler_is_a_clear_error(
         assert store.count() == 0
 
 
+@pytest.mark.slow
 def test_resume_in_process_runs_only_the_missing(
     tmp_path: Path,
     make_plan: Callable[..., Plan],

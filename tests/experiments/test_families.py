@@ -25,6 +25,7 @@ def test_families_constant() -> None:
     assert FAMILIES == ("uniform", "ring", "clustered", "near-degenerate")
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("family", FAMILIES)
 @pytest.mark.parametrize("n", [4, 5, 8])
 def test_every_draw_satisfies_the_precondition(family: str, n: int) -> None:

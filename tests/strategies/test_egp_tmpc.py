@@ -46,6 +46,7 @@ def test_guardians_stay_in_their_sectors(norm: str, strategy: str) -> None:
         assert np.all(rel @ A.T <= 0.0)
 
 
+@pytest.mark.slow
 def test_direct_charge_loses_encirclement() -> None:
     """The baseline breaks encirclement on the paper scenario (straight and widest-gap)."""
     s = Scenario.paper()

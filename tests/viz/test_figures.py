@@ -440,6 +440,7 @@ def test_reproduce_command_quick(
     assert "Over 20 further draws" in text
 
 
+@pytest.mark.slow
 def test_render_report_is_a_function_of_the_data(data: FigureData) -> None:
     kw = {"evaders": ("straight",), "seeds": (0,)}
     stats = erp_statistics(seed=1, draws=10)

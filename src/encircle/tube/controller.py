@@ -124,7 +124,7 @@ from encircle.tube.sets import (
     tightened_halfplanes,
     tube_sets,
 )
-from encircle.tube.solvers import DEFAULT_SOLVER, SOLVERS, QPBackend, make_backend
+from encircle.tube.solvers import DEFAULT_SOLVER, SOLVERS, QPBackend, QPResult, make_backend
 
 #: The second backend, where its library is installed (None: DAQP alone).
 FALLBACK_SOLVER: str | None = getattr(_solvers, "FALLBACK_SOLVER", None)
@@ -670,13 +670,17 @@ class SectorTube:
         bup, blo = self._bounds(x)
         res = self._backend.solve(bup, blo)
         # a certified "infeasible" is final; anything else not optimal goes to the backup
+        claimed_empty = res.status == "failed" and res.exitflag == -1
         if res.status == "failed" and self._backup is not None and self._inject_failures == 0:
             second = self._backup.solve(bup, blo)
             if second.optimal:
                 self.rescued += 1
                 res = second
-            elif second.status == "infeasible":
-                res = second
+            elif second.status == "infeasible" or (claimed_empty and self.mode == "hold"):
+                # hold mode: DAQP called it empty, the LP found it non-empty only within the
+                # primal tolerance, and HiGHS cannot solve it either: a numerically empty
+                # set, i.e. the designed hold (the held plan is the recursively feasible one)
+                res = QPResult("infeasible", None, None, -1, second.backend)
         injected = self._inject_failures > 0
         if injected:
             self._inject_failures -= 1
