@@ -139,6 +139,7 @@ def compare_with_brute_force(P, E, objective, cost, **kwargs) -> Assignment:
 # -- exact == brute force ---------------------------------------------------------------------
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("objective", ["max", "sum"])
 def test_exact_matches_brute_force_small(objective):
     rng = np.random.default_rng(16 if objective == "max" else 61)

@@ -385,6 +385,7 @@ def test_builtin_injected_failures_with_law_cache(norm: str) -> None:
     assert total > 20
 
 
+@pytest.mark.slow
 def test_falsifier_against_a_failing_solver(monkeypatch: pytest.MonkeyPatch) -> None:
     """The falsifier finds nothing against egp-tmpc whose solver errors half the time."""
     injector = FaultInjector("error-status", seed=5, rate=0.5)

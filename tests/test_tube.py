@@ -36,6 +36,7 @@ def adversary(rng: np.random.Generator, A: np.ndarray, x: np.ndarray, W: InputSe
     return ext[int(np.argmax(ext @ A[i]))] if rng.random() < 0.9 else -W.full_speed(x)
 
 
+@pytest.mark.slow
 @settings(max_examples=60, deadline=None)
 @given(
     seed=st.integers(0, 2**32 - 1),
@@ -131,6 +132,7 @@ def reference_solution(tube: SectorTube, x: np.ndarray) -> np.ndarray:
     return y
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("norm", ["inf", "2"])
 @pytest.mark.parametrize("horizon", [1, 5, 10, 20])
 def test_agrees_with_reference_solver(norm: str, horizon: int) -> None:

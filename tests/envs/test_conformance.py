@@ -47,6 +47,7 @@ GYM_CASES: list[tuple[str, dict[str, Any]]] = [
 ]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(("env_id", "kwargs"), GYM_CASES)
 def test_gymnasium_check_env(env_id: str, kwargs: dict[str, Any]) -> None:
     made = gymnasium.make(env_id, render_mode="rgb_array", **kwargs)

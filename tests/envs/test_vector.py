@@ -60,6 +60,7 @@ def _same_infos(a: dict[str, Any], b: dict[str, Any]) -> None:
         assert a[key].tobytes() == b[key].tobytes(), key
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("kwargs", CASES)
 def test_equals_sync_vector_env(kwargs: dict[str, Any]) -> None:
     n = 3

@@ -17,6 +17,7 @@ from encircle.partition import AnglePartition
 from encircle.strategies import EGPTubeMPC
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("norm", ["inf", "2"])
 @pytest.mark.parametrize("evader", EVADERS.names())
 def test_paper_scenario_keeps_encirclement_and_captures(norm: str, evader: str) -> None:

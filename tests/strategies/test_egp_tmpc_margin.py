@@ -18,6 +18,7 @@ def _margin_over_game(ep: encircle.Episode) -> float:
     return float(ep.hull_margin[: end + 1].min())
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("norm", ["inf", "2"])
 @pytest.mark.parametrize("evader", QUICK_EVADERS)
 def test_margin_one_is_kept_on_the_paper_scenario(norm: str, evader: str) -> None:

@@ -176,6 +176,7 @@ def test_slider_moves_agents_to_recorded_positions(
     assert viewer.errors == []
 
 
+@pytest.mark.slow
 def test_step_keys(viewer: Loaded, episodes: list[encircle.Episode]) -> None:
     page = viewer.page
     page.locator("#step").fill("20")
