@@ -72,6 +72,7 @@ def test_run_direct_charge_straight(tmp_path: Path, capsys: pytest.CaptureFixtur
     assert ep.seed == 3 and ep.steps <= 200
 
 
+@pytest.mark.slow
 def test_egp_paper_four_sectors(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["egp", "--out", str(tmp_path)]) == 0
     out = capsys.readouterr().out

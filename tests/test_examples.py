@@ -58,6 +58,7 @@ def test_every_example_is_tested() -> None:
     assert all(name in readme for name in scripts)
 
 
+@pytest.mark.slow
 def test_paper_scenario(tmp_path: Path) -> None:
     out = run("paper_scenario.py", "--out", "results", cwd=tmp_path)
     assert "EGP (Algorithm 1): start" in out

@@ -512,6 +512,7 @@ def _limits(draw: st.DrawFn) -> Limits:
     return Limits(InputSet(up, norm), InputSet(ue, norm), draw(st.sampled_from([1e-6, 5.0])))
 
 
+@pytest.mark.slow
 @settings(FUZZ, max_examples=40)
 @given(st.data(), st.sampled_from(STRATEGIES.names()))
 def test_strategies_reset_act(data: st.DataObject, name: str) -> None:

@@ -36,6 +36,7 @@ CHEAP = tuple(e for e in EVADERS.names() if e not in EXPENSIVE)
 # -- the sampler ---------------------------------------------------------------------------
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("norm", ["inf", "2"])
 def test_sampler_gives_valid_starts(norm: str) -> None:
     rng = np.random.default_rng(3)
@@ -411,6 +412,7 @@ NEAR_BOUNDARY = Scenario(
 )
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("source", ["builtin", "solver"])
 def test_solver_failure_at_the_first_step_keeps_encirclement(
     source: str, monkeypatch: pytest.MonkeyPatch

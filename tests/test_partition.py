@@ -207,6 +207,7 @@ def brute_force_exists(alphas: np.ndarray, M: int) -> bool:
     return any(egp_feasible(alphas[list(c)]) for c in itertools.combinations(range(alphas.size), M))
 
 
+@pytest.mark.slow
 def test_subset_choice_finds_an_egp_whenever_one_exists() -> None:
     rng = np.random.default_rng(5)
     counts = {True: 0, False: 0}

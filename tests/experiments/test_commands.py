@@ -74,6 +74,7 @@ def test_smoke_plan_then_report(
         assert (target / "capture_rate.png").read_bytes().startswith(PNG)
 
 
+@pytest.mark.slow
 def test_only_restricts_axes(
     tmp_path: Path, cli: Callable[[list[str]], int], capsys: pytest.CaptureFixture[str]
 ) -> None:

@@ -147,6 +147,7 @@ def test_make_executor_errors() -> None:
         make_executor("dask", scheduler="tcp://127.0.0.1:8786", workers=2)
 
 
+@pytest.mark.slow
 def test_unreachable_scheduler_is_a_clear_error(
     tmp_path: Path, make_plan: Callable[..., Plan]
 ) -> None:

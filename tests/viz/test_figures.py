@@ -365,6 +365,7 @@ def test_figures_are_the_same_bytes_twice(data: FigureData, tmp_path: Path) -> N
 # -- the reproduction report -----------------------------------------------------------------
 
 
+@pytest.mark.slow
 def test_outcome_and_study(data: FigureData) -> None:
     study = run_study(evaders=("straight", "flee-nearest"), seeds=(0,))
     dc = study.outcome("direct-charge", "straight", 0)
@@ -383,6 +384,7 @@ def test_outcome_and_study(data: FigureData) -> None:
         run_study(evaders=("straight",), workers=0)
 
 
+@pytest.mark.slow
 def test_run_study_workers_give_the_same_outcomes() -> None:
     serial = run_study(methods=("direct-charge",), evaders=("random",), seeds=(0, 1))
     pooled = run_study(methods=("direct-charge",), evaders=("random",), seeds=(0, 1), workers=2)

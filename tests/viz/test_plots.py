@@ -155,6 +155,7 @@ def test_plot_partition_validates() -> None:
         plot_partition(sc.pursuers, sc.evader, {"exists": True, "start": 0.0, "widths": [1.0]})
 
 
+@pytest.mark.slow
 def test_save_figure_png_and_pdf(tmp_path: Path) -> None:
     sc = Scenario.paper()
     res = plot_partition(sc.pursuers, sc.evader, find_egp(sc.pursuers, sc.evader))
