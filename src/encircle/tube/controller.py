@@ -119,7 +119,7 @@ from encircle.tube.qp import ErrorSpec, ParametricQP, build_condensed_qp, build_
 from encircle.tube.sets import (
     TUBE_MARGIN,
     first_step_sets,
-    input_polygon_inner,
+    input_set_polygon,
     polygon_offset,
     tightened_halfplanes,
     tube_sets,
@@ -315,7 +315,7 @@ class SectorTube:
             err: ErrorSpec
             inp: ErrorSpec | None = None
             if disk:
-                C_in, d_in = input_polygon_inner(float(U.radius), sides)
+                C_in, d_in = input_set_polygon(float(U.radius), sides)
                 err = ("poly", C_in.tobytes(), d_in.tobytes())
                 if slack:
                     C_v, d_v = polygon_offset(fs.room, sides)

@@ -44,7 +44,6 @@ __all__ = [
     "input_set_polygon",
     "FirstStepSets",
     "first_step_sets",
-    "input_polygon_inner",
     "polygon_offset",
 ]
 
@@ -180,15 +179,8 @@ def first_step_sets(
     return FirstStepSets(eps, r_true, r_meas, room, "slack" if room > eps else "hold")
 
 
-def input_polygon_inner(
-    radius: float, sides: int
-) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """``(C, d)`` of the regular ``sides``-gon inscribed in the disk of ``radius``."""
-    return InputSet(radius, "2").halfplanes_inner(sides)
-
-
 def polygon_offset(offset: float, sides: int) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """``(C, d)`` of the regular polygon with the normals of :func:`input_polygon_inner`.
+    """``(C, d)`` of the regular polygon with the normals of :func:`input_set_polygon`.
 
     ``{v : C v <= offset}``: the Pontryagin difference of two polygons with the same
     normals subtracts their offsets, so ``U_in (-) (circumscribed polygon of S_meas)`` is
