@@ -37,7 +37,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from encircle.dynamics import SINGLE_INTEGRATOR, Dynamics
-from encircle.errors import ValidationError
+from encircle.errors import ScenarioError, ValidationError
 from encircle.geometry import geom_tol, hull_margin
 from encircle.observation import Observation
 from encircle.scenario import Scenario
@@ -129,6 +129,11 @@ class Game:
     def __init__(self, scenario: Scenario, dynamics: Dynamics = SINGLE_INTEGRATOR) -> None:
         if not isinstance(scenario, Scenario):
             raise ValidationError(f"scenario must be a Scenario, got {type(scenario).__name__}")
+        if scenario.n_evaders != 1:
+            raise ScenarioError(
+                f"scenario {scenario.name!r} has {scenario.n_evaders} evaders; the single-evader "
+                f"game plays one (use encircle.simulate_teams for several)"
+            )
         self.scenario = scenario
         self.limits = scenario.limits
         self.U: InputSet = self.limits.pursuer

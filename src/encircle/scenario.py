@@ -154,6 +154,9 @@ class Limits:
         Bound, in the scenario's norm, on the error of every position the pursuers observe.
     input_noise : float
         Bound, in the scenario's norm, on the additive error of each pursuer's applied input.
+    accel_limit : float or None
+        ``a_max`` of double-integrator pursuers (their input is an acceleration in the ball
+        of this radius, the velocity stays in ``pursuer``); None for single integrators.
     """
 
     pursuer: InputSet
@@ -162,6 +165,7 @@ class Limits:
     encirclement_margin: float = 0.0
     position_noise: float = 0.0
     input_noise: float = 0.0
+    accel_limit: float | None = None
 
     @property
     def norm(self) -> Norm:
@@ -173,8 +177,10 @@ _TOP_FIELDS = (
     "name",
     "pursuers",
     "evader",
+    "evaders",
     "pursuer_speed",
     "evader_speed",
+    "evader_speeds",
     "capture_radius",
     "norm",
     "max_steps",
@@ -182,8 +188,14 @@ _TOP_FIELDS = (
     "position_noise",
     "input_noise",
     "noise",
+    "dynamics",
+    "accel_limit",
+    "pursuer_velocities",
     "tube",
 )
+
+#: The agent dynamics a scenario may name (the registry :data:`encircle.dynamics.DYNAMICS`).
+DYNAMICS_KINDS: tuple[str, ...] = ("single-integrator", "double-integrator")
 
 #: How :func:`encircle.simulate` draws the noise of a scenario with noise bounds:
 #: ``"uniform"`` in the bound, or ``"adversarial"``, the extreme point that hurts most (the
@@ -200,9 +212,27 @@ class Scenario:
     pursuers : array_like, shape (N, 2)
         Initial pursuer positions ``p_0^i`` (N >= 1; egp-tmpc needs N >= 4).
     evader : array_like, shape (2,)
-        Initial evader position ``e_0``.
+        Initial evader position ``e_0`` (give this or ``evaders``).
     pursuer_speed, evader_speed : float
-        ``u_{p,max}`` (> 0) and ``u_{e,max}`` (>= 0) of eq. (2).
+        ``u_{p,max}`` (> 0) and ``u_{e,max}`` (>= 0) of eq. (2). With double-integrator
+        pursuers ``pursuer_speed`` bounds their velocity.
+    evaders : array_like, shape (E, 2), optional
+        Initial positions of ``E >= 1`` evaders (the paper's future work; played by
+        :func:`encircle.simulate_teams`). ``evader`` is then ``evaders[0]``, and a
+        scenario with ``E >= 2`` is refused by the single-evader game.
+    evader_speeds : sequence of float, optional
+        Each evader's speed bound (length ``E``, each ``<= evader_speed``, which stays the
+        bound ``W`` that the tubes are built for); default ``evader_speed`` for all.
+    dynamics : {"single-integrator", "double-integrator"}
+        The pursuers' dynamics (:data:`DYNAMICS_KINDS`): eq. (1), or position and
+        velocity with a bounded acceleration (:mod:`encircle.dynamics.double_integrator`).
+        The evaders stay single integrators (their input is the tube's disturbance).
+    accel_limit : float, optional
+        ``a_max > 0``, the acceleration bound of double-integrator pursuers (same norm);
+        required with them, refused with single integrators.
+    pursuer_velocities : array_like, shape (N, 2), optional
+        Initial velocities of double-integrator pursuers (default at rest), each within
+        ``pursuer_speed``; refused with single integrators.
     capture_radius : float
         ``r_c`` (> 0) of Definition 2; capture is ``||p^i - e||_2 <= r_c``.
     norm : {"inf", "2"}
@@ -224,7 +254,7 @@ class Scenario:
     """
 
     pursuers: Any
-    evader: Any
+    evader: Any = None
     pursuer_speed: float = 1.1
     evader_speed: float = 1.0
     capture_radius: float = 5.0
@@ -236,14 +266,21 @@ class Scenario:
     position_noise: float = 0.0
     input_noise: float = 0.0
     noise: str = "uniform"
+    evaders: Any = None
+    evader_speeds: Any = None
+    dynamics: str = "single-integrator"
+    accel_limit: Any = None
+    pursuer_velocities: Any = None
 
     def __post_init__(self) -> None:
         err = ScenarioError
         set_ = object.__setattr__
         set_(self, "pursuers", as_points(self.pursuers, "pursuers", error=err))
-        set_(self, "evader", as_point(self.evader, "evader", error=err))
+        self._init_evaders()
         set_(self, "pursuer_speed", as_positive(self.pursuer_speed, "pursuer_speed", error=err))
         set_(self, "evader_speed", as_nonnegative(self.evader_speed, "evader_speed", error=err))
+        self._init_evader_speeds()
+        self._init_dynamics()
         set_(self, "capture_radius", as_positive(self.capture_radius, "capture_radius", error=err))
         if self.norm not in NORMS:
             raise ScenarioError(f"norm must be one of {NORMS}, got {self.norm!r}")
@@ -261,11 +298,129 @@ class Scenario:
         if not isinstance(self.name, str):
             raise ScenarioError(f"name must be a string, got {self.name!r}")
 
+    def _init_evaders(self) -> None:
+        set_ = object.__setattr__
+        err = ScenarioError
+        if self.evaders is None:
+            if self.evader is None:
+                raise ScenarioError("a scenario needs 'evader' (a point) or 'evaders' (E points)")
+            set_(self, "evader", as_point(self.evader, "evader", error=err))
+            return
+        evaders = as_points(self.evaders, "evaders", error=err)
+        if self.evader is not None:
+            given = as_point(self.evader, "evader", error=err)
+            if not np.array_equal(given, evaders[0]):
+                raise ScenarioError(
+                    f"give 'evader' or 'evaders', not both: evader {given.tolist()} is not "
+                    f"evaders[0] = {evaders[0].tolist()}"
+                )
+        set_(self, "evaders", evaders)
+        first = np.array(evaders[0])
+        first.setflags(write=False)
+        set_(self, "evader", first)
+
+    def _init_evader_speeds(self) -> None:
+        if self.evader_speeds is None:
+            return
+        err = ScenarioError
+        try:
+            raw = [float(v) for v in np.atleast_1d(np.asarray(self.evader_speeds, dtype=float))]
+        except (TypeError, ValueError):
+            raise ScenarioError(
+                f"evader_speeds must be a list of numbers, got {self.evader_speeds!r:.80}"
+            ) from None
+        if np.ndim(self.evader_speeds) != 1 or len(raw) != self.n_evaders:
+            raise ScenarioError(
+                f"evader_speeds must list one speed per evader ({self.n_evaders}), got "
+                f"{self.evader_speeds!r:.80}"
+            )
+        speeds = tuple(
+            as_nonnegative(v, f"evader_speeds[{j}]", error=err) for j, v in enumerate(raw)
+        )
+        object.__setattr__(self, "evader_speeds", speeds)
+        if max(speeds) > self.evader_speed:
+            j = int(np.argmax(speeds))
+            raise ScenarioError(
+                f"evader_speeds[{j}] = {speeds[j]} is above evader_speed ({self.evader_speed}), "
+                f"the bound W every tube is built for; set evader_speed = {max(speeds)}"
+            )
+
+    def _init_dynamics(self) -> None:
+        err = ScenarioError
+        set_ = object.__setattr__
+        if self.dynamics not in DYNAMICS_KINDS:
+            raise ScenarioError(f"dynamics must be one of {DYNAMICS_KINDS}, got {self.dynamics!r}")
+        if self.dynamics == "single-integrator":
+            for key in ("accel_limit", "pursuer_velocities"):
+                if getattr(self, key) is not None:
+                    raise ScenarioError(
+                        f"{key} is only used with dynamics = 'double-integrator' (got "
+                        f"{getattr(self, key)!r:.60} with single-integrator pursuers)"
+                    )
+            return
+        if self.accel_limit is None:
+            raise ScenarioError(
+                "double-integrator pursuers need accel_limit (their acceleration bound, > 0)"
+            )
+        set_(self, "accel_limit", as_positive(self.accel_limit, "accel_limit", error=err))
+        if not self.pursuer_speed > self.evader_speed:
+            raise ScenarioError(
+                f"double-integrator pursuers need pursuer_speed (their velocity bound, "
+                f"{self.pursuer_speed}) above evader_speed ({self.evader_speed}): no tube "
+                f"can keep a guardian in its sector otherwise"
+            )
+        if self.pursuer_velocities is None:
+            vel = np.zeros_like(self.pursuers)
+            vel.setflags(write=False)
+        else:
+            vel = as_points(self.pursuer_velocities, "pursuer_velocities", error=err)
+            if vel.shape != self.pursuers.shape:
+                raise ScenarioError(
+                    f"pursuer_velocities must have the shape of pursuers {self.pursuers.shape}, "
+                    f"got {vel.shape}"
+                )
+            speeds = InputSet(self.pursuer_speed, self.norm).norm_of(vel)
+            bad = np.flatnonzero(speeds > self.pursuer_speed)
+            if bad.size:
+                i = int(bad[0])
+                raise ScenarioError(
+                    f"pursuer_velocities[{i}] = {vel[i].tolist()} is faster than pursuer_speed "
+                    f"{self.pursuer_speed} ({self.norm}-norm {float(speeds[i])})"
+                )
+        set_(self, "pursuer_velocities", vel)
+
     # -- derived -------------------------------------------------------------------------
     @property
     def n_pursuers(self) -> int:
         """Number of pursuers ``N``."""
         return int(self.pursuers.shape[0])
+
+    @property
+    def n_evaders(self) -> int:
+        """Number of evaders ``E`` (1 unless ``evaders`` lists more)."""
+        return 1 if self.evaders is None else int(self.evaders.shape[0])
+
+    @property
+    def evader_positions(self) -> np.ndarray:
+        """All evaders' initial positions, shape ``(E, 2)`` (read-only)."""
+        if self.evaders is not None:
+            out: np.ndarray = self.evaders
+            return out
+        arr = np.array(self.evader)[None, :]
+        arr.setflags(write=False)
+        return arr
+
+    @property
+    def evader_speed_list(self) -> tuple[float, ...]:
+        """Each evader's speed bound (``evader_speeds``, or ``evader_speed`` for all)."""
+        if self.evader_speeds is not None:
+            return tuple(self.evader_speeds)
+        return (self.evader_speed,) * self.n_evaders
+
+    @property
+    def double_integrator(self) -> bool:
+        """Whether the pursuers are double integrators."""
+        return self.dynamics == "double-integrator"
 
     @property
     def limits(self) -> Limits:
@@ -277,6 +432,7 @@ class Scenario:
             encirclement_margin=self.encirclement_margin,
             position_noise=self.position_noise,
             input_noise=self.input_noise,
+            accel_limit=self.accel_limit,
         )
 
     def strategy_options(self, strategy: str) -> dict[str, Any]:
@@ -290,7 +446,37 @@ class Scenario:
         return {}
 
     def with_(self, **changes: Any) -> Scenario:
-        """A copy with some fields changed (validated again)."""
+        """A copy with some fields changed (validated again).
+
+        Fields derived from a changed one follow it: new ``evaders`` replace ``evader``
+        (and a new ``evader`` drops ``evaders``); new ``pursuers`` of another count drop
+        velocities at rest; single-integrator ``dynamics`` drops ``accel_limit`` and
+        ``pursuer_velocities``.
+        """
+        if "evaders" in changes and "evader" not in changes:
+            changes["evader"] = None
+        elif "evader" in changes and "evaders" not in changes:
+            changes["evaders"] = None
+            if self.evader_speeds is not None and "evader_speeds" not in changes:
+                changes["evader_speeds"] = None
+        new_evaders = changes.get("evaders")
+        if (
+            new_evaders is not None
+            and "evader_speeds" not in changes
+            and self.evader_speeds is not None
+            and len(new_evaders) != self.n_evaders
+        ):
+            changes["evader_speeds"] = None
+        if changes.get("dynamics") == "single-integrator":
+            changes.setdefault("accel_limit", None)
+            changes.setdefault("pursuer_velocities", None)
+        if (
+            "pursuers" in changes
+            and "pursuer_velocities" not in changes
+            and self.double_integrator
+            and not np.any(self.pursuer_velocities)
+        ):
+            changes["pursuer_velocities"] = None
         return replace(self, **changes)
 
     # -- built-ins --------------------------------------------------------------------
@@ -317,22 +503,24 @@ class Scenario:
     # -- (de)serialisation ---------------------------------------------------------------
     def to_dict(self) -> dict[str, Any]:
         """Plain-Python form with the TOML field names."""
-        return {
-            "name": self.name,
-            "pursuers": self.pursuers.tolist(),
-            "evader": self.evader.tolist(),
-            "pursuer_speed": self.pursuer_speed,
-            "evader_speed": self.evader_speed,
-            "capture_radius": self.capture_radius,
-            "norm": self.norm,
-            "max_steps": self.max_steps,
-            **{
-                k: getattr(self, k)
-                for k in ("encirclement_margin", "position_noise", "input_noise", "noise")
-                if getattr(self, k) != _DEFAULTS[k]
-            },
-            "tube": self.tube.to_dict(),
-        }
+        out: dict[str, Any] = {"name": self.name, "pursuers": self.pursuers.tolist()}
+        if self.evaders is None:
+            out["evader"] = self.evader.tolist()
+        else:
+            out["evaders"] = self.evaders.tolist()
+        out["pursuer_speed"] = self.pursuer_speed
+        out["evader_speed"] = self.evader_speed
+        if self.evader_speeds is not None:
+            out["evader_speeds"] = list(self.evader_speeds)
+        out.update(capture_radius=self.capture_radius, norm=self.norm, max_steps=self.max_steps)
+        for k in ("encirclement_margin", "position_noise", "input_noise", "noise", "dynamics"):
+            if getattr(self, k) != _DEFAULTS[k]:
+                out[k] = getattr(self, k)
+        if self.double_integrator:
+            out["accel_limit"] = self.accel_limit
+            out["pursuer_velocities"] = self.pursuer_velocities.tolist()
+        out["tube"] = self.tube.to_dict()
+        return out
 
     @classmethod
     def from_dict(cls, data: Any, *, source: str = "scenario") -> Scenario:
@@ -344,7 +532,9 @@ class Scenario:
             raise ScenarioError(
                 f"{source}: unknown field(s) {unknown}; known fields are {list(_TOP_FIELDS)}"
             )
-        missing = [k for k in ("pursuers", "evader") if k not in data]
+        missing = [k for k in ("pursuers",) if k not in data]
+        if "evader" not in data and "evaders" not in data:
+            missing.append("evader")
         if missing:
             raise ScenarioError(f"{source}: missing required field(s) {missing}")
         kwargs = dict(data)
@@ -397,6 +587,7 @@ _DEFAULTS: dict[str, Any] = {
     "position_noise": 0.0,
     "input_noise": 0.0,
     "noise": "uniform",
+    "dynamics": "single-integrator",
 }
 
 
