@@ -387,3 +387,139 @@ def test_ill_conditioned_tube_weights_are_refused_in_one_line() -> None:
     with pytest.raises(ScenarioError, match="ratio of 1e\\+16"):
         TubeSettings(Q=1e-8, P=1e8)
     TubeSettings(Q=[[1e4, 0.0], [0.0, 1e-4]], P=1.0)  # 1e8: at the limit, accepted
+
+
+# -- several evaders (issue 16) and double-integrator pursuers (issue 15) ------------------------
+TEAM_PURSUERS = [[-30, 0], [0, 30], [0, -30], [30, 0], [60, 0], [90, 30], [90, -30], [120, 0]]
+
+
+def test_single_evader_form_is_one_evader():
+    s = Scenario.paper()
+    assert s.n_evaders == 1 and s.evaders is None
+    assert np.array_equal(s.evader_positions, [[0.0, 0.0]])
+    assert s.evader_speed_list == (1.0,)
+    assert "evaders" not in s.to_dict() and "evader_speeds" not in s.to_dict()
+
+
+def test_evaders_round_trip_through_toml(tmp_path):
+    s = Scenario(
+        pursuers=TEAM_PURSUERS,
+        evaders=[[0, 0], [90, 0]],
+        evader_speeds=[1.0, 0.5],
+        name="two",
+    )
+    assert s.n_evaders == 2
+    assert np.array_equal(s.evader, [0.0, 0.0])  # evader is evaders[0]
+    assert s.evader_speed_list == (1.0, 0.5)
+    back = Scenario.from_toml(write(tmp_path, s.to_toml()))
+    assert back == s and np.array_equal(back.evaders, [[0, 0], [90, 0]])
+    assert not back.evaders.flags.writeable
+
+
+def test_evaders_in_a_file_without_evader(tmp_path):
+    text = "pursuers = [[-1, 0], [0, 1], [1, 0], [0, -1]]\nevaders = [[0, 0], [0.5, 0]]\n"
+    s = Scenario.from_toml(write(tmp_path, text))
+    assert s.n_evaders == 2 and s.evader_speed_list == (1.0, 1.0)
+
+
+def test_a_file_with_neither_evader_nor_evaders_names_the_field(tmp_path):
+    with pytest.raises(ScenarioError, match=r"missing required field\(s\) \['evader'\]"):
+        Scenario.from_toml(write(tmp_path, "pursuers = [[0, 1], [1, 0], [0, -1]]\n"))
+
+
+@pytest.mark.parametrize(
+    ("changes", "pattern"),
+    [
+        ({"evaders": [[0, 0], [1, 1]], "evader": [5, 5]}, r"give 'evader' or 'evaders'"),
+        ({"evaders": [[0, 0], [np.nan, 1]]}, r"evaders must be finite"),
+        ({"evaders": [0, 0]}, r"evaders must have shape \(N, 2\)"),
+        ({"evaders": [[0, 0], [1, 1]], "evader_speeds": [1.0]}, r"one speed per evader \(2\)"),
+        ({"evaders": [[0, 0], [1, 1]], "evader_speeds": [1.0, 2.0]}, r"evader_speeds\[1\] = 2.0"),
+        ({"evaders": [[0, 0], [1, 1]], "evader_speeds": [1.0, -1]}, r"evader_speeds\[1\] must"),
+        ({"evaders": [[0, 0], [1, 1]], "evader_speeds": "fast"}, r"evader_speeds must"),
+    ],
+)
+def test_bad_evaders_are_one_line_errors(changes, pattern):
+    base = {"pursuers": TEAM_PURSUERS, "evader": None}
+    with pytest.raises(ScenarioError, match=pattern) as info:
+        Scenario(**{**base, **changes})
+    assert "\n" not in str(info.value)
+
+
+def test_with_follows_derived_evader_fields():
+    s = Scenario(pursuers=TEAM_PURSUERS, evaders=[[0, 0], [90, 0]], evader_speeds=[1.0, 0.5])
+    moved = s.with_(evaders=[[1, 1], [80, 0], [60, 10]])
+    assert moved.n_evaders == 3 and moved.evader_speeds is None
+    assert np.array_equal(moved.evader, [1, 1])
+    single = s.with_(evader=[2, 2])
+    assert single.n_evaders == 1 and single.evaders is None and single.evader_speeds is None
+
+
+def test_the_single_evader_game_refuses_several_evaders():
+    from encircle import simulate
+
+    s = Scenario(pursuers=TEAM_PURSUERS, evaders=[[0, 0], [90, 0]])
+    with pytest.raises(ScenarioError, match=r"has 2 evaders.*simulate_teams"):
+        simulate(s, "egp-tmpc", "straight")
+
+
+def test_double_integrator_fields_round_trip(tmp_path):
+    s = Scenario.paper("2").with_(
+        dynamics="double-integrator",
+        accel_limit=0.3,
+        pursuer_speed=1.2,
+        pursuer_velocities=[[0.1, 0], [0, 0], [0, -0.2], [0, 0], [1.2, 0]],
+    )
+    assert s.double_integrator and s.limits.accel_limit == 0.3
+    back = Scenario.from_toml(write(tmp_path, s.to_toml()))
+    assert back == s and np.array_equal(back.pursuer_velocities, s.pursuer_velocities)
+    rest = Scenario.paper().with_(dynamics="double-integrator", accel_limit=0.5, pursuer_speed=2)
+    assert np.array_equal(rest.pursuer_velocities, np.zeros((5, 2)))  # at rest by default
+    assert Scenario.paper().with_(**{"dynamics": "single-integrator"}) == Scenario.paper()
+    back_to_single = s.with_(dynamics="single-integrator")
+    assert back_to_single.accel_limit is None and back_to_single.pursuer_velocities is None
+
+
+def test_the_velocity_bound_uses_the_scenario_norm():
+    box = Scenario.paper("inf").with_(
+        dynamics="double-integrator",
+        accel_limit=0.3,
+        pursuer_speed=1.2,
+        pursuer_velocities=[[1.2, -1.2]] + [[0, 0]] * 4,
+    )  # a corner of the box: allowed in the box norm ...
+    assert box.pursuer_velocities[0, 1] == -1.2
+    with pytest.raises(ScenarioError, match=r"pursuer_velocities\[0\].*2-norm 1.69"):
+        box.with_(norm="2")  # ... and 1.697 > 1.2 in the disk
+
+
+@pytest.mark.parametrize(
+    ("changes", "pattern"),
+    [
+        ({"dynamics": "unicycle"}, r"dynamics must be one of"),
+        ({"accel_limit": 0.3}, r"accel_limit is only used with dynamics = 'double-integrator'"),
+        ({"pursuer_velocities": [[0, 0]] * 5}, r"pursuer_velocities is only used"),
+        ({"dynamics": "double-integrator"}, r"need accel_limit"),
+        ({"dynamics": "double-integrator", "accel_limit": 0}, r"accel_limit must be > 0"),
+        ({"dynamics": "double-integrator", "accel_limit": np.inf}, r"accel_limit"),
+        (
+            {"dynamics": "double-integrator", "accel_limit": 0.3, "pursuer_speed": 1.0},
+            r"pursuer_speed \(their velocity bound, 1.0\) above evader_speed \(1.0\)",
+        ),
+        (
+            {"dynamics": "double-integrator", "accel_limit": 0.3, "pursuer_velocities": [[0, 0]]},
+            r"pursuer_velocities must have the shape of pursuers \(5, 2\)",
+        ),
+        (
+            {
+                "dynamics": "double-integrator",
+                "accel_limit": 0.3,
+                "pursuer_velocities": [[2, 0]] * 5,
+            },
+            r"pursuer_velocities\[0\] = \[2.0, 0.0\] is faster than pursuer_speed 1.1",
+        ),
+    ],
+)
+def test_bad_dynamics_fields_are_one_line_errors(changes, pattern):
+    with pytest.raises(ScenarioError, match=pattern) as info:
+        Scenario.paper().with_(**changes)
+    assert "\n" not in str(info.value)

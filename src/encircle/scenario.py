@@ -21,6 +21,18 @@ TOML layout::
     R = 0
     P = 3
     disk_sides = 16
+
+Optional fields (each omitted from a file when it has its default):
+
+* ``encirclement_margin``, ``position_noise``, ``input_noise``, ``noise``: the margin
+  ``delta`` egp-tmpc keeps and the sensing/actuation noise bounds (:class:`Scenario`).
+* ``evaders = [[0, 0], [90, 0]]`` instead of ``evader``: several evaders (played by
+  :func:`encircle.simulate_teams`), with ``evader_speeds = [1.0, 0.5]`` if their speed
+  bounds differ (each at most ``evader_speed``).
+* ``dynamics = "double-integrator"`` with ``accel_limit = 0.3`` and, optionally,
+  ``pursuer_velocities = [[vx, vy], ...]``: pursuers with inertia
+  (:mod:`encircle.dynamics.double_integrator`); ``pursuer_speed`` then bounds their
+  velocity and must be above ``evader_speed``.
 """
 
 from __future__ import annotations
