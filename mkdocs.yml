@@ -80,6 +80,9 @@ nav:
   - Reproduction: reproduction.md
   - Experiments: experiments.md
   - Verification: verification.md
+  - Capture time: capture.md
+  - Double-integrator pursuers: dynamics.md
+  - Several evaders: teams.md
   - API reference:
       - Overview: api.md
       - Core (scenario, sets, geometry): api/core.md
@@ -99,7 +102,11 @@ nav:
       - Batched engine: api/batch.md
       - Strategies: api/strategies.md
       - Evaders: api/evaders.md
-      - Several evaders: api/assignment.md
+      - Several evaders:
+          - assignment and rules: api/assignment.md
+          - encircle.teams: api/teams.md
+          - coordinated evaders: api/coordinated.md
+          - plots and animations: api/viz-teams.md
       - Conformance checks: api/testing.md
       - Capture-time lower bound: api/capture-bound.md
       - Verification:
@@ -107,6 +114,7 @@ nav:
           - falsifier: api/verify/falsifier.md
           - bounds: api/verify/bounds.md
           - campaign: api/verify/campaign.md
+          - teams: api/verify/teams.md
       - Experiments:
           - encircle.experiments: api/experiments/index.md
           - plan: api/experiments/plan.md

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import itertools
 import math
-import time
 
 import numpy as np
 import pytest
@@ -290,15 +289,13 @@ def test_greedy_is_valid_and_close_to_exact(starts):
     assert max(ratios) <= 1.5 and np.mean(ratios) <= 1.05
 
 
-def test_greedy_large_is_fast_and_valid():
+def test_greedy_large_is_valid():
+    # its speed is a benchmark figure (benchmarks/), not a timed assertion here
     rng = np.random.default_rng(50)
     P, E = random_case(rng, 50, 5)
-    t0 = time.perf_counter()
     g = assign_greedy(P, E, capture_radius=5.0)
-    elapsed = time.perf_counter() - t0
     check_valid(g, P, E, predicted_capture_times(P, E, capture_radius=5.0))
     assert g.complete
-    assert elapsed < 2.0  # ~0.2 s measured on a loaded 2-core machine
 
 
 # -- determinism, validation, serialisation --------------------------------------------------

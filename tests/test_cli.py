@@ -217,3 +217,38 @@ def test_run_animate_writes_a_gif(tmp_path) -> None:
     gif = tmp_path / "paper-egp-tmpc-widest-gap-seed0.gif"
     with Image.open(gif) as im:
         assert im.n_frames == 4  # t = 0, 4, 8 and the final state 12
+
+
+EXAMPLE_TEAMS = Path(__file__).resolve().parents[1] / "examples" / "teams.toml"
+
+
+@pytest.mark.slow
+def test_run_teams_prints_per_evader_summary(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from encircle.teams import load_team_episode
+
+    args = ["run", "--scenario", str(EXAMPLE_TEAMS), "--evader", "split", "--out", str(tmp_path)]
+    assert main(args) == 0
+    out = capsys.readouterr().out
+    assert "2/2 evaders captured" in out and "0 guarantees lost" in out
+    assert "evader 0: captured at step" in out and "evader 1: captured at step" in out
+    npz = tmp_path / "teams-egp-tmpc-split-seed0.npz"
+    assert npz.is_file() and npz.with_suffix(".png").read_bytes()[:8] == PNG_SIGNATURE
+    ep = load_team_episode(npz)
+    assert ep.n_evaders == 2 and ep.captured and ep.losses == ()
+
+
+def test_run_teams_one_line_errors(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    base = ["run", "--scenario", str(EXAMPLE_TEAMS), "--out", str(tmp_path)]
+    assert main([*base, "--strategy", "egp-tmpc-x"]) == 2
+    assert "cannot play 2 evaders" in _one_error_line(capsys.readouterr().err)
+    assert main([*base, "--evader", "no-such-evader"]) == 2
+    _one_error_line(capsys.readouterr().err)
+    few = tmp_path / "few.toml"
+    few.write_text(
+        "pursuers = [[30, 0], [0, 30], [-30, 0], [0, -30], [20, 20], [-20, -20]]\n"
+        "evaders = [[0, 0], [3, 1]]\n"
+    )
+    assert main(["run", "--scenario", str(few), "--out", str(tmp_path)]) == 2
+    assert "cannot be covered" in _one_error_line(capsys.readouterr().err)

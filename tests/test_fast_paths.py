@@ -71,9 +71,13 @@ def test_episode_metrics_equal_the_per_step_functions(strategy: str, evader: str
 
 @pytest.mark.parametrize("norm", ["inf", "2"])
 def test_team_step_equals_each_guardians_tube_control(norm: str) -> None:
-    """EGPTubeMPC.act (floats, control_xy) = SectorTube.control(p_i - e).u, bit for bit."""
+    """EGPTubeMPC.act (floats, control_xy) = SectorTube.control(p_i - e).u, bit for bit.
+
+    The tube QP's own input: ``guidance="none"`` (the guided default projects a guidance
+    input instead, see tests/strategies/test_egp_tmpc_guided.py).
+    """
     sc = Scenario.paper(norm)  # type: ignore[arg-type]
-    a, b = EGPTubeMPC(), EGPTubeMPC()
+    a, b = EGPTubeMPC(guidance="none"), EGPTubeMPC(guidance="none")
     obs = Observation.make(0, sc.evader, sc.pursuers)
     rng = np.random.default_rng(0)
     a.reset(obs, sc.limits, rng)

@@ -36,6 +36,7 @@ from encircle.scenario import Limits, Scenario, TubeSettings, load_scenario
 from encircle.sets import InputSet
 from encircle.simulate import simulate
 from encircle.strategies import STRATEGIES, PursuitStrategy, make_strategy
+from encircle.teams import TeamEpisode, load_team_episode, simulate_teams
 from encircle.tube import SectorTube
 
 __version__ = "0.1.0"
@@ -76,6 +77,9 @@ __all__ = [
     "make_evader",
     "make_strategy",
     "simulate",
+    "simulate_teams",
+    "TeamEpisode",
+    "load_team_episode",
     "simulate_batch",
     "simulate_batch_table",
     "theorem1_holds",

@@ -8,6 +8,11 @@ Episode file schema (``encircle.episode/1``)
 JSON string with ``schema``, ``scenario`` (the TOML fields), ``strategy``, ``evader_policy``,
 ``seed``, ``captured``, ``capture_step``, ``solver_failures``, ``info``. ``.json``: one
 object with the same keys, arrays as nested lists.
+
+Optional key (still ``encircle.episode/1``: files without it read as before, and readers
+that do not know it ignore it): ``pursuer_velocities (T+1, N, 2)``, the velocities of
+double-integrator pursuers (``scenario.dynamics = "double-integrator"``), present exactly
+when the pursuers are double integrators; their ``pursuer_inputs`` are then accelerations.
 """
 
 from __future__ import annotations
@@ -76,6 +81,9 @@ class Episode:
         second backend rescued are in ``info`` (:attr:`holds`, :attr:`rescued`).
     info : dict
         Strategy facts (for egp-tmpc: the EGP, guardians, chasers).
+    pursuer_velocities : ndarray, shape (T+1, N, 2), or None
+        Velocities ``v^i(t)`` of double-integrator pursuers (whose ``pursuer_inputs`` are
+        accelerations); None for single integrators.
     """
 
     scenario: Scenario
@@ -94,6 +102,7 @@ class Episode:
     capture_step: int | None
     solver_failures: int = 0
     info: dict[str, Any] = field(default_factory=dict)
+    pursuer_velocities: NDArray[np.float64] | None = None
 
     @property
     def steps(self) -> int:
@@ -189,11 +198,15 @@ class Episode:
             data = self._meta()
             for name in _ARRAYS:
                 data[name] = getattr(self, name).tolist()
+            if self.pursuer_velocities is not None:
+                data["pursuer_velocities"] = self.pursuer_velocities.tolist()
             p.write_text(json.dumps(data), encoding="utf-8")
             return p
         if p.suffix != ".npz":
             p = p.with_suffix(".npz")
         arrays = {name: getattr(self, name) for name in _ARRAYS}
+        if self.pursuer_velocities is not None:
+            arrays["pursuer_velocities"] = self.pursuer_velocities
         with p.open("wb") as fh:
             np.savez_compressed(fh, meta=np.array(json.dumps(self._meta())), **arrays)
         return p
@@ -226,11 +239,15 @@ def load_episode(path: str | Path) -> Episode:
             meta = data
             _check_schema(meta, p)
             arrays = {k: np.asarray(data[k]) for k in _ARRAYS}
+            if "pursuer_velocities" in data:
+                arrays["pursuer_velocities"] = np.asarray(data["pursuer_velocities"])
         else:
             with np.load(p, allow_pickle=False) as z:
                 meta = json.loads(str(z["meta"]))
                 _check_schema(meta, p)
                 arrays = {k: np.asarray(z[k]) for k in _ARRAYS}
+                if "pursuer_velocities" in z.files:
+                    arrays["pursuer_velocities"] = np.asarray(z["pursuer_velocities"])
     except EpisodeFormatError:
         raise
     except (OSError, ValueError, KeyError, EOFError, OverflowError, zipfile.BadZipFile) as exc:
@@ -259,6 +276,11 @@ def load_episode(path: str | Path) -> Episode:
             capture_step=meta["capture_step"],
             solver_failures=int(meta["solver_failures"]),
             info=dict(meta["info"]),
+            pursuer_velocities=(
+                arrays["pursuer_velocities"].astype(float).reshape(-1, scenario.n_pursuers, 2)
+                if "pursuer_velocities" in arrays
+                else None
+            ),
         )
     except (KeyError, TypeError, ValueError, OverflowError) as exc:
         raise EpisodeFormatError(f"{p}: malformed episode: {exc}") from exc

@@ -17,6 +17,19 @@ The rules
   (so a user callable may return a direction of any length).
 * **State update** by the agents' :class:`~encircle.dynamics.Dynamics` (eq. 1 for the
   paper's single integrators).
+* **Double-integrator pursuers** (``scenario.double_integrator``): the pursuers' state is
+  ``(p, v)``, rows of shape ``(N, 4)``, moved by the exact zero-order hold
+  ``p + v + a/2, v + a`` (:mod:`encircle.dynamics.double_integrator`); the evader stays a
+  single integrator. A strategy's command is an **acceleration** ``a`` (:meth:`Game.
+  pursuer_accels`): it must be ``(N, 2)``, finite and inside the acceleration set ``A``
+  (the scenario's norm, radius ``accel_limit``; rounding projected as for ``U``), and the
+  velocity it produces, ``v + a``, must be inside ``V = {||v|| <= pursuer_speed}``: beyond
+  the rounding tolerance that is an error naming the strategy; within it the new velocity
+  is projected onto ``V`` after the move (:meth:`Game.move_di`; the position is not
+  touched). The observation carries the velocities
+  (:attr:`~encircle.observation.Observation.pursuer_velocities`). Noise is refused with
+  double integrators (a :class:`~encircle.errors.ScenarioError`): their tube
+  (:mod:`encircle.tube.double_integrator`) is built for the evader's input alone.
 * **Noise** (:class:`Noise`, when the scenario bounds it): the pursuers' strategy sees
   every position with an error of at most ``position_noise`` (in the scenario's norm; the
   evader sees the truth), and each pursuer's applied input is its command plus an error of
@@ -36,8 +49,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from encircle.dynamics import SINGLE_INTEGRATOR, Dynamics
-from encircle.errors import ScenarioError, ValidationError
+from encircle.dynamics import DOUBLE_INTEGRATOR, SINGLE_INTEGRATOR, Dynamics
+from encircle.errors import ScenarioError, UsageError, ValidationError
 from encircle.geometry import geom_tol, hull_margin
 from encircle.observation import Observation
 from encircle.scenario import Scenario
@@ -47,6 +60,7 @@ __all__ = [
     "Game",
     "Noise",
     "check_pursuer_inputs",
+    "check_pursuer_accels",
     "check_evader_input",
     "project_input",
     "read_only_copy",
@@ -92,6 +106,50 @@ def check_pursuer_inputs(u: Any, U: InputSet, n: int, who: str) -> NDArray[np.fl
     return np.asarray(U.project(arr))
 
 
+def check_pursuer_accels(
+    a: Any, velocities: NDArray[np.float64], A: InputSet, V: InputSet, who: str
+) -> NDArray[np.float64]:
+    """A double-integrator strategy's accelerations, checked against ``A`` and ``V``.
+
+    ``a`` must be ``(N, 2)``, finite and inside the acceleration set ``A`` (within
+    rounding it is projected onto it, as inputs are onto ``U``), and every new velocity
+    ``v + a`` inside the velocity set ``V`` up to the rounding tolerance
+    (:data:`~encircle.sets.CONTAINS_RTOL`); the velocity's own rounding is removed after
+    the move (:meth:`Game.move_di`).
+
+    Raises
+    ------
+    ValidationError
+        Wrong shape, non-finite values, an acceleration outside ``A`` or a velocity
+        outside ``V`` by more than rounding; the message names the strategy ``who``.
+    """
+    n = velocities.shape[0]
+    arr = np.asarray(a, dtype=float)
+    if arr.shape != (n, 2):
+        raise ValidationError(
+            f"strategy {who!r} returned accelerations of shape {arr.shape}, need ({n}, 2)"
+        )
+    if not np.isfinite(arr).all():
+        raise ValidationError(f"strategy {who!r} returned non-finite accelerations {arr.tolist()}")
+    if not np.all(A.norm_of(arr) <= A.radius):
+        if not np.all(A.contains(arr, rtol=CONTAINS_RTOL)):
+            bad = int(np.argmax(A.norm_of(arr)))
+            raise ValidationError(
+                f"strategy {who!r} returned acceleration {arr[bad].tolist()} for pursuer "
+                f"{bad}, outside the acceleration set (accel_limit {A.radius}, norm {A.norm})"
+            )
+        arr = np.asarray(A.project(arr))
+    new_v = velocities + arr
+    if not np.all(V.contains(new_v, rtol=CONTAINS_RTOL)):
+        bad = int(np.argmax(V.norm_of(new_v)))
+        raise ValidationError(
+            f"strategy {who!r} returned acceleration {arr[bad].tolist()} for pursuer {bad} "
+            f"at velocity {velocities[bad].tolist()}: the new velocity {new_v[bad].tolist()} "
+            f"is faster than pursuer_speed {V.radius} (norm {V.norm}); keep v + a inside it"
+        )
+    return arr
+
+
 def project_input(W: InputSet, arr: NDArray[np.float64]) -> NDArray[np.float64]:
     """``W.project(arr)`` for one input, skipping the work when it is already inside."""
     a0, a1 = arr.item(0), arr.item(1)
@@ -123,7 +181,14 @@ class Game:
     scenario : Scenario
         Limits (``U``, ``W``), capture radius and number of pursuers.
     dynamics : Dynamics, optional
-        The pursuers' and the evader's dynamics (default: eq. 1).
+        The pursuers' and the evader's dynamics (default: eq. 1). With
+        ``scenario.double_integrator`` the pursuers are double integrators regardless
+        (:attr:`pursuer_dynamics`), and the evader a single integrator.
+
+    Raises
+    ------
+    ScenarioError
+        Several evaders, or noise with double-integrator pursuers.
     """
 
     def __init__(self, scenario: Scenario, dynamics: Dynamics = SINGLE_INTEGRATOR) -> None:
@@ -141,11 +206,80 @@ class Game:
         self.capture_radius = float(scenario.capture_radius)
         self.n_pursuers = scenario.n_pursuers
         self.dynamics = dynamics
+        #: Whether the pursuers are double integrators (state ``(N, 4)``, input acceleration).
+        self.double_integrator = bool(scenario.double_integrator)
+        #: The pursuers' model (:data:`~encircle.dynamics.DOUBLE_INTEGRATOR` or ``dynamics``).
+        self.pursuer_dynamics: Dynamics = dynamics
+        #: The acceleration set of double-integrator pursuers (None for single integrators).
+        self.A: InputSet | None = None
+        if self.double_integrator:
+            if scenario.position_noise > 0 or scenario.input_noise > 0:
+                raise ScenarioError(
+                    f"scenario {scenario.name!r}: noise (position_noise="
+                    f"{scenario.position_noise}, input_noise={scenario.input_noise}) is not "
+                    f"supported with double-integrator pursuers (their tube is built for the "
+                    f"evader's input alone); set both to 0 or use single-integrator pursuers"
+                )
+            self.pursuer_dynamics = DOUBLE_INTEGRATOR
+            self.A = InputSet(float(scenario.accel_limit), scenario.norm)
 
     @staticmethod
-    def observe(t: int, evader: NDArray[np.float64], pursuers: NDArray[np.float64]) -> Observation:
-        """What the players see at step ``t``: read-only copies of the positions."""
-        return Observation(t, read_only_copy(evader), read_only_copy(pursuers))
+    def observe(
+        t: int,
+        evader: NDArray[np.float64],
+        pursuers: NDArray[np.float64],
+        velocities: NDArray[np.float64] | None = None,
+    ) -> Observation:
+        """What the players see at step ``t``: read-only copies of the positions.
+
+        With double-integrator pursuers, ``velocities`` (N, 2) are passed on too.
+        """
+        if velocities is None:
+            return Observation(t, read_only_copy(evader), read_only_copy(pursuers))
+        return Observation(
+            t, read_only_copy(evader), read_only_copy(pursuers), read_only_copy(velocities)
+        )
+
+    def initial_pursuer_state(self) -> NDArray[np.float64]:
+        """The pursuers' initial state: positions ``(N, 2)``, or ``(p, v)`` rows ``(N, 4)``."""
+        p = np.array(self.scenario.pursuers, dtype=float)
+        if not self.double_integrator:
+            return p
+        return np.concatenate([p, np.array(self.scenario.pursuer_velocities, dtype=float)], 1)
+
+    def pursuer_accels(
+        self, a: Any, velocities: NDArray[np.float64], who: str
+    ) -> NDArray[np.float64]:
+        """:func:`check_pursuer_accels` against this game's ``A`` and ``V = U``.
+
+        Raises
+        ------
+        UsageError
+            With single-integrator pursuers (whose inputs are velocities).
+        """
+        if self.A is None:
+            raise UsageError("Game.pursuer_accels is for double-integrator pursuers")
+        return check_pursuer_accels(a, velocities, self.A, self.U, who)
+
+    def move_di(
+        self,
+        state: NDArray[np.float64],
+        evader: NDArray[np.float64],
+        a: NDArray[np.float64],
+        ue: NDArray[np.float64],
+        out_state: NDArray[np.float64] | None = None,
+        out_evader: NDArray[np.float64] | None = None,
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """Double-integrator pursuers (state ``(N, 4)``) and the evader move, simultaneously.
+
+        ``a`` must come from :meth:`pursuer_accels`, so ``v + a`` is in ``V`` up to
+        rounding; a velocity that rounding left outside ``V`` is projected onto it.
+        """
+        new = DOUBLE_INTEGRATOR.step(state, a, out_state)
+        v = new[:, 2:4]
+        if not np.all(self.U.norm_of(v) <= self.U.radius):
+            new[:, 2:4] = self.U.project(v)
+        return new, SINGLE_INTEGRATOR.step(evader, ue, out_evader)
 
     def pursuer_inputs(self, u: Any, who: str) -> NDArray[np.float64]:
         """:func:`check_pursuer_inputs` against this game's ``U``."""

@@ -8,6 +8,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from encircle._validate import as_point, as_points
+from encircle.errors import ValidationError
 
 __all__ = ["Observation"]
 
@@ -24,16 +25,41 @@ class Observation:
         Evader position ``e(t)`` (read-only).
     pursuers : ndarray, shape (N, 2)
         Pursuer positions ``p^i(t)`` (read-only).
+    pursuer_velocities : ndarray, shape (N, 2), or None
+        Pursuer velocities ``v^i(t)`` of double-integrator pursuers (read-only); None for
+        the paper's single integrators, whose state is the position alone.
     """
 
     t: int
     evader: NDArray[np.float64]
     pursuers: NDArray[np.float64]
+    pursuer_velocities: NDArray[np.float64] | None = None
 
     @classmethod
-    def make(cls, t: int, evader: ArrayLike, pursuers: ArrayLike) -> Observation:
-        """Validated constructor (finite values, shapes ``(2,)`` and ``(N, 2)``)."""
-        return cls(int(t), as_point(evader, "evader"), as_points(pursuers, "pursuers"))
+    def make(
+        cls,
+        t: int,
+        evader: ArrayLike,
+        pursuers: ArrayLike,
+        pursuer_velocities: ArrayLike | None = None,
+    ) -> Observation:
+        """Validated constructor (finite values, shapes ``(2,)`` and ``(N, 2)``).
+
+        Raises
+        ------
+        ValidationError
+            If a value is not finite, or ``pursuer_velocities`` does not have the shape of
+            ``pursuers``.
+        """
+        p = as_points(pursuers, "pursuers")
+        if pursuer_velocities is None:
+            return cls(int(t), as_point(evader, "evader"), p)
+        v = as_points(pursuer_velocities, "pursuer_velocities")
+        if v.shape != p.shape:
+            raise ValidationError(
+                f"pursuer_velocities must have the shape of pursuers {p.shape}, got {v.shape}"
+            )
+        return cls(int(t), as_point(evader, "evader"), p, v)
 
     @property
     def relative(self) -> NDArray[np.float64]:

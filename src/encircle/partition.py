@@ -73,6 +73,7 @@ from encircle.geometry import TWO_PI, angles, geom_tol, wrap_angle
 __all__ = [
     "ANGLE_MARGIN",
     "centred_partition",
+    "heading_partition",
     "AnglePartition",
     "EGP",
     "theorem1_holds",
@@ -591,3 +592,138 @@ def centred_partition(
     widths = np.diff(np.concatenate([phi, [phi[0] + TWO_PI]]))
     widths = widths * (TWO_PI / widths.sum())  # remove the LP's rounding of the sum
     return AnglePartition(float(phi[0]), widths)
+
+
+def heading_partition(
+    guardian_angles: ArrayLike,
+    heading: float,
+    toward: int,
+    *,
+    clearance: float = math.pi / 6,
+    margin: float = ANGLE_MARGIN,
+) -> tuple[AnglePartition, float]:
+    """An EGP for these guardians whose sector ``toward`` holds the ray ``heading`` inside.
+
+    The online re-partition of :class:`~encircle.strategies.EGPTubeMPC`: an evader that
+    runs along a boundary ray forces both flanking guardians to match its speed along the
+    ray (each must stay in its closed sector), so they close in at ``sqrt(u_p^2 - u_e^2)``
+    at best in the disk norm, and not at all at ``u_p = u_e``. With the heading *inside*
+    a sector, the relative drift ``-u_e`` of that sector's guardian points into the cone
+    towards its apex (the evader), and the guardian closes in at up to ``u_p + u_e``.
+
+    The LP, over the boundary angles ``phi_m`` (sector ``m`` is ``[phi_m, phi_{m+1}]``,
+    ``phi_M = phi_0 + 2 pi``), the guardians' clearance ``c`` and the heading's clearance
+    ``b``::
+
+        max 2 b + c  s.t.  alpha_{m-1} + c <= phi_m <= alpha_m - c        (every m)
+                         phi_{m+2} - phi_m <= pi                        (Theorem 1)
+                         phi_k + b <= psi <= phi_{k+1} - b              (k = toward)
+                         margin <= c,  0 <= b <= clearance
+
+    where ``psi`` is ``heading`` unwrapped to within ``pi`` of ``alpha_k`` (the heading's
+    clearance first, up to ``clearance``, then the guardians'). The LP is solved to 1e-10
+    and the answer is verified (Theorem 1 to :data:`ANGLE_TOL`, as every partition here;
+    each guardian in its own sector). Deterministic
+    (HiGHS, :func:`scipy.optimize.linprog`).
+
+    Parameters
+    ----------
+    guardian_angles : array_like, shape (M,)
+        The guardians' angles, ``M >= 4``, increasing within one turn; sector ``m`` holds
+        ``alpha_m`` (as for :func:`centred_partition`).
+    heading : float
+        The direction (radians) to be kept inside sector ``toward``.
+    toward : int
+        The sector (guardian) that is to hold the heading.
+    clearance : float
+        Largest heading clearance ``b`` sought (radians, in ``(0, pi/2]``).
+    margin : float
+        Smallest guardian clearance ``c`` accepted.
+
+    Returns
+    -------
+    (AnglePartition, float)
+        The partition (Theorem 1 holds, sector ``m`` holds ``alpha_m`` at clearance
+        ``>= margin``) and the heading clearance ``b`` it achieves (``b >= 0``).
+
+    Raises
+    ------
+    NoEGPError
+        No such partition (the guardians admit no EGP with clearance ``margin`` while
+        sector ``toward`` holds the heading).
+    ValidationError
+        Bad angles, heading, sector index or clearance.
+    """
+    from scipy.optimize import linprog
+
+    a = np.asarray(guardian_angles, dtype=float).reshape(-1)
+    M = a.size
+    if M < 4 or not np.all(np.isfinite(a)) or np.any(np.diff(a) <= 0) or a[-1] - a[0] >= TWO_PI:
+        raise ValidationError(
+            f"guardian_angles must be >= 4 increasing angles within one turn, got {a.tolist()}"
+        )
+    psi_raw = float(heading)
+    if not math.isfinite(psi_raw):
+        raise ValidationError(f"heading must be a finite angle, got {heading!r}")
+    k = as_int(toward, "toward", minimum=0)
+    if k >= M:
+        raise ValidationError(f"toward must be a sector index in [0, {M}), got {k}")
+    b_max = float(clearance)
+    if not (0.0 < b_max <= math.pi / 2):
+        raise ValidationError(f"clearance must be in (0, pi/2], got {clearance!r}")
+    psi = float(a[k]) + (math.remainder(psi_raw - float(a[k]), TWO_PI))
+    prev = np.concatenate([[a[-1] - TWO_PI], a[:-1]])  # alpha_{m-1}
+    # variables: phi_0..phi_{M-1}, c, b ; minimise -(b + c)
+    n = M + 2
+    rows: list[NDArray[np.float64]] = []
+    rhs: list[float] = []
+    for m in range(M):
+        r = np.zeros(n)
+        r[m], r[M] = -1.0, 1.0  # alpha_{m-1} + c - phi_m <= 0
+        rows.append(r)
+        rhs.append(-float(prev[m]))
+        r = np.zeros(n)
+        r[m], r[M] = 1.0, 1.0  # phi_m + c <= alpha_m
+        rows.append(r)
+        rhs.append(float(a[m]))
+        r = np.zeros(n)  # phi_{m+2} - phi_m <= pi (with the wrap-around of 2 pi)
+        j = m + 2
+        r[j % M] += 1.0
+        r[m] -= 1.0
+        rows.append(r)
+        rhs.append(math.pi - TWO_PI * (j // M))
+    r = np.zeros(n)
+    r[k], r[M + 1] = 1.0, 1.0  # phi_k + b <= psi
+    rows.append(r)
+    rhs.append(psi)
+    r = np.zeros(n)  # psi + b <= phi_{k+1} (+ 2 pi if k + 1 wraps)
+    r[(k + 1) % M], r[M + 1] = -1.0, 1.0
+    rows.append(r)
+    rhs.append(-psi + (TWO_PI if k + 1 == M else 0.0))
+    cost = np.zeros(n)
+    cost[M], cost[M + 1] = -1.0, -2.0
+    bounds = [(None, None)] * M + [(margin, math.pi), (0.0, b_max)]
+    res = linprog(
+        cost,
+        A_ub=np.array(rows),
+        b_ub=np.array(rhs),
+        bounds=bounds,
+        method="highs",
+        options={"primal_feasibility_tolerance": 1e-10},
+    )
+    if res.status != 0 or res.x is None:
+        raise NoEGPError(
+            f"the guardians at {np.degrees(a).round(3).tolist()} degrees admit no EGP with "
+            f"clearance {margin} rad whose sector {k} holds the heading {psi_raw:.6g} rad"
+        )
+    phi = np.asarray(res.x[:M], dtype=float)
+    widths = np.diff(np.concatenate([phi, [phi[0] + TWO_PI]]))
+    widths = widths * (TWO_PI / widths.sum())  # remove the LP's rounding of the sum
+    part = AnglePartition(float(phi[0]), widths)
+    # verified, not trusted: Theorem 1 and one guardian per sector, in floating point
+    unit = np.column_stack([np.cos(a), np.sin(a)])
+    if not (
+        part.is_encirclement_guaranteed() and np.array_equal(part.sector_of(unit), np.arange(M))
+    ):
+        raise NoEGPError("the re-partition LP's answer failed verification (rounding)")
+    return part, max(float(res.x[M + 1]), 0.0)

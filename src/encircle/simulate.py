@@ -11,6 +11,11 @@ outside by more than the rounding tolerance are an error naming the strategy; wi
 they are projected); whatever the evader returns is projected onto ``W`` (so a user
 callable may return a direction of any length), after a shape and finiteness check.
 
+With double-integrator pursuers (``scenario.dynamics = "double-integrator"``) the strategy
+sees the velocities too and returns accelerations, checked against the acceleration and
+velocity bounds (:meth:`encircle.game.Game.pursuer_accels`); the episode records the
+velocities (:attr:`~encircle.episode.Episode.pursuer_velocities`).
+
 The rules of a step live in :mod:`encircle.game` (shared with the environments); the
 record is an :class:`~encircle.episode.Episode`, its per-step metrics are computed by
 :mod:`encircle.metrics`.
@@ -89,6 +94,8 @@ def simulate(
     # the first two streams are the same whether or not a third is spawned (SeedSequence)
     rng_strategy, rng_evader, rng_noise = (np.random.default_rng(s) for s in ss.spawn(3))
     noise = Noise(scenario, rng_noise)
+    if game.double_integrator:
+        return _simulate_di(scenario, strat, pol, game, T_max, seed, rng_strategy, rng_evader)
 
     N = scenario.n_pursuers
     P = np.empty((T_max + 1, N, 2))
@@ -149,4 +156,74 @@ def simulate(
         capture_step=capture_step,
         solver_failures=strat.solver_failures,
         info=strat.info(),
+    )
+
+
+def _simulate_di(
+    scenario: Scenario,
+    strat: PursuitStrategy,
+    pol: Any,
+    game: Game,
+    T_max: int,
+    seed: int | None,
+    rng_strategy: np.random.Generator,
+    rng_evader: np.random.Generator,
+) -> Episode:
+    """The loop of :func:`simulate` with double-integrator pursuers (state ``(N, 4)``).
+
+    The same information structure and capture rule; the strategy sees positions and
+    velocities and returns accelerations (:meth:`Game.pursuer_accels`); the evader sees
+    the same observation (velocities included) and moves as a single integrator.
+    """
+    N = scenario.n_pursuers
+    X = np.empty((T_max + 1, N, 4))
+    E = np.empty((T_max + 1, 2))
+    UP = np.empty((T_max, N, 2))
+    UE = np.empty((T_max, 2))
+    ct = np.empty(T_max)
+    X[0], E[0] = game.initial_pursuer_state(), scenario.evader
+    limits = game.limits
+    T = 0
+    capture_step: int | None = 0 if game.captured(X[0, :, 0:2], E[0]) else None
+    if capture_step is None and T_max > 0:
+        obs = game.observe(0, E[0], X[0, :, 0:2], X[0, :, 2:4])
+        strat.reset(obs, limits, rng_strategy)
+        reset = getattr(pol, "reset", None)
+        if callable(reset):
+            reset(obs, limits, rng_evader)
+        who, name = _policy_name(pol), strat.name
+        clock = time.perf_counter_ns
+        for t in range(T_max):
+            obs = game.observe(t, E[t], X[t, :, 0:2], X[t, :, 2:4])
+            t0 = clock()
+            a = strat.act(obs)
+            ct[t] = (clock() - t0) * 1e-9
+            UP[t] = game.pursuer_accels(a, X[t, :, 2:4], name)
+            ue = UE[t] = game.evader_input(pol(obs), who)
+            T = t + 1
+            game.move_di(X[t], E[t], UP[t], ue, X[T], E[T])
+            if game.captured(X[T, :, 0:2], E[T]):
+                capture_step = T
+                break
+    X, E, UP, UE, ct = X[: T + 1], E[: T + 1], UP[:T], UE[:T], ct[:T]
+    P = np.ascontiguousarray(X[:, :, 0:2])
+    margins, encircled, nearest = step_metrics(P, E)
+    return Episode(
+        scenario=scenario,
+        strategy=strat.name,
+        evader_policy=_policy_name(pol),
+        seed=seed,
+        pursuers=P,
+        evader=E,
+        pursuer_inputs=UP,
+        evader_inputs=UE,
+        encircled=encircled,
+        hull_margin=margins,
+        nearest_distance=nearest,
+        compute_time=ct,
+        captured=capture_step is not None,
+        capture_step=capture_step,
+        solver_failures=strat.solver_failures,
+        info=strat.info(),
+        pursuer_velocities=np.ascontiguousarray(X[:, :, 2:4]),
     )

@@ -11,7 +11,9 @@ you pass scenarios) through the one game step of :mod:`encircle.game`, and raise
 :class:`~encircle.errors.ConformanceError` naming the first contract it finds broken:
 
 * **strategies** -- :class:`~encircle.strategies.PursuitStrategy` subclass; ``act`` returns
-  ``(N, 2)`` finite inputs inside ``U`` (rounding tolerance only); the same seed gives the
+  ``(N, 2)`` finite inputs inside ``U`` (rounding tolerance only; on a double-integrator
+  scenario: accelerations inside the acceleration set that keep every velocity inside
+  ``pursuer_speed``, :meth:`encircle.game.Game.pursuer_accels`); the same seed gives the
   same inputs bit for bit (two fresh instances); ``info()`` is JSON-serialisable;
   ``solver_failures`` is an int >= 0; a copy (``copy.deepcopy`` and ``pickle``) taken
   after ``reset`` acts exactly as the original (planning and tree-search clients copy
@@ -62,14 +64,37 @@ def _factory(spec: Any, make: Callable[..., Any]) -> Callable[[Scenario], Any]:
     raise ConformanceError(f"expected a registered name, a class or a factory, got {spec!r}")
 
 
+def _observe(game: Game, t: int, E: Any, X: Any) -> Any:
+    """The observation of state ``X`` (positions, or ``(p, v)`` rows for double integrators)."""
+    if game.double_integrator:
+        return game.observe(t, E, X[:, 0:2], X[:, 2:4])
+    return game.observe(t, E, X)
+
+
+def _inputs(game: Game, u: Any, X: Any, who: str) -> NDArray[np.float64]:
+    if game.double_integrator:
+        return game.pursuer_accels(u, X[:, 2:4], who)
+    return game.pursuer_inputs(u, who)
+
+
+def _move(game: Game, X: Any, E: Any, up: Any, ue: Any) -> tuple[Any, Any]:
+    if game.double_integrator:
+        return game.move_di(X, E, up, ue)
+    return game.move(X, E, up, ue)
+
+
+def _captured(game: Game, X: Any, E: Any) -> bool:
+    return game.captured(X[:, 0:2] if game.double_integrator else X, E)
+
+
 def _play(
     sc: Scenario, strategy: PursuitStrategy, evader: Any, seed: int, steps: int
 ) -> tuple[list[NDArray[np.float64]], list[NDArray[np.float64]], Any, Any]:
     """Inputs of both sides over ``steps`` steps; also the objects after ``steps // 2``."""
     game = Game(sc)
     rs, re = (np.random.default_rng(s) for s in np.random.SeedSequence(seed).spawn(2))
-    P, E = np.array(sc.pursuers), np.array(sc.evader)
-    obs = game.observe(0, E, P)
+    P, E = game.initial_pursuer_state(), np.array(sc.evader)
+    obs = _observe(game, 0, E, P)
     strategy.reset(obs, game.limits, rs)
     reset = getattr(evader, "reset", None)
     if callable(reset):
@@ -85,16 +110,16 @@ def _play(
                 raise ConformanceError(
                     f"step {t}: cannot copy (deepcopy / pickle) after reset: {exc}"
                 ) from exc
-        obs = game.observe(t, E, P)
+        obs = _observe(game, t, E, P)
         before = (obs.pursuers.copy(), obs.evader.copy())
-        up = game.pursuer_inputs(strategy.act(obs), getattr(strategy, "name", "strategy"))
+        up = _inputs(game, strategy.act(obs), P, getattr(strategy, "name", "strategy"))
         ue = game.evader_input(evader(obs), getattr(evader, "name", "evader"))
         if not (np.array_equal(before[0], obs.pursuers) and np.array_equal(before[1], obs.evader)):
             raise ConformanceError(f"step {t}: the observation changed while being acted on")
         ups.append(up)
         ues.append(ue)
-        P, E = game.move(P, E, up, ue)
-        if game.captured(P, E):
+        P, E = _move(game, P, E, up, ue)
+        if _captured(game, P, E):
             break
     return ups, ues, mid, (P, E)
 
@@ -105,13 +130,13 @@ def _replay(
     game = Game(sc)
     ups, ues = [], []
     for t in range(t0, steps):
-        obs = game.observe(t, E, P)
-        up = game.pursuer_inputs(strategy.act(obs), "copy")
+        obs = _observe(game, t, E, P)
+        up = _inputs(game, strategy.act(obs), P, "copy")
         ue = game.evader_input(evader(obs), "copy")
         ups.append(up)
         ues.append(ue)
-        P, E = game.move(P, E, up, ue)
-        if game.captured(P, E):
+        P, E = _move(game, P, E, up, ue)
+        if _captured(game, P, E):
             break
     return ups, ues
 

@@ -343,3 +343,52 @@ def _fresh(W, poles):
     from encircle.tube import rpi
 
     return rpi._build(W, poles, None, rpi.RPI_TOL, 16)
+
+
+# -- certificates along a trajectory -------------------------------------------------------------
+@pytest.mark.parametrize("norm", NORMS)
+def test_propagated_certificates_follow_extreme_disturbances(norm):
+    """y_j' = A_1K y_j + xi_j g_1 certifies A_K s + G w at every step of an extreme run.
+
+    Independent checks: the certificate reconstructs the error computed by the 4-D
+    recursion s(t+1) = A_K s + G w, every facet of F_1 holds, and the support functions of
+    F bound the error in 200 directions.
+    """
+    rng = np.random.default_rng(31)
+    W = InputSet(1.0, norm)
+    F = error_set(W, choose_poles(W, 0.3))
+    c = unit_rows(rng, 200)
+    hF = F.support(c)
+    m = F.disturbance_generators.shape[0]
+    s = np.zeros(4)
+    y = np.zeros((m, 2))
+    for t in range(150):
+        if norm == "inf":
+            w = rng.choice((-1.0, 1.0), size=2)
+        else:
+            th = rng.uniform(0.0, 2.0 * math.pi) if t % 30 < 15 else 0.3 * (t // 30)
+            w = np.array([math.cos(th), math.sin(th)])
+        xi = F.disturbance_coordinates(w)
+        assert xi is not None and np.all(np.abs(xi) <= 1.0 + 1e-12)
+        np.testing.assert_allclose(F.disturbance_generators.T @ xi, w, atol=1e-10)
+        y = F.propagate_certificate(y, w)
+        s = F.A_K @ s + F.G @ w
+        assert F.certificate_violation(s, y) <= 1e-9
+        assert np.all(c @ s <= hF * (1 + 1e-12))
+
+
+@pytest.mark.parametrize("norm", NORMS)
+def test_certificates_agree_with_the_linear_program(norm):
+    """A state outside F has no verifying certificate, and the linear program agrees."""
+    F = error_set(InputSet(1.0, norm), (0.8, 0.8), terms=8, disk_sides=8)
+    # a propagated certificate of a state outside F cannot verify
+    y = np.zeros((F.disturbance_generators.shape[0], 2))
+    y[0] = 2.0 * F.offsets.max() * F.normals[0]
+    s = F.lift_matrix @ y.reshape(-1)
+    assert F.certificate_violation(s, y) > 1e-9 and not F.contains(s)
+    with pytest.raises(ValidationError):
+        F.propagate_certificate(np.zeros((1, 2)), np.zeros(2))
+    with pytest.raises(ValidationError):
+        F.disturbance_coordinates([np.nan, 0.0])
+    # outside the zonogon W~: no coordinates
+    assert F.disturbance_coordinates([5.0, 5.0]) is None

@@ -32,7 +32,10 @@ and writes private attributes of :class:`~encircle.tube.SectorTube` and
 exist, and a tube that lacks any of them is answered by ``control_xy`` every step.
 
 Any other strategy (a user-registered name, or a subclass registered under a built-in
-name) runs per episode through its own scalar instance (:class:`ScalarStrategies`).
+name), and ``egp-tmpc`` with a guidance law or online re-partition (its default since
+issue 13: the guided safety projection of :meth:`~encircle.tube.SectorTube.guided_xy` has
+no vectorised replica), runs per episode through its own scalar instance
+(:class:`ScalarStrategies`), so it equals :func:`encircle.simulate` bit for bit.
 """
 
 from __future__ import annotations
@@ -465,7 +468,14 @@ def make_batch_strategy(
     proto = make_strategy(spec, constants.scenarios[0], **opts)
     name = proto.name
     exact = type(proto)
-    if spec in ("egp-tmpc", "egp-tmpc-paper") and exact is EGPTubeMPC and name == spec:
+    if (
+        spec in ("egp-tmpc", "egp-tmpc-paper")
+        and exact is EGPTubeMPC
+        and name == spec
+        and isinstance(proto, EGPTubeMPC)
+        and proto.guidance == "none"
+        and proto.repartition == "none"
+    ):
         return _EGPTubeMPC(name, constants, opts)
     if isinstance(proto, VoronoiPartition) and exact is VoronoiPartition and name == spec:
         return _Voronoi(name, constants, proto.box_half_size)

@@ -21,7 +21,19 @@ def register(sub: Any) -> None:
     run.add_argument(
         "--strategy", default="egp-tmpc", metavar="NAME", help="pursuit strategy (egp-tmpc)"
     )
-    run.add_argument("--evader", default="widest-gap", metavar="NAME", help="evader (widest-gap)")
+    run.add_argument(
+        "--evader",
+        default="widest-gap",
+        metavar="NAME",
+        help="evader (widest-gap); with several evaders also a team policy (split, shared-gap, "
+        "team-look-ahead)",
+    )
+    run.add_argument(
+        "--assignment",
+        choices=("auto", "exact", "greedy"),
+        default="auto",
+        help="with several evaders: how the pursuers are split into teams (auto)",
+    )
     run.add_argument("--seed", type=int, default=0, metavar="INT", help="random seed (0)")
     run.add_argument(
         "--norm", choices=("inf", "2"), default=None, help="override the scenario's input norm"
@@ -63,6 +75,8 @@ def _cmd_run(args: argparse.Namespace, out: TextIO) -> int:
     scenario = load_scenario(args.scenario)
     if args.norm is not None and args.norm != scenario.norm:
         scenario = scenario.with_(norm=args.norm, name=f"{scenario.name}-norm{args.norm}")
+    if scenario.n_evaders >= 2:
+        return _run_teams(args, scenario, out)
     # resolve the names before doing any work: a typo is reported with the list of names
     STRATEGIES.get(args.strategy)
     EVADERS.get(args.evader)
@@ -89,6 +103,50 @@ def _cmd_run(args: argparse.Namespace, out: TextIO) -> int:
         from encircle.viz.viewer import write_viewer
 
         written.append(write_viewer(episode, stem.with_name(f"{stem.name}.html")))
+    for path in written:
+        print(path if args.quiet else f"wrote {path}", file=out)
+    return 0
+
+
+def _run_teams(args: argparse.Namespace, scenario: Any, out: TextIO) -> int:
+    """``run`` with ``E >= 2`` evaders: :func:`encircle.teams.simulate_teams`."""
+    from encircle.errors import UsageError, ValidationError
+    from encircle.evaders import EVADERS, TEAM_EVADERS
+    from encircle.teams import TEAM_STRATEGIES, simulate_teams
+
+    if args.strategy not in TEAM_STRATEGIES:
+        raise ValidationError(
+            f"--strategy {args.strategy!r} cannot play {scenario.n_evaders} evaders; use one of "
+            f"{', '.join(TEAM_STRATEGIES)}"
+        )
+    if args.evader not in TEAM_EVADERS:
+        EVADERS.get(args.evader)  # a typo is reported with the list of names
+    if args.view:
+        raise UsageError("--view shows single-evader episodes; drop it for a scenario with evaders")
+    out_dir = Path(args.out)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    stem = out_dir / safe_name(f"{scenario.name}-{args.strategy}-{args.evader}-seed{args.seed}")
+    episode = simulate_teams(
+        scenario,
+        args.strategy,
+        args.evader,
+        seed=args.seed,
+        max_steps=args.max_steps,
+        assignment=args.assignment,
+    )
+    if not args.quiet:
+        print(episode.summary(), file=out)
+    written = [episode.save(stem.with_name(f"{stem.name}.{args.format}"))]
+    if not args.no_plot:
+        from encircle.viz import save_figure
+        from encircle.viz.teams import plot_teams
+
+        written += save_figure(plot_teams(episode), stem, formats=("png",))
+    if args.animate is not None:
+        from encircle.viz.teams import animate_teams
+
+        target = stem.with_name(f"{stem.name}.{args.animate}")
+        written.append(animate_teams(episode, target, fps=args.fps, stride=args.stride))
     for path in written:
         print(path if args.quiet else f"wrote {path}", file=out)
     return 0

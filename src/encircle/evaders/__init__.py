@@ -6,6 +6,10 @@ keyword arguments of the class::
 
     make_evader("straight", heading=0.0)
     EVADERS.get("random")(mode="uniform")
+
+Evaders that cooperate (several evaders moved by one policy, for
+:func:`encircle.teams.simulate_teams`) are in :mod:`encircle.evaders.coordinated` and
+registered in :data:`TEAM_EVADERS` (``"split"``, ``"shared-gap"``, ``"team-look-ahead"``).
 """
 
 from __future__ import annotations
@@ -23,6 +27,18 @@ from encircle.evaders.advanced import (
 )
 from encircle.evaders.base import Evader, EvaderPolicy, ResettableEvader
 from encircle.evaders.basic import FleeNearest, RandomEvader, Straight, WidestGap
+from encircle.evaders.coordinated import (
+    TEAM_EVADERS,
+    OneEvader,
+    PerEvader,
+    SharedGap,
+    Split,
+    TeamEvader,
+    TeamEvaderPolicy,
+    TeamLookAhead,
+    TeamObservation,
+    make_team_evader,
+)
 from encircle.evaders.dominance import DominanceEvader
 from encircle.registry import Registry
 
@@ -43,6 +59,16 @@ __all__ = [
     "Zigzag",
     "LookAhead",
     "DominanceEvader",
+    "TEAM_EVADERS",
+    "make_team_evader",
+    "TeamObservation",
+    "TeamEvaderPolicy",
+    "TeamEvader",
+    "Split",
+    "SharedGap",
+    "TeamLookAhead",
+    "PerEvader",
+    "OneEvader",
 ]
 
 #: The built-in evaders by name.

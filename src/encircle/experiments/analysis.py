@@ -721,6 +721,7 @@ def _worst_episodes(frame: Any, plan: Plan, target: Path, limit: int) -> list[st
     """
     from encircle.cli.output import safe_name
     from encircle.evaders import make_evader
+    from encircle.experiments.families import TEAM_FAMILIES
     from encircle.simulate import simulate
     from encircle.strategies import make_strategy
     from encircle.viz.viewer import write_viewer
@@ -743,8 +744,8 @@ def _worst_episodes(frame: Any, plan: Plan, target: Path, limit: int) -> list[st
         else:
             row, why = rows.loc[rows["capture_step"].idxmax()], "captured last"
         spec = specs.get(str(row["id"]))
-        if spec is None:
-            continue
+        if spec is None or spec.family in TEAM_FAMILIES:
+            continue  # the viewer shows single-evader episodes (team games: viz.teams)
         sc = spec.scenario()
         episode = simulate(
             sc,

@@ -62,6 +62,7 @@ from encircle.errors import (
     SolverError,
     ValidationError,
 )
+from encircle.experiments.families import TEAM_FAMILIES
 from encircle.experiments.plan import EpisodeSpec, Plan
 from encircle.experiments.store import EpisodeResult, ResultStore
 from encircle.scenario import Scenario
@@ -150,6 +151,8 @@ def play(spec: EpisodeSpec, scenario: Scenario | None = None) -> EpisodeResult:
     from encircle.strategies import make_strategy
 
     t0 = time.perf_counter()
+    if spec.family in TEAM_FAMILIES:
+        return play_teams(spec, scenario)
     try:
         sc = spec.scenario() if scenario is None else scenario
         strategy = make_strategy(spec.strategy, sc, **dict(spec.strategy_options))
@@ -211,6 +214,100 @@ def play(spec: EpisodeSpec, scenario: Scenario | None = None) -> EpisodeResult:
         first_violation=episode.first_violation,
         min_hull_margin=episode.min_hull_margin,
         solver_failures=int(episode.solver_failures),
+        time_median_us=_percentile_us(ct, 50),
+        time_p99_us=_percentile_us(ct, 99),
+        wall_time_s=time.perf_counter() - t0,
+    )
+
+
+def play_teams(
+    spec: EpisodeSpec, scenario: Scenario | None = None, *, max_steps: int | None = None
+) -> EpisodeResult:
+    """Play one episode of a team family (:func:`encircle.teams.simulate_teams`).
+
+    The row's fields read over all evaders: ``captured`` all of them, ``capture_step`` the
+    last capture, ``encirclement_kept`` no evader ever outside its own team's hull while
+    free (for egp-tmpc: no guarantee lost), ``first_violation`` the first step any evader
+    was outside it, ``min_hull_margin`` the smallest margin of any free evader w.r.t. its
+    team, ``solver_failures`` summed over the teams, ``initial_hull_margin`` the smallest
+    over the evaders. Strategy options are refused (the teams build their strategies from
+    the sub-scenarios); evader options go to a team policy or to every single evader.
+    """
+    from encircle import __version__
+    from encircle.evaders import TEAM_EVADERS, make_evader, make_team_evader
+    from encircle.geometry import hull_margin
+    from encircle.teams import simulate_teams
+
+    t0 = time.perf_counter()
+    try:
+        sc = spec.scenario() if scenario is None else scenario
+        if spec.strategy_options:
+            raise EpisodeError(
+                f"episode {spec.id}: strategy_options are not used by the team families"
+            )
+        opts = dict(spec.evader_options)
+        if spec.evader in TEAM_EVADERS:
+            evader: Any = make_team_evader(spec.evader, **opts)
+        else:
+            evader = [make_evader(spec.evader, **opts) for _ in range(sc.n_evaders)]
+    except (EncircleError, TypeError) as exc:
+        raise EpisodeError(f"episode {spec.id}: {exc}") from exc
+    common: dict[str, Any] = {
+        "id": spec.id,
+        "plan": spec.plan,
+        "package_version": __version__,
+        "family": spec.family,
+        "n_pursuers": spec.n_pursuers,
+        "speed_ratio": spec.speed_ratio,
+        "norm": spec.norm,
+        "strategy": spec.strategy,
+        "evader": spec.evader,
+        "replicate": spec.replicate,
+        "scenario_seed": spec.scenario_seed,
+        "seed": spec.seed,
+        "initial_hull_margin": min(hull_margin(sc.pursuers, e) for e in sc.evader_positions),
+    }
+    try:
+        ep = simulate_teams(sc, spec.strategy, evader, seed=spec.seed, max_steps=max_steps)
+    except (NotEncircledError, NoEGPError, InfeasibleError, SolverError) as exc:
+        status = (
+            "no-egp"
+            if isinstance(exc, NoEGPError)
+            else ("solver-error" if isinstance(exc, SolverError) else "infeasible")
+        )
+        return EpisodeResult(
+            **common,
+            status=status,
+            no_egp=status == "no-egp",
+            captured=False,
+            capture_step=None,
+            steps=0,
+            encirclement_kept=None,
+            first_violation=None,
+            min_hull_margin=None,
+            solver_failures=0,
+            time_median_us=None,
+            time_p99_us=None,
+            wall_time_s=time.perf_counter() - t0,
+            message=str(exc),
+        )
+    except Exception as exc:
+        raise EpisodeError(f"episode {spec.id}: {type(exc).__name__}: {exc}") from exc
+    outside = ep.active & ~ep.encircled
+    bad = np.flatnonzero(outside.any(axis=1))
+    margins = ep.hull_margin[ep.active & ~np.isnan(ep.hull_margin)]
+    ct = np.asarray(ep.compute_time, dtype=float)
+    return EpisodeResult(
+        **common,
+        status="played",
+        no_egp=False,
+        captured=ep.captured,
+        capture_step=ep.last_capture_step,
+        steps=ep.steps,
+        encirclement_kept=not bool(bad.size),
+        first_violation=int(bad[0]) if bad.size else None,
+        min_hull_margin=float(margins.min()) if margins.size else None,
+        solver_failures=int(sum(ep.solver_failures)),
         time_median_us=_percentile_us(ct, 50),
         time_p99_us=_percentile_us(ct, 99),
         wall_time_s=time.perf_counter() - t0,

@@ -17,6 +17,9 @@ evader at the origin):
     ``CLUSTER_DISTANCE``. Accepted only when the pursuers still surround the evader (their
     bearings span more than a half-turn), so the evader sits near the long hull edge that
     closes the open side.
+``"teams"``
+    Several evaders (:func:`sample_teams_start`, ``E = (N - 2) // 4``: 2 for ``N = 10``,
+    3 for ``N = 14``), played by :func:`encircle.teams.simulate_teams`.
 ``"near-degenerate"``
     Pursuers as in ``"uniform"``; the evader is put close to a hull edge: at a point
     uniform in the middle ``NEAR_EDGE_SPAN`` of a random edge (chosen with probability
@@ -48,6 +51,15 @@ escaping. A draw is rejected unless it satisfies the precondition above, an EGP 
 ``sectors`` sectors exists and every guardian's tube QP is feasible at ``t = 0``
 (egp-tmpc's ``reset`` succeeds): the preconditions of the guarantee.
 
+Random starts with several evaders (:func:`sample_teams_start`)
+---------------------------------------------------------------
+Pursuers uniform in ``[-arena, arena]^2``; each of the ``E`` evaders drawn like the single
+evader above (uniform in the box, or with probability ``near_edge`` within ``2 u_e`` inside
+a random edge of the pursuers' hull). A draw is rejected unless every evader satisfies the
+precondition w.r.t. all pursuers, the split of :func:`encircle.teams.split_pursuers`
+covers every evader (a valid split exists), and every team's egp-tmpc starts (each tube
+feasible at ``t = 0``): the preconditions of the per-evader guarantee.
+
 All samplers of the package live here: the figures' configurations
 (:func:`encircle.viz.figures.erp_cases`) draw through :func:`uniform_positions` too.
 
@@ -75,6 +87,8 @@ from encircle.strategies.egp_tmpc import EGPTubeMPC
 
 __all__ = [
     "FAMILIES",
+    "TEAM_FAMILIES",
+    "team_evaders",
     "ARENA",
     "RING_RADIUS",
     "RING_JITTER",
@@ -85,12 +99,27 @@ __all__ = [
     "MAX_TRIES",
     "sample_scenario",
     "sample_encircled_start",
+    "sample_teams_start",
     "uniform_positions",
     "satisfies_precondition",
 ]
 
 #: The scenario families, in the order reports list them.
 FAMILIES: tuple[str, ...] = ("uniform", "ring", "clustered", "near-degenerate")
+
+#: Families with several evaders (:func:`sample_teams_start`), played by
+#: :func:`encircle.teams.simulate_teams`: ``"teams"`` has ``E = team_evaders(N)``.
+TEAM_FAMILIES: tuple[str, ...] = ("teams",)
+
+
+def team_evaders(n_pursuers: int) -> int:
+    """Evaders of the ``"teams"`` family with ``N`` pursuers: ``E = (N - 2) // 4`` (>= 1).
+
+    ``N = 10`` gives 2 evaders and ``N = 14`` gives 3: four guardians per evader and two
+    pursuers to spare, so that a valid split exists for most draws.
+    """
+    return max(1, (int(n_pursuers) - 2) // 4)
+
 
 #: Half-width of the box of the ``"uniform"`` and ``"near-degenerate"`` families: the
 #: paper's pursuers lie within 90 of the origin on each axis.
@@ -269,8 +298,26 @@ def sample_scenario(
         ``base`` has ``evader_speed = 0`` (a speed ratio is then undefined), or no draw in
         :data:`MAX_TRIES` satisfied the precondition.
     """
+    if family in TEAM_FAMILIES:
+        if base is None:
+            base = Scenario.paper()
+        if not isinstance(base, Scenario):
+            raise ValidationError(f"base must be a Scenario or None, got {type(base).__name__}")
+        return sample_teams_start(
+            rng,
+            n_evaders=team_evaders(as_int(n_pursuers, "n_pursuers", minimum=6)),
+            n_pursuers=n_pursuers,
+            norm=norm,
+            speed_ratio=speed_ratio,
+            evader_speed=base.evader_speed,
+            capture_radius=base.capture_radius,
+            max_steps=base.max_steps,
+            tube=base.tube,
+        )
     if family not in _DRAW:
-        raise ValidationError(f"family must be one of {list(FAMILIES)}, got {family!r}")
+        raise ValidationError(
+            f"family must be one of {list(FAMILIES + TEAM_FAMILIES)}, got {family!r}"
+        )
     if not isinstance(rng, np.random.Generator):
         raise ValidationError(f"rng must be a numpy.random.Generator, got {type(rng).__name__}")
     n = as_int(n_pursuers, "n_pursuers", minimum=3)
@@ -417,4 +464,112 @@ def sample_encircled_start(
     raise ValidationError(
         f"no acceptable start in max_tries={tries} draws (norm {norm!r}, n_pursuers={n}, "
         f"capture_radius={capture_radius!r}, arena={arena!r})"
+    )
+
+
+def sample_teams_start(
+    rng: np.random.Generator,
+    *,
+    n_evaders: int = 2,
+    n_pursuers: int = 10,
+    norm: str = "inf",
+    speed_ratio: float = 1.1,
+    evader_speed: float = 1.0,
+    capture_radius: float = 5.0,
+    arena: float = 100.0,
+    near_edge: float = 0.5,
+    sectors: int = 4,
+    max_steps: int = 1000,
+    assignment: str = "auto",
+    tube: TubeSettings | None = None,
+    max_tries: int = 1000,
+    rejections: Counter[str] | None = None,
+) -> Scenario:
+    """A random start with ``E`` evaders from which every evader's guarantee applies.
+
+    See the module docstring; rejected draws are counted in ``rejections`` under
+    ``"not strictly encircled or captured"``, ``"no valid split"`` and
+    ``"tube cannot start"``.
+
+    Returns
+    -------
+    Scenario
+        Named ``"teams-<E>x<N>-<norm>"``, with ``evaders`` of shape ``(E, 2)``.
+
+    Raises
+    ------
+    ValidationError
+        A bad argument, or no acceptable draw in ``max_tries`` tries.
+    """
+    from encircle.teams.play import split_pursuers, sub_scenario
+
+    if not isinstance(rng, np.random.Generator):
+        raise ValidationError(f"rng must be a numpy.random.Generator, got {type(rng).__name__}")
+    E = as_int(n_evaders, "n_evaders", minimum=1)
+    n = as_int(n_pursuers, "n_pursuers", minimum=4)
+    M = as_int(sectors, "sectors", minimum=4)
+    if n < M * E:
+        raise ValidationError(
+            f"n_pursuers must be >= sectors * n_evaders = {M * E} (one EGP per evader), got {n}"
+        )
+    ratio = as_positive(speed_ratio, "speed_ratio")
+    if ratio <= 1:
+        raise ValidationError(f"speed_ratio must be > 1, got {speed_ratio!r}")
+    u_e = as_positive(evader_speed, "evader_speed")
+    half = as_positive(arena, "arena")
+    p_edge = float(near_edge)
+    if not 0.0 <= p_edge <= 1.0:
+        raise ValidationError(f"near_edge must be in [0, 1], got {near_edge!r}")
+    tries = as_int(max_tries, "max_tries", minimum=1)
+    base = Scenario(
+        pursuers=np.zeros((n, 2)),
+        evaders=np.zeros((E, 2)),
+        pursuer_speed=ratio * u_e,
+        evader_speed=u_e,
+        capture_radius=capture_radius,
+        norm=norm,  # type: ignore[arg-type]
+        max_steps=max_steps,
+        tube=tube if tube is not None else TubeSettings(),
+        name=f"teams-{E}x{n}-{norm}",
+    )
+    for _ in range(tries):
+        P = uniform_positions(rng, n, half)
+        hull = convex_hull(P)
+        ev = np.empty((E, 2))
+        for j in range(E):
+            free = rng.uniform(-half, half, size=2)
+            pick, along, inward, which = rng.uniform(size=4)
+            ev[j] = free
+            if which < p_edge and len(hull) >= 3:
+                k, edge, normal = _pick_edge(hull, pick, side="left")
+                ev[j] = hull[k] + (0.25 + 0.5 * along) * edge + 2.0 * u_e * (1.0 - inward) * normal
+        if not all(satisfies_precondition(P, ev[j], base.capture_radius) for j in range(E)):
+            if rejections is not None:
+                rejections["not strictly encircled or captured"] += 1
+            continue
+        sc = base.with_(pursuers=P, evaders=ev)
+        split = split_pursuers(sc, method=assignment, sectors=M)
+        if not split.complete:
+            if rejections is not None:
+                rejections["no valid split"] += 1
+            continue
+        ok = True
+        for j in range(E):
+            members = list(split.teams[j])
+            sub = sub_scenario(sc, members, P, ev[j], u_e)
+            try:
+                EGPTubeMPC(sub.tube, sectors=M).reset(
+                    Observation(0, ev[j], P[members]), sub.limits, np.random.default_rng(0)
+                )
+            except (NotEncircledError, InfeasibleError):
+                ok = False
+                break
+        if not ok:
+            if rejections is not None:
+                rejections["tube cannot start"] += 1
+            continue
+        return sc
+    raise ValidationError(
+        f"no acceptable start with n_evaders={E} in max_tries={tries} draws (norm {norm!r}, "
+        f"n_pursuers={n}, capture_radius={capture_radius!r}, arena={arena!r})"
     )

@@ -69,7 +69,7 @@ from types import MappingProxyType
 from typing import Any
 
 from encircle.errors import EncircleError, PlanError, ScenarioError
-from encircle.experiments.families import FAMILIES, sample_scenario
+from encircle.experiments.families import FAMILIES, TEAM_FAMILIES, sample_scenario
 from encircle.scenario import Scenario
 from encircle.sets import NORMS
 
@@ -155,14 +155,33 @@ def _as_tuple(value: Any, field_name: str) -> tuple[Any, ...]:
     return items
 
 
+def _one_team_step(spec: EpisodeSpec, scenario: Scenario) -> None:
+    """One step of a team family's episode, for :meth:`Plan.check_episodes`.
+
+    What :func:`~encircle.experiments.executors.play_teams` plays, with ``max_steps = 1``.
+    """
+    from encircle.evaders import TEAM_EVADERS, make_evader, make_team_evader
+    from encircle.teams import simulate_teams
+
+    if spec.strategy_options:
+        raise PlanError("strategy_options are not used by the team families")
+    opts = dict(spec.evader_options)
+    policy: Any
+    if spec.evader in TEAM_EVADERS:
+        policy = make_team_evader(spec.evader, **opts)
+    else:
+        policy = [make_evader(spec.evader, **opts) for _ in range(scenario.n_evaders)]
+    simulate_teams(scenario, spec.strategy, policy, seed=spec.seed, max_steps=1)
+
+
 def _registered(kind: str) -> list[str]:
     if kind == "strategy":
         from encircle.strategies import STRATEGIES
 
         return STRATEGIES.names()
-    from encircle.evaders import EVADERS
+    from encircle.evaders import EVADERS, TEAM_EVADERS
 
-    return EVADERS.names()
+    return EVADERS.names() + TEAM_EVADERS.names()
 
 
 @dataclass(frozen=True)
@@ -172,7 +191,9 @@ class Axes:
     Parameters
     ----------
     family : tuple of str
-        Scenario families (:data:`~encircle.experiments.families.FAMILIES`); default all.
+        Scenario families (:data:`~encircle.experiments.families.FAMILIES`, or
+        :data:`~encircle.experiments.families.TEAM_FAMILIES` for several evaders); default
+        the single-evader ones.
     n_pursuers : tuple of int
         Team sizes ``N`` (>= 3); default ``(5,)``, the paper's.
     speed_ratio : tuple of float
@@ -182,7 +203,9 @@ class Axes:
     strategy : tuple of str
         Registered pursuit strategies; default ``("egp-tmpc", "direct-charge")``.
     evader : tuple of str
-        Registered evaders; default ``("widest-gap",)``.
+        Registered evaders (team policies of
+        :data:`~encircle.evaders.coordinated.TEAM_EVADERS` too, for the team families);
+        default ``("widest-gap",)``.
     """
 
     family: tuple[str, ...] = FAMILIES
@@ -196,8 +219,10 @@ class Axes:
         set_ = object.__setattr__
         families = _as_tuple(self.family, "axes.family")
         for f in families:
-            if f not in FAMILIES:
-                raise PlanError(f"axes.family: unknown family {f!r}; known: {list(FAMILIES)}")
+            if f not in FAMILIES + TEAM_FAMILIES:
+                raise PlanError(
+                    f"axes.family: unknown family {f!r}; known: {list(FAMILIES + TEAM_FAMILIES)}"
+                )
         set_(self, "family", families)
         ns = _as_tuple(self.n_pursuers, "axes.n_pursuers")
         for n in ns:
@@ -397,10 +422,15 @@ class Plan:
                 make_strategy(name, self.base, **opts)
             except (TypeError, EncircleError) as exc:
                 raise PlanError(f"strategy_options.{name}: {exc}") from None
+        from encircle.evaders import TEAM_EVADERS, make_team_evader
+
         for name in self.axes.evader:
             opts = dict(self.evader_options.get(name, {}))
             try:
-                make_evader(name, **opts)
+                if name in TEAM_EVADERS:
+                    make_team_evader(name, **opts)
+                else:
+                    make_evader(name, **opts)
             except (TypeError, EncircleError) as exc:
                 raise PlanError(f"evader_options.{name}: {exc}") from None
 
@@ -461,6 +491,9 @@ class Plan:
             )
             try:
                 scenario = spec.scenario()
+                if spec.family in TEAM_FAMILIES:
+                    _one_team_step(spec, scenario)
+                    continue
                 pursuit = make_strategy(strategy, scenario, **dict(spec.strategy_options))
                 policy = make_evader(evader, **dict(spec.evader_options))
                 encircle.simulate(scenario, pursuit, policy, seed=spec.seed, max_steps=1)

@@ -4,6 +4,12 @@ Registered names: ``"egp-tmpc"`` (Algorithm 2 with the first-step tube and a cen
 EGP), ``"egp-tmpc-paper"`` (Algorithm 2 exactly as written), ``"voronoi"`` (the Voronoi
 partition baseline) and ``"direct-charge"``. Every factory takes keyword options only,
 ``factory(**options)`` (the contract of the evaders' registry too).
+
+Double-integrator scenarios (``scenario.double_integrator``): :func:`make_strategy` with
+``"egp-tmpc"`` builds :class:`~encircle.strategies.egp_tmpc_di.EGPTubeMPCDI` (Algorithm 2
+with the RPI tube; the registered factory stays the single-integrator one), ``"voronoi"``
+and ``"direct-charge"`` track their velocities under the acceleration bound, and
+``"egp-tmpc-paper"`` (the paper's single-integrator QP) is refused.
 """
 
 from __future__ import annotations
@@ -16,6 +22,7 @@ from encircle.scenario import Scenario
 from encircle.strategies.base import PursuitStrategy
 from encircle.strategies.direct_charge import DirectCharge
 from encircle.strategies.egp_tmpc import EGPTubeMPC
+from encircle.strategies.egp_tmpc_di import EGPTubeMPCDI
 from encircle.strategies.voronoi import VoronoiPartition
 
 __all__ = [
@@ -23,6 +30,7 @@ __all__ = [
     "PursuitStrategy",
     "DirectCharge",
     "EGPTubeMPC",
+    "EGPTubeMPCDI",
     "VoronoiPartition",
     "make_strategy",
 ]
@@ -70,6 +78,21 @@ STRATEGIES.register(
     summary="Voronoi partition: neighbours to their shared-edge midpoints, others at the evader",
 )
 
+
+def _egp_tmpc_di(**options: Any) -> PursuitStrategy:
+    return EGPTubeMPCDI(**options)
+
+
+def _egp_tmpc_paper_di(**options: Any) -> PursuitStrategy:
+    raise ValidationError(
+        "egp-tmpc-paper is the paper's single-integrator QP (eq. TMPCOp); on a scenario with "
+        "dynamics = 'double-integrator' use 'egp-tmpc' (the tube with an RPI error set)"
+    )
+
+
+#: What a registered name builds on a double-integrator scenario, where it differs.
+_DI_DISPATCH = {"egp-tmpc": _egp_tmpc_di, "egp-tmpc-paper": _egp_tmpc_paper_di}
+
 #: Strategies that read the tube settings (``tube`` option) a scenario file may carry.
 _TUBE_STRATEGIES = ("egp-tmpc", "egp-tmpc-paper")
 
@@ -82,13 +105,24 @@ def make_strategy(
     Every registered factory takes keyword options only (``factory(**options)``, the same
     contract as evaders). ``scenario`` supplies the options its file gives for the named
     strategy (for egp-tmpc: the ``[tube]`` table); explicit ``options`` take precedence.
+
+    On a double-integrator scenario ``"egp-tmpc"`` gives :class:`EGPTubeMPCDI` and
+    ``"egp-tmpc-paper"`` is an error (module docstring).
+
+    Raises
+    ------
+    ValidationError
+        ``"egp-tmpc-paper"`` on a double-integrator scenario, or a bad ``spec``.
     """
     if isinstance(spec, PursuitStrategy):
         if options:
             raise TypeError("options are only accepted with a strategy name")
         return spec
     if isinstance(spec, str):
-        factory = STRATEGIES.get(spec)
+        if scenario is not None and scenario.double_integrator and spec in _DI_DISPATCH:
+            factory = _DI_DISPATCH[spec]
+        else:
+            factory = STRATEGIES.get(spec)
         merged = dict(scenario.strategy_options(spec)) if scenario is not None else {}
         merged.update(options)
         return factory(**merged)

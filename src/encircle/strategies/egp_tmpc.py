@@ -19,6 +19,30 @@ feasibility is about. Here **the guardians chosen at t = 0 keep their sectors fo
 game**: each guardian's tube is recursively feasible, so the guarantee holds at every step
 without any further communication. Chasers never take over a sector.
 
+Guided inputs (``guidance``, issue 13)
+--------------------------------------
+The tube QP's cost ``||z||_Q`` makes a guardian pursue the evader's *current* position:
+its bearing turns until it rides a ray of its sector, where it must match the evader's
+speed along the ray (closing at ``sqrt(u_p^2 - u_e^2)`` in the disk norm, not at all at
+``u_p = u_e``). The guarantee does not need that cost: *any* input of the tube's
+one-step set ``F(x) = {u in U_in : A (x + u) <= b_bar}`` is the first input of a feasible
+plan ``(x + u, 0, ..., 0)``, keeps ``x(t+1)`` in the closed sector for every evader input,
+and leaves ``F(x(t+1))`` non-empty (it contains ``-w``): proof in
+:meth:`encircle.tube.SectorTube.guided_xy`. So the guardians play the input of ``F(x)``
+nearest to a guidance input (the Voronoi-partition input by default in the disk norm,
+:class:`~encircle.strategies.VoronoiPartition`, computed in the evader-centred frame in
+units of ``u_e``), and the chasers the guidance input itself. Theorem 1 then holds at
+every step exactly as above. ``guidance="none"`` is the QP's own input. At ``u_p = u_e``
+the same argument holds with ``S = W`` (hold mode); see ``docs/capture.md`` for what is and
+is not guaranteed there.
+
+Online re-partition (``repartition``, off by default)
+-----------------------------------------------------
+:meth:`EGPTubeMPC._repartition` may replace the partition during the game, for the same
+guardians, only after verifying Theorem 1 and that every guardian's tube starts from its
+current state for its new sector: each guardian is then in its closed sector of the new
+partition at the next step for every evader input, and recursively feasible from there.
+
 Encirclement margin (``limits.encirclement_margin = delta > 0``)
 -----------------------------------------------------------------
 *Claim.* If every guardian ``m`` satisfies ``a . x_m <= -delta`` for the four unit normals
@@ -68,7 +92,13 @@ from encircle.errors import (
 )
 from encircle.geometry import angles, hull_margin
 from encircle.observation import Observation
-from encircle.partition import EGP, AnglePartition, centred_partition, find_egp
+from encircle.partition import (
+    EGP,
+    AnglePartition,
+    centred_partition,
+    find_egp,
+    heading_partition,
+)
 from encircle.scenario import Limits, TubeSettings
 from encircle.sets import InputSet
 from encircle.strategies.base import PursuitStrategy
@@ -76,7 +106,15 @@ from encircle.strategies.direct_charge import direct_charge_inputs
 from encircle.tube import TUBE_MARGIN, SectorTube
 from encircle.tube.controller import FORMULATIONS, Formulation
 
-__all__ = ["EGPTubeMPC", "PARTITIONS"]
+__all__ = [
+    "EGPTubeMPC",
+    "GUIDANCES",
+    "PARTITIONS",
+    "REPARTITION_CLEARANCE",
+    "REPARTITIONS",
+    "REPARTITION_TRIGGER",
+    "intercept_input",
+]
 
 #: Largest tube margin, in units of the evader's step, that the rounding of the positions may
 #: force (beyond it a game is refused: double precision cannot keep the guarantee there).
@@ -84,6 +122,23 @@ MAX_RELATIVE_MARGIN = 1e-3
 
 #: Boundary rules of the EGP: the paper's QP, or the same guardians centred (max clearance).
 PARTITIONS: tuple[str, ...] = ("centred", "paper")
+
+#: Steps over which the evader's mean velocity is its predicted step (guidance).
+HEADING_WINDOW = 20
+
+#: Guidance of the pursuers (see :class:`EGPTubeMPC`).
+GUIDANCES: tuple[str, ...] = ("auto", "voronoi", "intercept", "none")
+
+#: Online re-partition rules (see :meth:`EGPTubeMPC._repartition`).
+REPARTITIONS: tuple[str, ...] = ("none", "heading", "centred")
+
+#: Re-partition (``repartition="heading"``) when the evader's last step points within this angle
+#: (radians) of a boundary ray of the partition in force.
+REPARTITION_TRIGGER = math.pi / 12
+
+#: Heading clearance sought by the re-partition LP (:func:`encircle.partition.
+#: heading_partition`).
+REPARTITION_CLEARANCE = math.pi / 6
 
 #: Up to this many chasers, Direct Charge is evaluated on floats (:func:`_toward`, ~1 us
 #: per chaser); beyond, on arrays (:func:`~encircle.strategies.direct_charge.
@@ -119,8 +174,48 @@ def _toward(U: InputSet, d0: float, d1: float) -> tuple[float, float]:
     return v0 * f, v1 * f
 
 
+def intercept_input(
+    x0: float, x1: float, w0: float, w1: float, radius: float, box: bool
+) -> tuple[float, float]:
+    """Parallel navigation: the input that closes fastest on a constant-velocity target.
+
+    ``x = p - e`` is the pursuer relative to the evader and ``w`` the evader's predicted
+    step. The input ``u = w - lam * x/|x|`` keeps the bearing ``x/|x|`` if the evader
+    does step by ``w`` (``x(t+1) = (|x| - lam) x/|x|``), with the largest ``lam`` such
+    that ``||u|| <= radius`` (disk: ``lam = c + sqrt(c^2 + r^2 - |w|^2)``, ``c = x_hat.w``;
+    box: ``lam = min_j (r + sign(x_hat_j) w_j) / |x_hat_j|``), capped at ``|x|`` (aim at
+    the predicted position, no overshoot). Against a straight runner this is the
+    time-optimal pursuit (constant bearing: pursuer and evader meet at the point of the
+    evader's ray that the pursuer reaches first), unlike Direct Charge, whose bearing
+    turns until it chases from behind. With ``w = 0`` it is Direct Charge.
+    Falls back to full speed at the evader when no ``lam >= 0`` exists (``|w| > radius``).
+    """
+    n = math.hypot(x0, x1)
+    if n == 0.0:
+        f = 1.0 if math.hypot(w0, w1) <= radius else radius / math.hypot(w0, w1)
+        return w0 * f, w1 * f
+    h0, h1 = x0 / n, x1 / n
+    if box:
+        lam = math.inf
+        for hj, wj in ((h0, w0), (h1, w1)):
+            if hj != 0.0:
+                lam = min(lam, (radius + math.copysign(1.0, hj) * wj) / abs(hj))
+    else:
+        c = h0 * w0 + h1 * w1
+        disc = c * c + radius * radius - (w0 * w0 + w1 * w1)
+        lam = c + math.sqrt(disc) if disc >= 0.0 else -1.0
+    if not lam >= 0.0:
+        return -radius * h0, -radius * h1
+    lam = min(lam, n)
+    return w0 - lam * h0, w1 - lam * h1
+
+
 class EGPTubeMPC(PursuitStrategy):
     """Algorithm 2 of the paper (``"egp-tmpc"``; ``"egp-tmpc-paper"`` as written).
+
+    ``"egp-tmpc"`` (the defaults): first-step tubes, centred EGP, guided inputs
+    (``guidance="auto"``); ``"egp-tmpc-paper"``: ``formulation="paper"``,
+    ``partition="paper"``, no guidance, no re-partition (bit for bit the paper's).
 
     Parameters
     ----------
@@ -142,6 +237,21 @@ class EGPTubeMPC(PursuitStrategy):
         guardian ``delta`` from a ray); ``"centred"`` (default): the same guardians, with the
         boundaries that keep them farthest from the rays
         (:func:`encircle.partition.centred_partition`).
+    repartition : {"none", "heading", "centred"}, optional
+        Online re-partition with a verified handover (:meth:`_repartition`; first-step
+        formulation only): ``"heading"`` moves a boundary ray off the evader's heading,
+        ``"centred"`` re-centres the rays between the guardians when one comes near a ray.
+    guidance : {"auto", "voronoi", "intercept", "none"}, optional
+        What the pursuers aim for; the guardians' aim goes through the tube's safety
+        projection (:meth:`~encircle.tube.SectorTube.guided_xy`), which keeps every
+        guarantee. ``"voronoi"``: the Voronoi-partition input of every pursuer
+        (:class:`~encircle.strategies.VoronoiPartition`); ``"intercept"``: parallel
+        navigation on the evader's mean velocity (:func:`intercept_input`); ``"none"``:
+        guardians use the tube QP's own input and chasers Direct Charge (the paper's
+        roles). ``"auto"`` (default for ``"first-step"``): in the disk norm ``"voronoi"``
+        (``"intercept"`` at ``u_p = u_e``, where the tubes have no room), ``"none"`` in the
+        box norm (the fastest in each case on the ``efficiency`` plan, the equal-speed
+        campaign and the paper scenario, see ``docs/capture.md``).
     """
 
     name = "egp-tmpc"
@@ -152,6 +262,8 @@ class EGPTubeMPC(PursuitStrategy):
         sectors: int = 4,
         formulation: Formulation = "first-step",
         partition: str = "centred",
+        repartition: str | None = None,
+        guidance: str | None = None,
     ) -> None:
         if isinstance(tube, dict):
             tube = TubeSettings(**tube)
@@ -165,6 +277,34 @@ class EGPTubeMPC(PursuitStrategy):
             raise ValidationError(f"partition must be one of {PARTITIONS}, got {partition!r}")
         self.formulation: Formulation = formulation
         self.partition_rule = partition
+        if repartition is None:
+            repartition = "none"
+        if repartition not in REPARTITIONS:
+            raise ValidationError(f"repartition must be one of {REPARTITIONS}, got {repartition!r}")
+        if repartition != "none" and formulation != "first-step":
+            raise ValidationError(
+                f"repartition={repartition!r} needs formulation='first-step' (the paper's "
+                "Algorithm 2 keeps the t = 0 partition)"
+            )
+        self.repartition: str = repartition
+        if guidance is None:
+            guidance = "auto" if formulation == "first-step" else "none"
+        if guidance not in GUIDANCES:
+            raise ValidationError(f"guidance must be one of {GUIDANCES}, got {guidance!r}")
+        if guidance != "none" and formulation != "first-step":
+            raise ValidationError(
+                f"guidance={guidance!r} needs formulation='first-step' (the paper's "
+                "Algorithm 2 uses the tube QP's own input)"
+            )
+        self.guidance = guidance
+        #: the guidance in force after :meth:`reset` (``"auto"`` resolved by the norm)
+        self.guidance_used = guidance
+        self._heading: tuple[float, float] = (0.0, 0.0)
+        #: ``(t, partition)``: the partition adopted at step ``t`` (it holds the guardians
+        #: from ``t + 1`` on); the first entry is the one of :meth:`reset` (``t = -1``).
+        self.partition_log: list[tuple[int, AnglePartition]] = []
+        self._prev_evader: tuple[float, float] | None = None
+        self._history: list[tuple[float, float]] = []
         self.egp: EGP | None = None
         self.partition: AnglePartition | None = None
         self.guardians: NDArray[np.intp] = np.zeros(0, dtype=np.intp)
@@ -237,6 +377,25 @@ class EGPTubeMPC(PursuitStrategy):
         if not self.tubes:
             self._refuse(observation, limits, reasons)
         self._guardian_list = [int(i) for i in self.guardians]
+        assert self.partition is not None
+        self.partition_log = [(-1, self.partition)]
+        self._prev_evader = (observation.evader.item(0), observation.evader.item(1))
+        self._history = [self._prev_evader]
+        self.guidance_used = self.guidance
+        if self.guidance == "auto":
+            # measured choice (docs/capture.md): the QP's own input in the box norm; in the
+            # disk norm Voronoi, or at u_p = u_e (hold mode, no room) parallel navigation
+            hold = any(t.mode == "hold" for t in self.tubes)
+            disk_guide = "intercept" if hold else "voronoi"
+            self.guidance_used = disk_guide if limits.norm == "2" else "none"
+        if self.guidance_used == "voronoi":
+            from encircle.strategies.voronoi import DEFAULT_BOX_HALF_SIZE, VoronoiPartition
+
+            # in the tubes' frame (relative to the evader, units of u_e): the same game at
+            # every scale and translation
+            self._voronoi = VoronoiPartition(DEFAULT_BOX_HALF_SIZE)
+            assert self._tube_limits is not None
+            self._voronoi.reset(self._unit_frame(observation), self._tube_limits, rng)
         self._chasers = np.setdiff1d(np.arange(n), self.guardians)
         self._chaser_list = [int(i) for i in self._chasers]
         if delta > 0:
@@ -385,16 +544,7 @@ class EGPTubeMPC(PursuitStrategy):
         tubes: list[SectorTube] = []
         self.replacements = []
         for m in range(M):
-            A = part.halfplanes(m)
-            offsets = None
-            if self.formulation == "first-step":
-                prev = part.halfplanes((m - 1) % M)[0]
-                nxt = part.halfplanes((m + 1) % M)[1]
-                if delta > 0:
-                    # keep every point of the guardians' polygon delta from the evader: the
-                    # rays of the two convex cones P_{m-1} u P_m and P_m u P_{m+1}, shifted
-                    A = np.vstack([A, prev, nxt])
-                    offsets = np.full(4, -delta)
+            A, offsets = self._sector_rows(part, m, delta)
             first = int(egp.pursuers[m])
             others = [int(j) for j in np.flatnonzero(owner == m) if int(j) != first]
             clearance = {j: -float(np.max(part.halfplanes(m) @ rel[j])) for j in others}
@@ -403,19 +553,8 @@ class EGPTubeMPC(PursuitStrategy):
                 candidates = [first]
             started = None
             L = self._unit
-            tube_limits = self._tube_limits
-            assert tube_limits is not None  # set by _normalise in reset
             for j in candidates:
-                tube = SectorTube(
-                    A,
-                    tube_limits,
-                    self.tube_settings,
-                    formulation=self.formulation,
-                    offsets=None if offsets is None else offsets / L,
-                    position_noise=tube_limits.position_noise,
-                    input_noise=tube_limits.input_noise,
-                    margin=self._margin,
-                )
+                tube = self._tube(A, offsets)
                 try:
                     tube.reset(rel[j] / L)
                 except InfeasibleError as exc:
@@ -431,8 +570,142 @@ class EGPTubeMPC(PursuitStrategy):
             tubes.append(started[1])
         return part, np.array(guardians, dtype=np.intp), tubes
 
+    def _sector_rows(
+        self, part: AnglePartition, m: int, delta: float
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64] | None]:
+        """The tube's state set for sector ``m``: its two rays, or the four shifted rays."""
+        A = part.halfplanes(m)
+        if self.formulation == "first-step" and delta > 0:
+            M = part.n_sectors
+            prev = part.halfplanes((m - 1) % M)[0]
+            nxt = part.halfplanes((m + 1) % M)[1]
+            # keep every point of the guardians' polygon delta from the evader: the
+            # rays of the two convex cones P_{m-1} u P_m and P_m u P_{m+1}, shifted
+            return np.vstack([A, prev, nxt]), np.full(4, -delta)
+        return A, None
+
+    def _tube(self, A: NDArray[np.float64], offsets: NDArray[np.float64] | None) -> SectorTube:
+        """A (not yet reset) tube for the state set ``A x <= offsets`` in the tubes' units."""
+        tube_limits = self._tube_limits
+        if tube_limits is None:  # pragma: no cover - set by _normalise in reset
+            raise UsageError("EGPTubeMPC tubes are built by reset")
+        return SectorTube(
+            A,
+            tube_limits,
+            self.tube_settings,
+            formulation=self.formulation,
+            offsets=None if offsets is None else offsets / self._unit,
+            position_noise=tube_limits.position_noise,
+            input_noise=tube_limits.input_noise,
+            margin=self._margin,
+        )
+
+    def _handover(self, part: AnglePartition, rel: NDArray[np.float64]) -> list[SectorTube] | None:
+        """The guardians' tubes for ``part``, each started at its guardian's state, or None.
+
+        ``rel`` holds the guardians' relative positions (scenario units). A tube is
+        accepted only if its QP is feasible at the current state (:meth:`SectorTube.reset`
+        succeeds): then its plan keeps the guardian in its closed sector of ``part`` at the
+        next step for every evader input, and recursively from there.
+        """
+        delta = float(self._limits.encirclement_margin) if self._limits is not None else 0.0
+        tubes: list[SectorTube] = []
+        for m in range(part.n_sectors):
+            A, offsets = self._sector_rows(part, m, delta)
+            tube = self._tube(A, offsets)
+            try:
+                tube.reset(rel[m] / self._unit)
+            except InfeasibleError:
+                return None
+            tubes.append(tube)
+        return tubes
+
+    def _repartition(self, observation: Observation) -> None:
+        """Re-solve the partition; adopt it only if every guardian's tube starts (verified).
+
+        ``"heading"``: the heading is the evader's last step ``e(t) - e(t-1)`` (its input is
+        unknown; the last one is the prediction). If it points within
+        :data:`REPARTITION_TRIGGER` of a boundary ray of the partition in force,
+        :func:`encircle.partition.heading_partition` is solved for the two guardians
+        nearest to the heading in angle (nearest first). ``"centred"``: if a guardian is
+        within :data:`REPARTITION_TRIGGER` (in angle) of a ray of its sector,
+        :func:`encircle.partition.centred_partition` of the guardians' current angles.
+
+        A candidate is adopted only if (a) it satisfies Theorem 1 and holds each guardian
+        strictly inside its own sector (verified by the partition functions), (b) it
+        improves the clearance that triggered it, and (c) every guardian's tube starts from
+        its current state for the candidate's sector (:meth:`_handover`). Then, by (c)
+        and the tube's one-step property, every guardian is in its closed sector of the new
+        partition at ``t + 1`` for every evader input, and the new tubes are recursively
+        feasible from there, so Theorem 1 keeps encirclement exactly as with the ``t = 0``
+        partition. Otherwise nothing changes and the tubes in force continue (recursively
+        feasible). The guardians themselves never change (no sector goes uncovered).
+        """
+        part = self.partition
+        if part is None:
+            return
+        e = observation.evader
+        e0, e1 = e.item(0), e.item(1)
+        rel = observation.pursuers[self.guardians] - e
+        M = part.n_sectors
+        phi = part.boundaries
+        # the guardians' angles unwrapped by their sectors of the partition in force
+        raw = angles(rel)
+        alpha = phi + np.array(
+            [math.remainder(float(raw[m]) - float(phi[m]), 2.0 * math.pi) for m in range(M)]
+        )
+        if np.any(np.diff(alpha) <= 0) or alpha[-1] - alpha[0] >= 2.0 * math.pi:
+            return
+        if self.repartition == "centred":
+            ends = phi + part.widths
+            clear = float(np.min(np.minimum(alpha - phi, ends - alpha)))
+            if clear >= REPARTITION_TRIGGER:
+                return
+            try:
+                new = centred_partition(alpha)
+            except (NoEGPError, ValidationError):
+                return
+            nphi = new.boundaries
+            nclear = float(np.min(np.minimum(alpha - nphi, nphi + new.widths - alpha)))
+            if nclear <= clear:
+                return
+            tubes = self._handover(new, rel)
+            if tubes is not None:
+                self.partition, self.tubes = new, tubes
+                self.partition_log.append((int(observation.t), new))
+            return
+        prev = self._prev_evader
+        if prev is None:
+            return
+        d0, d1 = e0 - prev[0], e1 - prev[1]
+        if math.hypot(d0, d1) <= 1e-9 * self._unit:
+            return
+        psi = math.atan2(d1, d0)
+        edges = np.concatenate([[0.0], np.cumsum(part.widths)])
+        off = float(np.mod(psi - part.start, 2.0 * math.pi))
+        k = int(np.clip(np.searchsorted(edges, off, side="right") - 1, 0, M - 1))
+        hclear = min(off - float(edges[k]), float(edges[k + 1]) - off)
+        if hclear >= REPARTITION_TRIGGER:
+            return
+        gap = np.abs([math.remainder(psi - float(a), 2.0 * math.pi) for a in alpha])
+        for m in [int(i) for i in np.argsort(gap, kind="stable")[:2]]:
+            try:
+                cand, b = heading_partition(alpha, psi, m, clearance=REPARTITION_CLEARANCE)
+            except (NoEGPError, ValidationError):
+                continue
+            if b <= hclear:
+                continue
+            tubes = self._handover(cand, rel)
+            if tubes is None:
+                continue
+            self.partition, self.tubes = cand, tubes
+            self.partition_log.append((int(observation.t), cand))
+            return
+
     def act(self, observation: Observation) -> NDArray[np.float64]:
         """Guardians: tube MPC on their own relative position; chasers: Direct Charge.
+
+        With a ``guidance`` law (the default), :meth:`_act_guided` instead.
 
         Raises
         ------
@@ -448,8 +721,13 @@ class EGPTubeMPC(PursuitStrategy):
             raise ValidationError(
                 f"observation has {p.shape[0]} pursuers; egp-tmpc was reset with {self._n_pursuers}"
             )
+        if self.guidance_used != "none":
+            return self._act_guided(observation)
         u = np.empty_like(p)
         e0, e1 = e.item(0), e.item(1)
+        if self.repartition != "none":
+            self._repartition(observation)
+            self._prev_evader = (e0, e1)
         U = self._limits.pursuer
         if len(self._chaser_list) > _SCALAR_CHASERS:
             u[self._chasers] = direct_charge_inputs(p[self._chasers], e, U)
@@ -469,6 +747,52 @@ class EGPTubeMPC(PursuitStrategy):
                 u0, u1, _, _ = tube.control_xy((p.item(i, 0) - e0) / L, (p.item(i, 1) - e1) / L)
                 u[i, 0] = u0 * L
                 u[i, 1] = u1 * L
+        return u
+
+    def _unit_frame(self, observation: Observation) -> Observation:
+        """The observation relative to the evader, in the tubes' units (of ``u_e``)."""
+        e = observation.evader
+        return Observation.make(observation.t, np.zeros(2), (observation.pursuers - e) / self._unit)
+
+    def _act_guided(self, observation: Observation) -> NDArray[np.float64]:
+        """``guidance="intercept"``: parallel navigation, through the tubes for guardians."""
+        p, e = observation.pursuers, observation.evader
+        e0, e1 = e.item(0), e.item(1)
+        hist = self._history
+        hist.append((e0, e1))
+        if len(hist) > HEADING_WINDOW + 1:
+            del hist[0]
+        k = len(hist) - 1
+        w0 = (e0 - hist[0][0]) / k if k else 0.0
+        w1 = (e1 - hist[0][1]) / k if k else 0.0
+        if not (math.isfinite(w0) and math.isfinite(w1)):
+            w0 = w1 = 0.0
+        if self.repartition != "none":
+            self._repartition(observation)
+        self._prev_evader = (e0, e1)
+        assert self._limits is not None
+        U = self._limits.pursuer
+        r, box = float(U.radius), U.norm == "inf"
+        u = np.empty_like(p)
+        voronoi = self.guidance_used == "voronoi"
+        if voronoi:
+            ug = self._voronoi.act(self._unit_frame(observation)) * self._unit
+            u[:] = ug
+        else:
+            for i in self._chaser_list:
+                u[i, 0], u[i, 1] = intercept_input(
+                    p.item(i, 0) - e0, p.item(i, 1) - e1, w0, w1, r, box
+                )
+        L = self._unit
+        for tube, i in zip(self.tubes, self._guardian_list, strict=True):
+            x0, x1 = (p.item(i, 0) - e0) / L, (p.item(i, 1) - e1) / L
+            if voronoi:
+                g0, g1 = ug.item(i, 0) / L, ug.item(i, 1) / L
+            else:
+                g0, g1 = intercept_input(x0, x1, w0 / L, w1 / L, r / L, box)
+            u0, u1, _, _ = tube.guided_xy(x0, x1, g0, g1)
+            u[i, 0] = u0 * L
+            u[i, 1] = u1 * L
         return u
 
     def info(self) -> dict[str, Any]:
@@ -495,8 +819,12 @@ class EGPTubeMPC(PursuitStrategy):
         if self.formulation != "paper" or self.partition_rule != "paper":
             assert self.partition is not None
             out["formulation"] = self.formulation
-            out["partition"] = self.partition.to_dict()
+            out["partition"] = self.partition_log[0][1].to_dict()
             out["replacements"] = list(self.replacements)
+            out["repartition"] = self.repartition
+            out["guidance"] = self.guidance_used
+            out["guided"] = int(sum(t.guided for t in self.tubes))
+            out["partitions"] = [{"t": t, **q.to_dict()} for t, q in self.partition_log]
             out["tube"] = {
                 "halfplanes": [
                     {"A": t.A.tolist(), "b": (t.tightened_state_set()[1] * self._unit).tolist()}

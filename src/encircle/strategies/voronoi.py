@@ -18,6 +18,10 @@ is :meth:`~encircle.sets.InputSet.toward` the target, i.e. on the boundary of ``
 the straight line to the target, without overshoot (a target closer than one step is
 reached exactly; with the paper's ``r_c = 5`` capture happens first in practice).
 
+With double-integrator pursuers (``limits.accel_limit`` set) the same desired velocity is
+tracked under the acceleration bound, ``a = sat_A(u - v)``
+(:mod:`encircle.strategies._di_tracking`, which proves that the velocity bound is kept).
+
 The strategy is memoryless: :meth:`reset` stores only the input set (and zeroes the
 counters reported by :meth:`~VoronoiPartition.info`), so each step depends on that step's
 observation alone, whatever its number of pursuers.
@@ -35,10 +39,11 @@ from encircle.errors import UsageError
 from encircle.observation import Observation
 from encircle.scenario import Limits
 from encircle.sets import InputSet
+from encircle.strategies._di_tracking import accel_set, di_velocities, track_velocity
 from encircle.strategies.base import PursuitStrategy
 from encircle.voronoi_cells import DEFAULT_BOX_HALF_SIZE, EvaderCell, evader_cell
 
-__all__ = ["VoronoiPartition", "voronoi_targets"]
+__all__ = ["DEFAULT_BOX_HALF_SIZE", "VoronoiPartition", "voronoi_targets"]
 
 
 def voronoi_targets(cell: EvaderCell) -> NDArray[np.float64]:
@@ -81,6 +86,7 @@ class VoronoiPartition(PursuitStrategy):
     def __init__(self, box_half_size: float = DEFAULT_BOX_HALF_SIZE) -> None:
         self.box_half_size = as_positive(box_half_size, "box_half_size")
         self._U: InputSet | None = None
+        self._A: InputSet | None = None
         self._steps = 0
         self._clipped_steps = 0
         self.cell: EvaderCell | None = None
@@ -88,12 +94,16 @@ class VoronoiPartition(PursuitStrategy):
     def reset(self, observation: Observation, limits: Limits, rng: np.random.Generator) -> None:
         """Store the pursuers' input set and clear the counters."""
         self._U = limits.pursuer
+        self._A = accel_set(limits)
         self._steps = 0
         self._clipped_steps = 0
         self.cell = None
 
     def act(self, observation: Observation) -> NDArray[np.float64]:
-        """Inputs of all pursuers, shape ``(N, 2)``: full speed toward their targets."""
+        """Inputs of all pursuers, shape ``(N, 2)``: full speed toward their targets.
+
+        For double integrators: the accelerations tracking those velocities.
+        """
         if self._U is None:
             raise UsageError("VoronoiPartition.act called before reset")
         cell = evader_cell(observation.evader, observation.pursuers, self.box_half_size)
@@ -101,7 +111,9 @@ class VoronoiPartition(PursuitStrategy):
         self._steps += 1
         self._clipped_steps += int(cell.clipped)
         u: NDArray[np.float64] = self._U.toward(voronoi_targets(cell) - observation.pursuers)
-        return u
+        if self._A is None:
+            return u
+        return track_velocity(u, di_velocities(observation, self.name), self._A)
 
     def info(self) -> dict[str, Any]:
         """The box size, and on how many steps the virtual boundary cut the cell."""

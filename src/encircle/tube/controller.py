@@ -107,6 +107,7 @@ from __future__ import annotations
 import math
 from typing import Literal, NamedTuple
 
+import daqp
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
@@ -393,6 +394,21 @@ class SectorTube:
         self._plan_x: tuple[float, float] | None = None
         #: Half-width of the box of states on which explicit laws are used (DAQP outside).
         self.law_domain = DOMAIN_STEPS * float(U.radius) if U.radius > 0 else DOMAIN_STEPS
+        self.guided = 0
+        if first and not self._exact_hold:
+            # the guided step's 2-variable QP: u in U_in, A (x + u) <= b_bar (see guided_xy)
+            if disk:
+                C_in, d_in = input_set_polygon(float(U.radius), sides)
+                self._g_A = np.ascontiguousarray(np.vstack([self.A, C_in]))
+                self._g_lo = np.full(2 + self._g_A.shape[0], -1e30)
+                self._g_up = np.concatenate([[1e30, 1e30], b_x, d_in])
+            else:
+                r = float(U.radius)
+                self._g_A = np.ascontiguousarray(self.A.copy())
+                self._g_lo = np.concatenate([[-r, -r], np.full(self.A.shape[0], -1e30)])
+                self._g_up = np.concatenate([[r, r], b_x])
+            self._g_H = np.eye(2)
+            self._g_sense = np.zeros(self._g_up.size, dtype=np.int32)
 
     # -- QP data ----------------------------------------------------------------------
     @property
@@ -541,6 +557,158 @@ class SectorTube:
             return u0, u1, "shifted", True
         u0, u1 = self._input(self._head, x0, x1)
         return u0, u1, "held", self._last_failed or self._slack
+
+    def guided_xy(
+        self, x0: float, x1: float, g0: float, g1: float
+    ) -> tuple[float, float, str, bool]:
+        """The input nearest to a guidance input ``g`` that keeps the tube's guarantee.
+
+        First-step formulation only. The one-step constraint of the tube QP is
+        ``u in U_in`` and ``z_1 = x + u in X_bar``; a plan ``(z_1, 0, ..., 0)`` (hold the
+        nominal at ``z_1``) satisfies every other constraint of the QP, since ``z_k = z_1``
+        is in ``X_bar`` and ``v = 0`` is in ``U_bar = U_in (-) S`` (a symmetric, non-empty
+        set in slack mode; in hold mode there are no ``v``). So *any* ``u`` of
+
+            F(x) = {u in U_in : A (x + u) <= b_bar}
+
+        is a feasible first input of a feasible plan, and everything the module docstring
+        proves for the QP's plan holds for it:
+
+        * *Sector kept.* ``x(t+1) = z_1 + w`` with ``z_1 in X (-) S`` and ``w in S``, so
+          ``x(t+1) in X`` for every evader input.
+        * *Recursive feasibility.* At ``t+1``, ``u = z_1 - x(t+1) = -w`` is in ``S``, a
+          subset of ``U_in`` (slack mode) or equal to ``U`` up to its polygon (hold mode),
+          and ``x(t+1) + u = z_1 in X_bar``: ``F(x(t+1))`` is not empty.
+
+        Here ``u = argmin |u - g|^2`` over ``F(x)`` (a 2-variable QP, DAQP; in the disk
+        norm's hold mode the same problem on the true disk by enumeration of its KKT
+        points, as :meth:`_hold_disk`). If it fails (rounding can empty ``F`` when the
+        evader plays an extreme point of ``W`` at ``u_p = u_e``), the recursively feasible
+        candidate is used: the plan shifted (slack) or held, as :meth:`control_xy` does.
+
+        Returns
+        -------
+        (u0, u1, source, failed)
+            ``source`` is ``"guided"`` for the projection, else ``"shifted"``/``"held"``.
+
+        Raises
+        ------
+        UsageError
+            Before :meth:`reset`, or for the paper's formulation.
+        ValidationError
+            If ``x`` or ``g`` is not finite.
+        """
+        if self._y is None:
+            raise UsageError("SectorTube.guided_xy called before reset")
+        if self.formulation != "first-step":
+            raise UsageError("guided_xy needs formulation='first-step'")
+        if not all(math.isfinite(v) for v in (x0, x1, g0, g1)):
+            raise ValidationError(f"state and guidance must be finite, got {(x0, x1, g0, g1)!r}")
+        z: tuple[float, float] | None = None
+        if not self._inject_failures:
+            if self._exact_hold:
+                z = self._guided_disk(x0, x1, x0 + g0, x1 + g1)
+            else:
+                z = self._guided_qp(x0, x1, g0, g1)
+        else:
+            self._inject_failures -= 1
+        if z is not None:
+            zz = np.array(z)
+            y = zz if self.n_vars == 2 else np.concatenate([zz, np.zeros(self.n_vars - 2)])
+            self._set_plan(y)
+            self._plan_x = (x0, x1)
+            self.guided += 1
+            u0, u1 = self._input(self._head, x0, x1)
+            return u0, u1, "guided", False
+        y = self._plan_y()
+        same_state = self._plan_x == (x0, x1)
+        if self._slack and not same_state:
+            self._set_plan(np.concatenate([y[0:2] + y[2:4], y[4:], [0.0, 0.0]]))
+            self._plan_x = (x0, x1)
+            self.failures += 1
+            u0, u1 = self._input(self._head, x0, x1)
+            return u0, u1, "shifted", True
+        self.holds += 1
+        u0, u1 = self._input(self._head, x0, x1)
+        return u0, u1, "held", False
+
+    def _guided_qp(self, x0: float, x1: float, g0: float, g1: float) -> tuple[float, float] | None:
+        """``x + argmin |u - g|^2`` over ``F(x)`` with DAQP (None if it does not answer)."""
+        up = self._g_up.copy()
+        k = self.A.shape[0]
+        A = self.A
+        up[2 : 2 + k] = self._b_x - (A[:, 0] * x0 + A[:, 1] * x1)
+        try:
+            u, _, flag, _ = daqp.solve(
+                self._g_H,
+                np.array((-g0, -g1)),
+                self._g_A,
+                up,
+                self._g_lo,
+                self._g_sense,
+                primal_tol=_PRIMAL_TOL,
+            )
+        except Exception:  # any solver error is a miss: the candidate answers
+            return None
+        if flag < 1 or u is None:
+            return None
+        u0, u1 = float(u[0]), float(u[1])
+        if not (math.isfinite(u0) and math.isfinite(u1)):
+            return None
+        return x0 + u0, x1 + u1
+
+    def _guided_disk(
+        self, x0: float, x1: float, c0: float, c1: float
+    ) -> tuple[float, float] | None:
+        """``argmin |z - c|`` over ``A z <= b_bar``, ``|z - x|_2 <= u_p`` (KKT enumeration).
+
+        As :meth:`_hold_disk` with the target ``c = x + g`` instead of the origin: the
+        optimum is ``c``, the projection of ``c`` onto the circle or onto a line, a
+        line-circle or a line-line crossing; the held plan is a candidate too.
+        """
+        A, b = self.A, self._b_x
+        r = self._u_radius
+        cands: list[tuple[float, float]] = [(c0, c1)]
+        q0, q1 = c0 - x0, c1 - x1
+        nq = math.hypot(q0, q1)
+        if nq > r:
+            cands.append((x0 + q0 * (r / nq), x1 + q1 * (r / nq)))
+        rows = [(float(A[j, 0]), float(A[j, 1]), float(b[j])) for j in range(A.shape[0])]
+        for a0, a1, bj in rows:
+            nn = a0 * a0 + a1 * a1
+            t = (bj - (a0 * c0 + a1 * c1)) / nn
+            cands.append((c0 + t * a0, c1 + t * a1))
+            p0 = (bj * a0 / nn, bj * a1 / nn)
+            d0, d1 = -a1, a0
+            s0, s1 = p0[0] - x0, p0[1] - x1
+            B = s0 * d0 + s1 * d1
+            C = s0 * s0 + s1 * s1 - r * r
+            disc = B * B - nn * C
+            if disc >= -1e-12 * (B * B + abs(nn * C)):
+                sq = math.sqrt(max(disc, 0.0))
+                for tt in ((-B - sq) / nn, (-B + sq) / nn):
+                    cands.append((p0[0] + tt * d0, p0[1] + tt * d1))
+        for i in range(len(rows)):
+            for j in range(i + 1, len(rows)):
+                a0, a1, bi = rows[i]
+                e0, e1, bj = rows[j]
+                det = a0 * e1 - a1 * e0
+                if abs(det) > 1e-12:
+                    cands.append(((bi * e1 - bj * a1) / det, (a0 * bj - e0 * bi) / det))
+        cands.append((float(self._head[0]), float(self._head[1])))
+        scale = max(1.0, math.hypot(x0, x1), r)
+        tol = 1e-12 * scale
+        best: tuple[float, float] | None = None
+        best_n = math.inf
+        for z0, z1 in cands:
+            if math.hypot(z0 - x0, z1 - x1) > r + tol:
+                continue
+            if any(a0 * z0 + a1 * z1 > bj + tol for a0, a1, bj in rows):
+                continue
+            n2 = (z0 - c0) ** 2 + (z1 - c1) ** 2
+            if n2 < best_n:
+                best_n, best = n2, (z0, z1)
+        return best
 
     def _set_plan(self, y: NDArray[np.float64]) -> None:
         self._y = y

@@ -86,6 +86,7 @@ from numpy.typing import ArrayLike, NDArray
 from encircle.dynamics.double_integrator import di_matrices as _di_matrices
 from encircle.errors import InfeasibleError, SolverError, UsageError, ValidationError
 from encircle.sets import InputSet, Norm
+from encircle.tube import solvers as _solvers
 from encircle.tube.rpi import (
     FEEDBACK_SHARE,
     RPI_TOL,
@@ -101,6 +102,8 @@ __all__ = [
     "ERROR_SHRINK",
     "PRIMAL_TOL",
     "Y_WEIGHT",
+    "ROW_TOL",
+    "RESCUE_TOLS",
     "DIStep",
     "StartCheck",
     "DITube",
@@ -123,6 +126,26 @@ Y_WEIGHT = 1e-6
 #: ``F_1``) keeps the real error inside ``F`` regardless. It costs the invariance slack
 #: (~1e-6) at most ``ERROR_SHRINK``: the shifted plan stays strictly feasible.
 ERROR_SHRINK = 1e-8
+
+#: Share of each QP row's room that a backend's "optimal" answer may use up (0.9: the
+#: answers DAQP gives on the hardest disk steps use 0.56 of it): an answer is
+#: accepted when it violates no row by more than ``ROW_TOL`` times that row's room, the
+#: room being ``ERROR_SHRINK * h`` on the error rows (``y_j`` then stays in ``F_1`` itself,
+#: whose invariance slack the QP's shrink does not touch) and the margin ``eps`` on the
+#: sector, velocity and input rows (the real state and input then stay in ``X`` and the
+#: acceleration set). DAQP's answers are ~1e-11 off; on rare, ill-conditioned steps (the
+#: disk's lifted error rows) it has reported "optimal" 2e-5 outside an error row, which
+#: would put the real error outside ``F``. Such an answer is rejected: the QP is solved
+#: again on a cold DAQP workspace, then on workspaces with the tolerances
+#: :data:`RESCUE_TOLS`, then by the fallback backend (HiGHS), each answer checked
+#: the same way (:attr:`DITube.rescued`); only when none verifies is it a failure.
+ROW_TOL = 0.9
+
+#: Primal tolerances of the extra workspaces of the default backend that try a rejected
+#: QP after the cold solve (before the fallback backend). DAQP at 1e-10 can stop with exit
+#: flag 4 a few 1e-9 outside a row where a solve at 1e-9 lands well inside (measured on
+#: the disk's lifted error rows).
+RESCUE_TOLS = (1e-9, 1e-8)
 
 
 class DIStep(NamedTuple):
@@ -354,6 +377,11 @@ class DITube:
         self.disk_sides = int(disk_sides)
         self._build_qp()
         self.failures = 0
+        #: Backend answers not accepted: not optimal, or outside a row's room (:data:`ROW_TOL`).
+        self.rejected = 0
+        #: Rejected answers replaced by a verified one (cold DAQP, then the fallback).
+        self.rescued = 0
+        self._rescuers: list[QPBackend] | None = None
         self._inject = 0
         self.solver = solver
         self._backend = make_backend(solver, PRIMAL_TOL)
@@ -475,6 +503,11 @@ class DITube:
         self._dep = np.flatnonzero(np.any(self._E != 0.0, axis=1))
         self._E_dep = self._E[self._dep]
         self._groups = {k: np.array(v) for k, v in groups.items()}
+        # the room of each row (simple bounds first), of which ROW_TOL may be used up
+        room = np.full(n + G.shape[0], self.eps)
+        err = n + self._groups["error"]
+        room[err] = ERROR_SHRINK * np.abs(self._bu0[err]) / (1.0 - ERROR_SHRINK)
+        self._row_tol = ROW_TOL * np.maximum(room, 1e-300)
         # cost
         H = np.zeros((n, n))
         for k in range(K):
@@ -552,11 +585,45 @@ class DITube:
         y = np.concatenate([y12, var[4 : 4 + self._ny]]).reshape(self._m, 2)
         return z0, c, y[self._y_order]
 
+    def _rows_ok(
+        self, var: NDArray[np.float64], bup: NDArray[np.float64], blo: NDArray[np.float64]
+    ) -> bool:
+        """Whether ``var`` keeps every bound and row within its share of room (``ROW_TOL``)."""
+        n = self._n
+        tol = self._row_tol
+        if not (np.all(var <= bup[:n] + tol[:n]) and np.all(var >= blo[:n] - tol[:n])):
+            return False
+        r = self._G @ var
+        return bool(np.all(r <= bup[n:] + tol[n:]) and np.all(r >= blo[n:] - tol[n:]))
+
     def _solve_with(self, backend: QPBackend, x: NDArray[np.float64]) -> NDArray[np.float64] | None:
+        """A verified solution of the QP at ``x``, or None (see :data:`ROW_TOL`)."""
         bup, blo = self._bounds(x)
         res = backend.solve(bup, blo)
-        if res.optimal and res.y is not None:
+        if res.optimal and res.y is not None and self._rows_ok(res.y, bup, blo):
             return res.y
+        if backend is not self._backend:
+            return None  # can_start's own workspaces: the QP's answer as it is
+        self.rejected += 1
+        backend.invalidate()  # the warm start may be what went wrong
+        res = backend.solve(bup, blo)
+        if res.optimal and res.y is not None and self._rows_ok(res.y, bup, blo):
+            self.rescued += 1
+            return res.y
+        if self._rescuers is None:
+            self._rescuers = []
+            names = [(self.solver, tol) for tol in RESCUE_TOLS]
+            if _solvers.FALLBACK_SOLVER is not None:
+                names.append((_solvers.FALLBACK_SOLVER, PRIMAL_TOL))
+            for name, tol in names:
+                other = make_backend(name, tol)
+                other.setup(self._H, self._f, self._G, self._n)
+                self._rescuers.append(other)
+        for other in self._rescuers:
+            res = other.solve(bup, blo)
+            if res.optimal and res.y is not None and self._rows_ok(res.y, bup, blo):
+                self.rescued += 1
+                return res.y
         return None
 
     def _input(

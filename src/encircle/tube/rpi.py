@@ -108,6 +108,7 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from functools import cached_property, lru_cache
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -528,6 +529,57 @@ class ErrorSet:
         flat = sv.reshape(-1, 4)
         out = np.array([self._lp_violation(row) <= rtol for row in flat], dtype=bool)
         return out.reshape(sv.shape[:-1])
+
+    def disturbance_coordinates(self, w: ArrayLike) -> NDArray[np.float64] | None:
+        """``xi`` (shape ``(m,)``, ``|xi_j| <= 1``) with ``w = sum_j xi_j g_j``, or None.
+
+        The least-norm coordinates of ``w`` in the zonogon ``W~`` (a persistent DAQP
+        workspace with ``m`` variables; for the box ``xi = w / u_e``). None when the solver
+        finds none (``w`` outside ``W~``).
+        """
+        wv = np.asarray(w, dtype=float)
+        if wv.shape != (2,) or not np.all(np.isfinite(wv)):
+            raise ValidationError(f"need w of shape (2,) and finite, got {wv!r:.80}")
+        backend, bup, blo = self._xi_workspace
+        bup[-2:] = wv
+        blo[-2:] = wv
+        res = backend.solve(bup, blo)
+        if not res.optimal or res.y is None:
+            return None
+        out: NDArray[np.float64] = np.asarray(res.y, dtype=float)
+        return out
+
+    @cached_property
+    def _xi_workspace(self) -> tuple[Any, NDArray[np.float64], NDArray[np.float64]]:
+        from encircle.tube.solvers import make_backend
+
+        g = self.disturbance_generators
+        m = g.shape[0]
+        backend = make_backend("daqp", 1e-12)
+        backend.setup(np.eye(m), np.zeros(m), np.ascontiguousarray(g.T), m)
+        bup = np.concatenate([np.ones(m), np.zeros(2)])
+        blo = np.concatenate([-np.ones(m), np.zeros(2)])
+        return backend, bup, blo
+
+    def propagate_certificate(self, y: ArrayLike, w: ArrayLike) -> NDArray[np.float64] | None:
+        """The certificate of ``A_K s + G w`` from one ``y`` of ``s``: the RPI step itself.
+
+        With ``s = sum_j y_j (x) g_j`` and ``w = sum_j xi_j g_j``
+        (:meth:`disturbance_coordinates`), ``A_K s + G w = sum_j (A_1K y_j + xi_j g_1) (x)
+        g_j`` (``A_K = A_1K (x) I``, ``G = g_1 (x) I``), so ``y_j' = A_1K y_j + xi_j g_1``
+        is a candidate certificate; whether every ``y_j'`` is in ``F_1`` is exactly the
+        invariance of ``F_1`` along this error, checked by
+        :meth:`certificate_violation`. None when ``w`` has no coordinates in ``W~``.
+        """
+        yv = np.asarray(y, dtype=float)
+        m = self.disturbance_generators.shape[0]
+        if yv.shape != (m, 2):
+            raise ValidationError(f"need y of shape ({m}, 2), got {yv.shape}")
+        xi = self.disturbance_coordinates(w)
+        if xi is None:
+            return None
+        out: NDArray[np.float64] = yv @ self.A1K.T + xi[:, None] * _G1[None, :]
+        return out
 
     def _lp_violation(self, s: NDArray[np.float64]) -> float:
         from scipy.optimize import linprog

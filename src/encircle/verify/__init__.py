@@ -12,6 +12,7 @@ module                     what it holds
 :mod:`.falsifier`          :func:`falsify`: searches evader input sequences for an escape
 :mod:`.bounds`             :func:`capture_bound`: a proven upper bound on the capture step
 :mod:`.campaign`           :func:`sample_encircled_start`, :func:`check_guarantee`
+:mod:`.teams`              :func:`falsify_teams`: the search with ``E`` evaders and teams
 =========================  ===============================================================
 """
 
@@ -24,6 +25,11 @@ from encircle.verify.falsifier import (
     SequenceEvader,
     extreme_inputs,
     falsify,
+)
+from encircle.verify.teams import (
+    TeamFalsifierResult,
+    TeamSequenceEvader,
+    falsify_teams,
 )
 
 __all__ = [
@@ -38,4 +44,7 @@ __all__ = [
     "extreme_inputs",
     "GuaranteeReport",
     "check_guarantee",
+    "TeamFalsifierResult",
+    "TeamSequenceEvader",
+    "falsify_teams",
 ]

@@ -46,6 +46,15 @@ Search, within a budget of rollouts (and optionally of seconds):
   ``elite_fraction`` best of each population of ``population`` rollouts (the best
   candidate so far is always among the elites).
 
+Double-integrator pursuers (``scenario.dynamics = "double-integrator"``) need nothing
+special: every rollout plays through :func:`~encircle.simulate.simulate`, whose game step
+checks their accelerations and velocities. The capture bounds of
+:mod:`encircle.verify.bounds` are single-integrator lemmas and are not claimed for them
+(``capture_bound.method == "none"``); the tube's own per-step checks (the error in the RPI
+set, the guardian in its sector; ``rpi_violations``, ``shift_violations`` and
+``state_violations`` in the episode's info) are summed over the rollouts in
+:attr:`FalsifierResult.tube_violations` (must be 0).
+
 Everything random comes from ``numpy.random.default_rng(seed)``; with a rollout budget
 only, the same seed gives the same result bit for bit. ``time_limit`` stops the search
 after that many seconds, which makes the number of rollouts (not their content)
@@ -393,6 +402,10 @@ class FalsifierResult:
         Rollouts that went on uncaptured past a proven bound (must be 0).
     replay_matches : bool
         Whether the final replay reproduced the best rollout bit for bit.
+    tube_violations : int
+        Double-integrator egp-tmpc: guardian-steps, summed over the rollouts, at which the
+        strategy's own check found an error outside the RPI set or a guardian outside its
+        sector or speed bound (must be 0; always 0 for other strategies).
     """
 
     scenario: Scenario
@@ -421,6 +434,7 @@ class FalsifierResult:
     capture_bound: CaptureBound
     bound_exceeded: int
     replay_matches: bool
+    tube_violations: int = 0
 
     def summary(self) -> str:
         """A few human-readable lines."""
@@ -456,6 +470,11 @@ class FalsifierResult:
                 else ""
             )
             + f"; solver failures {self.solver_failures}"
+            + (
+                f"; tube check violations {self.tube_violations}"
+                if self.scenario.double_integrator
+                else ""
+            )
         )
         b = self.capture_bound
         if b.proven and b.steps is not None:
@@ -506,6 +525,7 @@ class FalsifierResult:
             "capture_bound": self.capture_bound.to_dict(),
             "bound_exceeded": self.bound_exceeded,
             "replay_matches": self.replay_matches,
+            "tube_violations": self.tube_violations,
             "episode": {
                 "captured": self.episode.captured,
                 "capture_step": self.episode.capture_step,
@@ -572,6 +592,7 @@ class _Search:
     never_captured: int = 0
     solver_failures: int = 0
     bound_exceeded: int = 0
+    tube_violations: int = 0
     strategy_name: str = ""
 
     def exhausted(self) -> bool:
@@ -623,6 +644,9 @@ class _Search:
         self.margins.append(rec.margin)
         self.survivals.append(rec.survival)
         self.solver_failures += episode.solver_failures
+        info = episode.info
+        for key in ("rpi_violations", "shift_violations", "state_violations"):
+            self.tube_violations += int(info.get(key, 0))
         if not rec.captured:
             self.never_captured += 1
         if self.bound.exceeded_by(episode):
@@ -715,7 +739,16 @@ def falsify(
         name, sectors = strategy.name, getattr(strategy, "sectors", 4)
     else:
         name = ""  # a factory: nothing is known before it is called
-    bound = capture_bound(scenario, name, sectors=sectors)
+    if scenario.double_integrator:
+        bound = CaptureBound(
+            steps=None,
+            proven=False,
+            method="none",
+            reason="no capture bound is proven for double-integrator pursuers (the lemmas "
+            "of docs/verification.md are for single integrators)",
+        )
+    else:
+        bound = capture_bound(scenario, name, sectors=sectors)
     search = _Search(scenario, strategy, options, config, seed, max_steps, bound)
     from encircle.progress import progress as _progress
 
@@ -791,6 +824,11 @@ def falsify(
     matches = bool(
         np.array_equal(replay.pursuers, best_ep.pursuers)
         and np.array_equal(replay.evader, best_ep.evader)
+        and (
+            replay.pursuer_velocities is None
+            or best_ep.pursuer_velocities is None
+            or np.array_equal(replay.pursuer_velocities, best_ep.pursuer_velocities)
+        )
     )
     rec = search.record(replay)
     info = dict(replay.info)
@@ -830,6 +868,7 @@ def falsify(
         capture_bound=bound,
         bound_exceeded=search.bound_exceeded,
         replay_matches=matches,
+        tube_violations=search.tube_violations,
     )
 
 

@@ -245,7 +245,11 @@ class MarginLP:
             raise ValidationError(f"engine must be 'auto', 'highs' or 'scipy', got {engine!r}")
         ns = int(n_simple)
         G = np.vstack([np.eye(ns, n), a])
-        norms = np.linalg.norm(G, axis=1)
+        # row norms without overflow for rows of entries near the float limit: scale each row
+        # by its largest entry first (exact for the zero rows, which stay zero)
+        peak = np.abs(G).max(axis=1)
+        safe = np.where(peak > 0.0, peak, 1.0)
+        norms = peak * np.linalg.norm(G / safe[:, None], axis=1)
         self._zero = np.flatnonzero(norms == 0.0)
         keep = np.flatnonzero(norms > 0.0)
         self._keep = keep

@@ -1,0 +1,368 @@
+"""A game with several evaders, recorded: :class:`TeamEpisode` and its files.
+
+Episode file schema ``encircle.episode/2``
+-------------------------------------------
+``.npz``: arrays ``pursuers (T+1, N, 2)``, ``evaders (T+1, E, 2)``,
+``pursuer_inputs (T, N, 2)``, ``evader_inputs (T, E, 2)``, ``active (T+1, E)`` (the evader
+not captured before step ``t``), ``guaranteed (T+1, E)`` (its team had guardians at ``t``),
+``encircled (T+1, E)``, ``hull_margin (T+1, E)`` (signed margin w.r.t. its own team's hull,
+NaN where it has no team or was captured before), ``team_of (T+1, N)`` (the evader whose
+team holds each pursuer at ``t``, ``-1``: none), ``guardian (T+1, N)``, ``compute_time (T,)``
+and ``meta``, a JSON string with ``schema``, ``scenario``, ``strategy``, ``evader_policy``,
+``seed``, ``capture_steps`` (one per evader, ``null``: not captured), ``solver_failures``
+(one per evader), ``assignment`` and ``info``. ``.json``: one object with the same keys,
+arrays as nested lists. :func:`load_team_episode` also reads ``encircle.episode/1`` files
+(:mod:`encircle.episode`) as a game with ``E = 1``.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import zipfile
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from encircle.episode import SCHEMA as SCHEMA_V1
+from encircle.episode import Episode, load_episode
+from encircle.errors import EpisodeFormatError
+from encircle.scenario import Scenario
+
+__all__ = ["TeamEpisode", "load_team_episode", "SCHEMA", "SCHEMA_V1"]
+
+#: Schema of the files :meth:`TeamEpisode.save` writes.
+SCHEMA = "encircle.episode/2"
+
+_ARRAYS = (
+    "pursuers",
+    "evaders",
+    "pursuer_inputs",
+    "evader_inputs",
+    "active",
+    "guaranteed",
+    "encircled",
+    "hull_margin",
+    "team_of",
+    "guardian",
+    "compute_time",
+)
+
+
+@dataclass(frozen=True, eq=False)
+class TeamEpisode:
+    """One game with ``E >= 1`` evaders, each played against its own team.
+
+    Attributes
+    ----------
+    scenario : Scenario
+    strategy : str
+        The pursuit strategy every team played (``"egp-tmpc"``, ``"voronoi"``, ...).
+    evader_policy : str
+        Name of the evaders' policy (coordinated, or single policies joined by ``+``).
+    seed : int or None
+    pursuers : ndarray, shape (T+1, N, 2)
+    evaders : ndarray, shape (T+1, E, 2)
+        A captured evader stays where it was caught.
+    pursuer_inputs : ndarray, shape (T, N, 2)
+    evader_inputs : ndarray, shape (T, E, 2)
+        Zero for captured evaders.
+    active : ndarray of bool, shape (T+1, E)
+        Evader ``j`` not captured before step ``t`` (it is active at its capture step).
+    guaranteed : ndarray of bool, shape (T+1, E)
+        Its team at step ``t`` had guardians (egp-tmpc: Theorem 1 applies to it).
+    encircled : ndarray of bool, shape (T+1, E)
+        Definition 1 w.r.t. its own team (closed hull, tolerance
+        :func:`~encircle.geometry.geom_tol`); False where it has no team or is not active.
+    hull_margin : ndarray, shape (T+1, E)
+        Signed hull margin w.r.t. its own team's pursuers (NaN: no team, or not active).
+    team_of : ndarray of int, shape (T+1, N)
+        The evader whose team holds each pursuer at step ``t`` (``-1``: none).
+    guardian : ndarray of bool, shape (T+1, N)
+        Whether the pursuer was a guardian at step ``t``.
+    compute_time : ndarray, shape (T,)
+        Wall time of all teams' strategies per step (not reproducible bit for bit).
+    capture_steps : tuple of (int or None)
+        Capture step of every evader.
+    solver_failures : tuple of int
+        True tube fallbacks of every evader's team(s).
+    assignment : dict
+        The split at ``t = 0`` (:meth:`encircle.assignment.Assignment.to_dict`).
+    info : dict
+        Events (captures, releases, re-partitions) and strategy facts per team.
+    """
+
+    scenario: Scenario
+    strategy: str
+    evader_policy: str
+    seed: int | None
+    pursuers: NDArray[np.float64]
+    evaders: NDArray[np.float64]
+    pursuer_inputs: NDArray[np.float64]
+    evader_inputs: NDArray[np.float64]
+    active: NDArray[np.bool_]
+    guaranteed: NDArray[np.bool_]
+    encircled: NDArray[np.bool_]
+    hull_margin: NDArray[np.float64]
+    team_of: NDArray[np.int64]
+    guardian: NDArray[np.bool_]
+    compute_time: NDArray[np.float64]
+    capture_steps: tuple[int | None, ...]
+    solver_failures: tuple[int, ...]
+    assignment: dict[str, Any] = field(default_factory=dict)
+    info: dict[str, Any] = field(default_factory=dict)
+
+    # -- derived ---------------------------------------------------------------------------
+    @property
+    def n_evaders(self) -> int:
+        """Number of evaders ``E``."""
+        return int(self.evaders.shape[1])
+
+    @property
+    def n_pursuers(self) -> int:
+        """Number of pursuers ``N``."""
+        return int(self.pursuers.shape[1])
+
+    @property
+    def steps(self) -> int:
+        """Number of steps played, ``T``."""
+        return int(self.evader_inputs.shape[0])
+
+    @property
+    def captured(self) -> bool:
+        """Whether every evader was captured."""
+        return all(c is not None for c in self.capture_steps)
+
+    @property
+    def n_captured(self) -> int:
+        """Number of evaders captured."""
+        return sum(c is not None for c in self.capture_steps)
+
+    @property
+    def last_capture_step(self) -> int | None:
+        """Step of the last capture when all are captured, else None."""
+        if not self.captured:
+            return None
+        return max(int(c) for c in self.capture_steps if c is not None)
+
+    def owed(self) -> NDArray[np.bool_]:
+        """``(T+1, E)``: steps at which evader ``j``'s encirclement is guaranteed."""
+        return np.asarray(self.active & self.guaranteed)
+
+    def first_violation(self, evader: int) -> int | None:
+        """First step at which a guaranteed evader was outside its team's hull."""
+        bad = np.flatnonzero(self.owed()[:, evader] & ~self.encircled[:, evader])
+        return int(bad[0]) if bad.size else None
+
+    @property
+    def losses(self) -> tuple[int, ...]:
+        """Evaders whose guarantee broke: owed encirclement and not encircled at some step."""
+        bad = np.any(self.owed() & ~self.encircled, axis=0)
+        return tuple(int(j) for j in np.flatnonzero(bad))
+
+    def margin_achieved(self, evader: int) -> float:
+        """Smallest hull margin of ``evader`` w.r.t. its team over the guaranteed steps."""
+        m = self.hull_margin[self.owed()[:, evader], evader]
+        return float(m.min()) if m.size else math.nan
+
+    def encirclement_rate(self, evader: int) -> float:
+        """Fraction of its active steps at which ``evader`` was in its team's hull."""
+        a = self.active[:, evader]
+        return float(self.encircled[a, evader].mean()) if a.any() else math.nan
+
+    @property
+    def margin_kept(self) -> bool:
+        """``hull_margin >= encirclement_margin`` at every guaranteed step, exactly."""
+        owed = self.owed()
+        return bool(np.all(self.hull_margin[owed] >= self.scenario.encirclement_margin))
+
+    def summary(self) -> str:
+        """One line for the game, then one line per evader."""
+        last = self.last_capture_step
+        head = (
+            f"{self.scenario.name}: {self.strategy} vs {self.evader_policy} (seed {self.seed}): "
+            f"{self.n_captured}/{self.n_evaders} evaders captured"
+            + (f", the last at step {last}" if last is not None else f" in {self.steps} steps")
+            + f"; {len(self.losses)} guarantees lost"
+        )
+        lines = [head]
+        for j in range(self.n_evaders):
+            cap = self.capture_steps[j]
+            c = f"captured at step {cap}" if cap is not None else "not captured"
+            owed = bool(self.owed()[:, j].any())
+            if owed:
+                fv = self.first_violation(j)
+                enc = "encirclement kept" if fv is None else f"encirclement LOST at step {fv}"
+                enc += f" (min margin {self.margin_achieved(j):.4g})"
+            else:
+                enc = f"no guarantee (in its team's hull {self.encirclement_rate(j):.0%} of steps)"
+            members = sorted(np.flatnonzero(self.team_of[0] == j).tolist())
+            lines.append(
+                f"  evader {j}: {c}; {enc}; team at t=0 {members}; "
+                f"{self.solver_failures[j]} solver fallbacks"
+            )
+        return "\n".join(lines)
+
+    # -- persistence -------------------------------------------------------------------------
+    def _meta(self) -> dict[str, Any]:
+        return {
+            "schema": SCHEMA,
+            "scenario": self.scenario.to_dict(),
+            "strategy": self.strategy,
+            "evader_policy": self.evader_policy,
+            "seed": self.seed,
+            "capture_steps": list(self.capture_steps),
+            "solver_failures": list(self.solver_failures),
+            "assignment": self.assignment,
+            "info": self.info,
+        }
+
+    def save(self, path: str | Path) -> Path:
+        """Write to ``.npz`` (default) or ``.json`` (by suffix); returns the path."""
+        p = Path(path)
+        if p.suffix == ".json":
+            data = self._meta()
+            for name in _ARRAYS:
+                arr = getattr(self, name)
+                if arr.dtype.kind == "f":  # NaN is not JSON: null
+                    obj = arr.astype(object)
+                    obj[np.isnan(arr)] = None
+                    data[name] = obj.tolist()
+                else:
+                    data[name] = arr.tolist()
+            p.write_text(json.dumps(data), encoding="utf-8")
+            return p
+        if p.suffix != ".npz":
+            p = p.with_suffix(".npz")
+        arrays = {name: getattr(self, name) for name in _ARRAYS}
+        with p.open("wb") as fh:
+            np.savez_compressed(fh, meta=np.array(json.dumps(self._meta())), **arrays)
+        return p
+
+    @classmethod
+    def load(cls, path: str | Path) -> TeamEpisode:
+        """Read a file written by :meth:`save` (or a version-1 episode, as ``E = 1``)."""
+        return load_team_episode(path)
+
+    @classmethod
+    def from_episode(cls, episode: Episode) -> TeamEpisode:
+        """A single-evader :class:`~encircle.episode.Episode` as a game with ``E = 1``.
+
+        The whole team is evader 0's; the guardians are ``info["guardians"]`` when the
+        strategy recorded them (egp-tmpc), and the guarantee is owed only then.
+        """
+        T1 = episode.evader.shape[0]
+        N = episode.pursuers.shape[1]
+        cap = episode.capture_step
+        steps = np.arange(T1)
+        active = (steps <= cap) if cap is not None else np.ones(T1, dtype=bool)
+        guardians = [int(i) for i in episode.info.get("guardians", [])]
+        guard_row = np.zeros(N, dtype=bool)
+        guard_row[guardians] = True
+        margin = np.where(active, episode.hull_margin, np.nan)
+        return cls(
+            scenario=episode.scenario,
+            strategy=episode.strategy,
+            evader_policy=episode.evader_policy,
+            seed=episode.seed,
+            pursuers=episode.pursuers,
+            evaders=episode.evader[:, None, :],
+            pursuer_inputs=episode.pursuer_inputs,
+            evader_inputs=episode.evader_inputs[:, None, :],
+            active=active[:, None],
+            guaranteed=np.full((T1, 1), bool(guardians)),
+            encircled=(episode.encircled & active)[:, None],
+            hull_margin=margin[:, None],
+            team_of=np.zeros((T1, N), dtype=np.int64),
+            guardian=np.tile(guard_row, (T1, 1)),
+            compute_time=episode.compute_time,
+            capture_steps=(cap,),
+            solver_failures=(int(episode.solver_failures),),
+            assignment={},
+            info={"from_schema": SCHEMA_V1, "single": episode.info},
+        )
+
+
+def _schema_of(path: Path) -> Any:
+    if path.suffix == ".json":
+        data = json.loads(path.read_text(encoding="utf-8"))
+        return data.get("schema") if isinstance(data, dict) else None
+    with np.load(path, allow_pickle=False) as z:
+        meta = json.loads(str(z["meta"]))
+    return meta.get("schema") if isinstance(meta, dict) else None
+
+
+def load_team_episode(path: str | Path) -> TeamEpisode:
+    """Read an episode file: schema ``encircle.episode/2``, or ``/1`` as ``E = 1``.
+
+    Raises
+    ------
+    EpisodeFormatError
+        Not an episode file, another schema, or malformed content (one line).
+    """
+    p = Path(path)
+    try:
+        schema = _schema_of(p)
+        if schema == SCHEMA_V1:
+            return TeamEpisode.from_episode(load_episode(p))
+        if schema != SCHEMA:
+            raise EpisodeFormatError(
+                f"{p}: schema {schema!r}, expected {SCHEMA!r} or {SCHEMA_V1!r}"
+            )
+        if p.suffix == ".json":
+            meta = json.loads(p.read_text(encoding="utf-8"))
+            arrays = {
+                k: np.asarray(meta[k], dtype=float if k in ("hull_margin",) else None)
+                for k in _ARRAYS
+            }
+        else:
+            with np.load(p, allow_pickle=False) as z:
+                meta = json.loads(str(z["meta"]))
+                arrays = {k: np.asarray(z[k]) for k in _ARRAYS}
+    except EpisodeFormatError:
+        raise
+    except (OSError, ValueError, KeyError, EOFError, OverflowError, zipfile.BadZipFile) as exc:
+        text = str(exc)
+        if "pickle" in text:
+            text = "not an episode file (no .npz archive of arrays); it is never unpickled"
+        raise EpisodeFormatError(f"cannot read episode {str(p)!r}: {text}") from exc
+    try:
+        scenario = Scenario.from_dict(meta["scenario"], source=f"{p}:scenario")
+        N, E = scenario.n_pursuers, scenario.n_evaders
+
+        def f(name: str, *shape: int) -> NDArray[np.float64]:
+            return np.asarray(arrays[name], dtype=float).reshape(-1, *shape)
+
+        def b(name: str, width: int) -> NDArray[np.bool_]:
+            return np.asarray(arrays[name], dtype=bool).reshape(-1, width)
+
+        caps = tuple(None if c is None else int(c) for c in meta["capture_steps"])
+        fails = tuple(int(x) for x in meta["solver_failures"])
+        if len(caps) != E or len(fails) != E:
+            raise ValueError(f"capture_steps and solver_failures need {E} entries")
+        return TeamEpisode(
+            scenario=scenario,
+            strategy=str(meta["strategy"]),
+            evader_policy=str(meta["evader_policy"]),
+            seed=meta["seed"],
+            pursuers=f("pursuers", N, 2),
+            evaders=f("evaders", E, 2),
+            pursuer_inputs=f("pursuer_inputs", N, 2),
+            evader_inputs=f("evader_inputs", E, 2),
+            active=b("active", E),
+            guaranteed=b("guaranteed", E),
+            encircled=b("encircled", E),
+            hull_margin=f("hull_margin", E),
+            team_of=np.asarray(arrays["team_of"], dtype=np.int64).reshape(-1, N),
+            guardian=b("guardian", N),
+            compute_time=np.asarray(arrays["compute_time"], dtype=float).reshape(-1),
+            capture_steps=caps,
+            solver_failures=fails,
+            assignment=dict(meta["assignment"]),
+            info=dict(meta["info"]),
+        )
+    except (KeyError, TypeError, ValueError, OverflowError) as exc:
+        raise EpisodeFormatError(f"{p}: malformed episode: {exc}") from exc
