@@ -23,6 +23,10 @@ from pettingzoo.test import api_test, parallel_api_test, parallel_seed_test, see
 
 import encircle.envs as envs
 from encircle.envs import ENV_IDS, PursuitParallelEnv, env, parallel_env
+from encircle.scenario import Scenario
+
+# double-integrator pursuers (issue 15): velocities in the observation, accelerations as actions
+DI = Scenario.paper().with_(dynamics="double-integrator", accel_limit=0.3, pursuer_speed=1.2)
 
 NAMING_ADVICE = "We recommend agents to be named in the format <descriptor>_<number>"
 
@@ -44,6 +48,8 @@ GYM_CASES: list[tuple[str, dict[str, Any]]] = [
     ("encircle/Evader-v0", {"family": "ring", "terminate_on_escape": True, "max_steps": 60}),
     ("encircle/PursuerTeam-v0", {}),
     ("encircle/PursuerTeam-v0", {"evader": "random", "family": "clustered", "max_steps": 50}),
+    ("encircle/Evader-v0", {"scenario": DI, "max_steps": 50}),
+    ("encircle/PursuerTeam-v0", {"scenario": DI, "max_steps": 50}),
 ]
 
 
@@ -75,6 +81,8 @@ PARALLEL_CASES: list[dict[str, Any]] = [
         "max_steps": 100,
         "terminate_on_escape": True,
     },
+    {"scenario": DI, "strategy": "egp-tmpc", "scripted_pursuers": [0, 1, 2], "max_steps": 100},
+    {"scenario": DI, "max_steps": 100},
 ]
 
 

@@ -26,6 +26,7 @@ from gymnasium.vector.vector_env import AutoresetMode
 import encircle.envs  # noqa: F401  (registers encircle/Evader-v0)
 from encircle.envs.vector import VECTOR_ENTRY_POINT, EvaderVectorEnv
 from encircle.errors import ValidationError
+from encircle.scenario import Scenario
 
 TEST_ID = "encircle-test/EvaderVector-v0"
 
@@ -42,6 +43,13 @@ CASES: list[dict[str, Any]] = [
     {"strategy": "direct-charge", "scenario": "paper-norm2", "max_steps": 12},
     {"family": "ring", "terminate_on_escape": True, "max_steps": 15},
     {"strategy": "egp-tmpc-paper", "family": "clustered", "max_steps": 12},
+    # double-integrator pursuers: not batched, each sub-environment steps by itself
+    {
+        "scenario": Scenario.paper().with_(
+            dynamics="double-integrator", accel_limit=0.3, pursuer_speed=1.2
+        ),
+        "max_steps": 15,
+    },
 ]
 
 

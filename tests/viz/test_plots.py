@@ -9,6 +9,8 @@ import pytest
 from matplotlib.artist import Artist
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
+from matplotlib.patches import Rectangle
+from matplotlib.quiver import Quiver
 
 from encircle.errors import ValidationError
 from encircle.partition import find_egp
@@ -177,3 +179,129 @@ def test_save_figure_validates(tmp_path: Path) -> None:
         save_figure(fig, tmp_path / "a", dpi=0)
     with pytest.raises(ValidationError, match="Figure"):
         save_figure("not a figure", tmp_path / "a")
+
+
+# -- double-integrator episodes (issue 15): velocity arrows and the tube ---------------------
+
+
+def _di_start(norm: str = "inf") -> Scenario:
+    """A "moving" start (seed 2) from which egp-tmpc's double-integrator tubes can start."""
+    from encircle.experiments.families import sample_scenario
+
+    base = Scenario.paper().with_(
+        pursuer_speed=1.2, dynamics="double-integrator", accel_limit=0.3, max_steps=400
+    )
+    return sample_scenario(
+        "moving", np.random.default_rng(2), n_pursuers=5, speed_ratio=1.2, norm=norm, base=base
+    )
+
+
+@pytest.fixture(scope="module")
+def di_episode() -> Episode:
+    return simulate(_di_start(), "egp-tmpc", "widest-gap", seed=0, max_steps=20)
+
+
+def _quivers(ax: Axes) -> list[Quiver]:
+    return [c for c in ax.get_children() if isinstance(c, Quiver)]
+
+
+def test_di_plot_draws_arrows_at_the_stamps_and_writes_files(
+    di_episode: Episode, tmp_path: Path
+) -> None:
+    ax = _new_ax()
+    res = plot_trajectories(di_episode, ax=ax, velocity_stamps=5)
+    _check_drawn(res, ax)
+    quivers = _quivers(ax)
+    assert len(quivers) == 5 and res.artists["velocities"] == quivers
+    P = np.asarray(di_episode.pursuers)
+    V = np.asarray(di_episode.pursuer_velocities)
+    gains = []
+    for q, t in zip(quivers, (0, 5, 10, 15, 20), strict=True):
+        assert np.array_equal(q.get_offsets(), P[t])  # arrows start at the positions
+        uv = np.column_stack([q.U, q.V])
+        moving = np.abs(V[t]) > 0
+        gains.append(uv[moving] / V[t][moving])
+    assert np.allclose(np.concatenate(gains), np.concatenate(gains)[0], rtol=1e-12)
+    labels = [t.get_text() for t in res.legend.get_texts()] if res.legend else []
+    assert any(lab.startswith("velocity x") and "t = 0, 5, 10, 15, 20" in lab for lab in labels)
+    written = save_figure(res.figure, tmp_path / "di", "png", dpi=30)
+    assert [p.name for p in written] == ["di.png"]
+    assert written[0].read_bytes()[:8] == PNG_SIGNATURE
+
+
+@pytest.mark.slow
+def test_di_episode_figure_writes_svg_with_the_arrows(di_episode: Episode, tmp_path: Path) -> None:
+    res = plot_episode(di_episode)
+    assert len(_quivers(res.axes[0])) == 5
+    (svg,) = save_figure(res.figure, tmp_path / "di", "svg")
+    text = svg.read_text(encoding="utf-8")
+    assert text.count("<svg") == 1 and text.count('id="Quiver_') == 5
+
+
+def test_di_tube_is_the_rpi_extent_around_the_real_position_without_a_nominal(
+    di_episode: Episode,
+) -> None:
+    res = plot_trajectories(di_episode, velocity_stamps=3)
+    r = float(di_episode.info["tube"]["position_extent"])
+    guardians = sorted(di_episode.info["guardians"])
+    patches = res.artists["tube"]
+    assert r > 0 and len(patches) == 3 * len(guardians)
+    P = np.asarray(di_episode.pursuers)
+    k = 0
+    for t in (0, 10, 20):
+        for i in guardians:
+            patch = patches[k]
+            assert isinstance(patch, Rectangle)  # the inf-norm ball is a square
+            assert patch.get_width() == pytest.approx(2 * r) == patch.get_height()
+            centre = np.array(patch.get_xy()) + r
+            assert np.allclose(centre, P[t, i], rtol=0, atol=1e-12)
+            k += 1
+    labels = [t.get_text() for t in res.legend.get_texts()] if res.legend else []
+    assert any("real position (nominal not recorded)" in lab for lab in labels)
+
+
+def test_di_tube_is_drawn_around_a_recorded_nominal(di_episode: Episode) -> None:
+    from dataclasses import replace
+
+    guardians = sorted(di_episode.info["guardians"])
+    P = np.asarray(di_episode.pursuers)
+    Z = P[:, guardians] + np.array([1.5, -2.0])  # a made-up nominal, offset from x
+    info = {**di_episode.info, "tube": {**di_episode.info["tube"], "nominal": Z.tolist()}}
+    res = plot_trajectories(replace(di_episode, info=info), velocity_stamps=2)
+    r = float(info["tube"]["position_extent"])
+    centres = [np.array(p.get_xy()) + r for p in res.artists["tube"]]
+    expected = [Z[t, j] for t in (0, 20) for j in range(len(guardians))]
+    assert np.allclose(centres, expected, rtol=0, atol=1e-12)
+    labels = [t.get_text() for t in res.legend.get_texts()] if res.legend else []
+    assert any("around the nominal z_0" in lab for lab in labels)
+
+
+def test_di_baseline_gets_arrows_and_no_tube() -> None:
+    ep = simulate(_di_start("2"), "voronoi", "straight", seed=0, max_steps=8)
+    res = plot_trajectories(ep, velocity_stamps=4)
+    assert len(_quivers(res.axes[0])) == 4 and res.artists["tube"] == []
+
+
+def test_single_integrator_plots_are_unchanged(egp_episode: Episode) -> None:
+    res = plot_trajectories(egp_episode)
+    assert egp_episode.pursuer_velocities is None
+    assert set(res.artists) == {
+        "sectors",
+        "hull_history",
+        "hull",
+        "pursuers",
+        "evader",
+        "capture",
+        "labels",
+    }
+    assert _quivers(res.axes[0]) == []
+    labels = [t.get_text() for t in res.legend.get_texts()] if res.legend else []
+    assert not any("velocity" in lab or "tube" in lab for lab in labels)
+
+
+def test_velocity_stamps_validated(di_episode: Episode) -> None:
+    for bad in (-1, 2.5, True):
+        with pytest.raises(ValidationError, match="velocity_stamps"):
+            plot_trajectories(di_episode, velocity_stamps=bad)  # type: ignore[arg-type]
+    res = plot_trajectories(di_episode, velocity_stamps=0)
+    assert _quivers(res.axes[0]) == [] and "velocities" not in res.artists

@@ -24,6 +24,13 @@ built-in evader). What makes that hold:
 * the per-step metrics of :mod:`encircle.batch.metrics`, equal to
   :func:`encircle.metrics.step_metrics`.
 
+**Double-integrator pursuers** (``Scenario(dynamics="double-integrator")``) are not
+vectorised: each such episode of a batch is played by :func:`encircle.simulate` itself (a
+per-episode scalar fallback, so its :class:`~encircle.episode.Episode` is ``simulate``'s,
+``pursuer_velocities`` included, and its speed is ``simulate``'s); the single-integrator
+episodes of the same batch are still played in lock-step, and the results come back in
+the order of ``scenarios``.
+
 The one field that differs is ``compute_time``: the wall time of a batched strategy call
 is shared evenly among the episodes it served (a per-episode scalar strategy is timed
 episode by episode); it is not part of the reproducible output in ``simulate`` either.
@@ -58,10 +65,12 @@ from encircle.errors import (
     SolverError,
     ValidationError,
 )
+from encircle.evaders import make_evader
 from encircle.game import Noise
 from encircle.geometry import GEOM_RTOL
 from encircle.scenario import Scenario
 from encircle.sets import CONTAINS_RTOL
+from encircle.simulate import simulate
 from encircle.strategies import make_strategy
 
 __all__ = [
@@ -143,6 +152,37 @@ def _prepare(
                     f"scenarios[0] has {n}, scenarios[{k}] has {sc.n_pursuers}"
                 )
     return scs, seed_list
+
+
+def _scalar_episode(
+    k: int,
+    scenario: Scenario,
+    strategy: str,
+    evader: str,
+    seed: int | None,
+    max_steps: int | None,
+    strategy_options: Mapping[str, Any] | None,
+    evader_options: Mapping[str, Any] | None,
+) -> Episode:
+    """Episode ``k`` played by :func:`encircle.simulate` (the double-integrator fallback).
+
+    The strategy and the evader are built as ``simulate`` builds them from the names (with
+    the options); an error at their start is re-raised with the episode's index and seed,
+    as the batched loop does.
+    """
+    try:
+        strat = make_strategy(strategy, scenario, **dict(strategy_options or {}))
+        pol = make_evader(evader, **dict(evader_options or {}))
+        return simulate(scenario, strat, pol, seed, max_steps=max_steps)
+    except EncircleError as exc:
+        raise type(exc)(f"episode {k} (seed {seed}): {exc}") from exc
+
+
+def _split(scenarios: list[Scenario]) -> tuple[list[int], list[int]]:
+    """Indices of the single-integrator and of the double-integrator episodes."""
+    di = [k for k, sc in enumerate(scenarios) if sc.double_integrator]
+    di_set = set(di)
+    return [k for k in range(len(scenarios)) if k not in di_set], di
 
 
 def check_pursuer_inputs(u: F64, idx: I64, c: EpisodeConstants, n_pursuers: int, who: str) -> F64:
@@ -587,20 +627,30 @@ def simulate_batch(
     scs, seed_list = _prepare(scenarios, seeds)
     if not scs:
         return []
-    run = _Run(
-        scs,
-        strategy,
-        evader,
-        seed_list,
-        _as_max_steps(max_steps),
-        strategy_options,
-        evader_options,
-        record=True,
-        record_errors=False,
-    )
-    run.start()
-    run.play()
-    return run.episodes()
+    T = _as_max_steps(max_steps)
+    si, di = _split(scs)
+    out: list[Episode | None] = [None] * len(scs)
+    if si:
+        run = _Run(
+            [scs[k] for k in si],
+            strategy,
+            evader,
+            [seed_list[k] for k in si],
+            T,
+            strategy_options,
+            evader_options,
+            record=True,
+            record_errors=False,
+        )
+        run.start()
+        run.play()
+        for k, ep in zip(si, run.episodes(), strict=True):
+            out[k] = ep
+    for k in di:  # double integrators: simulate() itself, episode by episode
+        out[k] = _scalar_episode(
+            k, scs[k], strategy, evader, seed_list[k], T, strategy_options, evader_options
+        )
+    return [ep for ep in out if ep is not None]
 
 
 def simulate_batch_table(
@@ -632,17 +682,129 @@ def simulate_batch_table(
     scs, seed_list = _prepare(scenarios, seeds)
     if not scs:
         raise ValidationError("simulate_batch_table needs at least one scenario")
-    run = _Run(
-        scs,
-        strategy,
-        evader,
-        seed_list,
-        _as_max_steps(max_steps),
-        strategy_options,
-        evader_options,
-        record=False,
-        record_errors=True,
+    T = _as_max_steps(max_steps)
+    si, di = _split(scs)
+    if not di:
+        run = _Run(
+            scs,
+            strategy,
+            evader,
+            seed_list,
+            T,
+            strategy_options,
+            evader_options,
+            record=False,
+            record_errors=True,
+        )
+        run.start()
+        run.play()
+        return run.table(time.perf_counter() - t0)
+    rows: list[dict[str, Any] | None] = [None] * len(scs)
+    names: tuple[str, str] | None = None
+    if si:
+        run = _Run(
+            [scs[k] for k in si],
+            strategy,
+            evader,
+            [seed_list[k] for k in si],
+            T,
+            strategy_options,
+            evader_options,
+            record=False,
+            record_errors=True,
+        )
+        run.start()
+        run.play()
+        part = run.table(0.0)
+        names = (part.strategy, part.evader)
+        for r, k in enumerate(si):
+            rows[k] = {f: getattr(part, f)[r] for f in _ROW_FIELDS}
+    for k in di:  # double integrators: simulate() itself, episode by episode
+        try:
+            ep = _scalar_episode(
+                k, scs[k], strategy, evader, seed_list[k], T, strategy_options, evader_options
+            )
+        except EncircleError as exc:
+            status = _status_of(exc)
+            if status is None:
+                raise
+            rows[k] = _failed_row(status, exc)
+            continue
+        names = names or (ep.strategy, ep.evader_policy)
+        rows[k] = _episode_row(ep)
+    if names is None:  # every episode failed at its start: name them as simulate would
+        names = (
+            make_strategy(strategy, scs[0], **dict(strategy_options or {})).name,
+            make_batch_evader(
+                evader, EpisodeConstants.of(scs[:1]), dict(evader_options or {})
+            ).name,
+        )
+    full = [r for r in rows if r is not None]
+    return BatchTable(
+        strategy=names[0],
+        evader=names[1],
+        seeds=list(seed_list),
+        status=[str(r["status"]) for r in full],
+        message=[str(r["message"]) for r in full],
+        captured=np.array([r["captured"] for r in full], dtype=bool),
+        capture_step=np.array([r["capture_step"] for r in full], dtype=np.intp),
+        steps=np.array([r["steps"] for r in full], dtype=np.intp),
+        encirclement_kept=np.array([r["encirclement_kept"] for r in full], dtype=bool),
+        first_violation=np.array([r["first_violation"] for r in full], dtype=np.intp),
+        min_hull_margin=np.array([r["min_hull_margin"] for r in full], dtype=float),
+        margin_kept=np.array([r["margin_kept"] for r in full], dtype=bool),
+        solver_failures=np.array([r["solver_failures"] for r in full], dtype=np.int64),
+        info=[r["info"] for r in full],
+        wall_time_s=time.perf_counter() - t0,
     )
-    run.start()
-    run.play()
-    return run.table(time.perf_counter() - t0)
+
+
+#: The per-episode fields of a :class:`BatchTable`.
+_ROW_FIELDS: tuple[str, ...] = (
+    "status",
+    "message",
+    "captured",
+    "capture_step",
+    "steps",
+    "encirclement_kept",
+    "first_violation",
+    "min_hull_margin",
+    "margin_kept",
+    "solver_failures",
+    "info",
+)
+
+
+def _episode_row(ep: Episode) -> dict[str, Any]:
+    """A played episode's table row: the :class:`~encircle.episode.Episode` properties."""
+    fv = ep.first_violation
+    return {
+        "status": "played",
+        "message": "",
+        "captured": ep.captured,
+        "capture_step": -1 if ep.capture_step is None else ep.capture_step,
+        "steps": ep.steps,
+        "encirclement_kept": ep.encirclement_kept,
+        "first_violation": -1 if fv is None else fv,
+        "min_hull_margin": ep.min_hull_margin,
+        "margin_kept": ep.margin_kept,
+        "solver_failures": ep.solver_failures,
+        "info": ep.info,
+    }
+
+
+def _failed_row(status: str, exc: BaseException) -> dict[str, Any]:
+    """The row of an episode whose strategy could not start (as the batched loop writes it)."""
+    return {
+        "status": status,
+        "message": str(exc),
+        "captured": False,
+        "capture_step": -1,
+        "steps": 0,
+        "encirclement_kept": False,
+        "first_violation": -1,
+        "min_hull_margin": np.nan,
+        "margin_kept": False,
+        "solver_failures": 0,
+        "info": {},
+    }

@@ -43,6 +43,7 @@ from encircle.envs.game import (
     Transition,
     action_to_input,
     input_to_action,
+    saturate_accels,
 )
 from encircle.envs.gymnasium_envs import OBS_BOUND, EvaderEnv, PursuerTeamEnv
 from encircle.envs.pettingzoo_env import (
@@ -77,6 +78,7 @@ __all__ = [
     "parallel_env",
     "pursuer_name",
     "register_envs",
+    "saturate_accels",
 ]
 
 #: The registered Gymnasium ids and their entry points.

@@ -4,6 +4,14 @@ Every environment of :mod:`encircle.envs` is a thin adapter over :class:`GameDri
 the Gymnasium and PettingZoo environments play exactly the same game as
 :func:`encircle.simulate` (simultaneous moves by eq. (1), capture by Definition 2,
 encirclement by Definition 1 with the closed hull and :func:`~encircle.geometry.geom_tol`).
+
+Double-integrator pursuers (``scenario.double_integrator``) carry over: the driver keeps
+their velocities (:attr:`GameDriver.velocities`), the built-in side sees them in its
+:class:`~encircle.observation.Observation`, a pursuer's action is an **acceleration**
+(mapped into the acceleration set ``A``, radius ``accel_limit``, by
+:func:`action_to_input`, then saturated by :func:`saturate_accels` so that ``v + a`` stays
+in ``V``), and every step goes through :meth:`encircle.game.Game.pursuer_accels` and
+:meth:`encircle.game.Game.move_di`, the step of :func:`encircle.simulate`.
 """
 
 from __future__ import annotations
@@ -44,6 +52,7 @@ __all__ = [
     "action_to_input",
     "input_to_action",
     "resolve_scenario",
+    "saturate_accels",
 ]
 
 #: Actions are boxes ``[-ACTION_BOUND, ACTION_BOUND]^2`` per agent.
@@ -131,6 +140,41 @@ def input_to_action(u: ArrayLike, input_set: InputSet) -> NDArray[np.float64]:
         n = np.hypot(v[..., 0], v[..., 1])
         a = a * np.where(m > 0, n / np.where(m > 0, m, 1.0), 0.0)[..., None]
     out: NDArray[np.float64] = np.clip(a, -ACTION_BOUND, ACTION_BOUND)
+    return out
+
+
+def saturate_accels(
+    a: NDArray[np.float64], velocities: NDArray[np.float64], V: InputSet
+) -> NDArray[np.float64]:
+    """Accelerations ``a`` of an agent, saturated so that the new velocity stays in ``V``.
+
+    ``a' = proj_V(v + a) - v``: ``a`` itself when ``v + a`` is in ``V`` (bit for bit), else
+    the acceleration to the nearest velocity of ``V``. The projection onto the ball ``V``
+    (disk, or box: a component-wise clip) is non-expansive in ``V``'s own norm and fixes
+    ``v`` (``v`` is in ``V``), so ``||a'|| <= ||a||``: a saturated action stays in the
+    acceleration set ``A`` of the same norm. This is the environment's treatment of an
+    agent's command, like the clip of out-of-range action components; the result still
+    goes through :meth:`encircle.game.Game.pursuer_accels` (the rule of the game).
+
+    Parameters
+    ----------
+    a : ndarray, shape (N, 2)
+        Accelerations (already inside ``A``).
+    velocities : ndarray, shape (N, 2)
+        Current velocities, inside ``V``.
+    V : InputSet
+        The velocity set (``U``: radius ``pursuer_speed``, the scenario's norm).
+
+    Returns
+    -------
+    ndarray, shape (N, 2)
+    """
+    new_v = velocities + a
+    inside = V.norm_of(new_v) <= V.radius
+    if np.all(inside):
+        return a
+    out: NDArray[np.float64] = np.array(a, dtype=float)
+    out[~inside] = np.asarray(V.project(new_v[~inside])) - velocities[~inside]
     return out
 
 
@@ -366,6 +410,10 @@ class GameDriver:
         self.limit = self.base.max_steps
         self.pursuers: NDArray[np.float64] = np.array(self.base.pursuers, dtype=float)
         self.evader: NDArray[np.float64] = np.array(self.base.evader, dtype=float)
+        #: Whether the pursuers are double integrators (fixed by the base scenario).
+        self.double_integrator = bool(self.base.double_integrator)
+        #: The pursuers' velocities ``(N, 2)`` with double integrators, else None.
+        self.velocities: NDArray[np.float64] | None = self._initial_velocities(self.base)
         self.encircled = True
         self.escaped = False
         self.done = True
@@ -387,6 +435,7 @@ class GameDriver:
             override = options.get("scenario")
         if override is not None:
             sc = resolve_scenario(override)
+            self._check_dynamics(sc, "options['scenario']")
             if sc.n_pursuers != self.n_pursuers:
                 raise ValidationError(
                     f"options['scenario'] must have {self.n_pursuers} pursuers (the "
@@ -423,7 +472,22 @@ class GameDriver:
         spec = self.strategy_spec
         return spec if isinstance(spec, str) else getattr(spec, "name", "none")
 
+    def _check_dynamics(self, sc: Scenario, field: str) -> None:
+        if bool(sc.double_integrator) != self.double_integrator:
+            raise ValidationError(
+                f"{field} must have the dynamics of the environment's scenario "
+                f"({self.base.dynamics!r}: the action and observation spaces are fixed), got "
+                f"{sc.dynamics!r}"
+            )
+
+    @staticmethod
+    def _initial_velocities(sc: Scenario) -> NDArray[np.float64] | None:
+        if not sc.double_integrator:
+            return None
+        return np.array(sc.pursuer_velocities, dtype=float)
+
     def _start(self, sc: Scenario, rng: np.random.Generator) -> None:
+        self._check_dynamics(sc, f"scenario {sc.name!r}")
         if sc.n_pursuers != self.n_pursuers:
             raise ValidationError(
                 f"scenario {sc.name!r} has {sc.n_pursuers} pursuers, the environment "
@@ -436,7 +500,8 @@ class GameDriver:
                 f"{sc.capture_radius:g})"
             )
         seeds = rng.integers(0, 2**63, size=2)
-        obs = Game.observe(0, sc.evader, sc.pursuers)
+        velocities = self._initial_velocities(sc)
+        obs = Game.observe(0, sc.evader, sc.pursuers, velocities)
         strategy: PursuitStrategy | None = None
         if self.strategy_spec is not None:
             strategy = make_strategy(self.strategy_spec, sc, **self.strategy_options)
@@ -454,6 +519,7 @@ class GameDriver:
         self.limit = sc.max_steps if self.max_steps is None else self.max_steps
         self.pursuers = np.array(sc.pursuers, dtype=float)
         self.evader = np.array(sc.evader, dtype=float)
+        self.velocities = velocities
         self.t = 0
         self.encircled = self._encircled()
         self.escaped = False
@@ -463,17 +529,35 @@ class GameDriver:
 
     # -- observations ---------------------------------------------------------------------
     def observation(self) -> Observation:
-        """The state at the current step, as the built-in policies see it (read-only copies)."""
-        return Game.observe(self.t, self.evader, self.pursuers)
+        """The state at the current step, as the built-in policies see it (read-only copies).
+
+        With double-integrator pursuers it carries their velocities.
+        """
+        return Game.observe(self.t, self.evader, self.pursuers, self.velocities)
+
+    @property
+    def obs_size(self) -> int:
+        """Length of :meth:`relative`: ``2N``, or ``4N`` with double-integrator pursuers."""
+        return (4 if self.double_integrator else 2) * self.n_pursuers
 
     def relative(self, first: int = 0) -> NDArray[np.float32]:
-        """The observation vector, shape ``(2N,)``, float32.
+        """The observation vector, shape ``(2N,)`` (``(4N,)`` for double integrators), float32.
 
         ``(x_j, y_j) = (p^j - e) / length_scale`` for ``j = first, first+1, ..., N-1, 0, ...,
-        first-1``, flattened as ``[x_j0, y_j0, x_j1, y_j1, ...]``.
+        first-1``, flattened as ``[x_j0, y_j0, x_j1, y_j1, ...]``. With double-integrator
+        pursuers the velocities follow in the same order and scale,
+        ``(vx_j, vy_j) = v^j / length_scale``: the first ``2N`` entries are the
+        single-integrator observation, the last ``2N`` the velocities.
         """
         rel = (self.pursuers - self.evader) / self.length_scale
-        if first:
+        if self.velocities is not None:
+            rel = np.concatenate([rel, self.velocities / self.length_scale])
+            if first:
+                n = self.n_pursuers
+                rel = np.concatenate(
+                    [np.roll(rel[:n], -first, axis=0), np.roll(rel[n:], -first, axis=0)]
+                )
+        elif first:
             rel = np.roll(rel, -first, axis=0)
         out: NDArray[np.float32] = rel.astype(np.float32).reshape(-1)
         return out
@@ -524,7 +608,9 @@ class GameDriver:
         ----------
         pursuer_actions : ndarray, shape (N, 2), optional
             Box actions of the pursuers; rows of scripted pursuers are ignored (their
-            inputs come from the strategy). ``None`` when every pursuer is scripted.
+            inputs come from the strategy). ``None`` when every pursuer is scripted. With
+            double-integrator pursuers they are accelerations: mapped into ``A`` and
+            saturated by :func:`saturate_accels`.
         evader_action : array_like, shape (2,), optional
             The evader's box action; ``None`` when the evader is scripted.
         """
@@ -535,15 +621,30 @@ class GameDriver:
         n = self.n_pursuers
         up = np.zeros((n, 2))
         if pursuer_actions is not None:
-            up = action_to_input(pursuer_actions, limits.pursuer)
+            # double integrators: the agent's action is an acceleration, mapped into A
+            pset = game.A if self.velocities is not None and game.A is not None else limits.pursuer
+            up = action_to_input(pursuer_actions, pset)
             if up.shape != (n, 2):
                 raise ValidationError(f"pursuer actions must have shape ({n}, 2), got {up.shape}")
+            if self.velocities is not None:
+                up = saturate_accels(up, self.velocities, limits.pursuer)
         if self.scripted:
             if self.strategy is None:  # cannot happen after reset; keeps mypy and readers sure
                 raise UsageError("scripted pursuers without a strategy")
-            u = game.pursuer_inputs(self.strategy.act(obs), self.strategy.name)
             idx = list(self.scripted)
-            up[idx] = u[idx]
+            if self.velocities is not None:
+                # only the scripted rows are the strategy's commands: the legality of an
+                # acceleration depends on the velocity, which an agent drives for the others
+                a = np.asarray(self.strategy.act(obs), dtype=float)
+                if a.shape != (n, 2):
+                    raise ValidationError(
+                        f"strategy {self.strategy.name!r} returned accelerations of shape "
+                        f"{a.shape}, need ({n}, 2)"
+                    )
+                up[idx] = game.pursuer_accels(a[idx], self.velocities[idx], self.strategy.name)
+            else:
+                u = game.pursuer_inputs(self.strategy.act(obs), self.strategy.name)
+                up[idx] = u[idx]
         if self.evader_policy is not None:
             ue = game.evader_input(self.evader_policy(obs), _policy_name(self.evader_policy))
         else:
@@ -553,7 +654,16 @@ class GameDriver:
             if a.shape != (2,):
                 raise ValidationError(f"evader action must have shape (2,), got {a.shape}")
             ue = action_to_input(a, limits.evader)
-        self.pursuers, self.evader = game.move(self.pursuers, self.evader, up, ue)
+        if self.velocities is not None:
+            if pursuer_actions is not None:
+                # the agents' (saturated) rows through the game's check too
+                up = game.pursuer_accels(up, self.velocities, "agent")
+            state = np.concatenate([self.pursuers, self.velocities], axis=1)
+            new, self.evader = game.move_di(state, self.evader, up, ue)
+            self.pursuers = np.ascontiguousarray(new[:, 0:2])
+            self.velocities = np.ascontiguousarray(new[:, 2:4])
+        else:
+            self.pursuers, self.evader = game.move(self.pursuers, self.evader, up, ue)
         self.t += 1
         near = game.nearest(self.pursuers, self.evader)
         captured = game.captured(self.pursuers, self.evader)
@@ -626,6 +736,12 @@ class GameViews:
     def evader(self) -> NDArray[np.float64]:
         """Current evader position ``(2,)`` (a copy)."""
         return np.array(self._driver.evader)
+
+    @property
+    def pursuer_velocities(self) -> NDArray[np.float64] | None:
+        """Current pursuer velocities ``(N, 2)`` (a copy) for double integrators, else None."""
+        v = self._driver.velocities
+        return None if v is None else np.array(v)
 
     @property
     def length_scale(self) -> float:

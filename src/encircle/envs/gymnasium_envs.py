@@ -28,6 +28,13 @@ Spaces
   order (``obs.reshape(N, 2)`` gives one row per pursuer). Positions are unbounded in
   principle; in an episode ``|(x_i, y_i)|_inf <= (|p_0^i - e_0|_inf + t (u_p + u_e)) /
   length_scale``.
+* Double-integrator pursuers (``Scenario(dynamics="double-integrator")``): the
+  observation is ``Box(-M, M, (4N,), float32)``, the ``2N`` entries above followed by the
+  pursuers' velocities in the same order and scale, ``v^i / length_scale``; the team's
+  action is an **acceleration**, mapped into the acceleration set (radius
+  ``accel_limit``, the scenario's norm) and saturated so that the new velocity stays
+  within ``pursuer_speed`` (:func:`~encircle.envs.game.saturate_accels`). The step is
+  :meth:`encircle.game.Game.move_di`, as in :func:`encircle.simulate`.
 
 Episode
 -------
@@ -80,8 +87,8 @@ ObsT = NDArray[Any]
 ActT = NDArray[Any]
 
 
-def _obs_space(n: int) -> spaces.Box:
-    return spaces.Box(low=-OBS_BOUND, high=OBS_BOUND, shape=(2 * n,), dtype=np.float32)
+def _obs_space(size: int) -> spaces.Box:
+    return spaces.Box(low=-OBS_BOUND, high=OBS_BOUND, shape=(size,), dtype=np.float32)
 
 
 class _PursuitEnv(GameViews, gymnasium.Env[ObsT, ActT]):
@@ -97,7 +104,7 @@ class _PursuitEnv(GameViews, gymnasium.Env[ObsT, ActT]):
         self._render_window = opens_window(self.render_mode)  # False: headless fallback
         self._driver = driver
         self._renderer: Renderer | None = None
-        self.observation_space = _obs_space(driver.n_pursuers)
+        self.observation_space = _obs_space(driver.obs_size)
 
     # -- Gymnasium API --------------------------------------------------------------------
     def reset(
@@ -116,7 +123,7 @@ class _PursuitEnv(GameViews, gymnasium.Env[ObsT, ActT]):
 
         Returns
         -------
-        observation : ndarray, shape (2N,)
+        observation : ndarray, shape (2N,) (or (4N,) with double-integrator pursuers)
         info : dict
         """
         super().reset(seed=seed)

@@ -24,6 +24,12 @@ Spaces and layout
   (eq. rt_system), flattened as ``[x_j0, y_j0, x_j1, y_j1, ...]``. The evader sees them in
   pursuer order ``j = 0 .. N-1``; ``pursuer_i`` sees them rolled so that its own position
   comes first: ``j = i, i+1, ..., N-1, 0, ..., i-1``.
+* Double-integrator pursuers (``Scenario(dynamics="double-integrator")``): every
+  observation is ``Box(-M, M, (4N,), float32)``, the ``2N`` entries above followed by the
+  velocities ``v^j / length_scale`` in the same (rolled) order; a pursuer's action is an
+  acceleration, mapped into the acceleration set (radius ``accel_limit``) and saturated
+  so that its new velocity stays within ``pursuer_speed``
+  (:func:`~encircle.envs.game.saturate_accels`); the evader's is unchanged.
 
 Rewards, termination, truncation
 --------------------------------
@@ -166,7 +172,9 @@ class PursuitParallelEnv(GameViews, ParallelEnv):  # type: ignore[misc]
         self.agents: list[str] = []
         self._index = {pursuer_name(i): i for i in self._controlled}
         self._observation_spaces = {
-            a: spaces.Box(low=-OBS_BOUND, high=OBS_BOUND, shape=(2 * n,), dtype=np.float32)
+            a: spaces.Box(
+                low=-OBS_BOUND, high=OBS_BOUND, shape=(self._driver.obs_size,), dtype=np.float32
+            )
             for a in names
         }
         self._action_spaces = {

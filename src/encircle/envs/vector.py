@@ -25,6 +25,12 @@ seeds and actions (tested), with
 Each sub-environment's scalar strategy is reset by its driver (so the start rules,
 redraws and errors are the scalar environment's) and then stepped by the batch.
 ``render_mode`` must be None (render a single :class:`~encircle.envs.EvaderEnv` to watch).
+
+Double-integrator scenarios (``Scenario(dynamics="double-integrator")``) are not batched:
+each sub-environment is stepped by its own driver (:meth:`~encircle.envs.GameDriver.step`,
+the scalar environment's step through :meth:`encircle.game.Game.move_di`), so the vector
+environment stays equal to ``SyncVectorEnv``; the observations are ``(4N,)`` as in
+:class:`~encircle.envs.EvaderEnv`.
 """
 
 from __future__ import annotations
@@ -130,13 +136,16 @@ class EvaderVectorEnv(gymnasium.vector.VectorEnv):
             for _ in range(self.num_envs)
         ]
         first = self._drivers[0]
-        self.n_pursuers = n = first.n_pursuers
+        self.n_pursuers = first.n_pursuers
         self._constants = EpisodeConstants.of([d.base for d in self._drivers])
-        self._batch: BatchStrategy = make_batch_strategy(
-            strategy, self._constants, dict(strategy_options or {})
-        )
+        #: None with double-integrator pursuers: every sub-environment steps by itself.
+        self._batch: BatchStrategy | None = None
+        if not first.double_integrator:
+            self._batch = make_batch_strategy(
+                strategy, self._constants, dict(strategy_options or {})
+            )
         self.single_observation_space = spaces.Box(
-            low=-OBS_BOUND, high=OBS_BOUND, shape=(2 * n,), dtype=np.float32
+            low=-OBS_BOUND, high=OBS_BOUND, shape=(first.obs_size,), dtype=np.float32
         )
         self.single_action_space = spaces.Box(
             -ACTION_BOUND, ACTION_BOUND, shape=(2,), dtype=np.float32
@@ -145,7 +154,7 @@ class EvaderVectorEnv(gymnasium.vector.VectorEnv):
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self._rngs: list[np.random.Generator | None] = [None] * self.num_envs
         self._autoreset = np.zeros(self.num_envs, dtype=bool)
-        self._obs = np.zeros((self.num_envs, 2 * n), dtype=np.float32)
+        self._obs = np.zeros((self.num_envs, first.obs_size), dtype=np.float32)
 
     # -- state ----------------------------------------------------------------------------
     @property
@@ -164,8 +173,9 @@ class EvaderVectorEnv(gymnasium.vector.VectorEnv):
         driver = self._drivers[i]
         driver.reset(rng, options)
         assert driver.strategy is not None  # every pursuer is scripted
-        self._constants.set(i, driver.scenario)
-        self._batch.adopt(i, driver.strategy)
+        if self._batch is not None:
+            self._constants.set(i, driver.scenario)
+            self._batch.adopt(i, driver.strategy)
         self._obs[i] = driver.relative()
         self._autoreset[i] = False
         return driver.info()
@@ -269,6 +279,8 @@ class EvaderVectorEnv(gymnasium.vector.VectorEnv):
         drivers = [self._drivers[i] for i in idx.tolist()]
         for d in drivers:
             d.check_running()
+        if self._batch is None:
+            return self._step_each(idx, actions, rewards, terminated, truncated)
         E = np.array([d.evader for d in drivers], dtype=float)
         P = np.array([d.pursuers for d in drivers], dtype=float)
         t = np.array([d.t for d in drivers], dtype=np.intp)
@@ -321,6 +333,28 @@ class EvaderVectorEnv(gymnasium.vector.VectorEnv):
             out[i] = tr.info()
             if d.done:
                 self._batch.finish(i)
+        return out
+
+    def _step_each(
+        self,
+        idx: NDArray[np.intp],
+        actions: NDArray[Any],
+        rewards: F64,
+        terminated: NDArray[np.bool_],
+        truncated: NDArray[np.bool_],
+    ) -> dict[int, dict[str, Any]]:
+        """``GameDriver.step(None, action)`` of the sub-environments ``idx``, one by one."""
+        out: dict[int, dict[str, Any]] = {}
+        for i in idx.tolist():
+            d = self._drivers[i]
+            ai = np.asarray(actions[i])
+            if ai.shape != (2,):
+                raise ValidationError(f"evader action must have shape (2,), got {ai.shape}")
+            tr = d.step(None, ai)
+            self._obs[i] = d.relative()
+            rewards[i] = float(tr.evader_reward)
+            terminated[i], truncated[i] = tr.terminated, tr.truncated
+            out[i] = tr.info()
         return out
 
     def render(self) -> None:

@@ -33,7 +33,7 @@ from encircle.experiments.executors import (
     play,
     run_sweep,
 )
-from encircle.experiments.families import FAMILIES, sample_scenario
+from encircle.experiments.families import FAMILIES, MOVING_FAMILIES, sample_scenario
 from encircle.experiments.plan import (
     Axes,
     EpisodeSpec,
@@ -52,6 +52,7 @@ from encircle.experiments.store import (
 
 __all__ = [
     "FAMILIES",
+    "MOVING_FAMILIES",
     "Axes",
     "DaskExecutor",
     "EpisodeError",

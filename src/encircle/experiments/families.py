@@ -25,6 +25,17 @@ evader at the origin):
     uniform in the middle ``NEAR_EDGE_SPAN`` of a random edge (chosen with probability
     proportional to its length), moved inward by a distance uniform in ``(0, u_e]``, so
     that one evader step could take it out of the hull.
+``"moving"``
+    Double-integrator pursuers (:data:`MOVING_FAMILIES`, needs ``dynamics =
+    "double-integrator"`` in the base scenario): the positions of
+    :func:`sample_encircled_start` (strictly encircled, an EGP exists, the
+    single-integrator tubes start), then initial velocities uniform in the ball of radius
+    ``velocity_scale * u_p`` of the scenario's norm (:func:`uniform_ball`; default
+    :data:`MOVING_VELOCITY_SCALE`). Velocities are *not* filtered by the
+    double-integrator tube's feasibility region: a start where egp-tmpc's tube cannot
+    start is played by every strategy, and egp-tmpc's refusal (its
+    :class:`~encircle.errors.InfeasibleError`) is recorded as status ``"infeasible"``
+    (:mod:`encircle.experiments.executors`), counted in the report's ``not_started``.
 
 Precondition and rejection sampling
 -----------------------------------
@@ -88,6 +99,9 @@ from encircle.strategies.egp_tmpc import EGPTubeMPC
 __all__ = [
     "FAMILIES",
     "TEAM_FAMILIES",
+    "MOVING_FAMILIES",
+    "MOVING_VELOCITY_SCALE",
+    "uniform_ball",
     "team_evaders",
     "ARENA",
     "RING_RADIUS",
@@ -110,6 +124,15 @@ FAMILIES: tuple[str, ...] = ("uniform", "ring", "clustered", "near-degenerate")
 #: Families with several evaders (:func:`sample_teams_start`), played by
 #: :func:`encircle.teams.simulate_teams`: ``"teams"`` has ``E = team_evaders(N)``.
 TEAM_FAMILIES: tuple[str, ...] = ("teams",)
+
+
+#: Families of double-integrator pursuers with random initial velocities (module
+#: docstring); their base scenario must have ``dynamics = "double-integrator"``.
+MOVING_FAMILIES: tuple[str, ...] = ("moving",)
+
+#: Default radius of the ``"moving"`` family's initial velocities, as a fraction of
+#: ``u_p`` (0.5: the double-integrator campaign's 0.6 at ``u_p = 1.2``).
+MOVING_VELOCITY_SCALE = 0.5
 
 
 def team_evaders(n_pursuers: int) -> int:
@@ -181,6 +204,41 @@ def uniform_positions(
 ) -> NDArray[np.float64]:
     """``n`` points uniform in ``[-half_width, half_width]^2`` (one ``rng.uniform`` call)."""
     out: NDArray[np.float64] = rng.uniform(-half_width, half_width, size=(n, 2))
+    return out
+
+
+def uniform_ball(rng: np.random.Generator, n: int, radius: float, norm: str) -> NDArray[np.float64]:
+    """``n`` points uniform in the closed ball ``{v : ||v|| <= radius}`` of ``norm``.
+
+    ``"inf"``: the box ``[-radius, radius]^2`` (one ``rng.uniform`` call). ``"2"``: the
+    disk, radius ``radius * sqrt(U)`` and bearing ``2 pi U'`` (two calls); a point that
+    rounding put outside the disk is scaled back onto it, so every point has
+    ``||v||_2 <= radius`` exactly.
+
+    Raises
+    ------
+    ValidationError
+        A bad ``n``, a negative or non-finite ``radius``, an unknown ``norm``.
+    """
+    k = as_int(n, "n", minimum=0)
+    r = float(radius)
+    if not (math.isfinite(r) and r >= 0.0):
+        raise ValidationError(f"radius must be a finite number >= 0, got {radius!r}")
+    if norm not in NORMS:
+        raise ValidationError(f"norm must be one of {list(NORMS)}, got {norm!r}")
+    if norm == "inf":
+        box: NDArray[np.float64] = rng.uniform(-r, r, size=(k, 2))
+        return box
+    rho = r * np.sqrt(rng.uniform(size=k))
+    phi = rng.uniform(0.0, 2.0 * math.pi, size=k)
+    out = np.column_stack([rho * np.cos(phi), rho * np.sin(phi)])
+    length = np.hypot(out[:, 0], out[:, 1])
+    over = length > r
+    out[over] *= (r / length[over])[:, None]
+    # a scaled-back point may still round above r: pull it in by ulps until it does not
+    while np.any(np.hypot(out[:, 0], out[:, 1]) > r):
+        bad = np.hypot(out[:, 0], out[:, 1]) > r
+        out[bad] = np.nextafter(out[bad], 0.0)
     return out
 
 
@@ -261,6 +319,7 @@ def sample_scenario(
     speed_ratio: float = 1.1,
     norm: str = "inf",
     base: Scenario | None = None,
+    velocity_scale: float = MOVING_VELOCITY_SCALE,
 ) -> Scenario:
     """Draw a random scenario of a family that satisfies the precondition.
 
@@ -281,7 +340,12 @@ def sample_scenario(
         Supplies ``u_e``, ``r_c``, ``max_steps`` and the tube settings (default: the
         paper's scenario, :meth:`Scenario.paper`: ``u_e = 1``, ``r_c = 5``, ``Q = I``,
         ``R = 0``, ``P = 3I``, ``max_steps = 1000``). Its positions, speed bound of the
-        pursuers and norm are replaced.
+        pursuers and norm are replaced. Its ``dynamics`` and ``accel_limit`` are kept: a
+        double-integrator base gives pursuers at rest in the position families, and is
+        required by :data:`MOVING_FAMILIES`.
+    velocity_scale : float
+        Only for :data:`MOVING_FAMILIES`: the initial velocities are uniform in the ball of
+        radius ``velocity_scale * u_p`` (in ``[0, 1]``).
 
     Returns
     -------
@@ -296,8 +360,19 @@ def sample_scenario(
         bad ``n_pursuers``, ``speed_ratio`` or ``norm``.
     ScenarioError
         ``base`` has ``evader_speed = 0`` (a speed ratio is then undefined), or no draw in
-        :data:`MAX_TRIES` satisfied the precondition.
+        :data:`MAX_TRIES` satisfied the precondition; a moving family on a
+        single-integrator base.
     """
+    if family in MOVING_FAMILIES:
+        return _sample_moving(
+            family,
+            rng,
+            n_pursuers=n_pursuers,
+            speed_ratio=speed_ratio,
+            norm=norm,
+            base=base,
+            velocity_scale=velocity_scale,
+        )
     if family in TEAM_FAMILIES:
         if base is None:
             base = Scenario.paper()
@@ -316,7 +391,8 @@ def sample_scenario(
         )
     if family not in _DRAW:
         raise ValidationError(
-            f"family must be one of {list(FAMILIES + TEAM_FAMILIES)}, got {family!r}"
+            f"family must be one of {list(FAMILIES + TEAM_FAMILIES + MOVING_FAMILIES)}, "
+            f"got {family!r}"
         )
     if not isinstance(rng, np.random.Generator):
         raise ValidationError(f"rng must be a numpy.random.Generator, got {type(rng).__name__}")
@@ -349,6 +425,50 @@ def sample_scenario(
         f"family {family!r} with n_pursuers={n}, capture_radius={r_c!r}: no draw in "
         f"{MAX_TRIES} tries put the evader strictly inside the hull and outside the "
         "capture radius"
+    )
+
+
+def _sample_moving(
+    family: str,
+    rng: np.random.Generator,
+    *,
+    n_pursuers: int,
+    speed_ratio: float,
+    norm: str,
+    base: Scenario | None,
+    velocity_scale: float,
+) -> Scenario:
+    """The ``"moving"`` family (module docstring): encircled positions, random velocities."""
+    if base is None or not isinstance(base, Scenario) or not base.double_integrator:
+        got = "None" if base is None else getattr(base, "dynamics", type(base).__name__)
+        raise ScenarioError(
+            f"family {family!r} needs a base scenario with dynamics = 'double-integrator' "
+            f"and an accel_limit (got {got!r}); set them in the plan's [scenario] table"
+        )
+    scale = float(velocity_scale)
+    if isinstance(velocity_scale, bool) or not (0.0 <= scale <= 1.0):
+        raise ValidationError(f"velocity_scale must be a number in [0, 1], got {velocity_scale!r}")
+    if norm not in NORMS:
+        raise ValidationError(f"norm must be one of {list(NORMS)}, got {norm!r}")
+    start = sample_encircled_start(
+        rng,
+        norm=norm,
+        n_pursuers=n_pursuers,
+        speed_ratio=speed_ratio,
+        evader_speed=base.evader_speed,
+        capture_radius=base.capture_radius,
+        max_steps=base.max_steps,
+        tube=base.tube,
+    )
+    u_p = start.pursuer_speed
+    velocities = uniform_ball(rng, start.n_pursuers, scale * u_p, norm)
+    return base.with_(
+        pursuers=start.pursuers,
+        evader=start.evader,
+        pursuer_speed=u_p,
+        norm=norm,
+        pursuer_velocities=velocities,
+        name=f"{family}-n{start.n_pursuers}",
     )
 
 

@@ -26,6 +26,8 @@ TOML layout::
     evader_speed = 1.0
     capture_radius = 5.0
     max_steps = 1000
+    dynamics = "single-integrator"   # or "double-integrator", with accel_limit
+    accel_limit = 0.3                # only with dynamics = "double-integrator"
     [scenario.tube]
     horizon = 10
 
@@ -48,6 +50,17 @@ widest-gap/17``. Its seeds are 63-bit integers taken from the SHA-256 of the pla
   ``(seed, family, N, ratio, norm, evader, replicate)``, not on the strategy, so a random
   evader makes the same draws against every strategy.
 
+Double-integrator plans
+-----------------------
+``dynamics = "double-integrator"`` and ``accel_limit`` in ``[scenario]`` give every
+family double-integrator pursuers (at rest in the position families); the ``"moving"``
+family (:data:`~encircle.experiments.families.MOVING_FAMILIES`) needs them and draws
+initial velocities uniform in the ball of radius ``velocity_scale * u_p`` (top-level
+``velocity_scale``, default
+:data:`~encircle.experiments.families.MOVING_VELOCITY_SCALE`). Every speed ratio must
+then exceed 1 (the scenario's requirement for double-integrator pursuers). Both fields
+enter the fingerprint only when set, so the single-integrator plans keep theirs.
+
 Changing the plan's name, its number of seeds or its axes changes no existing episode;
 changing ``seed``, ``[scenario]`` or the options changes them all (the plan's
 :attr:`Plan.fingerprint`), which the results store checks before resuming.
@@ -69,7 +82,13 @@ from types import MappingProxyType
 from typing import Any
 
 from encircle.errors import EncircleError, PlanError, ScenarioError
-from encircle.experiments.families import FAMILIES, TEAM_FAMILIES, sample_scenario
+from encircle.experiments.families import (
+    FAMILIES,
+    MOVING_FAMILIES,
+    MOVING_VELOCITY_SCALE,
+    TEAM_FAMILIES,
+    sample_scenario,
+)
 from encircle.scenario import Scenario
 from encircle.sets import NORMS
 
@@ -107,8 +126,16 @@ _TOP_FIELDS = (
     "scenario",
     "strategy_options",
     "evader_options",
+    "velocity_scale",
 )
-_SCENARIO_FIELDS = ("evader_speed", "capture_radius", "max_steps", "tube")
+_SCENARIO_FIELDS = (
+    "evader_speed",
+    "capture_radius",
+    "max_steps",
+    "tube",
+    "dynamics",
+    "accel_limit",
+)
 _NAME_RE = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._-]*$")
 
 
@@ -192,8 +219,9 @@ class Axes:
     ----------
     family : tuple of str
         Scenario families (:data:`~encircle.experiments.families.FAMILIES`, or
-        :data:`~encircle.experiments.families.TEAM_FAMILIES` for several evaders); default
-        the single-evader ones.
+        :data:`~encircle.experiments.families.TEAM_FAMILIES` for several evaders,
+        :data:`~encircle.experiments.families.MOVING_FAMILIES` for double-integrator
+        pursuers with random initial velocities); default the single-evader ones.
     n_pursuers : tuple of int
         Team sizes ``N`` (>= 3); default ``(5,)``, the paper's.
     speed_ratio : tuple of float
@@ -218,11 +246,10 @@ class Axes:
     def __post_init__(self) -> None:
         set_ = object.__setattr__
         families = _as_tuple(self.family, "axes.family")
+        known_families = FAMILIES + TEAM_FAMILIES + MOVING_FAMILIES
         for f in families:
-            if f not in FAMILIES + TEAM_FAMILIES:
-                raise PlanError(
-                    f"axes.family: unknown family {f!r}; known: {list(FAMILIES + TEAM_FAMILIES)}"
-                )
+            if f not in known_families:
+                raise PlanError(f"axes.family: unknown family {f!r}; known: {list(known_families)}")
         set_(self, "family", families)
         ns = _as_tuple(self.n_pursuers, "axes.n_pursuers")
         for n in ns:
@@ -285,6 +312,8 @@ class EpisodeSpec:
         What the family does not draw (``u_e``, ``r_c``, ``max_steps``, tube settings).
     strategy_options, evader_options : tuple of (str, object) pairs
         Keyword options of the strategy and of the evader.
+    velocity_scale : float
+        Radius of the ``"moving"`` family's initial velocities, as a fraction of ``u_p``.
     """
 
     id: str
@@ -301,6 +330,7 @@ class EpisodeSpec:
     base: Scenario
     strategy_options: tuple[tuple[str, Any], ...] = ()
     evader_options: tuple[tuple[str, Any], ...] = ()
+    velocity_scale: float = MOVING_VELOCITY_SCALE
 
     def scenario(self) -> Scenario:
         """The episode's initial state: the same for every call, in every process."""
@@ -314,6 +344,7 @@ class EpisodeSpec:
             speed_ratio=self.speed_ratio,
             norm=self.norm,
             base=self.base,
+            velocity_scale=self.velocity_scale,
         )
 
 
@@ -357,6 +388,10 @@ class Plan:
         paper's scenario); the families draw the positions, the axes give ``u_p`` and norm.
     strategy_options, evader_options : mapping of str to mapping
         Keyword options per strategy / evader name; each name must be in the axes.
+    velocity_scale : float
+        Radius of the ``"moving"`` family's initial velocities as a fraction of ``u_p``,
+        in ``[0, 1]`` (default
+        :data:`~encircle.experiments.families.MOVING_VELOCITY_SCALE`).
 
     Raises
     ------
@@ -373,6 +408,7 @@ class Plan:
     base: Scenario = field(default_factory=Scenario.paper)
     strategy_options: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
     evader_options: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
+    velocity_scale: float = MOVING_VELOCITY_SCALE
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
@@ -397,6 +433,7 @@ class Plan:
                 f"scenario.evader_speed must be > 0 (speed ratios are relative to it), "
                 f"got {self.base.evader_speed!r}"
             )
+        self._check_dynamics()
         set_(
             self,
             "strategy_options",
@@ -410,6 +447,28 @@ class Plan:
             _freeze_options(self.evader_options, "evader_options", "evader", self.axes.evader),
         )
         self._check_options()
+
+    def _check_dynamics(self) -> None:
+        """The double-integrator fields: ``velocity_scale``, moving families, speed ratios."""
+        v = self.velocity_scale
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not (0.0 <= float(v) <= 1.0):
+            raise PlanError(
+                f"velocity_scale must be a number in [0, 1] (a fraction of u_p), got {_short(v)}"
+            )
+        object.__setattr__(self, "velocity_scale", float(v))
+        moving = [f for f in self.axes.family if f in MOVING_FAMILIES]
+        if moving and not self.base.double_integrator:
+            raise PlanError(
+                f"axes.family {moving} needs scenario.dynamics = 'double-integrator' and "
+                "scenario.accel_limit (e.g. 0.3)"
+            )
+        if self.base.double_integrator:
+            slow = [r for r in self.axes.speed_ratio if not r > 1.0]
+            if slow:
+                raise PlanError(
+                    f"axes.speed_ratio {slow}: double-integrator pursuers need u_p > u_e, so "
+                    "every speed ratio must be > 1 (e.g. 1.2)"
+                )
 
     def _check_options(self) -> None:
         """Build every strategy and evader once, so a bad option fails now, not mid-sweep."""
@@ -552,6 +611,7 @@ class Plan:
                                         base=self.base,
                                         strategy_options=sopts.get(strategy, ()),
                                         evader_options=eopts.get(evader, ()),
+                                        velocity_scale=self.velocity_scale,
                                     )
 
     def select(self, **values: Any) -> Plan:
@@ -595,6 +655,7 @@ class Plan:
             base=self.base,
             strategy_options={k: dict(v) for k, v in kept_s.items()},
             evader_options={k: dict(v) for k, v in kept_e.items()},
+            velocity_scale=self.velocity_scale,
         )
 
     @property
@@ -612,13 +673,16 @@ class Plan:
             "strategy_options": {k: dict(v) for k, v in self.strategy_options.items()},
             "evader_options": {k: dict(v) for k, v in self.evader_options.items()},
         }
+        if self.velocity_scale != MOVING_VELOCITY_SCALE:
+            data["velocity_scale"] = self.velocity_scale
         text = json.dumps(data, sort_keys=True, separators=(",", ":"))
         return hashlib.sha256(text.encode("utf-8")).hexdigest()
 
     # -- (de)serialisation ---------------------------------------------------------------
     def _scenario_dict(self) -> dict[str, Any]:
         d = self.base.to_dict()
-        return {k: d[k] for k in _SCENARIO_FIELDS}
+        # dynamics and accel_limit are written only for double-integrator pursuers
+        return {k: d[k] for k in _SCENARIO_FIELDS if k in d}
 
     def to_dict(self) -> dict[str, Any]:
         """Plain-Python form with the TOML field names."""
@@ -631,6 +695,7 @@ class Plan:
             "scenario": self._scenario_dict(),
             "strategy_options": {k: dict(v) for k, v in self.strategy_options.items()},
             "evader_options": {k: dict(v) for k, v in self.evader_options.items()},
+            "velocity_scale": self.velocity_scale,
         }
 
     def to_toml(self) -> str:
@@ -641,6 +706,7 @@ class Plan:
             f"description = {_toml(d['description'])}",
             f"seeds = {d['seeds']}",
             f"seed = {d['seed']}",
+            f"velocity_scale = {_toml(d['velocity_scale'])}",
             "",
             "[axes]",
         ]
@@ -670,7 +736,7 @@ class Plan:
         missing = [k for k in ("name", "seeds") if k not in data]
         if missing:
             raise PlanError(f"{source}: missing required field(s) {missing}")
-        scalars = ("name", "seeds", "seed", "description")
+        scalars = ("name", "seeds", "seed", "description", "velocity_scale")
         kwargs: dict[str, Any] = {k: data[k] for k in scalars if k in data}
         try:
             if "axes" in data:

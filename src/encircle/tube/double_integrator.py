@@ -54,9 +54,15 @@ constraint on ``(1 - ERROR_SHRINK) F`` (:data:`ERROR_SHRINK` = 1e-8), which is s
 cannot take the real error outside ``F``, and the shifted candidate is strictly feasible:
 the QP does not become empty by rounding. The sector, velocity and input sets are
 tightened by a further ``eps = TUBE_MARGIN * u_e`` (1e-7 ``u_e``) so that the solver's
-tolerance cannot take the real state or input outside ``X`` or ``A_set``. A QP that still
-fails (an error status, an injected failure) falls back to the shifted plan of step 2,
-counted in :attr:`DITube.failures`.
+tolerance cannot take the real state or input outside ``X`` or ``A_set``. Every answer is
+verified against the QP's rows (:data:`ROW_TOL`); a rejected one is re-solved cold, at the
+tolerances :data:`RESCUE_TOLS`, by HiGHS, and last by the Goldfarb-Idnani dual method
+(:data:`GI_RESCUE`; issue 15's three disk steps where DAQP cycles and HiGHS errs). A
+verified answer from any of them is a feasible point of the same QP, so steps 1-3 and the
+constraint-satisfaction argument hold for it unchanged. A QP that still fails (no verified
+answer, an injected failure) falls back to the shifted plan of step 2, counted in
+:attr:`DITube.failures` (the shifted plan is feasible by step 2: the fallback is safe, and
+it is counted, never hidden).
 
 The condensed QP
 ----------------
@@ -97,6 +103,11 @@ from encircle.tube.rpi import (
 from encircle.tube.sets import TUBE_MARGIN
 from encircle.tube.solvers import DEFAULT_SOLVER, QPBackend, make_backend
 
+try:  # the last rescuer (GI_RESCUE); the tube works without it, counting more fallbacks
+    import quadprog as _quadprog
+except ImportError:  # pragma: no cover - installed with the test extra
+    _quadprog = None
+
 __all__ = [
     "DEFAULT_HORIZON",
     "ERROR_SHRINK",
@@ -104,6 +115,7 @@ __all__ = [
     "Y_WEIGHT",
     "ROW_TOL",
     "RESCUE_TOLS",
+    "GI_RESCUE",
     "DIStep",
     "StartCheck",
     "DITube",
@@ -146,6 +158,21 @@ ROW_TOL = 0.9
 #: flag 4 a few 1e-9 outside a row where a solve at 1e-9 lands well inside (measured on
 #: the disk's lifted error rows).
 RESCUE_TOLS = (1e-9, 1e-8)
+
+#: Whether the last rescuer, the Goldfarb-Idnani dual method (``quadprog``), is available.
+#: It answers after the fallback backend: on the three disk-campaign steps where no DAQP
+#: workspace and no HiGHS solve returned a verified answer (issue 15: ``--norm 2 --seed 1``
+#: games 126 and 142, ``--seed 2`` game 87), DAQP stops with exit flag -2 (cycling) at
+#: every tolerance and setting tried (``cycle_tol``, ``progress_tol``, ``pivot_tol``,
+#: ``eps_prox``; also centred at the shifted candidate) and HiGHS's active-set method
+#: with a solve error, while Goldfarb-Idnani, a different active-set path on the same QP
+#: (its rows taken one-sided), returns an answer inside every row with a worst use of
+#: ``2e-5`` of the room :data:`ROW_TOL` allows. Its answer is verified exactly as the
+#: others' (:meth:`DITube._rows_ok`), so the guarantee is unchanged: an accepted answer
+#: is a feasible point of the QP, whose error, state and input then satisfy the module
+#: docstring's constraint-satisfaction argument; when it fails too, the step is a true
+#: fallback, counted in :attr:`DITube.failures`.
+GI_RESCUE: bool = _quadprog is not None
 
 
 class DIStep(NamedTuple):
@@ -382,6 +409,9 @@ class DITube:
         #: Rejected answers replaced by a verified one (cold DAQP, then the fallback).
         self.rescued = 0
         self._rescuers: list[QPBackend] | None = None
+        #: Rescues answered by the last resort, Goldfarb-Idnani (:data:`GI_RESCUE`).
+        self.rescued_gi = 0
+        self._gi_rows: NDArray[np.float64] | None = None
         self._inject = 0
         self.solver = solver
         self._backend = make_backend(solver, PRIMAL_TOL)
@@ -624,7 +654,37 @@ class DITube:
             if res.optimal and res.y is not None and self._rows_ok(res.y, bup, blo):
                 self.rescued += 1
                 return res.y
+        var = self._solve_goldfarb_idnani(bup, blo)
+        if var is not None and self._rows_ok(var, bup, blo):
+            self.rescued += 1
+            self.rescued_gi += 1
+            return var
         return None
+
+    def _solve_goldfarb_idnani(
+        self, bup: NDArray[np.float64], blo: NDArray[np.float64]
+    ) -> NDArray[np.float64] | None:
+        """The QP's optimum by Goldfarb-Idnani (``quadprog``), or None (see :data:`GI_RESCUE`).
+
+        Every finite bound becomes one row ``C' v >= b``; the answer is checked by the
+        caller exactly as the other backends' are.
+        """
+        if _quadprog is None:
+            return None
+        n = self._n
+        if self._gi_rows is None:
+            self._gi_rows = np.vstack([np.eye(n), self._G])
+        A = self._gi_rows
+        up = np.isfinite(bup)
+        lo = np.isfinite(blo)
+        C = np.vstack([-A[up], A[lo]])
+        b = np.concatenate([-bup[up], blo[lo]])
+        try:
+            sol = _quadprog.solve_qp(self._H, -self._f, C.T, b, 0)
+        except ValueError:  # "constraints are inconsistent" or a singular step
+            return None
+        var = np.asarray(sol[0], dtype=np.float64)
+        return var if var.shape == (n,) and bool(np.isfinite(var).all()) else None
 
     def _input(
         self, c0: NDArray[np.float64], z0: NDArray[np.float64], x: NDArray[np.float64]

@@ -17,6 +17,13 @@ Conventions (python-control style):
 
 Colours follow the paper's figures: pursuers red, the evader blue, the pursuers' polygon
 brown, the EGP's sector boundaries in distinct colours (Fig. "ERP").
+
+Double-integrator episodes (``episode.pursuer_velocities`` not None) also get velocity
+arrows at a few time stamps and, for egp-tmpc, the tube: the position extent of the RPI
+error set ``F`` of eq. (TMPCOp) (``info["tube"]["position_extent"]``, a radius in the
+input sets' norm) drawn around each guardian's nominal position ``z_0`` where the episode
+records it (``info["tube"]["nominal"]``, shape ``(T', G, 2)``, one row per step and
+guardian), else around the guardian's real position, which the legend then says.
 """
 
 from __future__ import annotations
@@ -34,7 +41,8 @@ from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 from matplotlib.legend import Legend
 from matplotlib.lines import Line2D
-from matplotlib.patches import Circle, Polygon, Wedge
+from matplotlib.patches import Circle, Patch, Polygon, Rectangle, Wedge
+from matplotlib.quiver import Quiver
 from numpy.typing import ArrayLike, NDArray
 
 from encircle.errors import ValidationError
@@ -293,6 +301,7 @@ def plot_trajectories(
     *,
     show_hull_every: int | None = None,
     show_sectors: bool = True,
+    velocity_stamps: int = 5,
 ) -> PlotArtists:
     """Plot the paths of an episode, in the style of the paper's simulation snapshots.
 
@@ -315,12 +324,21 @@ def plot_trajectories(
         the paper's snapshots.
     show_sectors : bool
         Draw the EGP sectors when the episode has one.
+    velocity_stamps : int
+        Double-integrator episodes only (``episode.pursuer_velocities`` not None): the
+        number of time stamps, evenly spaced from ``t = 0`` to the last step, at which
+        every pursuer's velocity is drawn as an arrow (one
+        :class:`~matplotlib.quiver.Quiver` per stamp; lengths scaled by a common gain
+        named in the legend) and, for an egp-tmpc episode with tube facts
+        (``info["tube"]["position_extent"]``), the tube around each guardian (module
+        docstring). 0 draws neither.
 
     Returns
     -------
     PlotArtists
         Roles ``"pursuers"``, ``"evader"``, ``"hull"``, ``"hull_history"``, ``"capture"``,
-        ``"sectors"``, ``"labels"``.
+        ``"sectors"``, ``"labels"``; a double-integrator episode adds ``"velocities"``
+        (the quivers) and ``"tube"`` (the extent patches, empty without tube facts).
     """
     if show_hull_every is not None and (
         isinstance(show_hull_every, bool)
@@ -328,6 +346,12 @@ def plot_trajectories(
         or show_hull_every < 1
     ):
         raise ValidationError(f"show_hull_every must be a positive int, got {show_hull_every!r}")
+    if (
+        isinstance(velocity_stamps, bool)
+        or not isinstance(velocity_stamps, (int, np.integer))
+        or velocity_stamps < 0
+    ):
+        raise ValidationError(f"velocity_stamps must be an int >= 0, got {velocity_stamps!r}")
     ax = _axes_or_new(ax, (7.0, 7.0))
     P = np.asarray(episode.pursuers, dtype=float)
     E = np.asarray(episode.evader, dtype=float)
@@ -465,6 +489,15 @@ def plot_trajectories(
         ax.add_patch(disk)
         out["capture"].append(disk)
 
+    order: tuple[str, ...] = ("pursuers", "evader", "hull", "hull_history", "sectors", "capture")
+    V = episode.pursuer_velocities
+    proxies: list[Artist] = []
+    if V is not None and velocity_stamps > 0:
+        out["velocities"], out["tube"], proxies = _draw_double_integrator(
+            ax, episode, P, np.asarray(V, dtype=float), int(velocity_stamps), guardians
+        )
+        order = (*order, "tube")
+
     ax.set_aspect("equal", adjustable="datalim")
     ax.autoscale_view()
     ax.margins(0.06)
@@ -472,8 +505,7 @@ def plot_trajectories(
     ax.set_ylabel("y")
     ax.grid(True, lw=0.4, alpha=0.5)
     ax.set_title(_episode_title(episode), fontsize=10)
-    order = ("pursuers", "evader", "hull", "hull_history", "sectors", "capture")
-    handles = [a for role in order for a in out[role] if _in_legend(a)]
+    handles = [a for role in order for a in out[role] if _in_legend(a)] + proxies
     legend = ax.legend(
         handles=handles,
         loc="upper center",
@@ -483,6 +515,107 @@ def plot_trajectories(
         frameon=False,
     )
     return PlotArtists(_figure_of(ax), (ax,), out, legend)
+
+
+def _stamps(T: int, count: int) -> list[int]:
+    """``count`` steps evenly spaced in ``[0, T]`` (distinct, increasing)."""
+    return sorted({round(float(x)) for x in np.linspace(0.0, float(T), max(int(count), 1))})
+
+
+def _extent_patch(centre: NDArray[np.float64], radius: float, norm: str, **style: Any) -> Patch:
+    """The ball of ``radius`` around ``centre`` in ``norm``: a square or a disk."""
+    c = (float(centre[0]), float(centre[1]))
+    if norm == "inf":
+        return Rectangle((c[0] - radius, c[1] - radius), 2.0 * radius, 2.0 * radius, **style)
+    return Circle(c, radius, **style)
+
+
+def _draw_double_integrator(
+    ax: Axes,
+    episode: Episode,
+    P: NDArray[np.float64],
+    V: NDArray[np.float64],
+    count: int,
+    guardians: set[int],
+) -> tuple[list[Artist], list[Artist], list[Artist]]:
+    """Velocity arrows at ``count`` stamps and egp-tmpc's tube (module docstring)."""
+    T = P.shape[0] - 1
+    stamps = _stamps(min(T, V.shape[0] - 1), count)
+    extent = float(np.max(np.ptp(P.reshape(-1, 2), axis=0))) if P.size else 1.0
+    fastest = float(np.max(np.hypot(V[..., 0], V[..., 1]))) if V.size else 0.0
+    # a common gain: the fastest arrow is 8% of the plot's extent
+    gain = 0.08 * max(extent, 1.0) / fastest if fastest > 0 else 1.0
+    arrows: list[Artist] = []
+    for t in stamps:
+        q: Quiver = ax.quiver(
+            P[t, :, 0],
+            P[t, :, 1],
+            gain * V[t, :, 0],
+            gain * V[t, :, 1],
+            angles="xy",
+            scale_units="xy",
+            scale=1.0,
+            width=0.004,
+            color="#444444",
+            zorder=4.5,
+            label=f"_velocity at t = {t}",  # the legend shows a proxy (quivers have no handler)
+        )
+        arrows.append(q)
+    proxies: list[Artist] = [
+        Line2D(
+            [],
+            [],
+            color="#444444",
+            marker=r"$\rightarrow$",
+            ms=10,
+            ls="none",
+            label=f"velocity x {gain:.3g} at t = {', '.join(str(s) for s in stamps)}",
+        )
+    ]
+    tubes: list[Artist] = []
+    tube = (episode.info or {}).get("tube")
+    if not (isinstance(tube, Mapping) and "position_extent" in tube and guardians):
+        return arrows, tubes, proxies
+    radius = float(tube["position_extent"])
+    norm = str(episode.scenario.norm)
+    order = sorted(guardians)
+    nominal = tube.get("nominal")
+    Z: NDArray[np.float64] | None = None
+    if nominal is not None:
+        Z = np.asarray(nominal, dtype=float)
+        if Z.ndim != 3 or Z.shape[1] != len(order) or Z.shape[2] != 2:
+            Z = None  # not the recorded layout: fall back to the real positions
+    if Z is not None:
+        label = f"tube: RPI position extent {radius:.3g} around the nominal z_0"
+    else:
+        label = (
+            f"tube: RPI position extent {radius:.3g} around the real position "
+            "(nominal not recorded)"
+        )
+    first = True
+    for t in stamps:
+        for j, i in enumerate(order):
+            if Z is not None:
+                if t >= Z.shape[0]:
+                    continue
+                centre = Z[t, j]
+            else:
+                centre = P[t, i]
+            patch = _extent_patch(
+                centre,
+                radius,
+                norm,
+                facecolor=PURSUER_COLOR,
+                edgecolor=PURSUER_COLOR,
+                alpha=0.18,
+                lw=0.8,
+                zorder=2.5,
+                label=label if first else "_nolegend_",
+            )
+            first = False
+            ax.add_patch(patch)
+            tubes.append(patch)
+    return arrows, tubes, proxies
 
 
 def _episode_title(episode: Episode) -> str:
