@@ -312,3 +312,38 @@ def test_segment_distance():
     assert segment_distance([3.0, 0.0], [0.0, 0.0], [2.0, 0.0]) == 1.0
     assert segment_distance([-3.0, 4.0], [0.0, 0.0], [2.0, 0.0]) == 5.0
     assert segment_distance([3.0, 4.0], [0.0, 0.0], [0.0, 0.0]) == 5.0  # degenerate segment
+
+
+def _exact_cross(o, a, p):
+    from fractions import Fraction as F
+
+    ox, oy, ax, ay, px, py = (F(float(v)) for v in (o[0], o[1], a[0], a[1], p[0], p[1]))
+    return (ax - ox) * (py - oy) - (ay - oy) * (px - ox)
+
+
+@pytest.mark.parametrize(
+    "points",
+    [
+        # near a case the fuzz test found (printed to 9 digits): nearly collinear, y far below
+        # x; with rounded orientations both chains can keep the middle points
+        [
+            [-1.14567728e002, -3.87469347e-097],
+            [-1.00000000e-009, -2.21991516e-187],
+            [-6.03767014e001, -2.04194684e-097],
+            [2.50000000e001, 8.45502815e-098],
+        ],
+        [[0.0, 0.0], [1.0, 1e-300], [2.0, 0.0], [3.0, -1e-300], [1.5, 1e-310]],
+        [[1e-9, 1e-9], [1e-9 + 1e-25, 1e-9], [0.1, 0.1 + 1e-17], [0.3, 0.3]],
+    ],
+)
+def test_hull_of_nearly_collinear_points_is_exactly_convex(points):
+    """Checked in exact rationals: every turn strictly left, every input point inside."""
+    hull = convex_hull(points)
+    k = len(hull)
+    assert len({tuple(v) for v in hull.tolist()}) == k <= len(points)
+    if k >= 3:
+        for i in range(k):
+            assert _exact_cross(hull[i], hull[(i + 1) % k], hull[(i + 2) % k]) > 0
+        for p in points:
+            for i in range(k):
+                assert _exact_cross(hull[i], hull[(i + 1) % k], p) >= 0

@@ -13,6 +13,7 @@ Conventions
 from __future__ import annotations
 
 import math
+from fractions import Fraction
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -117,6 +118,38 @@ def convex_hull(points: ArrayLike) -> NDArray[np.float64]:
     return np.array(_hull_vertices(pts.tolist()))
 
 
+#: Relative error bound of the floating-point orientation determinant below, with its rounded
+#: differences: each difference and product is within half an ulp, so the computed value is
+#: within about 4.5 machine epsilons of ``|l| + |r|`` of the exact one (Shewchuk's filter
+#: with the differences not exact); 1e-15 is above that. Below it, and below the absolute
+#: floor (products that may have underflowed), the sign is decided in exact rationals.
+_ORIENT_REL = 1e-15
+_ORIENT_ABS = 1e-290
+
+
+def _left_turn(ox: float, oy: float, ax: float, ay: float, px: float, py: float) -> bool:
+    """Whether ``o -> a -> p`` turns strictly left (counter-clockwise), decided exactly.
+
+    The floating-point determinant decides when it is clearly away from zero; otherwise the
+    exact rational determinant does. So every call with the same three points gives the
+    same, true answer, whatever their order in the two chains (with rounded orientations
+    the two chains of the monotone chain can disagree and keep a point twice).
+    """
+    left = (ax - ox) * (py - oy)
+    right = (ay - oy) * (px - ox)
+    det = left - right
+    bound = _ORIENT_REL * (abs(left) + abs(right)) + _ORIENT_ABS
+    if det > bound:
+        return True
+    if det < -bound:
+        return False
+    fo_x, fo_y = Fraction(ox), Fraction(oy)
+    exact = (Fraction(ax) - fo_x) * (Fraction(py) - fo_y) - (Fraction(ay) - fo_y) * (
+        Fraction(px) - fo_x
+    )
+    return exact > 0
+
+
 def _hull_vertices(pts: list[list[float]]) -> list[tuple[float, float]]:
     """Monotone chain on Python floats (the hot path of :func:`hull_margin`).
 
@@ -131,7 +164,7 @@ def _hull_vertices(pts: list[list[float]]) -> list[tuple[float, float]]:
         px, py = p
         while len(lower) >= 2:
             (ox, oy), (ax, ay) = lower[-2], lower[-1]
-            if not (ax - ox) * (py - oy) - (ay - oy) * (px - ox) <= 0:
+            if _left_turn(ox, oy, ax, ay, px, py):
                 break
             lower.pop()
         lower.append(p)
@@ -140,7 +173,7 @@ def _hull_vertices(pts: list[list[float]]) -> list[tuple[float, float]]:
         px, py = p
         while len(upper) >= 2:
             (ox, oy), (ax, ay) = upper[-2], upper[-1]
-            if not (ax - ox) * (py - oy) - (ay - oy) * (px - ox) <= 0:
+            if _left_turn(ox, oy, ax, ay, px, py):
                 break
             upper.pop()
         upper.append(p)
