@@ -247,3 +247,16 @@ def test_a_solve_that_uses_part_of_a_rows_room_keeps_the_guarantee():
     assert ep.captured
     assert ep.info["rescued"] == ep.info["rejected"]
     assert_guarantee(ep)
+
+
+@pytest.mark.parametrize("norm", ["inf", "2"])
+def test_the_recorded_nominal_is_within_the_tube_of_the_real_guardian(norm):
+    """Every step's z_0 is recorded, and the real position lies in z_0 + F's position extent."""
+    s = Scenario.paper(norm).with_(dynamics="double-integrator", accel_limit=0.3, pursuer_speed=1.2)
+    ep = simulate(s, "egp-tmpc", "straight", seed=0, max_steps=40)
+    tube = ep.info["tube"]
+    Z = np.asarray(tube["nominal"])
+    g = sorted(ep.info["guardians"])
+    assert Z.shape == (ep.steps, len(g), 2)
+    gap = InputSet(1.0, norm).norm_of(ep.pursuers[: ep.steps, g] - Z)
+    assert float(gap.max()) <= tube["position_extent"]

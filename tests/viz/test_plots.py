@@ -241,6 +241,11 @@ def test_di_episode_figure_writes_svg_with_the_arrows(di_episode: Episode, tmp_p
 def test_di_tube_is_the_rpi_extent_around_the_real_position_without_a_nominal(
     di_episode: Episode,
 ) -> None:
+    from dataclasses import replace
+
+    # episodes written before egp-tmpc recorded its nominal plan: no "nominal" key
+    tube = {k: v for k, v in di_episode.info["tube"].items() if k != "nominal"}
+    di_episode = replace(di_episode, info={**di_episode.info, "tube": tube})
     res = plot_trajectories(di_episode, velocity_stamps=3)
     r = float(di_episode.info["tube"]["position_extent"])
     guardians = sorted(di_episode.info["guardians"])
@@ -258,6 +263,12 @@ def test_di_tube_is_the_rpi_extent_around_the_real_position_without_a_nominal(
             k += 1
     labels = [t.get_text() for t in res.legend.get_texts()] if res.legend else []
     assert any("real position (nominal not recorded)" in lab for lab in labels)
+
+
+def test_egp_tmpc_records_the_nominal_the_plot_draws(di_episode: Episode) -> None:
+    res = plot_trajectories(di_episode, velocity_stamps=2)
+    labels = [t.get_text() for t in res.legend.get_texts()] if res.legend else []
+    assert any("around the nominal z_0" in lab for lab in labels)
 
 
 def test_di_tube_is_drawn_around_a_recorded_nominal(di_episode: Episode) -> None:

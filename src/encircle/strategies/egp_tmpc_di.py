@@ -216,6 +216,7 @@ class EGPTubeMPCDI(PursuitStrategy):
         self.shift_checks = 0
         self.max_certificate = -math.inf
         self._steps = 0
+        self._nominal: list[list[list[float]]] = []
         self._prev_plan: list[
             tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64] | None] | None
         ] = []
@@ -419,11 +420,14 @@ class EGPTubeMPCDI(PursuitStrategy):
         out = np.empty((self._n, 2))
         first = self._steps == 0
         w_seen = None if first or self._prev_evader is None else e - self._prev_evader
+        nominal: dict[int, list[float]] = {}
         for g, (tube, i) in enumerate(zip(self.tubes, self.guardians.tolist(), strict=True)):
             x = np.concatenate([P[i] - e, V[i]])
             step = self._first[g] if first else tube.control(x)
             out[i] = step.a
             self._check(tube, g, x, step, w_seen)
+            nominal[i] = (e + step.z0[0:2]).tolist()  # z_0's position, in the world frame
+        self._nominal.append([nominal[i] for i in sorted(nominal)])
         w = np.zeros(2) if w_seen is None else np.asarray(self._limits.evader.project(w_seen))
         for i in self._chasers:
             d = e - P[i]
@@ -513,6 +517,9 @@ class EGPTubeMPCDI(PursuitStrategy):
                 "velocity_room": float(t0.velocity_room),
                 "input_room": float(t0.input_room),
                 "sector_tightening": [(-t.sector_bounds).tolist() for t in self.tubes],
+                # the nominal position z_0 of each guardian (columns in increasing pursuer
+                # index) at every step played, world frame: the tube is z_0 + F
+                "nominal": [list(row) for row in self._nominal],
             },
             "steps": self._steps,
             "fallbacks": self.solver_failures,
