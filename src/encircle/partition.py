@@ -516,6 +516,35 @@ def find_egp(
     return EGP(True, part.start, part.widths, ordered, e, "", part)
 
 
+def _boundary_rows(a: NDArray[np.float64], n: int) -> tuple[list[NDArray[np.float64]], list[float]]:
+    """The boundary LPs' shared rows over ``n`` variables ``(phi_0..phi_{M-1}, c, ...)``.
+
+    For guardian angles ``a`` (increasing, one turn): every boundary ``phi_m`` at least ``c``
+    from both guardians it separates (``alpha_{m-1} + c <= phi_m <= alpha_m - c``) and every
+    sector at most ``pi`` wide (``phi_{m+2} - phi_m <= pi`` with the wrap-around, Theorem 1).
+    """
+    M = a.size
+    prev = np.concatenate([[a[-1] - TWO_PI], a[:-1]])  # alpha_{m-1}
+    rows: list[NDArray[np.float64]] = []
+    rhs: list[float] = []
+    for m in range(M):
+        r = np.zeros(n)
+        r[m], r[M] = -1.0, 1.0  # alpha_{m-1} + c - phi_m <= 0
+        rows.append(r)
+        rhs.append(-float(prev[m]))
+        r = np.zeros(n)
+        r[m], r[M] = 1.0, 1.0  # phi_m + c <= alpha_m
+        rows.append(r)
+        rhs.append(float(a[m]))
+        r = np.zeros(n)  # phi_{m+2} - phi_m <= pi (with the wrap-around of 2 pi)
+        j = m + 2
+        r[j % M] += 1.0
+        r[m] -= 1.0
+        rows.append(r)
+        rhs.append(math.pi - TWO_PI * (j // M))
+    return rows, rhs
+
+
 def centred_partition(
     guardian_angles: ArrayLike, *, margin: float = ANGLE_MARGIN
 ) -> AnglePartition:
@@ -559,26 +588,9 @@ def centred_partition(
         raise ValidationError(
             f"guardian_angles must be >= 4 increasing angles within one turn, got {a.tolist()}"
         )
-    prev = np.concatenate([[a[-1] - TWO_PI], a[:-1]])  # alpha_{m-1}
     # variables: phi_0..phi_{M-1}, c ; minimise -c
     n = M + 1
-    rows: list[NDArray[np.float64]] = []
-    rhs: list[float] = []
-    for m in range(M):
-        r = np.zeros(n)
-        r[m], r[M] = -1.0, 1.0  # alpha_{m-1} + c - phi_m <= 0
-        rows.append(r)
-        rhs.append(-float(prev[m]))
-        r = np.zeros(n)
-        r[m], r[M] = 1.0, 1.0  # phi_m + c <= alpha_m
-        rows.append(r)
-        rhs.append(float(a[m]))
-        r = np.zeros(n)  # phi_{m+2} - phi_m <= pi (with the wrap-around of 2 pi)
-        j = m + 2
-        r[j % M] += 1.0
-        r[m] -= 1.0
-        rows.append(r)
-        rhs.append(math.pi - TWO_PI * (j // M))
+    rows, rhs = _boundary_rows(a, n)
     cost = np.zeros(n)
     cost[M] = -1.0
     bounds = [(None, None)] * M + [(0.0, math.pi)]
@@ -672,26 +684,9 @@ def heading_partition(
     if not (0.0 < b_max <= math.pi / 2):
         raise ValidationError(f"clearance must be in (0, pi/2], got {clearance!r}")
     psi = float(a[k]) + (math.remainder(psi_raw - float(a[k]), TWO_PI))
-    prev = np.concatenate([[a[-1] - TWO_PI], a[:-1]])  # alpha_{m-1}
     # variables: phi_0..phi_{M-1}, c, b ; minimise -(b + c)
     n = M + 2
-    rows: list[NDArray[np.float64]] = []
-    rhs: list[float] = []
-    for m in range(M):
-        r = np.zeros(n)
-        r[m], r[M] = -1.0, 1.0  # alpha_{m-1} + c - phi_m <= 0
-        rows.append(r)
-        rhs.append(-float(prev[m]))
-        r = np.zeros(n)
-        r[m], r[M] = 1.0, 1.0  # phi_m + c <= alpha_m
-        rows.append(r)
-        rhs.append(float(a[m]))
-        r = np.zeros(n)  # phi_{m+2} - phi_m <= pi (with the wrap-around of 2 pi)
-        j = m + 2
-        r[j % M] += 1.0
-        r[m] -= 1.0
-        rows.append(r)
-        rhs.append(math.pi - TWO_PI * (j // M))
+    rows, rhs = _boundary_rows(a, n)
     r = np.zeros(n)
     r[k], r[M + 1] = 1.0, 1.0  # phi_k + b <= psi
     rows.append(r)
