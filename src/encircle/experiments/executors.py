@@ -111,6 +111,27 @@ _CLOSE_TIMEOUT = 10.0
 _SCHEDULER_RE = re.compile(r"^[a-z][a-z0-9+]*://[^\s/]+:\d+$")
 
 
+def _spec_fields(spec: EpisodeSpec, initial_hull_margin: float) -> dict[str, Any]:
+    """The row fields every result (single-evader or team) copies from its spec."""
+    from encircle import __version__
+
+    return {
+        "id": spec.id,
+        "plan": spec.plan,
+        "package_version": __version__,
+        "family": spec.family,
+        "n_pursuers": spec.n_pursuers,
+        "speed_ratio": spec.speed_ratio,
+        "norm": spec.norm,
+        "strategy": spec.strategy,
+        "evader": spec.evader,
+        "replicate": spec.replicate,
+        "scenario_seed": spec.scenario_seed,
+        "seed": spec.seed,
+        "initial_hull_margin": initial_hull_margin,
+    }
+
+
 def default_workers() -> int:
     """The number of CPU cores this process may use."""
     try:
@@ -144,7 +165,6 @@ def play(spec: EpisodeSpec, scenario: Scenario | None = None) -> EpisodeResult:
         The strategy, the evader or the simulator raised anything but the recorded
         outcomes (see the module docstring).
     """
-    from encircle import __version__
     from encircle.evaders import make_evader
     from encircle.geometry import hull_margin
     from encircle.simulate import simulate
@@ -159,21 +179,7 @@ def play(spec: EpisodeSpec, scenario: Scenario | None = None) -> EpisodeResult:
         evader = make_evader(spec.evader, **dict(spec.evader_options))
     except (EncircleError, TypeError) as exc:
         raise EpisodeError(f"episode {spec.id}: {exc}") from exc
-    common: dict[str, Any] = {
-        "id": spec.id,
-        "plan": spec.plan,
-        "package_version": __version__,
-        "family": spec.family,
-        "n_pursuers": spec.n_pursuers,
-        "speed_ratio": spec.speed_ratio,
-        "norm": spec.norm,
-        "strategy": spec.strategy,
-        "evader": spec.evader,
-        "replicate": spec.replicate,
-        "scenario_seed": spec.scenario_seed,
-        "seed": spec.seed,
-        "initial_hull_margin": hull_margin(sc.pursuers, sc.evader),
-    }
+    common = _spec_fields(spec, hull_margin(sc.pursuers, sc.evader))
     status = "played"
     try:
         episode = simulate(sc, strategy, evader, seed=spec.seed)
@@ -233,7 +239,6 @@ def play_teams(
     over the evaders. Strategy options are refused (the teams build their strategies from
     the sub-scenarios); evader options go to a team policy or to every single evader.
     """
-    from encircle import __version__
     from encircle.evaders import TEAM_EVADERS, make_evader, make_team_evader
     from encircle.geometry import hull_margin
     from encircle.teams import simulate_teams
@@ -252,21 +257,7 @@ def play_teams(
             evader = [make_evader(spec.evader, **opts) for _ in range(sc.n_evaders)]
     except (EncircleError, TypeError) as exc:
         raise EpisodeError(f"episode {spec.id}: {exc}") from exc
-    common: dict[str, Any] = {
-        "id": spec.id,
-        "plan": spec.plan,
-        "package_version": __version__,
-        "family": spec.family,
-        "n_pursuers": spec.n_pursuers,
-        "speed_ratio": spec.speed_ratio,
-        "norm": spec.norm,
-        "strategy": spec.strategy,
-        "evader": spec.evader,
-        "replicate": spec.replicate,
-        "scenario_seed": spec.scenario_seed,
-        "seed": spec.seed,
-        "initial_hull_margin": min(hull_margin(sc.pursuers, e) for e in sc.evader_positions),
-    }
+    common = _spec_fields(spec, min(hull_margin(sc.pursuers, e) for e in sc.evader_positions))
     try:
         ep = simulate_teams(sc, spec.strategy, evader, seed=spec.seed, max_steps=max_steps)
     except (NotEncircledError, NoEGPError, InfeasibleError, SolverError) as exc:
