@@ -25,12 +25,20 @@ Rows
     :attr:`~encircle.simulate.Episode.compute_time`.
 ``episode``
     A whole paper-scenario episode through :func:`~encircle.simulate.simulate`, end to
-    end (strategy built from its name, EGP, tube set-up, every step, metrics), no plots.
+    end (strategy built from its name, EGP, tube set-up, every step, metrics), no plots:
+    egp-tmpc vs widest-gap in both norms and Voronoi vs straight (box norm). Each episode
+    is followed by a **bare loop** of the same number of steps that only steps the
+    dynamics (``p + u``, ``e + w`` on the recorded inputs), so the row's ratio to it is
+    measured under the same load (issue 14).
 ``batch``
     :class:`~encircle.tube.batch.TubeBatch` on 10,000 states of one sector: cold (empty
     cache), warm (the same states again), and the next step of all 10,000 with the
     previous regions as hints; amortised per QP, with the largest deviation from DAQP on
-    a sample.
+    a sample. Then the batched engine against serial ``simulate()`` side by side in one
+    run: :func:`~encircle.batch.simulate_batch_table` on ``B`` paper-family starts
+    (1,000; 200 with ``--quick``) and serial ``simulate()`` on the first 200 (40) of them,
+    for egp-tmpc vs widest-gap and Voronoi vs straight, with the ratio of episodes per
+    second (issue 14).
 ``egp``
     :func:`~encircle.partition.find_egp` for ``N = 7, 100, 1000`` random pursuers.
 ``horizon``
@@ -108,6 +116,10 @@ class BenchConfig:
         Calls of ``find_egp`` per size.
     sweep : int
         Episodes of the memory sweep; checkpoints at a tenth of it and at the end.
+    batch_episodes : int
+        Paper-family episodes of the batched-engine rows (``B``; the issue's 1,000).
+    batch_serial : int
+        How many of them serial :func:`~encircle.simulate` plays for the ratio (a rate).
     cvxpy : bool
         Include the cvxpy row (skipped with a note when cvxpy is not installed).
     groups : tuple of str
@@ -125,12 +137,23 @@ class BenchConfig:
     egp_sizes: tuple[int, ...] = (7, 100, 1000)
     egp_repeats: int = 50
     sweep: int = 10_000
+    batch_episodes: int = 1000
+    batch_serial: int = 200
     cvxpy: bool = True
     groups: tuple[str, ...] = GROUPS
     seed: int = 0
 
     def __post_init__(self) -> None:
-        for name in ("solves", "team_steps", "episodes", "batch", "egp_repeats", "sweep"):
+        for name in (
+            "solves",
+            "team_steps",
+            "episodes",
+            "batch",
+            "egp_repeats",
+            "sweep",
+            "batch_episodes",
+            "batch_serial",
+        ):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value < 1:
                 raise ValidationError(f"BenchConfig.{name} must be an integer >= 1, got {value!r}")
@@ -154,8 +177,16 @@ class BenchConfig:
 
     @classmethod
     def quick(cls) -> BenchConfig:
-        """A run of a minute or so: fewer repetitions, a 1,000-episode sweep."""
-        return cls(solves=500, team_steps=100, episodes=10, egp_repeats=10, sweep=1000)
+        """A run of a minute or so: fewer repetitions, a 1,000-episode sweep, B = 200."""
+        return cls(
+            solves=500,
+            team_steps=100,
+            episodes=10,
+            egp_repeats=10,
+            sweep=1000,
+            batch_episodes=200,
+            batch_serial=40,
+        )
 
 
 @dataclass(frozen=True)
@@ -193,13 +224,14 @@ class BenchRow:
 
 @dataclass(frozen=True)
 class Target:
-    """A target of the performance issue and how this run did against it."""
+    """A target of a performance issue (``issue``: 5 or 14) and how this run did against it."""
 
     name: str
     goal: str
     measured: str
     met: bool | None
     detail: str = ""
+    issue: int = 5
 
 
 @dataclass(frozen=True)
@@ -655,38 +687,135 @@ def _group_team_step(cfg: BenchConfig, tag: str, log: TextIO | None) -> list[Ben
     return rows
 
 
+def _bare_loop(up: NDArray[np.float64], ue: NDArray[np.float64], P0: Any, E0: Any) -> float:
+    """Seconds of a loop that only steps the dynamics (``p + u``, ``e + w``) ``len(up)`` times."""
+    P = np.array(P0, dtype=float)
+    E = np.array(E0, dtype=float)
+    t0 = time.perf_counter_ns()
+    for t in range(up.shape[0]):
+        P = P + up[t]
+        E = E + ue[t]
+    return (time.perf_counter_ns() - t0) * 1e-9
+
+
+#: The paper episodes of the ``episode`` group: (norm, strategy, evader).
+EPISODES: tuple[tuple[str, str, str], ...] = (
+    ("inf", "egp-tmpc", "widest-gap"),
+    ("2", "egp-tmpc", "widest-gap"),
+    ("inf", "voronoi", "straight"),
+)
+
+
 def _group_episode(cfg: BenchConfig, tag: str, log: TextIO | None) -> list[BenchRow]:
     from encircle.scenario import Scenario
     from encircle.simulate import simulate
 
     rows: list[BenchRow] = []
-    for norm in ("inf", "2"):
+    for norm, strategy, evader in EPISODES:
         sc = Scenario.paper(norm)
-        simulate(sc, "egp-tmpc", "widest-gap", seed=0)  # imports and caches warmed up
-        times, cpu, steps = [], [], []
+        simulate(sc, strategy, evader, seed=0)  # imports and caches warmed up
+        times, cpu, steps, bare = [], [], [], []
         for i in range(cfg.episodes):
             c0, t0 = time.thread_time_ns(), time.perf_counter_ns()
-            ep = simulate(sc, "egp-tmpc", "widest-gap", seed=i)
+            ep = simulate(sc, strategy, evader, seed=i)
             times.append((time.perf_counter_ns() - t0) * 1e-9)
             cpu.append((time.thread_time_ns() - c0) * 1e-9)
             steps.append(ep.steps)
+            # the same number of steps of the bare loop, right after (the same load)
+            bare.append(_bare_loop(ep.pursuer_inputs, ep.evader_inputs, sc.pursuers, sc.evader))
         med, p99 = _stats(times)
         cpu_med = float(np.median(cpu))
+        bare_med = float(np.median(bare))
+        ratio = med / bare_med if bare_med > 0 else math.inf
         rows.append(
             BenchRow(
                 "episode",
-                f"paper scenario (norm {norm}), egp-tmpc vs widest-gap, end to end",
+                f"paper scenario (norm {norm}), {strategy} vs {evader}, end to end",
                 med,
                 p99,
                 "s",
                 len(times),
-                f"{int(np.median(steps))} steps, captured; {med / np.median(steps) * 1e6:.1f} us "
-                f"per step all included; CPU time median {_fmt(cpu_med, 's')}",
+                f"{int(np.median(steps))} steps; {med / np.median(steps) * 1e6:.1f} us per step "
+                f"all included; CPU time median {_fmt(cpu_med, 's')}; bare loop "
+                f"{_fmt(bare_med, 's')}, x{ratio:.0f}",
                 tag,
-                {"steps": int(np.median(steps)), "cpu_time_median": cpu_med},
+                {
+                    "steps": int(np.median(steps)),
+                    "cpu_time_median": cpu_med,
+                    "strategy": strategy,
+                    "evader": evader,
+                    "norm": norm,
+                    "bare_loop_median": bare_med,
+                    "bare_loop_ratio": ratio,
+                },
             )
         )
     _log(log, rows)
+    return rows
+
+
+#: The pairs of the batched-engine rows (the issue's: egp-tmpc vs widest-gap, Voronoi vs
+#: straight).
+BATCH_PAIRS: tuple[tuple[str, str], ...] = (("egp-tmpc", "widest-gap"), ("voronoi", "straight"))
+
+
+def _family_starts(count: int, seed: int = 2021) -> list[Any]:
+    """``count`` paper-family starts (``N = 5``), the families in turn, from one generator."""
+    from encircle.experiments.families import FAMILIES, sample_scenario
+
+    rng = np.random.default_rng(seed)
+    return [sample_scenario(FAMILIES[k % len(FAMILIES)], rng, n_pursuers=5) for k in range(count)]
+
+
+def _batch_vs_serial(cfg: BenchConfig, tag: str) -> list[BenchRow]:
+    """Batched :func:`~encircle.batch.simulate_batch_table` against serial ``simulate()``.
+
+    ``B = cfg.batch_episodes`` starts; serial plays the first ``cfg.batch_serial`` of them
+    (a rate, failed starts included as the table records them), in the same run.
+    """
+    from encircle.batch import simulate_batch_table
+    from encircle.errors import InfeasibleError, NoEGPError
+    from encircle.simulate import simulate
+
+    rows: list[BenchRow] = []
+    B, S = cfg.batch_episodes, min(cfg.batch_serial, cfg.batch_episodes)
+    starts = _family_starts(B)
+    for strategy, evader in BATCH_PAIRS:
+        warm = min(B, 4)
+        simulate_batch_table(starts[:warm], strategy, evader, list(range(warm)))
+        t0 = time.perf_counter_ns()
+        table = simulate_batch_table(starts, strategy, evader, list(range(B)))
+        t_batch = (time.perf_counter_ns() - t0) * 1e-9
+        t0 = time.perf_counter_ns()
+        for k, sc in enumerate(starts[:S]):
+            with contextlib.suppress(NoEGPError, InfeasibleError):
+                simulate(sc, strategy, evader, seed=k)
+        t_serial = (time.perf_counter_ns() - t0) * 1e-9
+        batched, serial = B / t_batch, S / t_serial
+        ratio = batched / serial
+        rows.append(
+            BenchRow(
+                "batch",
+                f"simulate_batch_table vs serial simulate(), {strategy} vs {evader}, "
+                f"B={B} paper-family episodes (per episode)",
+                t_batch / B,
+                None,
+                "s",
+                1,
+                f"batched {batched:.1f} ep/s, serial {serial:.1f} ep/s (on {S}): x{ratio:.1f}; "
+                f"captured {int(table.captured.sum())} of {B}",
+                tag,
+                {
+                    "B": B,
+                    "serial_episodes": S,
+                    "batched_rate": batched,
+                    "serial_rate": serial,
+                    "ratio": ratio,
+                    "strategy": strategy,
+                    "evader": evader,
+                },
+            )
+        )
     return rows
 
 
@@ -781,6 +910,7 @@ def _group_batch(cfg: BenchConfig, tag: str, log: TextIO | None) -> list[BenchRo
             tag,
         )
     )
+    rows += _batch_vs_serial(cfg, tag)
     _log(log, rows)
     return rows
 
@@ -1062,6 +1192,7 @@ def _targets(report_rows: Sequence[BenchRow]) -> list[Target]:
     big = [r for r in report_rows if r.group == "egp" and r.extra.get("N") == 1000]
     e1000 = max(big, key=lambda r: r.median or 0.0) if big else None
     check("EGP N=1000", "<= 50 ms", e1000.median if e1000 else None, 50e-3, "s")
+    _issue14_targets(report_rows, out)
     mem = [r for r in report_rows if r.group == "memory"]
     if len(mem) >= 2 and mem[0].median and mem[-1].median:
         growth = (mem[-1].median - mem[0].median) / mem[0].median
@@ -1077,6 +1208,49 @@ def _targets(report_rows: Sequence[BenchRow]) -> list[Target]:
     else:
         out.append(Target("sweep memory flat in episodes", "flat", "not measured", None))
     return out
+
+
+def _issue14_targets(report_rows: Sequence[BenchRow], out: list[Target]) -> None:
+    """Issue 14's targets: single paper episodes and the batched engine against serial."""
+
+    def episode(strategy: str) -> BenchRow | None:
+        for r in report_rows:
+            if (
+                r.group == "episode"
+                and r.extra.get("strategy") == strategy
+                and r.extra.get("norm") == "inf"
+            ):
+                return r
+        return None
+
+    for strategy, limit in (("egp-tmpc", 10e-3), ("voronoi", 15e-3)):
+        r = episode(strategy)
+        name = f"paper episode, {strategy} vs {r.extra['evader'] if r else '-'}"
+        goal = f"<= {limit * 1e3:.0f} ms end to end (bare-loop ratio in the same run)"
+        if r is None or r.median is None:
+            out.append(Target(name, goal, "not measured", None, issue=14))
+            continue
+        met = r.median <= limit
+        shown = f"{_fmt(r.median, 's')} (x{r.extra['bare_loop_ratio']:.0f} bare)"
+        detail = "" if met else f"missed by {_fmt(r.median - limit, 's')} ({r.median / limit:.2f}x)"
+        out.append(Target(name, goal, shown, met, detail, issue=14))
+    for strategy, evader in BATCH_PAIRS:
+        found = [
+            r
+            for r in report_rows
+            if r.group == "batch"
+            and r.extra.get("strategy") == strategy
+            and r.extra.get("evader") == evader
+        ]
+        name = f"batched vs serial, {strategy} vs {evader}"
+        if not found:
+            out.append(Target(name, ">= 100x serial simulate()", "not measured", None, issue=14))
+            continue
+        r = found[0]
+        ratio = float(r.extra["ratio"])
+        goal = f">= 100x serial simulate() (B={r.extra['B']}; issue: B=1000)"
+        detail = "" if ratio >= 100 else f"missed by {100 - ratio:.0f}x"
+        out.append(Target(name, goal, f"x{ratio:.1f}", ratio >= 100, detail, issue=14))
 
 
 # -- running and printing --------------------------------------------------------------------
@@ -1171,13 +1345,16 @@ def format_report(report: BenchReport) -> str:
         "cpu: CPU time this process got while the group ran, over wall time; below ~90% "
         "the figures include waiting for a core (a shared machine)."
     )
-    lines += ["", "targets (issue 5):"]
-    for t in report.targets:
-        verdict = "MET" if t.met else ("not measured" if t.met is None else "MISSED")
-        lines.append(
-            f"  {t.name:<42} goal {t.goal:<48} measured {t.measured:<12} {verdict}"
-            + (f" - {t.detail}" if t.detail else "")
-        )
+    for issue in sorted({t.issue for t in report.targets}):
+        lines += ["", f"targets (issue {issue}):"]
+        for t in report.targets:
+            if t.issue != issue:
+                continue
+            verdict = "MET" if t.met else ("not measured" if t.met is None else "MISSED")
+            lines.append(
+                f"  {t.name:<42} goal {t.goal:<48} measured {t.measured:<12} {verdict}"
+                + (f" - {t.detail}" if t.detail else "")
+            )
     lines.append(f"\ntotal {report.seconds:.1f} s")
     return "\n".join(lines)
 

@@ -26,6 +26,8 @@ TINY = BenchConfig(
     egp_sizes=(7, 100),
     egp_repeats=2,
     sweep=4,
+    batch_episodes=4,
+    batch_serial=2,
 )
 
 
@@ -51,6 +53,13 @@ def test_every_row_is_reported(report) -> None:
         for n in TINY.team_sizes:
             assert has("team-step", strategy, f"N={n}"), (strategy, n)
     assert has("episode", "norm inf") and has("episode", "norm 2")
+    assert has("episode", "voronoi vs straight")
+    for r in report.rows:
+        if r.group == "episode":
+            assert r.extra["bare_loop_ratio"] > 1 and "bare loop" in r.note
+    for pair in ("egp-tmpc vs widest-gap", "voronoi vs straight"):
+        row = next(r for r in report.rows if r.group == "batch" and pair in r.name)
+        assert row.extra["B"] == TINY.batch_episodes and row.extra["ratio"] > 0
     assert has("batch", "cold") and has("batch", "warm") and has("batch", "hinted")
     for n in TINY.egp_sizes:
         assert has("egp", f"N={n}, M=4")
@@ -82,7 +91,7 @@ def test_report_prints_machine_table_and_targets(report) -> None:
     assert report.machine["cpu"] in text and "median" in text and "p99" in text
     for r in report.rows:
         assert r.name in text
-    assert "targets (issue 5):" in text
+    assert "targets (issue 5):" in text and "targets (issue 14):" in text
     for t in report.targets:
         assert t.name in text
     assert {t.name for t in report.targets} >= {
@@ -93,7 +102,12 @@ def test_report_prints_machine_table_and_targets(report) -> None:
         "paper episode end to end",
         "batched path per QP (warm, 10,000)",
         "sweep memory flat in episodes",
+        "paper episode, egp-tmpc vs widest-gap",
+        "paper episode, voronoi vs straight",
+        "batched vs serial, egp-tmpc vs widest-gap",
+        "batched vs serial, voronoi vs straight",
     }
+    assert {t.issue for t in report.targets} == {5, 14}
     data = json.loads(json.dumps(report.to_dict()))
     assert data["schema"] == "encircle.bench/1"
     assert len(data["rows"]) == len(report.rows)

@@ -252,3 +252,24 @@ def test_run_teams_one_line_errors(tmp_path: Path, capsys: pytest.CaptureFixture
     )
     assert main(["run", "--scenario", str(few), "--out", str(tmp_path)]) == 2
     assert "cannot be covered" in _one_error_line(capsys.readouterr().err)
+
+
+def test_run_prints_capture_over_the_lower_bound(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from encircle.capture_bound import capture_time_bound
+    from encircle.scenario import Scenario
+
+    argv = ["run", "--strategy", "direct-charge", "--evader", "straight", "--max-steps", "200"]
+    assert main([*argv, "--out", str(tmp_path), "--no-plot", "--seed", "3"]) == 0
+    out = capsys.readouterr().out
+    ep = load_episode(tmp_path / "paper-direct-charge-straight-seed3.npz")
+    low = capture_time_bound(Scenario.paper()).steps
+    assert ep.captured and low >= 1
+    expected = f"captured at step {ep.capture_step} ({ep.capture_step / low:.2f} x the "
+    assert expected + f"capture-time lower bound {low})" in out
+    # not captured: the bound is printed beside the steps played
+    assert main([*argv[:-1], "2", "--out", str(tmp_path), "--no-plot", "--quiet"]) == 0
+    capsys.readouterr()
+    assert main([*argv[:-1], "2", "--out", str(tmp_path / "b"), "--no-plot"]) == 0
+    assert f"not captured in 2 steps (capture-time lower bound {low})" in capsys.readouterr().out

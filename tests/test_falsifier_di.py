@@ -29,3 +29,5 @@ def test_falsifier_plays_double_integrator_games():
     V = sc.limits.pursuer
     assert np.all(V.norm_of(res.episode.pursuer_velocities) <= V.radius)
     assert "tube check violations 0" in res.summary()
+    # the lower bound is a theorem about single integrators: not printed here
+    assert "lower bound" not in res.summary()

@@ -166,7 +166,8 @@ def test_guarantee_thousand_starts(norm: str) -> None:
 @pytest.mark.slow
 @pytest.mark.parametrize("norm", ["inf", "2"])
 def test_capture_bound_on_random_starts(norm: str) -> None:
-    """Games long enough to reach the proven bounds (Lemmas 1 and 3): none exceeds them."""
+    """Games long enough to reach the proven bounds (Lemmas 1 and 3): none exceeds them
+    (box norm; in the disk norm default egp-tmpc claims none)."""
     r = check_guarantee(
         norm,
         200,
@@ -178,7 +179,10 @@ def test_capture_bound_on_random_starts(norm: str) -> None:
     )
     print(r.summary())
     _check(r, 200)
-    assert r.bounds_proven > 0
+    if norm == "inf":
+        assert r.bounds_proven > 0
+    else:  # egp-tmpc's disk-norm guidance and re-partition: no lemma is claimed
+        assert r.bounds_proven == 0
 
 
 # -- injected solver failures --------------------------------------------------------------

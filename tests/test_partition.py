@@ -15,6 +15,8 @@ from encircle import Scenario, ValidationError, find_egp
 from encircle.geometry import TWO_PI, angles, hull_margin
 from encircle.partition import (
     ANGLE_MARGIN,
+    TARGET_CLEARANCE,
+    TARGET_CLEARANCE_BONUS,
     AnglePartition,
     choose_subset,
     egp_feasible,
@@ -354,3 +356,95 @@ def test_centred_partition_is_optimal_against_a_grid() -> None:
         if c_grid >= 0:  # and where the grid has a feasible point, it comes close
             assert c_lp <= c_grid + spacing / (steps - 1) + 1e-9
         done += 1
+
+
+def _target_shortfall(
+    phi: np.ndarray, alpha: np.ndarray, tau: np.ndarray, beta: np.ndarray, w: np.ndarray
+) -> float:
+    """Weighted angular shortfall of the targets from their tightened sectors (rows: phi)."""
+    M = alpha.size
+    t = alpha + np.remainder(tau - alpha + math.pi, 2 * math.pi) - math.pi
+    ends = np.concatenate([phi[:, 1:], phi[:, :1] + 2 * math.pi], axis=1)
+    short = np.maximum(0.0, np.maximum(phi + beta - t, t + beta - ends))
+    assert short.shape[1] == M
+    return short @ w
+
+
+def test_target_partition_beats_every_sampled_partition() -> None:
+    """The LP's shortfall is the least over a fine grid of the EGPs for the same guardians
+    (M = 4), and its partition satisfies Theorem 1 with every guardian in
+    its own sector."""
+    from encircle.partition import target_partition
+
+    rng = np.random.default_rng(17)
+    M = 4
+    for _ in range(6):
+        while True:
+            alpha = np.sort(rng.uniform(0, 2 * math.pi, size=M))
+            gaps = np.diff(np.concatenate([alpha, [alpha[0] + 2 * math.pi]]))
+            if gaps.max() < math.pi - 0.1 and gaps.min() > 0.1:
+                break
+        tau = alpha + rng.normal(scale=0.6, size=M)
+        beta = rng.uniform(0.0, 0.3, size=M)
+        w = rng.uniform(1.0, 50.0, size=M)
+        part, short = target_partition(alpha, tau, beta, w)
+        assert theorem1_holds(part.widths)
+        unit = np.column_stack([np.cos(alpha), np.sin(alpha)])
+        assert np.array_equal(part.sector_of(unit), np.arange(M))
+        phi = alpha - np.mod(alpha - part.boundaries, 2 * math.pi)  # unwrapped below alpha
+        got = float(_target_shortfall(phi[None, :], alpha, tau, beta, w)[0])
+        assert short == pytest.approx(got, abs=1e-7)
+        prev = np.concatenate([[alpha[-1] - 2 * math.pi], alpha[:-1]])
+        # with M = 4 Theorem 1 forces phi_2 = phi_0 + pi and phi_3 = phi_1 + pi: a 2-D grid
+        g0, g1 = np.meshgrid(
+            np.linspace(prev[0], alpha[0], 400), np.linspace(prev[1], alpha[1], 400)
+        )
+        cand = np.column_stack([g0.ravel(), g1.ravel(), g0.ravel() + math.pi, g1.ravel() + math.pi])
+        ok = np.all((cand >= prev + ANGLE_MARGIN) & (cand <= alpha - ANGLE_MARGIN), axis=1)
+        assert ok.sum() > 100
+        # the LP trades at most TARGET_CLEARANCE_BONUS * TARGET_CLEARANCE * sum(w) of
+        # shortfall for clearance (its documented bound)
+        slack = TARGET_CLEARANCE_BONUS * TARGET_CLEARANCE * float(w.sum())
+        best = float(_target_shortfall(cand[ok], alpha, tau, beta, w).min())
+        assert short <= best + slack + 1e-9
+
+
+def test_target_partition_holds_targets_that_fit() -> None:
+    """Targets drawn inside the tightened sectors of a known EGP: shortfall 0, and every
+    target at least its clearance from its sector's rays."""
+    from encircle.partition import target_partition
+
+    rng = np.random.default_rng(23)
+    for _ in range(20):
+        M = int(rng.integers(4, 8))
+        known = random_partition(rng, M)
+        if not theorem1_holds(known.widths) or known.widths.min() < 0.3:
+            continue
+        phi = known.boundaries
+        alpha = phi + known.widths * rng.uniform(0.2, 0.8, size=M)
+        beta = known.widths * rng.uniform(0.0, 0.15, size=M)
+        tau = phi + beta + (known.widths - 2 * beta) * rng.uniform(0.0, 1.0, size=M)
+        part, short = target_partition(alpha, tau, beta)
+        assert short <= 1e-9
+        phi = alpha - np.mod(alpha - part.boundaries, 2 * math.pi)
+        got = _target_shortfall(phi[None, :], alpha, tau, beta, np.ones(M))
+        assert float(got[0]) <= 1e-9
+
+
+def test_target_partition_bad_input() -> None:
+    from encircle.partition import target_partition
+
+    a = np.array([0.0, 1.5, 3.0, 4.5])
+    with pytest.raises(ValidationError, match="target_angles"):
+        target_partition(a, a[:3], np.zeros(4))
+    with pytest.raises(ValidationError, match="weights"):
+        target_partition(a, a, np.zeros(4), -np.ones(4))
+    with pytest.raises(ValidationError, match="guardian_angles"):
+        target_partition(a[::-1], a, np.zeros(4))
+
+
+def test_theorem1_on_huge_widths_is_false_without_overflow() -> None:
+    """Found by the fuzz tests: widths near the float maximum overflowed the pair sums."""
+    huge = np.finfo(float).max
+    assert theorem1_holds([huge, huge, 1.0, 1.0]) is False
+    assert theorem1_holds([huge, 1.0, 1.0, 1.0]) is False

@@ -290,13 +290,26 @@ def test_bound_is_attained_by_a_fleeing_evader() -> None:
 def test_bound_never_exceeded_under_search(norm: str) -> None:
     # box: Delta = u_p - sqrt(2) u_e > 0 needs u_p > 1.414 u_e
     s = Scenario.paper(norm).with_(pursuer_speed=1.6 if norm == "inf" else 1.3)  # type: ignore[arg-type]
-    for strategy in ("egp-tmpc", "direct-charge"):
+    # in the disk norm egp-tmpc's chasers follow its guidance: the lemmas are egp-tmpc-paper's
+    egp = "egp-tmpc" if norm == "inf" else "egp-tmpc-paper"
+    for strategy in (egp, "direct-charge"):
         b = capture_bound(s, strategy)
         assert b.proven and b.steps is not None, b
         r = falsify(s, strategy, budget=8, seed=0, seed_evaders=CHEAP, population=4)
         assert r.bound_exceeded == 0 and r.never_captured == 0
         assert r.longest_survival <= b.steps
         assert "capture bound (proven" in r.summary()
+
+
+@pytest.mark.parametrize("speed", [1.3, 1.0])
+def test_guided_egp_tmpc_claims_no_bound(speed: float) -> None:
+    """Default egp-tmpc in the disk norm (and at u_p = u_e) plays a guidance law with its
+    chasers and re-partitions: Lemmas 1 and 2 are not claimed for it."""
+    b = capture_bound(Scenario.paper("2").with_(pursuer_speed=speed), "egp-tmpc")
+    assert not b.proven and b.steps is None and b.capture_possible is None
+    assert "guidance" in b.reason
+    if speed == 1.0:  # equal speeds: guidance in the box norm too
+        assert not capture_bound(PAPER.with_(pursuer_speed=1.0), "egp-tmpc").proven
 
 
 def test_first_step_egp_tmpc_gets_no_lemma3_bound() -> None:
@@ -394,12 +407,12 @@ def test_capture_impossible_without_chasers() -> None:
         norm="2",
         max_steps=400,
     )
-    b = capture_bound(s)
+    b = capture_bound(s, "egp-tmpc-paper")  # a fixed partition (egp-tmpc re-partitions)
     assert b.proven and b.method == "impossible" and b.capture_possible is False
     floor = min(b.guardian_floor)
     assert floor > s.capture_radius
     for ev in ("straight", "random", "widest-gap"):
-        ep = simulate(s, "egp-tmpc", ev, seed=0)
+        ep = simulate(s, "egp-tmpc-paper", ev, seed=0)
         assert not ep.captured
         assert ep.nearest_distance[1:].min() >= floor
         assert ep.nearest_distance.min() < floor + 1.5  # the floor is not vacuous
@@ -415,7 +428,7 @@ def test_bound_edge_cases() -> None:
     slow = capture_bound(PAPER.with_(pursuer_speed=0.9))
     assert slow.method == "unavailable" and "u_p >= u_e" in slow.reason
     # a landing step leaves the evader up to u_e away: no bound when u_e > r_c
-    land = capture_bound(PAPER.with_(capture_radius=0.5, norm="2"))
+    land = capture_bound(PAPER.with_(capture_radius=0.5, norm="2"), "direct-charge")
     assert not land.proven and land.reason.startswith("the landing residual")
     assert isinstance(land, CaptureBound)
     with pytest.raises(ValidationError, match="scenario"):

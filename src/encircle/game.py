@@ -44,6 +44,7 @@ The rules
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numpy as np
@@ -90,10 +91,15 @@ def check_pursuer_inputs(u: Any, U: InputSet, n: int, who: str) -> NDArray[np.fl
         raise ValidationError(
             f"strategy {who!r} returned inputs of shape {arr.shape}, need ({n}, 2)"
         )
-    if not np.isfinite(arr).all():
+    flat = arr.ravel().tolist()
+    if not all(map(math.isfinite, flat)):
         raise ValidationError(f"strategy {who!r} returned non-finite inputs {arr.tolist()}")
-    # U.norm_of(arr).max(), inlined: the box norm is max |u_k|, the disk's np.hypot
-    norm = np.abs(arr).max() if U.norm == "inf" else np.hypot(arr[:, 0], arr[:, 1]).max()
+    # U.norm_of(arr).max(), inlined on floats (few pursuers: cheaper than array reductions):
+    # the box norm is max |u_k|, the disk's np.hypot
+    if U.norm == "inf":
+        norm = max(map(abs, flat), default=0.0)
+    else:
+        norm = max(np.hypot(arr[:, 0], arr[:, 1]).tolist(), default=0.0)
     if norm <= U.radius:
         # inside U: contained, and the projection would return it unchanged, bit for bit
         return arr
@@ -168,7 +174,7 @@ def check_evader_input(u: Any, who: str) -> NDArray[np.float64]:
         raise ValidationError(f"evader {who!r} returned a non-numeric input {u!r}") from exc
     if arr.shape != (2,):
         raise ValidationError(f"evader {who!r} returned an input of shape {arr.shape}, need (2,)")
-    if not np.isfinite(arr).all():
+    if not (math.isfinite(arr.item(0)) and math.isfinite(arr.item(1))):
         raise ValidationError(f"evader {who!r} returned a non-finite input {arr.tolist()}")
     return arr
 
@@ -305,7 +311,9 @@ class Game:
     def captured(self, pursuers: NDArray[np.float64], evader: NDArray[np.float64]) -> bool:
         """Definition 2: the nearest pursuer within ``r_c`` (Euclidean)."""
         d = pursuers - evader
-        return float(np.hypot(d[:, 0], d[:, 1]).min()) <= self.capture_radius
+        # min on floats: the same value as ndarray.min() (no NaN: positions are finite)
+        nearest: float = min(np.hypot(d[:, 0], d[:, 1]).tolist())
+        return nearest <= self.capture_radius
 
     def nearest(self, pursuers: NDArray[np.float64], evader: NDArray[np.float64]) -> float:
         """Distance from the evader to the nearest pursuer."""

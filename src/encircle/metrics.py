@@ -28,7 +28,6 @@ from encircle.geometry import (
     convex_hull,
     geom_tol,
     hull_margin,
-    hull_margins,
     segment_distance,
 )
 
@@ -55,7 +54,11 @@ def step_metrics(
     by step, the test of :meth:`encircle.game.Game.encirclement` (the same elementwise
     operations; maxima and minima are exact).
     """
-    margins = hull_margins(P, E)
+    # the margins of geometry.hull_margins, found without building the hulls where that is
+    # exact (encircle.batch.metrics); deferred: encircle.batch imports the simulator
+    from encircle.batch.metrics import hull_margins as vector_hull_margins
+
+    margins = vector_hull_margins(np.asarray(P, dtype=float), np.asarray(E, dtype=float))
     scale = np.maximum(np.abs(P).max(axis=(1, 2)), np.abs(E).max(axis=1))
     tols = GEOM_RTOL * np.maximum(scale, 1.0)
     d = P - E[:, None, :]

@@ -59,6 +59,7 @@ largest gaps are split until there are ``M`` pursuers.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -74,6 +75,9 @@ __all__ = [
     "ANGLE_MARGIN",
     "centred_partition",
     "heading_partition",
+    "target_partition",
+    "TARGET_CLEARANCE",
+    "TARGET_CLEARANCE_BONUS",
     "AnglePartition",
     "EGP",
     "theorem1_holds",
@@ -92,6 +96,14 @@ ANGLE_MARGIN = 1e-6
 #: Tolerance for the Theorem 1 test and for ``sum theta = 2*pi`` on partitions built from
 #: floating-point data.
 ANGLE_TOL = 1e-9
+
+#: Clearance (radians) beyond the tightening that :func:`target_partition` seeks for the
+#: targets once every target is held (robustness to the next step's change of targets).
+TARGET_CLEARANCE = 0.05
+
+#: Weight of that clearance against the targets' weighted shortfall: the partition's
+#: shortfall is within ``TARGET_CLEARANCE_BONUS * TARGET_CLEARANCE * sum(weights)`` of the least.
+TARGET_CLEARANCE_BONUS = 1e-3
 
 #: DAQP primal feasibility tolerance for the EGP QP (its default 1e-6 equals the margin).
 _EGP_PRIMAL_TOL = 1e-12
@@ -205,7 +217,8 @@ def theorem1_holds(widths: ArrayLike, tol: float = ANGLE_TOL) -> bool:
         raise ValidationError(f"widths must be finite, got {w.tolist()!r:.80}")
     if w.size < 2:
         return False
-    return bool(np.all(w + np.roll(w, -1) <= math.pi + tol))
+    with np.errstate(over="ignore"):  # huge widths: the sum is inf, and the answer False
+        return bool(np.all(w + np.roll(w, -1) <= math.pi + tol))
 
 
 def _cyclic_gaps(sorted_angles: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -516,6 +529,19 @@ def find_egp(
     return EGP(True, part.start, part.widths, ordered, e, "", part)
 
 
+def _theorem1_row(n: int, M: int, m: int) -> tuple[NDArray[np.float64], float]:
+    """The Theorem 1 row ``phi_{m+2} - phi_m <= pi`` (``theta_m + theta_{m+1} <= pi``).
+
+    Over ``n`` variables whose first ``M`` are the boundaries, with the wrap-around of
+    ``2 pi``.
+    """
+    r = np.zeros(n)
+    j = m + 2
+    r[j % M] += 1.0
+    r[m] -= 1.0
+    return r, math.pi - TWO_PI * (j // M)
+
+
 def _boundary_rows(a: NDArray[np.float64], n: int) -> tuple[list[NDArray[np.float64]], list[float]]:
     """The boundary LPs' shared rows over ``n`` variables ``(phi_0..phi_{M-1}, c, ...)``.
 
@@ -536,12 +562,9 @@ def _boundary_rows(a: NDArray[np.float64], n: int) -> tuple[list[NDArray[np.floa
         r[m], r[M] = 1.0, 1.0  # phi_m + c <= alpha_m
         rows.append(r)
         rhs.append(float(a[m]))
-        r = np.zeros(n)  # phi_{m+2} - phi_m <= pi (with the wrap-around of 2 pi)
-        j = m + 2
-        r[j % M] += 1.0
-        r[m] -= 1.0
+        r, b = _theorem1_row(n, M, m)
         rows.append(r)
-        rhs.append(math.pi - TWO_PI * (j // M))
+        rhs.append(b)
     return rows, rhs
 
 
@@ -666,8 +689,6 @@ def heading_partition(
     ValidationError
         Bad angles, heading, sector index or clearance.
     """
-    from scipy.optimize import linprog
-
     a = np.asarray(guardian_angles, dtype=float).reshape(-1)
     M = a.size
     if M < 4 or not np.all(np.isfinite(a)) or np.any(np.diff(a) <= 0) or a[-1] - a[0] >= TWO_PI:
@@ -698,6 +719,36 @@ def heading_partition(
     cost = np.zeros(n)
     cost[M], cost[M + 1] = -1.0, -2.0
     bounds = [(None, None)] * M + [(margin, math.pi), (0.0, b_max)]
+    part, x = _solve_boundary_lp(
+        cost,
+        rows,
+        rhs,
+        bounds,
+        a,
+        f"the guardians at {np.degrees(a).round(3).tolist()} degrees admit no EGP with "
+        f"clearance {margin} rad whose sector {k} holds the heading {psi_raw:.6g} rad",
+    )
+    return part, max(float(x[M + 1]), 0.0)
+
+
+def _solve_boundary_lp(
+    cost: NDArray[np.float64],
+    rows: list[NDArray[np.float64]],
+    rhs: list[float],
+    bounds: Sequence[tuple[float | None, float | None]],
+    a: NDArray[np.float64],
+    infeasible: str,
+) -> tuple[AnglePartition, NDArray[np.float64]]:
+    """Solve a re-partition LP (variables ``phi_0..phi_{M-1}`` first) and verify its answer.
+
+    HiGHS to 1e-10; the partition is built from the boundaries (the widths rescaled to sum
+    to ``2 pi``) and *verified*, not trusted: Theorem 1 and guardian ``m`` (angle ``a_m``)
+    in sector ``m``, in floating point. Raises :class:`NoEGPError` with ``infeasible`` if
+    the LP has no solution, or a rounding note if the verification fails.
+    """
+    from scipy.optimize import linprog
+
+    M = a.size
     res = linprog(
         cost,
         A_ub=np.array(rows),
@@ -707,18 +758,147 @@ def heading_partition(
         options={"primal_feasibility_tolerance": 1e-10},
     )
     if res.status != 0 or res.x is None:
-        raise NoEGPError(
-            f"the guardians at {np.degrees(a).round(3).tolist()} degrees admit no EGP with "
-            f"clearance {margin} rad whose sector {k} holds the heading {psi_raw:.6g} rad"
-        )
+        raise NoEGPError(infeasible)
     phi = np.asarray(res.x[:M], dtype=float)
     widths = np.diff(np.concatenate([phi, [phi[0] + TWO_PI]]))
     widths = widths * (TWO_PI / widths.sum())  # remove the LP's rounding of the sum
     part = AnglePartition(float(phi[0]), widths)
-    # verified, not trusted: Theorem 1 and one guardian per sector, in floating point
     unit = np.column_stack([np.cos(a), np.sin(a)])
     if not (
         part.is_encirclement_guaranteed() and np.array_equal(part.sector_of(unit), np.arange(M))
     ):
         raise NoEGPError("the re-partition LP's answer failed verification (rounding)")
-    return part, max(float(res.x[M + 1]), 0.0)
+    return part, np.asarray(res.x, dtype=float)
+
+
+def target_partition(
+    guardian_angles: ArrayLike,
+    target_angles: ArrayLike,
+    target_clearances: ArrayLike,
+    weights: ArrayLike | None = None,
+    *,
+    margin: float = ANGLE_MARGIN,
+) -> tuple[AnglePartition, float]:
+    """An EGP for these guardians whose sectors hold the guardians' *next* positions best.
+
+    The online re-partition ``repartition="guidance"`` of
+    :class:`~encircle.strategies.EGPTubeMPC`: guardian ``m`` wants to move to a point at
+    angle ``tau_m`` around the evader, which its tube accepts only if the point is at least
+    the tube's tightening ``s`` from both rays of its sector, that is (for a point at
+    distance ``r_m``) at least ``beta_m = asin(min(1, s / r_m))`` from them in angle. The
+    LP, over the boundary angles ``phi_m``, the targets' shortfalls ``s_m >= 0`` and a
+    common clearance ``0 <= c <= TARGET_CLEARANCE``::
+
+        min sum_m w_m s_m - TARGET_CLEARANCE_BONUS * c * sum_m w_m
+        s.t. tau_{m-1} + beta_{m-1} + c - s_{m-1} <= phi_m <= tau_m - beta_m - c + s_m
+             alpha_{m-1} + margin <= phi_m <= alpha_m - margin
+             phi_{m+2} - phi_m <= pi                         (Theorem 1)
+
+    with ``tau`` unwrapped to within ``pi`` of ``alpha`` (the guardians' current angles),
+    so that sector ``m`` still holds guardian ``m`` now. With weights ``w_m = r_m`` the
+    shortfall is roughly the distance by which the targets miss their tightened sectors;
+    the small clearance term keeps targets that fit away from the rays, and costs at most
+    ``TARGET_CLEARANCE_BONUS * TARGET_CLEARANCE * sum(w)`` of shortfall. With ``M = 4``
+    Theorem 1 makes opposite boundaries exactly ``pi`` apart. Deterministic (HiGHS,
+    :func:`scipy.optimize.linprog`); the answer is verified as every partition here.
+
+    Parameters
+    ----------
+    guardian_angles : array_like, shape (M,)
+        The guardians' current angles, increasing within one turn (as for
+        :func:`centred_partition`).
+    target_angles : array_like, shape (M,)
+        The angles of the points the guardians want to reach.
+    target_clearances : array_like, shape (M,)
+        The angular clearances ``beta_m >= 0`` the targets need from their rays.
+    weights : array_like, shape (M,), optional
+        Positive weights of the shortfalls (default: all 1).
+    margin : float
+        Smallest clearance of the current angles.
+
+    Returns
+    -------
+    (AnglePartition, float)
+        The partition and its weighted shortfall ``sum_m w_m max(0, ...)``, computed from
+        the partition itself (0: every target is in its tightened sector).
+
+    Raises
+    ------
+    NoEGPError
+        No partition holds the guardians at clearance ``margin``.
+    ValidationError
+        Bad angles, clearances or weights.
+    """
+    a = np.asarray(guardian_angles, dtype=float).reshape(-1)
+    tau = np.asarray(target_angles, dtype=float).reshape(-1)
+    beta = np.asarray(target_clearances, dtype=float).reshape(-1)
+    w = np.ones_like(a) if weights is None else np.asarray(weights, dtype=float).reshape(-1)
+    M = a.size
+    if M < 4 or not np.all(np.isfinite(a)) or np.any(np.diff(a) <= 0) or a[-1] - a[0] >= TWO_PI:
+        raise ValidationError(
+            f"guardian_angles must be >= 4 increasing angles within one turn, got {a.tolist()}"
+        )
+    if (
+        tau.shape != (M,)
+        or beta.shape != (M,)
+        or w.shape != (M,)
+        or not (
+            np.all(np.isfinite(tau))
+            and np.all(np.isfinite(beta))
+            and np.all(beta >= 0)
+            and np.all(np.isfinite(w))
+            and np.all(w > 0)
+        )
+    ):
+        raise ValidationError(
+            f"target_angles, target_clearances and weights must be {M} finite values "
+            "(clearances >= 0, weights > 0)"
+        )
+    t = a + np.array([math.remainder(float(tau[m] - a[m]), TWO_PI) for m in range(M)])
+    # variables: phi_0..phi_{M-1}, s_0..s_{M-1}, c ; minimise sum w s - bonus c
+    n = 2 * M + 1
+    C = 2 * M
+    rows: list[NDArray[np.float64]] = []
+    rhs: list[float] = []
+    prev_a = np.concatenate([[a[-1] - TWO_PI], a[:-1]])
+    prev_t = np.concatenate([[t[-1] - TWO_PI], t[:-1]])
+    prev_b = np.concatenate([[beta[-1]], beta[:-1]])
+    for m in range(M):
+        r = np.zeros(n)
+        r[m] = -1.0  # alpha_{m-1} + margin <= phi_m
+        rows.append(r)
+        rhs.append(-float(prev_a[m]) - margin)
+        r = np.zeros(n)
+        r[m] = 1.0  # phi_m <= alpha_m - margin
+        rows.append(r)
+        rhs.append(float(a[m]) - margin)
+        r = np.zeros(n)
+        # tau_{m-1} + beta_{m-1} + c - s_{m-1} <= phi_m
+        r[m], r[M + (m - 1) % M], r[C] = -1.0, -1.0, 1.0
+        rows.append(r)
+        rhs.append(-float(prev_t[m] + prev_b[m]))
+        r = np.zeros(n)
+        r[m], r[M + m], r[C] = 1.0, -1.0, 1.0  # phi_m + c - s_m <= tau_m - beta_m
+        rows.append(r)
+        rhs.append(float(t[m] - beta[m]))
+        r, b = _theorem1_row(n, M, m)
+        rows.append(r)
+        rhs.append(b)
+    cost = np.zeros(n)
+    cost[M:C] = w
+    cost[C] = -TARGET_CLEARANCE_BONUS * float(np.sum(w))
+    bounds = [(None, None)] * M + [(0.0, None)] * M + [(0.0, TARGET_CLEARANCE)]
+    part, _ = _solve_boundary_lp(
+        cost,
+        rows,
+        rhs,
+        bounds,
+        a,
+        f"the guardians at {np.degrees(a).round(3).tolist()} degrees admit no EGP with "
+        f"clearance {margin} rad",
+    )
+    # the shortfall of the partition itself (the LP's s also carry the clearance c)
+    phi_u = a - np.mod(a - part.boundaries, TWO_PI)  # phi_m in (alpha_{m-1}, alpha_m]
+    ends = np.concatenate([phi_u[1:], [phi_u[0] + TWO_PI]])
+    short = np.maximum(0.0, np.maximum(phi_u + beta - t, t + beta - ends))
+    return part, float(np.dot(w, short))

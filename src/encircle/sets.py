@@ -9,6 +9,7 @@ where a QP needs a polyhedron.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Literal
 
@@ -100,6 +101,17 @@ class InputSet:
         point on the ray (not the corner): moving "straight at" a target stays straight.
         """
         d = _as_vectors(direction)
+        if d.shape == (2,):
+            d0, d1 = d.item(0), d.item(1)
+            if math.isfinite(d0) and math.isfinite(d1):
+                # one direction: the same operations as below, on floats
+                peak = max(abs(d0), abs(d1))
+                if not peak > 0:
+                    return np.zeros(2)
+                u0, u1 = d0 / peak, d1 / peak
+                size = max(abs(u0), abs(u1)) if self.norm == "inf" else float(np.hypot(u0, u1))
+                s = self.radius / size
+                return np.array((u0 * s, u1 * s))
         # normalise by the largest coordinate first: no overflow for tiny directions
         m = np.max(np.abs(d), axis=-1)
         unit = d / np.where(m > 0, m, 1.0)[..., None]

@@ -160,3 +160,25 @@ def test_an_episode_does_not_depend_on_its_batch() -> None:
     others = [s.with_(max_steps=SHORT) for s in RANDOM]
     crowd = simulate_batch([others[0], sc, others[1]], "egp-tmpc", "random", [9, 4, 8])[1]
     assert_same(crowd, alone)
+
+
+def test_plain_and_guided_egp_tmpc_episodes_share_a_batch() -> None:
+    """Default egp-tmpc: box-norm episodes on arrays, guided (disk) and u_e != 1 ones by
+    their own act, in one batch; every episode equals simulate()."""
+    from encircle.batch.engine import _Run
+
+    paper = encircle.Scenario.paper()
+    cases = [
+        (paper.with_(max_steps=25), 1),
+        (encircle.Scenario.paper("2").with_(max_steps=25), 2),  # guidance="auto": guided
+        (paper.with_(evader_speed=0.5, pursuer_speed=0.6, max_steps=25), 3),  # u_e != 1
+        (RANDOM[0].with_(max_steps=25), 4),
+    ]
+    scenarios, seeds = [sc for sc, _ in cases], [s for _, s in cases]
+    run = _Run(scenarios, "egp-tmpc", "widest-gap", seeds, None, None, None, True, False)
+    run.start()
+    scalar = run.strategy._scalar.tolist()  # type: ignore[attr-defined]
+    assert scalar == [False, True, True, False]
+    batch = simulate_batch(scenarios, "egp-tmpc", "widest-gap", seeds)
+    for ep, (sc, seed) in zip(batch, cases, strict=True):
+        assert_same(ep, encircle.simulate(sc, "egp-tmpc", "widest-gap", seed=seed))

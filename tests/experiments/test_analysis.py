@@ -394,3 +394,41 @@ def test_the_report_links_each_cells_worst_episode_to_its_viewer(
         re.search(r'<script type="application/json"[^>]*>(.*?)</script>', page, re.S).group(1)
     )
     assert data["episodes"][0]["capture_step"] == row["capture_step"]
+
+
+def test_capture_time_against_the_lower_bound(tmp_path: Path) -> None:
+    # one cell, hand-made: captures at 12, 20, 30, 9 with bounds 10, 10, 12, NULL; one not
+    # captured (bound 10); one start captured at t = 0 (bound 0, no ratio)
+    steps = [12, 20, 30, 9, None, 0]
+    bounds = [10, 10, 12, None, 10, 0]
+    rows = []
+    for k, (cs, b) in enumerate(zip(steps, bounds, strict=True)):
+        r = replace(_TEMPLATE, id=f"ring/{k}", replicate=k, capture_step=cs, capture_bound=b)
+        if cs is None:
+            r = replace(r, captured=False, steps=300)
+        rows.append(r)
+    path = tmp_path / "bounds.sqlite"
+    plan = Plan(name="known", seeds=6, axes=Axes(family=("ring",), evader=("random",)))
+    with ResultStore(path) as store:
+        store.prepare(plan, resume=False)
+        store.write(rows)
+    (cell,) = summarize(load_results(path)).to_dict("records")
+    ratios = [12 / 10, 20 / 10, 30 / 12]  # captured, with a bound >= 1
+    assert cell["capture_median"] == 12.0  # of 0, 9, 12, 20, 30
+    assert cell["capture_worst"] == 30.0 and cell["not_captured"] == 1
+    assert cell["bound_n"] == 5 and cell["bound_median"] == 10.0
+    assert cell["ratio_n"] == 3 and cell["ratio_median"] == 2.0
+    assert cell["ratio_worst"] == max(ratios) == 2.5
+    report = write_report(path, tmp_path / "out", figures=False, viewers=False)
+    assert "| capture / bound median | capture / bound worst |" in report.bound_markdown
+    assert "| 12.0 | 30 | 1 | 10.0 | 2.00 | 2.50 |" in report.bound_markdown
+    md = report.markdown.read_text(encoding="utf-8")
+    assert "## Capture time and the lower bound" in md and report.bound_markdown in md
+
+
+def test_a_store_without_bounds_says_so(known_store: Path, tmp_path: Path) -> None:
+    report = write_report(known_store, tmp_path / "out", figures=False, viewers=False)
+    assert report.bound_markdown == ""
+    assert "No episode of this store has a capture-time lower bound" in (
+        report.markdown.read_text(encoding="utf-8")
+    )

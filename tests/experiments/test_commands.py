@@ -66,6 +66,9 @@ def test_smoke_plan_then_report(
     assert f"wrote {target / 'report.md'}" in printed
     assert f"wrote {target / 'report.html'}" in printed
     assert "| family | evader | capture % egp-tmpc |" in printed  # the headline table
+    # issue 13: per cell, capture steps against the lower bound (stored per start)
+    assert "| capture / bound median | capture / bound worst |" in printed
+    assert all(r["capture_bound"] is not None and r["capture_bound"] >= 1 for r in rows)
     md = (target / "report.md").read_text(encoding="utf-8")
     assert "## Headline: the paper's claim" in md and "smoke" in md
     if only:
@@ -109,6 +112,29 @@ def test_only_restricts_axes(
         == 0
     )
     assert f"({len(rows)} from before)" in capsys.readouterr().out
+
+
+def test_only_leaves_out_an_evader_with_options(
+    tmp_path: Path, cli: Callable[[list[str]], int], capsys: pytest.CaptureFixture[str]
+) -> None:
+    """``--only evader=...`` without the evader that has options (as ``efficiency``'s
+    ``lookahead``): the selection runs, and the rest of the plan resumes into the store."""
+    plan = tmp_path / "p.toml"
+    plan.write_text(
+        'name = "opts"\nseeds = 1\nseed = 3\n[axes]\nfamily = ["ring"]\nn_pursuers = [5]\n'
+        'speed_ratio = [1.1]\nnorm = ["inf"]\nstrategy = ["direct-charge"]\n'
+        'evader = ["straight", "lookahead"]\n[scenario]\nmax_steps = 40\n'
+        "[evader_options.lookahead]\ndepth = 1\n"
+    )
+    out = tmp_path / "r.sqlite"
+    base = ["sweep", str(plan), "--out", str(out), "--executor", "serial", "--quiet"]
+    assert cli([*base, "--only", "evader=straight"]) == 0
+    with ResultStore(out, readonly=True) as store:
+        assert {r["evader"] for r in store.rows()} == {"straight"}
+    assert cli([*base, "--resume"]) == 0
+    assert "(1 from before)" in capsys.readouterr().out
+    with ResultStore(out, readonly=True) as store:
+        assert {r["evader"] for r in store.rows()} == {"straight", "lookahead"}
 
 
 @pytest.mark.parametrize(
@@ -191,3 +217,22 @@ def test_experiments_import_is_light() -> None:
         [sys.executable, "-c", code], capture_output=True, text=True, check=True, timeout=60
     ).stdout
     assert json.loads(out) == []
+
+
+def test_no_batch_plays_one_by_one_and_stores_the_same_rows(
+    tmp_path: Path,
+    cli: Callable[[list[str]], int],
+    capsys: pytest.CaptureFixture[str],
+    rows_of: Callable[[Path], list[dict[str, str]]],
+) -> None:
+    only = ["--only", "family=ring", "--only", "strategy=direct-charge", "--executor", "serial"]
+    single, batched = tmp_path / "single.sqlite", tmp_path / "batched.sqlite"
+    assert cli(["sweep", "smoke", "--out", str(single), "--no-batch", *only]) == 0
+    assert "into " in (text := capsys.readouterr().out) and ", one by one" in text
+    assert cli(["sweep", "smoke", "--out", str(batched), *only]) == 0
+    assert ", in batches" in capsys.readouterr().out
+    assert rows_of(batched) == rows_of(single) and len(rows_of(single)) == 4
+    with ResultStore(single, readonly=True) as store:
+        assert all(r["time_median_us"] is not None for r in store.rows())
+    with ResultStore(batched, readonly=True) as store:
+        assert all(r["time_median_us"] is None for r in store.rows())

@@ -208,3 +208,119 @@ def test_process_executor_start_method() -> None:
     assert ex.start_method == expected
     with pytest.raises(ValidationError, match="start_method must be 'spawn' or 'forkserver'"):
         ProcessExecutor(workers=1, start_method="fork")
+
+
+# -- the batched path ----------------------------------------------------------------------
+
+
+def _near_degenerate_plan() -> Plan:
+    """Replicate 8 of this plan is a start whose egp-tmpc tube cannot start (infeasible)."""
+    from encircle.experiments import Axes
+
+    return Plan(
+        name="batched",
+        seeds=10,
+        seed=7,
+        axes=Axes(
+            family=("near-degenerate",),
+            strategy=("egp-tmpc", "direct-charge"),
+            evader=("random",),
+        ),
+        base=Scenario.paper().with_(max_steps=60),
+    )
+
+
+def test_a_batched_sweep_stores_the_rows_of_the_per_episode_sweep(
+    tmp_path: Path, rows_of: Callable[[Path], list[dict[str, str]]]
+) -> None:
+    plan = _near_degenerate_plan()
+    for name, batch in (("one-by-one", False), ("batched", True)):
+        with ResultStore(tmp_path / f"{name}.sqlite") as store:
+            run_sweep(plan, store, SerialExecutor(), batch=batch, chunk_size=64)
+    reference = rows_of(tmp_path / "one-by-one.sqlite")
+    assert len(reference) == plan.size == 20
+    assert rows_of(tmp_path / "batched.sqlite") == reference  # row for row, bar timing
+    # the comparison covers a recorded failure and different outcomes
+    assert {r["status"] for r in reference} == {"'played'", "'infeasible'"}
+    assert len({r["capture_step"] for r in reference}) > 2
+    with ResultStore(tmp_path / "batched.sqlite", readonly=True) as store:
+        batched = store.rows()
+    with ResultStore(tmp_path / "one-by-one.sqlite", readonly=True) as store:
+        single = store.rows()
+    assert all(r["time_median_us"] is None and r["wall_time_s"] > 0 for r in batched)
+    assert all(r["time_median_us"] is not None for r in single if r["status"] == "played")
+
+
+def test_a_group_the_engine_rejects_is_played_one_by_one(make_plan: Callable[..., Plan]) -> None:
+    from dataclasses import replace
+
+    from encircle.errors import EpisodeError
+    from encircle.experiments.executors import run_chunk
+
+    specs = [s for s in make_plan(seeds=1).episodes() if s.strategy == "direct-charge"]
+    bad = [replace(s, strategy_options=(("no_such_option", 1),)) for s in specs]
+    with pytest.raises(EpisodeError, match=f"episode {bad[0].id}"):
+        run_chunk(bad, batch=True)
+
+
+def test_batch_chunks_cut_one_key_per_chunk_in_balanced_rounds() -> None:
+    from collections import Counter
+
+    from encircle.experiments import Axes
+    from encircle.experiments.executors import batch_chunks, batch_key
+
+    plan = Plan(
+        name="cut",
+        seeds=40,
+        axes=Axes(
+            family=("ring", "uniform", "teams"),
+            strategy=("egp-tmpc", "direct-charge"),
+            evader=("random", "straight"),
+        ),
+    )
+    specs = list(plan.episodes())
+    chunks = list(batch_chunks(specs, 20, workers=2))
+    flat = [s.id for c in chunks for s in c]
+    assert sorted(flat) == sorted(s.id for s in specs) and len(set(flat)) == len(flat)
+    for chunk in chunks:
+        assert chunk and len({batch_key(s) for s in chunk}) == 1
+        assert len(chunk) <= (20 if batch_key(chunk[0]) is not None else 8)
+    # the first round: 20 episodes of every key, the same replicates in each (10 replicates
+    # x 2 families), and 20 team episodes (played one by one) in chunks of 8, 8 and 4
+    first = chunks[:7]
+    keyed = [c for c in first if batch_key(c[0]) is not None]
+    assert len(keyed) == 4 and {len(c) for c in keyed} == {20}
+    assert {tuple(s.replicate for s in c) for c in keyed} == {tuple(sorted(list(range(10)) * 2))}
+    assert [len(c) for c in first if batch_key(c[0]) is None] == [8, 8, 4]
+    assert Counter(len(c) for c in chunks[:-8]).most_common(1)[0][0] == 20
+    # towards the end chunks shrink, but a batch is not cut below 16 while its group has more
+    sizes = [len(c) for c in chunks if batch_key(c[0]) is not None]
+    assert sizes[-1] < 20 and min(sizes[:-4]) >= 16
+
+
+def test_the_lower_bound_is_stored_once_per_start(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, make_plan: Callable[..., Plan]
+) -> None:
+    from encircle.capture_bound import capture_time_bound
+    from encircle.experiments import executors
+    from encircle.experiments.executors import run_chunk, start_bound
+
+    monkeypatch.setattr(executors, "_BOUNDS", {})
+    plan = make_plan(seeds=2, family=("ring",))  # 2 starts x 2 strategies x 2 evaders
+    specs = list(plan.episodes())
+    rows = run_chunk(specs, batch=True)
+    starts = {s.scenario_seed: s.scenario() for s in specs}
+    assert len(starts) == 2 and len(executors._BOUNDS) == 2  # computed once per start
+    for spec, row in zip(specs, rows, strict=True):
+        assert row.capture_bound == capture_time_bound(starts[spec.scenario_seed]).steps >= 1
+    # a sweep: the workers leave it out, the driver fills it in (the same values)
+    assert {r.capture_bound for r in run_chunk(specs[:2], bound=False)} == {None}
+    with ResultStore(tmp_path / "bounds.sqlite") as store:
+        run_sweep(plan, store, SerialExecutor())
+        stored = {r["id"]: r["capture_bound"] for r in store.rows()}
+    assert stored == {r.id: r.capture_bound for r in rows}
+    # where the theorem does not apply: None
+    paper = Scenario.paper()
+    assert start_bound(paper.with_(input_noise=0.1)) is None
+    assert start_bound(paper.with_(dynamics="double-integrator", accel_limit=0.5)) is None
+    assert start_bound(paper) == capture_time_bound(paper).steps

@@ -119,3 +119,55 @@ def test_load_results_dataframe(tmp_path: Path, results: list[EpisodeResult]) ->
     assert bool(row["captured"]) == results[0].captured
     assert int(row["capture_step"]) == results[0].capture_step
     assert row["seed"] == results[0].seed  # 63-bit integers survive
+
+
+def test_a_schema_1_store_is_read_as_is_and_upgraded_by_a_writer(
+    tmp_path: Path, make_plan: Callable[..., Plan], results: list[EpisodeResult]
+) -> None:
+    from encircle.experiments.store import READABLE_SCHEMAS
+
+    path = tmp_path / "old.sqlite"
+    old_columns = [(n, t) for n, t in COLUMNS if n != "capture_bound"]  # schema 1, by hand
+    db = sqlite3.connect(path)
+    db.execute("CREATE TABLE meta (key TEXT PRIMARY KEY, value TEXT)")
+    db.execute(f"CREATE TABLE episodes ({', '.join(f'{n} {t}' for n, t in old_columns)})")
+    db.execute("INSERT INTO meta VALUES ('schema', 'encircle.results/1')")
+    old = results[0].as_dict()
+    names = [n for n, _ in old_columns]
+    db.execute(
+        f"INSERT INTO episodes ({', '.join(names)}) VALUES ({', '.join('?' * len(names))})",
+        [old[n] for n in names],
+    )
+    db.commit()
+    db.close()
+    assert READABLE_SCHEMAS == ("encircle.results/1", STORE_SCHEMA)
+    # a reader: the row, with capture_bound None; nothing changes in the file
+    with ResultStore(path, readonly=True) as store:
+        (row,) = store.rows()
+        assert store.meta()["schema"] == "encircle.results/1"
+    assert row == {**old, "capture_bound": None}
+    frame = load_results(path)
+    assert frame["capture_bound"].isna().all() and len(frame) == 1
+    db = sqlite3.connect(path)
+    assert "capture_bound" not in [r[1] for r in db.execute("PRAGMA table_info(episodes)")]
+    db.close()
+    # a writer adds the column, records schema 2 and keeps the old row
+    with ResultStore(path) as store:
+        assert store.meta()["schema"] == STORE_SCHEMA
+        new = replace(results[1], capture_bound=17)
+        assert store.write([new]) == 1
+        rows = {r["id"]: r for r in store.rows()}
+    assert rows[old["id"]] == {**old, "capture_bound": None}
+    assert rows[new.id] == new.as_dict() and rows[new.id]["capture_bound"] == 17
+
+
+def test_an_unknown_schema_is_refused(tmp_path: Path) -> None:
+    path = tmp_path / "future.sqlite"
+    db = sqlite3.connect(path)
+    db.execute("CREATE TABLE meta (key TEXT PRIMARY KEY, value TEXT)")
+    db.execute("CREATE TABLE episodes (id TEXT PRIMARY KEY)")
+    db.execute("INSERT INTO meta VALUES ('schema', 'encircle.results/9')")
+    db.commit()
+    db.close()
+    with pytest.raises(StoreError, match=r"schema 'encircle\.results/9', expected one of"):
+        ResultStore(path, readonly=True)

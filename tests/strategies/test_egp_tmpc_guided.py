@@ -64,6 +64,61 @@ def test_guided_step_keeps_the_sector_for_every_evader_input(norm: str, up: floa
 
 
 @pytest.mark.parametrize("norm", ["inf", "2"])
+def test_retargeted_tube_keeps_its_new_sector_for_every_evader_input(norm: str) -> None:
+    """A guided-only copy for another sector (the re-partition's handover): it starts
+    exactly where a brute-force grid finds an input into the new tightened sector, then
+    keeps the state in the new closed sector against the worst evader input; the QP entry
+    points refuse, and the counters carry over."""
+    from encircle import UsageError
+
+    A, lim = _sector(norm, 1.1)
+    tube = SectorTube(A, lim, TubeSettings(), formulation="first-step")
+    tube.exact_guided_disk = norm == "2"
+    tube.reset(-(A[0] + A[1]) * 40)
+    tube.failures = 3
+    rest = (2 * math.pi - 1.2) / 3
+    A2 = AnglePartition(0.8, np.array([1.2, rest, rest, rest])).halfplanes(0)
+    new = tube.retargeted(A2)
+    assert new.failures == 3 and tube.A.tolist() == A.tolist()
+    _, b2 = new.tightened_state_set()
+    full = SectorTube(A2, lim, TubeSettings(), formulation="first-step")
+    assert b2.tolist() == full.tightened_state_set()[1].tolist()  # as a tube built for A2
+    n = 401
+    grid = np.linspace(-1.1, 1.1, n)
+    U = np.array(np.meshgrid(grid, grid)).reshape(2, -1).T
+    if norm == "2":
+        U = U[np.hypot(U[:, 0], U[:, 1]) <= 1.1]
+    rng = np.random.default_rng(4)
+    starts = 0
+    for _ in range(40):
+        x = rng.normal(size=2) * 6 + np.array([math.cos(1.4), math.sin(1.4)]) * 8
+        fits = np.max((x + U) @ A2.T - b2, axis=1)
+        trial = tube.retargeted(A2)
+        ok = trial.guided_start(float(x[0]), float(x[1]), 0.0, 0.0)
+        # the grid misses F(x) only when F(x) is thinner than a grid step
+        if fits.min() <= 0.0:
+            assert ok
+        if not ok:
+            assert fits.min() > -2 * 2.2 / (n - 1)
+            continue
+        starts += 1
+        ext = lim.evader.extreme_points(64)
+        for _ in range(30):
+            g = rng.normal(size=2) * 2.0
+            u0, u1, _, failed = trial.guided_xy(float(x[0]), float(x[1]), *g.tolist())
+            u = np.array((u0, u1))
+            assert not failed and lim.pursuer.contains(u)
+            assert _worst_next(A2, x + u, lim.evader) <= 0.0
+            x = x + u + ext[int(np.argmax(ext @ A2[int(np.argmax(A2 @ (x + u)))]))]
+            assert np.all(A2 @ x <= 0.0)
+    assert starts >= 10
+    with pytest.raises(UsageError, match="guided-only"):
+        new.reset(np.zeros(2))
+    with pytest.raises(UsageError, match="guided-only"):
+        new.control_xy(0.0, 0.0)
+
+
+@pytest.mark.parametrize("norm", ["inf", "2"])
 def test_guided_input_is_the_nearest_allowed_input(norm: str) -> None:
     """The projection equals a brute-force search over a fine grid of U (to the grid step)."""
     A, lim = _sector(norm, 1.1)
@@ -168,6 +223,46 @@ def test_repartition_handover_keeps_every_guardian_in_its_sector() -> None:
             assert np.all(rel @ part.halfplanes(m).T <= 0.0), (j, m)
 
 
+@pytest.mark.parametrize(
+    ("seed", "ratio", "evader"), [(1, 1.05, "dominance"), (5, 1.5, "widest-gap")]
+)
+def test_target_repartition_keeps_every_guardian_in_its_sector(
+    seed: int, ratio: float, evader: str
+) -> None:
+    """``repartition="guidance"`` (the disk norm's default): each adopted partition
+    satisfies Theorem 1 (the origin in the closed hull of points drawn one per closed
+    sector) and, from the step after its adoption, holds every guardian in its closed
+    sector exactly; the evader is in the pursuers' closed hull at every step. The starts
+    put the evader next to a hull edge (dozens of re-partitions, margins down to 1e-4)."""
+    from encircle.experiments.families import sample_scenario
+
+    rng = np.random.default_rng(seed)
+    sc = sample_scenario("near-degenerate", rng, n_pursuers=5, speed_ratio=ratio, norm="2")
+    strategy = EGPTubeMPC()
+    ep = simulate(sc, strategy, evader, seed=0)
+    assert strategy.repartition_used == "guidance" and strategy.guidance_used == "blend"
+    log = ep.info["partitions"]
+    assert len(log) >= 5 and ep.captured and ep.solver_failures == 0
+    assert np.all(ep.hull_margin[: ep.capture_step + 1] >= 0.0)
+    guardians = ep.info["guardians"]
+    T = ep.pursuers.shape[0]
+    rng = np.random.default_rng(0)
+    for j, entry in enumerate(log):
+        part = AnglePartition(entry["start"], np.array(entry["widths"]))
+        phi, ends = part.boundaries, part.boundaries + part.widths
+        for _ in range(3):
+            th = phi + rng.uniform(0, 1, size=phi.size) * (ends - phi)
+            k = int(rng.integers(phi.size))
+            th[k] = phi[k]  # a point on its sector's start ray
+            pts = np.column_stack([np.cos(th), np.sin(th)]) * rng.uniform(1, 9, (phi.size, 1))
+            assert hull_margin(pts, np.zeros(2)) >= -1e-12
+        start = entry["t"] + 1
+        stop = log[j + 1]["t"] + 1 if j + 1 < len(log) else T
+        for m, g in enumerate(guardians):
+            rel = ep.pursuers[start:stop, g] - ep.evader[start:stop]
+            assert np.all(rel @ part.halfplanes(m).T <= 0.0), (j, m)
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("norm", ["inf", "2"])
 def test_equal_speeds_capture_straight_and_widest_gap_runners(norm: str) -> None:
@@ -191,4 +286,5 @@ def test_guided_and_unguided_share_the_start() -> None:
     a.reset(obs, sc.limits, np.random.default_rng(0))
     b.reset(obs, sc.limits, np.random.default_rng(0))
     assert a.guardians.tolist() == b.guardians.tolist()
-    assert a.guidance_used == "voronoi" and b.guidance_used == "none" and a.repartition == "none"
+    assert a.guidance_used == "blend" and b.guidance_used == "none"
+    assert a.repartition_used == "guidance" and b.repartition_used == "none"

@@ -8,7 +8,11 @@ are padded arrays ``(n, K)``; each clip is evaluated for all states at once with
 scalar code's operations in its order (``s = a0 x + a1 y - b``, ``t = s_k / (s_k -
 s_{k+1})``, ``x_k + t (x_{k+1} - x_k)``), and the emitted vertices are compacted in
 order. The distances the scalar code measures with :func:`math.hypot` are computed with
-the same bits by :func:`encircle.batch._pyhypot.py_hypot`.
+the same bits by :func:`encircle.batch._pyhypot.py_hypot`. (For speed only: a vertex's
+successor is gathered with one flat :func:`numpy.take`, the emitted vertices are placed
+by flat indices, and maxima and boolean reductions over the short vertex axis run on a
+transposed copy; gathers copy values and those reductions are exact in any order, so
+none of it changes a bit.)
 
 The one sequential part of the scalar clip, merging vertices closer than the tolerance
 (``_dedupe``), changes nothing unless two consecutive emitted vertices (or the last and
@@ -25,6 +29,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -106,6 +111,36 @@ def _above(dx: F64, dy: F64, tol: F64) -> NDArray[np.bool_]:
     return out
 
 
+def _row_max(a: F64) -> F64:
+    """``a.max(axis=1)`` of a 2-D array with few columns (a maximum is exact in any order).
+
+    NumPy reduces a short trailing axis row by row; the transposed copy reduces it a
+    column at a time, several times faster at these shapes.
+    """
+    out: F64 = np.ascontiguousarray(a.T).max(axis=0)
+    return out
+
+
+def _row_any(a: NDArray[np.bool_]) -> NDArray[np.bool_]:
+    """``a.any(axis=1)`` of a 2-D boolean array with few columns (see :func:`_row_max`)."""
+    out: NDArray[np.bool_] = np.asarray(np.ascontiguousarray(a.T).any(axis=0))
+    return out
+
+
+def _row_gather(a: NDArray[Any], cols: I64) -> NDArray[Any]:
+    """``a[arange(n)[:, None], cols]`` for a 2-D ``a`` (one flat gather, the same values)."""
+    n, K = a.shape
+    base = (np.arange(n, dtype=np.intp) * K)[:, None]
+    out: NDArray[Any] = np.take(a, cols + base)
+    return out
+
+
+def _shift_right(a: NDArray[Any]) -> NDArray[Any]:
+    """``a[:, max(j - 1, 0)]`` for every column ``j`` (the previous vertex, the first for 0)."""
+    out: NDArray[Any] = np.concatenate([a[:, :1], a[:, :-1]], axis=1)
+    return out
+
+
 @dataclass
 class _Polys:
     """Padded polygons: vertices ``(X, Y)`` and owners ``own`` of shape (n, K), counts."""
@@ -165,7 +200,7 @@ def _clip_all(
     valid = kk[None, :] < cnt[:, None]
     tol_s = tol * hyp_a
     s = (a0[:, None] * X + a1[:, None] * Y) - c[:, None]
-    smax = np.where(valid, s, -np.inf).max(axis=1)
+    smax = _row_max(np.where(valid, s, -np.inf))
     go = ~(smax <= tol_s)
     if not np.any(go):
         return
@@ -184,9 +219,9 @@ def _clip_all(
     else:
         tol_r = tol
     n = rows.size
-    nxt = (kk[None, :] + 1) % cnt[:, None]
-    r_idx = np.arange(n)[:, None]
-    sn, Xn, Yn = s[r_idx, nxt], X[r_idx, nxt], Y[r_idx, nxt]
+    k1 = kk[None, :] + 1
+    nxt = np.where(k1 < cnt[:, None], k1, 0)  # (k + 1) % cnt on the valid vertices
+    sn, Xn, Yn = _row_gather(s, nxt), _row_gather(X, nxt), _row_gather(Y, nxt)
     ts = tol_s[:, None]
     in_c = s <= ts
     in_n = sn <= ts
@@ -208,29 +243,38 @@ def _clip_all(
     VY = np.stack([y1, iy], axis=2).reshape(n, 2 * K)
     VO = np.stack([o1, np.full_like(own, label)], axis=2).reshape(n, 2 * K)
     flags = np.stack([e1, e2], axis=2).reshape(n, 2 * K)
-    new_cnt = flags.sum(axis=1)
+    # the emitted vertices, compacted in order: each flagged slot goes to its rank in its row
+    flat = np.flatnonzero(flags)
+    row_of = flat // (2 * K)
+    rank = np.cumsum(flags, axis=1, dtype=np.intp).ravel()[flat] - 1
+    new_cnt = np.bincount(row_of, minlength=n).astype(np.intp)
     L = int(new_cnt.max())
-    pos = np.cumsum(flags, axis=1) - 1
-    rr, cc = np.nonzero(flags)
+    dest = row_of * L + rank
     NX, NY = np.zeros((n, L)), np.zeros((n, L))
     NO = np.full((n, L), BOUNDARY, dtype=np.intp)
-    NX[rr, pos[rr, cc]] = VX[rr, cc]
-    NY[rr, pos[rr, cc]] = VY[rr, cc]
-    NO[rr, pos[rr, cc]] = VO[rr, cc]
+    NX.ravel()[dest] = VX.ravel()[flat]
+    NY.ravel()[dest] = VY.ravel()[flat]
+    NO.ravel()[dest] = VO.ravel()[flat]
     # _dedupe changes nothing unless consecutive vertices (or the last and the first of
     # more than three) are within tol: find the states where it would
     jj = np.arange(L)
-    prev = np.maximum(jj - 1, 0)
-    gap_ok = _above(NX - NX[:, prev], NY - NY[:, prev], tol_r[:, None])
+    gap_ok = _above(NX - _shift_right(NX), NY - _shift_right(NY), tol_r[:, None])
     near = (jj[None, :] >= 1) & (jj[None, :] < new_cnt[:, None]) & ~gap_ok
     last = np.maximum(new_cnt - 1, 0)
     ar = np.arange(n)
     wrap_ok = _above(NX[ar, last] - NX[:, 0], NY[ar, last] - NY[:, 0], tol_r)
-    rare = near.any(axis=1) | ((new_cnt > 3) & ~wrap_ok)
+    rare = _row_any(near) | ((new_cnt > 3) & ~wrap_ok)
     polys.widen(L)
     W = polys.X.shape[1]
     fast = np.flatnonzero(~rare)
-    if fast.size:
+    if fast.size == polys.cnt.size:  # every state, none rare (the common case): slices
+        polys.X[:, :L] = NX
+        polys.Y[:, :L] = NY
+        polys.own[:, :L] = NO
+        if W > L:
+            polys.own[:, L:] = BOUNDARY
+        polys.cnt[:] = new_cnt
+    elif fast.size:
         fr = rows[fast]
         polys.X[fr, :L] = NX[fast]
         polys.Y[fr, :L] = NY[fast]
@@ -382,9 +426,9 @@ def evader_cells(E: F64, P: F64, box_half_size: F64) -> BatchCells:
     K = X.shape[1]
     kk = np.arange(K)[None, :]
     valid = kk < cnt[:, None]
-    ar = np.arange(n)[:, None]
-    nxt = (kk + 1) % cnt[:, None]
-    Xn, Yn = X[ar, nxt], Y[ar, nxt]
+    k1 = kk + 1
+    nxt = np.where(k1 < cnt[:, None], k1, 0)  # (k + 1) % cnt on the valid vertices
+    Xn, Yn = _row_gather(X, nxt), _row_gather(Y, nxt)
     long_edge = _above(Xn - X, Yn - Y, tol[:, None])
     # every pursuer's edges at once: an edge is a pursuer's if its bisector carries it, or
     # it was created by that pursuer's clip; the scalar loop's relabelling of boundary
@@ -392,7 +436,9 @@ def evader_cells(E: F64, P: F64, box_half_size: F64) -> BatchCells:
     A_x, A_y, C = ax[:, :, None], ay[:, :, None], cc[:, :, None]
     with np.errstate(invalid="ignore"):
         on = np.abs(A_x * X[:, None, :] + A_y * Y[:, None, :] - C) <= tol[:, None, None]
-    on_n = np.take_along_axis(on, np.broadcast_to(nxt[:, None, :], on.shape), axis=2)
+    on_n = _row_gather(
+        on.reshape(n * N, K), np.broadcast_to(nxt[:, None, :], on.shape).reshape(n * N, K)
+    ).reshape(on.shape)
     label = np.arange(N)[None, :, None]
     edges = (
         valid[:, None, :]
@@ -400,20 +446,18 @@ def evader_cells(E: F64, P: F64, box_half_size: F64) -> BatchCells:
         & ((on & on_n & long_edge[:, None, :]) | (own[:, None, :] == label))
     )
     any_edge = edges.any(axis=2)
-    ends_x = np.concatenate([X, Xn], axis=1)[:, None, :]
-    ends_y = np.concatenate([Y, Yn], axis=1)[:, None, :]
+    ex2, ey2 = np.concatenate([X, Xn], axis=1), np.concatenate([Y, Yn], axis=1)  # (n, 2K)
+    ends_x, ends_y = ex2[:, None, :], ey2[:, None, :]
     mask = np.concatenate([edges, edges], axis=2)
     with np.errstate(invalid="ignore"):
         along = A_y * -ends_x + A_x * ends_y
-    lo = np.argmin(np.where(mask, along, np.inf), axis=2)[..., None]
-    hi = np.argmax(np.where(mask, along, -np.inf), axis=2)[..., None]
-    bx = np.broadcast_to(ends_x, along.shape)
-    by = np.broadcast_to(ends_y, along.shape)
+    lo = np.argmin(np.where(mask, along, np.inf), axis=2)
+    hi = np.argmax(np.where(mask, along, -np.inf), axis=2)
     shared = np.full((n, N, 2, 2), np.nan)
-    shared[:, :, 0, 0] = np.take_along_axis(bx, lo, axis=2)[..., 0]
-    shared[:, :, 0, 1] = np.take_along_axis(by, lo, axis=2)[..., 0]
-    shared[:, :, 1, 0] = np.take_along_axis(bx, hi, axis=2)[..., 0]
-    shared[:, :, 1, 1] = np.take_along_axis(by, hi, axis=2)[..., 0]
+    shared[:, :, 0, 0] = _row_gather(ex2, lo)
+    shared[:, :, 0, 1] = _row_gather(ey2, lo)
+    shared[:, :, 1, 0] = _row_gather(ex2, hi)
+    shared[:, :, 1, 1] = _row_gather(ey2, hi)
     shared[~any_edge] = np.nan
     claim = edges & (own == BOUNDARY)[:, None, :]
     own = np.where(claim.any(axis=1), np.argmax(claim, axis=1), own)

@@ -31,10 +31,13 @@ and writes private attributes of :class:`~encircle.tube.SectorTube` and
 :class:`~encircle.tube.explicit.LawCache`; :func:`_tube_protocol_ok` checks that they
 exist, and a tube that lacks any of them is answered by ``control_xy`` every step.
 
-Any other strategy (a user-registered name, or a subclass registered under a built-in
-name), and ``egp-tmpc`` with a guidance law or online re-partition (its default since
-issue 13: the guided safety projection of :meth:`~encircle.tube.SectorTube.guided_xy` has
-no vectorised replica), runs per episode through its own scalar instance
+An ``egp-tmpc`` episode whose strategy, once reset, does not play that plain team step
+(a guidance law in force, as ``guidance="auto"`` gives in the disk norm since issue 13:
+the guided safety projection of :meth:`~encircle.tube.SectorTube.guided_xy` has no
+vectorised replica; an online re-partition; or ``u_e != 1``, where the tubes work in
+units of ``u_e``) is played by its own ``act``, the batch's other episodes still on
+arrays. Any other strategy (a user-registered name, or a subclass registered under a
+built-in name) runs per episode through its own scalar instance
 (:class:`ScalarStrategies`), so it equals :func:`encircle.simulate` bit for bit.
 """
 
@@ -237,13 +240,39 @@ def _tube_protocol_ok(tube: Any) -> bool:
     return laws is None or all(hasattr(laws, a) for a in _LAWS_ATTRS)
 
 
+def _plain_team_step(strategy: EGPTubeMPC) -> bool:
+    """Whether a reset EGPTubeMPC's ``act`` is the plain team step the vectorised path plays.
+
+    That is: the tube's own input for the guardians and Direct Charge for the chasers, in
+    the tubes' frame without a change of units (no guidance law in force, no online
+    re-partition, ``u_e = 1``). Anything else (or an attribute missing) is played by the
+    episode's own ``act``.
+    """
+    try:
+        return bool(
+            strategy.guidance_used == "none"
+            and strategy.repartition_used == "none"
+            and float(strategy._unit) == 1.0
+        )
+    except AttributeError:
+        return False
+
+
 class _EGPTubeMPC(BatchStrategy):
-    """``egp-tmpc`` / ``egp-tmpc-paper``: scalar resets, vectorised certified law hits."""
+    """``egp-tmpc`` / ``egp-tmpc-paper``: scalar resets, vectorised certified law hits.
+
+    An episode whose reset strategy does not play the plain team step
+    (:func:`_plain_team_step`: a guidance law in force, e.g. ``guidance="auto"`` in the
+    disk norm, an online re-partition, or ``u_e != 1``) is played by its own ``act``, the
+    others of the batch still on arrays.
+    """
 
     def __init__(self, name: str, constants: EpisodeConstants, options: dict[str, Any]) -> None:
         super().__init__(name, constants)
         self._options = options
         self.strategies: list[EGPTubeMPC | None] = [None] * self.B
+        #: episodes played by their own ``act`` (see the class docstring)
+        self._scalar = np.zeros(self.B, dtype=bool)
         # per tube (global index g): its episode, its pursuer, the tube object
         self._tubes: list[Any] = []
         self._tube_ep: list[int] = []
@@ -264,6 +293,7 @@ class _EGPTubeMPC(BatchStrategy):
             raise ValidationError(f"strategy {self.name!r} did not build an EGPTubeMPC")
         strat.reset(obs, limits, rng)
         self.strategies[b] = strat
+        self._scalar[b] = not _plain_team_step(strat)
         n = obs.pursuers.shape[0]
         self._ep_chasers[b] = np.setdiff1d(np.arange(n), strat.guardians).astype(np.intp)
 
@@ -276,6 +306,7 @@ class _EGPTubeMPC(BatchStrategy):
                 self._sync(g)
             self._frozen = False
         self.strategies[b] = strategy
+        self._scalar[b] = not _plain_team_step(strategy)
         n = self.c.scenarios[b].n_pursuers
         self._ep_chasers[b] = np.setdiff1d(np.arange(n), strategy.guardians).astype(np.intp)
 
@@ -283,7 +314,7 @@ class _EGPTubeMPC(BatchStrategy):
     def _freeze(self) -> None:
         self._tubes, self._tube_ep, self._tube_i = [], [], []
         for b, strat in enumerate(self.strategies):
-            if strat is None:
+            if strat is None or self._scalar[b]:
                 self._ep_tubes[b] = np.zeros(0, dtype=np.intp)
                 continue
             first = len(self._tubes)
@@ -317,7 +348,7 @@ class _EGPTubeMPC(BatchStrategy):
         chasers = [
             (b, int(i))
             for b in range(self.B)
-            if self.strategies[b] is not None
+            if self.strategies[b] is not None and not self._scalar[b]
             for i in self._ep_chasers[b].tolist()
         ]
         self._C_ep = np.array([c[0] for c in chasers], dtype=np.intp)
@@ -376,6 +407,16 @@ class _EGPTubeMPC(BatchStrategy):
         u = np.empty((n, N, 2))
         row = np.full(self.B, -1, dtype=np.intp)
         row[idx] = np.arange(n)
+        # episodes that do not play the plain team step: their own act
+        for r in np.flatnonzero(self._scalar[idx]).tolist():
+            strat = self.strategies[int(idx[r])]
+            assert strat is not None  # reset first
+            arr = np.asarray(strat.act(observation(int(t[r]), E[r], P[r])), dtype=float)
+            if arr.shape != (N, 2):
+                raise ValidationError(
+                    f"strategy {self.name!r} returned inputs of shape {arr.shape}, need ({N}, 2)"
+                )
+            u[r] = arr
         # chasers: Direct Charge (``_toward`` on floats is the same arithmetic)
         live_c = np.flatnonzero(row[self._C_ep] >= 0)
         if live_c.size:
@@ -473,8 +514,6 @@ def make_batch_strategy(
         and exact is EGPTubeMPC
         and name == spec
         and isinstance(proto, EGPTubeMPC)
-        and proto.guidance == "none"
-        and proto.repartition == "none"
     ):
         return _EGPTubeMPC(name, constants, opts)
     if isinstance(proto, VoronoiPartition) and exact is VoronoiPartition and name == spec:

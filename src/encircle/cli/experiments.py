@@ -5,7 +5,7 @@
     encircle sweep PLAN [--out RESULTS] [--executor {serial,processes,dask}]
                    [--scheduler tcp://HOST:PORT] [--local-cluster] [--workers N]
                    [--timeout SECONDS] [--resume] [--only AXIS=VALUE[,VALUE...]]
-                   [--chunk-size N] [--quiet]
+                   [--chunk-size N] [--batch | --no-batch] [--quiet]
     encircle report RESULTS [--out DIR] [--no-plot] [--quiet]
 
 ``sweep`` runs a plan (a built-in name, ``smoke`` or ``paper-claim``, or a TOML file) into
@@ -14,10 +14,15 @@ progress bar with rate and ETA is shown on a terminal unless ``--quiet``. It end
 line giving the episodes run and the episodes per second. ``--resume`` continues a store
 that a previous sweep of the same plan left unfinished (killed, interrupted, or a plan
 grown by seeds or axis values). ``--only`` restricts an axis to some of its values
-without changing any id or seed (e.g. ``--only strategy=egp-tmpc``).
+without changing any id or seed (e.g. ``--only strategy=egp-tmpc``). Episodes of the same
+team size, strategy and evader are played together by the batched engine
+(:mod:`encircle.batch`) unless ``--no-batch``; both store the same rows, but only
+``--no-batch`` records the controller's time per step.
 
 ``report`` writes ``report.md``, ``report.html`` and the figures into ``--out`` (default:
-the store's path without suffix, plus ``-report``) and prints the headline table.
+the store's path without suffix, plus ``-report``) and prints the headline table and, for a
+store with capture-time lower bounds, the per-cell table of median and worst capture steps
+and their ratios to the bound.
 
 This module is light to import (argparse only); the handlers import what they use. It is
 registered in :data:`encircle.cli.COMMAND_MODULES` as ``"encircle.cli.experiments"``;
@@ -116,7 +121,17 @@ def register(subparsers: Any) -> None:
         metavar="N",
         help=(
             "largest number of episodes per task and per database transaction; chunks "
-            "shrink towards the end of the sweep (default: 8)"
+            "shrink towards the end of the sweep (default: 256 with batches, 8 without)"
+        ),
+    )
+    sweep.add_argument(
+        "--batch",
+        action=argparse.BooleanOptionalAction,
+        default=True,
+        help=(
+            "play the episodes of one team size, strategy and evader together in the batched "
+            "engine (default); --no-batch plays them one by one through simulate() and also "
+            "records controller times"
         ),
     )
     sweep.add_argument(
@@ -183,7 +198,12 @@ def parse_only(items: Sequence[str]) -> dict[str, list[Any]]:
 def cmd_sweep(args: argparse.Namespace, out: TextIO) -> int:
     """Handler of ``encircle sweep``."""
     from encircle.errors import ValidationError
-    from encircle.experiments.executors import DEFAULT_CHUNK_SIZE, make_executor, run_sweep
+    from encircle.experiments.executors import (
+        DEFAULT_BATCH_SIZE,
+        DEFAULT_CHUNK_SIZE,
+        make_executor,
+        run_sweep,
+    )
     from encircle.experiments.plan import load_plan
     from encircle.experiments.store import ResultStore
 
@@ -202,7 +222,8 @@ def cmd_sweep(args: argparse.Namespace, out: TextIO) -> int:
         local_cluster=args.local_cluster,
         timeout=args.timeout,
     )
-    chunk = DEFAULT_CHUNK_SIZE if args.chunk_size is None else args.chunk_size
+    default_chunk = DEFAULT_BATCH_SIZE if args.batch else DEFAULT_CHUNK_SIZE
+    chunk = default_chunk if args.chunk_size is None else args.chunk_size
     if chunk < 1:
         raise ValidationError(f"--chunk-size must be >= 1, got {chunk}")
     path = Path(args.out) if args.out else Path("runs") / f"{plan.name}.sqlite"
@@ -212,7 +233,8 @@ def cmd_sweep(args: argparse.Namespace, out: TextIO) -> int:
         where = args.scheduler or ("a local Dask cluster" if name == "dask" else name)
         print(
             f"sweep {plan.name!r}: {plan.size} episodes ({plan.axes.size} combinations x "
-            f"{plan.seeds} seeds) into {path} on {where}",
+            f"{plan.seeds} seeds) into {path} on {where}"
+            + (", in batches" if args.batch else ", one by one"),
             file=out,
         )
         out.flush()
@@ -223,6 +245,7 @@ def cmd_sweep(args: argparse.Namespace, out: TextIO) -> int:
             executor,
             resume=args.resume,
             chunk_size=chunk,
+            batch=args.batch,
             progress=show_bar,
             record_plan=whole,
         )
@@ -240,6 +263,10 @@ def cmd_report(args: argparse.Namespace, out: TextIO) -> int:
     if not args.quiet:
         print(report.headline_markdown, file=out)
         print(file=out)
+        if report.bound_markdown:
+            print("Capture time and the lower bound (capture step / capture_time_bound):", file=out)
+            print(report.bound_markdown, file=out)
+            print(file=out)
     for path in report.files:
         print(path if args.quiet else f"wrote {path}", file=out)
     return 0

@@ -51,20 +51,32 @@ def print_scenario(sc: Scenario, out: TextIO) -> None:
     print(f"scenario {sc.name}: {describe_scenario(sc)}", file=out)
 
 
+def lower_bound(sc: Scenario) -> int | None:
+    """``encircle.capture_time_bound(sc).steps``, or None where its theorem does not apply.
+
+    It needs one evader, single-integrator pursuers and no actuation noise (see
+    :mod:`encircle.capture_bound`); the same rule as the sweeps' ``capture_bound`` column.
+    """
+    if sc.n_evaders != 1 or sc.double_integrator or float(sc.input_noise) != 0.0:
+        return None
+    from encircle.capture_bound import capture_time_bound
+
+    return int(capture_time_bound(sc).steps)
+
+
 def print_episode(ep: Episode, out: TextIO) -> None:
     """Print an episode's summary (outcome, margin, timing, EGP in degrees)."""
     print_scenario(ep.scenario, out)
     print(f"{ep.strategy} vs {ep.evader_policy} (seed {ep.seed}):", file=out)
+    low = lower_bound(ep.scenario)
     if ep.captured:
-        from encircle.capture_bound import capture_time_bound
-
-        low = capture_time_bound(ep.scenario).steps
         ratio = ""
         if low:
             ratio = f" ({(ep.capture_step or 0) / low:.2f} x the capture-time lower bound {low})"
         print(f"  captured at step {ep.capture_step}{ratio}", file=out)
     else:
-        print(f"  not captured in {ep.steps} steps", file=out)
+        bound = f" (capture-time lower bound {low})" if low is not None else ""
+        print(f"  not captured in {ep.steps} steps{bound}", file=out)
     if ep.encirclement_kept:
         print(f"  encirclement kept (min hull margin {ep.min_hull_margin:.3g})", file=out)
     else:

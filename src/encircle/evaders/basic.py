@@ -49,9 +49,40 @@ def _zero() -> NDArray[np.float64]:
 
 
 def _unit(angle: float) -> NDArray[np.float64]:
-    d = np.array([math.cos(angle), math.sin(angle)])
-    d[np.abs(d) < _HEADING_SNAP] = 0.0
-    return d
+    c, s = math.cos(angle), math.sin(angle)
+    if abs(c) < _HEADING_SNAP:
+        c = 0.0
+    if abs(s) < _HEADING_SNAP:
+        s = 0.0
+    return np.array((c, s))
+
+
+def _widest_gap_heading(observation: Observation) -> float | None:
+    """The bisector of the widest gap on the common path, or None to take the general one.
+
+    The same operations as :meth:`WidestGap.__call__`'s general path (``numpy.arctan2``,
+    ``numpy.mod`` and the wrap of :func:`~encircle.geometry.angles`, then the sorted gaps
+    and the first widest one), on the pursuers of an observation whose offsets are all
+    finite and non-zero; anything else (a coincident pursuer, a non-finite value) is left
+    to the general path, which handles and reports it.
+    """
+    d = np.asarray(observation.pursuers, dtype=float) - np.asarray(observation.evader, dtype=float)
+    if d.ndim != 2 or d.shape[1] != 2 or d.shape[0] == 0:
+        return None
+    isfinite = math.isfinite
+    for x, y in d.tolist():
+        if not ((x != 0.0 or y != 0.0) and isfinite(x) and isfinite(y)):
+            return None
+    # numpy's arctan2 and mod, as angles() computes them; the wrap and the sort on floats
+    w = np.mod(np.arctan2(d[:, 1], d[:, 0]), TWO_PI).tolist()
+    a = sorted([0.0 if v >= TWO_PI else v for v in w])
+    a.append(a[0] + TWO_PI)
+    best_k, best = 0, a[1] - a[0]
+    for k in range(1, len(a) - 1):
+        gap = a[k + 1] - a[k]
+        if gap > best:
+            best_k, best = k, gap
+    return a[best_k] + 0.5 * best
 
 
 def _offsets(observation: Observation) -> NDArray[np.float64]:
@@ -164,6 +195,9 @@ class WidestGap(Evader):
     def __call__(self, observation: Observation) -> NDArray[np.float64]:
         """Return full speed along the bisector of the widest gap."""
         W: InputSet = self._speed_set(observation)
+        fast = _widest_gap_heading(observation)
+        if fast is not None:
+            return W.full_speed(_unit(fast))
         d = _offsets(observation)
         if d.shape[0] == 0:
             return _zero()

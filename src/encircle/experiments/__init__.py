@@ -8,7 +8,8 @@ The pieces, in the order a sweep uses them (do-mpc's plan -> sample -> analyse):
 * :mod:`~encircle.experiments.families`: :func:`sample_scenario` draws initial states that
   satisfy the problem's precondition.
 * :mod:`~encircle.experiments.executors`: :func:`run_sweep` plays the episodes the store
-  lacks on a serial, process-pool or Dask executor.
+  lacks on a serial, process-pool or Dask executor, in batches of the batched engine
+  (:func:`play_batch`, :mod:`encircle.batch`) by default.
 * :mod:`~encircle.experiments.store`: the SQLite :class:`ResultStore` (crash-safe,
   resumable); :func:`load_results` gives a pandas DataFrame.
 * :mod:`~encircle.experiments.analysis`: Wilson intervals, summary tables and the
@@ -31,6 +32,7 @@ from encircle.experiments.executors import (
     SweepSummary,
     make_executor,
     play,
+    play_batch,
     run_sweep,
 )
 from encircle.experiments.families import FAMILIES, MOVING_FAMILIES, sample_scenario
@@ -73,6 +75,7 @@ __all__ = [
     "load_results",
     "make_executor",
     "play",
+    "play_batch",
     "run_sweep",
     "sample_scenario",
 ]

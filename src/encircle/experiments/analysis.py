@@ -19,7 +19,17 @@ several values of them) of ``n`` episodes:
 * **no-EGP rate**: episodes recorded as ``no-egp``, over all ``n``.
 * **capture time**: median and 90th percentile of the capture step over captured episodes.
 * **controller time**: the median over played episodes of each episode's median (and of
-  its 99th percentile) time per step of the strategy's ``act``.
+  its 99th percentile) time per step of the strategy's ``act`` (recorded by sweeps run
+  with ``--no-batch`` only; the batched engine has no per-step times).
+* **capture time vs the lower bound** (issue 13): the median and the worst (largest)
+  capture step over captured episodes, and over the captured episodes whose start has a
+  lower bound ``T*`` (``capture_bound``, :func:`encircle.capture_time_bound`; ``T* >= 1``)
+  the median and the largest of the per-episode ratios ``capture_step / T*``. ``T*`` is the
+  open-loop value of the start: no strategy captures before it against the evader that
+  plays the bound's constant escape, and an evader that plays anything else may be caught
+  sooner (a ratio below 1 says the evader, not the pursuers, fell short of it). Episodes
+  not captured are counted beside (``not captured``): their ratio exceeds
+  ``max_steps / T*``.
 
 Rates carry Wilson score 95% intervals (:func:`wilson_interval`).
 
@@ -176,8 +186,10 @@ def summarize(frame: Any, order: dict[str, Sequence[Any]] | None = None) -> Any:
         ``capture_lo``, ``capture_hi``, ``success``, ``success_rate``, ``success_lo``,
         ``success_hi``, ``violations``, ``violation_rate``, ``violation_lo``,
         ``violation_hi``, ``no_egp``, ``no_egp_rate``, ``not_started``,
-        ``capture_median``, ``capture_p90``, ``solver_failures``, ``ctrl_median_us``,
-        ``ctrl_p99_us``.
+        ``capture_median``, ``capture_p90``, ``capture_worst``, ``not_captured`` (played,
+        not captured), ``bound_n`` (episodes with a lower bound), ``bound_median``,
+        ``ratio_n`` (captured episodes with a bound >= 1), ``ratio_median``,
+        ``ratio_worst``, ``solver_failures``, ``ctrl_median_us``, ``ctrl_p99_us``.
     """
     import numpy as np
     import pandas as pd
@@ -213,6 +225,9 @@ def summarize(frame: Any, order: dict[str, Sequence[Any]] | None = None) -> Any:
         row["not_started"] = n - n_played
         row["capture_median"] = float(np.median(steps)) if steps.size else math.nan
         row["capture_p90"] = float(np.percentile(steps, 90)) if steps.size else math.nan
+        row["capture_worst"] = float(steps.max()) if steps.size else math.nan
+        row["not_captured"] = int((played & ~captured).sum())
+        row.update(_bound_stats(g, captured))
         row["solver_failures"] = int(g["solver_failures"].sum())
         t_med = g.loc[played, "time_median_us"].astype(float)
         t_p99 = g.loc[played, "time_p99_us"].astype(float)
@@ -232,6 +247,33 @@ def summarize(frame: Any, order: dict[str, Sequence[Any]] | None = None) -> Any:
     tmp = out.assign(**{f"_r_{k}": r for k, r in zip(keys, ranks, strict=True)})
     tmp = tmp.sort_values([f"_r_{k}" for k in sort_keys], kind="stable")
     return tmp.drop(columns=[f"_r_{k}" for k in keys]).reset_index(drop=True)
+
+
+def _bound_stats(g: Any, captured: Any) -> dict[str, Any]:
+    """The lower-bound columns of one cell (NaN where the cell has no bound)."""
+    import numpy as np
+
+    out: dict[str, Any] = {
+        "bound_n": 0,
+        "bound_median": math.nan,
+        "ratio_n": 0,
+        "ratio_median": math.nan,
+        "ratio_worst": math.nan,
+    }
+    if "capture_bound" not in g.columns:
+        return out
+    bound = g["capture_bound"].astype(float)  # NaN where NULL
+    known = bound.notna()
+    out["bound_n"] = int(known.sum())
+    if out["bound_n"]:
+        out["bound_median"] = float(bound[known].median())
+    use = (captured & known & (bound >= 1)).to_numpy(dtype=bool)
+    if use.any():
+        ratios = g["capture_step"].astype(float).to_numpy()[use] / bound.to_numpy()[use]
+        out["ratio_n"] = int(use.sum())
+        out["ratio_median"] = float(np.median(ratios))
+        out["ratio_worst"] = float(ratios.max())
+    return out
 
 
 def _compare(ref: Any, other: Any, metric: str) -> str:
@@ -502,6 +544,45 @@ def _time_table(summary: Any, strategies: list[str]) -> _Table:
     return _Table(header, rows)
 
 
+def _bound_table(summary: Any) -> _Table | None:
+    """The capture time vs lower bound table; None when no episode has a bound.
+
+    Per cell: capture and success rates, median and worst capture step, and the median and
+    worst ratios of the capture step to the capture-time lower bound.
+    """
+    if "bound_n" not in summary.columns or not int(summary["bound_n"].sum()):
+        return None
+    keys = [c for c in summary.columns if c in ("strategy", "evader", "family", *_EXTRA_AXES)]
+    header = [k.replace("_", " ") for k in keys] + [
+        "n",
+        "capture %",
+        "success %",
+        "capture step median",
+        "capture step worst",
+        "not captured",
+        "lower bound median",
+        "capture / bound median",
+        "capture / bound worst",
+    ]
+    rows = []
+    for r in summary.to_dict("records"):
+        rows.append(
+            [str(r[k]) for k in keys]
+            + [
+                str(r["n"]),
+                _pct(r["capture_rate"]),
+                _pct(r["success_rate"]),
+                _num(r["capture_median"], 1),
+                _num(r["capture_worst"]),
+                str(r["not_captured"]),
+                _num(r["bound_median"], 1),
+                _num(r["ratio_median"], 2),
+                _num(r["ratio_worst"], 2),
+            ]
+        )
+    return _Table(header, rows)
+
+
 def _detail_table(summary: Any) -> _Table:
     keys = [c for c in summary.columns if c in ("strategy", "evader", "family", *_EXTRA_AXES)]
     header = [k.replace("_", " ") for k in keys] + [
@@ -669,6 +750,9 @@ class Report:
         The headline table (:func:`headline`).
     headline_markdown : str
         The headline table as Markdown.
+    bound_markdown : str
+        The capture time vs lower bound table as Markdown; empty
+        when the store has no bounds.
     """
 
     markdown: Path
@@ -677,6 +761,7 @@ class Report:
     summary: Any
     headline: Any
     headline_markdown: str
+    bound_markdown: str = ""
 
     @property
     def files(self) -> tuple[Path, ...]:
@@ -884,6 +969,25 @@ def write_report(
         "(n: captured episodes)."
     )
     doc.table(_time_table(summary, strategies))
+    bounds = _bound_table(summary)
+    doc.h(2, "Capture time and the lower bound")
+    if bounds is None:
+        doc.p(
+            "No episode of this store has a capture-time lower bound (a store written before "
+            "schema `encircle.results/2`, or starts where the bound does not apply: several "
+            "evaders, double-integrator pursuers, actuation noise)."
+        )
+    else:
+        doc.p(
+            "Per cell: capture and success rates (%), the median and worst capture step over "
+            "captured episodes, the episodes not captured, the median lower bound `T*` of the "
+            "cell's starts (`encircle.capture_time_bound`: no strategy captures before it "
+            "against the evader that plays its constant escape), and the median and worst of "
+            "the per-episode ratios capture step / `T*` (captured episodes with `T* >= 1`). "
+            "`T*` is the open-loop value of the start; an evader that plays something else "
+            "can be caught sooner, so a ratio below 1 is the evader's shortfall."
+        )
+        doc.table(bounds)
     doc.h(2, "Results per strategy, evader and family")
     doc.p(
         "n: episodes; capture time in steps over captured episodes; success: captured with "
@@ -925,4 +1029,5 @@ def write_report(
         summary=summary,
         headline=head,
         headline_markdown=_md_table(head_table),
+        bound_markdown=_md_table(bounds) if bounds is not None else "",
     )

@@ -9,6 +9,17 @@ tube cannot start (``InfeasibleError``) as ``"infeasible"``; a QP failure withou
 (``SolverError``) as ``"solver-error"``. None is dropped. Any other exception is a bug or a
 bad plan and stops the sweep (:class:`EpisodeError`, naming the episode).
 
+:func:`play_batch` plays many specs of the same team size, strategy and evader (and
+options) at once through the batched engine (:func:`encircle.batch.simulate_batch_table`)
+and returns the same results as :func:`play` for each of them, row for row (the timing
+columns aside: a batched episode has no per-step controller times, so ``time_median_us``
+and ``time_p99_us`` are None, and ``wall_time_s`` is its share of the batch's wall time).
+:func:`run_chunk` groups a chunk's specs by :func:`batch_key` and plays each group as one
+batch; the team families, and any group the engine raises on (the per-episode path then
+names the episode), are played by :func:`play`. Every result also carries the start's
+capture-time lower bound (:func:`start_bound`): :func:`play` computes it once per start
+and process; in a sweep the driver fills it in, once per start, as the chunks come back.
+
 Executors run chunks of specs and yield the chunks' results as they finish:
 
 * :class:`SerialExecutor`: in this process;
@@ -26,7 +37,9 @@ Every executor runs the same :func:`run_chunk` on the same specs, and a spec det
 its result, so all of them store the same rows, bit for bit, except the timing columns.
 Each executor keeps at most a few chunks per worker in flight, so a killed sweep loses
 little work; chunks shrink towards the end of a sweep (:func:`chunk_sizes`) so that the
-workers finish together.
+workers finish together. With batches (the default) the sweep cuts every chunk from one
+batch group (:func:`batch_chunks`), taking the groups in turn so that a partial sweep
+stays balanced over the plan's cells.
 
 Why the parallel executors were slower than serial on 2 cores, and what changed: see
 ``docs/experiments.md`` (Performance) and ``benchmarks/bench_executors.py``.
@@ -37,6 +50,7 @@ in plan order, and writes each finished chunk in one transaction.
 
 from __future__ import annotations
 
+import contextlib
 import itertools
 import math
 import os
@@ -75,9 +89,15 @@ __all__ = [
     "default_start_method",
     "EpisodeError",
     "ExecutorError",
+    "DEFAULT_BATCH_SIZE",
     "play",
+    "play_batch",
+    "batch_key",
+    "bound_applies",
+    "start_bound",
     "run_chunk",
     "chunk_sizes",
+    "batch_chunks",
     "Executor",
     "SerialExecutor",
     "ProcessExecutor",
@@ -95,6 +115,12 @@ EXECUTORS: tuple[str, ...] = ("serial", "processes", "dask")
 #: Eight episodes of the paper's size take about 0.2 s, long against the per-task overhead
 #: of a process pool or Dask (~1 ms) and short enough that a killed sweep loses little.
 DEFAULT_CHUNK_SIZE = 8
+
+#: Episodes per chunk with batches (``encircle sweep`` without ``--no-batch``): one chunk is
+#: one batch of :func:`encircle.batch.simulate_batch_table` (or a few, when a chunk holds
+#: several batch groups), and the engine's rate grows with the batch (on paper-claim,
+#: Voronoi against the straight runner: about 90 episodes/s at 64 episodes, 140 at 256).
+DEFAULT_BATCH_SIZE = 256
 
 #: Chunks in flight per worker: enough to keep every worker busy while the driver writes.
 _IN_FLIGHT_PER_WORKER = 2
@@ -144,7 +170,71 @@ def _percentile_us(times: np.ndarray, q: float) -> float | None:
     return float(np.percentile(times, q)) * 1e6 if times.size else None
 
 
-def play(spec: EpisodeSpec, scenario: Scenario | None = None) -> EpisodeResult:
+#: Starts whose bound this process has computed, keyed by what the bound depends on.
+_BOUNDS: dict[tuple[Any, ...], int | None] = {}
+
+#: Largest number of starts remembered by :func:`start_bound` (then it starts afresh).
+_BOUNDS_LIMIT = 100_000
+
+
+def bound_applies(scenario: Scenario) -> bool:
+    """Whether :func:`encircle.capture_time_bound` is a lower bound for ``scenario``.
+
+    Its theorem (:mod:`encircle.capture_bound`) needs one evader, single-integrator
+    pursuers (``p(s) in p(0) + s U``) and no actuation noise (an applied input stays in
+    ``U``).
+    """
+    return (
+        scenario.n_evaders == 1
+        and not scenario.double_integrator
+        and float(scenario.input_noise) == 0.0
+    )
+
+
+def start_bound(scenario: Scenario) -> int | None:
+    """The capture-time lower bound of a start (``capture_time_bound(scenario).steps``).
+
+    Computed once per start and process (remembered by the positions, speeds, capture
+    radius, norm and ``max_steps``: every strategy and evader of a plan plays the same
+    starts). None where :func:`bound_applies` says it does not apply.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The episode's initial state.
+
+    Returns
+    -------
+    int or None
+        ``steps`` of :func:`encircle.capture_time_bound`: no pursuit strategy captures
+        before it against the evader playing the bound's constant escape
+        (``max_steps + 1`` when the escape survives ``max_steps``).
+    """
+    if not bound_applies(scenario):
+        return None
+    from encircle.capture_bound import capture_time_bound
+
+    p = np.asarray(scenario.pursuers, dtype=float)
+    e = np.asarray(scenario.evader, dtype=float)
+    key = (
+        p.tobytes(),
+        e.tobytes(),
+        float(scenario.pursuer_speed),
+        float(scenario.evader_speed),
+        float(scenario.capture_radius),
+        scenario.norm,
+        int(scenario.max_steps),
+    )
+    if key not in _BOUNDS:
+        if len(_BOUNDS) >= _BOUNDS_LIMIT:
+            _BOUNDS.clear()
+        _BOUNDS[key] = int(capture_time_bound(scenario).steps)
+    return _BOUNDS[key]
+
+
+def play(
+    spec: EpisodeSpec, scenario: Scenario | None = None, *, bound: bool = True
+) -> EpisodeResult:
     """Play one episode of a plan and return its metrics.
 
     Parameters
@@ -154,6 +244,9 @@ def play(spec: EpisodeSpec, scenario: Scenario | None = None) -> EpisodeResult:
     scenario : Scenario, optional
         The initial state; default :meth:`EpisodeSpec.scenario` (pass one only to study
         a variation: the row then no longer matches the id's seeds).
+    bound : bool
+        Fill ``capture_bound`` (:func:`start_bound`); False leaves it None (the sweep's
+        driver fills it, once per start).
 
     Returns
     -------
@@ -180,6 +273,7 @@ def play(spec: EpisodeSpec, scenario: Scenario | None = None) -> EpisodeResult:
     except (EncircleError, TypeError) as exc:
         raise EpisodeError(f"episode {spec.id}: {exc}") from exc
     common = _spec_fields(spec, hull_margin(sc.pursuers, sc.evader))
+    common["capture_bound"] = start_bound(sc) if bound else None
     status = "played"
     try:
         episode = simulate(sc, strategy, evader, seed=spec.seed)
@@ -374,9 +468,146 @@ def _init_worker(parent_pid: int) -> None:
     threading.Thread(target=watch, name="encircle-parent-watch", daemon=True).start()
 
 
-def run_chunk(specs: Sequence[EpisodeSpec]) -> list[EpisodeResult]:
-    """Play a chunk of episodes in order (the task every executor runs)."""
-    return [play(spec) for spec in specs]
+def batch_key(spec: EpisodeSpec) -> tuple[Any, ...] | None:
+    """What the episodes of one batch share: team size, strategy, evader and their options.
+
+    None for the team families (several evaders: :func:`play_teams`, one by one).
+    """
+    if spec.family in TEAM_FAMILIES:
+        return None
+    return (
+        spec.n_pursuers,
+        spec.strategy,
+        spec.evader,
+        repr(spec.strategy_options),
+        repr(spec.evader_options),
+    )
+
+
+def play_batch(specs: Sequence[EpisodeSpec], *, bound: bool = True) -> list[EpisodeResult]:
+    """Play specs of one :func:`batch_key` through the batched engine, in their order.
+
+    Each result equals :func:`play`'s for the same spec in every column but the timing
+    ones (``time_median_us``, ``time_p99_us``: None; ``wall_time_s``: the episode's share
+    of the batch's wall time). If the engine raises (an error no row records, e.g. a
+    strategy's invalid input), the specs are played by :func:`play` one by one, which
+    raises the same error as :class:`EpisodeError` naming the episode (or, if they all
+    play, warns with a :class:`RuntimeWarning` that the engine could not).
+
+    Parameters
+    ----------
+    specs : sequence of EpisodeSpec
+        Episodes of the same :func:`batch_key` (not None).
+    bound : bool
+        As for :func:`play`.
+
+    Returns
+    -------
+    list of EpisodeResult
+
+    Raises
+    ------
+    ValidationError
+        The specs do not share one batch key.
+    EpisodeError
+        As :func:`play`.
+    """
+    from encircle.batch import simulate_batch_table
+    from encircle.geometry import hull_margin
+
+    if not specs:
+        return []
+    keys = {batch_key(s) for s in specs}
+    if len(keys) != 1 or None in keys:
+        raise ValidationError(
+            "play_batch needs specs of one batch key (same n_pursuers, strategy, evader and "
+            f"options, no team family), got {len(keys)} keys: {sorted(map(str, keys))[:3]}"
+        )
+    t0 = time.perf_counter()
+    head = specs[0]
+    try:
+        scenarios = [s.scenario() for s in specs]
+    except (EncircleError, TypeError):  # pragma: no cover - play names the episode
+        return [play(s, bound=bound) for s in specs]
+    try:
+        table = simulate_batch_table(
+            scenarios,
+            head.strategy,
+            head.evader,
+            [s.seed for s in specs],
+            strategy_options=dict(head.strategy_options),
+            evader_options=dict(head.evader_options),
+        )
+    except Exception as exc:
+        # not a recorded outcome: the per-episode path names the episode (EpisodeError),
+        # or succeeds where only the batch failed (an engine limitation: say so)
+        results = [play(s, sc, bound=bound) for s, sc in zip(specs, scenarios, strict=True)]
+        import warnings
+
+        warnings.warn(
+            f"the batched engine raised {type(exc).__name__} ({exc}) on {len(specs)} episodes "
+            f"of {head.strategy!r} vs {head.evader!r}; they were played one by one",
+            RuntimeWarning,
+            stacklevel=2,
+        )
+        return results
+    share = (time.perf_counter() - t0) / len(specs)
+    out = []
+    for k, (spec, sc) in enumerate(zip(specs, scenarios, strict=True)):
+        played = table.status[k] == "played"
+        cs, fv = int(table.capture_step[k]), int(table.first_violation[k])
+        out.append(
+            EpisodeResult(
+                **_spec_fields(spec, hull_margin(sc.pursuers, sc.evader)),
+                status=table.status[k],
+                no_egp=table.status[k] == "no-egp",
+                captured=bool(table.captured[k]) if played else False,
+                capture_step=cs if played and cs >= 0 else None,
+                steps=int(table.steps[k]) if played else 0,
+                encirclement_kept=bool(table.encirclement_kept[k]) if played else None,
+                first_violation=fv if played and fv >= 0 else None,
+                min_hull_margin=float(table.min_hull_margin[k]) if played else None,
+                solver_failures=int(table.solver_failures[k]) if played else 0,
+                time_median_us=None,
+                time_p99_us=None,
+                wall_time_s=share,
+                message="" if played else table.message[k],
+                capture_bound=start_bound(sc) if bound else None,
+            )
+        )
+    return out
+
+
+def run_chunk(
+    specs: Sequence[EpisodeSpec], batch: bool = True, bound: bool = True
+) -> list[EpisodeResult]:
+    """Play a chunk of episodes (the task every executor runs); results in chunk order.
+
+    Parameters
+    ----------
+    specs : sequence of EpisodeSpec
+        The chunk.
+    batch : bool
+        Play the specs of each :func:`batch_key` as one batch (:func:`play_batch`); the
+        team families and a group of one spec go through :func:`play`. False: every spec
+        through :func:`play` (the reference path; it records controller times).
+    bound : bool
+        Fill ``capture_bound`` (False: None, for :func:`run_sweep` to fill).
+    """
+    if not batch:
+        return [play(spec, bound=bound) for spec in specs]
+    groups: dict[tuple[Any, ...] | None, list[int]] = {}
+    for k, spec in enumerate(specs):
+        groups.setdefault(batch_key(spec), []).append(k)
+    out: list[EpisodeResult | None] = [None] * len(specs)
+    for key, members in groups.items():
+        if key is None or len(members) == 1:
+            results = [play(specs[k], bound=bound) for k in members]
+        else:
+            results = play_batch([specs[k] for k in members], bound=bound)
+        for k, r in zip(members, results, strict=True):
+            out[k] = r
+    return [r for r in out if r is not None]
 
 
 # -- executors ---------------------------------------------------------------------------
@@ -415,9 +646,12 @@ class Executor(ABC):
 
     @abstractmethod
     def imap_unordered(
-        self, chunks: Iterable[Sequence[EpisodeSpec]]
+        self, chunks: Iterable[Sequence[EpisodeSpec]], *, batch: bool = True, bound: bool = True
     ) -> Iterator[list[EpisodeResult]]:
-        """Run every chunk; yield each chunk's results as soon as it is finished."""
+        """Run every chunk; yield each chunk's results as soon as it is finished.
+
+        ``batch`` and ``bound`` are passed to :func:`run_chunk`.
+        """
 
 
 class SerialExecutor(Executor):
@@ -426,11 +660,11 @@ class SerialExecutor(Executor):
     name = "serial"
 
     def imap_unordered(
-        self, chunks: Iterable[Sequence[EpisodeSpec]]
+        self, chunks: Iterable[Sequence[EpisodeSpec]], *, batch: bool = True, bound: bool = True
     ) -> Iterator[list[EpisodeResult]]:
         """Run every chunk in order, here."""
         for chunk in chunks:
-            yield run_chunk(chunk)
+            yield run_chunk(chunk, batch, bound)
 
 
 def _check_workers(workers: int | None) -> int:
@@ -513,7 +747,7 @@ class ProcessExecutor(Executor):
         super().close()
 
     def imap_unordered(
-        self, chunks: Iterable[Sequence[EpisodeSpec]]
+        self, chunks: Iterable[Sequence[EpisodeSpec]], *, batch: bool = True, bound: bool = True
     ) -> Iterator[list[EpisodeResult]]:
         """Run the chunks on the pool, a few per worker in flight."""
         from concurrent.futures.process import BrokenProcessPool
@@ -527,7 +761,7 @@ class ProcessExecutor(Executor):
 
         def refill() -> None:
             for chunk in itertools.islice(source, limit - len(pending)):
-                pending.add(pool.submit(run_chunk, list(chunk)))
+                pending.add(pool.submit(run_chunk, list(chunk), batch, bound))
 
         refill()
         try:
@@ -585,6 +819,52 @@ def _reason(exc: BaseException) -> str:
         found = re.search(r"reason: ([\w-]+)", text)
         return f"its chunks were cancelled ({found.group(1) if found else 'no reason given'})"
     return f"{type(exc).__name__}: {text}" if text else type(exc).__name__
+
+
+#: Dask settings of a local cluster's workers (see :func:`_local_cluster_config`).
+DASK_LOCAL_CONFIG: dict[str, Any] = {
+    "distributed.worker.multiprocessing-method": "forkserver",
+    "distributed.worker.profile.enabled": False,
+    "distributed.admin.system-monitor.gil.enabled": False,
+    "distributed.admin.system-monitor.interval": "2s",
+    "distributed.admin.tick.interval": "1s",
+    "distributed.worker.memory.monitor-interval": "1s",
+}
+
+
+@contextlib.contextmanager
+def _local_cluster_config() -> Iterator[None]:
+    """Start a local cluster's workers from a fork server, without the sampling profiler.
+
+    Measured on 2 cores: a local cluster's two spawned workers each imported
+    ``distributed``, NumPy, SciPy and encircle (about 7 s of CPU for the cluster with
+    its first chunk), and each worker's statistical profiler (a stack sample every 10 ms)
+    and GIL monitor, and the event-loop watchdogs of its five processes (a "tick" every
+    20 ms, a memory check every 100 ms, a system monitor every 0.5 s), kept about a fifth
+    of a core busy even while idle (0.22 s of CPU per second). With ``forkserver`` (where
+    the platform has it) one server imports ``distributed`` and :data:`WORKER_PRELOAD`
+    once and the workers are forked from it (about 4 s of CPU to start); the profiler (the
+    dashboard's, which a local cluster here does not serve) and the GIL monitor are off
+    and the watchdogs run every second or two (0.05 s of CPU per second idle). The
+    settings apply to the cluster this executor starts; nothing else is changed.
+    """
+    import multiprocessing
+
+    import dask
+
+    settings = dict(DASK_LOCAL_CONFIG)
+    if "forkserver" not in multiprocessing.get_all_start_methods():  # pragma: no cover
+        settings.pop("distributed.worker.multiprocessing-method")
+    with dask.config.set(settings):
+        if "distributed.worker.multiprocessing-method" in settings:
+            import distributed.utils
+
+            # distributed's context (its first call sets distributed's own preload list),
+            # then our modules too; a fork server already running (e.g. a process
+            # executor's) keeps the modules it has
+            get_mp_context: Any = distributed.utils.get_mp_context
+            get_mp_context().set_forkserver_preload(["distributed", *WORKER_PRELOAD])
+        yield
 
 
 class DaskExecutor(Executor):
@@ -675,14 +955,15 @@ class DaskExecutor(Executor):
             if self.scheduler is not None:
                 self._client = Client(self.scheduler, timeout=self.timeout)
             else:
-                self._cluster = LocalCluster(
-                    n_workers=self.workers,
-                    threads_per_worker=1,
-                    processes=True,
-                    host="127.0.0.1",
-                    dashboard_address=None,
-                    silence_logs=logging.ERROR,
-                )
+                with _local_cluster_config():
+                    self._cluster = LocalCluster(
+                        n_workers=self.workers,
+                        threads_per_worker=1,
+                        processes=True,
+                        host="127.0.0.1",
+                        dashboard_address=None,
+                        silence_logs=logging.ERROR,
+                    )
                 self._client = Client(self._cluster, timeout=self.timeout)
         except (OSError, TimeoutError) as exc:
             self.close()
@@ -726,7 +1007,7 @@ class DaskExecutor(Executor):
         return len(self._client.nthreads())
 
     def imap_unordered(
-        self, chunks: Iterable[Sequence[EpisodeSpec]]
+        self, chunks: Iterable[Sequence[EpisodeSpec]], *, batch: bool = True, bound: bool = True
     ) -> Iterator[list[EpisodeResult]]:
         """Submit the chunks, a few per worker in flight, and yield results as they come.
 
@@ -749,7 +1030,7 @@ class DaskExecutor(Executor):
 
         def refill() -> None:
             for chunk in itertools.islice(source, limit - len(live)):
-                live.add(client.submit(run_chunk, list(chunk), pure=False))
+                live.add(client.submit(run_chunk, list(chunk), batch, bound, pure=False))
 
         workerless_since: float | None = None
         try:
@@ -937,13 +1218,109 @@ def _chunks(
         start += n
 
 
+#: Smallest chunk :func:`batch_chunks` cuts from a group that has more left.
+_SMALLEST_BATCH = 16
+
+
+def batch_chunks(
+    specs: Sequence[EpisodeSpec], largest: int, workers: int = 1
+) -> Iterator[list[EpisodeSpec]]:
+    """Cut specs into chunks of one :func:`batch_key` each, the groups taken in turn.
+
+    The specs are grouped by batch key (each group in the given order, i.e. the plan's:
+    replicate by replicate); the chunks are cut from the groups in round robin, each of
+    the guided size of :func:`chunk_sizes` (at most ``largest``, at most a quarter of what
+    is left per worker) but at least ``min(largest, 16)`` (small batches lose the
+    engine's gain), or what the group has left. Every group of a plan has the same number
+    of episodes per replicate, so a round covers the same replicates in every group and a
+    partial sweep stays balanced over the cells. Specs of the team
+    families (key None: played one by one) go in chunks of at most
+    :data:`DEFAULT_CHUNK_SIZE`, as many per round as a batch group gets episodes.
+
+    Parameters
+    ----------
+    specs : sequence of EpisodeSpec
+        Episodes to run.
+    largest : int
+        Largest chunk (``--chunk-size``).
+    workers : int
+        The executor's workers.
+
+    Yields
+    ------
+    list of EpisodeSpec
+        Non-empty chunks that hold every spec once.
+    """
+    from collections import deque
+
+    floor = min(largest, _SMALLEST_BATCH)
+    groups: dict[tuple[Any, ...] | None, deque[EpisodeSpec]] = {}
+    for spec in specs:
+        groups.setdefault(batch_key(spec), deque()).append(spec)
+    left = len(specs)
+    while groups:
+        for key in list(groups):
+            queue = groups[key]
+            guided = math.ceil(left / (_CHUNKS_PER_WORKER_LEFT * workers))
+            size = min(max(floor, min(largest, guided)), len(queue))
+            piece = size if key is not None else min(size, DEFAULT_CHUNK_SIZE)
+            taken = 0
+            while taken < size:
+                n = min(piece, size - taken)
+                yield [queue.popleft() for _ in range(n)]
+                taken += n
+                left -= n
+            if not queue:
+                del groups[key]
+
+
+def _start_of(spec: EpisodeSpec) -> tuple[Any, ...]:
+    """What a spec's initial state is drawn from (its start)."""
+    return (
+        spec.family,
+        spec.n_pursuers,
+        spec.speed_ratio,
+        spec.norm,
+        spec.scenario_seed,
+        spec.velocity_scale,
+    )
+
+
+def _with_bounds(
+    results: list[EpisodeResult],
+    specs: dict[str, EpisodeSpec],
+    known: dict[tuple[Any, ...], int | None],
+) -> list[EpisodeResult]:
+    """The results with their start's ``capture_bound`` (computed here, once per start).
+
+    The driver of a sweep fills the bound rather than the workers: each start is then
+    solved once (every worker would otherwise solve the starts of its chunks, and the
+    chunks of one round share their starts). ``known`` holds the bounds of the starts
+    met so far (by :func:`_start_of`: one sweep, one base scenario).
+    """
+    from dataclasses import replace
+
+    out = []
+    for r in results:
+        spec = specs[r.id]
+        if spec.family in TEAM_FAMILIES:
+            out.append(r)
+            continue
+        key = _start_of(spec)
+        if key not in known:
+            known[key] = start_bound(spec.scenario())
+        out.append(replace(r, capture_bound=known[key]))
+    return out
+
+
 def run_sweep(
     plan: Plan,
     store: ResultStore,
     executor: Executor | None = None,
     *,
     resume: bool = False,
-    chunk_size: int = DEFAULT_CHUNK_SIZE,
+    chunk_size: int | None = None,
+    batch: bool = True,
     progress: bool = False,
     progress_file: TextIO | None = None,
     record_plan: Plan | None = None,
@@ -960,9 +1337,15 @@ def run_sweep(
         How to run (default: :class:`SerialExecutor`). It is started and closed here.
     resume : bool
         Keep the stored episodes of the same plan and run only the others.
-    chunk_size : int
+    chunk_size : int, optional
         Largest number of episodes per task and per transaction; chunks get smaller
-        towards the end of the sweep (:func:`chunk_sizes`).
+        towards the end of the sweep (:func:`chunk_sizes`). Default
+        :data:`DEFAULT_BATCH_SIZE` with ``batch``, else :data:`DEFAULT_CHUNK_SIZE`.
+    batch : bool
+        Play the episodes through the batched engine (:func:`play_batch`, chunks cut by
+        :func:`batch_chunks`); False: one by one through :func:`play` (the reference path,
+        which also records controller times). Both store the same rows but for the
+        timing columns.
     progress : bool
         Show a progress bar (tqdm: count, rate, ETA) on ``progress_file``.
     progress_file : file, optional
@@ -975,10 +1358,17 @@ def run_sweep(
     -------
     SweepSummary
     """
+    if chunk_size is None:
+        chunk_size = DEFAULT_BATCH_SIZE if batch else DEFAULT_CHUNK_SIZE
     if isinstance(chunk_size, bool) or not isinstance(chunk_size, int) or chunk_size < 1:
         raise ValidationError(f"chunk_size must be an integer >= 1, got {chunk_size!r}")
     ex = executor if executor is not None else SerialExecutor()
-    if record_plan is not None and record_plan.fingerprint != plan.fingerprint:
+    # a selection drops the options of the strategies and evaders it leaves out, which
+    # the fingerprint covers: compare with the same selection of the recorded plan
+    if (
+        record_plan is not None
+        and record_plan.select(**plan.axes.to_dict()).fingerprint != plan.fingerprint
+    ):
         raise ValidationError(
             f"record_plan {record_plan.name!r} has other settings than plan {plan.name!r}"
         )
@@ -1002,13 +1392,19 @@ def run_sweep(
             smoothing=0.1,
         )
     ran = 0
+    bounds: dict[tuple[Any, ...], int | None] = {}  # by start, this sweep's only
     t0 = time.perf_counter()
     try:
         if pending:
             with ex:
-                chunks = _chunks(pending, chunk_size, ex.workers)
-                for results in ex.imap_unordered(chunks):
-                    store.write(results)
+                chunks = (
+                    batch_chunks(pending, chunk_size, ex.workers)
+                    if batch
+                    else _chunks(pending, chunk_size, ex.workers)
+                )
+                by_id = {s.id: s for s in pending}
+                for results in ex.imap_unordered(chunks, batch=batch, bound=False):
+                    store.write(_with_bounds(results, by_id, bounds))
                     ran += len(results)
                     if bar is not None:
                         bar.update(len(results))

@@ -30,7 +30,7 @@ Readers and writers
   writing to it there) and its checkpointed rows are read.
   Readers do not wait for a writer: a report can be made while a sweep runs.
 
-Schema ``encircle.results/1``
+Schema ``encircle.results/2``
 -----------------------------
 Table ``meta`` (``key``, ``value`` text): ``schema``, ``plan`` (name), ``plan_toml`` (the
 last plan run into the store), ``plan_fingerprint`` (:attr:`Plan.fingerprint`),
@@ -64,10 +64,30 @@ time_median_us       real    median controller time per step, microseconds
 time_p99_us          real    99th percentile of it
 wall_time_s          real    wall time of the whole episode (simulation included)
 message              text    the reason, for an episode that was not played
+capture_bound        integer the start's capture-time lower bound
+                             (:func:`encircle.capture_time_bound`, ``steps``), or NULL
+                             where it does not apply (see below)
 ==================== ======= =========================================================
 
 The three timing columns (:data:`TIMING_COLUMNS`) are measurements; every other column is
-a function of the plan and the package version alone.
+a function of the plan and the package version alone. An episode played through the
+batched engine (:mod:`encircle.batch`, the sweep's default) has no per-step controller
+times: its ``time_median_us`` and ``time_p99_us`` are NULL and its ``wall_time_s`` is its
+share of the batch's wall time.
+
+``capture_bound`` is a property of the start alone (the same for every strategy and evader
+of it): no pursuit strategy captures before that step against the evader that plays the
+bound's constant escape. It is NULL for starts where the theorem of
+:mod:`encircle.capture_bound` does not apply: several evaders (the team families),
+double-integrator pursuers (their reachable sets are not ``p(0) + s U``) and actuation
+noise (``input_noise > 0``: applied inputs may leave ``U``). When the escape survives the
+scenario's ``max_steps`` the value is ``max_steps + 1``.
+
+Versions
+--------
+``encircle.results/1`` (encircle before issue 13) is the same without ``capture_bound``.
+Such a store is read as is (its rows have ``capture_bound = None``); a writer opening it
+(``--resume``) adds the column (NULL in the old rows) and records schema 2.
 """
 
 from __future__ import annotations
@@ -93,6 +113,7 @@ if TYPE_CHECKING:
 
 __all__ = [
     "STORE_SCHEMA",
+    "READABLE_SCHEMAS",
     "STATUSES",
     "COLUMNS",
     "TIMING_COLUMNS",
@@ -102,7 +123,13 @@ __all__ = [
     "load_results",
 ]
 
-STORE_SCHEMA = "encircle.results/1"
+STORE_SCHEMA = "encircle.results/2"
+
+#: Older schemas a store may have: read as they are, upgraded when opened for writing.
+READABLE_SCHEMAS: tuple[str, ...] = ("encircle.results/1", STORE_SCHEMA)
+
+#: Columns each older schema lacks (filled with None when read).
+_MISSING_IN: dict[str, tuple[str, ...]] = {"encircle.results/1": ("capture_bound",)}
 
 #: Values of the ``status`` column.
 STATUSES: tuple[str, ...] = ("played", "no-egp", "infeasible", "solver-error")
@@ -149,6 +176,7 @@ class EpisodeResult:
     time_p99_us: float | None
     wall_time_s: float
     message: str = ""
+    capture_bound: int | None = None
 
     def as_dict(self) -> dict[str, Any]:
         """The row as a dict keyed by column name."""
@@ -175,6 +203,7 @@ def _column_types() -> tuple[tuple[str, str], ...]:
         "time_median_us": "REAL",
         "time_p99_us": "REAL",
         "wall_time_s": "REAL",
+        "capture_bound": "INTEGER",
     }
     return tuple((f.name, types.get(f.name, "TEXT")) for f in fields(EpisodeResult))
 
@@ -302,6 +331,8 @@ class ResultStore:
         if not create and not self.path.is_file():
             raise StoreError(f"results store {str(self.path)!r} does not exist")
         self._lock: _WriterLock | None = None
+        #: Columns of the ``episodes`` table this store has (an older schema lacks some).
+        self._present: tuple[str, ...] = _NAMES
         if self.readonly:
             self._db = self._open_read_only()
             return
@@ -366,10 +397,16 @@ class ResultStore:
         }
         if {"meta", "episodes"} <= tables:
             schema = self.meta().get("schema")
-            if schema != STORE_SCHEMA:
+            if schema not in READABLE_SCHEMAS:
                 raise StoreError(
-                    f"{str(self.path)!r}: schema {schema!r}, expected {STORE_SCHEMA!r}"
+                    f"{str(self.path)!r}: schema {schema!r}, expected one of "
+                    f"{list(READABLE_SCHEMAS)}"
                 )
+            if schema != STORE_SCHEMA and not self.readonly:
+                self._upgrade(str(schema))
+                schema = STORE_SCHEMA
+            have = {str(r[1]) for r in self._db.execute("PRAGMA table_info(episodes)")}
+            self._present = tuple(n for n in _NAMES if n in have)
             return
         if tables - {"meta", "episodes"} or not create:
             raise StoreError(f"{str(self.path)!r} is not an encircle results store")
@@ -378,6 +415,18 @@ class ResultStore:
         self._db.execute("CREATE TABLE IF NOT EXISTS meta (key TEXT PRIMARY KEY, value TEXT)")
         self._db.execute(f"CREATE TABLE IF NOT EXISTS episodes ({cols})")
         self._db.execute("INSERT OR IGNORE INTO meta VALUES ('schema', ?)", (STORE_SCHEMA,))
+        self._db.execute("COMMIT")
+        self._present = _NAMES
+
+    def _upgrade(self, schema: str) -> None:
+        """Bring a store of an older schema to :data:`STORE_SCHEMA` (one transaction)."""
+        have = {str(r[1]) for r in self._db.execute("PRAGMA table_info(episodes)")}
+        types = dict(COLUMNS)
+        self._db.execute("BEGIN IMMEDIATE")
+        for name in _MISSING_IN.get(schema, ()):
+            if name not in have:
+                self._db.execute(f"ALTER TABLE episodes ADD COLUMN {name} {types[name]}")
+        self._db.execute("INSERT OR REPLACE INTO meta VALUES ('schema', ?)", (STORE_SCHEMA,))
         self._db.execute("COMMIT")
 
     # -- context manager ---------------------------------------------------------------
@@ -527,12 +576,15 @@ class ResultStore:
         params : sequence
             Its parameters.
         """
-        sql = f"SELECT {', '.join(_NAMES)} FROM episodes"
+        present = self._present
+        missing = {n: None for n in _NAMES if n not in present}
+        sql = f"SELECT {', '.join(present)} FROM episodes"
         if where:
             sql += f" WHERE {where}"
         out = []
         for values in self._db.execute(sql + " ORDER BY id", tuple(params)):
-            row = dict(zip(_NAMES, values, strict=True))
+            found = dict(zip(present, values, strict=True))
+            row = {n: found[n] if n in found else missing[n] for n in _NAMES}
             for key in _BOOL_COLUMNS:
                 if row[key] is not None:
                     row[key] = bool(row[key])
@@ -544,7 +596,7 @@ class ResultStore:
         import pandas as pd
 
         frame = pd.DataFrame(self.rows(), columns=list(_NAMES))
-        for key in ("capture_step", "first_violation"):
+        for key in ("capture_step", "first_violation", "capture_bound"):
             frame[key] = frame[key].astype("Int64")
         for key in _BOOL_COLUMNS:
             frame[key] = frame[key].astype("boolean")

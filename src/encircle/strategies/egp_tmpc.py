@@ -28,20 +28,52 @@ speed along the ray (closing at ``sqrt(u_p^2 - u_e^2)`` in the disk norm, not at
 one-step set ``F(x) = {u in U_in : A (x + u) <= b_bar}`` is the first input of a feasible
 plan ``(x + u, 0, ..., 0)``, keeps ``x(t+1)`` in the closed sector for every evader input,
 and leaves ``F(x(t+1))`` non-empty (it contains ``-w``): proof in
-:meth:`encircle.tube.SectorTube.guided_xy`. So the guardians play the input of ``F(x)``
-nearest to a guidance input (the Voronoi-partition input by default in the disk norm,
-:class:`~encircle.strategies.VoronoiPartition`, computed in the evader-centred frame in
-units of ``u_e``), and the chasers the guidance input itself. Theorem 1 then holds at
-every step exactly as above. ``guidance="none"`` is the QP's own input. At ``u_p = u_e``
-the same argument holds with ``S = W`` (hold mode); see ``docs/capture.md`` for what is and
-is not guaranteed there.
+:meth:`encircle.tube.SectorTube.guided_xy` (Lemma 1; it holds with the true disk ``U`` in
+place of its inscribed polygon ``U_in``, which the disk norm's guided steps use,
+:attr:`~encircle.tube.SectorTube.exact_guided_disk`). So the guardians play the input of
+``F(x)`` nearest to a guidance input, and the chasers the guidance input itself. Theorem 1
+then holds at every step exactly as above. The laws (``guidance``):
 
-Online re-partition (``repartition``, off by default)
------------------------------------------------------
-:meth:`EGPTubeMPC._repartition` may replace the partition during the game, for the same
-guardians, only after verifying Theorem 1 and that every guardian's tube starts from its
-current state for its new sector: each guardian is then in its closed sector of the new
-partition at the next step for every evader input, and recursively feasible from there.
+``"blend"`` (the disk norm's default)
+    the unit bisector of the Voronoi-partition input
+    (:class:`~encircle.strategies.VoronoiPartition`, computed in the evader-centred frame in
+    units of ``u_e``) and of parallel navigation on the evader's mean step over the last
+    :data:`HEADING_WINDOW` steps (:func:`intercept_input`), at full speed: Voronoi closes
+    the evader's cell, parallel navigation closes on its heading;
+``"voronoi"``, ``"intercept"`` (the default at ``u_p = u_e``), ``"pursuit"``
+    one of the two alone, or Direct Charge;
+``"intercept-voronoi"``, ``"voronoi-intercept"``
+    guardians on the first, chasers on the second;
+``"none"`` (the box norm's default)
+    the tube QP's own input for guardians and Direct Charge for chasers.
+
+At ``u_p = u_e`` the same argument holds with ``S = W`` (hold mode); see
+``docs/capture.md`` for what is and is not guaranteed there.
+
+Online re-partition (``repartition``)
+-------------------------------------
+The partition of ``t = 0`` may be replaced during the game, for the same guardians, only
+after verifying Theorem 1 and that every guardian's tube starts from its current state for
+its new sector (:meth:`EGPTubeMPC._handover`): each guardian is then in its closed sector of
+the new partition at the next step for every evader input, and recursively feasible from
+there (Lemma 2), so Theorem 1 keeps encirclement exactly as with the partition of
+``t = 0``; when the check fails the partition in force continues (recursively feasible).
+The rules:
+
+``"guidance"`` (the default wherever a guidance law is in force, :meth:`_repartition_to`)
+    each step, the partition whose tightened sectors hold the guardians' guidance targets
+    ``x + g`` best (:func:`encircle.partition.target_partition`, an LP over the boundary
+    angles): a fixed partition makes a guardian's target cross a ray whenever the evader
+    runs near it, and the projection then costs speed; a partition that follows the targets
+    lets the guardians play their guidance exactly in most steps (measured: on
+    near-degenerate disk starts, the share of guardian steps whose input differs from the
+    guidance by more than ``0.1 u_e`` fell from 31% to 4%);
+``"heading"``, ``"centred"``
+    move a boundary ray off the evader's heading, or re-centre the rays between the
+    guardians when one comes near a ray (:meth:`_repartition`);
+``"none"`` (the box norm's default) and ``"auto"``
+    keep the partition of ``t = 0``; ``"auto"`` (default) is ``"guidance"`` when a guidance
+    law is in force, else ``"none"``.
 
 Encirclement margin (``limits.encirclement_margin = delta > 0``)
 -----------------------------------------------------------------
@@ -98,6 +130,7 @@ from encircle.partition import (
     centred_partition,
     find_egp,
     heading_partition,
+    target_partition,
 )
 from encircle.scenario import Limits, TubeSettings
 from encircle.sets import InputSet
@@ -124,13 +157,22 @@ MAX_RELATIVE_MARGIN = 1e-3
 PARTITIONS: tuple[str, ...] = ("centred", "paper")
 
 #: Steps over which the evader's mean velocity is its predicted step (guidance).
-HEADING_WINDOW = 20
+HEADING_WINDOW = 5
 
 #: Guidance of the pursuers (see :class:`EGPTubeMPC`).
-GUIDANCES: tuple[str, ...] = ("auto", "voronoi", "intercept", "none")
+GUIDANCES: tuple[str, ...] = (
+    "auto",
+    "voronoi",
+    "intercept",
+    "pursuit",
+    "intercept-voronoi",
+    "voronoi-intercept",
+    "blend",
+    "none",
+)
 
-#: Online re-partition rules (see :meth:`EGPTubeMPC._repartition`).
-REPARTITIONS: tuple[str, ...] = ("none", "heading", "centred")
+#: Online re-partition rules (see the module docstring).
+REPARTITIONS: tuple[str, ...] = ("auto", "none", "heading", "centred", "guidance")
 
 #: Re-partition (``repartition="heading"``) when the evader's last step points within this angle
 #: (radians) of a boundary ray of the partition in force.
@@ -210,6 +252,22 @@ def intercept_input(
     return w0 - lam * h0, w1 - lam * h1
 
 
+def _unwrapped_angles(rel: NDArray[np.float64], part: AnglePartition) -> NDArray[np.float64] | None:
+    """The guardians' angles unwrapped by their sectors of ``part`` (None: out of order).
+
+    Guardian ``m``'s angle is taken within ``pi`` of sector ``m``'s start ray; None when
+    the result is not increasing within one turn (a guardian is not near its own sector).
+    """
+    phi = part.boundaries
+    raw = angles(rel)
+    alpha: NDArray[np.float64] = phi + np.array(
+        [math.remainder(float(raw[m]) - float(phi[m]), 2.0 * math.pi) for m in range(phi.size)]
+    )
+    if np.any(np.diff(alpha) <= 0) or alpha[-1] - alpha[0] >= 2.0 * math.pi:
+        return None
+    return alpha
+
+
 class EGPTubeMPC(PursuitStrategy):
     """Algorithm 2 of the paper (``"egp-tmpc"``; ``"egp-tmpc-paper"`` as written).
 
@@ -237,21 +295,23 @@ class EGPTubeMPC(PursuitStrategy):
         guardian ``delta`` from a ray); ``"centred"`` (default): the same guardians, with the
         boundaries that keep them farthest from the rays
         (:func:`encircle.partition.centred_partition`).
-    repartition : {"none", "heading", "centred"}, optional
-        Online re-partition with a verified handover (:meth:`_repartition`; first-step
-        formulation only): ``"heading"`` moves a boundary ray off the evader's heading,
-        ``"centred"`` re-centres the rays between the guardians when one comes near a ray.
-    guidance : {"auto", "voronoi", "intercept", "none"}, optional
-        What the pursuers aim for; the guardians' aim goes through the tube's safety
-        projection (:meth:`~encircle.tube.SectorTube.guided_xy`), which keeps every
-        guarantee. ``"voronoi"``: the Voronoi-partition input of every pursuer
-        (:class:`~encircle.strategies.VoronoiPartition`); ``"intercept"``: parallel
-        navigation on the evader's mean velocity (:func:`intercept_input`); ``"none"``:
-        guardians use the tube QP's own input and chasers Direct Charge (the paper's
-        roles). ``"auto"`` (default for ``"first-step"``): in the disk norm ``"voronoi"``
-        (``"intercept"`` at ``u_p = u_e``, where the tubes have no room), ``"none"`` in the
-        box norm (the fastest in each case on the ``efficiency`` plan, the equal-speed
-        campaign and the paper scenario, see ``docs/capture.md``).
+    repartition : {"auto", "none", "heading", "centred", "guidance"}, optional
+        Online re-partition with a verified handover (first-step formulation only; see the
+        module docstring): ``"guidance"`` follows the guardians' guidance targets
+        (:meth:`_repartition_to`), ``"heading"`` moves a boundary ray off the evader's
+        heading, ``"centred"`` re-centres the rays between the guardians when one comes near
+        a ray (:meth:`_repartition`). ``"auto"`` (default for ``"first-step"``):
+        ``"guidance"`` when a guidance law is in force, else ``"none"``. Resolved at
+        :meth:`reset` into :attr:`repartition_used`.
+    guidance : {"auto", "blend", "voronoi", "intercept", "pursuit", "intercept-voronoi", \
+"voronoi-intercept", "none"}, optional
+        What the pursuers aim for (see the module docstring); the guardians' aim goes
+        through the tube's safety projection (:meth:`~encircle.tube.SectorTube.guided_xy`),
+        which keeps every guarantee. ``"auto"`` (default for ``"first-step"``): ``"blend"``
+        in the disk norm and ``"none"`` in the box norm, and ``"intercept"`` in both at
+        ``u_p = u_e``, where the tubes have no room (the fastest in each case on the
+        ``efficiency`` plan, the equal-speed campaign and the paper scenario, see
+        ``docs/capture.md``). Resolved at :meth:`reset` into :attr:`guidance_used`.
     """
 
     name = "egp-tmpc"
@@ -278,15 +338,18 @@ class EGPTubeMPC(PursuitStrategy):
         self.formulation: Formulation = formulation
         self.partition_rule = partition
         if repartition is None:
-            repartition = "none"
+            repartition = "auto" if formulation == "first-step" else "none"
         if repartition not in REPARTITIONS:
             raise ValidationError(f"repartition must be one of {REPARTITIONS}, got {repartition!r}")
-        if repartition != "none" and formulation != "first-step":
+        if repartition not in ("none", "auto") and formulation != "first-step":
             raise ValidationError(
                 f"repartition={repartition!r} needs formulation='first-step' (the paper's "
                 "Algorithm 2 keeps the t = 0 partition)"
             )
         self.repartition: str = repartition
+        #: the re-partition rule in force after :meth:`reset` (``"auto"`` resolved)
+        self.repartition_used: str = "none" if repartition == "auto" else repartition
+        self._exact_disk = False
         if guidance is None:
             guidance = "auto" if formulation == "first-step" else "none"
         if guidance not in GUIDANCES:
@@ -382,13 +445,30 @@ class EGPTubeMPC(PursuitStrategy):
         self._prev_evader = (observation.evader.item(0), observation.evader.item(1))
         self._history = [self._prev_evader]
         self.guidance_used = self.guidance
+        hold = any(t.mode == "hold" for t in self.tubes)
         if self.guidance == "auto":
             # measured choice (docs/capture.md): the QP's own input in the box norm; in the
-            # disk norm Voronoi, or at u_p = u_e (hold mode, no room) parallel navigation
-            hold = any(t.mode == "hold" for t in self.tubes)
-            disk_guide = "intercept" if hold else "voronoi"
-            self.guidance_used = disk_guide if limits.norm == "2" else "none"
-        if self.guidance_used == "voronoi":
+            # disk norm the blend of Voronoi and parallel navigation; at u_p = u_e (hold
+            # mode, no room) parallel navigation in both norms
+            if hold:  # u_p = u_e in either norm: parallel navigation
+                self.guidance_used = "intercept"
+            else:
+                self.guidance_used = "blend" if limits.norm == "2" else "none"
+        self.repartition_used = self.repartition
+        if self.repartition == "auto":
+            # measured choice (docs/capture.md): partitions that follow the guidance targets
+            # wherever there is guidance (the disk norm), none in the box norm
+            self.repartition_used = "none" if self.guidance_used == "none" else "guidance"
+        if self.repartition_used == "guidance" and self.guidance_used == "none":
+            raise ValidationError(
+                "repartition='guidance' follows the guidance targets, but guidance is 'none' "
+                f"here (norm {limits.norm!r}); pass guidance='intercept', 'voronoi' or 'blend'"
+            )
+        # guided steps in the disk norm project onto the true disk (Lemma 1 holds for U)
+        self._exact_disk = limits.norm == "2" and self.guidance_used != "none"
+        for tube in self.tubes:
+            tube.exact_guided_disk = self._exact_disk
+        if self.guidance_used in ("voronoi", "intercept-voronoi", "voronoi-intercept", "blend"):
             from encircle.strategies.voronoi import DEFAULT_BOX_HALF_SIZE, VoronoiPartition
 
             # in the tubes' frame (relative to the evader, units of u_e): the same game at
@@ -589,7 +669,7 @@ class EGPTubeMPC(PursuitStrategy):
         tube_limits = self._tube_limits
         if tube_limits is None:  # pragma: no cover - set by _normalise in reset
             raise UsageError("EGPTubeMPC tubes are built by reset")
-        return SectorTube(
+        tube = SectorTube(
             A,
             tube_limits,
             self.tube_settings,
@@ -599,6 +679,8 @@ class EGPTubeMPC(PursuitStrategy):
             input_noise=tube_limits.input_noise,
             margin=self._margin,
         )
+        tube.exact_guided_disk = self._exact_disk
+        return tube
 
     def _handover(self, part: AnglePartition, rel: NDArray[np.float64]) -> list[SectorTube] | None:
         """The guardians' tubes for ``part``, each started at its guardian's state, or None.
@@ -649,14 +731,10 @@ class EGPTubeMPC(PursuitStrategy):
         rel = observation.pursuers[self.guardians] - e
         M = part.n_sectors
         phi = part.boundaries
-        # the guardians' angles unwrapped by their sectors of the partition in force
-        raw = angles(rel)
-        alpha = phi + np.array(
-            [math.remainder(float(raw[m]) - float(phi[m]), 2.0 * math.pi) for m in range(M)]
-        )
-        if np.any(np.diff(alpha) <= 0) or alpha[-1] - alpha[0] >= 2.0 * math.pi:
+        alpha = _unwrapped_angles(rel, part)
+        if alpha is None:
             return
-        if self.repartition == "centred":
+        if self.repartition_used == "centred":
             ends = phi + part.widths
             clear = float(np.min(np.minimum(alpha - phi, ends - alpha)))
             if clear >= REPARTITION_TRIGGER:
@@ -702,6 +780,68 @@ class EGPTubeMPC(PursuitStrategy):
             self.partition_log.append((int(observation.t), cand))
             return
 
+    def _repartition_to(self, observation: Observation, guide: NDArray[np.float64]) -> None:
+        """``repartition="guidance"``: a partition whose tightened sectors hold the targets.
+
+        The targets are the guardians' positions after their guidance inputs,
+        ``p + g - e``; :func:`encircle.partition.target_partition` finds the partition
+        (Theorem 1, each guardian in its own sector now) that keeps the targets farthest
+        inside the tightened sectors, and it is adopted only if it improves on the
+        partition in force and every guardian's one-step set ``F(x)`` for its new sector is
+        not empty at its current state (Lemma 2, through a guided-only copy of its tube,
+        :meth:`~encircle.tube.SectorTube.retargeted` and
+        :meth:`~encircle.tube.SectorTube.guided_start`): the guarantee is then that of the
+        partition at ``t = 0``. The tubes' counters carry over to the copies.
+        """
+        part = self.partition
+        if part is None:
+            return
+        e = observation.evader
+        L = self._unit
+        rel = observation.pursuers[self.guardians] - e
+        M = part.n_sectors
+        phi = part.boundaries
+        alpha = _unwrapped_angles(rel, part)
+        if alpha is None:
+            return
+        y = (rel + guide[self.guardians]) / L
+        radius = np.hypot(y[:, 0], y[:, 1])
+        if np.any(radius <= 0):
+            return
+        # the tightening of each tube (distance kept from its rays, units of u_e)
+        s = np.array([float(np.max(-t.tightened_state_set()[1][:2])) for t in self.tubes])
+        beta = np.arcsin(np.minimum(1.0, np.maximum(s, 0.0) / radius))
+        tau = np.arctan2(y[:, 1], y[:, 0])
+        # the clearance of the targets in the partition in force
+        ends = phi + part.widths
+        tt = phi + np.array(
+            [math.remainder(float(tau[m]) - float(phi[m]), 2.0 * math.pi) for m in range(M)]
+        )
+        slack = np.minimum(tt - phi - beta, ends - tt - beta)
+        now = float(np.dot(radius, np.maximum(-slack, 0.0)))
+        if now <= 0.0:
+            return
+        try:
+            cand, short = target_partition(alpha, tau, beta, radius)
+        except (NoEGPError, ValidationError):
+            return
+        if short >= now - 1e-9:
+            return
+        # the handover of Lemma 2: each guardian's one-step set of its new sector is not
+        # empty at its current state (a guided-only copy of its tube, SectorTube.retargeted)
+        delta = float(self._limits.encirclement_margin) if self._limits is not None else 0.0
+        g = guide[self.guardians] / L
+        x = rel / L
+        tubes: list[SectorTube] = []
+        for m, tube in enumerate(self.tubes):
+            A, offsets = self._sector_rows(cand, m, delta)
+            new = tube.retargeted(A, None if offsets is None else offsets / L)
+            if not new.guided_start(x.item(m, 0), x.item(m, 1), g.item(m, 0), g.item(m, 1)):
+                return
+            tubes.append(new)
+        self.partition, self.tubes = cand, tubes
+        self.partition_log.append((int(observation.t), cand))
+
     def act(self, observation: Observation) -> NDArray[np.float64]:
         """Guardians: tube MPC on their own relative position; chasers: Direct Charge.
 
@@ -725,7 +865,7 @@ class EGPTubeMPC(PursuitStrategy):
             return self._act_guided(observation)
         u = np.empty_like(p)
         e0, e1 = e.item(0), e.item(1)
-        if self.repartition != "none":
+        if self.repartition_used != "none":
             self._repartition(observation)
             self._prev_evader = (e0, e1)
         U = self._limits.pursuer
@@ -767,30 +907,42 @@ class EGPTubeMPC(PursuitStrategy):
         w1 = (e1 - hist[0][1]) / k if k else 0.0
         if not (math.isfinite(w0) and math.isfinite(w1)):
             w0 = w1 = 0.0
-        if self.repartition != "none":
+        if self.repartition_used not in ("none", "guidance"):
             self._repartition(observation)
         self._prev_evader = (e0, e1)
         assert self._limits is not None
         U = self._limits.pursuer
         r, box = float(U.radius), U.norm == "inf"
         u = np.empty_like(p)
-        voronoi = self.guidance_used == "voronoi"
-        if voronoi:
-            ug = self._voronoi.act(self._unit_frame(observation)) * self._unit
-            u[:] = ug
+        L = self._unit
+        law = self.guidance_used
+        if law == "voronoi":
+            u[:] = self._voronoi.act(self._unit_frame(observation)) * L
+        elif law == "pursuit":
+            u[:] = direct_charge_inputs(p, e, U)
         else:
-            for i in self._chaser_list:
+            for i in range(p.shape[0]):
                 u[i, 0], u[i, 1] = intercept_input(
                     p.item(i, 0) - e0, p.item(i, 1) - e1, w0, w1, r, box
                 )
-        L = self._unit
+            if law in ("intercept-voronoi", "voronoi-intercept"):
+                uv = self._voronoi.act(self._unit_frame(observation)) * L
+                idx = self._chasers if law == "intercept-voronoi" else self.guardians
+                u[idx] = uv[idx]
+            elif law == "blend":
+                uv = self._voronoi.act(self._unit_frame(observation)) * L
+                a = u / np.maximum(np.hypot(u[:, 0], u[:, 1]), 1e-300)[:, None]
+                b = uv / np.maximum(np.hypot(uv[:, 0], uv[:, 1]), 1e-300)[:, None]
+                d = a + b
+                nd = np.hypot(d[:, 0], d[:, 1])
+                full = np.minimum(np.hypot(u[:, 0], u[:, 1]), np.hypot(uv[:, 0], uv[:, 1]))
+                ok = nd > 1e-9
+                u[ok] = d[ok] / nd[ok, None] * full[ok, None]
+        if self.repartition_used == "guidance":
+            self._repartition_to(observation, u)
         for tube, i in zip(self.tubes, self._guardian_list, strict=True):
             x0, x1 = (p.item(i, 0) - e0) / L, (p.item(i, 1) - e1) / L
-            if voronoi:
-                g0, g1 = ug.item(i, 0) / L, ug.item(i, 1) / L
-            else:
-                g0, g1 = intercept_input(x0, x1, w0 / L, w1 / L, r / L, box)
-            u0, u1, _, _ = tube.guided_xy(x0, x1, g0, g1)
+            u0, u1, _, _ = tube.guided_xy(x0, x1, u.item(i, 0) / L, u.item(i, 1) / L)
             u[i, 0] = u0 * L
             u[i, 1] = u1 * L
         return u
@@ -821,7 +973,7 @@ class EGPTubeMPC(PursuitStrategy):
             out["formulation"] = self.formulation
             out["partition"] = self.partition_log[0][1].to_dict()
             out["replacements"] = list(self.replacements)
-            out["repartition"] = self.repartition
+            out["repartition"] = self.repartition_used
             out["guidance"] = self.guidance_used
             out["guided"] = int(sum(t.guided for t in self.tubes))
             out["partitions"] = [{"t": t, **q.to_dict()} for t, q in self.partition_log]

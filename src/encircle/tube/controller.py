@@ -395,6 +395,13 @@ class SectorTube:
         #: Half-width of the box of states on which explicit laws are used (DAQP outside).
         self.law_domain = DOMAIN_STEPS * float(U.radius) if U.radius > 0 else DOMAIN_STEPS
         self.guided = 0
+        #: Guided steps (:meth:`guided_xy`) in the disk norm project onto the true disk
+        #: ``|u|_2 <= u_p`` instead of its inscribed polygon ``U_in`` (exact, by enumeration of
+        #: the KKT points as in hold mode). Lemma 1 holds for any ``u`` of ``U``: the sector
+        #: step uses only ``x + u in X_bar``, and the next step's set contains ``-w``, which is
+        #: in ``U`` because ``u_e <= u_p``. Off by default (the polygon is the QP's own set).
+        self.exact_guided_disk = False
+        self._guided_only = False
         if first and not self._exact_hold:
             # the guided step's 2-variable QP: u in U_in, A (x + u) <= b_bar (see guided_xy)
             if disk:
@@ -470,6 +477,8 @@ class SectorTube:
         ValidationError
             If ``x0`` is not two finite numbers.
         """
+        if self._guided_only:
+            raise UsageError("a retargeted tube is guided-only: reset is not available")
         self._backend.invalidate()
         self._y = None
         self._pending = None
@@ -526,6 +535,8 @@ class SectorTube:
         ValidationError
             If ``x0`` or ``x1`` is not finite.
         """
+        if self._guided_only:
+            raise UsageError("a retargeted tube is guided-only: use guided_xy")
         if self._y is None:
             raise UsageError("SectorTube.control_xy called before reset")
         if not (math.isfinite(x0) and math.isfinite(x1)):
@@ -606,7 +617,7 @@ class SectorTube:
             raise ValidationError(f"state and guidance must be finite, got {(x0, x1, g0, g1)!r}")
         z: tuple[float, float] | None = None
         if not self._inject_failures:
-            if self._exact_hold:
+            if self._exact_hold or (self._disk and self.exact_guided_disk):
                 z = self._guided_disk(x0, x1, x0 + g0, x1 + g1)
             else:
                 z = self._guided_qp(x0, x1, g0, g1)
@@ -631,6 +642,90 @@ class SectorTube:
         self.holds += 1
         u0, u1 = self._input(self._head, x0, x1)
         return u0, u1, "held", False
+
+    def retargeted(self, A: ArrayLike, offsets: ArrayLike | None = None) -> SectorTube:
+        """A guided-only copy of this tube for another state set ``A x <= offsets``.
+
+        The online re-partition of :class:`~encircle.strategies.EGPTubeMPC` hands a guardian
+        a new sector every few steps; building a full tube (condensed QP, explicit laws,
+        solver workspaces) for each would cost milliseconds. The guided step needs only the
+        one-step set ``F(x) = {u in U : A (x + u) <= b_bar}`` of the new rows (Lemma 1), so
+        the copy keeps this tube's sets, mode and counters and replaces the rows and their
+        tightening ``b_bar = offsets - h_{S (+) eps B}(A)`` (the same support function as
+        the constructor's). Use it through :meth:`guided_start` and :meth:`guided_xy` only:
+        :meth:`reset`, :meth:`control` and :meth:`control_xy` raise
+        :class:`~encircle.errors.UsageError` (the QP data are this tube's).
+
+        Raises
+        ------
+        UsageError
+            For the paper's formulation.
+        ValidationError
+            If ``A`` or ``offsets`` is malformed.
+        """
+        import copy
+
+        if self.formulation != "first-step":
+            raise UsageError("retargeted needs formulation='first-step'")
+        try:
+            A2 = np.array(A, dtype=float)
+        except (TypeError, ValueError, OverflowError):
+            A2 = np.full((0,), np.nan)
+        if not (A2.ndim == 2 and A2.shape[1:] == (2,) and A2.shape[0] >= 1) or not np.all(
+            np.isfinite(A2)
+        ):
+            raise ValidationError(
+                f"sector halfplanes A must be a finite (k, 2) array, got {_short(A)}"
+            )
+        off = np.zeros(A2.shape[0])
+        if offsets is not None:
+            off = np.asarray(offsets, dtype=float)
+            if off.shape != (A2.shape[0],) or not np.all(np.isfinite(off)) or np.any(off > 0):
+                raise ValidationError(
+                    f"offsets must be {A2.shape[0]} finite numbers <= 0, got {_short(offsets)}"
+                )
+        new = copy.copy(self)
+        new.A, new.offsets = A2, off
+        fs = self.sets_first_step
+        new._b_x = off + tightened_halfplanes(A2, InputSet(fs.r_true, self.U.norm), self.eps)
+        if not self._exact_hold:
+            r = float(self.U.radius)
+            if self._disk:
+                C_in, d_in = input_set_polygon(r, self.sides)
+                new._g_A = np.ascontiguousarray(np.vstack([A2, C_in]))
+                new._g_lo = np.full(2 + new._g_A.shape[0], -1e30)
+                new._g_up = np.concatenate([[1e30, 1e30], new._b_x, d_in])
+            else:
+                new._g_A = np.ascontiguousarray(A2.copy())
+                new._g_lo = np.concatenate([[-r, -r], np.full(A2.shape[0], -1e30)])
+                new._g_up = np.concatenate([[r, r], new._b_x])
+            new._g_sense = np.zeros(new._g_up.size, dtype=np.int32)
+        new._guided_only = True
+        new._y, new._pending, new._plan_x, new._head = None, None, None, []
+        new._laws = None
+        return new
+
+    def guided_start(self, x0: float, x1: float, g0: float, g1: float) -> bool:
+        """Start a :meth:`retargeted` tube at state ``x`` if ``F(x)`` is not empty.
+
+        Computes the guided step toward ``g`` (as :meth:`guided_xy`) and, if it exists, makes
+        its nominal ``z_1 = x + u`` the plan ``(z_1, 0, ..., 0)``: the handover of Lemma 2
+        needs exactly ``F(x)`` non-empty (then ``x(t+1)`` is in the closed sector for every
+        evader input, and ``F(x(t+1))`` contains ``-w``). Returns False (the tube unchanged)
+        when no input is found.
+        """
+        if not all(math.isfinite(v) for v in (x0, x1, g0, g1)):
+            raise ValidationError(f"state and guidance must be finite, got {(x0, x1, g0, g1)!r}")
+        if self._exact_hold or (self._disk and self.exact_guided_disk):
+            z = self._guided_disk(x0, x1, x0 + g0, x1 + g1, held=False)
+        else:
+            z = self._guided_qp(x0, x1, g0, g1)
+        if z is None:
+            return False
+        zz = np.array(z)
+        self._set_plan(zz if self.n_vars == 2 else np.concatenate([zz, np.zeros(self.n_vars - 2)]))
+        self._plan_x = (x0, x1)
+        return True
 
     def _guided_qp(self, x0: float, x1: float, g0: float, g1: float) -> tuple[float, float] | None:
         """``x + argmin |u - g|^2`` over ``F(x)`` with DAQP (None if it does not answer)."""
@@ -658,7 +753,7 @@ class SectorTube:
         return x0 + u0, x1 + u1
 
     def _guided_disk(
-        self, x0: float, x1: float, c0: float, c1: float
+        self, x0: float, x1: float, c0: float, c1: float, held: bool = True
     ) -> tuple[float, float] | None:
         """``argmin |z - c|`` over ``A z <= b_bar``, ``|z - x|_2 <= u_p`` (KKT enumeration).
 
@@ -695,7 +790,8 @@ class SectorTube:
                 det = a0 * e1 - a1 * e0
                 if abs(det) > 1e-12:
                     cands.append(((bi * e1 - bj * a1) / det, (a0 * bj - e0 * bi) / det))
-        cands.append((float(self._head[0]), float(self._head[1])))
+        if held:
+            cands.append((float(self._head[0]), float(self._head[1])))
         scale = max(1.0, math.hypot(x0, x1), r)
         tol = 1e-12 * scale
         best: tuple[float, float] | None = None

@@ -207,6 +207,9 @@ class _QPLaws:
         self.lo_side = np.full(m, -1, dtype=_INT)
         self.up_side[up] = np.arange(up.size)
         self.lo_side[lo] = np.arange(up.size, up.size + lo.size)
+        #: the same as lists (the scalar path of LawCache.active_sides)
+        self.up_list: list[int] = self.up_side.tolist()
+        self.lo_list: list[int] = self.lo_side.tolist()
         self.n_sides = int(side_row.size)
         self.n_vars = qp.n_vars
 
@@ -338,11 +341,17 @@ class LawCache:
     def active_sides(self, lam: NDArray[np.float64]) -> NDArray[np.intp] | None:
         """Sides active in a DAQP multiplier vector (``lam > 0`` upper, ``< 0`` lower)."""
         d = self._data
-        idx = np.flatnonzero(lam)
-        sides = np.where(lam[idx] > 0, d.up_side[idx], d.lo_side[idx])
-        if np.any(sides < 0):
-            return None  # a multiplier on an absent side: not a usable active set
-        return np.sort(sides)
+        up, lo = d.up_list, d.lo_list
+        sides: list[int] = []
+        # on floats (a few dozen multipliers): np.flatnonzero, np.where(lam > 0, up, lo)
+        for i, v in enumerate(np.asarray(lam, dtype=float).ravel().tolist()):
+            if v != 0.0:
+                side = up[i] if v > 0 else lo[i]
+                if side < 0:
+                    return None  # a multiplier on an absent side: not a usable active set
+                sides.append(side)
+        sides.sort()
+        return np.array(sides, dtype=_INT)
 
     def law(
         self, sides: NDArray[np.intp]

@@ -3,7 +3,8 @@
 Capture-time bound (:func:`capture_bound`)
 ------------------------------------------
 See ``docs/verification.md`` for the statements and proofs. Lemma 1: a Direct-Charge
-pursuer (a chaser of egp-tmpc, or any pursuer of direct-charge) closes in by
+pursuer (a chaser of egp-tmpc-paper, or of egp-tmpc where no guidance law is in force, or
+any pursuer of direct-charge) closes in by
 ``Delta = u_p - u_e`` (Euclidean norm) or ``Delta = u_p - sqrt(2) u_e`` (box norm) per step,
 so if ``Delta > 0`` and the landing residual (``u_e``, resp. ``sqrt(2) u_e``) is at most
 ``r_c`` the capture step is at most ``ceil((||p^c_0 - e_0|| - r_c) / Delta)``. Lemma 2: a
@@ -14,7 +15,9 @@ floor above ``r_c`` capture is impossible. Lemma 3: with ``Q = qI``, ``P = pI``,
 minus ``(Kq + p) d^2`` is a Lyapunov function that decreases by a computable amount per
 step until the capture level; summing over levels gives a step bound. The smallest
 applicable bound is reported; when none applies, the falsifier's longest survival is the
-(empirical) worst case.
+(empirical) worst case. Default egp-tmpc in the disk norm, and at ``u_p = u_e`` in either
+norm, follows a guidance law (its chasers are not Direct Charge) and re-partitions (its
+sectors change): no lemma applies there, and none is claimed.
 """
 
 from __future__ import annotations
@@ -28,7 +31,7 @@ from numpy.typing import NDArray
 
 from encircle._validate import as_int
 from encircle.episode import Episode
-from encircle.errors import InfeasibleError, ValidationError
+from encircle.errors import EncircleError, InfeasibleError, ValidationError
 from encircle.geometry import angles
 from encircle.partition import centred_partition, find_egp
 from encircle.scenario import Limits, Scenario, TubeSettings
@@ -318,6 +321,20 @@ def capture_bound(
             )
         if limits.pursuer.radius < limits.evader.radius:
             return CaptureBound(None, False, "unavailable", reason="egp-tmpc needs u_p >= u_e")
+        if strategy == "egp-tmpc":
+            guided = _guidance_in_force(scenario, M)
+            if guided is not None:
+                return CaptureBound(
+                    None,
+                    False,
+                    "none",
+                    reason=(
+                        f"egp-tmpc's chasers follow its guidance law ({guided!r}), not Direct "
+                        "Charge, and its partition follows the guidance targets: Lemmas 1 and 2 "
+                        "do not apply (they do to egp-tmpc-paper, and to egp-tmpc in the box "
+                        "norm at u_p > u_e, where no guidance is in force)"
+                    ),
+                )
         guardians = egp.pursuers
         chasers = np.setdiff1d(np.arange(scenario.n_pursuers), guardians)
         scale = max(1.0, float(np.max(np.abs(P0))), float(np.max(np.abs(e0))))
@@ -410,6 +427,20 @@ def capture_bound(
         )
     notes = [c_note, *sorted(set(g_notes))]
     return replace(base, reason="; ".join(n for n in notes if n))
+
+
+def _guidance_in_force(scenario: Scenario, sectors: int) -> str | None:
+    """The guidance law default egp-tmpc plays from this start (None: ``"none"``)."""
+    from encircle.observation import Observation
+    from encircle.strategies.egp_tmpc import EGPTubeMPC
+
+    strategy = EGPTubeMPC(sectors=sectors)
+    obs = Observation.make(0, scenario.evader, scenario.pursuers)
+    try:
+        strategy.reset(obs, scenario.limits, np.random.default_rng(0))
+    except EncircleError:
+        return None  # it does not start; the lemmas' own checks report why
+    return None if strategy.guidance_used == "none" else strategy.guidance_used
 
 
 # -- results -------------------------------------------------------------------------------

@@ -491,7 +491,10 @@ class FalsifierResult:
             )
         from encircle.capture_bound import capture_time_bound
 
-        low = capture_time_bound(self.episode.scenario).steps
+        sc = self.episode.scenario
+        # the bound's theorem is for one evader, single integrators and inputs in U
+        applies = sc.n_evaders == 1 and not sc.double_integrator and sc.input_noise == 0
+        low = capture_time_bound(sc).steps if applies else 0
         if low > 0:
             lines.append(
                 f"  capture-time lower bound (no strategy beats it): {low} steps; longest "

@@ -441,6 +441,7 @@ class CertifiedBackend(QPBackend):
         self.tol = t
         self.engine = engine
         self._lp: MarginLP | None = None
+        self._lp_rows: tuple[NDArray[np.float64], int] | None = None
         #: Count of "infeasible" answers of the inner backend overturned since setup.
         self.overturned = 0
 
@@ -454,8 +455,18 @@ class CertifiedBackend(QPBackend):
         """Set the inner backend up, and build the margin LP's rows."""
         super().setup(H, f, A, n_simple)
         self.inner.setup(H, f, A, n_simple)
-        self._lp = MarginLP(A, n_simple, self.engine)
+        # the margin LP is built at the first "infeasible" answer (most workspaces never
+        # see one): its rows are these, so building it late gives the same LP
+        self._lp = None
+        self._lp_rows = (np.array(A, dtype=float), n_simple)
         self.overturned = 0
+
+    def _margin_lp(self) -> MarginLP | None:
+        """The margin LP of the rows given to :meth:`setup` (built on first use)."""
+        if self._lp is None and self._lp_rows is not None:
+            A, n_simple = self._lp_rows
+            self._lp = MarginLP(A, n_simple, self.engine)
+        return self._lp
 
     def invalidate(self) -> None:
         """Drop the inner backend's workspace."""
@@ -466,10 +477,13 @@ class CertifiedBackend(QPBackend):
         if np.isnan(bupper).any() or np.isnan(blower).any():
             return QPResult("failed", None, None, -102, self.name)
         res = self.inner.solve(bupper, blower)
-        if res.status != "infeasible" or self._lp is None:
+        if res.status != "infeasible":
+            return res
+        lp = self._margin_lp()
+        if lp is None:
             return res
         try:
-            t, _ = self._lp.margin(bupper, blower)
+            t, _ = lp.margin(bupper, blower)
         except ValidationError:
             return QPResult("failed", None, None, res.exitflag, res.backend)
         if t < -self.tol:  # certified: no point within tol of every row
