@@ -403,19 +403,8 @@ class SectorTube:
         self.exact_guided_disk = False
         self._guided_only = False
         if first and not self._exact_hold:
-            # the guided step's 2-variable QP: u in U_in, A (x + u) <= b_bar (see guided_xy)
-            if disk:
-                C_in, d_in = input_set_polygon(float(U.radius), sides)
-                self._g_A = np.ascontiguousarray(np.vstack([self.A, C_in]))
-                self._g_lo = np.full(2 + self._g_A.shape[0], -1e30)
-                self._g_up = np.concatenate([[1e30, 1e30], b_x, d_in])
-            else:
-                r = float(U.radius)
-                self._g_A = np.ascontiguousarray(self.A.copy())
-                self._g_lo = np.concatenate([[-r, -r], np.full(self.A.shape[0], -1e30)])
-                self._g_up = np.concatenate([[r, r], b_x])
             self._g_H = np.eye(2)
-            self._g_sense = np.zeros(self._g_up.size, dtype=np.int32)
+            self._set_guided_rows(b_x)
 
     # -- QP data ----------------------------------------------------------------------
     @property
@@ -617,10 +606,7 @@ class SectorTube:
             raise ValidationError(f"state and guidance must be finite, got {(x0, x1, g0, g1)!r}")
         z: tuple[float, float] | None = None
         if not self._inject_failures:
-            if self._exact_hold or (self._disk and self.exact_guided_disk):
-                z = self._guided_disk(x0, x1, x0 + g0, x1 + g1)
-            else:
-                z = self._guided_qp(x0, x1, g0, g1)
+            z = self._guided_z(x0, x1, g0, g1, held=True)
         else:
             self._inject_failures -= 1
         if z is not None:
@@ -642,6 +628,37 @@ class SectorTube:
         self.holds += 1
         u0, u1 = self._input(self._head, x0, x1)
         return u0, u1, "held", False
+
+    def _set_guided_rows(self, b_x: NDArray[np.float64]) -> None:
+        """The guided step's 2-variable QP data for ``self.A``: ``u in U_in``, ``A (x + u) <= b_x``.
+
+        Disk norm: the rows of ``A`` and of the inscribed polygon ``U_in``; box norm: the
+        rows of ``A`` with ``U`` as simple bounds (see :meth:`guided_xy`).
+        """
+        r = float(self.U.radius)
+        if self._disk:
+            C_in, d_in = input_set_polygon(r, self.sides)
+            self._g_A = np.ascontiguousarray(np.vstack([self.A, C_in]))
+            self._g_lo = np.full(2 + self._g_A.shape[0], -1e30)
+            self._g_up = np.concatenate([[1e30, 1e30], b_x, d_in])
+        else:
+            self._g_A = np.ascontiguousarray(self.A.copy())
+            self._g_lo = np.concatenate([[-r, -r], np.full(self.A.shape[0], -1e30)])
+            self._g_up = np.concatenate([[r, r], b_x])
+        self._g_sense = np.zeros(self._g_up.size, dtype=np.int32)
+
+    def _guided_z(
+        self, x0: float, x1: float, g0: float, g1: float, held: bool
+    ) -> tuple[float, float] | None:
+        """The guided nominal ``z_1 = x + u``, ``u`` the input of ``F(x)`` nearest to ``g``.
+
+        On the true disk by KKT enumeration (hold mode, or :attr:`exact_guided_disk`),
+        else the 2-variable QP over ``U_in``; None if no input is found. ``held``: the held
+        nominal is a candidate of the enumeration too.
+        """
+        if self._exact_hold or (self._disk and self.exact_guided_disk):
+            return self._guided_disk(x0, x1, x0 + g0, x1 + g1, held=held)
+        return self._guided_qp(x0, x1, g0, g1)
 
     def retargeted(self, A: ArrayLike, offsets: ArrayLike | None = None) -> SectorTube:
         """A guided-only copy of this tube for another state set ``A x <= offsets``.
@@ -689,17 +706,7 @@ class SectorTube:
         fs = self.sets_first_step
         new._b_x = off + tightened_halfplanes(A2, InputSet(fs.r_true, self.U.norm), self.eps)
         if not self._exact_hold:
-            r = float(self.U.radius)
-            if self._disk:
-                C_in, d_in = input_set_polygon(r, self.sides)
-                new._g_A = np.ascontiguousarray(np.vstack([A2, C_in]))
-                new._g_lo = np.full(2 + new._g_A.shape[0], -1e30)
-                new._g_up = np.concatenate([[1e30, 1e30], new._b_x, d_in])
-            else:
-                new._g_A = np.ascontiguousarray(A2.copy())
-                new._g_lo = np.concatenate([[-r, -r], np.full(A2.shape[0], -1e30)])
-                new._g_up = np.concatenate([[r, r], new._b_x])
-            new._g_sense = np.zeros(new._g_up.size, dtype=np.int32)
+            new._set_guided_rows(new._b_x)
         new._guided_only = True
         new._y, new._pending, new._plan_x, new._head = None, None, None, []
         new._laws = None
@@ -716,10 +723,7 @@ class SectorTube:
         """
         if not all(math.isfinite(v) for v in (x0, x1, g0, g1)):
             raise ValidationError(f"state and guidance must be finite, got {(x0, x1, g0, g1)!r}")
-        if self._exact_hold or (self._disk and self.exact_guided_disk):
-            z = self._guided_disk(x0, x1, x0 + g0, x1 + g1, held=False)
-        else:
-            z = self._guided_qp(x0, x1, g0, g1)
+        z = self._guided_z(x0, x1, g0, g1, held=False)
         if z is None:
             return False
         zz = np.array(z)
