@@ -5,6 +5,7 @@ Run from the repository root::
     python benchmarks/bench_batch.py              # B = 1000, serial on 200 of them
     python benchmarks/bench_batch.py --quick      # B = 200, serial on 40
     python benchmarks/bench_batch.py --profile    # also cProfile one scalar episode each
+    python benchmarks/bench_batch.py --profile-batch  # also cProfile the batched runs
 
 Rows
 ----
@@ -150,6 +151,20 @@ def profile(strategy: str, evader: str, top: int = 15) -> str:
     return out.getvalue()
 
 
+def profile_batch(
+    scenarios: list[encircle.Scenario], strategy: str, evader: str, top: int = 25
+) -> str:
+    """cProfile of one ``simulate_batch_table`` run of ``scenarios`` (by cumulative time)."""
+    seeds = list(range(len(scenarios)))
+    prof = cProfile.Profile()
+    prof.enable()
+    simulate_batch_table(scenarios, strategy, evader, seeds)
+    prof.disable()
+    out = io.StringIO()
+    pstats.Stats(prof, stream=out).sort_stats("cumulative").print_stats(top)
+    return out.getvalue()
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--batch", type=int, default=1000, help="episodes per batch (B)")
@@ -157,6 +172,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--repeats", type=int, default=7, help="repeats of the single episode")
     parser.add_argument("--quick", action="store_true", help="B = 200, serial on 40")
     parser.add_argument("--profile", action="store_true", help="cProfile scalar episodes")
+    parser.add_argument(
+        "--profile-batch", action="store_true", help="cProfile the batched runs (table mode)"
+    )
     args = parser.parse_args(argv)
     B, S = (200, 40) if args.quick else (args.batch, args.serial)
     print(f"bench_batch: B = {B}, serial on {min(S, B)}; before: {load()}")
@@ -202,6 +220,10 @@ def main(argv: list[str] | None = None) -> int:
     for a, b, c in rows:
         print(f"{a:<{width[0]}}  {b:<{width[1]}}  {c}")
     print(f"after: {load()}")
+    if args.profile_batch:
+        for strategy, evader in PAIRS:
+            print(f"\ncProfile of simulate_batch_table, B = {B}, {strategy} vs {evader}:")
+            print(profile_batch(starts, strategy, evader))
     if args.profile:
         for strategy, evader in PAIRS:
             print(f"\ncProfile of 10 paper episodes, {strategy} vs {evader} (by own time):")

@@ -61,13 +61,14 @@ def _executor(name: str, workers: int) -> Any:
 
 
 def _start_time(name: str, workers: int) -> float:
-    """Seconds to start and close the executor alone (no episode)."""
-    ex = _executor(name, workers)
-    t0 = time.perf_counter()
-    ex.start()
-    started = time.perf_counter() - t0
-    ex.close()
-    return started
+    """Seconds to start the executor alone (no episode), in a fresh interpreter.
+
+    As ``encircle sweep`` starts it: in this process, a process executor's fork server,
+    once started, would serve every later pool and hide its start-up from the rounds.
+    """
+    from benchmarks.bench_sweep import _start_seconds
+
+    return _start_seconds(name, workers)
 
 
 def _rows(path: Path) -> list[dict[str, str]]:
@@ -79,15 +80,20 @@ def _rows(path: Path) -> list[dict[str, str]]:
     return [{k: repr(v) for k, v in r.items() if k not in TIMING_COLUMNS} for r in rows]
 
 
-def _sweep(plan: Any, name: str, workers: int, directory: Path, chunk: int) -> dict[str, Any]:
+def _sweep(
+    plan: Any, name: str, workers: int, directory: Path, chunk: int | None
+) -> dict[str, Any]:
+    from benchmarks.bench_sweep import _cold_fork_server, _CPUMeter
     from encircle.experiments import ResultStore, run_sweep
 
     path = directory / f"{name}-{time.monotonic_ns()}.sqlite"
     plan.check_episodes()  # once, outside the timed part (it is cached on the plan)
+    _cold_fork_server()  # each sweep starts its workers as a fresh `encircle sweep` does
     executor = _executor(name, workers)
     with ResultStore(path) as store:
         t0 = time.perf_counter()
-        summary = run_sweep(plan, store, executor, chunk_size=chunk)
+        with _CPUMeter() as cpu:
+            summary = run_sweep(plan, store, executor, chunk_size=chunk)
         seconds = time.perf_counter() - t0
         busy = sum(float(r["wall_time_s"]) for r in store.rows())
     return {
@@ -97,13 +103,14 @@ def _sweep(plan: Any, name: str, workers: int, directory: Path, chunk: int) -> d
         "seconds": seconds,
         "rate": summary.ran / seconds,
         "busy": busy / (summary.workers * seconds),
+        "cpu_ms": 1e3 * cpu.seconds / max(summary.ran, 1),
         "path": path,
     }
 
 
 def main(argv: list[str] | None = None) -> int:
     """Run the comparison and print it; returns 0."""
-    from encircle.experiments.executors import DEFAULT_CHUNK_SIZE, default_workers
+    from encircle.experiments.executors import default_workers
 
     parser = argparse.ArgumentParser(prog="python -m benchmarks.bench_executors")
     parser.add_argument("--seeds", type=int, default=3, help="replicates (108 episodes each)")
@@ -112,7 +119,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--executors", nargs="+", default=["serial", "processes", "dask"], metavar="NAME"
     )
-    parser.add_argument("--chunk-size", type=int, default=DEFAULT_CHUNK_SIZE)
+    parser.add_argument(
+        "--chunk-size", type=int, default=None, help="default: the sweep's (256 with batches)"
+    )
     parser.add_argument("--json", type=Path, default=None, help="also write the figures here")
     args = parser.parse_args(argv)
     workers = args.workers or default_workers()
@@ -129,7 +138,7 @@ def main(argv: list[str] | None = None) -> int:
     print(f"load average at start: {load0[0]:.2f} {load0[1]:.2f} {load0[2]:.2f}")
     print(
         f"plan: {plan.size} episodes (paper-claim without lookahead, {args.seeds} seeds), "
-        f"chunks of at most {args.chunk_size}, {workers} workers"
+        f"chunks of at most {args.chunk_size or 'the default'}, {workers} workers"
     )
 
     starts = {n: _start_time(n, workers) for n in args.executors if n != "serial"}
@@ -149,7 +158,8 @@ def main(argv: list[str] | None = None) -> int:
                 print(
                     f"  round {round_ + 1} {name:>9}: {run['episodes']} episodes in "
                     f"{run['seconds']:6.2f} s = {run['rate']:6.1f} episodes/s, "
-                    f"workers busy {100 * run['busy']:.0f}%",
+                    f"workers busy {100 * run['busy']:.0f}%, "
+                    f"{run['cpu_ms']:.1f} ms of CPU per episode",
                     flush=True,
                 )
     load1 = os.getloadavg() if hasattr(os, "getloadavg") else (float("nan"),) * 3
@@ -157,9 +167,9 @@ def main(argv: list[str] | None = None) -> int:
     print()
     print(
         "| executor | workers | start-up s | episodes/s (median) | best | workers busy "
-        "| x serial (median of rounds) |"
+        "| CPU ms/episode (median) | x serial (median of rounds) |"
     )
-    print("| --- | --- | --- | --- | --- | --- | --- |")
+    print("| --- | --- | --- | --- | --- | --- | --- | --- |")
     median = {n: statistics.median(r["rate"] for r in runs[n]) for n in args.executors}
     # the speed of a shared machine drifts: compare each run with the serial run of its round
     ratios: dict[str, float] = {}
@@ -172,11 +182,12 @@ def main(argv: list[str] | None = None) -> int:
     for name in args.executors:
         rates = [r["rate"] for r in runs[name]]
         busy = statistics.median(r["busy"] for r in runs[name])
+        cpu_ms = statistics.median(r["cpu_ms"] for r in runs[name])
         ratio = f"{ratios[name]:.2f}" if name in ratios else "-"
         start = f"{starts[name]:.2f}" if name in starts else "-"
         print(
             f"| {name} | {runs[name][0]['workers']} | {start} | {median[name]:.1f} | "
-            f"{max(rates):.1f} | {100 * busy:.0f}% | {ratio} |"
+            f"{max(rates):.1f} | {100 * busy:.0f}% | {cpu_ms:.1f} | {ratio} |"
         )
     print()
     print(f"rows identical across executors (timing columns aside): {identical}")

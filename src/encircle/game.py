@@ -68,12 +68,19 @@ __all__ = [
 ]
 
 
+#: Relative margin of the quick "far from capture" test of :meth:`Game.captured`: the
+#: squared distance on floats is within a few ulps of the exact one, and numpy's hypot
+#: within one ulp of the exact distance, so a squared distance above ``(r_c (1 + 1e-9))^2``
+#: is a distance numpy also finds above ``r_c``.
+_FAR_RTOL = 1e-9
+
+
 def read_only_copy(a: NDArray[np.float64]) -> NDArray[np.float64]:
     """A read-only view of a read-only copy of ``a`` (its flag cannot be set back)."""
-    c = np.array(a, dtype=float)
+    c = a.copy() if type(a) is np.ndarray and a.dtype == np.float64 else np.array(a, dtype=float)
     c.setflags(write=False)
+    # a view of a read-only array is read-only, and its flag cannot be set back
     v: NDArray[np.float64] = c.view()
-    v.setflags(write=False)
     return v
 
 
@@ -210,6 +217,8 @@ class Game:
         self.U: InputSet = self.limits.pursuer
         self.W: InputSet = self.limits.evader
         self.capture_radius = float(scenario.capture_radius)
+        # squared distances above this are certainly beyond the capture radius
+        self._far2 = (self.capture_radius * (1.0 + _FAR_RTOL)) ** 2
         self.n_pursuers = scenario.n_pursuers
         self.dynamics = dynamics
         #: Whether the pursuers are double integrators (state ``(N, 4)``, input acceleration).
@@ -309,7 +318,29 @@ class Game:
         return step(pursuers, up, out_pursuers), step(evader, ue, out_evader)
 
     def captured(self, pursuers: NDArray[np.float64], evader: NDArray[np.float64]) -> bool:
-        """Definition 2: the nearest pursuer within ``r_c`` (Euclidean)."""
+        """Definition 2: the nearest pursuer within ``r_c`` (Euclidean).
+
+        Far from capture (every squared distance, on floats, above ``r_c^2`` by a relative
+        :data:`_FAR_RTOL`, which rounding cannot bridge) the answer is False without the
+        exact distances; otherwise it is decided by them (:func:`numpy.hypot`).
+        """
+        if (
+            type(pursuers) is np.ndarray
+            and type(evader) is np.ndarray
+            and evader.shape == (2,)
+            and pursuers.ndim == 2
+            and pursuers.shape[1] == 2
+        ):
+            ex, ey = evader.tolist()
+            flat = pursuers.ravel().tolist()
+            far = self._far2
+            for px, py in zip(flat[0::2], flat[1::2], strict=True):
+                dx, dy = px - ex, py - ey
+                if not dx * dx + dy * dy > far:  # (NaN: not far)
+                    break
+            else:
+                if flat:
+                    return False
         d = pursuers - evader
         # min on floats: the same value as ndarray.min() (no NaN: positions are finite)
         nearest: float = min(np.hypot(d[:, 0], d[:, 1]).tolist())

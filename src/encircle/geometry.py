@@ -87,11 +87,25 @@ def wrap_angle(a: ArrayLike) -> NDArray[np.float64]:
     return np.where(out >= TWO_PI, 0.0, out)
 
 
-def angles(points: ArrayLike, origin: ArrayLike = (0.0, 0.0)) -> NDArray[np.float64]:
+#: The default origin of :func:`angles` (recognised by identity: ``p - (+0.0)`` is ``p``).
+_ORIGIN = (0.0, 0.0)
+
+
+def angles(points: ArrayLike, origin: ArrayLike = _ORIGIN) -> NDArray[np.float64]:
     """Angle of each point seen from ``origin``, in ``[0, 2*pi)`` (``alpha_i`` of Sec. IV-A).
 
     A point at the origin has no direction; its angle is reported as 0.
     """
+    if (
+        origin is _ORIGIN
+        and type(points) is np.ndarray
+        and points.dtype == np.float64
+        and points.ndim >= 1
+        and points.shape[-1] == 2
+        and np.isfinite(points).all()
+    ):
+        # the default origin: the offsets p - (0, 0) are the points themselves, bit for bit
+        return wrap_angle(np.arctan2(points[..., 1], points[..., 0]))
     try:
         p = np.asarray(points, dtype=float)
         o = np.asarray(origin, dtype=float)

@@ -29,6 +29,10 @@ NORMS: tuple[str, ...] = ("inf", "2")
 #: far below any physically meaningful speed difference.
 CONTAINS_RTOL = 1e-9
 
+#: Up to this many vectors, :meth:`InputSet.toward` computes on Python floats (the same
+#: operations as its array path; cheaper for a few vectors).
+_FLOAT_ROWS = 64
+
 
 def _as_vectors(a: ArrayLike) -> NDArray[np.float64]:
     arr = np.asarray(a, dtype=float)
@@ -104,19 +108,28 @@ class InputSet:
         if d.shape == (2,):
             d0, d1 = d.item(0), d.item(1)
             if math.isfinite(d0) and math.isfinite(d1):
-                # one direction: the same operations as below, on floats
-                peak = max(abs(d0), abs(d1))
-                if not peak > 0:
-                    return np.zeros(2)
-                u0, u1 = d0 / peak, d1 / peak
-                size = max(abs(u0), abs(u1)) if self.norm == "inf" else float(np.hypot(u0, u1))
-                s = self.radius / size
-                return np.array((u0 * s, u1 * s))
+                return np.array(self.full_speed_xy(d0, d1))
         # normalise by the largest coordinate first: no overflow for tiny directions
         m = np.max(np.abs(d), axis=-1)
         unit = d / np.where(m > 0, m, 1.0)[..., None]
         n = np.where(m > 0, self.norm_of(unit), 1.0)
         return np.where((m > 0)[..., None], unit * (self.radius / n)[..., None], 0.0)
+
+    def full_speed_xy(self, d0: float, d1: float) -> tuple[float, float]:
+        """:meth:`full_speed` of one finite direction ``(d0, d1)``, on floats.
+
+        The same operations as the array path (the division by the largest coordinate,
+        the norm of the unit direction, by :func:`numpy.hypot` for the disk, and the
+        scaling by ``radius / norm``), so the same bits; ``(0.0, 0.0)`` for a zero
+        direction.
+        """
+        peak = max(abs(d0), abs(d1))
+        if not peak > 0:
+            return 0.0, 0.0
+        u0, u1 = d0 / peak, d1 / peak
+        size = max(abs(u0), abs(u1)) if self.norm == "inf" else float(np.hypot(u0, u1))
+        s = self.radius / size
+        return u0 * s, u1 * s
 
     def toward(self, offset: ArrayLike) -> NDArray[np.float64]:
         """Full speed along ``offset`` without overshoot: ``offset`` itself if it fits.
@@ -125,8 +138,72 @@ class InputSet:
         possible to a target at ``offset`` along the straight line.
         """
         d = _as_vectors(offset)
+        if d.ndim <= 2 and 0 < d.size <= 2 * _FLOAT_ROWS:
+            flat: list[float] = d.ravel().tolist()
+            if all(map(math.isfinite, flat)):
+                return np.array(self.toward_flat(flat)).reshape(d.shape)
         n = self.norm_of(d)
         return np.where((n <= self.radius)[..., None], d, self.full_speed(d))
+
+    def toward_flat(self, flat: list[float]) -> list[float]:
+        """:meth:`toward` of finite vectors given flat, ``[x0, y0, x1, y1, ...]``.
+
+        The same values, bit for bit, as the array path of :meth:`toward` (the same IEEE
+        operations on each vector: the norm, and for a vector outside the set the division
+        by its largest coordinate and the scaling by ``radius / norm``; the Euclidean norms
+        by :func:`numpy.hypot`, as :meth:`norm_of` computes them), on Python floats: for a
+        few vectors several times cheaper than the array formulation.
+
+        Parameters
+        ----------
+        flat : list of float
+            The coordinates of the vectors, all finite (not checked).
+
+        Returns
+        -------
+        list of float
+            The inputs, flat in the same order.
+        """
+        r = self.radius
+        xs, ys = flat[0::2], flat[1::2]
+        if self.norm == "inf":
+            # the box norm is the largest coordinate, the divisor of the unit direction too
+            out_box: list[float] = []
+            for x, y in zip(xs, ys, strict=True):
+                m = max(abs(x), abs(y))
+                if m <= r:
+                    out_box += (x, y)
+                else:
+                    u0, u1 = x / m, y / m
+                    s = r / max(abs(u0), abs(u1))
+                    out_box += (u0 * s, u1 * s)
+            return out_box
+        a = np.array(flat)  # (one conversion; numpy's hypot is layout-independent)
+        norms = np.hypot(a[0::2], a[1::2]).tolist()
+        out: list[float] = []
+        ux: list[float] = []  # the unit directions of the vectors outside, for the disk
+        uy: list[float] = []
+        for x, y, n in zip(xs, ys, norms, strict=True):
+            if n <= r:
+                out += (x, y)
+                continue
+            m = max(abs(x), abs(y))  # > 0: the vector is outside the set
+            u0, u1 = x / m, y / m
+            ux.append(u0)
+            uy.append(u1)
+            out += (u0, u1)  # placeholders, scaled below
+        if ux:
+            count = len(ux)
+            u = np.array(ux + uy)
+            sizes = iter(np.hypot(u[:count], u[count:]).tolist())
+            k = 0
+            for n in norms:
+                if n > r:
+                    s = r / next(sizes)
+                    out[k] *= s
+                    out[k + 1] *= s
+                k += 2
+        return out
 
     def extreme_points(self, n_disk: int = 16) -> NDArray[np.float64]:
         """Extreme points: the 4 corners of the box, or a sample of the circle.

@@ -122,8 +122,9 @@ def simulate(
         move, captured = game.move, game.captured
         noisy = noise.active
         for t in range(T_max):
-            obs = observe(t, E[t], P[t])
-            seen = observe(t, *noise.observe(E[t], P[t])) if noisy else obs
+            pt, et = P[t], E[t]
+            obs = observe(t, et, pt)
+            seen = observe(t, *noise.observe(et, pt)) if noisy else obs
             t0 = clock()
             u = strat.act(seen)
             ct[t] = (clock() - t0) * 1e-9
@@ -133,8 +134,9 @@ def simulate(
             UP[t] = up
             ue = UE[t] = evader_input(pol(obs), who)
             T = t + 1
-            move(P[t], E[t], up, ue, P[T], E[T])
-            if captured(P[T], E[T]):
+            pn, en = P[T], E[T]
+            move(pt, et, up, ue, pn, en)
+            if captured(pn, en):
                 capture_step = T
                 break
     P, E, UP, UE, ct = P[: T + 1], E[: T + 1], UP[:T], UE[:T], ct[:T]

@@ -81,6 +81,14 @@ version needs: 437, 745 and 891 us). No library is faster on these sizes, and no
 the edge owners, the tolerance conventions above or the "on the evader" rule without the
 same post-processing, so the hand-written clipping stays; the Voronoi strategy's results
 are unchanged, bit for bit.
+
+Since then the whole function runs on Python floats (validation of the usual float arrays,
+the tolerance, the owners and shared edges, the canonical start; only the result's arrays
+are numpy), with the same IEEE operations in the same order as the array formulation it
+replaced, so every cell is the same, bit for bit (``tests/test_speed_voronoi_cells.py``
+compares the two): about 89, 143 and 233 us for the whole :func:`evader_cell` at N = 5,
+10 and 20 in a ``--quick`` run of the benchmark on a loaded machine, against 284-297 us
+for Qhull's half-spaces there.
 """
 
 from __future__ import annotations
@@ -93,7 +101,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from encircle._validate import as_point, as_points, as_positive
-from encircle.geometry import GEOM_RTOL, angles
+from encircle.geometry import GEOM_RTOL, TWO_PI, angles
 
 __all__ = [
     "BOUNDARY",
@@ -124,6 +132,9 @@ SUBTRACTION_ULPS = 64.0
 ON_EVADER_TOLS = 4.0
 
 _Vertex = tuple[float, float, int]  # (x, y, owner of the edge that starts here)
+
+_EPS = float(np.finfo(float).eps)
+_F64 = np.dtype(np.float64)
 
 
 @dataclass(frozen=True, eq=False)
@@ -219,46 +230,134 @@ def _clip(
     """Clip a convex polygon by ``a0 x + a1 y <= b``; the new edge is owned by ``label``.
 
     Vertices within ``tol`` (a distance) of the line count as on it: they are kept, and no
-    sliver edge is created next to them.
+    sliver edge is created next to them. The result is :func:`_dedupe` of the emitted
+    vertices, computed as they are emitted (the same comparisons, in the same order).
     """
     tol_s = tol * math.hypot(a0, a1)
     s = [a0 * x + a1 * y - b for x, y, _ in poly]
     if max(s) <= tol_s:
         return poly
+    neg_tol_s = -tol_s
+    hypot = math.hypot
     out: list[_Vertex] = []
-    K = len(poly)
-    for k in range(K):
-        x0, y0, owner = poly[k]
-        x1, y1, _ = poly[(k + 1) % K]
-        sc, sn = s[k], s[(k + 1) % K]
+    append = out.append
+    # vertex k and its successor (the last one's is the first), with their values
+    nxt = poly[1:]
+    nxt.append(poly[0])
+    s_nxt = s[1:]
+    s_nxt.append(s[0])
+    # (px, py): the last vertex kept, which a vertex within tol of it merges into
+    px = py = math.nan
+    for (x0, y0, owner), (x1, y1, _), sc, sn in zip(poly, nxt, s, s_nxt, strict=True):
         if sc <= tol_s:
             if sn <= tol_s:
-                out.append((x0, y0, owner))
-            elif sc >= -tol_s:  # on the line, next outside: the clip edge starts here
-                out.append((x0, y0, label))
-            else:
+                v = (x0, y0, owner)
+            elif sc >= neg_tol_s:  # on the line, next outside: the clip edge starts here
+                v = (x0, y0, label)
+            else:  # inside, next outside: keep it, and leave through edge k
+                if out and hypot(x0 - px, y0 - py) <= tol:
+                    out[-1] = (px, py, owner)
+                else:
+                    append((x0, y0, owner))
+                    px, py = x0, y0
                 t = sc / (sc - sn)
-                out.append((x0, y0, owner))
-                out.append((x0 + t * (x1 - x0), y0 + t * (y1 - y0), label))
-        elif sn < -tol_s:  # outside -> strictly inside: enter through edge k
+                v = (x0 + t * (x1 - x0), y0 + t * (y1 - y0), label)
+        elif sn < neg_tol_s:  # outside -> strictly inside: enter through edge k
             t = sc / (sc - sn)
-            out.append((x0 + t * (x1 - x0), y0 + t * (y1 - y0), owner))
-        # outside -> outside or on the line: nothing (an on-line vertex is emitted next)
-    return _dedupe(out, tol)
+            v = (x0 + t * (x1 - x0), y0 + t * (y1 - y0), owner)
+        else:  # outside -> outside or on the line: nothing (an on-line vertex comes next)
+            continue
+        x, y, o = v
+        if out and hypot(x - px, y - py) <= tol:
+            # zero-length edge from the last vertex to this one: the merged vertex starts
+            # this one's edge
+            out[-1] = (px, py, o)
+        else:
+            append(v)
+            px, py = x, y
+    while len(out) > 3 and hypot(out[-1][0] - out[0][0], out[-1][1] - out[0][1]) <= tol:
+        out.pop()
+    return out
 
 
 def _dedupe(poly: list[_Vertex], tol: float) -> list[_Vertex]:
-    """Remove edges not longer than ``tol`` (merging their endpoints)."""
+    """Remove edges not longer than ``tol`` (merging their endpoints).
+
+    The rule :func:`_clip` applies to the vertices it emits, as it emits them.
+    """
+    hypot = math.hypot
     out: list[_Vertex] = []
     for x, y, owner in poly:
-        if out and math.hypot(x - out[-1][0], y - out[-1][1]) <= tol:
-            # zero-length edge from out[-1] to here: the merged vertex starts this one's edge
-            out[-1] = (out[-1][0], out[-1][1], owner)
-        else:
-            out.append((x, y, owner))
-    while len(out) > 3 and math.hypot(out[-1][0] - out[0][0], out[-1][1] - out[0][1]) <= tol:
+        if out:
+            px, py, _ = out[-1]
+            if hypot(x - px, y - py) <= tol:
+                # zero-length edge from out[-1] to here: the merged vertex starts this one's
+                # edge
+                out[-1] = (px, py, owner)
+                continue
+        out.append((x, y, owner))
+    while len(out) > 3 and hypot(out[-1][0] - out[0][0], out[-1][1] - out[0][1]) <= tol:
         out.pop()
     return out
+
+
+#: The canonical start is found with :func:`math.atan2` when the smallest angle is this far
+#: (radians) from every other and from the wrap at 0: there numpy's arctan2, whose last
+#: bits may differ, picks the same vertex; otherwise by numpy's angles themselves.
+_ANGLE_MARGIN = 1e-9
+
+
+def _start_vertex(poly: list[_Vertex]) -> int:
+    """Index of the vertex of smallest angle in ``[0, 2 pi)`` seen from the origin.
+
+    The vertex :func:`numpy.argmin` picks from :func:`~encircle.geometry.angles` of the
+    vertices (numpy's arctan2 and mod, the wrap of ``2 pi`` to 0; the first minimum).
+    Those angles are within a few ulps of :func:`math.atan2`'s, so when the smallest of
+    the latter is more than :data:`_ANGLE_MARGIN` below every other and above 0 (no
+    vertex near the wrap either) the two pick the same vertex; otherwise (and for
+    non-finite vertices, which ``angles`` reports) numpy decides.
+    """
+    isfinite = math.isfinite
+    if len(poly) >= 2 and all(isfinite(x) and isfinite(y) for x, y, _ in poly):
+        atan2 = math.atan2
+        w = [atan2(y, x) for x, y, _ in poly]
+        if min(map(abs, w)) > _ANGLE_MARGIN:
+            wrapped = [a if a > 0.0 else a + TWO_PI for a in w]
+            low = min(wrapped)
+            if sorted(wrapped)[1] > low + _ANGLE_MARGIN:
+                return wrapped.index(low)
+    return int(np.argmin(angles(np.array([(x, y) for x, y, _ in poly]))))
+
+
+def _as_cell_input(
+    evader: ArrayLike, pursuers: ArrayLike
+) -> tuple[NDArray[np.float64], float, float, list[float]]:
+    """``(e, e_x, e_y, pursuers' coordinates flat)``, validated as ``as_point``/``as_points``.
+
+    The common input (float arrays of the right shapes, as an observation holds) is checked
+    on floats; anything else goes through the validators, which copy, check and report it.
+    """
+    if (
+        type(evader) is np.ndarray
+        and type(pursuers) is np.ndarray
+        and (evader.dtype is _F64 or evader.dtype == _F64)
+        and (pursuers.dtype is _F64 or pursuers.dtype == _F64)
+        and evader.shape == (2,)
+        and pursuers.ndim == 2
+        and pursuers.shape[1] == 2
+        and pursuers.shape[0] >= 1
+    ):
+        ex, ey = evader.tolist()
+        flat: list[float] = pursuers.ravel().tolist()
+        isfinite = math.isfinite
+        if isfinite(ex) and isfinite(ey) and all(map(isfinite, flat)):
+            e = evader.copy()
+            e.setflags(write=False)
+            return e, ex, ey, flat
+    e = as_point(evader, "evader")
+    P = as_points(pursuers, "pursuers")
+    ex, ey = e.tolist()
+    return e, ex, ey, P.ravel().tolist()
 
 
 def evader_cell(
@@ -287,21 +386,42 @@ def evader_cell(
     ------
     ValidationError
         Malformed or non-finite positions, or a box size that is not a finite number > 0.
+
+    Notes
+    -----
+    Computed on Python floats (a few pursuers: cheaper than arrays); every coordinate is
+    the result of the same IEEE operations in the same order as the array formulation
+    (``p - e``, the clipping in the evader-centred frame, ``+ e`` at the end), and the
+    maxima and the canonical start are the same, so the cell does not depend on the
+    formulation, bit for bit (``tests/test_speed_voronoi_cells.py`` checks it against the
+    array formulation).
     """
-    e = as_point(evader, "evader")
-    P = as_points(pursuers, "pursuers")
-    b = as_positive(box_half_size, "box_half_size")
-    rel_arr = P - e
-    absolute = max(float(np.abs(e).max()), float(np.abs(P).max()))
-    local = max(1.0, b, float(np.abs(rel_arr).max()))
-    tol = GEOM_RTOL * local + SUBTRACTION_ULPS * float(np.finfo(float).eps) * absolute
-    rel = rel_arr.tolist()
-    n = len(rel)
+    return _evader_cell(evader, pursuers, box_half_size)[0]
+
+
+def _evader_cell(
+    evader: ArrayLike, pursuers: ArrayLike, box_half_size: float
+) -> tuple[EvaderCell, list[float], list[int]]:
+    """:func:`evader_cell`, with its shared edges (flat) and owners as Python lists too."""
+    e, ex, ey, flat = _as_cell_input(evader, pursuers)
+    if type(box_half_size) is float and 0.0 < box_half_size < math.inf:
+        b = box_half_size  # what as_positive returns for it
+    else:
+        b = as_positive(box_half_size, "box_half_size")
+    hypot = math.hypot
+    rx = [x - ex for x in flat[0::2]]
+    ry = [y - ey for y in flat[1::2]]
+    # maxima of absolute values are exact, in any order
+    absolute = max(abs(ex), abs(ey), max(map(abs, flat)))
+    local = max(1.0, b, max(map(abs, rx)), max(map(abs, ry)))
+    tol = GEOM_RTOL * local + SUBTRACTION_ULPS * _EPS * absolute
+    on_evader = ON_EVADER_TOLS * tol
+    n = len(rx)
     # each pursuer's bisector n . x = c in the evader-centred frame (unit n), or None
     lines: list[tuple[float, float, float] | None] = []
-    for dx, dy in rel:
-        d = math.hypot(dx, dy)
-        lines.append(None if d <= ON_EVADER_TOLS * tol else (dx / d, dy / d, 0.5 * d))
+    for dx, dy in zip(rx, ry, strict=True):
+        d = hypot(dx, dy)
+        lines.append(None if d <= on_evader else (dx / d, dy / d, 0.5 * d))
 
     poly: list[_Vertex] = [
         (b, -b, BOUNDARY),
@@ -315,9 +435,11 @@ def evader_cell(
 
     K = len(poly)
     owners = [o for _, _, o in poly]
-    nxt = [poly[(k + 1) % K] for k in range(K)]
-    length = [math.hypot(q[0] - v[0], q[1] - v[1]) for v, q in zip(poly, nxt, strict=True)]
-    shared = np.full((n, 2, 2), np.nan)
+    nxt = poly[1:] + poly[:1]
+    long = [hypot(q[0] - v[0], q[1] - v[1]) > tol for v, q in zip(poly, nxt, strict=True)]
+    ks = range(K)
+    # shared edges in the evader-centred frame, flat (x0, y0, x1, y1); None: no neighbour
+    shared: list[tuple[float, float, float, float] | None] = [None] * n
     for i, line in enumerate(lines):
         if line is None:
             continue
@@ -325,28 +447,76 @@ def evader_cell(
         # the edges on this bisector: by construction (owners) or geometrically (a
         # coincident pursuer, or a bisector that coincides with a box side)
         on = [abs(ax * x + ay * y - c) <= tol for x, y, _ in poly]
-        edges = [
-            k for k in range(K) if owners[k] == i or (on[k] and on[(k + 1) % K] and length[k] > tol)
-        ]
-        if not edges:
-            continue
-        ends = [poly[k][:2] for k in edges] + [nxt[k][:2] for k in edges]
-        along = [ay * -x + ax * y for x, y in ends]  # tangent (-ay, ax): counter-clockwise
-        lo = min(range(len(ends)), key=along.__getitem__)
-        hi = max(range(len(ends)), key=along.__getitem__)
-        shared[i, 0] = ends[lo]
-        shared[i, 1] = ends[hi]
+        n_on = on.count(True)
+        if n_on <= 2 and K > 2:
+            # at most one edge has both ends on the line (the general rule below, by
+            # cases): the one between the two vertices on it, if they are consecutive
+            geo = -1
+            if n_on == 2:
+                p = on.index(True)
+                q = on.index(True, p + 1)
+                if q == p + 1:
+                    geo = p
+                elif p == 0 and q == K - 1:
+                    geo = q
+                if geo >= 0 and not long[geo]:
+                    geo = -1
+            n_own = owners.count(i)
+            if n_own == 0:
+                if geo < 0:
+                    continue
+                edges = [geo]
+            elif n_own == 1:
+                own = owners.index(i)
+                edges = [own] if geo < 0 or geo == own else sorted((own, geo))
+            else:
+                edges = [k for k, o in zip(ks, owners, strict=True) if o == i or k == geo]
+        else:
+            on_nxt = on[1:] + on[:1]
+            edges = [
+                k
+                for k, o, here, there, lg in zip(ks, owners, on, on_nxt, long, strict=True)
+                if o == i or (here and there and lg)
+            ]
+            if not edges:
+                continue
+        if len(edges) == 1:
+            # the general rule below for two ends: first minimum, first maximum
+            k = edges[0]
+            x0, y0, _ = poly[k]
+            x1, y1, _ = nxt[k]
+            a0 = ay * -x0 + ax * y0
+            a1 = ay * -x1 + ax * y1
+            lo = (x1, y1) if a1 < a0 else (x0, y0)
+            hi = (x1, y1) if a1 > a0 else (x0, y0)
+        else:
+            ends = [poly[k][:2] for k in edges] + [nxt[k][:2] for k in edges]
+            along = [ay * -x + ax * y for x, y in ends]  # tangent (-ay, ax): counter-clockwise
+            lo = ends[min(range(len(ends)), key=along.__getitem__)]
+            hi = ends[max(range(len(ends)), key=along.__getitem__)]
+        shared[i] = (lo[0], lo[1], hi[0], hi[1])
         for k in edges:
             if owners[k] == BOUNDARY:
                 owners[k] = i
-    # canonical order: start at the vertex of smallest angle seen from the evader
-    V = np.array([(x, y) for x, y, _ in poly])
-    start = int(np.argmin(angles(V)))
-    vertices = np.roll(V, -start, axis=0) + e
-    owner_arr = np.roll(np.array(owners, dtype=np.intp), -start)
-    shared = shared + e
-    for arr in (vertices, owner_arr, shared):
-        arr.setflags(write=False)
-    return EvaderCell(
-        evader=e, vertices=vertices, owners=owner_arr, shared_edges=shared, box_half_size=b
-    )
+    start = _start_vertex(poly)
+    out: list[float] = []
+    for x, y, _ in poly[start:] + poly[:start]:
+        out += (x + ex, y + ey)
+    owners = owners[start:] + owners[:start]
+    owner_arr = np.array(owners, dtype=np.intp)
+    owner_arr.setflags(write=False)
+    nan = math.nan
+    edge_xy: list[float] = []
+    for edge in shared:
+        if edge is None:
+            edge_xy += (nan, nan, nan, nan)
+        else:
+            x0, y0, x1, y1 = edge
+            edge_xy += (x0 + ex, y0 + ey, x1 + ex, y1 + ey)
+    # the vertices and the shared edges: read-only views of one read-only buffer
+    buffer = np.array(out + edge_xy)
+    buffer.setflags(write=False)
+    vertices = buffer[: 2 * K].reshape(K, 2)
+    shared_arr = buffer[2 * K :].reshape(n, 2, 2)
+    cell = EvaderCell(e, vertices, owner_arr, shared_arr, b)
+    return cell, edge_xy, owners

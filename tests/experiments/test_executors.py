@@ -263,39 +263,88 @@ def test_a_group_the_engine_rejects_is_played_one_by_one(make_plan: Callable[...
         run_chunk(bad, batch=True)
 
 
-def test_batch_chunks_cut_one_key_per_chunk_in_balanced_rounds() -> None:
-    from collections import Counter
-
+def _cut_plan(seeds: int = 40, **axes: object) -> Plan:
     from encircle.experiments import Axes
+
+    chosen: dict[str, object] = {
+        "family": ("ring", "uniform", "teams"),
+        "strategy": ("egp-tmpc", "direct-charge"),
+        "evader": ("random", "straight"),
+    }
+    chosen.update(axes)
+    return Plan(name="cut", seeds=seeds, axes=Axes(**chosen))  # type: ignore[arg-type]
+
+
+def test_batch_chunks_cut_one_key_per_chunk_in_balanced_rounds() -> None:
     from encircle.experiments.executors import batch_chunks, batch_key
 
-    plan = Plan(
-        name="cut",
-        seeds=40,
-        axes=Axes(
-            family=("ring", "uniform", "teams"),
-            strategy=("egp-tmpc", "direct-charge"),
-            evader=("random", "straight"),
-        ),
-    )
-    specs = list(plan.episodes())
+    specs = list(_cut_plan().episodes())
     chunks = list(batch_chunks(specs, 20, workers=2))
     flat = [s.id for c in chunks for s in c]
     assert sorted(flat) == sorted(s.id for s in specs) and len(set(flat)) == len(flat)
     for chunk in chunks:
         assert chunk and len({batch_key(s) for s in chunk}) == 1
         assert len(chunk) <= (20 if batch_key(chunk[0]) is not None else 8)
-    # the first round: 20 episodes of every key, the same replicates in each (10 replicates
-    # x 2 families), and 20 team episodes (played one by one) in chunks of 8, 8 and 4
-    first = chunks[:7]
-    keyed = [c for c in first if batch_key(c[0]) is not None]
-    assert len(keyed) == 4 and {len(c) for c in keyed} == {20}
-    assert {tuple(s.replicate for s in c) for c in keyed} == {tuple(sorted(list(range(10)) * 2))}
-    assert [len(c) for c in first if batch_key(c[0]) is None] == [8, 8, 4]
-    assert Counter(len(c) for c in chunks[:-8]).most_common(1)[0][0] == 20
-    # towards the end chunks shrink, but a batch is not cut below 16 while its group has more
-    sizes = [len(c) for c in chunks if batch_key(c[0]) is not None]
-    assert sizes[-1] < 20 and min(sizes[:-4]) >= 16
+    # 4 groups of 80 (40 replicates x 2 families): 4 rounds of one chunk of 20 per group,
+    # the same replicates in each; 160 team episodes (one by one): 40 per round, in 8s
+    keyed = [c for c in chunks if batch_key(c[0]) is not None]
+    assert [len(c) for c in keyed] == [20] * 16
+    for r in range(4):
+        reps = {tuple(s.replicate for s in c) for c in keyed[4 * r : 4 * r + 4]}
+        assert reps == {tuple(sorted(list(range(10 * r, 10 * r + 10)) * 2))}
+    assert [len(c) for c in chunks if batch_key(c[0]) is None] == [8] * 20
+    # a round's team chunks come before the next round's batches
+    rounds = [k for k, c in enumerate(chunks) if batch_key(c[0]) is not None][::4]
+    assert [
+        sum(batch_key(c[0]) is None for c in chunks[a:b])
+        for a, b in zip(rounds, [*rounds[1:], len(chunks)], strict=True)
+    ] == [5] * 4
+
+
+def test_batch_chunks_keep_a_group_whole_whatever_the_workers() -> None:
+    from encircle.experiments.executors import batch_chunks, batch_key
+
+    specs = list(_cut_plan(family=("ring", "uniform")).episodes())
+    # no cut below the largest chunk towards the end (a batch's cost is largely per step)
+    for workers in (1, 2, 3, 4):
+        chunks = list(batch_chunks(specs, 256, workers))
+        assert [len(c) for c in chunks] == [80] * 4
+        assert len({batch_key(c[0]) for c in chunks}) == 4
+    # groups larger than the largest chunk: equal pieces, not 64 + 16
+    assert [len(c) for c in batch_chunks(specs, 64, 2)] == [40] * 8
+    assert [len(c) for c in batch_chunks(specs, 30, 2)] == [27] * 4 + [27] * 4 + [26] * 4
+    # fewer groups than workers: every group cut so that each worker gets a chunk,
+    # but not below 16 episodes
+    one = [s for s in specs if s.strategy == "direct-charge" and s.evader == "random"]
+    assert [len(c) for c in batch_chunks(one, 256, 1)] == [80]
+    assert [len(c) for c in batch_chunks(one, 256, 2)] == [40, 40]
+    assert [len(c) for c in batch_chunks(one, 256, 3)] == [27, 27, 26]
+    assert [len(c) for c in batch_chunks(one, 256, 8)] == [16] * 5
+    assert [len(c) for c in batch_chunks(one[:10], 256, 8)] == [10]
+    # team families only: chunks of at most 8 that shrink towards the end
+    teams = list(_cut_plan(seeds=4, family=("teams",)).episodes())
+    sizes = [len(c) for c in batch_chunks(teams, 256, 2)]
+    assert sum(sizes) == len(teams) and max(sizes) == 2 and sizes[-1] == 1
+
+
+def test_the_rows_do_not_depend_on_workers_or_chunks(
+    tmp_path: Path, make_plan: Callable[..., Plan], rows_of: Callable[[Path], list[dict[str, str]]]
+) -> None:
+    """Bit for bit, whatever the executor, its workers and how the plan is cut."""
+    plan = make_plan(seeds=3)
+    runs = {
+        "serial-whole": (SerialExecutor(), None),
+        "serial-small": (SerialExecutor(), 5),
+        "processes-3": (ProcessExecutor(workers=3), 4),
+    }
+    rows = {}
+    for name, (executor, chunk) in runs.items():
+        path = tmp_path / f"{name}.sqlite"
+        with ResultStore(path) as store:
+            run_sweep(plan, store, executor, chunk_size=chunk)
+        rows[name] = rows_of(path)
+    assert len(rows["serial-whole"]) == plan.size
+    assert all(r == rows["serial-whole"] for r in rows.values())
 
 
 def test_the_lower_bound_is_stored_once_per_start(
@@ -324,3 +373,28 @@ def test_the_lower_bound_is_stored_once_per_start(
     assert start_bound(paper.with_(input_noise=0.1)) is None
     assert start_bound(paper.with_(dynamics="double-integrator", accel_limit=0.5)) is None
     assert start_bound(paper) == capture_time_bound(paper).steps
+
+
+def test_the_driver_prefetches_the_bounds_of_a_parallel_sweep(
+    monkeypatch: pytest.MonkeyPatch, make_plan: Callable[..., Plan]
+) -> None:
+    from encircle.experiments import executors
+    from encircle.experiments.executors import _prefetch_bounds, _start_of, start_bound
+
+    specs = list(make_plan(seeds=2).episodes())
+    known: dict[tuple[object, ...], int | None] = {}
+    thread, _ = _prefetch_bounds(specs, known)
+    thread.join(timeout=60)
+    starts = {_start_of(s): s for s in specs}
+    assert len(starts) == 4  # 2 families x 2 replicates, shared by strategies and evaders
+    assert known == {key: start_bound(s.scenario()) for key, s in starts.items()}
+    # an error ends the thread quietly (the driver recomputes the bound and raises)
+
+    def boom(scenario: Scenario) -> int | None:
+        raise RuntimeError("boom")
+
+    monkeypatch.setattr(executors, "start_bound", boom)
+    known = {}
+    thread, stop = _prefetch_bounds(specs, known)
+    thread.join(timeout=60)
+    assert not thread.is_alive() and known == {} and not stop.is_set()

@@ -56,8 +56,9 @@ class EpisodeConstants:
         """The constants of these scenarios (validated already)."""
         return cls(
             scenarios=list(scenarios),
-            u_radius=np.array([float(s.limits.pursuer.radius) for s in scenarios]),
-            w_radius=np.array([float(s.limits.evader.radius) for s in scenarios]),
+            # the radii of ``s.limits`` (an InputSet keeps its radius as this float)
+            u_radius=np.array([float(s.pursuer_speed) for s in scenarios]),
+            w_radius=np.array([float(s.evader_speed) for s in scenarios]),
             box=np.array([s.norm == "inf" for s in scenarios], dtype=bool),
             capture_radius=np.array([float(s.capture_radius) for s in scenarios]),
         )

@@ -9,15 +9,21 @@ scalar code's operations in its order (``s = a0 x + a1 y - b``, ``t = s_k / (s_k
 s_{k+1})``, ``x_k + t (x_{k+1} - x_k)``), and the emitted vertices are compacted in
 order. The distances the scalar code measures with :func:`math.hypot` are computed with
 the same bits by :func:`encircle.batch._pyhypot.py_hypot`. (For speed only: a vertex's
-successor is gathered with one flat :func:`numpy.take`, the emitted vertices are placed
-by flat indices, and maxima and boolean reductions over the short vertex axis run on a
-transposed copy; gathers copy values and those reductions are exact in any order, so
-none of it changes a bit.)
+successor is a rotation of the columns by one (:func:`_successor`), a value at the
+successor (the clip's ``s_{k+1}``, the shared edges' tangent coordinate) is the value
+computed there, the emitted vertices are placed by flat indices (a slot's rank is its
+position among the row's emitted slots), the arrays have room for the vertices the clips
+add and every pass works on the columns in use, a pursuer with one shared edge (the common
+case) compares its two ends only, and maxima and boolean reductions over the short vertex
+axis run on a transposed copy or column by column; gathers copy values, a value computed
+again from the same numbers by the same operations has the same bits, and those
+reductions are exact in any order, so none of it changes a bit.)
 
 The one sequential part of the scalar clip, merging vertices closer than the tolerance
 (``_dedupe``), changes nothing unless two consecutive emitted vertices (or the last and
-the first) are within the tolerance; the few states where that happens are clipped again
-by a line-by-line replica of the scalar code on Python floats.
+the first) are within the tolerance (:func:`_dedupe_rows` finds them: only pairs whose
+coordinates both differ by at most the tolerance can be); the few states where that
+happens are clipped again by a line-by-line replica of the scalar code on Python floats.
 
 :class:`BatchCells` gives what the Voronoi strategy and the Voronoi evaders read:
 neighbours, shared-edge midpoints, whether the virtual box cuts the cell, centroids and
@@ -29,6 +35,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import cached_property
 from typing import Any
 
 import numpy as np
@@ -111,6 +118,116 @@ def _above(dx: F64, dy: F64, tol: F64) -> NDArray[np.bool_]:
     return out
 
 
+def _dedupe_rows(X: F64, Y: F64, cnt: I64, tol: F64) -> NDArray[np.bool_]:
+    """Rows whose ``_dedupe`` would change something (see :func:`_clip_row`).
+
+    That is: two consecutive vertices (columns ``j - 1``, ``j`` with ``1 <= j < cnt``),
+    or the last and the first of more than three, at most ``tol`` apart by
+    :func:`math.hypot`. ``hypot(dx, dy) >= max(|dx|, |dy|)`` (a float, and the rounded
+    hypot never falls below it), so only the pairs with both differences within ``tol``
+    can be that close; :func:`~encircle.batch._pyhypot.py_hypot` decides those few.
+    """
+    n, L = X.shape
+    rare = np.zeros(n, dtype=bool)
+    if L >= 2:
+        dX = X[:, 1:] - X[:, :-1]
+        dY = Y[:, 1:] - Y[:, :-1]
+        cand = (np.maximum(np.abs(dX), np.abs(dY)) <= tol[:, None]) & (
+            np.arange(1, L)[None, :] < cnt[:, None]
+        )
+        rr, cc = np.nonzero(cand)
+        if rr.size:
+            near = py_hypot(dX[rr, cc], dY[rr, cc]) <= tol[rr]
+            rare[rr[near]] = True
+    ar = np.arange(n)
+    last = np.maximum(cnt - 1, 0)
+    wX = X[ar, last] - X[:, 0]
+    wY = Y[ar, last] - Y[:, 0]
+    wrap = np.flatnonzero((cnt > 3) & (np.maximum(np.abs(wX), np.abs(wY)) <= tol))
+    if wrap.size:
+        rare[wrap[py_hypot(wX[wrap], wY[wrap]) <= tol[wrap]]] = True
+    return rare
+
+
+def _first_extreme(a: F64, b: F64, sign: int) -> I64:
+    """``argmin`` (``sign = 1``) or ``argmax`` (-1) over the last axis of ``[a, b]``.
+
+    The first index of the extreme of the concatenation: in ``a`` when ``a``'s extreme is
+    at least as extreme as ``b``'s (ties go to the first half), else ``K`` plus its index
+    in ``b``. Inputs are never NaN (masked with infinities).
+    """
+    K = a.shape[-1]
+    if sign > 0:
+        ia, ib = np.argmin(a, axis=-1), np.argmin(b, axis=-1)
+        va = np.take_along_axis(a, ia[..., None], axis=-1)[..., 0]
+        vb = np.take_along_axis(b, ib[..., None], axis=-1)[..., 0]
+        first = va <= vb
+    else:
+        ia, ib = np.argmax(a, axis=-1), np.argmax(b, axis=-1)
+        va = np.take_along_axis(a, ia[..., None], axis=-1)[..., 0]
+        vb = np.take_along_axis(b, ib[..., None], axis=-1)[..., 0]
+        first = va >= vb
+    out: I64 = np.where(first, ia, K + ib)
+    return out
+
+
+def _count_last(a: NDArray[np.bool_]) -> I64:
+    """``a.sum(axis=-1)`` of a boolean array with a short last axis, as integers."""
+    K = a.shape[-1]
+    out = np.zeros(a.shape[:-1], dtype=np.intp)
+    for k in range(K):
+        out += a[..., k]
+    return out
+
+
+def _edge_ends(
+    X: F64,
+    Y: F64,
+    Xn: F64,
+    Yn: F64,
+    cnt: I64,
+    ax: F64,
+    ay: F64,
+    edges: NDArray[np.bool_],
+    ecount: I64,
+) -> tuple[I64, I64]:
+    """Indices among the ``2K`` edge ends (starts, then ends) of each shared edge's extremes.
+
+    For pursuer ``i`` of state ``r``, the ends of its edges are ranked by their tangent
+    coordinate ``ay * -x + ax * y`` (the scalar loop's ``along``); ``lo`` and ``hi`` are the
+    first index of the smallest and of the largest, as :func:`min` and :func:`max` over
+    the scalar list of ends pick them. A pursuer with one edge ``k`` (the common case) has
+    two candidates, its start ``k`` and its end ``K + k``; states where some pursuer has
+    several edges are ranked over all ``2K`` ends. The end of edge ``k`` is the start of
+    edge ``k + 1``: the same operations on the same numbers, so its value is that copy.
+    """
+    n, N = ax.shape
+    K = X.shape[1]
+    lo = np.zeros((n, N), dtype=np.intp)
+    hi = np.zeros((n, N), dtype=np.intp)
+    rr, ii = np.nonzero(ecount == 1)
+    if rr.size:
+        k0 = np.argmax(edges[rr, ii], axis=1)
+        a_x, a_y = ax[rr, ii], ay[rr, ii]
+        v0 = a_y * -X[rr, k0] + a_x * Y[rr, k0]
+        v1 = a_y * -Xn[rr, k0] + a_x * Yn[rr, k0]
+        lo[rr, ii] = np.where(v0 <= v1, k0, K + k0)
+        hi[rr, ii] = np.where(v0 >= v1, k0, K + k0)
+    many = np.flatnonzero((ecount > 1).any(axis=1))
+    if many.size:
+        e = edges[many]
+        A_x, A_y = ax[many][:, :, None], ay[many][:, :, None]
+        with np.errstate(invalid="ignore"):
+            along0 = A_y * -X[many][:, None, :] + A_x * Y[many][:, None, :]
+        along1 = _successor(along0, cnt[many])
+        lo_m = _first_extreme(np.where(e, along0, np.inf), np.where(e, along1, np.inf), 1)
+        hi_m = _first_extreme(np.where(e, along0, -np.inf), np.where(e, along1, -np.inf), -1)
+        sel = ecount[many] > 1
+        lo[many] = np.where(sel, lo_m, lo[many])
+        hi[many] = np.where(sel, hi_m, hi[many])
+    return lo, hi
+
+
 def _row_max(a: F64) -> F64:
     """``a.max(axis=1)`` of a 2-D array with few columns (a maximum is exact in any order).
 
@@ -118,12 +235,6 @@ def _row_max(a: F64) -> F64:
     column at a time, several times faster at these shapes.
     """
     out: F64 = np.ascontiguousarray(a.T).max(axis=0)
-    return out
-
-
-def _row_any(a: NDArray[np.bool_]) -> NDArray[np.bool_]:
-    """``a.any(axis=1)`` of a 2-D boolean array with few columns (see :func:`_row_max`)."""
-    out: NDArray[np.bool_] = np.asarray(np.ascontiguousarray(a.T).any(axis=0))
     return out
 
 
@@ -135,9 +246,23 @@ def _row_gather(a: NDArray[Any], cols: I64) -> NDArray[Any]:
     return out
 
 
-def _shift_right(a: NDArray[Any]) -> NDArray[Any]:
-    """``a[:, max(j - 1, 0)]`` for every column ``j`` (the previous vertex, the first for 0)."""
-    out: NDArray[Any] = np.concatenate([a[:, :1], a[:, :-1]], axis=1)
+def _successor(a: NDArray[Any], cnt: I64) -> NDArray[Any]:
+    """``a[r, (k + 1) % cnt[r]]`` at every valid vertex ``k < cnt[r]`` of every row ``r``.
+
+    A rotation by one column, then the last valid vertex of each shorter row pointed back
+    at its first: a copy of the same values as :func:`_row_gather` with ``(k + 1) % cnt``
+    there (the padding past ``cnt`` holds other values of the row, never read unmasked).
+    Works on the last axis of ``(n, K)`` and ``(n, M, K)`` arrays.
+    """
+    out: NDArray[Any] = np.concatenate([a[..., 1:], a[..., :1]], axis=-1)
+    K = a.shape[-1]
+    short = np.flatnonzero(cnt < K)
+    if short.size:
+        last = cnt[short] - 1
+        if a.ndim == 2:
+            out[short, last] = a[short, 0]
+        else:
+            out[short, :, last] = a[short, :, 0]
     return out
 
 
@@ -191,11 +316,15 @@ def _clip_all(
     """Clip the polygons of ``rows`` by ``a0 x + a1 y <= c`` (``_clip`` of each)."""
     if rows.size == 0:
         return
+    # the columns in use (the arrays have room for more, see evader_cells)
     if rows.size == polys.cnt.size:  # every state (the common case): no gathering copies
-        X, Y, own, cnt = polys.X, polys.Y, polys.own, polys.cnt
+        cnt = polys.cnt
+        K = int(cnt.max())
+        X, Y, own = polys.X[:, :K], polys.Y[:, :K], polys.own[:, :K]
     else:
-        X, Y, own, cnt = polys.X[rows], polys.Y[rows], polys.own[rows], polys.cnt[rows]
-    K = X.shape[1]
+        cnt = polys.cnt[rows]
+        K = int(cnt.max())
+        X, Y, own = polys.X[rows, :K], polys.Y[rows, :K], polys.own[rows, :K]
     kk = np.arange(K)
     valid = kk[None, :] < cnt[:, None]
     tol_s = tol * hyp_a
@@ -216,12 +345,14 @@ def _clip_all(
             valid[sel],
         )
         tol_s, tol_r = tol_s[sel], tol[sel]
+        a0, a1, c = a0[sel], a1[sel], c[sel]
     else:
         tol_r = tol
     n = rows.size
-    k1 = kk[None, :] + 1
-    nxt = np.where(k1 < cnt[:, None], k1, 0)  # (k + 1) % cnt on the valid vertices
-    sn, Xn, Yn = _row_gather(s, nxt), _row_gather(X, nxt), _row_gather(Y, nxt)
+    Xn, Yn = _successor(X, cnt), _successor(Y, cnt)
+    # the successor's value of s, computed again from its vertex: the same operations on
+    # the same numbers as s there (a gather of s would copy the same bits)
+    sn = (a0[:, None] * Xn + a1[:, None] * Yn) - c[:, None]
     ts = tol_s[:, None]
     in_c = s <= ts
     in_n = sn <= ts
@@ -229,12 +360,16 @@ def _clip_all(
         t = s / (s - sn)
         ix = X + t * (Xn - X)
         iy = Y + t * (Yn - Y)
-    keep_here = in_c & in_n
-    start_clip = in_c & ~in_n & (s >= -ts)
-    cross_out = in_c & ~in_n & ~(s >= -ts)
+    # the scalar cases: inside -> inside (keep), inside -> outside from the line (start
+    # the clip edge) or from strictly inside (keep and exit), outside -> strictly inside
+    # (enter); an inside vertex is emitted in each of its three cases
+    leave = in_c & ~in_n
+    on_line = s >= -ts
+    start_clip = leave & on_line
+    cross_out = leave & ~on_line
     enter = ~in_c & (sn < -ts)
     # slot 1: the vertex itself (owner or label) or the entry point; slot 2: the exit point
-    e1 = valid & (keep_here | start_clip | cross_out | enter)
+    e1 = valid & (in_c | enter)
     e2 = valid & cross_out
     x1 = np.where(enter, ix, X)
     y1 = np.where(enter, iy, Y)
@@ -246,8 +381,11 @@ def _clip_all(
     # the emitted vertices, compacted in order: each flagged slot goes to its rank in its row
     flat = np.flatnonzero(flags)
     row_of = flat // (2 * K)
-    rank = np.cumsum(flags, axis=1, dtype=np.intp).ravel()[flat] - 1
     new_cnt = np.bincount(row_of, minlength=n).astype(np.intp)
+    # flat is sorted row by row: a slot's rank in its row is its position in flat minus
+    # the position of its row's first slot
+    first = np.cumsum(new_cnt) - new_cnt
+    rank = np.arange(flat.size, dtype=np.intp) - first[row_of]
     L = int(new_cnt.max())
     dest = row_of * L + rank
     NX, NY = np.zeros((n, L)), np.zeros((n, L))
@@ -257,13 +395,7 @@ def _clip_all(
     NO.ravel()[dest] = VO.ravel()[flat]
     # _dedupe changes nothing unless consecutive vertices (or the last and the first of
     # more than three) are within tol: find the states where it would
-    jj = np.arange(L)
-    gap_ok = _above(NX - _shift_right(NX), NY - _shift_right(NY), tol_r[:, None])
-    near = (jj[None, :] >= 1) & (jj[None, :] < new_cnt[:, None]) & ~gap_ok
-    last = np.maximum(new_cnt - 1, 0)
-    ar = np.arange(n)
-    wrap_ok = _above(NX[ar, last] - NX[:, 0], NY[ar, last] - NY[:, 0], tol_r)
-    rare = _row_any(near) | ((new_cnt > 3) & ~wrap_ok)
+    rare = _dedupe_rows(NX, NY, new_cnt, tol_r)
     polys.widen(L)
     W = polys.X.shape[1]
     fast = np.flatnonzero(~rare)
@@ -274,6 +406,13 @@ def _clip_all(
         if W > L:
             polys.own[:, L:] = BOUNDARY
         polys.cnt[:] = new_cnt
+    elif fast.size == n:  # every clipped state, none rare: no gathering copies
+        polys.X[rows, :L] = NX
+        polys.Y[rows, :L] = NY
+        polys.own[rows, :L] = NO
+        if W > L:
+            polys.own[rows, L:] = BOUNDARY
+        polys.cnt[rows] = new_cnt
     elif fast.size:
         fr = rows[fast]
         polys.X[fr, :L] = NX[fast]
@@ -292,9 +431,7 @@ def _clip_all(
                 strict=True,
             )
         )
-        out = _clip_row(
-            poly, float(a0[sel][k]), float(a1[sel][k]), float(c[sel][k]), label, float(tol_r[k])
-        )
+        out = _clip_row(poly, float(a0[k]), float(a1[k]), float(c[k]), label, float(tol_r[k]))
         polys.set_row(r, out)
 
 
@@ -312,8 +449,6 @@ class BatchCells:
     count : ndarray of int, shape (n,)
     shared : ndarray, shape (n, N, 2, 2)
         Each pursuer's shared edge, absolute coordinates (NaN: not a neighbour).
-    start : ndarray of int, shape (n,)
-        Index of the vertex of smallest angle (the first of the canonical order).
     """
 
     evader: F64
@@ -322,7 +457,20 @@ class BatchCells:
     owners: I64
     count: I64
     shared: F64
-    start: I64
+
+    @cached_property
+    def start(self) -> I64:
+        """Index of the vertex of smallest angle in ``[0, 2 pi)`` seen from the evader.
+
+        The first vertex of the scalar cell's canonical order (computed when first read:
+        the Voronoi strategy needs only the shared edges).
+        """
+        valid = np.arange(self.X.shape[1])[None, :] < self.count[:, None]
+        with np.errstate(invalid="ignore"):
+            raw = np.mod(np.arctan2(self.Y, self.X), TWO_PI)
+        ang = np.where(raw >= TWO_PI, 0.0, raw)
+        out: I64 = np.argmin(np.where(valid, ang, np.inf), axis=1).astype(np.intp)
+        return out
 
     @property
     def neighbours(self) -> NDArray[np.bool_]:
@@ -413,22 +561,26 @@ def evader_cells(E: F64, P: F64, box_half_size: F64) -> BatchCells:
         hyp_a = py_hypot(ax, ay)  # the clip's tol * math.hypot(a0, a1), exact
     cc = 0.5 * d
     mb = -b
+    # room for the box and one vertex more per clip (the most a convex clip adds; a rare
+    # row that needs more widens the arrays): no copies while the cells grow
+    room = 4 + N + 1
     polys = _Polys(
-        X=np.column_stack([b, b, mb, mb]),
-        Y=np.column_stack([mb, b, b, mb]),
-        own=np.full((n, 4), BOUNDARY, dtype=np.intp),
+        X=np.zeros((n, room)),
+        Y=np.zeros((n, room)),
+        own=np.full((n, room), BOUNDARY, dtype=np.intp),
         cnt=np.full(n, 4, dtype=np.intp),
     )
+    polys.X[:, :4] = np.column_stack([b, b, mb, mb])
+    polys.Y[:, :4] = np.column_stack([mb, b, b, mb])
     for i in range(N):
         rows = np.flatnonzero(has_line[:, i])
         _clip_all(polys, rows, ax[rows, i], ay[rows, i], hyp_a[rows, i], cc[rows, i], i, tol[rows])
-    X, Y, own, cnt = polys.X, polys.Y, polys.own, polys.cnt
-    K = X.shape[1]
+    cnt = polys.cnt
+    K = int(cnt.max())
+    X, Y, own = polys.X[:, :K], polys.Y[:, :K], polys.own[:, :K]
     kk = np.arange(K)[None, :]
     valid = kk < cnt[:, None]
-    k1 = kk + 1
-    nxt = np.where(k1 < cnt[:, None], k1, 0)  # (k + 1) % cnt on the valid vertices
-    Xn, Yn = _row_gather(X, nxt), _row_gather(Y, nxt)
+    Xn, Yn = _successor(X, cnt), _successor(Y, cnt)
     long_edge = _above(Xn - X, Yn - Y, tol[:, None])
     # every pursuer's edges at once: an edge is a pursuer's if its bisector carries it, or
     # it was created by that pursuer's clip; the scalar loop's relabelling of boundary
@@ -436,37 +588,30 @@ def evader_cells(E: F64, P: F64, box_half_size: F64) -> BatchCells:
     A_x, A_y, C = ax[:, :, None], ay[:, :, None], cc[:, :, None]
     with np.errstate(invalid="ignore"):
         on = np.abs(A_x * X[:, None, :] + A_y * Y[:, None, :] - C) <= tol[:, None, None]
-    on_n = _row_gather(
-        on.reshape(n * N, K), np.broadcast_to(nxt[:, None, :], on.shape).reshape(n * N, K)
-    ).reshape(on.shape)
+    on_n = _successor(on, cnt)
     label = np.arange(N)[None, :, None]
     edges = (
         valid[:, None, :]
         & has_line[:, :, None]
         & ((on & on_n & long_edge[:, None, :]) | (own[:, None, :] == label))
     )
-    any_edge = edges.any(axis=2)
+    ecount = _count_last(edges)  # (n, N): edges of each pursuer
+    any_edge = ecount > 0
     ex2, ey2 = np.concatenate([X, Xn], axis=1), np.concatenate([Y, Yn], axis=1)  # (n, 2K)
-    ends_x, ends_y = ex2[:, None, :], ey2[:, None, :]
-    mask = np.concatenate([edges, edges], axis=2)
-    with np.errstate(invalid="ignore"):
-        along = A_y * -ends_x + A_x * ends_y
-    lo = np.argmin(np.where(mask, along, np.inf), axis=2)
-    hi = np.argmax(np.where(mask, along, -np.inf), axis=2)
+    lo, hi = _edge_ends(X, Y, Xn, Yn, cnt, ax, ay, edges, ecount)
     shared = np.full((n, N, 2, 2), np.nan)
     shared[:, :, 0, 0] = _row_gather(ex2, lo)
     shared[:, :, 0, 1] = _row_gather(ey2, lo)
     shared[:, :, 1, 0] = _row_gather(ex2, hi)
     shared[:, :, 1, 1] = _row_gather(ey2, hi)
     shared[~any_edge] = np.nan
-    claim = edges & (own == BOUNDARY)[:, None, :]
-    own = np.where(claim.any(axis=1), np.argmax(claim, axis=1), own)
-    # canonical start: the vertex of smallest angle in [0, 2 pi) seen from the evader
-    with np.errstate(invalid="ignore"):
-        raw = np.mod(np.arctan2(Y, X), TWO_PI)
-    ang = np.where(raw >= TWO_PI, 0.0, raw)
-    start = np.argmin(np.where(valid, ang, np.inf), axis=1)
+    # a boundary edge carried by some bisectors goes to the first of them (the scalar
+    # loop relabels it at the first pursuer that finds it): claims applied last to first
+    boundary = own == BOUNDARY
+    own = own.copy()
+    for i in range(N - 1, -1, -1):
+        claim = edges[:, i, :] & boundary
+        if claim.any():
+            own[claim] = i
     shared = shared + E[:, None, None, :]
-    return BatchCells(
-        evader=E, X=X, Y=Y, owners=own, count=cnt, shared=shared, start=start.astype(np.intp)
-    )
+    return BatchCells(evader=E, X=X, Y=Y, owners=own, count=cnt, shared=shared)

@@ -10,7 +10,9 @@ positions and inputs, bit for bit (the tests check every built-in strategy again
 built-in evader). What makes that hold:
 
 * the same generators: ``numpy.random.SeedSequence(seed).spawn(3)`` gives the strategy's,
-  the evader's and the noise's streams, as in ``simulate``;
+  the evader's and the noise's streams, as in ``simulate`` (each child built directly,
+  and only the streams something draws from: a batched policy that draws nothing says so
+  with ``uses_rng = False``, and an episode without noise needs no noise stream);
 * the same rules, vectorised with the same operations: the strategy's inputs are checked
   (shape, finiteness, inside ``U`` up to :data:`~encircle.sets.CONTAINS_RTOL`, else an error
   naming the strategy and the episode) and projected onto ``U`` when outside by rounding;
@@ -178,6 +180,33 @@ def _scalar_episode(
         raise type(exc)(f"episode {k} (seed {seed}): {exc}") from exc
 
 
+#: The generator handed to a batched policy that declares it draws nothing
+#: (``uses_rng = False``): never drawn from, so one shared instance serves every episode.
+_UNUSED_RNG = np.random.default_rng(0)
+
+
+def _episode_generators(
+    seed: int | None, strategy: bool, evader: bool, noise: bool
+) -> tuple[np.random.Generator, np.random.Generator, np.random.Generator]:
+    """The strategy's, the evader's and the noise's generators of ``simulate``.
+
+    ``simulate`` draws them from ``numpy.random.SeedSequence(seed).spawn(3)``. Child ``i``
+    of a seed sequence is ``SeedSequence(entropy, spawn_key=(i,))`` (what ``spawn`` builds,
+    with the default pool size), so each is built directly, and only the streams that are
+    drawn from (the flags); the others are :data:`_UNUSED_RNG`. The streams built are the
+    ones ``simulate`` uses, state for state.
+    """
+    root = np.random.SeedSequence(seed)
+    entropy = root.entropy
+    out = [
+        np.random.default_rng(np.random.SeedSequence(entropy, spawn_key=(i,)))
+        if wanted
+        else _UNUSED_RNG
+        for i, wanted in enumerate((strategy, evader, noise))
+    ]
+    return out[0], out[1], out[2]
+
+
 def _split(scenarios: list[Scenario]) -> tuple[list[int], list[int]]:
     """Indices of the single-integrator and of the double-integrator episodes."""
     di = [k for k, sc in enumerate(scenarios) if sc.double_integrator]
@@ -333,8 +362,10 @@ class _Run:
             if cap0[b] or self.T_max[b] == 0:
                 continue
             sc = self.scenarios[b]
-            ss = np.random.SeedSequence(self.seeds[b])
-            rng_strategy, rng_evader, rng_noise = (np.random.default_rng(s) for s in ss.spawn(3))
+            noisy = sc.position_noise > 0 or sc.input_noise > 0
+            rng_strategy, rng_evader, rng_noise = _episode_generators(
+                self.seeds[b], self.strategy.uses_rng, self.evader.uses_rng, noisy
+            )
             noise = Noise(sc, rng_noise)
             limits = sc.limits
             e0, p0 = self.E[b], self.P[b]
@@ -375,13 +406,16 @@ class _Run:
         clock = time.perf_counter_ns
         hist = self.hist
         limit = int(self.T_max[running].max())
+        has_noise = np.array([nz is not None for nz in self.noise], dtype=bool)
         for t in range(limit):
             idx = np.flatnonzero(running)
             if idx.size == 0:
                 break
             Et, Pt = self.E[idx], self.P[idx]
             Es, Ps = Et, Pt
-            noisy = [(r, self.noise[b]) for r, b in enumerate(idx.tolist()) if self.noise[b]]
+            noisy = [
+                (int(r), self.noise[int(idx[r])]) for r in np.flatnonzero(has_noise[idx]).tolist()
+            ]
             if noisy:
                 Es, Ps = Et.copy(), Pt.copy()
                 for r, nz in noisy:

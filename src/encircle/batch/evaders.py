@@ -83,6 +83,10 @@ class BatchEvader(ABC):
         The episodes' input sets.
     """
 
+    #: Whether :meth:`reset` keeps or draws from its generator (see
+    #: :attr:`encircle.batch.strategies.BatchStrategy.uses_rng`).
+    uses_rng: bool = True
+
     def __init__(self, prototype: Any, constants: EpisodeConstants) -> None:
         self.prototype = prototype
         self.name = _policy_name(prototype)
@@ -148,15 +152,24 @@ class ScalarEvaders(BatchEvader):
 class _Straight(BatchEvader):
     """``straight``: a constant input per episode (the scalar instance's own answer)."""
 
+    uses_rng = False
+
     def __init__(self, prototype: Any, constants: EpisodeConstants) -> None:
         super().__init__(prototype, constants)
         self._u = np.zeros((self.B, 2))
+        # the input is a pure function of the heading and W: one scalar answer per W
+        self._by_set: dict[tuple[float, str], F64] = {}
 
     def reset(self, b: int, obs: Observation, limits: Limits, rng: np.random.Generator) -> None:
         """The constant input ``full_speed(heading)`` of episode ``b``."""
-        pol = Straight(heading=self.prototype.heading)
-        pol.reset(obs, limits, rng)
-        self._u[b] = pol(obs)
+        W = limits.evader
+        key = (float(W.radius), str(W.norm))
+        u = self._by_set.get(key)
+        if u is None:
+            pol = Straight(heading=self.prototype.heading)
+            pol.reset(obs, limits, rng)
+            u = self._by_set[key] = np.asarray(pol(obs), dtype=float)
+        self._u[b] = u
 
     def act(self, t: NDArray[np.intp], idx: NDArray[np.intp], E: F64, P: F64) -> F64:
         """The stored inputs."""
@@ -196,6 +209,8 @@ def _widest_gap_headings(d: F64, kept: NDArray[np.bool_]) -> tuple[F64, NDArray[
 class _WidestGap(BatchEvader):
     """``widest-gap``: full speed along the bisector of the widest angular gap."""
 
+    uses_rng = False
+
     def act(self, t: NDArray[np.intp], idx: NDArray[np.intp], E: F64, P: F64) -> F64:
         """Inputs of the episodes ``idx``."""
         d, kept = _offsets(E, P)
@@ -207,6 +222,8 @@ class _WidestGap(BatchEvader):
 
 class _Zigzag(BatchEvader):
     """``zigzag``: the widest-gap bisector plus or minus the amplitude, square wave."""
+
+    uses_rng = False
 
     def act(self, t: NDArray[np.intp], idx: NDArray[np.intp], E: F64, P: F64) -> F64:
         """Inputs of the episodes ``idx`` at step ``t``."""
@@ -222,6 +239,8 @@ class _Zigzag(BatchEvader):
 
 class _FleeNearest(BatchEvader):
     """``flee-nearest``: full speed directly away from the nearest pursuer."""
+
+    uses_rng = False
 
     def act(self, t: NDArray[np.intp], idx: NDArray[np.intp], E: F64, P: F64) -> F64:
         """Inputs of the episodes ``idx``."""
@@ -245,6 +264,8 @@ def _grouped_by_count(kept: NDArray[np.bool_]) -> list[tuple[int, NDArray[np.int
 
 class _Repulsion(BatchEvader):
     """``repulsion``: full speed along the inverse-distance weighted sum of pushes."""
+
+    uses_rng = False
 
     def act(self, t: NDArray[np.intp], idx: NDArray[np.intp], E: F64, P: F64) -> F64:
         """Inputs of the episodes ``idx``."""
@@ -274,6 +295,8 @@ class _Repulsion(BatchEvader):
 
 class _MaxMin(BatchEvader):
     """``max-min``: the candidate move maximising the distance after a Direct Charge step."""
+
+    uses_rng = False
 
     def __init__(self, prototype: Any, constants: EpisodeConstants) -> None:
         super().__init__(prototype, constants)
@@ -367,6 +390,8 @@ class _Random(BatchEvader):
 
 class _VoronoiEvader(BatchEvader):
     """``voronoi-centroid`` and ``voronoi-vertex`` on the batched cell."""
+
+    uses_rng = False
 
     def __init__(self, prototype: Any, constants: EpisodeConstants, centroid: bool) -> None:
         super().__init__(prototype, constants)

@@ -70,20 +70,27 @@ def _one_state(P: F64, E: F64) -> float:
 
 
 def _chunk_margins(P: F64, E: F64, out: F64, scalar: Callable[[F64, F64], float]) -> None:
+    # the states on the last axis (pairs and triples first): the reductions over the few
+    # pairs and triples then combine whole rows, and every value is the one computed
+    # elementwise in any layout (the same operations on the same numbers; minima and
+    # boolean reductions are exact in any order)
     S, n = P.shape[0], P.shape[1]
     Ia, Ja, K = _triples(n)
-    X, Y = P[..., 0], P[..., 1]
-    xi, yi, xj, yj = X[:, Ia], Y[:, Ia], X[:, Ja], Y[:, Ja]  # (S, pairs)
+    X = np.ascontiguousarray(P[..., 0].T)  # (n, S)
+    Y = np.ascontiguousarray(P[..., 1].T)
+    xi, yi, xj, yj = X[Ia], Y[Ia], X[Ja], Y[Ja]  # (pairs, S)
     ex, ey = xj - xi, yj - yi
-    cross = ex[..., None] * (Y[:, K] - yi[..., None]) - ey[..., None] * (X[:, K] - xi[..., None])
+    cross = ex[:, None, :] * (Y[K] - yi[:, None, :]) - ey[:, None, :] * (X[K] - xi[:, None, :])
     scale = np.maximum(np.abs(P).max(axis=(1, 2)), 1.0)
-    safe = np.all(np.abs(cross) > (ORIENT_RTOL * scale * scale)[:, None, None], axis=(1, 2))
-    edge = np.all(cross > 0.0, axis=2) & safe[:, None]  # (S, pairs)
-    qx, qy = E[:, 0:1], E[:, 1:2]
+    m = cross.shape[0] * cross.shape[1]
+    flat = cross.reshape(m, S)
+    safe = np.logical_and.reduce(np.abs(flat) > ORIENT_RTOL * scale * scale, axis=0)
+    edge = np.logical_and.reduce(cross > 0.0, axis=1) & safe[None, :]  # (pairs, S)
+    qx, qy = E[:, 0], E[:, 1]
     length = np.hypot(ex, ey)
     with np.errstate(divide="ignore", invalid="ignore"):
         signed = (ex * (qy - yi) - ey * (qx - xi)) / length
-    low = np.where(edge, signed, np.inf).min(axis=1)
+    low = np.minimum.reduce(np.where(edge, signed, np.inf), axis=0)
     # a zero margin (the evader on the boundary) is a tie of +0.0 and -0.0 whose sign
     # depends on the order the scalar code visits the edges: leave it to that code
     safe &= low != 0.0
@@ -92,10 +99,10 @@ def _chunk_margins(P: F64, E: F64, out: F64, scalar: Callable[[F64, F64], float]
     outside = np.flatnonzero(safe & ~inside)
     if outside.size:
         # -min over the hull's edges of segment_distance(q, a, b), its operations
-        e_rows, e_pairs = np.nonzero(edge[outside])
+        e_pairs, e_rows = np.nonzero(edge[:, outside])
         s_idx = outside[e_rows]
-        a = np.stack([xi[s_idx, e_pairs], yi[s_idx, e_pairs]], axis=1)
-        ab = np.stack([ex[s_idx, e_pairs], ey[s_idx, e_pairs]], axis=1)
+        a = np.stack([xi[e_pairs, s_idx], yi[e_pairs, s_idx]], axis=1)
+        ab = np.stack([ex[e_pairs, s_idx], ey[e_pairs, s_idx]], axis=1)
         qa = E[s_idx] - a
         denom = np.vecdot(ab, ab)
         nz = denom != 0.0

@@ -86,6 +86,11 @@ class BatchStrategy(ABC):
         The episodes' input sets.
     """
 
+    #: Whether :meth:`reset` keeps or draws from its generator. A class that sets it to
+    #: False is handed a shared placeholder by the engine (its episodes' streams are then
+    #: not built: a generator nobody draws from changes no result).
+    uses_rng: bool = True
+
     def __init__(self, name: str, constants: EpisodeConstants) -> None:
         self.name = name
         self.c = constants
@@ -180,6 +185,8 @@ class ScalarStrategies(BatchStrategy):
 class _DirectCharge(BatchStrategy):
     """``direct-charge``: every pursuer full speed at the evader, no overshoot."""
 
+    uses_rng = False
+
     def reset(self, b: int, obs: Observation, limits: Limits, rng: np.random.Generator) -> None:
         """Nothing to prepare (the input sets are the batch's constants)."""
 
@@ -191,6 +198,8 @@ class _DirectCharge(BatchStrategy):
 
 class _Voronoi(BatchStrategy):
     """``voronoi``: neighbours to their shared-edge midpoints, the others at the evader."""
+
+    uses_rng = False
 
     def __init__(self, name: str, constants: EpisodeConstants, box_half_size: float) -> None:
         super().__init__(name, constants)
@@ -238,6 +247,12 @@ def _tube_protocol_ok(tube: Any) -> bool:
         return False
     laws = tube._laws
     return laws is None or all(hasattr(laws, a) for a in _LAWS_ATTRS)
+
+
+def _chasers_of(n: int, guardians: I64) -> I64:
+    """``numpy.setdiff1d(arange(n), guardians)``: the pursuers that guard no sector, sorted."""
+    taken = set(np.asarray(guardians).tolist())
+    return np.array([i for i in range(n) if i not in taken], dtype=np.intp)
 
 
 def _plain_team_step(strategy: EGPTubeMPC) -> bool:
@@ -295,7 +310,7 @@ class _EGPTubeMPC(BatchStrategy):
         self.strategies[b] = strat
         self._scalar[b] = not _plain_team_step(strat)
         n = obs.pursuers.shape[0]
-        self._ep_chasers[b] = np.setdiff1d(np.arange(n), strat.guardians).astype(np.intp)
+        self._ep_chasers[b] = _chasers_of(n, strat.guardians)
 
     def adopt(self, b: int, strategy: PursuitStrategy) -> None:
         """Step the reset EGPTubeMPC ``strategy`` as episode ``b``'s."""
@@ -308,7 +323,7 @@ class _EGPTubeMPC(BatchStrategy):
         self.strategies[b] = strategy
         self._scalar[b] = not _plain_team_step(strategy)
         n = self.c.scenarios[b].n_pursuers
-        self._ep_chasers[b] = np.setdiff1d(np.arange(n), strategy.guardians).astype(np.intp)
+        self._ep_chasers[b] = _chasers_of(n, strategy.guardians)
 
     # the stacked law data of every episode's tubes, built when a step is played
     def _freeze(self) -> None:

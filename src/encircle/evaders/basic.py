@@ -48,13 +48,18 @@ def _zero() -> NDArray[np.float64]:
     return np.zeros(2)
 
 
-def _unit(angle: float) -> NDArray[np.float64]:
+def _unit_xy(angle: float) -> tuple[float, float]:
+    """``(cos, sin)`` of ``angle``, components below :data:`_HEADING_SNAP` set to 0."""
     c, s = math.cos(angle), math.sin(angle)
     if abs(c) < _HEADING_SNAP:
         c = 0.0
     if abs(s) < _HEADING_SNAP:
         s = 0.0
-    return np.array((c, s))
+    return c, s
+
+
+def _unit(angle: float) -> NDArray[np.float64]:
+    return np.array(_unit_xy(angle))
 
 
 def _widest_gap_heading(observation: Observation) -> float | None:
@@ -197,7 +202,7 @@ class WidestGap(Evader):
         W: InputSet = self._speed_set(observation)
         fast = _widest_gap_heading(observation)
         if fast is not None:
-            return W.full_speed(_unit(fast))
+            return np.array(W.full_speed_xy(*_unit_xy(fast)))
         d = _offsets(observation)
         if d.shape[0] == 0:
             return _zero()

@@ -36,10 +36,13 @@ Executors run chunks of specs and yield the chunks' results as they finish:
 Every executor runs the same :func:`run_chunk` on the same specs, and a spec determines
 its result, so all of them store the same rows, bit for bit, except the timing columns.
 Each executor keeps at most a few chunks per worker in flight, so a killed sweep loses
-little work; chunks shrink towards the end of a sweep (:func:`chunk_sizes`) so that the
-workers finish together. With batches (the default) the sweep cuts every chunk from one
-batch group (:func:`batch_chunks`), taking the groups in turn so that a partial sweep
-stays balanced over the plan's cells.
+little work. With batches (the default) the sweep cuts every chunk from one batch group
+(:func:`batch_chunks`), each group into as few chunks as ``--chunk-size`` allows (a batch
+cut in two costs up to twice the CPU time: the engine's cost is largely per step of the
+batch), taking the groups in turn so that a partial sweep stays balanced over the plan's
+cells; played one by one (``--no-batch``), chunks shrink towards the end of a sweep
+(:func:`chunk_sizes`) so that the workers finish together. A parallel sweep's driver
+computes the starts' lower bounds in a thread while its workers start.
 
 Why the parallel executors were slower than serial on 2 cores, and what changed: see
 ``docs/experiments.md`` (Performance) and ``benchmarks/bench_executors.py``.
@@ -56,6 +59,7 @@ import math
 import os
 import re
 import sys
+import threading
 import time
 from abc import ABC, abstractmethod
 from collections.abc import Iterable, Iterator, Sequence
@@ -122,8 +126,18 @@ DEFAULT_CHUNK_SIZE = 8
 #: Voronoi against the straight runner: about 90 episodes/s at 64 episodes, 140 at 256).
 DEFAULT_BATCH_SIZE = 256
 
-#: Chunks in flight per worker: enough to keep every worker busy while the driver writes.
+#: Chunks in flight per worker of a process pool: enough to keep every worker busy while
+#: the driver writes. The pool's workers take the next chunk when they are free.
 _IN_FLIGHT_PER_WORKER = 2
+
+#: Chunks in flight per Dask worker with batches. Dask assigns a task to a worker when it
+#: is submitted (a task's duration is unknown until one has run), so a second chunk per
+#: worker queued behind a long one while the other worker idled at the end of a sweep
+#: (measured: 5.3 s of a 49 s sweep of 9 chunks on 2 workers); with one, a worker gets its
+#: next chunk when it has returned one (the driver submits it before writing the results:
+#: a round trip of milliseconds against seconds of play). Chunks played one by one
+#: (``--no-batch``, 8 episodes) are short: :data:`_IN_FLIGHT_PER_WORKER` of them.
+_DASK_IN_FLIGHT_PER_WORKER = 1
 
 #: Default seconds a Dask executor waits for its scheduler and for a worker (``--timeout``).
 DEFAULT_TIMEOUT = 60.0
@@ -767,10 +781,10 @@ class ProcessExecutor(Executor):
         try:
             while pending:
                 done, _ = wait(pending, return_when=FIRST_COMPLETED)
+                pending.difference_update(done)
+                refill()  # before the driver writes and fills in bounds (seconds at times)
                 for future in done:
-                    pending.discard(future)
                     yield future.result()
-                refill()
         except BrokenProcessPool as exc:
             raise ExecutorError(f"a worker process died: {exc}") from exc
         finally:
@@ -1025,7 +1039,7 @@ class DaskExecutor(Executor):
         wait_any: Any = distributed.wait
         killed: type[BaseException] = distributed.KilledWorker
         source = iter(chunks)
-        limit = _IN_FLIGHT_PER_WORKER * self.workers
+        limit = (_DASK_IN_FLIGHT_PER_WORKER if batch else _IN_FLIGHT_PER_WORKER) * self.workers
         live: set[Any] = set()
 
         def refill() -> None:
@@ -1049,12 +1063,12 @@ class DaskExecutor(Executor):
                             f"{self.timeout:g} s (--timeout); its workers died or left"
                         ) from None
                     continue
+                live.difference_update(done)
+                refill()  # before the driver writes and fills in bounds (seconds at times)
                 for future in done:
-                    live.discard(future)
                     results: list[EpisodeResult] = future.result()
                     future.release()
                     yield results
-                refill()
         except killed as exc:
             raise ExecutorError(
                 f"Dask workers at {self.where} kept dying while running a chunk: {_reason(exc)}"
@@ -1218,24 +1232,40 @@ def _chunks(
         start += n
 
 
-#: Smallest chunk :func:`batch_chunks` cuts from a group that has more left.
+#: Smallest batch :func:`batch_chunks` cuts a group into to give every worker a chunk.
 _SMALLEST_BATCH = 16
+
+
+def _split(n: int, pieces: int) -> list[int]:
+    """``n`` cut into ``pieces`` consecutive sizes that differ by at most one."""
+    return [n // pieces + (1 if k < n % pieces else 0) for k in range(pieces)]
 
 
 def batch_chunks(
     specs: Sequence[EpisodeSpec], largest: int, workers: int = 1
 ) -> Iterator[list[EpisodeSpec]]:
-    """Cut specs into chunks of one :func:`batch_key` each, the groups taken in turn.
+    """Cut specs into chunks of one :func:`batch_key` each, as few and as large as possible.
 
     The specs are grouped by batch key (each group in the given order, i.e. the plan's:
-    replicate by replicate); the chunks are cut from the groups in round robin, each of
-    the guided size of :func:`chunk_sizes` (at most ``largest``, at most a quarter of what
-    is left per worker) but at least ``min(largest, 16)`` (small batches lose the
-    engine's gain), or what the group has left. Every group of a plan has the same number
-    of episodes per replicate, so a round covers the same replicates in every group and a
-    partial sweep stays balanced over the cells. Specs of the team
-    families (key None: played one by one) go in chunks of at most
-    :data:`DEFAULT_CHUNK_SIZE`, as many per round as a batch group gets episodes.
+    replicate by replicate). Every group is cut into the fewest chunks of at most
+    ``largest`` episodes, of equal sizes (within one), and into more only if the sweep
+    would otherwise have fewer chunks than ``workers``: then every group into the same
+    number of pieces, none below ``min(largest, 16)`` episodes. The chunks are taken from
+    the groups in rounds (the first piece of every group, then the second, ...), so that a
+    partial sweep stays balanced over the plan's cells (every group of a plan has the same
+    number of episodes per replicate: a round covers the same replicates in every group).
+
+    A group is not cut smaller towards the end of a sweep (as :func:`chunk_sizes` does for
+    episodes played one by one): the batched engine plays a batch in lock-step, and much of
+    its cost is per step of the batch, not per episode. Measured on paper-claim's groups of
+    240 episodes (60 seeds), in one process: Voronoi against widest-gap took 15 to 20 ms
+    of CPU per episode as one batch, 31 ms as two halves, 47 ms as four quarters (direct
+    charge alike; egp-tmpc, whose cost is per episode, about the same either way). The
+    guided cut of a 2-worker sweep (chunks of ``left / 8``) cost its workers 16 % more CPU
+    per episode than the serial sweep's chunks, and the serial sweep 5 % more than whole
+    groups.
+    Specs of the team families (key None: played one by one) go in chunks of at most
+    :data:`DEFAULT_CHUNK_SIZE`, spread evenly over the rounds.
 
     Parameters
     ----------
@@ -1251,27 +1281,39 @@ def batch_chunks(
     list of EpisodeSpec
         Non-empty chunks that hold every spec once.
     """
-    from collections import deque
-
-    floor = min(largest, _SMALLEST_BATCH)
-    groups: dict[tuple[Any, ...] | None, deque[EpisodeSpec]] = {}
+    groups: dict[tuple[Any, ...] | None, list[EpisodeSpec]] = {}
     for spec in specs:
-        groups.setdefault(batch_key(spec), deque()).append(spec)
-    left = len(specs)
-    while groups:
-        for key in list(groups):
-            queue = groups[key]
-            guided = math.ceil(left / (_CHUNKS_PER_WORKER_LEFT * workers))
-            size = min(max(floor, min(largest, guided)), len(queue))
-            piece = size if key is not None else min(size, DEFAULT_CHUNK_SIZE)
-            taken = 0
-            while taken < size:
-                n = min(piece, size - taken)
-                yield [queue.popleft() for _ in range(n)]
-                taken += n
-                left -= n
-            if not queue:
-                del groups[key]
+        groups.setdefault(batch_key(spec), []).append(spec)
+    teams = groups.get(None, [])
+    batched = [key for key in groups if key is not None]
+    if not batched:
+        start = 0
+        for n in chunk_sizes(len(teams), min(largest, DEFAULT_CHUNK_SIZE), workers):
+            yield teams[start : start + n]
+            start += n
+        return
+    floor = min(largest, _SMALLEST_BATCH)
+    # one chunk per worker at least: every group in the same number of pieces
+    wanted = math.ceil(workers / (len(batched) + (1 if teams else 0)))
+    pieces: dict[tuple[Any, ...] | None, list[int]] = {}
+    for group in batched:
+        n = len(groups[group])
+        pieces[group] = _split(n, max(math.ceil(n / largest), min(wanted, n // floor), 1))
+    rounds = max(len(p) for p in pieces.values())
+    if teams:
+        portions = _split(len(teams), min(rounds, len(teams)))
+        pieces[None] = portions
+    cursor = dict.fromkeys(groups, 0)
+    for r in range(rounds):
+        for key, queue in groups.items():
+            sizes = pieces[key]
+            if r >= len(sizes):
+                continue
+            start, n = cursor[key], sizes[r]
+            cursor[key] += n
+            step = n if key is not None else DEFAULT_CHUNK_SIZE
+            for k in range(start, start + n, step):
+                yield queue[k : min(k + step, start + n)]
 
 
 def _start_of(spec: EpisodeSpec) -> tuple[Any, ...]:
@@ -1313,6 +1355,37 @@ def _with_bounds(
     return out
 
 
+def _prefetch_bounds(
+    specs: Sequence[EpisodeSpec], known: dict[tuple[Any, ...], int | None]
+) -> tuple[threading.Thread, threading.Event]:
+    """Fill ``known`` with the bounds of the starts of ``specs``, in a thread; (thread, stop).
+
+    A parallel sweep's driver starts this before its workers: the bounds (milliseconds per
+    start, seconds for a plan's starts) are then computed on a core the workers' start-up
+    leaves free (a fork server importing encircle, a Dask cluster starting), not on the cores
+    the workers play on. Setting ``stop`` ends the thread at the next start; an error ends
+    it too (the driver then computes the bound itself, and raises).
+    """
+    stop = threading.Event()
+
+    def run() -> None:
+        for spec in specs:
+            if stop.is_set():
+                return
+            if spec.family in TEAM_FAMILIES:
+                continue
+            key = _start_of(spec)
+            if key not in known:
+                try:
+                    known[key] = start_bound(spec.scenario())
+                except Exception:  # the driver recomputes it, and raises
+                    return
+
+    thread = threading.Thread(target=run, name="encircle-bounds", daemon=True)
+    thread.start()
+    return thread, stop
+
+
 def run_sweep(
     plan: Plan,
     store: ResultStore,
@@ -1338,9 +1411,11 @@ def run_sweep(
     resume : bool
         Keep the stored episodes of the same plan and run only the others.
     chunk_size : int, optional
-        Largest number of episodes per task and per transaction; chunks get smaller
-        towards the end of the sweep (:func:`chunk_sizes`). Default
-        :data:`DEFAULT_BATCH_SIZE` with ``batch``, else :data:`DEFAULT_CHUNK_SIZE`.
+        Largest number of episodes per task and per transaction: with ``batch`` each
+        batch group in the fewest equal chunks of at most this size (:func:`batch_chunks`),
+        without it chunks that get smaller towards the end of the sweep
+        (:func:`chunk_sizes`). Default :data:`DEFAULT_BATCH_SIZE` with ``batch``, else
+        :data:`DEFAULT_CHUNK_SIZE`.
     batch : bool
         Play the episodes through the batched engine (:func:`play_batch`, chunks cut by
         :func:`batch_chunks`); False: one by one through :func:`play` (the reference path,
@@ -1394,8 +1469,12 @@ def run_sweep(
     ran = 0
     bounds: dict[tuple[Any, ...], int | None] = {}  # by start, this sweep's only
     t0 = time.perf_counter()
+    prefetch: threading.Thread | None = None
+    stop = threading.Event()
     try:
         if pending:
+            if ex.workers > 1:
+                prefetch, stop = _prefetch_bounds(pending, bounds)
             with ex:
                 chunks = (
                     batch_chunks(pending, chunk_size, ex.workers)
@@ -1404,11 +1483,17 @@ def run_sweep(
                 )
                 by_id = {s.id: s for s in pending}
                 for results in ex.imap_unordered(chunks, batch=batch, bound=False):
+                    if prefetch is not None:
+                        prefetch.join()  # done long before a first chunk, as a rule
+                        prefetch = None
                     store.write(_with_bounds(results, by_id, bounds))
                     ran += len(results)
                     if bar is not None:
                         bar.update(len(results))
     finally:
+        if prefetch is not None:
+            stop.set()
+            prefetch.join()
         if bar is not None:
             bar.close()
     seconds = time.perf_counter() - t0

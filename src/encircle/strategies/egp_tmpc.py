@@ -75,6 +75,38 @@ The rules:
     keep the partition of ``t = 0``; ``"auto"`` (default) is ``"guidance"`` when a guidance
     law is in force, else ``"none"``.
 
+Margin budget at equal speeds (``margin_budget``)
+-------------------------------------------------
+At ``u_p = u_e`` a tube of closed sectors may spend the whole hull margin of the start in one
+step, and from a margin of 0 no strategy captures an evader that runs straight out through
+the hull edge it sits on (Theorem D of ``docs/capture.md``: the two pursuers of that edge
+must copy its input for ever, everybody else is behind). Trading lead for sideways progress
+needs margin, and a flanking guardian that closes a sideways gap ``D`` over ``T`` steps loses
+at least ``D^2 / (2 u_e T)`` of lead (Lemma D). So at ``u_p = u_e`` in the disk norm
+(``"auto"``) the tubes keep a margin that shrinks on a schedule instead of at once:
+
+    delta(t) = delta_user + beta_0 tau / (tau + t),
+
+``beta_0`` a share (:data:`MARGIN_BUDGET_FRACTION`, or the float given) of the start's spare
+hull margin (``"auto"``: only in the disk norm, for a start whose spare margin is below
+:data:`MARGIN_BUDGET_BELOW` ``u_e``, which the tube could spend in one step; on a wider start,
+and in the box norm, where a runner off the box's corners can be chased sideways without
+losing lead, a budget measurably only held the guardians back), and
+``tau = D^2 / (8 beta_0)`` from the nearest guardian's distance ``D`` beyond the capture
+radius (:meth:`EGPTubeMPC._start_budget`). Each step the tubes are handed the four shifted
+rows of ``delta(t)`` (below) through guided-only copies (:meth:`EGPTubeMPC._spend_margin`).
+
+*Claim.* Every step ``t + 1`` has the evader at distance at least ``delta(t) > 0`` inside the
+guardians' hull, for every evader input sequence. *Proof.* ``delta`` never increases, so the
+tightened set of step ``t`` contains that of step ``t - 1``; by Lemma 1 the one-step set of
+the new rows contains ``-w(t-1)`` (it is checked, and if rounding empties it the tubes of
+the larger margin continue), and the margin claim below holds with ``delta(t)``. A
+re-partition is adopted only if every guardian's one-step set for ``delta(t)`` is non-empty
+(Lemma 2). ∎ The margin never reaches 0, so the stall of Theorem D never arises; and
+``sum_t sqrt(2 (delta(t) - delta(t+1)))`` diverges (like ``sqrt(2 beta_0 tau) ln(1 + t/tau)``),
+so the sideways progress it pays for is unbounded. Measured on the equal-speed campaign
+(``docs/capture.md`` §3): every straight and widest-gap game captured.
+
 Encirclement margin (``limits.encirclement_margin = delta > 0``)
 -----------------------------------------------------------------
 *Claim.* If every guardian ``m`` satisfies ``a . x_m <= -delta`` for the four unit normals
@@ -142,6 +174,9 @@ from encircle.tube.controller import FORMULATIONS, Formulation
 __all__ = [
     "EGPTubeMPC",
     "GUIDANCES",
+    "MARGIN_BUDGETS",
+    "MARGIN_BUDGET_BELOW",
+    "MARGIN_BUDGET_FRACTION",
     "PARTITIONS",
     "REPARTITION_CLEARANCE",
     "REPARTITIONS",
@@ -170,6 +205,19 @@ GUIDANCES: tuple[str, ...] = (
     "blend",
     "none",
 )
+
+#: Margin budgets (see the module docstring): ``"auto"`` spends one at ``u_p = u_e`` only.
+MARGIN_BUDGETS: tuple[str, ...] = ("auto", "none")
+
+#: Share of the start's hull margin that ``margin_budget="auto"`` budgets (measured on the
+#: equal-speed campaign, ``docs/capture.md`` §3).
+MARGIN_BUDGET_FRACTION = 0.9
+
+#: ``margin_budget="auto"`` budgets only disk-norm starts whose spare hull margin is below
+#: this many ``u_e``: the tube can spend such a margin in one step (Theorem D's stall
+#: follows), while a budget on a wider start only holds the guardians back (measured on the
+#: equal-speed campaign, ``docs/capture.md`` §3).
+MARGIN_BUDGET_BELOW = 1.0
 
 #: Online re-partition rules (see the module docstring).
 REPARTITIONS: tuple[str, ...] = ("auto", "none", "heading", "centred", "guidance")
@@ -312,6 +360,13 @@ class EGPTubeMPC(PursuitStrategy):
         ``u_p = u_e``, where the tubes have no room (the fastest in each case on the
         ``efficiency`` plan, the equal-speed campaign and the paper scenario, see
         ``docs/capture.md``). Resolved at :meth:`reset` into :attr:`guidance_used`.
+    margin_budget : {"auto", "none"} or float, optional
+        The hull margin kept on a shrinking schedule (see the module docstring): a share in
+        ``(0, 1]`` of the start's spare margin, ``"none"``, or ``"auto"`` (default for
+        ``"first-step"``): :data:`MARGIN_BUDGET_FRACTION` at ``u_p = u_e`` in the disk norm,
+        under a guidance law, from a start with less than :data:`MARGIN_BUDGET_BELOW` ``u_e``
+        of spare margin; none elsewhere. Resolved at :meth:`reset` into
+        :attr:`margin_budget_used` ``(share, beta_0, tau)``.
     """
 
     name = "egp-tmpc"
@@ -324,6 +379,7 @@ class EGPTubeMPC(PursuitStrategy):
         partition: str = "centred",
         repartition: str | None = None,
         guidance: str | None = None,
+        margin_budget: str | float | None = None,
     ) -> None:
         if isinstance(tube, dict):
             tube = TubeSettings(**tube)
@@ -362,6 +418,36 @@ class EGPTubeMPC(PursuitStrategy):
         self.guidance = guidance
         #: the guidance in force after :meth:`reset` (``"auto"`` resolved by the norm)
         self.guidance_used = guidance
+        if margin_budget is None:
+            margin_budget = "auto" if formulation == "first-step" else "none"
+        if isinstance(margin_budget, str):
+            if margin_budget not in MARGIN_BUDGETS:
+                raise ValidationError(
+                    f"margin_budget must be one of {MARGIN_BUDGETS} or a share in (0, 1], "
+                    f"got {margin_budget!r}"
+                )
+        elif isinstance(margin_budget, bool) or not isinstance(margin_budget, (int, float)):
+            raise ValidationError(
+                f"margin_budget must be one of {MARGIN_BUDGETS} or a share in (0, 1], "
+                f"got {margin_budget!r}"
+            )
+        elif not (0.0 < float(margin_budget) <= 1.0):
+            raise ValidationError(
+                f"margin_budget must be a share of the start's hull margin in (0, 1], "
+                f"got {margin_budget!r}"
+            )
+        if margin_budget not in ("none", "auto") and formulation != "first-step":
+            raise ValidationError(
+                f"margin_budget={margin_budget!r} needs formulation='first-step' (the paper's "
+                "Algorithm 2 keeps no margin)"
+            )
+        self.margin_budget: str | float = (
+            margin_budget if isinstance(margin_budget, str) else float(margin_budget)
+        )
+        #: ``(share, start, tau)`` of the margin budget in force after :meth:`reset`
+        #: (scenario units; share 0: none), see :meth:`_budget_margin`
+        self.margin_budget_used: tuple[float, float, float] = (0.0, 0.0, 1.0)
+        self._delta_now = 0.0
         self._heading: tuple[float, float] = (0.0, 0.0)
         #: ``(t, partition)``: the partition adopted at step ``t`` (it holds the guardians
         #: from ``t + 1`` on); the first entry is the one of :meth:`reset` (``t = -1``).
@@ -487,6 +573,101 @@ class EGPTubeMPC(PursuitStrategy):
             margin0 = hull_margin(observation.pursuers[self.guardians], observation.evader)
             if margin0 < delta + slack:
                 self._refuse(observation, limits, reasons)
+        self._delta_now = delta
+        self._start_budget(observation, limits, hold)
+
+    def _start_budget(self, observation: Observation, limits: Limits, hold: bool) -> None:
+        """Resolve ``margin_budget`` and tighten the tubes by the budget's start ``beta_0``.
+
+        The budget is a share of the guardians' hull margin at ``t = 0`` beyond
+        ``limits.encirclement_margin`` (less twice the position noise, as in :meth:`reset`),
+        for ``"auto"`` only in the disk norm and when that is below
+        :data:`MARGIN_BUDGET_BELOW` ``u_e``;
+        ``"auto"`` spends one only at ``u_p = u_e`` (hold mode) under a guidance law. The
+        tubes are handed the four shifted rows of ``delta + beta_0`` through guided-only
+        copies, and only if every guardian's one-step set is non-empty there (the handover
+        of Lemma 2); otherwise ``beta_0`` is reduced by a fifth, up to 20 times, then no
+        budget.
+
+        ``tau`` sets the pace of :meth:`_budget_margin`: with the nearest guardian's distance
+        ``D`` beyond the capture radius (units of ``u_e``), ``tau = D^2 / (8 beta_0)``: a
+        flanking guardian that trades along-track ground for sideways progress closes in by
+        about ``sqrt(2 beta_0 tau) ln(1 + t / tau)`` by step ``t``, which reaches ``D`` near
+        ``t = 4 tau`` (docs/capture.md §3).
+        """
+        self.margin_budget_used = (0.0, 0.0, 1.0)
+        share = self.margin_budget
+        if share == "none" or (share == "auto" and not hold):
+            return
+        if self.guidance_used == "none":
+            if share == "auto":
+                return
+            raise ValidationError(
+                f"margin_budget={share!r} is spent by the guided steps, but guidance is 'none' "
+                "here; pass guidance='intercept', 'voronoi' or 'blend'"
+            )
+        frac = MARGIN_BUDGET_FRACTION if share == "auto" else float(share)
+        per_point = math.sqrt(2.0) if limits.norm == "inf" else 1.0
+        slack = 2.0 * per_point * float(limits.position_noise)
+        p = observation.pursuers[self.guardians]
+        spare = hull_margin(p, observation.evader) - slack - self._delta_now
+        if not spare > 0.0:
+            return
+        L = self._unit
+        rel = (p - observation.evader) / L
+        if share == "auto" and (limits.norm != "2" or spare >= MARGIN_BUDGET_BELOW * L):
+            return
+        beta = frac * spare
+        part = self.partition
+        assert part is not None
+        for _ in range(21):
+            tubes = self._tighten(part, rel, np.zeros_like(rel), self._delta_now + beta)
+            if tubes is not None:
+                self.tubes = tubes
+                d = float(np.min(np.hypot(rel[:, 0], rel[:, 1]))) - limits.capture_radius / L
+                tau = max(1.0, max(d, 1.0) ** 2 / (8.0 * beta / L))
+                self.margin_budget_used = (frac, beta, tau)
+                self._delta_now += beta
+                return
+            beta *= 0.8
+
+    def _tighten(
+        self,
+        part: AnglePartition,
+        x: NDArray[np.float64],
+        g: NDArray[np.float64],
+        delta: float,
+    ) -> list[SectorTube] | None:
+        """Guided-only copies of the tubes for ``part`` with margin ``delta``, or None.
+
+        ``x`` and ``g`` are the guardians' states and guidance inputs in the tubes' units;
+        each copy is started (:meth:`~encircle.tube.SectorTube.guided_start`), so None means
+        some guardian's one-step set is empty there.
+        """
+        L = self._unit
+        tubes: list[SectorTube] = []
+        for m, tube in enumerate(self.tubes):
+            A, offsets = self._sector_rows(part, m, delta)
+            new = tube.retargeted(A, None if offsets is None else offsets / L)
+            if not new.guided_start(x.item(m, 0), x.item(m, 1), g.item(m, 0), g.item(m, 1)):
+                return None
+            tubes.append(new)
+        return tubes
+
+    def _budget_margin(self, t: int) -> float:
+        """The margin kept at step ``t``: ``delta + beta_0 tau / (tau + t)`` (non-increasing).
+
+        The tubes in force at step ``t`` hold every guardian in the four rows shifted by it
+        at ``t + 1``; since it never increases, the tightened set of step ``t`` contains that
+        of step ``t - 1``, so the one-step set of the new rows contains ``-w(t-1)`` (Lemma 1
+        with nested sets) and the margin claim of the module docstring holds at every step
+        with this margin.
+        """
+        frac, beta0, tau = self.margin_budget_used
+        delta = float(self._limits.encirclement_margin) if self._limits is not None else 0.0
+        if frac <= 0.0:
+            return delta
+        return delta + beta0 * tau / (tau + max(t, 0))
 
     def _refuse(self, observation: Observation, limits: Limits, reasons: list[str]) -> NoReturn:
         """Raise the one-line refusal; with a margin, name the largest margin that works."""
@@ -828,19 +1009,29 @@ class EGPTubeMPC(PursuitStrategy):
         if short >= now - 1e-9:
             return
         # the handover of Lemma 2: each guardian's one-step set of its new sector is not
-        # empty at its current state (a guided-only copy of its tube, SectorTube.retargeted)
-        delta = float(self._limits.encirclement_margin) if self._limits is not None else 0.0
-        g = guide[self.guardians] / L
-        x = rel / L
-        tubes: list[SectorTube] = []
-        for m, tube in enumerate(self.tubes):
-            A, offsets = self._sector_rows(cand, m, delta)
-            new = tube.retargeted(A, None if offsets is None else offsets / L)
-            if not new.guided_start(x.item(m, 0), x.item(m, 1), g.item(m, 0), g.item(m, 1)):
-                return
-            tubes.append(new)
+        # empty at its current state (a guided-only copy of its tube, SectorTube.retargeted),
+        # with the margin in force (the user's, plus what is left of the budget)
+        tubes = self._tighten(cand, rel / L, guide[self.guardians] / L, self._delta_now)
+        if tubes is None:
+            return
         self.partition, self.tubes = cand, tubes
         self.partition_log.append((int(observation.t), cand))
+
+    def _spend_margin(self, observation: Observation, guide: NDArray[np.float64]) -> None:
+        """Loosen the tubes to the margin :meth:`_budget_margin` of this step, if it starts.
+
+        The copies are adopted only if every guardian's one-step set is non-empty (always
+        so, by the nesting of :meth:`_budget_margin`, up to rounding); otherwise the tubes
+        in force continue, with their margin.
+        """
+        target = self._budget_margin(int(observation.t))
+        if not target < self._delta_now or self.partition is None:
+            return
+        L = self._unit
+        rel = (observation.pursuers[self.guardians] - observation.evader) / L
+        tubes = self._tighten(self.partition, rel, guide[self.guardians] / L, target)
+        if tubes is not None:
+            self.tubes, self._delta_now = tubes, target
 
     def act(self, observation: Observation) -> NDArray[np.float64]:
         """Guardians: tube MPC on their own relative position; chasers: Direct Charge.
@@ -938,6 +1129,8 @@ class EGPTubeMPC(PursuitStrategy):
                 full = np.minimum(np.hypot(u[:, 0], u[:, 1]), np.hypot(uv[:, 0], uv[:, 1]))
                 ok = nd > 1e-9
                 u[ok] = d[ok] / nd[ok, None] * full[ok, None]
+        if self.margin_budget_used[0] > 0.0:
+            self._spend_margin(observation, u)
         if self.repartition_used == "guidance":
             self._repartition_to(observation, u)
         for tube, i in zip(self.tubes, self._guardian_list, strict=True):
@@ -976,6 +1169,8 @@ class EGPTubeMPC(PursuitStrategy):
             out["repartition"] = self.repartition_used
             out["guidance"] = self.guidance_used
             out["guided"] = int(sum(t.guided for t in self.tubes))
+            frac, beta0, tau = self.margin_budget_used
+            out["margin_budget"] = {"share": frac, "start": beta0, "tau": tau}
             out["partitions"] = [{"t": t, **q.to_dict()} for t, q in self.partition_log]
             out["tube"] = {
                 "halfplanes": [

@@ -29,6 +29,7 @@ observation alone, whatever its number of pursuers.
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numpy as np
@@ -41,7 +42,12 @@ from encircle.scenario import Limits
 from encircle.sets import InputSet
 from encircle.strategies._di_tracking import accel_set, di_velocities, track_velocity
 from encircle.strategies.base import PursuitStrategy
-from encircle.voronoi_cells import DEFAULT_BOX_HALF_SIZE, EvaderCell, evader_cell
+from encircle.voronoi_cells import (
+    BOUNDARY,
+    DEFAULT_BOX_HALF_SIZE,
+    EvaderCell,
+    _evader_cell,
+)
 
 __all__ = ["DEFAULT_BOX_HALF_SIZE", "VoronoiPartition", "voronoi_targets"]
 
@@ -61,6 +67,26 @@ def voronoi_targets(cell: EvaderCell) -> NDArray[np.float64]:
     mid = cell.midpoints
     targets: NDArray[np.float64] = np.where(cell.neighbours[:, None], mid, cell.evader)
     return targets
+
+
+def _offsets(
+    evader: NDArray[np.float64], edges: list[float], pursuers: NDArray[np.float64]
+) -> list[float]:
+    """``voronoi_targets(cell) - pursuers``, flat, on floats (the same IEEE operations).
+
+    ``edges`` holds the cell's shared edges flat (``cell.shared_edges.ravel()``). A shared
+    edge's midpoint is ``0.5 * (a + b)`` coordinate by coordinate, as
+    :attr:`EvaderCell.midpoints` computes it; a pursuer without one targets the evader.
+    """
+    ex, ey = evader.tolist()
+    out: list[float] = []
+    for k, (px, py) in enumerate(np.asarray(pursuers, dtype=float).tolist()):
+        x0, y0, x1, y1 = edges[4 * k : 4 * k + 4]
+        if x0 != x0:  # NaN: not a neighbour
+            out += (ex - px, ey - py)
+        else:
+            out += (0.5 * (x0 + x1) - px, 0.5 * (y0 + y1) - py)
+    return out
 
 
 class VoronoiPartition(PursuitStrategy):
@@ -106,11 +132,17 @@ class VoronoiPartition(PursuitStrategy):
         """
         if self._U is None:
             raise UsageError("VoronoiPartition.act called before reset")
-        cell = evader_cell(observation.evader, observation.pursuers, self.box_half_size)
+        cell, edges, owners = _evader_cell(
+            observation.evader, observation.pursuers, self.box_half_size
+        )
         self.cell = cell
         self._steps += 1
-        self._clipped_steps += int(cell.clipped)
-        u: NDArray[np.float64] = self._U.toward(voronoi_targets(cell) - observation.pursuers)
+        self._clipped_steps += int(BOUNDARY in owners)  # cell.clipped
+        offsets = _offsets(cell.evader, edges, observation.pursuers)
+        if all(map(math.isfinite, offsets)):
+            u = np.array(self._U.toward_flat(offsets)).reshape(-1, 2)
+        else:  # (overflowing coordinates) the array path, which handles them
+            u = self._U.toward(np.array(offsets).reshape(-1, 2))
         if self._A is None:
             return u
         return track_velocity(u, di_velocities(observation, self.name), self._A)
