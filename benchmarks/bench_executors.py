@@ -37,6 +37,8 @@ import time
 from pathlib import Path
 from typing import Any
 
+from benchmarks.suite import cpu_model
+
 TARGET = 1.7  #: process executor / serial, the performance issue's target on 2 cores
 
 
@@ -127,12 +129,7 @@ def main(argv: list[str] | None = None) -> int:
     workers = args.workers or default_workers()
     plan = _plan(args.seeds)
 
-    cpu = platform.processor() or platform.machine()
-    try:
-        with open("/proc/cpuinfo", encoding="utf-8") as f:
-            cpu = next(line.split(":", 1)[1].strip() for line in f if "model name" in line)
-    except (OSError, StopIteration):
-        pass
+    cpu = cpu_model()
     load0 = os.getloadavg() if hasattr(os, "getloadavg") else (float("nan"),) * 3
     print(f"machine: {default_workers()} cores, {cpu}; Python {platform.python_version()}")
     print(f"load average at start: {load0[0]:.2f} {load0[1]:.2f} {load0[2]:.2f}")

@@ -46,6 +46,8 @@ import time
 from pathlib import Path
 from typing import Any
 
+from benchmarks.suite import cpu_model
+
 #: Process executor over serial, the issue's target on 2 idle cores.
 TARGET_RATIO = 1.7
 
@@ -308,12 +310,7 @@ def main(argv: list[str] | None = None) -> int:
     )
     args = parser.parse_args(argv)
     workers = args.workers or default_workers()
-    cpu = platform.processor() or platform.machine()
-    try:
-        with open("/proc/cpuinfo", encoding="utf-8") as f:
-            cpu = next(line.split(":", 1)[1].strip() for line in f if "model name" in line)
-    except (OSError, StopIteration):
-        pass
+    cpu = cpu_model()
     print(f"machine: {default_workers()} cores, {cpu}; Python {platform.python_version()}")
     print(f"load average at start: {_load()}")
 

@@ -266,7 +266,8 @@ class BenchReport:
 # -- machine ---------------------------------------------------------------------------------
 
 
-def _cpu_model() -> str:
+def cpu_model() -> str:
+    """The CPU model from ``/proc/cpuinfo``, else what :mod:`platform` knows."""
     try:
         with open("/proc/cpuinfo", encoding="utf-8") as fh:
             for line in fh:
@@ -296,7 +297,7 @@ def machine_info() -> dict[str, Any]:
         load = list(os.getloadavg())
     except OSError:  # pragma: no cover - not on Unix
         load = []
-    cpu = _cpu_model()
+    cpu = cpu_model()
     return {
         "cores": os.cpu_count() or 1,
         "usable_cores": usable,

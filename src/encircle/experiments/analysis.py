@@ -53,7 +53,7 @@ import base64
 import html
 import math
 import re
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -552,8 +552,7 @@ def _bound_table(summary: Any) -> _Table | None:
     """
     if "bound_n" not in summary.columns or not int(summary["bound_n"].sum()):
         return None
-    keys = [c for c in summary.columns if c in ("strategy", "evader", "family", *_EXTRA_AXES)]
-    header = [k.replace("_", " ") for k in keys] + [
+    columns = [
         "n",
         "capture %",
         "success %",
@@ -564,28 +563,25 @@ def _bound_table(summary: Any) -> _Table | None:
         "capture / bound median",
         "capture / bound worst",
     ]
-    rows = []
-    for r in summary.to_dict("records"):
-        rows.append(
-            [str(r[k]) for k in keys]
-            + [
-                str(r["n"]),
-                _pct(r["capture_rate"]),
-                _pct(r["success_rate"]),
-                _num(r["capture_median"], 1),
-                _num(r["capture_worst"]),
-                str(r["not_captured"]),
-                _num(r["bound_median"], 1),
-                _num(r["ratio_median"], 2),
-                _num(r["ratio_worst"], 2),
-            ]
-        )
-    return _Table(header, rows)
+    return _cell_table(
+        summary,
+        columns,
+        lambda r: [
+            str(r["n"]),
+            _pct(r["capture_rate"]),
+            _pct(r["success_rate"]),
+            _num(r["capture_median"], 1),
+            _num(r["capture_worst"]),
+            str(r["not_captured"]),
+            _num(r["bound_median"], 1),
+            _num(r["ratio_median"], 2),
+            _num(r["ratio_worst"], 2),
+        ],
+    )
 
 
 def _detail_table(summary: Any) -> _Table:
-    keys = [c for c in summary.columns if c in ("strategy", "evader", "family", *_EXTRA_AXES)]
-    header = [k.replace("_", " ") for k in keys] + [
+    columns = [
         "n",
         "capture % [95% CI]",
         "capture time median",
@@ -598,24 +594,30 @@ def _detail_table(summary: Any) -> _Table:
         "ctrl median µs",
         "ctrl p99 µs",
     ]
-    rows = []
-    for r in summary.to_dict("records"):
-        rows.append(
-            [str(r[k]) for k in keys]
-            + [
-                str(r["n"]),
-                _rate_ci(r["capture_rate"], r["capture_lo"], r["capture_hi"]),
-                _num(r["capture_median"], 1),
-                _num(r["capture_p90"], 1),
-                _rate_ci(r["success_rate"], r["success_lo"], r["success_hi"]),
-                _rate_ci(r["violation_rate"], r["violation_lo"], r["violation_hi"]),
-                _pct(r["no_egp_rate"]),
-                str(r["not_started"]),
-                str(r["solver_failures"]),
-                _num(r["ctrl_median_us"], 1),
-                _num(r["ctrl_p99_us"], 1),
-            ]
-        )
+    return _cell_table(
+        summary,
+        columns,
+        lambda r: [
+            str(r["n"]),
+            _rate_ci(r["capture_rate"], r["capture_lo"], r["capture_hi"]),
+            _num(r["capture_median"], 1),
+            _num(r["capture_p90"], 1),
+            _rate_ci(r["success_rate"], r["success_lo"], r["success_hi"]),
+            _rate_ci(r["violation_rate"], r["violation_lo"], r["violation_hi"]),
+            _pct(r["no_egp_rate"]),
+            str(r["not_started"]),
+            str(r["solver_failures"]),
+            _num(r["ctrl_median_us"], 1),
+            _num(r["ctrl_p99_us"], 1),
+        ],
+    )
+
+
+def _cell_table(summary: Any, columns: list[str], cells: Callable[[Any], list[str]]) -> _Table:
+    """One row per cell of ``summary``: its axes (strategy, evader, family, ...), then ``cells``."""
+    keys = [c for c in summary.columns if c in ("strategy", "evader", "family", *_EXTRA_AXES)]
+    header = [k.replace("_", " ") for k in keys] + columns
+    rows = [[str(r[k]) for k in keys] + cells(r) for r in summary.to_dict("records")]
     return _Table(header, rows)
 
 

@@ -883,6 +883,21 @@ class EGPTubeMPC(PursuitStrategy):
             tubes.append(tube)
         return tubes
 
+    def _guardian_angles(
+        self, observation: Observation
+    ) -> tuple[AnglePartition, NDArray[np.float64], NDArray[np.float64]] | None:
+        """The partition in force, the guardians' relative positions and unwrapped angles.
+
+        None before :meth:`reset` or when a guardian is not near its own sector
+        (:func:`_unwrapped_angles`): then no re-partition is tried.
+        """
+        part = self.partition
+        if part is None:
+            return None
+        rel = observation.pursuers[self.guardians] - observation.evader
+        alpha = _unwrapped_angles(rel, part)
+        return None if alpha is None else (part, rel, alpha)
+
     def _repartition(self, observation: Observation) -> None:
         """Re-solve the partition; adopt it only if every guardian's tube starts (verified).
 
@@ -904,17 +919,13 @@ class EGPTubeMPC(PursuitStrategy):
         partition. Otherwise nothing changes and the tubes in force continue (recursively
         feasible). The guardians themselves never change (no sector goes uncovered).
         """
-        part = self.partition
-        if part is None:
+        state = self._guardian_angles(observation)
+        if state is None:
             return
-        e = observation.evader
-        e0, e1 = e.item(0), e.item(1)
-        rel = observation.pursuers[self.guardians] - e
+        part, rel, alpha = state
+        e0, e1 = observation.evader.item(0), observation.evader.item(1)
         M = part.n_sectors
         phi = part.boundaries
-        alpha = _unwrapped_angles(rel, part)
-        if alpha is None:
-            return
         if self.repartition_used == "centred":
             ends = phi + part.widths
             clear = float(np.min(np.minimum(alpha - phi, ends - alpha)))
@@ -974,17 +985,13 @@ class EGPTubeMPC(PursuitStrategy):
         :meth:`~encircle.tube.SectorTube.guided_start`): the guarantee is then that of the
         partition at ``t = 0``. The tubes' counters carry over to the copies.
         """
-        part = self.partition
-        if part is None:
+        state = self._guardian_angles(observation)
+        if state is None:
             return
-        e = observation.evader
+        part, rel, alpha = state
         L = self._unit
-        rel = observation.pursuers[self.guardians] - e
         M = part.n_sectors
         phi = part.boundaries
-        alpha = _unwrapped_angles(rel, part)
-        if alpha is None:
-            return
         y = (rel + guide[self.guardians]) / L
         radius = np.hypot(y[:, 0], y[:, 1])
         if np.any(radius <= 0):
