@@ -361,11 +361,12 @@ def test_centred_partition_is_optimal_against_a_grid() -> None:
 def _target_shortfall(
     phi: np.ndarray, alpha: np.ndarray, tau: np.ndarray, beta: np.ndarray, w: np.ndarray
 ) -> float:
-    """Weighted angular shortfall of the targets from their tightened sectors (rows: phi)."""
+    """Weighted angular shortfall of the targets from their tightened sectors (rows: phi):
+    from the lower ray plus from the upper ray."""
     M = alpha.size
     t = alpha + np.remainder(tau - alpha + math.pi, 2 * math.pi) - math.pi
     ends = np.concatenate([phi[:, 1:], phi[:, :1] + 2 * math.pi], axis=1)
-    short = np.maximum(0.0, np.maximum(phi + beta - t, t + beta - ends))
+    short = np.maximum(0.0, phi + beta - t) + np.maximum(0.0, t + beta - ends)
     assert short.shape[1] == M
     return short @ w
 
@@ -407,6 +408,34 @@ def test_target_partition_beats_every_sampled_partition() -> None:
         slack = TARGET_CLEARANCE_BONUS * TARGET_CLEARANCE * float(w.sum())
         best = float(_target_shortfall(cand[ok], alpha, tau, beta, w).min())
         assert short <= best + slack + 1e-9
+
+
+def test_target_partition_widens_a_thin_sector_whose_other_ray_is_pinned() -> None:
+    """Found by the equal-speed campaign (box norm, N = 10, a straight runner): guardians
+    0 and 3 nearly opposite pin the ray between sectors 2 and 3 (Theorem 1 with M = 4
+    puts it exactly pi from the ray between 0 and 1), so guardian 3's target falls short
+    of that ray whatever the partition. Its other ray must still clear the target: the
+    least shortfall over a fine grid of every EGP, the target's upper side satisfied."""
+    from encircle.partition import target_partition
+
+    deg = math.pi / 180
+    alpha = np.array([5.86, 16.15, 95.15, 186.52]) * deg
+    tau = np.array([5.0, 15.73, 95.19, 190.98]) * deg
+    beta = np.array([1.08, 0.55, 0.56, 5.57]) * deg
+    w = np.array([65.88, 128.47, 126.76, 12.78])
+    part, short = target_partition(alpha, tau, beta, w)
+    phi = alpha - np.mod(alpha - part.boundaries, 2 * math.pi)
+    end3 = phi[0] + 2 * math.pi
+    assert tau[3] + beta[3] <= end3  # the upper ray clears guardian 3's target
+    assert phi[3] + beta[3] > tau[3]  # the lower ray cannot: it is pinned
+    prev = np.concatenate([[alpha[-1] - 2 * math.pi], alpha[:-1]])
+    g0, g1 = np.meshgrid(np.linspace(prev[0], alpha[0], 2000), np.linspace(prev[1], alpha[1], 400))
+    cand = np.column_stack([g0.ravel(), g1.ravel(), g0.ravel() + math.pi, g1.ravel() + math.pi])
+    ok = np.all((cand >= prev + ANGLE_MARGIN) & (cand <= alpha - ANGLE_MARGIN), axis=1)
+    best = float(_target_shortfall(cand[ok], alpha, tau, beta, w).min())
+    slack = TARGET_CLEARANCE_BONUS * TARGET_CLEARANCE * float(w.sum())
+    assert short <= best + slack + 1e-9
+    assert short == pytest.approx(float(_target_shortfall(phi[None, :], alpha, tau, beta, w)[0]))
 
 
 def test_target_partition_holds_targets_that_fit() -> None:

@@ -786,17 +786,20 @@ def target_partition(
     angle ``tau_m`` around the evader, which its tube accepts only if the point is at least
     the tube's tightening ``s`` from both rays of its sector, that is (for a point at
     distance ``r_m``) at least ``beta_m = asin(min(1, s / r_m))`` from them in angle. The
-    LP, over the boundary angles ``phi_m``, the targets' shortfalls ``s_m >= 0`` and a
-    common clearance ``0 <= c <= TARGET_CLEARANCE``::
+    LP, over the boundary angles ``phi_m``, the targets' shortfalls from the lower and the
+    upper ray of their sectors, ``l_m >= 0`` and ``h_m >= 0``, and a common clearance
+    ``0 <= c <= TARGET_CLEARANCE``::
 
-        min sum_m w_m s_m - TARGET_CLEARANCE_BONUS * c * sum_m w_m
-        s.t. tau_{m-1} + beta_{m-1} + c - s_{m-1} <= phi_m <= tau_m - beta_m - c + s_m
+        min sum_m w_m (l_m + h_m) - TARGET_CLEARANCE_BONUS * c * sum_m w_m
+        s.t. tau_{m-1} + beta_{m-1} + c - h_{m-1} <= phi_m <= tau_m - beta_m - c + l_m
              alpha_{m-1} + margin <= phi_m <= alpha_m - margin
              phi_{m+2} - phi_m <= pi                         (Theorem 1)
 
     with ``tau`` unwrapped to within ``pi`` of ``alpha`` (the guardians' current angles),
     so that sector ``m`` still holds guardian ``m`` now. With weights ``w_m = r_m`` the
-    shortfall is roughly the distance by which the targets miss their tightened sectors;
+    shortfall is roughly the distance by which the targets miss their tightened sectors.
+    The two rays have their own shortfalls so that a sector too thin for its target on one
+    side (a ray pinned by Theorem 1) is still widened on the other;
     the small clearance term keeps targets that fit away from the rays, and costs at most
     ``TARGET_CLEARANCE_BONUS * TARGET_CLEARANCE * sum(w)`` of shortfall. With ``M = 4``
     Theorem 1 makes opposite boundaries exactly ``pi`` apart. Deterministic (HiGHS,
@@ -819,8 +822,9 @@ def target_partition(
     Returns
     -------
     (AnglePartition, float)
-        The partition and its weighted shortfall ``sum_m w_m max(0, ...)``, computed from
-        the partition itself (0: every target is in its tightened sector).
+        The partition and its weighted shortfall ``sum_m w_m (l_m + h_m)``, each the
+        target's shortfall from one ray computed from the partition itself (0: every
+        target is in its tightened sector).
 
     Raises
     ------
@@ -855,9 +859,10 @@ def target_partition(
             "(clearances >= 0, weights > 0)"
         )
     t = a + np.array([math.remainder(float(tau[m] - a[m]), TWO_PI) for m in range(M)])
-    # variables: phi_0..phi_{M-1}, s_0..s_{M-1}, c ; minimise sum w s - bonus c
-    n = 2 * M + 1
-    C = 2 * M
+    # variables: phi_0..phi_{M-1}, l_0..l_{M-1}, h_0..h_{M-1}, c ; min sum w (l + h) - bonus c
+    n = 3 * M + 1
+    H = 2 * M
+    C = 3 * M
     rows: list[NDArray[np.float64]] = []
     rhs: list[float] = []
     prev_a = np.concatenate([[a[-1] - TWO_PI], a[:-1]])
@@ -873,21 +878,22 @@ def target_partition(
         rows.append(r)
         rhs.append(float(a[m]) - margin)
         r = np.zeros(n)
-        # tau_{m-1} + beta_{m-1} + c - s_{m-1} <= phi_m
-        r[m], r[M + (m - 1) % M], r[C] = -1.0, -1.0, 1.0
+        # tau_{m-1} + beta_{m-1} + c - h_{m-1} <= phi_m
+        r[m], r[H + (m - 1) % M], r[C] = -1.0, -1.0, 1.0
         rows.append(r)
         rhs.append(-float(prev_t[m] + prev_b[m]))
         r = np.zeros(n)
-        r[m], r[M + m], r[C] = 1.0, -1.0, 1.0  # phi_m + c - s_m <= tau_m - beta_m
+        r[m], r[M + m], r[C] = 1.0, -1.0, 1.0  # phi_m + c - l_m <= tau_m - beta_m
         rows.append(r)
         rhs.append(float(t[m] - beta[m]))
         r, b = _theorem1_row(n, M, m)
         rows.append(r)
         rhs.append(b)
     cost = np.zeros(n)
-    cost[M:C] = w
+    cost[M:H] = w
+    cost[H:C] = w
     cost[C] = -TARGET_CLEARANCE_BONUS * float(np.sum(w))
-    bounds = [(None, None)] * M + [(0.0, None)] * M + [(0.0, TARGET_CLEARANCE)]
+    bounds = [(None, None)] * M + [(0.0, None)] * (2 * M) + [(0.0, TARGET_CLEARANCE)]
     part, _ = _solve_boundary_lp(
         cost,
         rows,
@@ -897,8 +903,8 @@ def target_partition(
         f"the guardians at {np.degrees(a).round(3).tolist()} degrees admit no EGP with "
         f"clearance {margin} rad",
     )
-    # the shortfall of the partition itself (the LP's s also carry the clearance c)
+    # the shortfall of the partition itself (the LP's l and h also carry the clearance c)
     phi_u = a - np.mod(a - part.boundaries, TWO_PI)  # phi_m in (alpha_{m-1}, alpha_m]
     ends = np.concatenate([phi_u[1:], [phi_u[0] + TWO_PI]])
-    short = np.maximum(0.0, np.maximum(phi_u + beta - t, t + beta - ends))
+    short = np.maximum(0.0, phi_u + beta - t) + np.maximum(0.0, t + beta - ends)
     return part, float(np.dot(w, short))

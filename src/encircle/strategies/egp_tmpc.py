@@ -1005,8 +1005,8 @@ class EGPTubeMPC(PursuitStrategy):
         tt = phi + np.array(
             [math.remainder(float(tau[m]) - float(phi[m]), 2.0 * math.pi) for m in range(M)]
         )
-        slack = np.minimum(tt - phi - beta, ends - tt - beta)
-        now = float(np.dot(radius, np.maximum(-slack, 0.0)))
+        short = np.maximum(phi + beta - tt, 0.0) + np.maximum(tt + beta - ends, 0.0)
+        now = float(np.dot(radius, short))
         if now <= 0.0:
             return
         try:
