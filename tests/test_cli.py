@@ -156,6 +156,12 @@ def test_list(capsys: pytest.CaptureFixture[str]) -> None:
     for name in ("egp-tmpc", "direct-charge", "widest-gap", "straight", "paper", "paper-norm2"):
         assert re.search(rf"^  {re.escape(name)}\s+\S", out, re.M), name
     assert "Algorithm 2" in out
+    from encircle.experiments import builtin_plans, load_plan
+
+    assert {"smoke", "paper-claim", "efficiency", "equal-speed"} <= set(builtin_plans())
+    for name in builtin_plans():
+        n = sum(1 for _ in load_plan(name).episodes())  # counted, not the plan's own size
+        assert re.search(rf"^  {re.escape(name)}\s+{n:,} episodes: \S", out, re.M), name
 
 
 def test_version_in_process(capsys: pytest.CaptureFixture[str]) -> None:
