@@ -66,9 +66,6 @@ from typing import Any, Literal
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.optimize import Bounds, LinearConstraint, linear_sum_assignment, milp
-from scipy.sparse import coo_matrix, csr_matrix
-from scipy.sparse.csgraph import maximum_bipartite_matching
 
 from encircle._validate import as_int, as_nonnegative, as_positive
 from encircle.errors import SolverError, ValidationError
@@ -571,6 +568,11 @@ class _Milp:
             add([(self.z(i, j), 1.0) for i in range(N)] + [(self.ou + j, -1.0)], 0.0, 0.0)
             entries = [(self.z(i, j), float(self.cost[i, j])) for i in range(N)]
             add([*entries, (self.oT, -1.0)], -np.inf, 0.0)
+        # scipy.optimize and scipy.sparse are imported where used: importing them costs more
+        # than the rest of a worker's start-up
+        from scipy.optimize import LinearConstraint
+        from scipy.sparse import coo_matrix, csr_matrix
+
         A = csr_matrix(coo_matrix((vals, (rows, cols)), shape=(len(lo), self.nv)))
         self.base = LinearConstraint(A, np.array(lo), np.array(hi))
         self.upper = upper
@@ -607,6 +609,8 @@ class _Milp:
         s_max: float = np.inf,
     ) -> NDArray[np.float64]:
         """Minimise ``c @ x``; optionally fix the coverage and cap ``T`` and ``sum_j T_j``."""
+        from scipy.optimize import Bounds, LinearConstraint, milp
+
         upper = self.upper.copy()
         upper[self.oT] = t_max
         cons = [self.base]
@@ -965,6 +969,8 @@ def _match(t: NDArray[np.float64], g: NDArray[np.float64], objective: str) -> li
         big = 4.0 * (float(np.abs(gain).sum()) + 1.0)
         gain = np.where(need[None, :] & ~fits, big, gain)
         gain = np.where(need[None, :] & fits, gain - big, gain)
+    from scipy.optimize import linear_sum_assignment
+
     rows, cols = linear_sum_assignment(gain)
     return [(r, c) for r, c in zip(rows.tolist(), cols.tolist(), strict=True) if gain[r, c] < 0]
 
@@ -974,6 +980,9 @@ def _reachable(t: NDArray[np.float64], g: NDArray[np.float64], tau: float) -> bo
     need = np.flatnonzero(g > tau)
     if need.size == 0:
         return True
+    from scipy.sparse import csr_matrix
+    from scipy.sparse.csgraph import maximum_bipartite_matching
+
     graph = csr_matrix((t[:, need] <= tau).T.astype(np.int8))
     match = maximum_bipartite_matching(graph, perm_type="column")
     return bool(np.all(match >= 0))

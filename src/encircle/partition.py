@@ -123,6 +123,7 @@ class AnglePartition:
 
     start: float
     widths: NDArray[np.float64]
+    _phi: NDArray[np.float64] = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         try:
@@ -144,6 +145,10 @@ class AnglePartition:
         w.setflags(write=False)
         object.__setattr__(self, "start", start)
         object.__setattr__(self, "widths", w)
+        # the boundaries, computed once (a partition is immutable); see `boundaries`
+        phi = start + np.concatenate([[0.0], np.cumsum(w[:-1])])
+        phi.setflags(write=False)
+        object.__setattr__(self, "_phi", phi)
 
     @property
     def n_sectors(self) -> int:
@@ -152,8 +157,12 @@ class AnglePartition:
 
     @property
     def boundaries(self) -> NDArray[np.float64]:
-        """Boundary angles ``phi_0 .. phi_{M-1}`` (unwrapped: ``phi_0 = start``)."""
-        return self.start + np.concatenate([[0.0], np.cumsum(self.widths[:-1])])
+        """Boundary angles ``phi_0 .. phi_{M-1}`` (unwrapped: ``phi_0 = start``).
+
+        A new array each time (the values are computed once, at construction).
+        """
+        phi: NDArray[np.float64] = np.array(self._phi)
+        return phi
 
     def is_encirclement_guaranteed(self, tol: float = ANGLE_TOL) -> bool:
         """Theorem 1: ``theta_m + theta_{m+1} <= pi`` for every consecutive pair."""
@@ -568,6 +577,170 @@ def _boundary_rows(a: NDArray[np.float64], n: int) -> tuple[list[NDArray[np.floa
     return rows, rhs
 
 
+#: scipy's linprog turns its ``tol`` (default 1e-9) into this feasibility check of the answer
+#: (``sqrt(tol) * 10``, ``scipy.optimize._linprog_util._check_result``).
+_LINPROG_CHECK_TOL = math.sqrt(1e-9) * 10
+
+#: HiGHS option sets of :func:`_highs_lp`, by primal tolerance (None: HiGHS's default).
+_HIGHS_OPTIONS: dict[float | None, Any] = {}
+
+
+def _highs_lp(
+    cost: NDArray[np.float64],
+    A_ub: NDArray[np.float64],
+    b_ub: NDArray[np.float64],
+    lower: NDArray[np.float64],
+    upper: NDArray[np.float64],
+    primal_tol: float | None = None,
+) -> tuple[int, NDArray[np.float64] | None, float | None]:
+    """``min cost.x  s.t.  A_ub x <= b_ub, lower <= x <= upper`` with HiGHS, as ``linprog``.
+
+    The same model, options and answer check as
+    ``scipy.optimize.linprog(method="highs")`` (the matrix in compressed columns without
+    its zeros, infinite bounds at ``kHighsInf``, presolve on, dual simplex, silent; the
+    answer refused unless HiGHS reports optimal and it satisfies the bounds and rows to
+    ``sqrt(1e-9) * 10``), without the wrapper's input parsing and result objects (about
+    5x its cost on these few-variable LPs). The solver sees the same data, so the answer
+    is the same to the bit.
+
+    Parameters
+    ----------
+    cost : ndarray, shape (n,)
+        The objective.
+    A_ub : ndarray, shape (m, n)
+        Dense inequality rows.
+    b_ub : ndarray, shape (m,)
+        Their right-hand sides.
+    lower, upper : ndarray, shape (n,)
+        Variable bounds (``-inf``/``inf`` for none).
+    primal_tol : float, optional
+        HiGHS's ``primal_feasibility_tolerance`` (default: HiGHS's own).
+
+    Returns
+    -------
+    (status, x, fun)
+        ``status`` 0 (optimal and checked; ``x`` and ``fun`` the solution and objective) or
+        not 0 (``x`` and ``fun`` then None), as ``linprog``'s ``status``.
+    """
+    global _HIGHS_DIRECT
+    if _HIGHS_DIRECT:
+        try:
+            return _highs_direct(cost, A_ub, b_ub, lower, upper, primal_tol)
+        except (ImportError, AttributeError, TypeError):  # pragma: no cover - scipy layout
+            # another scipy's private HiGHS bindings: the public wrapper from now on (the
+            # same solver; the answer is then linprog's own)
+            _HIGHS_DIRECT = False
+    return _linprog_lp(cost, A_ub, b_ub, lower, upper, primal_tol)
+
+
+#: Whether :func:`_highs_lp` calls scipy's HiGHS bindings directly (False once they fail).
+_HIGHS_DIRECT = True
+
+
+def _highs_direct(
+    cost: NDArray[np.float64],
+    A_ub: NDArray[np.float64],
+    b_ub: NDArray[np.float64],
+    lower: NDArray[np.float64],
+    upper: NDArray[np.float64],
+    primal_tol: float | None,
+) -> tuple[int, NDArray[np.float64] | None, float | None]:
+    """:func:`_highs_lp` through scipy's (private) HiGHS bindings."""
+    from scipy.optimize._highspy import _core as hc
+
+    c = np.ascontiguousarray(cost, dtype=float)
+    A = np.asarray(A_ub, dtype=float)
+    m, n = A.shape
+    # compressed columns without explicit zeros, row indices increasing within a column
+    At = A.T
+    nz = At != 0.0
+    cols, rows = np.nonzero(nz)
+    start = np.zeros(n + 1, dtype=np.int32)
+    np.cumsum(np.count_nonzero(nz, axis=1), out=start[1:])
+    inf = hc.kHighsInf
+    lb = _highs_inf(lower, inf)
+    ub = _highs_inf(upper, inf)
+    rhs = _highs_inf(b_ub, inf)
+    lp = hc.HighsLp()
+    lp.num_col_ = n
+    lp.num_row_ = m
+    lp.a_matrix_.num_col_ = n
+    lp.a_matrix_.num_row_ = m
+    lp.a_matrix_.format_ = hc.MatrixFormat.kColwise
+    lp.col_cost_ = c
+    lp.col_lower_ = lb
+    lp.col_upper_ = ub
+    lp.row_lower_ = np.full(m, -inf)
+    lp.row_upper_ = rhs
+    lp.a_matrix_.start_ = start
+    lp.a_matrix_.index_ = rows.astype(np.int32)
+    lp.a_matrix_.value_ = At[cols, rows]
+    highs = hc._Highs()
+    opts = _HIGHS_OPTIONS.get(primal_tol)
+    if opts is None:  # built once per tolerance (passOptions copies them into the solver)
+        opts = hc.HighsOptions()
+        opts.presolve = "on"
+        opts.highs_debug_level = hc.HighsDebugLevel.kHighsDebugLevelNone
+        opts.log_to_console = False
+        opts.output_flag = False
+        if primal_tol is not None:
+            opts.primal_feasibility_tolerance = primal_tol
+        opts.simplex_strategy = hc.simplex_constants.SimplexStrategy.kSimplexStrategyDual
+        _HIGHS_OPTIONS[primal_tol] = opts
+    if highs.passOptions(opts) == hc.HighsStatus.kError:
+        return 4, None, None
+    if highs.passModel(lp) == hc.HighsStatus.kError:
+        return 4, None, None
+    if highs.run() == hc.HighsStatus.kError:
+        return 4, None, None
+    if highs.getModelStatus() != hc.HighsModelStatus.kOptimal:
+        return 2, None, None
+    fun = float(highs.getInfo().objective_function_value)
+    sol = highs.getSolution()
+    x = np.array(sol.col_value)
+    slack = rhs - np.asarray(sol.row_value)
+    tol = _LINPROG_CHECK_TOL
+    if (
+        np.isnan(x).any()
+        or math.isnan(fun)
+        or np.isnan(slack).any()
+        or not np.all((x >= lower - tol) & (x <= upper + tol))
+        or (slack < -tol).any()
+    ):
+        return 4, None, None
+    return 0, x, fun
+
+
+def _highs_inf(v: NDArray[np.float64], inf: float) -> NDArray[np.float64]:
+    """A float copy of ``v`` with its infinities at HiGHS's infinity (as ``linprog``)."""
+    out = np.array(v, dtype=float)
+    big = np.isinf(out)
+    out[big] = np.sign(out[big]) * inf
+    return out
+
+
+def _linprog_lp(
+    cost: NDArray[np.float64],
+    A_ub: NDArray[np.float64],
+    b_ub: NDArray[np.float64],
+    lower: NDArray[np.float64],
+    upper: NDArray[np.float64],
+    primal_tol: float | None = None,
+) -> tuple[int, NDArray[np.float64] | None, float | None]:
+    """:func:`_highs_lp` through ``scipy.optimize.linprog`` (the reference path)."""
+    from scipy.optimize import linprog
+
+    bounds = [
+        (None if math.isinf(lo) else float(lo), None if math.isinf(hi) else float(hi))
+        for lo, hi in zip(lower.tolist(), upper.tolist(), strict=True)
+    ]
+    options = {} if primal_tol is None else {"primal_feasibility_tolerance": primal_tol}
+    res = linprog(cost, A_ub=A_ub, b_ub=b_ub, bounds=bounds, method="highs", options=options)
+    if res.status != 0 or res.x is None:
+        return int(res.status) or 4, None, None
+    return 0, np.asarray(res.x, dtype=float), float(res.fun)
+
+
 def centred_partition(
     guardian_angles: ArrayLike, *, margin: float = ANGLE_MARGIN
 ) -> AnglePartition:
@@ -603,8 +776,6 @@ def centred_partition(
     NoEGPError
         The guardians admit no EGP with clearance ``margin`` (a gap wider than pi).
     """
-    from scipy.optimize import linprog
-
     a = np.asarray(guardian_angles, dtype=float).reshape(-1)
     M = a.size
     if M < 4 or not np.all(np.isfinite(a)) or np.any(np.diff(a) <= 0) or a[-1] - a[0] >= TWO_PI:
@@ -616,14 +787,16 @@ def centred_partition(
     rows, rhs = _boundary_rows(a, n)
     cost = np.zeros(n)
     cost[M] = -1.0
-    bounds = [(None, None)] * M + [(0.0, math.pi)]
-    res = linprog(cost, A_ub=np.array(rows), b_ub=np.array(rhs), bounds=bounds, method="highs")
-    if res.status != 0 or res.x is None or -res.fun < margin:
+    lower = np.full(n, -math.inf)
+    upper = np.full(n, math.inf)
+    lower[M], upper[M] = 0.0, math.pi
+    status, x, fun = _highs_lp(cost, np.array(rows), np.array(rhs), lower, upper)
+    if status != 0 or x is None or fun is None or -fun < margin:
         raise NoEGPError(
             f"the guardians at {np.degrees(a).round(3).tolist()} degrees admit no EGP with "
             f"clearance {margin} rad"
         )
-    phi = np.asarray(res.x[:M], dtype=float)
+    phi = np.asarray(x[:M], dtype=float)
     widths = np.diff(np.concatenate([phi, [phi[0] + TWO_PI]]))
     widths = widths * (TWO_PI / widths.sum())  # remove the LP's rounding of the sum
     return AnglePartition(float(phi[0]), widths)
@@ -746,20 +919,15 @@ def _solve_boundary_lp(
     in sector ``m``, in floating point. Raises :class:`NoEGPError` with ``infeasible`` if
     the LP has no solution, or a rounding note if the verification fails.
     """
-    from scipy.optimize import linprog
-
     M = a.size
-    res = linprog(
-        cost,
-        A_ub=np.array(rows),
-        b_ub=np.array(rhs),
-        bounds=bounds,
-        method="highs",
-        options={"primal_feasibility_tolerance": 1e-10},
+    lower = np.array([-math.inf if lo is None else float(lo) for lo, _ in bounds])
+    upper = np.array([math.inf if hi is None else float(hi) for _, hi in bounds])
+    status, x, _ = _highs_lp(
+        np.asarray(cost, dtype=float), np.array(rows), np.array(rhs), lower, upper, 1e-10
     )
-    if res.status != 0 or res.x is None:
+    if status != 0 or x is None:
         raise NoEGPError(infeasible)
-    phi = np.asarray(res.x[:M], dtype=float)
+    phi = np.asarray(x[:M], dtype=float)
     widths = np.diff(np.concatenate([phi, [phi[0] + TWO_PI]]))
     widths = widths * (TWO_PI / widths.sum())  # remove the LP's rounding of the sum
     part = AnglePartition(float(phi[0]), widths)
@@ -768,7 +936,7 @@ def _solve_boundary_lp(
         part.is_encirclement_guaranteed() and np.array_equal(part.sector_of(unit), np.arange(M))
     ):
         raise NoEGPError("the re-partition LP's answer failed verification (rounding)")
-    return part, np.asarray(res.x, dtype=float)
+    return part, np.asarray(x, dtype=float)
 
 
 def target_partition(

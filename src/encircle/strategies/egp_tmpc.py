@@ -140,6 +140,7 @@ With ``position_noise = nu_p`` and ``input_noise = nu_u`` the tubes use the enla
 
 from __future__ import annotations
 
+import itertools
 import math
 from typing import Any, NoReturn
 
@@ -236,6 +237,11 @@ REPARTITION_CLEARANCE = math.pi / 6
 _SCALAR_CHASERS = 16
 
 
+_EMPTY = np.zeros(0)
+_ORIGIN2 = np.zeros(2)
+_ORIGIN2.setflags(write=False)
+
+
 def _toward(U: InputSet, d0: float, d1: float) -> tuple[float, float]:
     """``U.toward((d0, d1))`` on floats: the same operations, so the same bits.
 
@@ -306,14 +312,16 @@ def _unwrapped_angles(rel: NDArray[np.float64], part: AnglePartition) -> NDArray
     Guardian ``m``'s angle is taken within ``pi`` of sector ``m``'s start ray; None when
     the result is not increasing within one turn (a guardian is not near its own sector).
     """
-    phi = part.boundaries
-    raw = angles(rel)
-    alpha: NDArray[np.float64] = phi + np.array(
-        [math.remainder(float(raw[m]) - float(phi[m]), 2.0 * math.pi) for m in range(phi.size)]
-    )
-    if np.any(np.diff(alpha) <= 0) or alpha[-1] - alpha[0] >= 2.0 * math.pi:
+    # on floats: the same operations as phi + remainder(raw - phi) on arrays, without the
+    # per-call overhead of numpy's small-array functions (this runs every step)
+    phi = part.boundaries.tolist()
+    raw = angles(rel).tolist()
+    alpha = [p + math.remainder(r - p, 2.0 * math.pi) for p, r in zip(phi, raw, strict=True)]
+    if any(b - a <= 0 for a, b in itertools.pairwise(alpha)):
         return None
-    return alpha
+    if alpha[-1] - alpha[0] >= 2.0 * math.pi:
+        return None
+    return np.array(alpha)
 
 
 class EGPTubeMPC(PursuitStrategy):
@@ -467,6 +475,9 @@ class EGPTubeMPC(PursuitStrategy):
         self._unit = 1.0
         self._margin = TUBE_MARGIN
         self._tube_limits: Limits | None = None
+        #: the tubes' tightening from their rays, ``max(s, 0)`` (units of ``u_e``), for the
+        #: list of tubes it was computed for (:meth:`_repartition_to`)
+        self._tightening: tuple[list[SectorTube] | None, NDArray[np.float64]] = (None, _EMPTY)
 
     def reset(self, observation: Observation, limits: Limits, rng: np.random.Generator) -> None:
         """Algorithm 1 (the EGP) and one tube QP per sector, built once.
@@ -994,12 +1005,18 @@ class EGPTubeMPC(PursuitStrategy):
         phi = part.boundaries
         y = (rel + guide[self.guardians]) / L
         radius = np.hypot(y[:, 0], y[:, 1])
-        if np.any(radius <= 0):
+        rad = radius.tolist()
+        if any(r <= 0 for r in rad):
             return
-        # the tightening of each tube (distance kept from its rays, units of u_e)
-        s = np.array([float(np.max(-t.tightened_state_set()[1][:2])) for t in self.tubes])
-        beta = np.arcsin(np.minimum(1.0, np.maximum(s, 0.0) / radius))
+        # the tightening of each tube (distance kept from its rays, units of u_e), fixed
+        # for a list of tubes: computed once per list
+        if self._tightening[0] is not self.tubes:
+            s_new = np.array([float(np.max(-t.tightened_state_set()[1][:2])) for t in self.tubes])
+            self._tightening = (self.tubes, np.maximum(s_new, 0.0))
+        beta = np.arcsin(np.minimum(1.0, self._tightening[1] / radius))
         tau = np.arctan2(y[:, 1], y[:, 0])
+        if self._targets_held(part, phi.tolist(), rad, beta.tolist(), tau.tolist()):
+            return
         # the clearance of the targets in the partition in force
         ends = phi + part.widths
         tt = phi + np.array(
@@ -1023,6 +1040,29 @@ class EGPTubeMPC(PursuitStrategy):
             return
         self.partition, self.tubes = cand, tubes
         self.partition_log.append((int(observation.t), cand))
+
+    @staticmethod
+    def _targets_held(
+        part: AnglePartition,
+        phi: list[float],
+        radius: list[float],
+        beta: list[float],
+        tau: list[float],
+    ) -> bool:
+        """Whether every target is in its tightened sector (:meth:`_repartition_to`'s exit).
+
+        The shortfalls ``max(phi + beta - tt, 0) + max(tt + beta - ends, 0)`` on floats, with
+        the operations of the array form; their weighted sum ``now`` is ``<= 0`` exactly when
+        every product ``radius * short`` is 0 (the terms are not negative; a NaN makes both
+        false), so this decides the early return as ``now <= 0`` does, without the arrays.
+        """
+        two_pi = 2.0 * math.pi
+        for p, w, r, b, t in zip(phi, part.widths.tolist(), radius, beta, tau, strict=True):
+            tt = p + math.remainder(t - p, two_pi)
+            short = max(p + b - tt, 0.0) + max(tt + b - (p + w), 0.0)
+            if r * short != 0.0:
+                return False
+        return True
 
     def _spend_margin(self, observation: Observation, guide: NDArray[np.float64]) -> None:
         """Loosen the tubes to the margin :meth:`_budget_margin` of this step, if it starts.
@@ -1088,9 +1128,16 @@ class EGPTubeMPC(PursuitStrategy):
         return u
 
     def _unit_frame(self, observation: Observation) -> Observation:
-        """The observation relative to the evader, in the tubes' units (of ``u_e``)."""
-        e = observation.evader
-        return Observation.make(observation.t, np.zeros(2), (observation.pursuers - e) / self._unit)
+        """The observation relative to the evader, in the tubes' units (of ``u_e``).
+
+        Built without :meth:`Observation.make`'s validation: the positions of a validated
+        observation are finite, and so are their offsets in units of ``u_e``
+        (:meth:`_normalise` refuses positions too large for that); the arrays are fresh
+        and made read-only as ``make`` would.
+        """
+        rel = (observation.pursuers - observation.evader) / self._unit
+        rel.setflags(write=False)
+        return Observation(int(observation.t), _ORIGIN2, rel)
 
     def _act_guided(self, observation: Observation) -> NDArray[np.float64]:
         """``guidance="intercept"``: parallel navigation, through the tubes for guardians."""

@@ -602,7 +602,9 @@ class SectorTube:
             raise UsageError("SectorTube.guided_xy called before reset")
         if self.formulation != "first-step":
             raise UsageError("guided_xy needs formulation='first-step'")
-        if not all(math.isfinite(v) for v in (x0, x1, g0, g1)):
+        if not (
+            math.isfinite(x0) and math.isfinite(x1) and math.isfinite(g0) and math.isfinite(g1)
+        ):
             raise ValidationError(f"state and guidance must be finite, got {(x0, x1, g0, g1)!r}")
         z: tuple[float, float] | None = None
         if not self._inject_failures:
@@ -610,9 +612,13 @@ class SectorTube:
         else:
             self._inject_failures -= 1
         if z is not None:
-            zz = np.array(z)
-            y = zz if self.n_vars == 2 else np.concatenate([zz, np.zeros(self.n_vars - 2)])
-            self._set_plan(y)
+            # the plan (z_1, 0, ..., 0) and its head, as _set_plan would store them
+            n = self.n_vars
+            y = np.zeros(n)
+            y[0], y[1] = z
+            self._y = y
+            self._pending = None
+            self._head = y[: min(n, 4)].tolist()
             self._plan_x = (x0, x1)
             self.guided += 1
             u0, u1 = self._input(self._head, x0, x1)
@@ -765,50 +771,96 @@ class SectorTube:
         optimum is ``c``, the projection of ``c`` onto the circle or onto a line, a
         line-circle or a line-line crossing; the held plan is a candidate too.
         """
-        A, b = self.A, self._b_x
         r = self._u_radius
         cands: list[tuple[float, float]] = [(c0, c1)]
         q0, q1 = c0 - x0, c1 - x1
         nq = math.hypot(q0, q1)
         if nq > r:
             cands.append((x0 + q0 * (r / nq), x1 + q1 * (r / nq)))
-        rows = [(float(A[j, 0]), float(A[j, 1]), float(b[j])) for j in range(A.shape[0])]
-        for a0, a1, bj in rows:
-            nn = a0 * a0 + a1 * a1
+        rows, lines, vertices = self._disk_geometry()
+        for (a0, a1, bj), (nn, p00, p01) in zip(rows, lines, strict=True):
             t = (bj - (a0 * c0 + a1 * c1)) / nn
             cands.append((c0 + t * a0, c1 + t * a1))
-            p0 = (bj * a0 / nn, bj * a1 / nn)
             d0, d1 = -a1, a0
-            s0, s1 = p0[0] - x0, p0[1] - x1
+            s0, s1 = p00 - x0, p01 - x1
             B = s0 * d0 + s1 * d1
             C = s0 * s0 + s1 * s1 - r * r
             disc = B * B - nn * C
             if disc >= -1e-12 * (B * B + abs(nn * C)):
                 sq = math.sqrt(max(disc, 0.0))
                 for tt in ((-B - sq) / nn, (-B + sq) / nn):
-                    cands.append((p0[0] + tt * d0, p0[1] + tt * d1))
-        for i in range(len(rows)):
-            for j in range(i + 1, len(rows)):
-                a0, a1, bi = rows[i]
-                e0, e1, bj = rows[j]
-                det = a0 * e1 - a1 * e0
-                if abs(det) > 1e-12:
-                    cands.append(((bi * e1 - bj * a1) / det, (a0 * bj - e0 * bi) / det))
+                    cands.append((p00 + tt * d0, p01 + tt * d1))
+        cands.extend(vertices)
         if held:
             cands.append((float(self._head[0]), float(self._head[1])))
         scale = max(1.0, math.hypot(x0, x1), r)
         tol = 1e-12 * scale
         best: tuple[float, float] | None = None
         best_n = math.inf
+        lim = r + tol
         for z0, z1 in cands:
-            if math.hypot(z0 - x0, z1 - x1) > r + tol:
+            if math.hypot(z0 - x0, z1 - x1) > lim:
                 continue
-            if any(a0 * z0 + a1 * z1 > bj + tol for a0, a1, bj in rows):
+            inside = True
+            for a0, a1, bj in rows:
+                if a0 * z0 + a1 * z1 > bj + tol:
+                    inside = False
+                    break
+            if not inside:
                 continue
             n2 = (z0 - c0) ** 2 + (z1 - c1) ** 2
             if n2 < best_n:
                 best_n, best = n2, (z0, z1)
         return best
+
+    def _disk_geometry(
+        self,
+    ) -> tuple[
+        list[tuple[float, float, float]],
+        list[tuple[float, float, float]],
+        list[tuple[float, float]],
+    ]:
+        """The state-independent part of :meth:`_guided_disk`, computed once per row set.
+
+        ``rows``: ``(a0, a1, b_j)`` of ``A z <= b_bar``; ``lines``: ``(|a|^2, p0)`` with
+        ``p0 = b_j a / |a|^2`` the foot of the origin on each line; ``vertices``: the
+        crossings of every two lines (pairs ``i < j`` in order, non-parallel to 1e-12), the
+        same floating-point operations as an evaluation per call. Kept with the arrays
+        they were computed from, so a copy with other rows (:meth:`retargeted`) recomputes.
+        """
+        A, b = self.A, self._b_x
+        cache = self._disk_cache
+        if cache is not None and cache[0] is A and cache[1] is b:
+            return cache[2]
+        rows = [(float(A[j, 0]), float(A[j, 1]), float(b[j])) for j in range(A.shape[0])]
+        lines = []
+        for a0, a1, bj in rows:
+            nn = a0 * a0 + a1 * a1
+            lines.append((nn, bj * a0 / nn, bj * a1 / nn))
+        vertices: list[tuple[float, float]] = []
+        for i in range(len(rows)):
+            for j in range(i + 1, len(rows)):
+                a0, a1, bi = rows[i]
+                e0, e1, bj = rows[j]
+                det = a0 * e1 - a1 * e0
+                if abs(det) > 1e-12:
+                    vertices.append(((bi * e1 - bj * a1) / det, (a0 * bj - e0 * bi) / det))
+        geometry = (rows, lines, vertices)
+        self._disk_cache = (A, b, geometry)
+        return geometry
+
+    _disk_cache: (
+        tuple[
+            NDArray[np.float64],
+            NDArray[np.float64],
+            tuple[
+                list[tuple[float, float, float]],
+                list[tuple[float, float, float]],
+                list[tuple[float, float]],
+            ],
+        ]
+        | None
+    ) = None
 
     def _set_plan(self, y: NDArray[np.float64]) -> None:
         self._y = y
