@@ -12,7 +12,7 @@ from encircle import Scenario, ValidationError, simulate
 from encircle.errors import EncircleError
 from encircle.experiments.families import sample_scenario
 from encircle.geometry import hull_margin
-from encircle.strategies.egp_tmpc import MARGIN_BUDGET_BELOW, MARGIN_BUDGET_FRACTION, EGPTubeMPC
+from encircle.strategies.egp_tmpc import MARGIN_BUDGET_CAP, MARGIN_BUDGET_FRACTION, EGPTubeMPC
 
 
 def _edge_start(norm: str, seed: int = 4, n: int = 5) -> Scenario:
@@ -49,21 +49,33 @@ def test_budget_keeps_the_scheduled_margin_for_every_evader(norm: str, evader: s
 
 
 @pytest.mark.parametrize("norm", ["inf", "2"])
-def test_no_budget_on_a_start_with_room(norm: str) -> None:
-    """``"auto"`` budgets only a start whose spare margin is below ``MARGIN_BUDGET_BELOW u_e``:
-    the paper's start at u_p = u_e has many evader steps of margin, and plays bit for bit as
-    without a budget; a given share is spent there too, and its schedule is kept."""
+def test_a_capped_budget_on_a_start_with_room(norm: str) -> None:
+    """On the paper's start at u_p = u_e (several ``u_e`` of spare margin) ``"auto"``
+    budgets ``MARGIN_BUDGET_FRACTION`` of ``MARGIN_BUDGET_CAP u_e`` in the disk norm, keeps
+    its schedule at every step and captures in the same step as without a budget; in the box
+    norm it budgets nothing and plays bit for bit as ``"none"``. A given share is spent in
+    both norms, of the whole spare margin, and its schedule is kept."""
     sc = Scenario.paper(norm).with_(pursuer_speed=1.0, max_steps=400)  # type: ignore[arg-type]
     auto = EGPTubeMPC()
     ep = simulate(sc, auto, "widest-gap", seed=0)
-    spare = hull_margin(sc.pursuers[auto.guardians], sc.evader)
-    assert spare > MARGIN_BUDGET_BELOW * sc.evader_speed and auto.margin_budget_used[0] == 0.0
+    g = auto.guardians
+    spare = hull_margin(sc.pursuers[g], sc.evader)
+    assert spare > 2 * MARGIN_BUDGET_CAP * sc.evader_speed
     plain = simulate(sc, EGPTubeMPC(margin_budget="none"), "widest-gap", seed=0)
-    assert np.array_equal(ep.pursuers, plain.pursuers)
+    share, beta0, tau = auto.margin_budget_used
+    if norm == "inf":
+        assert share == 0.0
+        assert np.array_equal(ep.pursuers, plain.pursuers)
+    else:
+        assert share == MARGIN_BUDGET_FRACTION
+        assert beta0 == MARGIN_BUDGET_FRACTION * MARGIN_BUDGET_CAP * sc.evader_speed
+        assert ep.capture_step is not None and ep.capture_step == plain.capture_step
+        for t in range(ep.capture_step):
+            assert hull_margin(ep.pursuers[t + 1][g], ep.evader[t + 1]) >= beta0 * tau / (tau + t)
     given = EGPTubeMPC(margin_budget=0.5)
     eg = simulate(sc, given, "widest-gap", seed=0)
     share, beta0, tau = given.margin_budget_used
-    assert share == 0.5 and 0 < beta0 <= 0.5 * spare and eg.captured
+    assert share == 0.5 and MARGIN_BUDGET_CAP < beta0 <= 0.5 * spare and eg.captured
     assert eg.capture_step is not None
     g = given.guardians
     for t in range(eg.capture_step):

@@ -88,10 +88,10 @@ at least ``D^2 / (2 u_e T)`` of lead (Lemma D). So at ``u_p = u_e`` in the disk 
     delta(t) = delta_user + beta_0 tau / (tau + t),
 
 ``beta_0`` a share (:data:`MARGIN_BUDGET_FRACTION`, or the float given) of the start's spare
-hull margin (``"auto"``: only in the disk norm, for a start whose spare margin is below
-:data:`MARGIN_BUDGET_BELOW` ``u_e``, which the tube could spend in one step; on a wider start,
-and in the box norm, where a runner off the box's corners can be chased sideways without
-losing lead, a budget measurably only held the guardians back), and
+hull margin (``"auto"``: only in the disk norm, and of at most :data:`MARGIN_BUDGET_CAP`
+``u_e`` of it, a margin the tube could spend in one or two steps; a larger budget measurably
+held the guardians back on wide starts, and in the box norm, where a runner off the box's
+corners can be chased sideways without losing lead, a budget only held them back), and
 ``tau = D^2 / (8 beta_0)`` from the nearest guardian's distance ``D`` beyond the capture
 radius (:meth:`EGPTubeMPC._start_budget`). Each step the tubes are handed the four shifted
 rows of ``delta(t)`` (below) through guided-only copies (:meth:`EGPTubeMPC._spend_margin`).
@@ -176,7 +176,7 @@ __all__ = [
     "EGPTubeMPC",
     "GUIDANCES",
     "MARGIN_BUDGETS",
-    "MARGIN_BUDGET_BELOW",
+    "MARGIN_BUDGET_CAP",
     "MARGIN_BUDGET_FRACTION",
     "PARTITIONS",
     "REPARTITION_CLEARANCE",
@@ -217,8 +217,11 @@ MARGIN_BUDGET_FRACTION = 0.9
 #: ``margin_budget="auto"`` budgets only disk-norm starts whose spare hull margin is below
 #: this many ``u_e``: the tube can spend such a margin in one step (Theorem D's stall
 #: follows), while a budget on a wider start only holds the guardians back (measured on the
-#: equal-speed campaign, ``docs/capture.md`` §3).
-MARGIN_BUDGET_BELOW = 1.0
+#: ``margin_budget="auto"`` budgets a share of at most this many ``u_e`` of the start's spare
+#: margin: the tube can spend that much in one or two steps (Theorem D's stall follows),
+#: while a larger budget on a wide start only holds the guardians back (measured on the
+#: equal-speed campaigns, ``docs/capture.md`` §3).
+MARGIN_BUDGET_CAP = 1.0
 
 #: Online re-partition rules (see the module docstring).
 REPARTITIONS: tuple[str, ...] = ("auto", "none", "heading", "centred", "guidance")
@@ -371,9 +374,9 @@ class EGPTubeMPC(PursuitStrategy):
     margin_budget : {"auto", "none"} or float, optional
         The hull margin kept on a shrinking schedule (see the module docstring): a share in
         ``(0, 1]`` of the start's spare margin, ``"none"``, or ``"auto"`` (default for
-        ``"first-step"``): :data:`MARGIN_BUDGET_FRACTION` at ``u_p = u_e`` in the disk norm,
-        under a guidance law, from a start with less than :data:`MARGIN_BUDGET_BELOW` ``u_e``
-        of spare margin; none elsewhere. Resolved at :meth:`reset` into
+        ``"first-step"``): :data:`MARGIN_BUDGET_FRACTION` of the spare margin, up to
+        :data:`MARGIN_BUDGET_CAP` ``u_e`` of it, at ``u_p = u_e`` in the disk norm under a
+        guidance law; none elsewhere. Resolved at :meth:`reset` into
         :attr:`margin_budget_used` ``(share, beta_0, tau)``.
     """
 
@@ -592,8 +595,8 @@ class EGPTubeMPC(PursuitStrategy):
 
         The budget is a share of the guardians' hull margin at ``t = 0`` beyond
         ``limits.encirclement_margin`` (less twice the position noise, as in :meth:`reset`),
-        for ``"auto"`` only in the disk norm and when that is below
-        :data:`MARGIN_BUDGET_BELOW` ``u_e``;
+        for ``"auto"`` only in the disk norm and of at most :data:`MARGIN_BUDGET_CAP` ``u_e``
+        of it;
         ``"auto"`` spends one only at ``u_p = u_e`` (hold mode) under a guidance law. The
         tubes are handed the four shifted rows of ``delta + beta_0`` through guided-only
         copies, and only if every guardian's one-step set is non-empty there (the handover
@@ -626,9 +629,9 @@ class EGPTubeMPC(PursuitStrategy):
             return
         L = self._unit
         rel = (p - observation.evader) / L
-        if share == "auto" and (limits.norm != "2" or spare >= MARGIN_BUDGET_BELOW * L):
+        if share == "auto" and limits.norm != "2":
             return
-        beta = frac * spare
+        beta = frac * (min(spare, MARGIN_BUDGET_CAP * L) if share == "auto" else spare)
         part = self.partition
         assert part is not None
         for _ in range(21):
