@@ -399,10 +399,54 @@ def evader_cell(
     return _evader_cell(evader, pursuers, box_half_size)[0]
 
 
+#: The shared edges of :func:`_cell_parts`: per pursuer ``(x0, y0, x1, y1)`` in the
+#: evader-centred frame, or None for a pursuer that is not a neighbour.
+_Shared = list[tuple[float, float, float, float] | None]
+
+
 def _evader_cell(
     evader: ArrayLike, pursuers: ArrayLike, box_half_size: float
 ) -> tuple[EvaderCell, list[float], list[int]]:
     """:func:`evader_cell`, with its shared edges (flat) and owners as Python lists too."""
+    e, ex, ey, b, poly, owners, shared = _cell_parts(evader, pursuers, box_half_size)
+    n = len(shared)
+    K = len(poly)
+    start = _start_vertex(poly)
+    out: list[float] = []
+    for x, y, _ in poly[start:] + poly[:start]:
+        out += (x + ex, y + ey)
+    owners = owners[start:] + owners[:start]
+    owner_arr = np.array(owners, dtype=np.intp)
+    owner_arr.setflags(write=False)
+    nan = math.nan
+    edge_xy: list[float] = []
+    for edge in shared:
+        if edge is None:
+            edge_xy += (nan, nan, nan, nan)
+        else:
+            x0, y0, x1, y1 = edge
+            edge_xy += (x0 + ex, y0 + ey, x1 + ex, y1 + ey)
+    # the vertices and the shared edges: read-only views of one read-only buffer
+    buffer = np.array(out + edge_xy)
+    buffer.setflags(write=False)
+    vertices = buffer[: 2 * K].reshape(K, 2)
+    shared_arr = buffer[2 * K :].reshape(n, 2, 2)
+    cell = EvaderCell(e, vertices, owner_arr, shared_arr, b)
+    return cell, edge_xy, owners
+
+
+def _cell_parts(
+    evader: ArrayLike, pursuers: ArrayLike, box_half_size: float
+) -> tuple[NDArray[np.float64], float, float, float, list[_Vertex], list[int], _Shared]:
+    """The cell in the evader-centred frame, before the canonical rotation.
+
+    Returns ``(e, e_x, e_y, box_half_size, vertices, owners, shared)``: the validated
+    evader and box size, the vertices in clipping order (evader-centred), the owners of
+    their edges after the shared-edge relabelling, and each pursuer's shared edge
+    (evader-centred, see :data:`_Shared`). :func:`_evader_cell` turns them into the
+    :class:`EvaderCell`; the batched cells (:mod:`encircle.batch.cells`) store them as
+    they are.
+    """
     e, ex, ey, flat = _as_cell_input(evader, pursuers)
     if type(box_half_size) is float and 0.0 < box_half_size < math.inf:
         b = box_half_size  # what as_positive returns for it
@@ -439,7 +483,7 @@ def _evader_cell(
     long = [hypot(q[0] - v[0], q[1] - v[1]) > tol for v, q in zip(poly, nxt, strict=True)]
     ks = range(K)
     # shared edges in the evader-centred frame, flat (x0, y0, x1, y1); None: no neighbour
-    shared: list[tuple[float, float, float, float] | None] = [None] * n
+    shared: _Shared = [None] * n
     for i, line in enumerate(lines):
         if line is None:
             continue
@@ -498,25 +542,4 @@ def _evader_cell(
         for k in edges:
             if owners[k] == BOUNDARY:
                 owners[k] = i
-    start = _start_vertex(poly)
-    out: list[float] = []
-    for x, y, _ in poly[start:] + poly[:start]:
-        out += (x + ex, y + ey)
-    owners = owners[start:] + owners[:start]
-    owner_arr = np.array(owners, dtype=np.intp)
-    owner_arr.setflags(write=False)
-    nan = math.nan
-    edge_xy: list[float] = []
-    for edge in shared:
-        if edge is None:
-            edge_xy += (nan, nan, nan, nan)
-        else:
-            x0, y0, x1, y1 = edge
-            edge_xy += (x0 + ex, y0 + ey, x1 + ex, y1 + ey)
-    # the vertices and the shared edges: read-only views of one read-only buffer
-    buffer = np.array(out + edge_xy)
-    buffer.setflags(write=False)
-    vertices = buffer[: 2 * K].reshape(K, 2)
-    shared_arr = buffer[2 * K :].reshape(n, 2, 2)
-    cell = EvaderCell(e, vertices, owner_arr, shared_arr, b)
-    return cell, edge_xy, owners
+    return e, ex, ey, b, poly, owners, shared

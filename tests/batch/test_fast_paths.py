@@ -79,10 +79,10 @@ def test_successor_is_the_gather_of_the_next_vertex() -> None:
         assert np.array_equal(got3[:, i, :][valid], want[valid])
 
 
-def test_dedupe_rows_find_the_rows_dedupe_changes() -> None:
+def test_dedupe_flat_finds_the_rows_dedupe_changes() -> None:
     rng = np.random.default_rng(1)
     n, L = 2000, 7
-    tol = np.full(n, 1e-6)
+    tol = np.where(rng.random(n) < 0.5, 1e-6, 4e-7)  # the screen uses the largest
     X = rng.uniform(-1, 1, (n, L))
     Y = rng.uniform(-1, 1, (n, L))
     cnt = rng.integers(3, L + 1, n).astype(np.intp)
@@ -96,9 +96,23 @@ def test_dedupe_rows_find_the_rows_dedupe_changes() -> None:
     last = cnt[wrap] - 1
     X[wrap, last] = X[wrap, 0] - rng.uniform(0.5, 1.5, 300) * 1e-6
     Y[wrap, last] = Y[wrap, 0]
-    got = cells._dedupe_rows(X, Y, cnt, tol)
+    # a row's first vertex next to the previous row's last: adjacent once stored flat,
+    # but no pair of either polygon
+    seam = rng.integers(1, n, 200)
+    X[seam, 0] = X[seam - 1, cnt[seam - 1] - 1] + 1e-8
+    Y[seam, 0] = Y[seam - 1, cnt[seam - 1] - 1]
+    # the rows stored one after the other, with some empty rows between them
+    keep = np.arange(L)[None, :] < cnt[:, None]
+    cnt_flat = cnt.copy()
+    empty = rng.random(n) < 0.05
+    cnt_flat[empty] = 0
+    keep &= ~empty[:, None]
+    first = np.cumsum(cnt_flat) - cnt_flat
+    got = cells._dedupe_flat(X[keep], Y[keep], first, cnt_flat, tol)
+    assert not got[empty].any()
+    cnt = cnt_flat
     for r in range(n):
-        poly = [(X[r, k], Y[r, k], 0) for k in range(int(cnt[r]))]
+        poly = [(float(X[r, k]), float(Y[r, k]), 0) for k in range(int(cnt[r]))]
         changed = cells._dedupe_row(poly, float(tol[r])) != poly
         assert bool(got[r]) == changed, r
     assert got.any() and not got.all()
@@ -160,6 +174,79 @@ def test_cells_with_merged_vertices_equal_evader_cell(monkeypatch: pytest.Monkey
         assert mids[s].tobytes() == ref.midpoints.tobytes()
         assert cen[s].tobytes() == ref.centroid.tobytes()
         assert far[s].tobytes() == ref.farthest_vertex().tobytes()
+
+
+@pytest.mark.parametrize("share", [0.0, 2.0])
+def test_cells_equal_evader_cell_whether_uncut_states_are_gathered_or_not(
+    monkeypatch: pytest.MonkeyPatch, share: float
+) -> None:
+    # share 0: every state goes through every clip, cut or not; share 2: only the cut
+    # ones (gathered); boxes of several sizes so that some lines cut few states
+    monkeypatch.setattr(cells, "_GATHER_SHARE", share)
+    E, P, b = _thin_wedges(100)
+    rng = np.random.default_rng(21)
+    P2 = rng.uniform(-100, 100, (200, 5, 2))
+    E2 = rng.uniform(-120, 120, (200, 2))
+    b2 = rng.choice([0.5, 5.0, 40.0, 150.0], 200)
+    E, P, b = np.concatenate([E, E2]), np.concatenate([P, P2]), np.concatenate([b, b2])
+    got = evader_cells(E, P, b)
+    VX, VY = got.vertices()
+    mids, owners = got.midpoints, got.owners
+    for s in range(E.shape[0]):
+        ref = evader_cell(E[s], P[s], b[s])
+        K = ref.vertices.shape[0]
+        assert int(got.count[s]) == K
+        assert np.column_stack([VX[s, :K], VY[s, :K]]).tobytes() == ref.vertices.tobytes()
+        start = int(got.start[s])
+        assert np.array_equal(np.roll(owners[s, :K], -start), ref.owners)
+        assert mids[s].tobytes() == ref.midpoints.tobytes()
+
+
+def test_few_states_take_the_scalar_cells_with_the_same_fields(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    # below SCALAR_BELOW states the cells come from the scalar code; what they store (the
+    # evader-centred vertices in clipping order, owners, counts, shared edges) and what
+    # the strategy and the evaders read from them must be the vectorised pass's, bit for
+    # bit, on wedges whose vertices merge and on coincident, collinear, lattice states
+    E1, P1, b1 = _thin_wedges(120)
+    rng = np.random.default_rng(12)
+    P2 = rng.uniform(-100, 100, (120, 5, 2))
+    E2 = rng.uniform(-120, 120, (120, 2))
+    P2[:15, 1] = P2[:15, 0]  # coincident pursuers
+    P2[15:30] = np.round(P2[15:30] / 25) * 25  # lattice
+    E2[15:30] = np.round(E2[15:30] / 25) * 25
+    P2[30:45, 0] = E2[30:45]  # a pursuer on the evader
+    b2 = np.where(rng.random(120) < 0.3, rng.uniform(0.5, 20.0, 120), 150.0)
+    E, P, b = np.concatenate([E1, E2]), np.concatenate([P1, P2]), np.concatenate([b1, b2])
+    assert E.shape[0] >= cells.SCALAR_BELOW
+    whole = evader_cells(E, P, b)  # vectorised
+    calls = []
+    parts = cells._cell_parts
+
+    def counted(*args: object) -> object:
+        calls.append(1)
+        return parts(*args)  # type: ignore[arg-type]
+
+    monkeypatch.setattr(cells, "_cell_parts", counted)
+    step = cells.SCALAR_BELOW - 1
+    for lo in range(0, E.shape[0], step):
+        sl = slice(lo, lo + step)
+        few = evader_cells(E[sl], P[sl], b[sl])
+        cnt = whole.count[sl]
+        assert np.array_equal(few.count, cnt)
+        for r in range(cnt.size):
+            c = int(cnt[r])
+            w = lo + r
+            assert few.X[r, :c].tobytes() == whole.X[w, :c].tobytes()
+            assert few.Y[r, :c].tobytes() == whole.Y[w, :c].tobytes()
+            assert np.array_equal(few.owners[r, :c], whole.owners[w, :c])
+        assert few.shared.tobytes() == whole.shared[sl].tobytes()
+        assert np.array_equal(few.start, whole.start[sl])
+        assert np.array_equal(few.clipped, whole.clipped[sl])
+        assert few.centroids().tobytes() == whole.centroids()[sl].tobytes()
+        assert few.farthest_vertices().tobytes() == whole.farthest_vertices()[sl].tobytes()
+    assert len(calls) == E.shape[0]
 
 
 def test_margins_of_wedges_and_lattices_equal_geometry() -> None:

@@ -54,6 +54,31 @@ def test_py_hypot_is_math_hypot() -> None:
     assert got.tobytes() == want.tobytes()
 
 
+@pytest.mark.parametrize("spread", [0, 4, 300])
+def test_py_hypot_is_math_hypot_on_normal_inputs(spread: int) -> None:
+    # every largest coordinate normal and finite (the unmasked path), coordinates from
+    # equal magnitudes to far apart (one square vanishing beside the other), signs mixed
+    rng = np.random.default_rng(spread + 7)
+    n = 20_000
+    x = rng.standard_normal(n) * np.exp2(rng.integers(-spread, spread + 1, n).astype(float))
+    y = rng.standard_normal(n) * np.exp2(rng.integers(-spread, spread + 1, n).astype(float))
+    x[:50], y[:50] = 3.0 * np.arange(1, 51), -4.0 * np.arange(1, 51)  # exact results
+    y[50:100] = 0.0  # one coordinate zero, the other not
+    y[100:150] = -0.0
+    got = py_hypot(x.reshape(100, 200), y.reshape(100, 200))
+    want = np.array([math.hypot(a, b) for a, b in zip(x.tolist(), y.tolist(), strict=True)])
+    assert got.shape == (100, 200)
+    assert got.ravel().tobytes() == want.tobytes()
+
+
+def test_py_hypot_of_zeros_and_specials() -> None:
+    x = np.array([0.0, -0.0, 0.0, -0.0, 5e-324, 1e300, np.inf, 1.0])
+    y = np.array([0.0, 0.0, -0.0, -0.0, 0.0, 1e300, 2.0, -np.inf])
+    got = py_hypot(x, y)
+    want = np.array([math.hypot(a, b) for a, b in zip(x.tolist(), y.tolist(), strict=True)])
+    assert got.tobytes() == want.tobytes()
+
+
 def test_vecdot_is_the_dot_of_two_vectors() -> None:
     # encircle.geometry.segment_distance computes `a @ b` of 2-vectors (one fused product
     # on some machines); the batched margins rely on numpy.vecdot using the same kernel

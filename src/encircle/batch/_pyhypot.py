@@ -66,33 +66,50 @@ def _vector_hypot(x: F64, y: F64) -> F64:
     ax, ay = np.abs(x), np.abs(y)
     m = np.maximum(ax, ay)
     ok = np.isfinite(m) & (m >= _SMALLEST_NORMAL)
+    every = bool(ok.all())  # the common case: no masking needed (np.where is a full pass)
     # frexp's exponent e of a normal m is its biased exponent minus 1022; 2**-e exactly
-    bits = np.where(ok, m, 1.0).view(np.int64)
+    bits = (m if every else np.where(ok, m, 1.0)).view(np.int64)
     e = ((bits >> 52) & 0x7FF) - 1022
     scale = ((1023 - e) << 52).view(np.float64)
-    csum = np.ones_like(m)
-    frac1 = np.zeros_like(m)
-    frac2 = np.zeros_like(m)
-    for v in (ax, ay):
-        hi, lo = _square(np.where(ok, v, 0.0) * scale)
-        s = csum + hi
-        frac2 = frac2 + ((csum - s) + hi)
-        csum = s
-        frac1 = frac1 + lo
+    # the first square added to csum = 1 with frac1 = frac2 = 0: 0.0 + z is z bit for bit
+    # unless z is -0.0, and neither error term can be (see _first_term)
+    csum, frac1, frac2 = _first_term(ax if every else np.where(ok, ax, 0.0), scale)
+    hi, lo = _square((ay if every else np.where(ok, ay, 0.0)) * scale)
+    s = csum + hi
+    frac2 += (csum - s) + hi
+    csum = s
+    frac1 += lo
     h = np.sqrt((csum - 1.0) + (frac1 + frac2))
     hi, lo = _neg_square(h)
     s = csum + hi
-    frac2 = frac2 + ((csum - s) + hi)
+    frac2 += (csum - s) + hi
     csum = s
-    frac1 = frac1 + lo
+    frac1 += lo
     corr = (csum - 1.0) + (frac1 + frac2)
     with np.errstate(divide="ignore", invalid="ignore"):
         h = h + corr / (2.0 * h)
-        out: F64 = np.where(m == 0.0, 0.0, h / scale)
-    bad = np.flatnonzero(~ok & (m != 0.0))
-    for k in bad.tolist():
-        out.flat[k] = math.hypot(float(x.flat[k]), float(y.flat[k]))
+        h /= scale
+    zero = m == 0.0
+    out: F64 = np.where(zero, 0.0, h) if zero.any() else h
+    if not every:
+        bad = np.flatnonzero(~ok & ~zero)
+        for k in bad.tolist():
+            out.flat[k] = math.hypot(float(x.flat[k]), float(y.flat[k]))
     return out
+
+
+def _first_term(a: F64, scale: F64) -> tuple[F64, F64, F64]:
+    """``(csum, frac1, frac2)`` after adding the first square ``(a * scale)**2`` to 1.
+
+    CPython starts from ``csum = 1.0``, ``frac1 = frac2 = 0.0`` and adds ``0.0 + lo`` and
+    ``0.0 + ((1.0 - s) + hi)``; those additions of zero return their other operand, bit
+    for bit, unless it is ``-0.0``: ``lo`` ends with ``+ lo_part * lo_part`` (``+0.0`` or
+    positive, so never ``-0.0``), and ``(1.0 - s) + hi`` adds ``hi >= +0.0`` to a
+    difference that is ``+0.0`` when zero (round to nearest), so neither is ``-0.0``.
+    """
+    hi, lo = _square(a * scale)
+    s = 1.0 + hi
+    return s, lo, (1.0 - s) + hi
 
 
 def _loop_hypot(x: F64, y: F64) -> F64:

@@ -21,9 +21,14 @@ reductions are exact in any order, so none of it changes a bit.)
 
 The one sequential part of the scalar clip, merging vertices closer than the tolerance
 (``_dedupe``), changes nothing unless two consecutive emitted vertices (or the last and
-the first) are within the tolerance (:func:`_dedupe_rows` finds them: only pairs whose
+the first) are within the tolerance (:func:`_dedupe_flat` finds them: only pairs whose
 coordinates both differ by at most the tolerance can be); the few states where that
 happens are clipped again by a line-by-line replica of the scalar code on Python floats.
+
+Fewer than :data:`SCALAR_BELOW` states (the last steps of a batch, when only its longest
+games still run) are computed state by state by the scalar code itself
+(:func:`encircle.voronoi_cells._cell_parts`), which is cheaper there than the few hundred
+numpy calls of the vectorised pass; both store the same numbers.
 
 :class:`BatchCells` gives what the Voronoi strategy and the Voronoi evaders read:
 neighbours, shared-edge midpoints, whether the virtual box cuts the cell, centroids and
@@ -43,9 +48,9 @@ from numpy.typing import NDArray
 
 from encircle.batch._pyhypot import py_hypot
 from encircle.geometry import GEOM_RTOL, TWO_PI
-from encircle.voronoi_cells import BOUNDARY, ON_EVADER_TOLS, SUBTRACTION_ULPS
+from encircle.voronoi_cells import BOUNDARY, ON_EVADER_TOLS, SUBTRACTION_ULPS, _cell_parts
 
-__all__ = ["BatchCells", "evader_cells"]
+__all__ = ["SCALAR_BELOW", "BatchCells", "evader_cells"]
 
 F64 = NDArray[np.float64]
 I64 = NDArray[np.intp]
@@ -118,34 +123,46 @@ def _above(dx: F64, dy: F64, tol: F64) -> NDArray[np.bool_]:
     return out
 
 
-def _dedupe_rows(X: F64, Y: F64, cnt: I64, tol: F64) -> NDArray[np.bool_]:
-    """Rows whose ``_dedupe`` would change something (see :func:`_clip_row`).
+def _dedupe_flat(vx: F64, vy: F64, first: I64, cnt: I64, tol: F64) -> NDArray[np.bool_]:
+    """The polygons whose ``_dedupe`` would change something (see :func:`_clip_row`).
 
-    That is: two consecutive vertices (columns ``j - 1``, ``j`` with ``1 <= j < cnt``),
-    or the last and the first of more than three, at most ``tol`` apart by
-    :func:`math.hypot`. ``hypot(dx, dy) >= max(|dx|, |dy|)`` (a float, and the rounded
+    That is: two consecutive vertices, or the last and the first of more than three, at
+    most ``tol`` apart by :func:`math.hypot`. The polygons are stored one after the
+    other: row ``r``'s vertices are ``vx[first[r] : first[r] + cnt[r]]`` (and ``vy``),
+    the rows in order. ``hypot(dx, dy) >= max(|dx|, |dy|)`` (a float, and the rounded
     hypot never falls below it), so only the pairs with both differences within ``tol``
-    can be that close; :func:`~encircle.batch._pyhypot.py_hypot` decides those few.
+    can be that close; :func:`~encircle.batch._pyhypot.py_hypot` decides those few. The
+    differences of consecutive vertices are taken along the flat arrays (one contiguous
+    pass each; the pairs that straddle two rows are dropped), screened against the largest
+    tolerance first, then against their own row's.
     """
-    n, L = X.shape
+    n = cnt.size
     rare = np.zeros(n, dtype=bool)
-    if L >= 2:
-        dX = X[:, 1:] - X[:, :-1]
-        dY = Y[:, 1:] - Y[:, :-1]
-        cand = (np.maximum(np.abs(dX), np.abs(dY)) <= tol[:, None]) & (
-            np.arange(1, L)[None, :] < cnt[:, None]
-        )
-        rr, cc = np.nonzero(cand)
-        if rr.size:
-            near = py_hypot(dX[rr, cc], dY[rr, cc]) <= tol[rr]
-            rare[rr[near]] = True
-    ar = np.arange(n)
-    last = np.maximum(cnt - 1, 0)
-    wX = X[ar, last] - X[:, 0]
-    wY = Y[ar, last] - Y[:, 0]
-    wrap = np.flatnonzero((cnt > 3) & (np.maximum(np.abs(wX), np.abs(wY)) <= tol))
-    if wrap.size:
-        rare[wrap[py_hypot(wX[wrap], wY[wrap]) <= tol[wrap]]] = True
+    if n == 0:
+        return rare
+    if vx.size >= 2:
+        dX = vx[1:] - vx[:-1]
+        dY = vy[1:] - vy[:-1]
+        # pair p joins vertices p and p + 1: only pairs with both differences within the
+        # largest tolerance can be candidates
+        near = np.flatnonzero(np.maximum(np.abs(dX), np.abs(dY)) <= float(tol.max()))
+        if near.size:
+            row = np.searchsorted(first, near + 1, side="right") - 1
+            dx, dy = dX[near], dY[near]
+            same = (near + 1 - first[row]) >= 1  # p + 1 is not its row's first vertex
+            cand = same & (np.maximum(np.abs(dx), np.abs(dy)) <= tol[row])
+            if cand.any():
+                rr = row[cand]
+                close = py_hypot(dx[cand], dy[cand]) <= tol[rr]
+                rare[rr[close]] = True
+    big = np.flatnonzero(cnt > 3)
+    if big.size:
+        f = first[big]
+        wX = vx[f + cnt[big] - 1] - vx[f]
+        wY = vy[f + cnt[big] - 1] - vy[f]
+        wrap = np.flatnonzero(np.maximum(np.abs(wX), np.abs(wY)) <= tol[big])
+        if wrap.size:
+            rare[big[wrap[py_hypot(wX[wrap], wY[wrap]) <= tol[big[wrap]]]]] = True
     return rare
 
 
@@ -303,6 +320,10 @@ class _Polys:
         self.cnt[r] = c
 
 
+#: Below this share of cut states :func:`_clip_all` gathers them; above, it clips all.
+_GATHER_SHARE = 0.6
+
+
 def _clip_all(
     polys: _Polys,
     rows: I64,
@@ -334,7 +355,11 @@ def _clip_all(
     if not np.any(go):
         return
     sel = np.flatnonzero(go)
-    if sel.size < rows.size:
+    # a state the line does not cut goes through the clip below unchanged (every vertex
+    # inside, kept with its owner; a dedupe it triggers is the scalar replica's, which
+    # returns such a polygon as it is), so the states are gathered only when few are cut:
+    # seven gathers of the cut ones cost more than clipping all of them
+    if sel.size < _GATHER_SHARE * rows.size:
         rows, X, Y, own, cnt, s, valid = (
             rows[sel],
             X[sel],
@@ -380,22 +405,24 @@ def _clip_all(
     flags = np.stack([e1, e2], axis=2).reshape(n, 2 * K)
     # the emitted vertices, compacted in order: each flagged slot goes to its rank in its row
     flat = np.flatnonzero(flags)
-    row_of = flat // (2 * K)
-    new_cnt = np.bincount(row_of, minlength=n).astype(np.intp)
-    # flat is sorted row by row: a slot's rank in its row is its position in flat minus
-    # the position of its row's first slot
-    first = np.cumsum(new_cnt) - new_cnt
-    rank = np.arange(flat.size, dtype=np.intp) - first[row_of]
+    # flat is sorted row by row: row r's slots are flat[first[r] : first[r] + new_cnt[r]],
+    # and a slot's rank in its row is its position in flat minus first[r]
+    bounds = np.searchsorted(flat, np.arange(n + 1, dtype=np.intp) * (2 * K))
+    first = bounds[:-1]
+    new_cnt = np.diff(bounds)
     L = int(new_cnt.max())
-    dest = row_of * L + rank
+    dest = np.arange(flat.size, dtype=np.intp) + np.repeat(
+        np.arange(n, dtype=np.intp) * L - first, new_cnt
+    )
+    vx, vy = VX.ravel()[flat], VY.ravel()[flat]  # the emitted vertices, row after row
     NX, NY = np.zeros((n, L)), np.zeros((n, L))
     NO = np.full((n, L), BOUNDARY, dtype=np.intp)
-    NX.ravel()[dest] = VX.ravel()[flat]
-    NY.ravel()[dest] = VY.ravel()[flat]
+    NX.ravel()[dest] = vx
+    NY.ravel()[dest] = vy
     NO.ravel()[dest] = VO.ravel()[flat]
     # _dedupe changes nothing unless consecutive vertices (or the last and the first of
     # more than three) are within tol: find the states where it would
-    rare = _dedupe_rows(NX, NY, new_cnt, tol_r)
+    rare = _dedupe_flat(vx, vy, first, new_cnt, tol_r)
     polys.widen(L)
     W = polys.X.shape[1]
     fast = np.flatnonzero(~rare)
@@ -531,6 +558,41 @@ class BatchCells:
         return np.column_stack([VX[ar, k], VY[ar, k]])
 
 
+#: Below this many states :func:`evader_cells` computes each cell with the scalar code
+#: (:func:`encircle.voronoi_cells._cell_parts`): the vectorised pass costs some hundreds
+#: of numpy calls whatever the number of states, more than a few scalar cells. The last
+#: steps of a batch, when only its longest games still run, are played this way.
+SCALAR_BELOW = 32
+
+
+def _scalar_cells(E: F64, P: F64, b: F64) -> BatchCells:
+    """:func:`evader_cells` state by state, by the scalar cell itself.
+
+    Stores what the scalar code computes before it rotates the vertices to the canonical
+    start and moves them back to absolute coordinates: the evader-centred vertices in
+    clipping order, the relabelled owners and the shared edges (moved by the evader with
+    the same additions), i.e. what the vectorised pass computes.
+    """
+    n, N = P.shape[0], P.shape[1]
+    parts = [_cell_parts(E[r], P[r], float(b[r])) for r in range(n)]
+    K = max((len(part[4]) for part in parts), default=0)
+    X, Y = np.zeros((n, K)), np.zeros((n, K))
+    own = np.full((n, K), BOUNDARY, dtype=np.intp)
+    cnt = np.zeros(n, dtype=np.intp)
+    shared = np.full((n, N, 2, 2), np.nan)
+    for r, (_, ex, ey, _, poly, owners, edges) in enumerate(parts):
+        c = len(poly)
+        cnt[r] = c
+        X[r, :c] = [v[0] for v in poly]
+        Y[r, :c] = [v[1] for v in poly]
+        own[r, :c] = owners
+        for i, edge in enumerate(edges):
+            if edge is not None:
+                x0, y0, x1, y1 = edge
+                shared[r, i] = ((x0 + ex, y0 + ey), (x1 + ex, y1 + ey))
+    return BatchCells(evader=E, X=X, Y=Y, owners=own, count=cnt, shared=shared)
+
+
 def evader_cells(E: F64, P: F64, box_half_size: F64) -> BatchCells:
     """The evader's Voronoi cell of every state, bit for bit :func:`evader_cell`.
 
@@ -549,6 +611,8 @@ def evader_cells(E: F64, P: F64, box_half_size: F64) -> BatchCells:
     """
     n, N = P.shape[0], P.shape[1]
     b = np.asarray(box_half_size, dtype=float)
+    if n < SCALAR_BELOW:
+        return _scalar_cells(E, P, b)
     rel = P - E[:, None, :]
     absolute = np.maximum(np.abs(E).max(axis=1), np.abs(P).max(axis=(1, 2)))
     local = np.maximum(np.maximum(1.0, b), np.abs(rel).max(axis=(1, 2)))

@@ -606,8 +606,8 @@ class EGPTubeMPC(PursuitStrategy):
         ``tau`` sets the pace of :meth:`_budget_margin`: with the nearest guardian's distance
         ``D`` beyond the capture radius (units of ``u_e``), ``tau = D^2 / (8 beta_0)``: a
         flanking guardian that trades along-track ground for sideways progress closes in by
-        about ``sqrt(2 beta_0 tau) ln(1 + t / tau)`` by step ``t``, which reaches ``D`` near
-        ``t = 4 tau`` (docs/capture.md §3).
+        about ``sqrt(2 beta_0 tau) ln(1 + t / tau) = (D / 2) ln(1 + t / tau)`` by step ``t``,
+        which reaches ``D`` at ``t = (e^2 - 1) tau``, about ``6.4 tau`` (docs/capture.md §3).
         """
         self.margin_budget_used = (0.0, 0.0, 1.0)
         share = self.margin_budget
