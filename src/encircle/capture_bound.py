@@ -85,9 +85,11 @@ may be smaller: the error is one-sided, never an over-claim.
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Iterator
 from dataclasses import dataclass
+from typing import TypeGuard
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -299,24 +301,38 @@ def reach_times(
         B = up * rc + d[:, 0:1] * w[None, :, 0] + d[:, 1:2] * w[None, :, 1]  # no BLAS call
         C = (d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1] - rc * rc)[:, None]
         den = B + np.sqrt(np.maximum(B * B + A * C, 0.0))
-        pos = den > 0.0
-        out = np.where(pos, C / np.where(pos, den, 1.0), np.inf)
+        # (the masked divisions below are only needed where a denominator is 0: when none
+        # is, the plain quotient is the same array, element for element)
+        if den.min() > 0.0:
+            out = C / den
+        else:
+            pos = den > 0.0
+            out = np.where(pos, C / np.where(pos, den, 1.0), np.inf)
         return out
     # component-first arrays (2, N, M): gaps alpha_k = |d_k|, closing speeds v_k >= 0
     al = np.abs(d).T[:, :, None]
-    v = np.maximum(up + np.sign(d).T[:, :, None] * w.T[:, None, :], 0.0)
-    pos = v > 0.0
-    vm = np.where(pos, v, 1.0)
+    v = up + np.sign(d).T[:, :, None] * w.T[:, None, :]
     # r1_k: when gap k alone is down to r_c; z_k: when gap k closes (inf: never)
-    r1 = np.where(pos, (al - rc) / vm, np.where(al > rc, np.inf, -np.inf))
-    z = np.where(pos, al / vm, np.where(al > 0.0, np.inf, 0.0))
+    if v.min() > 0.0:  # usual (u_e < u_p): every closing speed positive, no masking
+        r1 = (al - rc) / v
+        z = al / v
+    else:
+        v = np.maximum(v, 0.0)
+        pos = v > 0.0
+        vm = np.where(pos, v, 1.0)
+        r1 = np.where(pos, (al - rc) / vm, np.where(al > rc, np.inf, -np.inf))
+        z = np.where(pos, al / vm, np.where(al > 0.0, np.inf, 0.0))
     # r2: smaller root of sum_k (alpha_k - s v_k)^2 = r_c^2 (both gaps open)
-    V = v[0] * v[0] + v[1] * v[1]
-    P = al[0] * v[0] + al[1] * v[1]
-    Q = al[0] * al[0] + al[1] * al[1] - rc * rc
+    # (a sum over the axis of length 2 is the single addition x[0] + x[1])
+    V = (v * v).sum(axis=0)
+    P = (al * v).sum(axis=0)
+    Q = (al * al).sum(axis=0) - rc * rc
     den = P + np.sqrt(np.maximum(P * P - V * Q, 0.0))
-    ok = den > 0.0
-    r2 = np.where(ok, Q / np.where(ok, den, 1.0), np.inf)
+    if den.min() > 0.0:
+        r2 = Q / den
+    else:
+        ok = den > 0.0
+        r2 = np.where(ok, Q / np.where(ok, den, 1.0), np.inf)
     # F is nonincreasing; its root is r2 if r2 <= min_k z_k, else the later single gap's r1
     out = np.maximum(np.maximum(r1[0], r1[1]), np.minimum(r2, np.minimum(z[0], z[1])))
     return np.maximum(out, 0.0)
@@ -386,16 +402,13 @@ class _Level:
             return wx, wy
         return min(max(wx, -ue), ue), min(max(wy, -ue), ue)
 
-    def candidate(
-        self, px: float, py: float, ka: int, kb: int, bx: float, by: float
-    ) -> tuple[float, float] | None:
-        """A verified survivor near the vertex ``(px, py)`` of sets ``ka``, ``kb``, or None.
+    def clear(self, px: float, py: float, ka: int, kb: int) -> float | None:
+        """Half-probe budget ``D`` of the vertex ``(px, py)`` of sets ``ka``, ``kb``, or None.
 
-        The vertex must be strictly outside every other capture set and inside ``t W'``;
-        the probe ``p + eta b`` (``b`` the unit bisector of the side normals) with ``eta``
-        half its clearance ``D`` from those (tried at three scales) stays clear of them
-        (distances are 1-Lipschitz) and, by the supporting lines of ``ka`` and ``kb``,
-        outside those two; every probe is checked directly anyway.
+        None when the vertex is not strictly inside ``t W'`` (for two capture sets) or not
+        strictly outside every other capture set; else ``D``, its clearance from those (at
+        most ``R + h + r_c``). The answer does not depend on ``self.order``, which only
+        puts the set that rejected the last vertex first.
         """
         D = self.R + self.h + self.rc
         if ka != 0 and kb != 0:
@@ -421,12 +434,33 @@ class _Level:
                 return None
             if s < D:
                 D = s
+        return D
+
+    def probe(
+        self, px: float, py: float, D: float, bx: float, by: float
+    ) -> tuple[float, float] | None:
+        """The first probe ``p + eta b`` (``eta = D f / 2``) that verifies, or None."""
         for f in _PROBE_SCALES:
             eta = 0.5 * D * f
             w = self.to_velocity(px + eta * bx, py + eta * by)
             if self.survives(*w):
                 return w
         return None
+
+    def candidate(
+        self, px: float, py: float, ka: int, kb: int, bx: float, by: float
+    ) -> tuple[float, float] | None:
+        """A verified survivor near the vertex ``(px, py)`` of sets ``ka``, ``kb``, or None.
+
+        The vertex must be strictly outside every other capture set and inside ``t W'``
+        (:meth:`clear`); the probe ``p + eta b`` (``b`` the unit bisector of the side
+        normals) with ``eta`` half its clearance ``D`` from those (tried at three scales)
+        stays clear of them (distances are 1-Lipschitz) and, by the supporting lines of
+        ``ka`` and ``kb``, outside those two; every probe is checked directly anyway
+        (:meth:`probe`).
+        """
+        D = self.clear(px, py, ka, kb)
+        return None if D is None else self.probe(px, py, D, bx, by)
 
     def search(self) -> tuple[float, float] | None:
         """A verified survivor, or None: every candidate vertex is covered."""
@@ -442,15 +476,68 @@ class _Level:
             found = self.candidate(cx, cy + top, k, k, 0.0, 1.0)
             if found is not None:
                 return found
-        crossings = self._disk_crossings() if self.norm == "2" else self._box_crossings()
-        for cand in crossings:
+        if self.norm == "2":
+            return self._disk_search()
+        for cand in self._box_crossings():
             found = self.candidate(*cand)
             if found is not None:
                 return found
         return None
 
+    def _disk_search(self) -> tuple[float, float] | None:
+        """:meth:`candidate` on each of :meth:`_disk_crossings`, in its order, fused.
+
+        The same vertices, bisectors and checks, but the bisector is only formed for a
+        vertex that :meth:`clear` keeps (the two filters commute, so the first survivor
+        is the same), and :meth:`clear` is written out for the disk norm (same operations,
+        same order, same move-to-front of the rejecting set).
+        """
+        atol, R, rho = self.atol, self.R, self.rho
+        D0 = R + self.h + self.rc
+        order = self.order
+        circles = [(0.0, 0.0, R, 0)] + [
+            (cx, cy, rho, k) for k, (cx, cy) in enumerate(self.d, start=1)
+        ]
+        probe = self.probe
+        for i, (x1, y1, r1, k1) in enumerate(circles):
+            s1 = -1.0 if k1 == 0 else 1.0
+            for x2, y2, r2, k2 in circles[i + 1 :]:  # k2 > k1 >= 0
+                for px, py in _circle_circle(x1, y1, r1, x2, y2, r2, atol):
+                    D = D0
+                    if k1 != 0:  # two capture sets: the vertex must be inside t W'
+                        dep = R - math.hypot(px, py)  # self.depth, disk norm
+                        if dep < D:  # D = min(D, dep)
+                            D = dep
+                        if not D > 0.0:
+                            continue
+                    covered = False
+                    for pos, (k, cx, cy) in enumerate(order):
+                        if k in (k1, k2):
+                            continue
+                        sk = math.hypot(px - cx, py - cy) - rho
+                        if not sk > 0.0:
+                            if pos:
+                                order.insert(0, order.pop(pos))
+                            covered = True
+                            break
+                        if sk < D:
+                            D = sk
+                    if covered:
+                        continue
+                    bx = s1 * (px - x1) / r1 + (px - x2) / r2
+                    by = s1 * (py - y1) / r1 + (py - y2) / r2
+                    n = math.hypot(bx, by)
+                    if n > 1e-9:
+                        found = probe(px, py, D, bx / n, by / n)
+                        if found is not None:
+                            return found
+        return None
+
     def _disk_crossings(self) -> Iterator[tuple[float, float, int, int, float, float]]:
-        """Crossings of the circles of ``t W'`` and of the capture disks, with bisectors."""
+        """Crossings of the circles of ``t W'`` and of the capture disks, with bisectors.
+
+        (:meth:`search` runs the fused :meth:`_disk_search`; kept as the reference.)
+        """
         atol = self.atol
         circles = [(0.0, 0.0, self.R, 0)] + [
             (cx, cy, self.rho, k) for k, (cx, cy) in enumerate(self.d, start=1)
@@ -574,12 +661,12 @@ def _level_survivor(
     capture set (for components bounded by one whole curve); the first that verifies, by a
     direct evaluation of its clearance above ``tol``, is returned.
     """
-    pts = [(float(x), float(y)) for x, y in d]
+    if ue != 0.0 and norm == "inf" and _crosses_cover(d, t * ue, t * up, rc):
+        return None
+    pts = [(x, y) for x, y in d.tolist()]  # Python floats, the same values
     level = _Level(pts, t, up, ue, rc, norm, tol)
     if ue == 0.0:
         return np.zeros(2) if level.survives(0.0, 0.0) else None
-    if norm == "inf" and _crosses_cover(d, t * ue, t * up, rc):
-        return None
     w = level.search()
     return None if w is None else np.array(w)
 
@@ -595,22 +682,25 @@ def _crosses_cover(d: NDArray[np.float64], R: float, h: float, rc: float) -> boo
     which can only make a level look empty by an ulp: the safe side for a lower bound).
     """
     ext = h + rc
-    cx, cy = d[:, 0], d[:, 1]
-    x0 = np.maximum(np.concatenate([cx - ext, cx - h]), -R)
-    x1 = np.minimum(np.concatenate([cx + ext, cx + h]), R)
-    y0 = np.maximum(np.concatenate([cy - h, cy - ext]), -R)
-    y1 = np.minimum(np.concatenate([cy + h, cy + ext]), R)
-    keep = (x0 < x1) & (y0 < y1)
-    if not np.any(keep):
-        return False
-    x0, x1, y0, y1 = x0[keep], x1[keep], y0[keep], y1[keep]
-    xs = np.sort(np.concatenate([[-R, R], x0, x1]))
-    ys = np.sort(np.concatenate([[-R, R], y0, y1]))
-    mx = 0.5 * (xs[:-1] + xs[1:])[xs[1:] > xs[:-1]]  # cells of positive width only
-    my = 0.5 * (ys[:-1] + ys[1:])[ys[1:] > ys[:-1]]
-    inx = (x0[:, None] <= mx[None, :]) & (mx[None, :] <= x1[:, None])
-    iny = (y0[:, None] <= my[None, :]) & (my[None, :] <= y1[:, None])
-    return bool(np.all(np.any(inx[:, :, None] & iny[:, None, :], axis=0)))
+    # rows (x, y) of the rectangles: the n wide ones, then the n tall ones
+    half = np.array([[[ext, h]], [[h, ext]]])
+    lo = np.maximum(d - half, -R).reshape(-1, 2)
+    hi = np.minimum(d + half, R).reshape(-1, 2)
+    keep = (lo < hi).all(axis=1)
+    if not keep.all():
+        if not keep.any():
+            return False
+        lo, hi = lo[keep], hi[keep]
+    # both grids at once: column 0 the x edges, column 1 the y edges
+    edges = np.concatenate([np.array([[-R, -R], [R, R]]), lo, hi])
+    edges.sort(axis=0)
+    mids = 0.5 * (edges[:-1] + edges[1:])
+    wide = edges[1:] > edges[:-1]  # cells of positive width only
+    mx = mids[:, 0][wide[:, 0]]
+    my = mids[:, 1][wide[:, 1]]
+    inx = (lo[:, 0:1] <= mx) & (mx <= hi[:, 0:1])
+    iny = (lo[:, 1:2] <= my) & (my <= hi[:, 1:2])
+    return bool((inx[:, :, None] & iny[:, None, :]).any(axis=0).all())
 
 
 # -- the search ---------------------------------------------------------------------------
@@ -633,12 +723,30 @@ _SAMPLES_COARSE: dict[str, NDArray[np.float64]] = {
 _HINT_PATTERN = (_REFINE_START * _REFINE_PATTERN[:3]).reshape(-1, 2)
 
 
+@functools.lru_cache(maxsize=32)
+def _scaled_hint_samples(ue: float, norm: Norm) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """``ue * _HINT_PATTERN`` and ``ue * _SAMPLES_COARSE[norm]`` (read-only, cached).
+
+    The same products as forming them at every solve: a re-planning evader keeps ``ue``.
+    Only for ``ue > 0`` (the cache key does not tell ``0.0`` from ``-0.0``).
+    """
+    pattern = ue * _HINT_PATTERN
+    coarse = ue * _SAMPLES_COARSE[norm]
+    pattern.setflags(write=False)
+    coarse.setflags(write=False)
+    return pattern, coarse
+
+
 def _project(u: NDArray[np.float64], radius: float, norm: Norm) -> NDArray[np.float64]:
     """Euclidean projection of rows onto the ball ``W'`` (as :meth:`InputSet.project`)."""
     if norm == "inf":
+        if radius > 0.0:  # the same values as np.clip, without its dispatch overhead
+            return np.minimum(np.maximum(u, -radius), radius)
         return np.clip(u, -radius, radius)
     n = np.hypot(u[:, 0], u[:, 1])
     big = n > radius
+    if not big.any():  # nothing to scale: the values of ``u`` (the ``where`` below keeps them)
+        return u
     return np.where(big[:, None], u * (radius / np.where(big, n, 1.0))[:, None], u)
 
 
@@ -712,15 +820,14 @@ def _solve(
     refine_iters: int,
 ) -> CaptureTimeBound:
     """:func:`capture_time_bound_at` with ``d = p - e`` (the evader's frame); see the module."""
-    dl = [(float(x), float(y)) for x, y in d]
+    dl = [(x, y) for x, y in d.tolist()]  # Python floats, the same values
     dist = [math.hypot(x, y) for x, y in dl]
     ue = min(ue_full, up)
     reduced = ue_full > up
-    zero = np.zeros(2)
     if min(dist) <= rc:
         return CaptureTimeBound(
             0,
-            zero,
+            np.zeros(2),
             e,
             tuple(i for i, r in enumerate(dist) if r <= rc),
             min(dist) - rc,
@@ -746,11 +853,17 @@ def _solve(
     if hint is None:
         samples = ue * _SAMPLES[norm]
     else:  # the hint, a pattern around it, and a coarser global sample
+        if ue > 0.0:  # (the cache would merge 0.0 and -0.0)
+            pattern, coarse = _scaled_hint_samples(ue, norm)
+        else:
+            pattern, coarse = ue * _HINT_PATTERN, ue * _SAMPLES_COARSE[norm]
         h0 = _project(np.asarray(hint, dtype=float)[None, :], ue, norm)
-        around = _project(h0 + ue * _HINT_PATTERN, ue, norm)
-        samples = np.vstack([h0, around, ue * _SAMPLES_COARSE[norm]])
+        samples = np.empty((1 + len(pattern) + len(coarse), 2))
+        samples[:1] = h0
+        samples[1 : 1 + len(pattern)] = _project(h0 + pattern, ue, norm)
+        samples[1 + len(pattern) :] = coarse
     f = _phi(uniq, samples, up, rc, norm)
-    k = int(np.argmax(f))
+    k = int(f.argmax())
     witness, reach = samples[k], float(f[k])
     if ue > 0.0:
         witness, reach = _refine(uniq, witness, reach, up, ue, norm, rc, refine_iters)
@@ -817,6 +930,28 @@ def _solve(
 
 
 # -- public entry points ------------------------------------------------------------------
+def _is_clean(value: object, ndim: int) -> TypeGuard[NDArray[np.float64]]:
+    """Whether ``value`` already is what the validator would return (up to a copy).
+
+    A plain native-endian float64 ndarray of shape ``(2,)`` (``ndim`` 1) or ``(N, 2)``
+    with ``N >= 1`` (``ndim`` 2), every entry finite: :func:`~encircle._validate.as_point`
+    / :func:`~encircle._validate.as_points` would accept it and return a copy with the
+    same values, which the solve only reads. Anything else goes through the validator
+    (and its error messages).
+    """
+    return (
+        type(value) is np.ndarray
+        and value.dtype == _FLOAT64
+        and value.ndim == ndim
+        and value.shape[-1] == 2
+        and value.shape[0] >= 1
+        and bool(np.isfinite(value).all())
+    )
+
+
+_FLOAT64 = np.dtype(np.float64)
+
+
 def capture_time_bound(scenario: Scenario, *, horizon: int | None = None) -> CaptureTimeBound:
     """The certified capture-time lower bound of a scenario and the escape attaining it.
 
@@ -916,11 +1051,11 @@ def capture_time_bound_at(
         raise ValidationError(f"limits.pursuer.radius must be > 0, got {limits.pursuer.radius!r}")
     if not limits.capture_radius > 0:
         raise ValidationError(f"limits.capture_radius must be > 0, got {limits.capture_radius!r}")
-    P = as_points(pursuers, "pursuers")
-    e = as_point(evader, "evader")
+    P = pursuers if _is_clean(pursuers, 2) else as_points(pursuers, "pursuers")
+    e = evader if _is_clean(evader, 1) else as_point(evader, "evader")
     H = as_int(horizon, "horizon", minimum=1, maximum=MAX_HORIZON)
     it = as_int(refine_iters, "refine_iters", minimum=0, maximum=100_000)
-    h = None if hint is None else as_point(hint, "hint")
+    h = None if hint is None else (hint if _is_clean(hint, 1) else as_point(hint, "hint"))
     return _solve(
         e,
         np.asarray(P - e, dtype=float),
