@@ -59,6 +59,8 @@ largest gaps are split until there are ``M`` pursuers.
 from __future__ import annotations
 
 import math
+import threading
+from collections import OrderedDict
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -471,6 +473,51 @@ def _min_chain(a: NDArray[np.float64], margin: float) -> list[int] | None:
     return best
 
 
+#: Results of :func:`find_egp` and :func:`centred_partition` by their exact inputs (the
+#: bytes of the float64 arrays and every other argument): both are pure, deterministic
+#: functions of these (DAQP and HiGHS from a cold start), so a repeated start (another
+#: evader or seed on the same scenario) reuses the answer bit for bit. Bounded, least
+#: recently used out.
+_MEMO_SIZE = 256
+_EGP_MEMO: OrderedDict[tuple[Any, ...], EGP] = OrderedDict()
+_CENTRED_MEMO: OrderedDict[tuple[Any, ...], AnglePartition] = OrderedDict()
+_MEMO_LOCK = threading.Lock()
+
+
+def _memo_get(memo: OrderedDict[tuple[Any, ...], Any], key: tuple[Any, ...]) -> Any:
+    """The entry of ``key`` (marked recently used), or None."""
+    with _MEMO_LOCK:
+        hit = memo.get(key)
+        if hit is not None:
+            memo.move_to_end(key)
+        return hit
+
+
+def _memo_put(memo: OrderedDict[tuple[Any, ...], Any], key: tuple[Any, ...], value: Any) -> None:
+    """Store ``value`` under ``key``, dropping the least recently used beyond the bound."""
+    with _MEMO_LOCK:
+        memo[key] = value
+        memo.move_to_end(key)
+        while len(memo) > _MEMO_SIZE:
+            memo.popitem(last=False)
+
+
+def _fresh_egp(egp: EGP) -> EGP:
+    """A copy of a stored :class:`EGP`: its own (writable) ``pursuers`` array.
+
+    The read-only arrays (``widths``, ``evader``) and the partition (immutable) are shared.
+    """
+    return EGP(
+        egp.exists,
+        egp.start,
+        egp.widths,
+        np.array(egp.pursuers),
+        egp.evader,
+        egp.reason,
+        egp.partition,
+    )
+
+
 def find_egp(
     pursuers: ArrayLike,
     evader: ArrayLike,
@@ -508,6 +555,17 @@ def find_egp(
         raise ValidationError(
             f"an EGP with sectors={M} needs at least {M} pursuers, got {p.shape[0]}"
         )
+    key = (p.shape, p.dtype.str, p.tobytes(), e.dtype.str, e.tobytes(), M, margin, type(margin))
+    hit = _memo_get(_EGP_MEMO, key)
+    if hit is not None:
+        return _fresh_egp(hit)
+    egp = _find_egp(p, e, M, margin)
+    _memo_put(_EGP_MEMO, key, _fresh_egp(egp))
+    return egp
+
+
+def _find_egp(p: NDArray[np.float64], e: NDArray[np.float64], M: int, margin: float) -> EGP:
+    """:func:`find_egp` on validated arguments, without the memo (Algorithm 1 itself)."""
     d = p - e
     tol = geom_tol(p, e)
     usable = np.flatnonzero(np.hypot(d[:, 0], d[:, 1]) > tol)
@@ -782,6 +840,18 @@ def centred_partition(
         raise ValidationError(
             f"guardian_angles must be >= 4 increasing angles within one turn, got {a.tolist()}"
         )
+    key = (a.dtype.str, a.tobytes(), margin, type(margin))
+    hit = _memo_get(_CENTRED_MEMO, key)
+    if hit is None:
+        hit = _centred_partition(a, margin)
+        _memo_put(_CENTRED_MEMO, key, hit)
+    part: AnglePartition = hit
+    return part
+
+
+def _centred_partition(a: NDArray[np.float64], margin: float) -> AnglePartition:
+    """:func:`centred_partition` on validated angles, without the memo (the LP itself)."""
+    M = a.size
     # variables: phi_0..phi_{M-1}, c ; minimise -c
     n = M + 1
     rows, rhs = _boundary_rows(a, n)

@@ -576,7 +576,9 @@ class EGPTubeMPC(PursuitStrategy):
             self._voronoi = VoronoiPartition(DEFAULT_BOX_HALF_SIZE)
             assert self._tube_limits is not None
             self._voronoi.reset(self._unit_frame(observation), self._tube_limits, rng)
-        self._chasers = np.setdiff1d(np.arange(n), self.guardians)
+        # np.setdiff1d(np.arange(n), guardians) on ints: the sorted non-guardians
+        picked_set = set(self.guardians.tolist())
+        self._chasers = np.array([i for i in range(n) if i not in picked_set], dtype=np.intp)
         self._chaser_list = [int(i) for i in self._chasers]
         if delta > 0:
             # the start itself must keep delta; observed through noise of at most nu_p per
@@ -814,31 +816,39 @@ class EGPTubeMPC(PursuitStrategy):
         else:
             part = base
         delta = float(limits.encirclement_margin)
-        owner = part.sector_of(rel)
+        owner: NDArray[np.intp] | None = None
         guardians: list[int] = []
         tubes: list[SectorTube] = []
         self.replacements = []
+        L = self._unit
         for m in range(M):
             A, offsets = self._sector_rows(part, m, delta)
             first = int(egp.pursuers[m])
-            others = [int(j) for j in np.flatnonzero(owner == m) if int(j) != first]
-            clearance = {j: -float(np.max(part.halfplanes(m) @ rel[j])) for j in others}
-            candidates = [first, *sorted(others, key=lambda j: (-clearance[j], j))]
-            if self.formulation == "paper":
-                candidates = [first]
             started = None
-            L = self._unit
-            for j in candidates:
-                tube = self._tube(A, offsets)
-                try:
-                    tube.reset(rel[j] / L)
-                except InfeasibleError as exc:
-                    reasons.append(f"M={M} sector {m} pursuer {j}: {exc}")
-                    continue
-                started = (j, tube)
-                if j != first:
+            tube = self._tube(A, offsets)
+            try:
+                tube.reset(rel[first] / L)
+            except InfeasibleError as exc:
+                reasons.append(f"M={M} sector {m} pursuer {first}: {exc}")
+            else:
+                started = (first, tube)
+            if started is None and self.formulation != "paper":
+                # the other pursuers of the sector, farthest from its rays first (only
+                # needed when the EGP's own guardian cannot start)
+                if owner is None:
+                    owner = part.sector_of(rel)
+                others = [int(j) for j in np.flatnonzero(owner == m) if int(j) != first]
+                clearance = {j: -float(np.max(part.halfplanes(m) @ rel[j])) for j in others}
+                for j in sorted(others, key=lambda j: (-clearance[j], j)):
+                    tube = self._tube(A, offsets)
+                    try:
+                        tube.reset(rel[j] / L)
+                    except InfeasibleError as exc:
+                        reasons.append(f"M={M} sector {m} pursuer {j}: {exc}")
+                        continue
+                    started = (j, tube)
                     self.replacements.append(f"sector {m}: pursuer {j} replaces {first}")
-                break
+                    break
             if started is None:
                 return None
             guardians.append(started[0])

@@ -105,6 +105,8 @@ paper's distances (tested to 1e-9), not bit for bit: inputs differ from a solver
 from __future__ import annotations
 
 import math
+import struct
+from functools import lru_cache
 from typing import Literal, NamedTuple
 
 import daqp
@@ -114,7 +116,7 @@ from numpy.typing import ArrayLike, NDArray
 import encircle.tube.solvers as _solvers
 from encircle.errors import InfeasibleError, UsageError, ValidationError
 from encircle.scenario import Limits, TubeSettings
-from encircle.sets import InputSet
+from encircle.sets import InputSet, Norm
 from encircle.tube.explicit import DOMAIN_STEPS, PRIMAL_TOL, LawCache
 from encircle.tube.qp import ErrorSpec, ParametricQP, build_condensed_qp, build_qp
 from encircle.tube.sets import (
@@ -187,6 +189,69 @@ def _isotropic(M: object) -> bool:
 def _readonly(a: NDArray[np.float64]) -> NDArray[np.float64]:
     a.setflags(write=False)
     return a
+
+
+@lru_cache(maxsize=512)
+def _tightened_rows(
+    A_bytes: bytes, off_bytes: bytes, radii: bytes, norm: Norm
+) -> NDArray[np.float64]:
+    """``offsets - h_{S (+) eps B}(A)`` of a first-step tube (read-only), by exact inputs.
+
+    ``radii`` packs ``(r_true, eps)`` as two doubles (bytes, so ``-0.0`` and ``0.0`` are
+    different keys). A pure function of its arguments: the constructor and
+    :meth:`SectorTube.retargeted` of every tube with the same rows share one array.
+    """
+    A = np.frombuffer(A_bytes, dtype=float).reshape(-1, 2)
+    off = np.frombuffer(off_bytes, dtype=float)
+    r_true, eps = struct.unpack("<2d", radii)
+    return _readonly(off + tightened_halfplanes(A, InputSet(r_true, norm), eps))
+
+
+def _b_bar(
+    A: NDArray[np.float64], offsets: NDArray[np.float64], r_true: float, eps: float, norm: Norm
+) -> NDArray[np.float64]:
+    """:func:`_tightened_rows` of these arrays (float64, any layout)."""
+    return _tightened_rows(
+        np.ascontiguousarray(A, dtype=float).tobytes(),
+        np.ascontiguousarray(offsets, dtype=float).tobytes(),
+        struct.pack("<2d", r_true, eps),
+        norm,
+    )
+
+
+@lru_cache(maxsize=512)
+def _guided_rows(
+    A_bytes: bytes, b_bytes: bytes, r_bytes: bytes, sides: int, disk: bool
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+    """``(A, lower, upper)`` of the guided QP's rows (read-only; see ``_set_guided_rows``).
+
+    ``r_bytes`` packs the pursuer's speed as a double. A pure function of its arguments.
+    """
+    (r,) = struct.unpack("<d", r_bytes)
+    A = np.frombuffer(A_bytes, dtype=float).reshape(-1, 2)
+    b_x = np.frombuffer(b_bytes, dtype=float)
+    if disk:
+        C_in, d_in = input_set_polygon(r, sides)
+        g_A = np.ascontiguousarray(np.vstack([A, C_in]))
+        g_lo = np.full(2 + g_A.shape[0], -1e30)
+        g_up = np.concatenate([[1e30, 1e30], b_x, d_in])
+    else:
+        g_A = np.ascontiguousarray(A.copy())
+        g_lo = np.concatenate([[-r, -r], np.full(A.shape[0], -1e30)])
+        g_up = np.concatenate([[r, r], b_x])
+    return _readonly(g_A), _readonly(g_lo), _readonly(g_up)
+
+
+def _weights_bytes(settings: TubeSettings) -> bytes:
+    """``np.stack([Q, R, P]).tobytes()`` of the tube weights (float64, C order).
+
+    ``tobytes`` is C order for any layout, so the three 2x2 blocks joined are the stacked
+    array's bytes; other shapes go through ``np.stack`` itself (and its errors).
+    """
+    ms = [np.asarray(m, dtype=float) for m in (settings.Q, settings.R, settings.P)]
+    if all(m.shape == (2, 2) for m in ms):
+        return b"".join([m.tobytes() for m in ms])
+    return np.stack(ms).tobytes()
 
 
 def _short(value: object) -> str:
@@ -293,7 +358,7 @@ class SectorTube:
         self.K = K = settings.horizon
         self.sides = sides = settings.disk_sides
         disk = U.norm == "2"
-        QRP = np.stack([np.asarray(m, dtype=float) for m in (settings.Q, settings.R, settings.P)])
+        QRP_bytes = _weights_bytes(settings)
         self.failures = 0
         self.holds = 0
         self.rescued = 0
@@ -312,7 +377,7 @@ class SectorTube:
             self.mode = "slack" if (fs.mode == "slack" and K >= 2) else "hold"
             self._slack = slack = self.mode == "slack"
             # X_bar = X (-) (S_true (+) eps B): exact through the support function
-            b_x = self.offsets + tightened_halfplanes(self.A, InputSet(fs.r_true, U.norm), eps)
+            b_x = _b_bar(self.A, self.offsets, fs.r_true, eps, U.norm)
             err: ErrorSpec
             inp: ErrorSpec | None = None
             if disk:
@@ -329,7 +394,7 @@ class SectorTube:
                 np.ascontiguousarray(self.A).tobytes(),
                 np.ascontiguousarray(b_x).tobytes(),
                 K - 1,
-                QRP.tobytes(),
+                QRP_bytes,
                 err,
                 inp,
             )
@@ -347,7 +412,7 @@ class SectorTube:
                 float(W.radius),
                 U.norm,
                 K,
-                QRP.tobytes(),
+                QRP_bytes,
                 sides,
                 eps,
                 room,
@@ -641,16 +706,15 @@ class SectorTube:
         Disk norm: the rows of ``A`` and of the inscribed polygon ``U_in``; box norm: the
         rows of ``A`` with ``U`` as simple bounds (see :meth:`guided_xy`).
         """
-        r = float(self.U.radius)
-        if self._disk:
-            C_in, d_in = input_set_polygon(r, self.sides)
-            self._g_A = np.ascontiguousarray(np.vstack([self.A, C_in]))
-            self._g_lo = np.full(2 + self._g_A.shape[0], -1e30)
-            self._g_up = np.concatenate([[1e30, 1e30], b_x, d_in])
-        else:
-            self._g_A = np.ascontiguousarray(self.A.copy())
-            self._g_lo = np.concatenate([[-r, -r], np.full(self.A.shape[0], -1e30)])
-            self._g_up = np.concatenate([[r, r], b_x])
+        g_A, g_lo, g_up = _guided_rows(
+            np.ascontiguousarray(self.A, dtype=float).tobytes(),
+            np.ascontiguousarray(b_x, dtype=float).tobytes(),
+            struct.pack("<d", float(self.U.radius)),
+            self.sides,
+            self._disk,
+        )
+        # writable copies for DAQP (shared templates, read-only)
+        self._g_A, self._g_lo, self._g_up = g_A.copy(), g_lo.copy(), g_up.copy()
         self._g_sense = np.zeros(self._g_up.size, dtype=np.int32)
 
     def _guided_z(
@@ -710,7 +774,7 @@ class SectorTube:
         new = copy.copy(self)
         new.A, new.offsets = A2, off
         fs = self.sets_first_step
-        new._b_x = off + tightened_halfplanes(A2, InputSet(fs.r_true, self.U.norm), self.eps)
+        new._b_x = _b_bar(A2, off, fs.r_true, self.eps, self.U.norm)
         if not self._exact_hold:
             new._set_guided_rows(new._b_x)
         new._guided_only = True

@@ -381,17 +381,19 @@ class LawCache:
             return -1
         x0, x1 = float(x[0]), float(x[1])
         y_law = (law.Y0 * x0 + law.Y1 * x1) + law.Y2
-        scale = 1.0 + float(np.max(np.abs(y)))
+        # the methods of np.max / np.abs / np.append / np.vstack (the same values, without
+        # their dispatch: this runs at every solver call)
+        scale = 1.0 + float(np.abs(y).max())
         if not (
-            float(np.max(np.abs(y_law - y))) <= LAW_AGREE_TOL * scale
-            and float(np.max(law.C.dot(np.array((x0, x1, 1.0))))) <= 0.0
+            float(np.abs(y_law - y).max()) <= LAW_AGREE_TOL * scale
+            and float(law.C.dot(np.array((x0, x1, 1.0))).max()) <= 0.0
         ):
             self.rejected += 1
             return -1
         r = self.n_regions
         checked = law.C if law.P is None else law.P
-        self._starts = np.append(self._starts, self._rows.shape[0])
-        self._rows = np.vstack([self._rows, checked])
+        self._starts = np.concatenate((self._starts, np.array((self._rows.shape[0],), _INT)))
+        self._rows = np.concatenate((self._rows, checked))
         self._laws.append(law)
         self.heads.append(law.head)
         self._keys[key] = r
