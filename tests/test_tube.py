@@ -256,3 +256,32 @@ def test_solver_exception_is_a_counted_failure_with_fallback(
     assert step.source == "shifted" and step.failed and tube.failures == 1
     assert lim.pursuer.contains(step.u)
     assert tube.control(x + step.u).source == "qp"  # the workspace is rebuilt
+
+
+@pytest.mark.parametrize("formulation", ["paper", "first-step"])
+@pytest.mark.parametrize("norm", ["inf", "2"])
+@pytest.mark.parametrize("up", [1.0, 1.1])
+def test_plan_has_the_formulation_s_shape_and_starts_at_the_input(
+    formulation: str, norm: str, up: float
+) -> None:
+    """``plan`` (it raised for first-step tubes with room): ``K + 1`` nominal states for
+    the paper's formulation and ``K`` for first-step, chained by the inputs ``v``, inside
+    the tightened sector, and for first-step its head is the state the input leads to
+    (``u = z_1 - x``, eq. rtmpc_ctrl_law in the first-step form)."""
+    lim = limits(up, 1.0, norm)
+    A = sector(0.3, 1.2)
+    tube = SectorTube(A, lim, TubeSettings(horizon=6), formulation=formulation)  # type: ignore[arg-type]
+    assert tube.plan is None
+    x = np.array([40.0 * math.cos(0.9), 40.0 * math.sin(0.9)])
+    tube.reset(x)
+    step = tube.control(x)
+    got = tube.plan
+    assert got is not None
+    z, v = got
+    K = 6 if formulation == "paper" else 5
+    assert z.shape == (K + 1, 2) and v.shape == (K, 2)
+    np.testing.assert_allclose(np.diff(z, axis=0), v, rtol=0, atol=1e-12)
+    Ab, bb = tube.tightened_state_set()
+    assert np.all(z[1:] @ Ab.T <= bb + 1e-9)
+    if formulation == "first-step":
+        np.testing.assert_allclose(z[0] - x, step.u, rtol=0, atol=1e-9)

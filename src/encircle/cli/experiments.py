@@ -60,7 +60,7 @@ def register(subparsers: Any) -> None:
         ),
     )
     sweep.add_argument(
-        "plan", metavar="PLAN", help="a built-in plan (smoke, paper-claim) or a TOML file"
+        "plan", metavar="PLAN", help="a built-in plan (`encircle list` names them) or a TOML file"
     )
     sweep.add_argument(
         "--out",

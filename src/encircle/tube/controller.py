@@ -1094,14 +1094,21 @@ class SectorTube:
     # -- introspection ----------------------------------------------------------------
     @property
     def plan(self) -> tuple[NDArray[np.float64], NDArray[np.float64]] | None:
-        """The current nominal plan ``(z_0..z_K, v_0..v_{K-1})``, or None before reset."""
+        """The current nominal plan, or None before reset.
+
+        ``(z_0..z_K, v_0..v_{K-1})`` for the paper's formulation and
+        ``(z_1..z_K, v_1..v_{K-1})`` for ``"first-step"`` (whose plan starts at ``z_1``,
+        the state after the current input); ``z_{k+1} = z_k + v_k``, and in hold mode
+        (no room) every ``v`` is 0.
+        """
         if self._y is None:
             return None
         y = self._plan_y()
-        z0 = y[0:2]
-        slack = self.mode == "slack"
-        v = y[2:].reshape(self.K, 2) if slack else np.zeros((self.K, 2))
-        z = z0 + np.vstack([np.zeros((1, 2)), np.cumsum(v, axis=0)])
+        z_first = y[0:2]
+        steps = self.K - 1 if self.formulation == "first-step" else self.K
+        slack = self.mode == "slack" and y.size == 2 + 2 * steps
+        v = y[2:].reshape(steps, 2) if slack else np.zeros((steps, 2))
+        z = z_first + np.vstack([np.zeros((1, 2)), np.cumsum(v, axis=0)])
         return z, v.copy()
 
     def tightened_state_set(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
