@@ -270,6 +270,24 @@ def _as_state(x: ArrayLike, field: str) -> NDArray[np.float64]:
     return xv
 
 
+def _line_crossings(rows: list[tuple[float, float, float]]) -> list[tuple[float, float]]:
+    """The crossing points of every two lines ``a0 z0 + a1 z1 = b`` of ``rows``.
+
+    Pairs ``i < j`` in order, skipped when (nearly) parallel (``|det| <= 1e-12``): the
+    vertex candidates of the exact disk projections (:meth:`SectorTube._hold_disk` and the
+    guided step's), by Cramer's rule on floats.
+    """
+    out: list[tuple[float, float]] = []
+    for i in range(len(rows)):
+        a0, a1, bi = rows[i]
+        for j in range(i + 1, len(rows)):
+            c0, c1, bj = rows[j]
+            det = a0 * c1 - a1 * c0
+            if abs(det) > 1e-12:
+                out.append(((bi * c1 - bj * a1) / det, (a0 * bj - c0 * bi) / det))
+    return out
+
+
 class SectorTube:
     """Tube MPC for one guardian in one sector: eq. (TMPCOp) plus eq. (rtmpc_ctrl_law).
 
@@ -901,15 +919,7 @@ class SectorTube:
         for a0, a1, bj in rows:
             nn = a0 * a0 + a1 * a1
             lines.append((nn, bj * a0 / nn, bj * a1 / nn))
-        vertices: list[tuple[float, float]] = []
-        for i in range(len(rows)):
-            for j in range(i + 1, len(rows)):
-                a0, a1, bi = rows[i]
-                e0, e1, bj = rows[j]
-                det = a0 * e1 - a1 * e0
-                if abs(det) > 1e-12:
-                    vertices.append(((bi * e1 - bj * a1) / det, (a0 * bj - e0 * bi) / det))
-        geometry = (rows, lines, vertices)
+        geometry = (rows, lines, _line_crossings(rows))
         self._disk_cache = (A, b, geometry)
         return geometry
 
@@ -1017,13 +1027,7 @@ class SectorTube:
                 sq = math.sqrt(max(disc, 0.0))
                 for t in ((-B - sq) / nn, (-B + sq) / nn):
                     cands.append((p0[0] + t * d0, p0[1] + t * d1))
-        for i in range(len(rows)):
-            for j in range(i + 1, len(rows)):
-                a0, a1, bi = rows[i]
-                c0, c1, bj = rows[j]
-                det = a0 * c1 - a1 * c0
-                if abs(det) > 1e-12:
-                    cands.append(((bi * c1 - bj * a1) / det, (a0 * bj - c0 * bi) / det))
+        cands.extend(_line_crossings(rows))
         if self._y is not None:
             # the held plan: feasible in exact arithmetic (|z_1 - x| = |w| <= u_e = u_p)
             cands.append((float(self._head[0]), float(self._head[1])))
