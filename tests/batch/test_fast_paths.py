@@ -28,7 +28,7 @@ from encircle.batch.metrics import hull_margins
 from encircle.batch.strategies import make_batch_strategy
 from encircle.geometry import GEOM_RTOL, hull_margin
 from encircle.geometry import hull_margins as geometry_hull_margins
-from encircle.voronoi_cells import SUBTRACTION_ULPS, evader_cell
+from encircle.voronoi_cells import SUBTRACTION_ULPS, _dedupe, evader_cell
 
 
 def _thin_wedges(count: int, seed: int = 3, N: int = 5) -> tuple[np.ndarray, ...]:
@@ -113,7 +113,7 @@ def test_dedupe_flat_finds_the_rows_dedupe_changes() -> None:
     cnt = cnt_flat
     for r in range(n):
         poly = [(float(X[r, k]), float(Y[r, k]), 0) for k in range(int(cnt[r]))]
-        changed = cells._dedupe_row(poly, float(tol[r])) != poly
+        changed = _dedupe(poly, float(tol[r])) != poly
         assert bool(got[r]) == changed, r
     assert got.any() and not got.all()
 

@@ -38,7 +38,6 @@ angle seen from the evader).
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from functools import cached_property
 from typing import Any
@@ -50,6 +49,9 @@ from encircle.batch._pyhypot import py_hypot
 from encircle.geometry import GEOM_RTOL, TWO_PI
 from encircle.voronoi_cells import BOUNDARY, ON_EVADER_TOLS, SUBTRACTION_ULPS, _cell_parts
 
+# the scalar cell's clip and merge, for the rare states (the same operations, so the same bits)
+from encircle.voronoi_cells import _clip as _clip_row
+
 __all__ = ["SCALAR_BELOW", "BatchCells", "evader_cells"]
 
 F64 = NDArray[np.float64]
@@ -58,47 +60,6 @@ I64 = NDArray[np.intp]
 _EPS = float(np.finfo(float).eps)
 
 _Vertex = tuple[float, float, int]
-
-
-# -- the scalar replica (rare states) ---------------------------------------------------
-def _dedupe_row(poly: list[_Vertex], tol: float) -> list[_Vertex]:
-    out: list[_Vertex] = []
-    for x, y, owner in poly:
-        if out and math.hypot(x - out[-1][0], y - out[-1][1]) <= tol:
-            out[-1] = (out[-1][0], out[-1][1], owner)
-        else:
-            out.append((x, y, owner))
-    while len(out) > 3 and math.hypot(out[-1][0] - out[0][0], out[-1][1] - out[0][1]) <= tol:
-        out.pop()
-    return out
-
-
-def _clip_row(
-    poly: list[_Vertex], a0: float, a1: float, b: float, label: int, tol: float
-) -> list[_Vertex]:
-    tol_s = tol * math.hypot(a0, a1)
-    s = [a0 * x + a1 * y - b for x, y, _ in poly]
-    if max(s) <= tol_s:
-        return poly
-    out: list[_Vertex] = []
-    K = len(poly)
-    for k in range(K):
-        x0, y0, owner = poly[k]
-        x1, y1, _ = poly[(k + 1) % K]
-        sc, sn = s[k], s[(k + 1) % K]
-        if sc <= tol_s:
-            if sn <= tol_s:
-                out.append((x0, y0, owner))
-            elif sc >= -tol_s:
-                out.append((x0, y0, label))
-            else:
-                t = sc / (sc - sn)
-                out.append((x0, y0, owner))
-                out.append((x0 + t * (x1 - x0), y0 + t * (y1 - y0), label))
-        elif sn < -tol_s:
-            t = sc / (sc - sn)
-            out.append((x0 + t * (x1 - x0), y0 + t * (y1 - y0), owner))
-    return _dedupe_row(out, tol)
 
 
 # -- the batched clip --------------------------------------------------------------------
