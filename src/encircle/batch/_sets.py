@@ -11,8 +11,11 @@ single-set method it names, so each row's result is bit for bit the scalar one:
 * :func:`project` clips (box) or scales by ``radius / norm`` (disk), and leaves a vector
   inside unchanged.
 
-Both branches are evaluated and the row's own one is selected (``numpy.where``); no
-branch can divide by zero or overflow, so no floating-point warning is raised.
+Where the rows mix both norms, both branches are evaluated and each row's own one is
+selected (``numpy.where``); where every row has the same norm only that one is evaluated
+(the same values: ``numpy.hypot`` costs several times a maximum, and most batches are of
+one norm). No branch can divide by zero or overflow, so no floating-point warning is
+raised.
 """
 
 from __future__ import annotations
@@ -29,7 +32,30 @@ Mask = NDArray[np.bool_]
 def norm_of(v: F64, box: Mask) -> F64:
     """:meth:`~encircle.sets.InputSet.norm_of` of each vector ``v[..., :]``."""
     v0, v1 = v[..., 0], v[..., 1]
+    kind = _one_kind(box)
+    if kind is True:
+        return _shaped(np.maximum(np.abs(v0), np.abs(v1)), v0, box)
+    if kind is False:
+        return _shaped(np.hypot(v0, v1), v0, box)
     out: F64 = np.where(box, np.maximum(np.abs(v0), np.abs(v1)), np.hypot(v0, v1))
+    return out
+
+
+def _one_kind(box: Mask) -> bool | None:
+    """True if every row is a box, False if every row is a disk, None if they mix."""
+    if box.all():
+        return True
+    if not box.any():
+        return False
+    return None
+
+
+def _shaped(value: F64, *operands: NDArray[np.generic]) -> F64:
+    """``value`` with the shape ``numpy.where`` would give for ``operands`` (a new array)."""
+    shape = np.broadcast_shapes(*(a.shape for a in operands))
+    if value.shape == shape:
+        return value
+    out: F64 = np.broadcast_to(value, shape).copy()
     return out
 
 
@@ -53,6 +79,8 @@ def project(v: F64, r: F64, box: Mask) -> F64:
     """:meth:`~encircle.sets.InputSet.project` of each vector onto its set."""
     rr = r[..., None]
     clipped = np.clip(v, -rr, rr)
+    if _one_kind(box) is True:
+        return _shaped(clipped, clipped, box[..., None])
     n = np.hypot(v[..., 0], v[..., 1])
     big = n > r
     scale = np.where(big, r / np.where(big, n, 1.0), 1.0)

@@ -17,7 +17,8 @@ built-in evader). What makes that hold:
   (shape, finiteness, inside ``U`` up to :data:`~encircle.sets.CONTAINS_RTOL`, else an error
   naming the strategy and the episode) and projected onto ``U`` when outside by rounding;
   the evader's input is checked and projected onto ``W``; both move by eq. (1)
-  (``p + u``); capture is the nearest pursuer within ``r_c`` (``numpy.hypot``);
+  (``p + u``); capture is the nearest pursuer within ``r_c`` (``numpy.hypot``'s decision,
+  :func:`nearest_within`);
 * noise (:class:`encircle.game.Noise`) drawn by each episode's own object, in the order
   of ``simulate`` (the observation at ``reset``, then per step the observation and the
   applied inputs);
@@ -80,6 +81,7 @@ __all__ = [
     "STATUSES",
     "check_evader_inputs",
     "check_pursuer_inputs",
+    "nearest_within",
     "simulate_batch",
     "simulate_batch_table",
 ]
@@ -212,6 +214,48 @@ def _split(scenarios: list[Scenario]) -> tuple[list[int], list[int]]:
     di = [k for k, sc in enumerate(scenarios) if sc.double_integrator]
     di_set = set(di)
     return [k for k in range(len(scenarios)) if k not in di_set], di
+
+
+#: Relative band around ``r^2`` inside which the squared distances do not decide a capture
+#: (:func:`nearest_within`): far above their rounding (a few ``1e-16``).
+_CAPTURE_BAND = 1e-9
+
+
+def nearest_within(d: F64, r: F64) -> NDArray[np.bool_]:
+    """Whether the nearest of the offsets ``d[s]`` is within ``r[s]``, for each state.
+
+    The values of ``numpy.hypot(d[..., 0], d[..., 1]).min(axis=1) <= r`` (``simulate``'s
+    capture test), without a ``hypot`` for most states: the squared distance
+    ``d_0^2 + d_1^2`` of a pursuer is within a few ``1e-16`` of ``|d|^2`` and ``hypot``
+    within one rounding of ``|d|``, so a squared distance below ``r^2 (1 - 1e-9)`` means
+    a ``hypot`` below ``r`` and one above ``r^2 (1 + 1e-9)`` a ``hypot`` above it. States
+    in the band between, or where a square may have overflowed or ``r^2`` underflowed, are
+    decided by ``hypot`` itself.
+
+    Parameters
+    ----------
+    d : ndarray, shape (S, N, 2)
+        Offsets of the pursuers from the evader.
+    r : ndarray, shape (S,)
+        Capture radii.
+
+    Returns
+    -------
+    ndarray of bool, shape (S,)
+    """
+    d0, d1 = d[..., 0], d[..., 1]
+    with np.errstate(over="ignore"):  # an infinite square is decided by hypot below
+        q = (d0 * d0 + d1 * d1).min(axis=1)
+    r2 = r * r
+    inside: NDArray[np.bool_] = q <= r2 * (1.0 - _CAPTURE_BAND)
+    decided = (inside | (q >= r2 * (1.0 + _CAPTURE_BAND))) & (
+        np.isfinite(q) & (r2 >= 1e-280) & (r2 <= 1e280)
+    )
+    if decided.all():
+        return inside
+    rows = np.flatnonzero(~decided)
+    inside[rows] = np.hypot(d0[rows], d1[rows]).min(axis=1) <= r[rows]
+    return inside
 
 
 def check_pursuer_inputs(u: F64, idx: I64, c: EpisodeConstants, n_pursuers: int, who: str) -> F64:
@@ -351,7 +395,7 @@ class _Run:
     def start(self) -> None:
         """Capture at t = 0, then reset every strategy and evader (``simulate``'s order)."""
         d = self.P - self.E[:, None, :]
-        cap0 = np.hypot(d[..., 0], d[..., 1]).min(axis=1) <= self.c.capture_radius
+        cap0 = nearest_within(d, self.c.capture_radius)
         self.capture_step[cap0] = 0
         if self.hist is not None:
             self.hist.P[:, 0] = self.P
@@ -392,7 +436,10 @@ class _Run:
         if idx.size == 0:
             return
         m = hull_margins(P, E)
-        scale = np.maximum(np.abs(P).max(axis=(1, 2)), np.abs(E).max(axis=1))
+        # max |coordinate| of each state, column by column (maxima are exact in any order)
+        scale = np.maximum(np.abs(E[:, 0]), np.abs(E[:, 1]))
+        for col in np.abs(P.reshape(P.shape[0], -1)).T:
+            np.maximum(scale, col, out=scale)
         bad = m < -(GEOM_RTOL * np.maximum(scale, 1.0))
         self.min_margin[idx] = np.minimum(self.min_margin[idx], m)
         first = idx[bad & (self.first_violation[idx] < 0)]
@@ -449,7 +496,7 @@ class _Run:
             else:
                 self._margins(idx, Pn, En, t + 1)
             d = Pn - En[:, None, :]
-            caught = np.hypot(d[..., 0], d[..., 1]).min(axis=1) <= self.c.capture_radius[idx]
+            caught = nearest_within(d, self.c.capture_radius[idx])
             self.capture_step[idx[caught]] = t + 1
             ended = caught | (t + 1 >= self.T_max[idx])
             running[idx[ended]] = False

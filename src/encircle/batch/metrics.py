@@ -10,13 +10,16 @@ The geometry module builds each hull with the monotone chain and then evaluates 
 distances to its edges. Here the directed edge ``i -> j`` of two pursuers is a
 counter-clockwise hull edge iff every other pursuer ``k`` is strictly to its left,
 ``cross_ijk = (x_j - x_i)(y_k - y_i) - (y_j - y_i)(x_k - x_i) > 0``. That is exact when
-no three pursuers are collinear *within rounding*: every cross product is required to
-exceed :data:`ORIENT_RTOL` times the squared scale of the state, about 200 times the
-largest rounding error of any evaluation order of it (``~5e-15`` times the squared scale),
-so every triple's orientation is the exact one, the monotone chain decides the same way,
-and both find the same edges. The signed distances to the edges are then computed with
-the operations of ``encircle.geometry._edge_distances`` and their minimum (exact) is the
-margin. An evader outside the hull gets minus the distance to the nearest edge segment,
+no three pursuers are collinear *within rounding*: the cross product of every triple
+``a < b < c`` (one evaluation per unordered triple: the orientation of any ordering of it
+is that one's sign, flipped for an odd permutation) is required to exceed
+:data:`ORIENT_RTOL` times the squared scale of the state, about 200 times the largest
+rounding error of any evaluation order of it (``~5e-15`` times the squared scale), so its
+sign is the exact orientation, every ordering and evaluation order of the triple (the
+monotone chain's included) decides the same way, and both find the same edges. The
+signed distances to the edges are then computed with the operations of
+``encircle.geometry._edge_distances`` and their minimum (exact) is the margin. An evader
+outside the hull gets minus the distance to the nearest edge segment,
 computed with the operations of :func:`~encircle.geometry.segment_distance`: its dot
 products of 2-vectors are :func:`numpy.vecdot`, which evaluates ``a @ b`` of 1-D arrays
 with the same kernel (checked in the tests).
@@ -31,7 +34,9 @@ values the environments report; they differ at most in the sign of a zero).
 
 from __future__ import annotations
 
+import itertools
 from collections.abc import Callable
+from functools import lru_cache
 
 import numpy as np
 from numpy.typing import NDArray
@@ -42,6 +47,7 @@ from encircle.geometry import hull_margins as geometry_hull_margins
 __all__ = ["ORIENT_RTOL", "MAX_VECTOR_PURSUERS", "hull_margins", "step_metrics"]
 
 F64 = NDArray[np.float64]
+I64 = NDArray[np.intp]
 
 #: A triple of pursuers counts as safely oriented when its cross product exceeds this
 #: times ``max(1, largest |coordinate|)^2``; rounding of any evaluation of it is below
@@ -55,13 +61,28 @@ MAX_VECTOR_PURSUERS = 12
 _CHUNK = 20_000  # states per vectorised pass (bounds the temporaries to a few MB)
 
 
-def _triples(n: int) -> tuple[NDArray[np.intp], NDArray[np.intp], NDArray[np.intp]]:
-    """Ordered pairs ``(i, j)``, ``i != j``, and for each the other indices ``k``."""
+@lru_cache(maxsize=32)
+def _tables(n: int) -> tuple[I64, I64, NDArray[np.bool_]]:
+    """Index tables of the hull test for ``n`` pursuers.
+
+    Returns the unordered triples ``a < b < c`` (rows of ``tri``), and for every ordered
+    pair ``(i, j)``, ``i != j`` (``i`` major, ``j`` minor) and every other pursuer ``k`` the
+    row of the triple ``{i, j, k}`` (``where``) and whether the orientation of ``(i, j, k)``
+    is the opposite of that of ``(a, b, c)`` (``flip``: the permutation is odd; the
+    orientation is an alternating function of its three points).
+    """
     pairs = [(i, j) for i in range(n) for j in range(n) if i != j]
-    Ia = np.array([p[0] for p in pairs], dtype=np.intp)
-    Ja = np.array([p[1] for p in pairs], dtype=np.intp)
-    K = np.array([[k for k in range(n) if k not in p] for p in pairs], dtype=np.intp)
-    return Ia, Ja, K.reshape(len(pairs), max(n - 2, 0))
+    triples = list(itertools.combinations(range(n), 3))
+    row: dict[tuple[int, ...], int] = {t: r for r, t in enumerate(triples)}
+    where = np.zeros((len(pairs), max(n - 2, 0)), dtype=np.intp)
+    flip = np.zeros((len(pairs), max(n - 2, 0)), dtype=bool)
+    for p, (i, j) in enumerate(pairs):
+        for c, k in enumerate(k for k in range(n) if k not in (i, j)):
+            where[p, c] = row[tuple(sorted((i, j, k)))]
+            inversions = (i > j) + (i > k) + (j > k)
+            flip[p, c] = inversions % 2 == 1
+    tri = np.array(triples, dtype=np.intp).reshape(len(triples), 3)
+    return tri, where, flip
 
 
 def _one_state(P: F64, E: F64) -> float:
@@ -75,22 +96,47 @@ def _chunk_margins(P: F64, E: F64, out: F64, scalar: Callable[[F64, F64], float]
     # elementwise in any layout (the same operations on the same numbers; minima and
     # boolean reductions are exact in any order)
     S, n = P.shape[0], P.shape[1]
-    Ia, Ja, K = _triples(n)
+    tri, where, flip = _tables(n)
     X = np.ascontiguousarray(P[..., 0].T)  # (n, S)
     Y = np.ascontiguousarray(P[..., 1].T)
-    xi, yi, xj, yj = X[Ia], Y[Ia], X[Ja], Y[Ja]  # (pairs, S)
-    ex, ey = xj - xi, yj - yi
-    cross = ex[:, None, :] * (Y[K] - yi[:, None, :]) - ey[:, None, :] * (X[K] - xi[:, None, :])
-    scale = np.maximum(np.abs(P).max(axis=(1, 2)), 1.0)
-    m = cross.shape[0] * cross.shape[1]
-    flat = cross.reshape(m, S)
-    safe = np.logical_and.reduce(np.abs(flat) > ORIENT_RTOL * scale * scale, axis=0)
-    edge = np.logical_and.reduce(cross > 0.0, axis=1) & safe[None, :]  # (pairs, S)
+    # one cross product per unordered triple a < b < c: where it is safely away from zero,
+    # its sign is the exact orientation, hence that of every ordering and evaluation order
+    # of the triple (the monotone chain's included)
+    xa, ya = X[tri[:, 0]], Y[tri[:, 0]]
+    cross = (X[tri[:, 1]] - xa) * (Y[tri[:, 2]] - ya) - (Y[tri[:, 1]] - ya) * (X[tri[:, 2]] - xa)
+    # max |coordinate| of each state (maxima are exact in any order: rows of (n, S))
+    scale = np.maximum(np.maximum(np.abs(X).max(axis=0), np.abs(Y).max(axis=0)), 1.0)
+    safe = np.logical_and.reduce(np.abs(cross) > ORIENT_RTOL * scale * scale, axis=0)
+    # i -> j is a counter-clockwise hull edge iff every (i, j, k) turns left
+    left = (cross > 0.0)[where] ^ flip[:, :, None]  # (pairs, n - 2, S)
+    edge = np.logical_and.reduce(left, axis=1).reshape(n, n - 1, S)
+    # in a safe state every hull vertex has exactly one such edge (to its successor) and
+    # every other pursuer none: the edges are (i, succ[i]) for the vertices ``on``
+    on = np.logical_or.reduce(edge, axis=1) & safe[None, :]  # (n, S)
+    after = np.argmax(edge, axis=1)  # among the j != i, in order
+    flat = (after + (after >= np.arange(n)[:, None])) * S + np.arange(S)  # succ[i], flat
+    xi, yi = X, Y
+    ex = X.ravel()[flat] - xi
+    ey = Y.ravel()[flat] - yi
     qx, qy = E[:, 0], E[:, 1]
-    length = np.hypot(ex, ey)
+    num = ex * (qy - yi) - ey * (qx - xi)
+    # the signed distance of an edge is num / hypot(ex, ey); hypot costs several times a
+    # square root, so the minimum is found on num / sqrt(ex^2 + ey^2) first (within a few
+    # 1e-16 of it, relative: nothing can overflow below |coordinates| of 1e150, nor
+    # underflow, since the edges of a safe state are longer than 3e-13 max(1, scale)),
+    # and only the edges within 1e-12 of that minimum get their exact value
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        approx = np.where(on, num / np.sqrt(ex * ex + ey * ey), np.inf)
+    low_ap = np.minimum.reduce(approx, axis=0)
+    near = on & (approx <= low_ap + (1e-12 * (np.abs(low_ap) + np.abs(approx)) + 1e-300))
+    if float(scale.max()) > 1e150 or float(np.abs(E).max()) > 1e150:  # every edge exact
+        big = np.maximum(scale, np.maximum(np.abs(qx), np.abs(qy))) > 1e150
+        near |= on & big[None, :]
+    e_at, s_at = np.nonzero(near)
     with np.errstate(divide="ignore", invalid="ignore"):
-        signed = (ex * (qy - yi) - ey * (qx - xi)) / length
-    low = np.minimum.reduce(np.where(edge, signed, np.inf), axis=0)
+        exact = num[e_at, s_at] / np.hypot(ex[e_at, s_at], ey[e_at, s_at])
+    low = np.full(S, np.inf)
+    np.minimum.at(low, s_at, exact)
     # a zero margin (the evader on the boundary) is a tie of +0.0 and -0.0 whose sign
     # depends on the order the scalar code visits the edges: leave it to that code
     safe &= low != 0.0
@@ -99,10 +145,10 @@ def _chunk_margins(P: F64, E: F64, out: F64, scalar: Callable[[F64, F64], float]
     outside = np.flatnonzero(safe & ~inside)
     if outside.size:
         # -min over the hull's edges of segment_distance(q, a, b), its operations
-        e_pairs, e_rows = np.nonzero(edge[:, outside])
+        e_from, e_rows = np.nonzero(on[:, outside])
         s_idx = outside[e_rows]
-        a = np.stack([xi[e_pairs, s_idx], yi[e_pairs, s_idx]], axis=1)
-        ab = np.stack([ex[e_pairs, s_idx], ey[e_pairs, s_idx]], axis=1)
+        a = np.stack([xi[e_from, s_idx], yi[e_from, s_idx]], axis=1)
+        ab = np.stack([ex[e_from, s_idx], ey[e_from, s_idx]], axis=1)
         qa = E[s_idx] - a
         denom = np.vecdot(ab, ab)
         nz = denom != 0.0
