@@ -89,6 +89,12 @@ replaced, so every cell is the same, bit for bit (``tests/test_speed_voronoi_cel
 compares the two): about 89, 143 and 233 us for the whole :func:`evader_cell` at N = 5,
 10 and 20 in a ``--quick`` run of the benchmark on a loaded machine, against 284-297 us
 for Qhull's half-spaces there.
+
+The clips of :func:`evader_cell` skip the merge tests that cannot succeed
+(:func:`_clip_apart`: a vertex kept right after its predecessor was is farther than the
+tolerance from it, as in every polygon the clip returns), and the Voronoi strategy reads
+the shared edges from :func:`_cell_parts` and builds the :class:`EvaderCell` only when it
+is asked for; the cells are the same, bit for bit.
 """
 
 from __future__ import annotations
@@ -280,6 +286,74 @@ def _clip(
     return out
 
 
+def _clip_apart(
+    poly: list[_Vertex], a0: float, a1: float, b: float, label: int, tol: float
+) -> list[_Vertex]:
+    """:func:`_clip` of a polygon whose consecutive vertices are more than ``tol`` apart.
+
+    The same list as :func:`_clip`, for a polygon each of whose vertices but the first is
+    more than ``tol`` (by :func:`math.hypot`) from its predecessor, as every polygon
+    :func:`_clip` returns is, and a box of side above ``tol``. An inside vertex emitted
+    right after its predecessor was (not merged) is then more than ``tol`` from the last
+    vertex kept: its merge test, which :func:`_clip` makes, would fail, so it is not made
+    (the input vertex itself is kept; :func:`_clip` keeps an equal tuple).
+    """
+    tol_s = tol * math.hypot(a0, a1)
+    s = [a0 * x + a1 * y - b for x, y, _ in poly]
+    if max(s) <= tol_s:
+        return poly
+    neg_tol_s = -tol_s
+    hypot = math.hypot
+    out: list[_Vertex] = []
+    append = out.append
+    nxt = poly[1:]
+    nxt.append(poly[0])
+    s_nxt = s[1:]
+    s_nxt.append(s[0])
+    px = py = math.nan
+    # whether the last vertex kept is the previous input vertex, kept as it is
+    prev = False
+    for v0, (x1, y1, _), sc, sn in zip(poly, nxt, s, s_nxt, strict=True):
+        if sc <= tol_s:
+            if sn <= tol_s:
+                if prev:  # more than tol from the last vertex kept
+                    append(v0)
+                    px, py = v0[0], v0[1]
+                    continue
+                x0, y0, owner = v0
+                v = v0
+            elif sc >= neg_tol_s:  # on the line, next outside: the clip edge starts here
+                x0, y0, owner = v0
+                v = (x0, y0, label)
+            else:  # inside, next outside: keep it, and leave through edge k
+                x0, y0, owner = v0
+                if out and hypot(x0 - px, y0 - py) <= tol:
+                    out[-1] = (px, py, owner)
+                else:
+                    append(v0)
+                    px, py = x0, y0
+                t = sc / (sc - sn)
+                v = (x0 + t * (x1 - x0), y0 + t * (y1 - y0), label)
+        elif sn < neg_tol_s:  # outside -> strictly inside: enter through edge k
+            x0, y0, owner = v0
+            t = sc / (sc - sn)
+            v = (x0 + t * (x1 - x0), y0 + t * (y1 - y0), owner)
+        else:  # outside -> outside or on the line: nothing
+            prev = False
+            continue
+        x, y, o = v
+        if out and hypot(x - px, y - py) <= tol:
+            out[-1] = (px, py, o)
+            prev = False
+        else:
+            append(v)
+            px, py = x, y
+            prev = v is v0
+    while len(out) > 3 and hypot(out[-1][0] - out[0][0], out[-1][1] - out[0][1]) <= tol:
+        out.pop()
+    return out
+
+
 def _dedupe(poly: list[_Vertex], tol: float) -> list[_Vertex]:
     """Remove edges not longer than ``tol`` (merging their endpoints).
 
@@ -403,12 +477,20 @@ def evader_cell(
 #: evader-centred frame, or None for a pursuer that is not a neighbour.
 _Shared = list[tuple[float, float, float, float] | None]
 
+#: What :func:`_cell_parts` returns.
+_Parts = tuple[NDArray[np.float64], float, float, float, list[_Vertex], list[int], _Shared]
+
 
 def _evader_cell(
     evader: ArrayLike, pursuers: ArrayLike, box_half_size: float
 ) -> tuple[EvaderCell, list[float], list[int]]:
     """:func:`evader_cell`, with its shared edges (flat) and owners as Python lists too."""
-    e, ex, ey, b, poly, owners, shared = _cell_parts(evader, pursuers, box_half_size)
+    return _cell_from_parts(_cell_parts(evader, pursuers, box_half_size))
+
+
+def _cell_from_parts(parts: _Parts) -> tuple[EvaderCell, list[float], list[int]]:
+    """:func:`_evader_cell` from what :func:`_cell_parts` returned."""
+    e, ex, ey, b, poly, owners, shared = parts
     n = len(shared)
     K = len(poly)
     start = _start_vertex(poly)
@@ -435,9 +517,7 @@ def _evader_cell(
     return cell, edge_xy, owners
 
 
-def _cell_parts(
-    evader: ArrayLike, pursuers: ArrayLike, box_half_size: float
-) -> tuple[NDArray[np.float64], float, float, float, list[_Vertex], list[int], _Shared]:
+def _cell_parts(evader: ArrayLike, pursuers: ArrayLike, box_half_size: float) -> _Parts:
     """The cell in the evader-centred frame, before the canonical rotation.
 
     Returns ``(e, e_x, e_y, box_half_size, vertices, owners, shared)``: the validated
@@ -473,14 +553,18 @@ def _cell_parts(
         (-b, b, BOUNDARY),
         (-b, -b, BOUNDARY),
     ]
+    # _clip_apart needs consecutive vertices more than tol apart: the box's sides are 2 b
+    clip = _clip_apart if 2.0 * b > tol else _clip
     for i, line in enumerate(lines):
         if line is not None:
-            poly = _clip(poly, line[0], line[1], line[2], i, tol)
+            poly = clip(poly, line[0], line[1], line[2], i, tol)
 
     K = len(poly)
     owners = [o for _, _, o in poly]
     nxt = poly[1:] + poly[:1]
-    long = [hypot(q[0] - v[0], q[1] - v[1]) > tol for v, q in zip(poly, nxt, strict=True)]
+    # whether each edge is longer than tol (computed when first needed, edge by edge in the
+    # common case)
+    long: list[bool] | None = None
     ks = range(K)
     # shared edges in the evader-centred frame, flat (x0, y0, x1, y1); None: no neighbour
     shared: _Shared = [None] * n
@@ -503,8 +587,11 @@ def _cell_parts(
                     geo = p
                 elif p == 0 and q == K - 1:
                     geo = q
-                if geo >= 0 and not long[geo]:
-                    geo = -1
+                if geo >= 0:
+                    x0, y0, _ = poly[geo]
+                    x1, y1, _ = nxt[geo]
+                    if not hypot(x1 - x0, y1 - y0) > tol:  # long[geo]
+                        geo = -1
             n_own = owners.count(i)
             if n_own == 0:
                 if geo < 0:
@@ -516,6 +603,10 @@ def _cell_parts(
             else:
                 edges = [k for k, o in zip(ks, owners, strict=True) if o == i or k == geo]
         else:
+            if long is None:
+                long = [
+                    hypot(q[0] - v[0], q[1] - v[1]) > tol for v, q in zip(poly, nxt, strict=True)
+                ]
             on_nxt = on[1:] + on[:1]
             edges = [
                 k

@@ -145,6 +145,36 @@ def test_cells_equal_evader_cell(N: int) -> None:
         assert far[s].tobytes() == ref.farthest_vertex().tobytes()
 
 
+@pytest.mark.parametrize("S", [8, 120])
+def test_cells_of_the_same_arrays_again_equal_evader_cell(S: int) -> None:
+    # a second call with the same arrays (the strategy's, then the evader's) gives the
+    # cells of those states; new values in them, or other box sizes, give the new cells
+    rng = np.random.default_rng(31 + S)
+    P, E = _states(rng, S, 5)
+    b = np.full(S, 150.0)
+
+    def same_as_scalar(cells, E, P, b) -> None:  # type: ignore[no-untyped-def]
+        VX, VY = cells.vertices()
+        mids = cells.midpoints
+        for s in range(S):
+            ref = evader_cell(E[s], P[s], b[s])
+            K = ref.vertices.shape[0]
+            assert int(cells.count[s]) == K
+            assert np.column_stack([VX[s, :K], VY[s, :K]]).tobytes() == ref.vertices.tobytes()
+            assert mids[s].tobytes() == ref.midpoints.tobytes()
+
+    first = evader_cells(E, P, b)
+    again = evader_cells(E, P, np.full(S, 150.0))
+    same_as_scalar(again, E, P, b)
+    assert not again.X.flags.writeable and not again.shared.flags.writeable
+    P[:, 0] += 7.0  # in place: the same objects, new values
+    moved = evader_cells(E, P, b)
+    assert moved is not first
+    same_as_scalar(moved, E, P, b)
+    small = np.full(S, 3.0)
+    same_as_scalar(evader_cells(E, P, small), E, P, small)
+
+
 def test_scalar_fallback_equals_vectorised_strategy() -> None:
     scenarios = [encircle.Scenario.paper(), encircle.Scenario.paper("2")]
     c = EpisodeConstants.of(scenarios)

@@ -30,6 +30,12 @@ games still run) are computed state by state by the scalar code itself
 (:func:`encircle.voronoi_cells._cell_parts`), which is cheaper there than the few hundred
 numpy calls of the vectorised pass; both store the same numbers.
 
+The Voronoi strategy and a Voronoi evader playing against it ask for the cells of the same
+state (the engine gives both the same arrays): :func:`evader_cells` keeps its last result
+and returns it again for the very same arrays holding the same bytes (and box sizes of the
+same bytes), the cells of the same numbers. The small-batch path builds its arrays from
+flat Python lists, one array each.
+
 :class:`BatchCells` gives what the Voronoi strategy and the Voronoi evaders read:
 neighbours, shared-edge midpoints, whether the virtual box cuts the cell, centroids and
 farthest vertices (the vertices in the scalar cell's canonical order, from the smallest
@@ -537,21 +543,38 @@ def _scalar_cells(E: F64, P: F64, b: F64) -> BatchCells:
     n, N = P.shape[0], P.shape[1]
     parts = [_cell_parts(E[r], P[r], float(b[r])) for r in range(n)]
     K = max((len(part[4]) for part in parts), default=0)
-    X, Y = np.zeros((n, K)), np.zeros((n, K))
-    own = np.full((n, K), BOUNDARY, dtype=np.intp)
-    cnt = np.zeros(n, dtype=np.intp)
-    shared = np.full((n, N, 2, 2), np.nan)
+    # flat Python lists, one array each at the end (the same values, padding and all)
+    xs, ys = [0.0] * (n * K), [0.0] * (n * K)
+    own = [BOUNDARY] * (n * K)
+    cnt = [0] * n
+    nan = float("nan")
+    shared = [nan] * (n * N * 4)
     for r, (_, ex, ey, _, poly, owners, edges) in enumerate(parts):
         c = len(poly)
         cnt[r] = c
-        X[r, :c] = [v[0] for v in poly]
-        Y[r, :c] = [v[1] for v in poly]
-        own[r, :c] = owners
+        base = r * K
+        xs[base : base + c] = [v[0] for v in poly]
+        ys[base : base + c] = [v[1] for v in poly]
+        own[base : base + c] = owners
+        base = r * N * 4
         for i, edge in enumerate(edges):
             if edge is not None:
                 x0, y0, x1, y1 = edge
-                shared[r, i] = ((x0 + ex, y0 + ey), (x1 + ex, y1 + ey))
-    return BatchCells(evader=E, X=X, Y=Y, owners=own, count=cnt, shared=shared)
+                k = base + 4 * i
+                shared[k : k + 4] = (x0 + ex, y0 + ey, x1 + ex, y1 + ey)
+    return BatchCells(
+        evader=E,
+        X=np.array(xs, dtype=float).reshape(n, K),
+        Y=np.array(ys, dtype=float).reshape(n, K),
+        owners=np.array(own, dtype=np.intp).reshape(n, K),
+        count=np.array(cnt, dtype=np.intp),
+        shared=np.array(shared, dtype=float).reshape(n, N, 2, 2),
+    )
+
+
+#: The last call of :func:`evader_cells`: its ``E`` and ``P`` (the objects), the bytes of
+#: ``E``, ``P`` and the box sizes, and the cells (empty before the first call).
+_LAST: list[Any] = []
 
 
 def evader_cells(E: F64, P: F64, box_half_size: F64) -> BatchCells:
@@ -569,9 +592,34 @@ def evader_cells(E: F64, P: F64, box_half_size: F64) -> BatchCells:
     Returns
     -------
     BatchCells
+        Read-only arrays. A call with the very arrays ``E`` and ``P`` of the previous
+        call, holding the same bytes, and box sizes of the same bytes (the Voronoi
+        strategy and a Voronoi evader, which the engine gives the same state) returns the
+        previous call's cells: the same inputs give the same numbers.
     """
-    n, N = P.shape[0], P.shape[1]
     b = np.asarray(box_half_size, dtype=float)
+    last = _LAST
+    if (
+        last
+        and last[0] is E
+        and last[1] is P
+        and b.shape == last[4].shape
+        and E.tobytes() == last[2]
+        and P.tobytes() == last[3]
+        and b.tobytes() == last[4].tobytes()
+    ):
+        cells: BatchCells = last[5]
+        return cells
+    cells = _evader_cells(E, P, b)
+    for a in (cells.X, cells.Y, cells.owners, cells.count, cells.shared):
+        a.setflags(write=False)
+    last[:] = [E, P, E.tobytes(), P.tobytes(), b.copy(), cells]
+    return cells
+
+
+def _evader_cells(E: F64, P: F64, b: F64) -> BatchCells:
+    """:func:`evader_cells` computed (``b``: the box sizes as a float array)."""
+    n, N = P.shape[0], P.shape[1]
     if n < SCALAR_BELOW:
         return _scalar_cells(E, P, b)
     rel = P - E[:, None, :]

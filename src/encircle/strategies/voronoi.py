@@ -46,7 +46,10 @@ from encircle.voronoi_cells import (
     BOUNDARY,
     DEFAULT_BOX_HALF_SIZE,
     EvaderCell,
-    _evader_cell,
+    _cell_from_parts,
+    _cell_parts,
+    _Parts,
+    _Shared,
 )
 
 __all__ = ["DEFAULT_BOX_HALF_SIZE", "VoronoiPartition", "voronoi_targets"]
@@ -69,23 +72,24 @@ def voronoi_targets(cell: EvaderCell) -> NDArray[np.float64]:
     return targets
 
 
-def _offsets(
-    evader: NDArray[np.float64], edges: list[float], pursuers: NDArray[np.float64]
-) -> list[float]:
+def _offsets(ex: float, ey: float, shared: _Shared, pursuers: NDArray[np.float64]) -> list[float]:
     """``voronoi_targets(cell) - pursuers``, flat, on floats (the same IEEE operations).
 
-    ``edges`` holds the cell's shared edges flat (``cell.shared_edges.ravel()``). A shared
-    edge's midpoint is ``0.5 * (a + b)`` coordinate by coordinate, as
+    ``(ex, ey)`` is the evader and ``shared`` the shared edges in the evader-centred frame,
+    as :func:`~encircle.voronoi_cells._cell_parts` returns them: the cell's absolute
+    endpoints are ``x + ex`` (the additions :class:`EvaderCell` makes). A shared edge's
+    midpoint is ``0.5 * (a + b)`` coordinate by coordinate, as
     :attr:`EvaderCell.midpoints` computes it; a pursuer without one targets the evader.
     """
-    ex, ey = evader.tolist()
     out: list[float] = []
-    for k, (px, py) in enumerate(np.asarray(pursuers, dtype=float).tolist()):
-        x0, y0, x1, y1 = edges[4 * k : 4 * k + 4]
-        if x0 != x0:  # NaN: not a neighbour
-            out += (ex - px, ey - py)
-        else:
-            out += (0.5 * (x0 + x1) - px, 0.5 * (y0 + y1) - py)
+    for edge, (px, py) in zip(shared, np.asarray(pursuers, dtype=float).tolist(), strict=True):
+        if edge is not None:
+            x0, y0, x1, y1 = edge
+            ax = x0 + ex
+            if ax == ax:  # (NaN, from overflowing coordinates: as for no neighbour)
+                out += (0.5 * (ax + (x1 + ex)) - px, 0.5 * ((y0 + ey) + (y1 + ey)) - py)
+                continue
+        out += (ex - px, ey - py)  # not a neighbour: the evader
     return out
 
 
@@ -115,7 +119,19 @@ class VoronoiPartition(PursuitStrategy):
         self._A: InputSet | None = None
         self._steps = 0
         self._clipped_steps = 0
-        self.cell: EvaderCell | None = None
+        self._parts: _Parts | None = None
+        self._cell: EvaderCell | None = None
+
+    @property
+    def cell(self) -> EvaderCell | None:
+        """The evader's cell of the last :meth:`act` (None before the first).
+
+        Built from the step's cell parts when first read (the inputs need only the shared
+        edges).
+        """
+        if self._cell is None and self._parts is not None:
+            self._cell = _cell_from_parts(self._parts)[0]
+        return self._cell
 
     def reset(self, observation: Observation, limits: Limits, rng: np.random.Generator) -> None:
         """Store the pursuers' input set and clear the counters."""
@@ -123,7 +139,8 @@ class VoronoiPartition(PursuitStrategy):
         self._A = accel_set(limits)
         self._steps = 0
         self._clipped_steps = 0
-        self.cell = None
+        self._parts = None
+        self._cell = None
 
     def act(self, observation: Observation) -> NDArray[np.float64]:
         """Inputs of all pursuers, shape ``(N, 2)``: full speed toward their targets.
@@ -132,13 +149,13 @@ class VoronoiPartition(PursuitStrategy):
         """
         if self._U is None:
             raise UsageError("VoronoiPartition.act called before reset")
-        cell, edges, owners = _evader_cell(
-            observation.evader, observation.pursuers, self.box_half_size
-        )
-        self.cell = cell
+        parts = _cell_parts(observation.evader, observation.pursuers, self.box_half_size)
+        self._parts = parts
+        self._cell = None
+        _, ex, ey, _, _, owners, shared = parts
         self._steps += 1
         self._clipped_steps += int(BOUNDARY in owners)  # cell.clipped
-        offsets = _offsets(cell.evader, edges, observation.pursuers)
+        offsets = _offsets(ex, ey, shared, observation.pursuers)
         if all(map(math.isfinite, offsets)):
             u = np.array(self._U.toward_flat(offsets)).reshape(-1, 2)
         else:  # (overflowing coordinates) the array path, which handles them
