@@ -139,25 +139,36 @@ def touching_rows(C: NDArray[np.float64], d: float) -> NDArray[np.intp] | None:
         row must be kept).
     """
     C2, c = C[:, :2], C[:, 2]
-    scale = np.abs(c) + np.abs(C2).sum(axis=1) * d
+    absC = np.abs(C)
+    # |c_0| + |c_1| (one rounding, as the row sum of |C2|), then the scale
+    scale = absC[:, 2] + (absC[:, 0] + absC[:, 1]) * d
     drop_below = -PRUNE_RTOL * scale
     # a row violated by less than this at a vertex is left unclipped (and kept)
     cut_above = 1e-3 * PRUNE_RTOL * scale
     poly = [(-d, -d), (d, -d), (d, d), (-d, d)]
+    maximum = np.maximum.reduce
+    # vals.T, with vals = C2 @ V.T + c[:, None] (the same product and sums), laid out with
+    # the rows of C along the contiguous axis: the row maxima (exact, whatever the order)
+    # are then a reduction over the few vertices, several times faster. One buffer, grown
+    # as the polygon gains vertices (at most one per clip).
+    buf = np.empty((8, C.shape[0]))
     for _ in range(C.shape[0] + 1):
-        V = np.array(poly)
-        vals = C2 @ V.T + c[:, None]
-        excess = vals.max(axis=1) - cut_above
+        nv = len(poly)
+        if nv > buf.shape[0]:
+            buf = np.empty((2 * nv, C.shape[0]))
+        vals_t = np.add((C2 @ np.array(poly).T).T, c, out=buf[:nv])
+        worst = maximum(vals_t)
+        excess = worst - cut_above
         j = int(excess.argmax())
-        if not excess[j] > 0.0:
+        if not excess.item(j) > 0.0:
+            # nothing left to clip: `worst` holds the row maxima on the final polygon
             break
-        poly = _clip(poly, vals[j].tolist())
+        poly = _clip(poly, vals_t[:, j].tolist())
         if len(poly) < 3:
             return None
     else:  # pragma: no cover - each clip satisfies one more row; cannot loop m+1 times
         return None
-    worst = (C2 @ np.array(poly).T + c[:, None]).max(axis=1)
-    if not np.all(np.isfinite(worst)):
+    if not np.isfinite(worst).all():
         return None
     keep: NDArray[np.intp] = np.flatnonzero(worst >= drop_below)
     return keep
@@ -172,9 +183,8 @@ class _Law:
         self, C: NDArray[np.float64], Y: NDArray[np.float64], keep: NDArray[np.intp] | None
     ) -> None:
         self.C = _readonly(C)
-        self.Y0 = _readonly(np.ascontiguousarray(Y[:, 0]))
-        self.Y1 = _readonly(np.ascontiguousarray(Y[:, 1]))
-        self.Y2 = _readonly(np.ascontiguousarray(Y[:, 2]))
+        # the columns of Y, contiguous: rows of one read-only transposed copy
+        self.Y0, self.Y1, self.Y2 = _readonly(Y.T.copy())
         #: the first rows of Y as floats (the tube's z_0 and v_0), for the scalar path
         self.head: list[tuple[float, float, float]] = [tuple(r) for r in Y[:4].tolist()]
         #: the pruned certificate rows (None: check all rows)
@@ -186,30 +196,94 @@ class _Law:
         )
 
 
+#: ``(H bytes, f bytes) -> (Hinv, Hinv f)``: the inverse depends on the Hessian alone, which
+#: every sector of a scenario shares (:func:`encircle.tube.qp.build_condensed_qp`), so it is
+#: computed once per (horizon, weights, sets). Bounded, least recently used out.
+_HINV_MEMO: OrderedDict[tuple[bytes, bytes], tuple[NDArray[np.float64], NDArray[np.float64]]] = (
+    OrderedDict()
+)
+_HINV_MEMO_SIZE = 32
+_HINV_LOCK = threading.Lock()
+
+
+def _hessian_inverse(
+    H: NDArray[np.float64], f: NDArray[np.float64]
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """``(Hinv, Hinv @ f)`` with ``Hinv`` the symmetrised inverse of ``H`` (read-only).
+
+    Cached by the exact bytes of ``H`` and ``f`` (with their shapes): a pure function of
+    them, computed by the same operations for every caller.
+    """
+    key = (np.ascontiguousarray(H).tobytes() + repr(H.shape).encode(), f.tobytes())
+    with _HINV_LOCK:
+        hit = _HINV_MEMO.get(key)
+        if hit is not None:
+            _HINV_MEMO.move_to_end(key)
+            return hit
+    Hinv = np.linalg.inv(H)
+    Hinv = 0.5 * (Hinv + Hinv.T)
+    out = (_readonly(Hinv), _readonly(Hinv @ f))
+    with _HINV_LOCK:
+        _HINV_MEMO[key] = out
+        if len(_HINV_MEMO) > _HINV_MEMO_SIZE:
+            _HINV_MEMO.popitem(last=False)
+    return out
+
+
+_SidePattern = tuple[
+    NDArray[np.intp],
+    NDArray[np.intp],
+    NDArray[np.intp],
+    NDArray[np.float64],
+    NDArray[np.intp],
+    NDArray[np.intp],
+    list[int],
+    list[int],
+]
+
+
+@lru_cache(maxsize=64)
+def _side_pattern(up_finite: bytes, lo_finite: bytes) -> _SidePattern:
+    """The one-sided constraints of a QP from which of its bounds are finite (read-only).
+
+    ``up_finite``/``lo_finite`` are the bytes of the boolean arrays ``isfinite(bu0)`` and
+    ``isfinite(bl0)``. Returns ``(up, lo, side_row, side_sign, up_side, lo_side, up_list,
+    lo_list)``: the rows with a finite upper (lower) bound, the row of each side (uppers
+    first), its sign (+1 upper, -1 lower), the side of each row's upper (lower) bound (-1:
+    none), and the last two as lists. A pure function of the pattern, which every sector
+    of a scenario shares; the lists are shared too and must not be modified.
+    """
+    fu = np.frombuffer(up_finite, dtype=bool)
+    fl = np.frombuffer(lo_finite, dtype=bool)
+    m = fu.size
+    up = np.flatnonzero(fu)
+    lo = np.flatnonzero(fl)
+    side_row = np.concatenate([up, lo]).astype(_INT)
+    side_sign = np.concatenate([np.ones(up.size), -np.ones(lo.size)])
+    up_side = np.full(m, -1, dtype=_INT)
+    lo_side = np.full(m, -1, dtype=_INT)
+    up_side[up] = np.arange(up.size)
+    lo_side[lo] = np.arange(up.size, up.size + lo.size)
+    up_list: list[int] = up_side.tolist()
+    lo_list: list[int] = lo_side.tolist()
+    for a in (up, lo, side_row, side_sign, up_side, lo_side):
+        a.setflags(write=False)
+    return up, lo, side_row, side_sign, up_side, lo_side, up_list, lo_list
+
+
 class _QPLaws:
     """What every law of one :class:`ParametricQP` needs, computed once per QP and shared."""
 
     def __init__(self, qp: ParametricQP) -> None:
-        m = qp.G.shape[0]
-        Hinv = np.linalg.inv(qp.H)
-        self.Hinv = 0.5 * (Hinv + Hinv.T)
-        self.Hinv_f = self.Hinv @ qp.f
-        up = np.flatnonzero(np.isfinite(qp.bu0))
-        lo = np.flatnonzero(np.isfinite(qp.bl0))
+        self.Hinv, self.Hinv_f = _hessian_inverse(qp.H, qp.f)
         # one-sided constraints ("sides"): row index, sign (+1 upper, -1 lower), b(x) data
-        side_row = np.concatenate([up, lo]).astype(_INT)
-        self.side_sign = np.concatenate([np.ones(up.size), -np.ones(lo.size)])
+        up, lo, side_row, self.side_sign, self.up_side, self.lo_side, self.up_list, self.lo_list = (
+            _side_pattern(np.isfinite(qp.bu0).tobytes(), np.isfinite(qp.bl0).tobytes())
+        )
         E = np.concatenate([qp.Eu[up], qp.El[lo]])
         b0 = np.concatenate([qp.bu0[up], qp.bl0[lo]])
         self.side_B = np.column_stack([E, b0])  # b_side(x) = B [x; 1]
         self.side_G = qp.G[side_row]
-        self.up_side = np.full(m, -1, dtype=_INT)
-        self.lo_side = np.full(m, -1, dtype=_INT)
-        self.up_side[up] = np.arange(up.size)
-        self.lo_side[lo] = np.arange(up.size, up.size + lo.size)
-        #: the same as lists (the scalar path of LawCache.active_sides)
-        self.up_list: list[int] = self.up_side.tolist()
-        self.lo_list: list[int] = self.lo_side.tolist()
         self.n_sides = int(side_row.size)
         self.n_vars = qp.n_vars
 
@@ -219,7 +293,7 @@ class _QPLaws:
         """``(C, Y)`` of the active set ``sides``, or None if it is singular."""
         Ga = self.side_G[sides]
         HG = self.Hinv @ Ga.T
-        rhs = self.side_B[sides].copy()
+        rhs = self.side_B[sides]  # a new array (fancy indexing copies)
         rhs[:, 2] += Ga @ self.Hinv_f
         try:
             lam = -np.linalg.solve(Ga @ HG, rhs) if sides.size else np.zeros((0, 3))
@@ -230,9 +304,12 @@ class _QPLaws:
         Y[:, 2] -= self.Hinv_f
         C = self.side_sign[:, None] * (self.side_G @ Y - self.side_B)
         C[:, 2] -= PRIMAL_TOL
-        C[sides] = -self.side_sign[sides][:, None] * lam
-        C[sides, 2] -= DUAL_TOL
-        if not (np.all(np.isfinite(C)) and np.all(np.isfinite(Y))):
+        # the dual rows, their tolerance subtracted before they are stored (the same
+        # values as storing them and subtracting in place: sides are distinct)
+        dual = -self.side_sign[sides][:, None] * lam
+        dual[:, 2] -= DUAL_TOL
+        C[sides] = dual
+        if not (np.isfinite(C).all() and np.isfinite(Y).all()):
             return None
         return C, Y
 

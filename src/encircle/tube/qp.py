@@ -13,7 +13,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from functools import lru_cache
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -96,30 +96,58 @@ class ParametricQP:
 ErrorSpec = tuple[Any, ...]
 
 
-@lru_cache(maxsize=128)
-def build_condensed_qp(
-    A_bytes: bytes,
-    b_bytes: bytes,
-    K: int,
-    QRP_bytes: bytes,
-    err: ErrorSpec,
-    inp: ErrorSpec | None,
-) -> ParametricQP:
-    """The condensed tube QP over ``y = (y_0, v_1.., v_K)`` (or ``y_0`` alone), parametric in ``x``.
+@lru_cache(maxsize=32)
+def _eye(n: int) -> NDArray[np.float64]:
+    """``np.eye(n)`` (read-only, shared)."""
+    return _readonly(np.eye(n))
 
-    ``y_0`` is the first nominal state of the plan (``z_0`` in eq. (TMPCOp); ``z_1`` in the
-    first-step formulation), ``z_k = y_0 + sum_{l<k} v_l`` for ``k = 0..K``. Constraints:
-    ``A z_k <= b`` for every ``k``, ``x - y_0 in E`` (``err``; the only part that depends
-    on ``x``), and ``v_k in V`` (``inp``; None: no ``v``, "hold" mode, ``y = y_0``). Cost
-    ``sum_{k<K} z_k'Q z_k + z_K'P z_K + sum_k v_k'R v_k`` (hold mode: ``y_0'(KQ + P) y_0``).
-    A pure function of its hashable arguments, cached.
+
+def _kron_eye(n: int, A: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``np.kron(np.eye(n), A)`` for a 2-D ``A``: the same elementwise products, reshaped.
+
+    ``np.kron`` multiplies ``eye(n)[:, None, :, None]`` by ``A[None, :, None, :]`` and
+    reshapes; this does exactly that, without its dispatch and ``expand_dims`` calls.
     """
-    A = np.frombuffer(A_bytes, dtype=float).reshape(-1, 2)
-    b_x = np.frombuffer(b_bytes, dtype=float)
+    r, c = A.shape
+    prod: NDArray[np.float64] = np.multiply(_eye(n)[:, None, :, None], A[None, :, None, :])
+    return prod.reshape(n * r, n * c)
+
+
+class _SectorFree(NamedTuple):
+    """The part of a condensed QP that does not depend on the state set ``A z <= b``.
+
+    ``T`` maps ``y`` to the stacked ``z_k`` (None in hold mode); ``rows``/``up``/``dep``
+    are the constraint blocks after the state-set rows (error set, input set), in order.
+    """
+
+    n: int
+    H: NDArray[np.float64]
+    f: NDArray[np.float64]
+    T: NDArray[np.float64] | None
+    rows: tuple[NDArray[np.float64], ...]
+    up: tuple[NDArray[np.float64], ...]
+    dep: tuple[NDArray[np.float64], ...]
+    s_up: NDArray[np.float64]
+    s_lo: NDArray[np.float64]
+    s_E: NDArray[np.float64]
+    eye_n: NDArray[np.float64]
+
+
+@lru_cache(maxsize=32)
+def _sector_free(K: int, QRP_bytes: bytes, err: ErrorSpec, inp: ErrorSpec | None) -> _SectorFree:
+    """The sector-independent blocks of :func:`build_condensed_qp` (read-only), cached.
+
+    A pure function of its hashable arguments (exact bytes): every sector of every episode
+    with the same horizon, weights and sets shares one copy. The operations are those the
+    uncached construction performs, in the same order.
+    """
     Q, R, P = np.frombuffer(QRP_bytes, dtype=float).reshape(3, 2, 2)
     I2 = np.eye(2)
     inf = math.inf
-    k_rows = A.shape[0]
+    T: NDArray[np.float64] | None
+    rows: list[NDArray[np.float64]] = []
+    up_b: list[NDArray[np.float64]] = []
+    dep_u: list[NDArray[np.float64]] = []
     if inp is not None:
         n = 2 + 2 * K
         # z_k = T_k y: T = [1 ... 1]' (x) I for y_0, lower-triangular (x) I for the v's
@@ -130,9 +158,6 @@ def build_condensed_qp(
         H = T.T @ Qbig @ T
         H[2:, 2:] += np.kron(np.eye(K), R)
         H = 2.0 * H
-        rows = [np.kron(np.eye(K + 1), A) @ T]
-        up_b = [np.tile(b_x, K + 1)]
-        dep_u = [np.zeros((k_rows * (K + 1), 2))]
         s_up = np.full(n, inf)
         s_lo = np.full(n, -inf)
         s_E = np.zeros((n, 2))
@@ -162,10 +187,8 @@ def build_condensed_qp(
             s_lo[2:] = -room
     else:
         n = 2
+        T = None
         H = 2.0 * (K * Q + P)
-        rows = [A.copy()]
-        up_b = [b_x.copy()]
-        dep_u = [np.zeros((k_rows, 2))]
         if err[0] == "poly":
             Cn = np.frombuffer(err[1], dtype=float).reshape(-1, 2)
             rows.append(-Cn)
@@ -179,15 +202,62 @@ def build_condensed_qp(
             s_up = np.full(2, r)
             s_lo = np.full(2, -r)
             s_E = I2.copy()
-    Amat = np.vstack(rows)
-    mA = Amat.shape[0]
-    G = np.vstack([np.eye(n), Amat])
-    bu0 = np.concatenate([s_up, *up_b])
-    bl0 = np.concatenate([s_lo, np.full(mA, -inf)])
-    Eu = np.vstack([s_E, *dep_u])
-    El = np.vstack([s_E, np.zeros((mA, 2))])
-    H, f, G, bu0, Eu, bl0, El = (_readonly(a) for a in (H, np.zeros(n), G, bu0, Eu, bl0, El))
-    return ParametricQP(H, f, G, bu0, Eu, bl0, El, n_simple=n)
+    ro = _readonly
+    return _SectorFree(
+        n,
+        ro(H),
+        ro(np.zeros(n)),
+        None if T is None else ro(T),
+        tuple(ro(a) for a in rows),
+        tuple(ro(a) for a in up_b),
+        tuple(ro(a) for a in dep_u),
+        ro(s_up),
+        ro(s_lo),
+        ro(s_E),
+        _eye(n),
+    )
+
+
+@lru_cache(maxsize=128)
+def build_condensed_qp(
+    A_bytes: bytes,
+    b_bytes: bytes,
+    K: int,
+    QRP_bytes: bytes,
+    err: ErrorSpec,
+    inp: ErrorSpec | None,
+) -> ParametricQP:
+    """The condensed tube QP over ``y = (y_0, v_1.., v_K)`` (or ``y_0`` alone), parametric in ``x``.
+
+    ``y_0`` is the first nominal state of the plan (``z_0`` in eq. (TMPCOp); ``z_1`` in the
+    first-step formulation), ``z_k = y_0 + sum_{l<k} v_l`` for ``k = 0..K``. Constraints:
+    ``A z_k <= b`` for every ``k``, ``x - y_0 in E`` (``err``; the only part that depends
+    on ``x``), and ``v_k in V`` (``inp``; None: no ``v``, "hold" mode, ``y = y_0``). Cost
+    ``sum_{k<K} z_k'Q z_k + z_K'P z_K + sum_k v_k'R v_k`` (hold mode: ``y_0'(KQ + P) y_0``).
+    A pure function of its hashable arguments, cached. Only the rows of ``A z_k <= b`` are
+    built here; the rest (Hessian, error and input rows) is shared by every ``(A, b)``
+    (:func:`_sector_free`), so the arrays ``H``, ``f`` may be shared between QPs.
+    """
+    A = np.frombuffer(A_bytes, dtype=float).reshape(-1, 2)
+    b_x = np.frombuffer(b_bytes, dtype=float)
+    fx = _sector_free(K, QRP_bytes, err, inp)
+    k_rows = A.shape[0]
+    if fx.T is not None:
+        a_rows = _kron_eye(K + 1, A) @ fx.T
+        a_up = (b_x,) * (K + 1)  # np.tile(b_x, K + 1), joined below
+        n_a = k_rows * (K + 1)
+    else:
+        a_rows = A
+        a_up = (b_x,)
+        n_a = k_rows
+    G = np.concatenate((fx.eye_n, a_rows, *fx.rows))
+    mA = G.shape[0] - fx.n
+    bu0 = np.concatenate((fx.s_up, *a_up, *fx.up))
+    bl0 = np.concatenate((fx.s_lo, np.full(mA, -math.inf)))
+    Eu = np.concatenate((fx.s_E, np.zeros((n_a, 2)), *fx.dep))
+    El = np.concatenate((fx.s_E, np.zeros((mA, 2))))
+    G, bu0, Eu, bl0, El = (_readonly(a) for a in (G, bu0, Eu, bl0, El))
+    return ParametricQP(fx.H, fx.f, G, bu0, Eu, bl0, El, n_simple=fx.n)
 
 
 def _poly(C: NDArray[np.float64], d: NDArray[np.float64]) -> ErrorSpec:
