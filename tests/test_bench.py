@@ -164,3 +164,18 @@ def test_bench_outside_a_clone_is_one_line(monkeypatch, tmp_path, capsys) -> Non
     assert encircle.cli.main(["bench", "--quick"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "source tree" in err[0]
+
+
+def test_bench_cells_prints_every_cell(capsys) -> None:
+    from benchmarks import bench_cells
+
+    assert bench_cells.main(["--plan", "smoke", "--batch", "2"]) == 0
+    out = capsys.readouterr().out
+    rows = [line for line in out.splitlines() if line.startswith("| ") and "---" not in line]
+    # the header and one row per strategy x evader cell of the smoke plan
+    from encircle.experiments import load_plan
+
+    plan = load_plan("smoke")
+    cells = len(plan.axes.strategy) * len([e for e in plan.axes.evader if e != "lookahead"])
+    assert len(rows) == 1 + cells
+    assert "mean CPU per episode over the cells" in out
