@@ -14,8 +14,10 @@ import numpy as np
 import pytest
 
 from encircle.capture_bound import (
+    _BoxOffsets,
     _crosses_cover,
     _Level,
+    _phi_box,
     _project,
     _tolerance,
     capture_time_bound_at,
@@ -109,6 +111,26 @@ def test_reach_times_fast_path_is_the_masked_formula(norm, seed):
     assert got.tobytes() == want.tobytes()
 
 
+@pytest.mark.parametrize("seed", range(30))
+def test_phi_box_is_the_min_of_the_written_out_reach_times(seed):
+    rng = np.random.default_rng(100 + seed)
+    up, rc = rng.uniform(0.5, 1.5), rng.uniform(0.2, 4.0)
+    # u'_e well below, just below (closing speeds ~1e-12 u_p) and equal to u_p
+    ue = (rng.uniform(0.1, 0.99) * up, up * (1.0 - 1e-12), up)[seed % 3]
+    d = rng.uniform(-30.0, 30.0, size=(int(rng.integers(1, 7)), 2))
+    d = np.vstack([d, [[25.0, 0.0], [-0.0, -12.0]]])  # on an axis: sign(d_k) = 0
+    d = d[np.hypot(d[:, 0], d[:, 1]) > rc]
+    w = _velocities(rng, ue, "inf", 60)
+    w[:4] = [[ue, ue], [-ue, ue], [ue, -0.0], [0.0, -ue]]  # corners and edges of W'
+    dl = [(float(x), float(y)) for x, y in d]
+    pre = _BoxOffsets(None if seed % 2 else d, dl, rc)  # (None: built on first use)
+    want = _reach_times_original(d, w, up, rc, "inf").min(axis=0)
+    for positive in (False, True) if ue < up else (False,):
+        got = _phi_box(pre, w, up, rc, positive)
+        assert got.shape == want.shape
+        assert got.tobytes() == want.tobytes()  # bit for bit, infinities included
+
+
 def test_reach_times_zero_denominator_is_infinite():
     # equal speeds, running straight away along an axis: closing speed 0 on one gap
     for norm in NORMS:
@@ -129,6 +151,62 @@ def test_crosses_cover_is_the_cell_by_cell_test(seed):
         d = np.round(d)
     R, h = t * ue, t * up
     assert _crosses_cover(d, R, h, rc) == _crosses_cover_original(d, R, h, rc)
+
+
+@pytest.mark.parametrize("seed", range(60))
+def test_rounded_cover_is_sufficient_and_agrees_with_the_search(seed):
+    """Covered with the rounded corners: a superset of the crosses, and no survivor."""
+    rng = np.random.default_rng(500 + seed)
+    n = int(rng.integers(2, 7))
+    t = int(rng.integers(1, 30))
+    up, rc = rng.uniform(0.5, 1.5), rng.uniform(0.5, 6.0)
+    ue = rng.uniform(0.3, 0.95) * up
+    d = rng.uniform(-1.2, 1.2, size=(n, 2)) * (t * up + rc)
+    d = d[np.hypot(d[:, 0], d[:, 1]) > rc]
+    if len(d) == 0:
+        return
+    pts = [(float(x), float(y)) for x, y in d]
+    R, h = t * ue, t * up
+    crosses = _crosses_cover(pts, R, h, rc)
+    rounded = _crosses_cover(pts, R, h, rc, True)
+    assert rounded or not crosses
+    if rounded:  # the full search (without the shortcut) finds no survivor either
+        dmax = float(np.hypot(d[:, 0], d[:, 1]).max())
+        level = _Level(pts, t, up, ue, rc, "inf", _tolerance(dmax, rc, t, up))
+        assert level.search() is None
+
+
+def test_rounded_cover_agrees_with_the_search_near_the_bound():
+    """Around the bound of random states (where the crosses often miss): same answers."""
+    rng = np.random.default_rng(41)
+    gained = 0
+    for _ in range(40):
+        n = int(rng.integers(3, 7))
+        up, ue, rc = 1.1, rng.uniform(0.5, 1.0), rng.uniform(1.0, 6.0)
+        lim = Limits(InputSet(up, "inf"), InputSet(ue, "inf"), rc)
+        d = rng.uniform(-60.0, 60.0, size=(n, 2))
+        steps = capture_time_bound_at(d, np.zeros(2), lim).steps
+        pts = [(float(x), float(y)) for x, y in d]
+        dmax = float(np.hypot(d[:, 0], d[:, 1]).max())
+        for t in range(max(1, steps - 1), steps + 2):
+            R, h = t * ue, t * up
+            rounded = _crosses_cover(pts, R, h, rc, True)
+            if rounded:
+                level = _Level(pts, t, up, ue, rc, "inf", _tolerance(dmax, rc, t, up))
+                assert level.search() is None
+                gained += not _crosses_cover(pts, R, h, rc)
+            else:
+                assert not _crosses_cover(pts, R, h, rc)
+    assert gained >= 3  # the rounded corners decide some levels the crosses leave open
+
+
+def test_rounded_cover_sees_the_rounded_corners():
+    # the corners of [-5, 5]^2 lie off the crosses of the core [-4, 4]^2, in its rounded
+    # corners when r_c = 3 (at distance sqrt(2) from the core), not when r_c = 1.2
+    pts = [(0.0, 0.0)]
+    assert not _crosses_cover(pts, 5.0, 4.0, 3.0)
+    assert _crosses_cover(pts, 5.0, 4.0, 3.0, True)
+    assert not _crosses_cover(pts, 5.0, 4.0, 1.2, True)
 
 
 def test_crosses_cover_both_answers_occur():

@@ -85,7 +85,9 @@ may be smaller: the error is one-sided, never an over-claim.
 
 from __future__ import annotations
 
+import bisect
 import functools
+import itertools
 import math
 from collections.abc import Iterator
 from dataclasses import dataclass
@@ -382,11 +384,15 @@ class _Level:
         t, up, rc, tol = self.t, self.up, self.rc, self.tol
         sx, sy, su = t * wx, t * wy, t * up
         disk = self.norm == "2"
+        hypot = math.hypot
         for cx, cy in self.d:
             if disk:
-                c = max(math.hypot(sx - cx, sy - cy) - su, 0.0) - rc
-            else:
-                c = math.hypot(max(abs(sx - cx) - su, 0.0), max(abs(sy - cy) - su, 0.0)) - rc
+                c = max(hypot(sx - cx, sy - cy) - su, 0.0) - rc
+            else:  # hypot(max(qx, 0), max(qy, 0)) - rc, the max written out (same values)
+                qx, qy = abs(sx - cx) - su, abs(sy - cy) - su
+                if not (qx > 0.0 or qy > 0.0):
+                    return False  # c = hypot(0, 0) - rc < 0 < tol
+                c = hypot(qx if qx > 0.0 else 0.0, qy if qy > 0.0 else 0.0) - rc
             if not c > tol:
                 return False
         return True
@@ -422,12 +428,14 @@ class _Level:
                 continue
             if disk:
                 s = math.hypot(px - cx, py - cy) - rho
-            else:
+            else:  # (the max of the rounded-box distance written out: same values)
                 qx, qy = abs(px - cx) - h, abs(py - cy) - h
-                if qx > 0.0 or qy > 0.0:
-                    s = math.hypot(max(qx, 0.0), max(qy, 0.0)) - rho
+                if qx > 0.0:
+                    s = math.hypot(qx, qy if qy > 0.0 else 0.0) - rho
+                elif qy > 0.0:
+                    s = math.hypot(0.0, qy) - rho
                 else:
-                    s = max(qx, qy) - rho
+                    s = -rho  # max(qx, qy) - rho <= -rho < 0: rejected, whatever its value
             if not s > 0.0:
                 if pos:
                     order.insert(0, order.pop(pos))
@@ -565,11 +573,19 @@ class _Level:
         # edges: (fixed coordinate, lo, hi, side normal sign, owner); hs: y fixed, vs: x fixed
         hs = [(R, -R, R, -1.0, 0), (-R, -R, R, 1.0, 0)]
         vs = [(R, -R, R, -1.0, 0), (-R, -R, R, 1.0, 0)]
+        rca = rc + atol
+        hypot = math.hypot
         for k, (cx, cy) in enumerate(self.d, start=1):
             for sx, sy in _QUADRANTS:
                 ax, ay = cx + sx * h, cy + sy * h
-                if math.hypot(max(abs(ax) - R, 0.0), max(abs(ay) - R, 0.0)) <= rc + atol:
-                    arcs.append((ax, ay, sx, sy, k))
+                # hypot(max(|ax| - R, 0), max(|ay| - R, 0)) <= rc + atol, the max written out
+                qx, qy = abs(ax) - R, abs(ay) - R
+                if qx > 0.0:
+                    if qx > rca or hypot(qx, qy if qy > 0.0 else 0.0) > rca:
+                        continue
+                elif qy > 0.0 and (qy > rca or hypot(0.0, qy) > rca):
+                    continue
+                arcs.append((ax, ay, sx, sy, k))
             for sgn in (1.0, -1.0):
                 y = cy + sgn * ext
                 if abs(y) <= lim and cx - h <= lim and cx + h >= -lim:
@@ -577,9 +593,12 @@ class _Level:
                 x = cx + sgn * ext
                 if abs(x) <= lim and cy - h <= lim and cy + h >= -lim:
                     vs.append((x, cy - h, cy + h, sgn, k))
+        # (centres farther apart than 2 r_c + atol along an axis cannot cross: _circle_circle
+        # would return no point; the cut keeps a relative margin over that bound)
+        cut = (rc + rc + atol) * (1.0 + 1e-9)
         for i, (x1, y1, sx1, sy1, k1) in enumerate(arcs):  # arc x arc (equal radii)
             for x2, y2, sx2, sy2, k2 in arcs[i + 1 :]:
-                if k1 == k2:
+                if k1 == k2 or abs(x2 - x1) > cut or abs(y2 - y1) > cut:
                     continue
                 for px, py in _circle_circle(x1, y1, rc, x2, y2, rc, atol):
                     if (
@@ -651,7 +670,7 @@ def _circle_circle(
 
 
 def _level_survivor(
-    d: NDArray[np.float64], t: int, up: float, ue: float, rc: float, norm: Norm, tol: float
+    pts: list[tuple[float, float]], t: int, up: float, ue: float, rc: float, norm: Norm, tol: float
 ) -> NDArray[np.float64] | None:
     """A verified ``w`` in ``S_t`` (it survives through step ``t``), or None if ``S_t`` is empty.
 
@@ -661,9 +680,8 @@ def _level_survivor(
     capture set (for components bounded by one whole curve); the first that verifies, by a
     direct evaluation of its clearance above ``tol``, is returned.
     """
-    if ue != 0.0 and norm == "inf" and _crosses_cover(d, t * ue, t * up, rc):
+    if ue != 0.0 and norm == "inf" and _crosses_cover(pts, t * ue, t * up, rc, True):
         return None
-    pts = [(x, y) for x, y in d.tolist()]  # Python floats, the same values
     level = _Level(pts, t, up, ue, rc, norm, tol)
     if ue == 0.0:
         return np.zeros(2) if level.survives(0.0, 0.0) else None
@@ -671,7 +689,13 @@ def _level_survivor(
     return None if w is None else np.array(w)
 
 
-def _crosses_cover(d: NDArray[np.float64], R: float, h: float, rc: float) -> bool:
+def _crosses_cover(
+    d: NDArray[np.float64] | list[tuple[float, float]],
+    R: float,
+    h: float,
+    rc: float,
+    rounded: bool = False,
+) -> bool:
     """Whether ``[-R, R]^2`` is covered by the "crosses" inside the box-norm capture sets.
 
     A sufficient condition for an empty level, cheap and usually met: each capture set
@@ -680,27 +704,71 @@ def _crosses_cover(d: NDArray[np.float64], R: float, h: float, rc: float) -> boo
     edge coordinates, a cell is inside a closed rectangle or disjoint from its interior, so
     testing one point per cell decides the cover exactly (up to the rounding of the edges,
     which can only make a level look empty by an ulp: the safe side for a lower bound).
+
+    Scalar code: the cell midpoints are the same ``0.5 (e_j + e_{j+1})`` of the sorted
+    edges, and the cells a rectangle holds are the index ranges of the midpoints it holds
+    (``bisect`` on the sorted midpoints), kept as bit masks of rows per column.
+
+    ``rounded``: a cell the crosses miss still counts as covered when its four corners lie
+    in one capture set (a convex set, so it holds the whole closed cell): the rounded
+    corners the crosses leave out. Still sufficient, and safe for the level search: a
+    witness of the exact test (:meth:`_Level.search`) lies in ``[-R, R]^2`` farther than
+    its tolerance (``1e-9`` of the scale) from every capture set, while each cell counted
+    here is inside one up to the rounding of four distances (``~1e-16`` of it), so the
+    search finds none whenever this returns True: the two give the same level answer.
     """
+    pts: list[tuple[float, float]] = (
+        [(x, y) for x, y in d.tolist()] if isinstance(d, np.ndarray) else d
+    )
     ext = h + rc
-    # rows (x, y) of the rectangles: the n wide ones, then the n tall ones
-    half = np.array([[[ext, h]], [[h, ext]]])
-    lo = np.maximum(d - half, -R).reshape(-1, 2)
-    hi = np.minimum(d + half, R).reshape(-1, 2)
-    keep = (lo < hi).all(axis=1)
-    if not keep.all():
-        if not keep.any():
-            return False
-        lo, hi = lo[keep], hi[keep]
-    # both grids at once: column 0 the x edges, column 1 the y edges
-    edges = np.concatenate([np.array([[-R, -R], [R, R]]), lo, hi])
-    edges.sort(axis=0)
-    mids = 0.5 * (edges[:-1] + edges[1:])
-    wide = edges[1:] > edges[:-1]  # cells of positive width only
-    mx = mids[:, 0][wide[:, 0]]
-    my = mids[:, 1][wide[:, 1]]
-    inx = (lo[:, 0:1] <= mx) & (mx <= hi[:, 0:1])
-    iny = (lo[:, 1:2] <= my) & (my <= hi[:, 1:2])
-    return bool((inx[:, :, None] & iny[:, None, :]).any(axis=0).all())
+    nR = -R
+    rects: list[tuple[float, float, float, float]] = []  # (xlo, xhi, ylo, yhi), kept ones
+    for half_x, half_y in ((ext, h), (h, ext)):  # the wide rectangles, then the tall ones
+        for cx, cy in pts:  # (max / min written out: the same choice, ties included)
+            xlo, xhi, ylo, yhi = cx - half_x, cx + half_x, cy - half_y, cy + half_y
+            if nR > xlo:
+                xlo = nR
+            if xhi > R:
+                xhi = R
+            if nR > ylo:
+                ylo = nR
+            if yhi > R:
+                yhi = R
+            if xlo < xhi and ylo < yhi:
+                rects.append((xlo, xhi, ylo, yhi))
+    if not rects:
+        return False
+    xe = sorted([nR, R] + [r[0] for r in rects] + [r[1] for r in rects])
+    ye = sorted([nR, R] + [r[2] for r in rects] + [r[3] for r in rects])
+    xs = [(a, b) for a, b in itertools.pairwise(xe) if b > a]  # cells of positive width
+    ys = [(a, b) for a, b in itertools.pairwise(ye) if b > a]
+    mx = [0.5 * (a + b) for a, b in xs]
+    my = [0.5 * (a + b) for a, b in ys]
+    cols = [0] * len(mx)
+    for xlo, xhi, ylo, yhi in rects:
+        rows = (1 << bisect.bisect_right(my, yhi)) - (1 << bisect.bisect_left(my, ylo))
+        if rows > 0:
+            for j in range(bisect.bisect_left(mx, xlo), bisect.bisect_right(mx, xhi)):
+                cols[j] |= rows
+    full = (1 << len(my)) - 1
+    if not rounded:
+        return all(c == full for c in cols)
+    hypot = math.hypot
+    for j, c in enumerate(cols):
+        if c == full:
+            continue
+        x1, x2 = xs[j]
+        for i, (y1, y2) in enumerate(ys):
+            if c >> i & 1:
+                continue
+            for cx, cy in pts:  # the closed cell [x1, x2] x [y1, y2] inside set k?
+                ax = max(abs(x1 - cx), abs(x2 - cx)) - h  # its farthest corner, per axis
+                ay = max(abs(y1 - cy), abs(y2 - cy)) - h
+                if ax <= rc and ay <= rc and hypot(max(ax, 0.0), max(ay, 0.0)) <= rc:
+                    break
+            else:
+                return False
+    return True
 
 
 # -- the search ---------------------------------------------------------------------------
@@ -737,6 +805,21 @@ def _scaled_hint_samples(ue: float, norm: Norm) -> tuple[NDArray[np.float64], ND
     return pattern, coarse
 
 
+@functools.lru_cache(maxsize=32)
+def _hint_template(ue: float, norm: Norm) -> NDArray[np.float64]:
+    """The hinted sample array with its fixed rows (``coarse``, after the hint block) filled.
+
+    From the cached arrays of :func:`_scaled_hint_samples` (read-only; ``ue > 0`` only);
+    the caller copies it and writes the hint and its pattern into rows
+    ``0 .. len(pattern)``.
+    """
+    pattern, coarse = _scaled_hint_samples(ue, norm)
+    out = np.zeros((1 + len(pattern) + len(coarse), 2))
+    out[1 + len(pattern) :] = coarse
+    out.setflags(write=False)
+    return out
+
+
 def _project(u: NDArray[np.float64], radius: float, norm: Norm) -> NDArray[np.float64]:
     """Euclidean projection of rows onto the ball ``W'`` (as :meth:`InputSet.project`)."""
     if norm == "inf":
@@ -750,14 +833,91 @@ def _project(u: NDArray[np.float64], radius: float, norm: Norm) -> NDArray[np.fl
     return np.where(big[:, None], u * (radius / np.where(big, n, 1.0))[:, None], u)
 
 
-def _phi(
-    d: NDArray[np.float64], w: NDArray[np.float64], up: float, rc: float, norm: Norm
+class _BoxOffsets:
+    """Per-solve constants of the box-norm :func:`reach_times` of fixed offsets ``d``.
+
+    Component-first, shape ``(2, N, 1)``: ``al = |d|``, ``sg = sign(d)`` and the stacked
+    numerators ``num = (al - r_c, al)`` of ``r1`` and ``z``; ``Q = |al|^2 - r_c^2`` (shape
+    ``(N, 1)``). The same values, element for element, as :func:`reach_times` forms at each
+    call (scalar IEEE operations in the same order; a sum over the axis of length 2 is the
+    single addition ``x[0] + x[1]``), built by one array constructor. ``d`` (the array of
+    the offsets ``dl``, only needed by the fallback to :func:`reach_times`) may be None:
+    :meth:`offsets` then builds it when first needed.
+    """
+
+    __slots__ = ("Q", "d", "n", "num", "positive", "pts", "sg")
+
+    def __init__(
+        self, d: NDArray[np.float64] | None, dl: list[tuple[float, float]], rc: float
+    ) -> None:
+        self.d, self.pts, self.n = d, dl, len(dl)
+        self.positive = False  # set by the caller when every row it passes is in W'
+        ax = [abs(x) for x, _ in dl]
+        ay = [abs(y) for _, y in dl]
+        rr = rc * rc
+        # (signs as np.sign gives them; a zero sign, whatever its own sign, leaves the
+        # closing speed u_p + 0 w_k = u_p)
+        arr = np.array(
+            [1.0 if x > 0.0 else -1.0 if x < 0.0 else 0.0 for x, _ in dl]
+            + [1.0 if y > 0.0 else -1.0 if y < 0.0 else 0.0 for _, y in dl]
+            + [a - rc for a in ax]
+            + [a - rc for a in ay]
+            + ax
+            + ay
+            + [x * x + y * y - rr for x, y in zip(ax, ay, strict=True)]
+        ).reshape(7, -1, 1)
+        self.sg, self.num, self.Q = arr[0:2], arr[2:6].reshape(2, 2, -1, 1), arr[6]
+
+    def offsets(self) -> NDArray[np.float64]:
+        """The offsets ``d`` as an ``(N, 2)`` array (built on first use if not given)."""
+        if self.d is None:
+            self.d = np.array(self.pts)
+        return self.d
+
+
+def _phi_box(
+    pre: _BoxOffsets, w: NDArray[np.float64], up: float, rc: float, positive: bool
 ) -> NDArray[np.float64]:
+    """``min_i a_i(w)`` in the box norm: :func:`reach_times` written out for ``pre``.
+
+    The same elementwise operations in the same order as the unmasked branch of
+    :func:`reach_times` (every closing speed and denominator positive), fused into fewer
+    array calls; any other input is handed to :func:`reach_times` itself. ``positive``:
+    the caller knows every ``|w_k| <= u'_e < u_p`` (rows of ``W'``), so every closing
+    speed ``u_p + sign(d_k) w_k >= fl(u_p - u'_e) > 0`` and that test is skipped.
+    """
+    B = np.empty((2, 2, pre.n, len(w)))
+    np.add(up, pre.sg * w.T[:, None, :], out=B[0])  # v, as in reach_times
+    v = B[0]
+    if not positive and not v.min() > 0.0:
+        return np.asarray(reach_times(pre.offsets(), w, up, rc, "inf").min(axis=0))
+    B[1] = pre.num[1]  # al
+    S = B * v  # (v * v, al * v)
+    V, P = S[:, 0] + S[:, 1]
+    Q = pre.Q
+    den = P + np.sqrt(np.maximum(P * P - V * Q, 0.0))
+    if not den.min() > 0.0:
+        return np.asarray(reach_times(pre.offsets(), w, up, rc, "inf").min(axis=0))
+    r1, z = pre.num / v  # r1 = (al - r_c) / v and z = al / v at once
+    out = np.maximum(np.maximum(r1[0], r1[1]), np.minimum(Q / den, np.minimum(z[0], z[1])))
+    return np.asarray(np.maximum(out, 0.0).min(axis=0))
+
+
+def _phi(
+    d: NDArray[np.float64] | _BoxOffsets,
+    w: NDArray[np.float64],
+    up: float,
+    rc: float,
+    norm: Norm,
+) -> NDArray[np.float64]:
+    """``phi(w) = min_i a_i(w)`` for rows ``w`` (``d`` may be its box-norm constants)."""
+    if isinstance(d, _BoxOffsets):  # (rows of W', u'_e < u_p: see _solve)
+        return _phi_box(d, w, up, rc, d.positive)
     return np.asarray(reach_times(d, w, up, rc, norm).min(axis=0))
 
 
 def _refine(
-    d: NDArray[np.float64],
+    d: NDArray[np.float64] | _BoxOffsets,
     w0: NDArray[np.float64],
     f0: float,
     up: float,
@@ -803,9 +963,12 @@ def _clearance_list(
     sx, sy, su = s * float(w[0]), s * float(w[1]), s * up
     if norm == "2":
         return [max(math.hypot(sx - cx, sy - cy) - su, 0.0) - rc for cx, cy in d]
-    return [
-        math.hypot(max(abs(sx - cx) - su, 0.0), max(abs(sy - cy) - su, 0.0)) - rc for cx, cy in d
-    ]
+    out = []
+    hypot = math.hypot
+    for cx, cy in d:  # hypot(max(qx, 0), max(qy, 0)) - rc (a zero of either sign: same value)
+        qx, qy = abs(sx - cx) - su, abs(sy - cy) - su
+        out.append(hypot(qx if qx > 0.0 else 0.0, qy if qy > 0.0 else 0.0) - rc)
+    return out
 
 
 def _solve(
@@ -841,13 +1004,33 @@ def _solve(
             "captured-at-start",
         )
     dmax = max(dist)
-    uniq = np.array(list(dict.fromkeys(dl)))  # exact duplicates once
+    upts = list(dict.fromkeys(dl))  # exact duplicates once
+    pre: NDArray[np.float64] | _BoxOffsets
+    if norm == "inf":
+        pre = _BoxOffsets(None, upts, rc)
+        # every velocity phi sees is a row of W' (projected, scaled unit samples, probes):
+        # |w_k| <= u'_e, so u'_e < u_p makes every closing speed positive
+        pre.positive = ue < up
+    else:
+        pre = np.array(upts)
 
     def tol(t: int) -> float:
         return _tolerance(dmax, rc, t, up)
 
+    # min_i c_i(w, t) by (w, t): the certificate below usually re-evaluates the check of
+    # the sampled witness (a zero of either sign gives the same clearances)
+    cmemo: dict[tuple[float, float, int], float] = {}
+
+    def cmin(w: NDArray[np.float64], t: int) -> float:
+        wx, wy = w.tolist()
+        key = (wx, wy, t)
+        c = cmemo.get(key)
+        if c is None:
+            c = cmemo[key] = min(_clearance_list(dl, w, t, up, rc, norm))
+        return c
+
     def verified(w: NDArray[np.float64], t: int) -> bool:
-        return t <= 0 or min(_clearance_list(dl, w, t, up, rc, norm)) > tol(t)
+        return t <= 0 or cmin(w, t) > tol(t)
 
     # 1. sampled witness, refined
     if hint is None:
@@ -857,16 +1040,27 @@ def _solve(
             pattern, coarse = _scaled_hint_samples(ue, norm)
         else:
             pattern, coarse = ue * _HINT_PATTERN, ue * _SAMPLES_COARSE[norm]
-        h0 = _project(np.asarray(hint, dtype=float)[None, :], ue, norm)
-        samples = np.empty((1 + len(pattern) + len(coarse), 2))
-        samples[:1] = h0
-        samples[1 : 1 + len(pattern)] = _project(h0 + pattern, ue, norm)
-        samples[1 + len(pattern) :] = coarse
-    f = _phi(uniq, samples, up, rc, norm)
+        m = 1 + len(pattern)
+        if norm == "inf" and ue > 0.0:  # _project written out, in place (same values)
+            hx, hy = hint.tolist()
+            h0 = (min(max(hx, -ue), ue), min(max(hy, -ue), ue))
+            samples = _hint_template(ue, norm).copy()
+            samples[0] = h0
+            block = samples[1:m]
+            np.add(samples[:1], pattern, out=block)  # (the row h0 itself: same values)
+            np.maximum(block, -ue, out=block)
+            np.minimum(block, ue, out=block)
+        else:
+            h0a = _project(np.asarray(hint, dtype=float)[None, :], ue, norm)
+            samples = np.empty((m + len(coarse), 2))
+            samples[:1] = h0a
+            samples[1:m] = _project(h0a + pattern, ue, norm)
+            samples[m:] = coarse
+    f = _phi(pre, samples, up, rc, norm)
     k = int(f.argmax())
     witness, reach = samples[k], float(f[k])
     if ue > 0.0:
-        witness, reach = _refine(uniq, witness, reach, up, ue, norm, rc, refine_iters)
+        witness, reach = _refine(pre, witness, reach, up, ue, norm, rc, refine_iters)
     lo = horizon if not math.isfinite(reach) else min(horizon, max(0, math.ceil(reach) - 1))
     if not verified(witness, lo):  # rounding near an integer reach time: claim less
         good = 0  # the clearance is nonincreasing in s, (b): bisect for the last verified s
@@ -881,7 +1075,7 @@ def _solve(
     t, stride = lo + 1, 1
     while t <= horizon:
         tests += 1
-        w = _level_survivor(uniq, t, up, ue, rc, norm, tol(t))
+        w = _level_survivor(upts, t, up, ue, rc, norm, tol(t))
         if w is None:
             hi = t
             break
@@ -892,30 +1086,32 @@ def _solve(
         while hi - lo > 1:
             mid = (lo + hi) // 2
             tests += 1
-            w = _level_survivor(uniq, mid, up, ue, rc, norm, tol(mid))
+            w = _level_survivor(upts, mid, up, ue, rc, norm, tol(mid))
             if w is None:
                 hi = mid
             else:
                 lo, witness, from_probe = mid, w, True
     if from_probe:  # improve a probe witness by the same search, keeping it a witness
-        reach = float(_phi(uniq, witness[None, :], up, rc, norm)[0])
+        reach = float(_phi(pre, witness[None, :], up, rc, norm)[0])
         if ue > 0.0:  # (a probe lies near a capture set: always worth a few iterations)
             iters = max(refine_iters, _PROBE_REFINE_ITERS)
-            w2, r2 = _refine(uniq, witness, reach, up, ue, norm, rc, iters)
+            w2, r2 = _refine(pre, witness, reach, up, ue, norm, rc, iters)
             if verified(w2, lo):
                 witness, reach = w2, r2
     steps = lo + 1
     reached = hi is None
-    clear = min(_clearance_list(dl, witness, lo, up, rc, norm))
+    clear = cmin(witness, lo)
     if reached:
         binding: tuple[int, ...] = ()
     else:
         hit = _clearance_list(dl, witness, steps, up, rc, norm)
         binding = tuple(i for i, c in enumerate(hit) if c <= tol(steps)) or (int(np.argmin(hit)),)
-    return CaptureTimeBound(
+    wx, wy = witness.tolist()
+    ex, ey = e.tolist()  # e + steps * w, elementwise (the same two roundings)
+    return _new_bound(
         steps,
-        witness,
-        e + steps * witness,
+        np.array([wx, wy]),
+        np.array([ex + steps * wx, ey + steps * wy]),
         binding,
         clear,
         reach,
@@ -929,6 +1125,48 @@ def _solve(
     )
 
 
+def _new_bound(
+    steps: int,
+    direction: NDArray[np.float64],
+    target: NDArray[np.float64],
+    binding: tuple[int, ...],
+    clearance: float,
+    reach_time: float,
+    horizon_reached: bool,
+    speed: float,
+    reduced: bool,
+    norm: Norm,
+    tolerance: float,
+    tests: int,
+    method: str,
+) -> CaptureTimeBound:
+    """:class:`CaptureTimeBound` from fresh float64 arrays owned by no one else.
+
+    What the constructor builds (same fields, read-only copies of the arrays), without
+    its per-field frozen ``__setattr__`` and copies: ``direction`` and ``target`` must be
+    new float64 arrays of shape ``(2,)`` that the caller does not keep.
+    """
+    direction.setflags(write=False)
+    target.setflags(write=False)
+    b = object.__new__(CaptureTimeBound)
+    b.__dict__.update(
+        steps=steps,
+        direction=direction,
+        target=target,
+        binding=binding,
+        clearance=clearance,
+        reach_time=reach_time,
+        horizon_reached=horizon_reached,
+        speed=speed,
+        reduced=reduced,
+        norm=norm,
+        tolerance=tolerance,
+        tests=tests,
+        method=method,
+    )
+    return b
+
+
 # -- public entry points ------------------------------------------------------------------
 def _is_clean(value: object, ndim: int) -> TypeGuard[NDArray[np.float64]]:
     """Whether ``value`` already is what the validator would return (up to a copy).
@@ -939,14 +1177,19 @@ def _is_clean(value: object, ndim: int) -> TypeGuard[NDArray[np.float64]]:
     same values, which the solve only reads. Anything else goes through the validator
     (and its error messages).
     """
-    return (
+    if not (
         type(value) is np.ndarray
         and value.dtype == _FLOAT64
         and value.ndim == ndim
         and value.shape[-1] == 2
         and value.shape[0] >= 1
-        and bool(np.isfinite(value).all())
-    )
+    ):
+        return False
+    isfinite = math.isfinite  # (scalar checks of the few entries: no array temporaries)
+    if ndim == 1:
+        x, y = value.tolist()
+        return isfinite(x) and isfinite(y)
+    return all(isfinite(x) and isfinite(y) for x, y in value.tolist())
 
 
 _FLOAT64 = np.dtype(np.float64)
