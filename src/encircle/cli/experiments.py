@@ -121,7 +121,7 @@ def register(subparsers: Any) -> None:
         metavar="N",
         help=(
             "largest number of episodes per task and per database transaction; chunks "
-            "shrink towards the end of the sweep (default: 256 with batches, 8 without)"
+            "shrink towards the end of the sweep (default: 1024 with batches, 8 without)"
         ),
     )
     sweep.add_argument(

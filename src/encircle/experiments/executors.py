@@ -122,9 +122,13 @@ DEFAULT_CHUNK_SIZE = 8
 
 #: Episodes per chunk with batches (``encircle sweep`` without ``--no-batch``): one chunk is
 #: one batch of :func:`encircle.batch.simulate_batch_table` (or a few, when a chunk holds
-#: several batch groups), and the engine's rate grows with the batch (on paper-claim,
-#: Voronoi against the straight runner: about 90 episodes/s at 64 episodes, 140 at 256).
-DEFAULT_BATCH_SIZE = 256
+#: several batch groups), and the engine's cost per episode falls with the batch, whose
+#: steps it shares (CPU per episode on paper-family starts, one process: Voronoi against
+#: the straight runner 6.4 ms at 64 episodes, 2.9 at 256, 1.3 at 1,000; Direct Charge
+#: against widest-gap 3.6 at 256, 1.7 at 1,000; egp-tmpc, per episode, 27 and 26 ms). A
+#: batch of 1,024 egp-tmpc episodes holds ~400 MB (its tubes and laws); a killed sweep loses
+#: at most the chunks in flight.
+DEFAULT_BATCH_SIZE = 1024
 
 #: Chunks in flight per worker of a process pool: enough to keep every worker busy while
 #: the driver writes. The pool's workers take the next chunk when they are free.
