@@ -254,3 +254,32 @@ def test_rejects_bad_batches() -> None:
     with pytest.raises(encircle.RegistryError, match="voronoi"):
         simulate_batch(paper, "no-such-strategy", "straight", [0])
     assert simulate_batch([], "voronoi", "straight", []) == []
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_cells_of_lattice_states_equal_evader_cell(seed: int) -> None:
+    # small-integer lattice states with box sizes on the lattice: bisectors through box
+    # corners and earlier vertices (vertices on the line, entries and exits at the last
+    # vertex, polygons of different lengths in one batch), coincident pursuers and
+    # pursuers at the evader's mirror images; the shared edges and owners too
+    rng = np.random.default_rng(70 + seed)
+    S, N = 400, 5
+    E = rng.integers(-2, 3, (S, 2)).astype(float)
+    P = rng.integers(-4, 5, (S, N, 2)).astype(float)
+    P[::7, 1] = P[::7, 0]  # coincident pursuers
+    b = rng.integers(1, 4, S).astype(float)
+    b[::5] = 0.5
+    cells = evader_cells(E, P, b)
+    VX, VY = cells.vertices()
+    shared = cells.shared
+    for s in range(S):
+        ref = evader_cell(E[s], P[s], b[s])
+        K = ref.vertices.shape[0]
+        assert int(cells.count[s]) == K
+        assert np.column_stack([VX[s, :K], VY[s, :K]]).tobytes() == ref.vertices.tobytes()
+        start = int(cells.start[s])
+        owners = np.roll(cells.owners[s, :K], -start)
+        assert owners.tobytes() == ref.owners.tobytes()
+        assert np.array_equal(np.isnan(shared[s]), np.isnan(ref.shared_edges))
+        ok = ~np.isnan(ref.shared_edges)
+        assert shared[s][ok].tobytes() == ref.shared_edges[ok].tobytes()

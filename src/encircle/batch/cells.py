@@ -12,12 +12,14 @@ the same bits by :func:`encircle.batch._pyhypot.py_hypot`. (For speed only: a ve
 successor is a rotation of the columns by one (:func:`_successor`), a value at the
 successor (the clip's ``s_{k+1}``, the shared edges' tangent coordinate) is the value
 computed there, the emitted vertices are placed by flat indices (a slot's rank is its
-position among the row's emitted slots), the arrays have room for the vertices the clips
-add and every pass works on the columns in use, a pursuer with one shared edge (the common
-case) compares its two ends only, and maxima and boolean reductions over the short vertex
-axis run on a transposed copy or column by column; gathers copy values, a value computed
-again from the same numbers by the same operations has the same bits, and those
-reductions are exact in any order, so none of it changes a bit.)
+position among the row's emitted slots), the crossing points (``t`` and the point) are
+computed only at the entries and exits the clip emits, the arrays have room for the
+vertices the clips add and every pass works on the columns in use, a pursuer with one
+shared edge (the common case) compares its two ends only, and maxima and boolean
+reductions over the short vertex axis run on a transposed copy or column by column;
+gathers copy values, a value computed again from the same numbers by the same operations
+has the same bits, and those reductions are exact in any order, so none of it changes a
+bit.)
 
 The one sequential part of the scalar clip, merging vertices closer than the tolerance
 (``_dedupe``), changes nothing unless two consecutive emitted vertices (or the last and
@@ -112,7 +114,11 @@ def _dedupe_flat(vx: F64, vy: F64, first: I64, cnt: I64, tol: F64) -> NDArray[np
         dY = vy[1:] - vy[:-1]
         # pair p joins vertices p and p + 1: only pairs with both differences within the
         # largest tolerance can be candidates
-        near = np.flatnonzero(np.maximum(np.abs(dX), np.abs(dY)) <= float(tol.max()))
+        # (x first, then y of those: the same pairs as both at once)
+        tmax = float(tol.max())
+        near = np.flatnonzero(np.abs(dX) <= tmax)
+        if near.size:
+            near = near[np.abs(dY[near]) <= tmax]
         if near.size:
             row = np.searchsorted(first, near + 1, side="right") - 1
             dx, dy = dX[near], dY[near]
@@ -319,7 +325,7 @@ def _clip_all(
     s = (a0[:, None] * X + a1[:, None] * Y) - c[:, None]
     smax = _row_max(np.where(valid, s, -np.inf))
     go = ~(smax <= tol_s)
-    if not np.any(go):
+    if not go.any():
         return
     sel = np.flatnonzero(go)
     # a state the line does not cut goes through the clip below unchanged (every vertex
@@ -341,42 +347,61 @@ def _clip_all(
     else:
         tol_r = tol
     n = rows.size
-    Xn, Yn = _successor(X, cnt), _successor(Y, cnt)
-    # the successor's value of s, computed again from its vertex: the same operations on
-    # the same numbers as s there (a gather of s would copy the same bits)
-    sn = (a0[:, None] * Xn + a1[:, None] * Yn) - c[:, None]
+    # the successor's value of s: a copy of the value computed at the successor vertex
+    # (the same operations on the same numbers as the clip's s_{k+1} there)
+    sn = _successor(s, cnt)
     ts = tol_s[:, None]
+    nts = -ts
     in_c = s <= ts
     in_n = sn <= ts
-    with np.errstate(divide="ignore", invalid="ignore"):
-        t = s / (s - sn)
-        ix = X + t * (Xn - X)
-        iy = Y + t * (Yn - Y)
     # the scalar cases: inside -> inside (keep), inside -> outside from the line (start
     # the clip edge) or from strictly inside (keep and exit), outside -> strictly inside
     # (enter); an inside vertex is emitted in each of its three cases
     leave = in_c & ~in_n
-    on_line = s >= -ts
+    on_line = s >= nts
     start_clip = leave & on_line
-    cross_out = leave & ~on_line
-    enter = ~in_c & (sn < -ts)
     # slot 1: the vertex itself (owner or label) or the entry point; slot 2: the exit point
-    e1 = valid & (in_c | enter)
-    e2 = valid & cross_out
-    x1 = np.where(enter, ix, X)
-    y1 = np.where(enter, iy, Y)
-    o1 = np.where(start_clip, label, own)
-    VX = np.stack([x1, ix], axis=2).reshape(n, 2 * K)
-    VY = np.stack([y1, iy], axis=2).reshape(n, 2 * K)
-    VO = np.stack([o1, np.full_like(own, label)], axis=2).reshape(n, 2 * K)
-    flags = np.stack([e1, e2], axis=2).reshape(n, 2 * K)
+    e2 = valid & leave & ~on_line
+    enter = valid & ~in_c & (sn < nts)
+    e1 = valid & in_c
+    e1 |= enter
+    # the crossing points, only where they are emitted (entries, exits): t and the point
+    # from the vertex and its successor, elementwise as the scalar code computes them
+    rc, kc = np.nonzero(enter | e2)
+    kn = kc + 1
+    kn[kn == cnt[rc]] = 0
+    s_c, sn_c = s[rc, kc], sn[rc, kc]
+    x_c, y_c = X[rc, kc], Y[rc, kc]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = s_c / (s_c - sn_c)
+        ix = x_c + t * (X[rc, kn] - x_c)
+        iy = y_c + t * (Y[rc, kn] - y_c)
+    # each vertex's two slots, interleaved (slot 2 is read only where it is emitted)
+    slot = 2 * (rc * K + kc) + ~enter[rc, kc]
+    VX3 = np.empty((n, K, 2))
+    VY3 = np.empty((n, K, 2))
+    VO3 = np.empty((n, K, 2), dtype=np.intp)
+    flags3 = np.empty((n, K, 2), dtype=bool)
+    VX3[:, :, 0] = X
+    VY3[:, :, 0] = Y
+    VO3[:, :, 0] = own
+    VO3[:, :, 1] = label
+    flags3[:, :, 0] = e1
+    flags3[:, :, 1] = e2
+    VX = VX3.reshape(n, 2 * K)
+    VY = VY3.reshape(n, 2 * K)
+    VO = VO3.reshape(n, 2 * K)
+    flags = flags3.reshape(n, 2 * K)
+    VX.ravel()[slot] = ix
+    VY.ravel()[slot] = iy
+    VO[:, 0::2][start_clip] = label
     # the emitted vertices, compacted in order: each flagged slot goes to its rank in its row
     flat = np.flatnonzero(flags)
     # flat is sorted row by row: row r's slots are flat[first[r] : first[r] + new_cnt[r]],
     # and a slot's rank in its row is its position in flat minus first[r]
     bounds = np.searchsorted(flat, np.arange(n + 1, dtype=np.intp) * (2 * K))
     first = bounds[:-1]
-    new_cnt = np.diff(bounds)
+    new_cnt = bounds[1:] - first
     L = int(new_cnt.max())
     dest = np.arange(flat.size, dtype=np.intp) + np.repeat(
         np.arange(n, dtype=np.intp) * L - first, new_cnt
