@@ -331,3 +331,38 @@ def test_random_uniform_fills_the_set(norm):
         # uniform on the area: P(|u| <= r/2) = 1/4 (a radial-uniform sampler would give 1/2)
         inner = np.mean(np.hypot(draws[:, 0], draws[:, 1]) <= 0.5)
         assert inner == pytest.approx(0.25, abs=0.03)
+
+
+def test_widest_gap_heading_equals_the_array_formula():
+    """The float path's heading, bit for bit, against numpy's mod / arctan2 / sort / argmax.
+
+    Offsets on the axes (``arctan2`` of ``+-0.0``, ``+-pi``) and just below the positive x
+    axis (an angle that ``mod`` rounds up to ``2 pi``, wrapped to 0) are included.
+    """
+    from encircle.evaders.basic import _widest_gap_heading
+
+    rng = np.random.default_rng(11)
+    two_pi = 2.0 * math.pi
+    special = np.array(
+        [[1.0, 0.0], [1.0, -0.0], [-1.0, 0.0], [-1.0, -0.0], [0.0, 1.0], [-0.0, -1.0],
+         [1.0, -1e-17], [3.0, -1e-300], [-2.0, 1e-300]]
+    )  # fmt: skip
+    for _ in range(3000):
+        n = int(rng.integers(1, 9))
+        P = rng.standard_normal((n, 2)) * 10.0 ** rng.integers(-6, 6)
+        k = int(rng.integers(0, 3))
+        if k:
+            P[:k] = special[rng.integers(0, len(special), size=k)][: min(k, n)]
+        e = np.zeros(2) if rng.random() < 0.5 else rng.uniform(-1, 1, size=2)
+        d = (P + e) - e
+        if not np.all(np.any(d != 0.0, axis=1)):
+            continue
+        obs = Observation(0, e, P + e)
+        a = np.mod(np.arctan2(d[:, 1], d[:, 0]), two_pi)
+        a = np.sort(np.where(a >= two_pi, 0.0, a))
+        gaps = np.diff(np.concatenate([a, [a[0] + two_pi]]))
+        j = int(np.argmax(gaps))
+        want = float(a[j] + 0.5 * gaps[j])
+        got = _widest_gap_heading(obs)
+        assert got is not None
+        assert got == want and math.copysign(1.0, got) == math.copysign(1.0, want)

@@ -78,9 +78,12 @@ def _widest_gap_heading(observation: Observation) -> float | None:
     for x, y in d.tolist():
         if not ((x != 0.0 or y != 0.0) and isfinite(x) and isfinite(y)):
             return None
-    # numpy's arctan2 and mod, as angles() computes them; the wrap and the sort on floats
-    w = np.mod(np.arctan2(d[:, 1], d[:, 0]), TWO_PI).tolist()
-    a = sorted([0.0 if v >= TWO_PI else v for v in w])
+    # numpy's arctan2 on the columns of the offsets, as angles() computes it (the same
+    # strided call: its SIMD loops may round differently from math.atan2); numpy.mod by
+    # Python's float %, the same operation (fmod, then + 2 pi where the signs differ, and
+    # +0.0 for a zero remainder); the wrap and the sort on floats
+    w = np.arctan2(d[:, 1], d[:, 0]).tolist()
+    a = sorted([m if (m := v % TWO_PI) < TWO_PI else 0.0 for v in w])
     a.append(a[0] + TWO_PI)
     best_k, best = 0, a[1] - a[0]
     for k in range(1, len(a) - 1):
