@@ -56,6 +56,9 @@ def _cells(plan: Any, batch: int, skip: set[str]) -> dict[tuple[str, str], list[
     data["axes"]["speed_ratio"] = data["axes"]["speed_ratio"][:1]
     data["axes"]["norm"] = data["axes"]["norm"][:1]
     data["axes"]["evader"] = [e for e in data["axes"]["evader"] if e not in skip]
+    for key in ("strategy_options", "evader_options"):  # options of the cells left out go
+        axis = data["axes"][key.split("_")[0]]
+        data[key] = {name: opts for name, opts in data.get(key, {}).items() if name in axis}
     cells: dict[tuple[str, str], list[Any]] = {}
     for spec in Plan.from_dict(data, source=plan.name).episodes():
         cells.setdefault((spec.strategy, spec.evader), []).append(spec)

@@ -169,13 +169,15 @@ def test_bench_outside_a_clone_is_one_line(monkeypatch, tmp_path, capsys) -> Non
 def test_bench_cells_prints_every_cell(capsys) -> None:
     from benchmarks import bench_cells
 
-    assert bench_cells.main(["--plan", "smoke", "--batch", "2"]) == 0
-    out = capsys.readouterr().out
-    rows = [line for line in out.splitlines() if line.startswith("| ") and "---" not in line]
-    # the header and one row per strategy x evader cell of the smoke plan
     from encircle.experiments import load_plan
 
-    plan = load_plan("smoke")
-    cells = len(plan.axes.strategy) * len([e for e in plan.axes.evader if e != "lookahead"])
-    assert len(rows) == 1 + cells
+    # paper-claim has options for the lookahead evader, left out here with the costly ones
+    skip = ["lookahead", "dominance", "max-min", "repulsion", "voronoi-centroid"]
+    assert bench_cells.main(["--plan", "paper-claim", "--batch", "1", "--skip", *skip]) == 0
+    out = capsys.readouterr().out
+    rows = [line for line in out.splitlines() if line.startswith("| ") and "---" not in line]
+    plan = load_plan("paper-claim")
+    cells = len(plan.axes.strategy) * len([e for e in plan.axes.evader if e not in skip])
+    assert len(rows) == 1 + cells  # the header and one row per cell
+    assert not any(f"| {name} |" in row for row in rows for name in skip)
     assert "mean CPU per episode over the cells" in out
