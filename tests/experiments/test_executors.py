@@ -327,6 +327,37 @@ def test_batch_chunks_keep_a_group_whole_whatever_the_workers() -> None:
     assert sum(sizes) == len(teams) and max(sizes) == 2 and sizes[-1] == 1
 
 
+def test_batch_chunks_hand_out_each_round_longest_first() -> None:
+    from encircle.experiments.executors import (
+        EVADER_COST_MS,
+        STRATEGY_COST_MS,
+        batch_chunks,
+        batch_key,
+    )
+
+    evaders = ("straight", "dominance", "random", "voronoi-vertex")
+    specs = list(_cut_plan(seeds=8, family=("ring", "uniform"), evader=evaders).episodes())
+    chunks = list(batch_chunks(specs, 8, workers=2))  # groups of 16: two rounds of 8
+    flat = [s.id for c in chunks for s in c]
+    assert sorted(flat) == sorted(s.id for s in specs) and len(set(flat)) == len(flat)
+    per_round = len({batch_key(s) for s in specs})
+    rounds = [chunks[k : k + per_round] for k in range(0, len(chunks), per_round)]
+    assert len(rounds) == 2
+    for chunk_list in rounds:
+        # the cost written out from the tables: strategy's plus evader's, times the size
+        costs = [
+            len(c) * (STRATEGY_COST_MS[c[0].strategy] + EVADER_COST_MS[c[0].evader])
+            for c in chunk_list
+        ]
+        assert costs == sorted(costs, reverse=True)
+        first = chunk_list[0][0]
+        assert (first.strategy, first.evader) == ("egp-tmpc", "dominance")
+        last = chunk_list[-1][0]
+        assert last.strategy == "direct-charge" and last.evader in ("straight", "random")
+        # every round holds one piece of every group (a partial sweep stays balanced)
+        assert len({batch_key(c[0]) for c in chunk_list}) == per_round
+
+
 def test_the_rows_do_not_depend_on_workers_or_chunks(
     tmp_path: Path, make_plan: Callable[..., Plan], rows_of: Callable[[Path], list[dict[str, str]]]
 ) -> None:

@@ -102,6 +102,9 @@ __all__ = [
     "run_chunk",
     "chunk_sizes",
     "batch_chunks",
+    "estimated_cost",
+    "STRATEGY_COST_MS",
+    "EVADER_COST_MS",
     "Executor",
     "SerialExecutor",
     "ProcessExecutor",
@@ -1258,6 +1261,9 @@ def batch_chunks(
     the groups in rounds (the first piece of every group, then the second, ...), so that a
     partial sweep stays balanced over the plan's cells (every group of a plan has the same
     number of episodes per replicate: a round covers the same replicates in every group).
+    Within a round the chunks come longest first, by :func:`estimated_cost` times their
+    size (measured on paper-claim at 64 seeds, 2 workers: in plan order the last chunk, of
+    the dominance evader, ran alone for 22.5 s of a 111 s sweep).
 
     A group is not cut smaller towards the end of a sweep (as :func:`chunk_sizes` does for
     episodes played one by one): the batched engine plays a batch in lock-step, and much of
@@ -1309,6 +1315,7 @@ def batch_chunks(
         pieces[None] = portions
     cursor = dict.fromkeys(groups, 0)
     for r in range(rounds):
+        this_round: list[list[EpisodeSpec]] = []
         for key, queue in groups.items():
             sizes = pieces[key]
             if r >= len(sizes):
@@ -1317,7 +1324,51 @@ def batch_chunks(
             cursor[key] += n
             step = n if key is not None else DEFAULT_CHUNK_SIZE
             for k in range(start, start + n, step):
-                yield queue[k : min(k + step, start + n)]
+                this_round.append(queue[k : min(k + step, start + n)])
+        # longest first (stable): the round's last chunks are its cheap ones, so no worker
+        # plays a long chunk alone at the end of the sweep
+        this_round.sort(key=lambda chunk: -len(chunk) * estimated_cost(chunk[0]))
+        yield from this_round
+
+
+#: Rough CPU milliseconds per episode of the built-in strategies and evaders' own work in
+#: a batch (``benchmarks/bench_cells.py`` on paper-claim, N = 5, batches of 256, 2026-12):
+#: the order in which :func:`batch_chunks` hands out a round's chunks, longest first. Only
+#: the order depends on it, never a result; a name not listed costs the default.
+STRATEGY_COST_MS: dict[str, float] = {
+    "egp-tmpc": 20.0,
+    "egp-tmpc-paper": 20.0,
+    "voronoi": 2.0,
+    "direct-charge": 1.0,
+}
+EVADER_COST_MS: dict[str, float] = {
+    "straight": 0.0,
+    "random": 0.0,
+    "zigzag": 0.0,
+    "flee-nearest": 0.5,
+    "max-min": 3.0,
+    "widest-gap": 4.0,
+    "repulsion": 4.0,
+    "voronoi-centroid": 8.0,
+    "voronoi-vertex": 9.0,
+    "dominance": 70.0,
+    "lookahead": 420.0,
+}
+_DEFAULT_STRATEGY_COST_MS = 10.0
+_DEFAULT_EVADER_COST_MS = 5.0
+
+
+def estimated_cost(spec: EpisodeSpec) -> float:
+    """Rough CPU milliseconds of one episode of ``spec``'s strategy and evader (a weight).
+
+    The strategy's and the evader's entries of :data:`STRATEGY_COST_MS` and
+    :data:`EVADER_COST_MS` added (their costs add up: a searching evader costs about the
+    same against every strategy). Names not listed (user strategies and evaders, the team
+    evaders) count the defaults.
+    """
+    strategy = STRATEGY_COST_MS.get(spec.strategy, _DEFAULT_STRATEGY_COST_MS)
+    evader = EVADER_COST_MS.get(spec.evader, _DEFAULT_EVADER_COST_MS)
+    return strategy + evader
 
 
 def _start_of(spec: EpisodeSpec) -> tuple[Any, ...]:
