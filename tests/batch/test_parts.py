@@ -175,6 +175,27 @@ def test_cells_of_the_same_arrays_again_equal_evader_cell(S: int) -> None:
     same_as_scalar(evader_cells(E, P, small), E, P, small)
 
 
+def test_the_cells_kept_for_a_call_again_are_each_threads_own() -> None:
+    # batches may be played in several threads at once (a Dask worker with several
+    # threads): a thread never gets the cells another thread kept
+    import threading
+
+    rng = np.random.default_rng(5)
+    P, E = _states(rng, 40, 5)
+    b = np.full(40, 150.0)
+    mine = evader_cells(E, P, b)
+    assert evader_cells(E, P, b) is mine  # kept for this thread
+    got: list[object] = []
+    worker = threading.Thread(target=lambda: got.append(evader_cells(E, P, b)))
+    worker.start()
+    worker.join()
+    assert got and got[0] is not mine  # computed afresh in the other thread
+    theirs = got[0]
+    for name in ("X", "Y", "owners", "count", "shared"):
+        assert getattr(theirs, name).tobytes() == getattr(mine, name).tobytes()
+    assert evader_cells(E, P, b) is mine  # the other thread's call left this one's alone
+
+
 def test_scalar_fallback_equals_vectorised_strategy() -> None:
     scenarios = [encircle.Scenario.paper(), encircle.Scenario.paper("2")]
     c = EpisodeConstants.of(scenarios)

@@ -46,6 +46,7 @@ angle seen from the evader).
 
 from __future__ import annotations
 
+import threading
 from dataclasses import dataclass
 from functools import cached_property
 from typing import Any
@@ -597,9 +598,10 @@ def _scalar_cells(E: F64, P: F64, b: F64) -> BatchCells:
     )
 
 
-#: The last call of :func:`evader_cells`: its ``E`` and ``P`` (the objects), the bytes of
-#: ``E``, ``P`` and the box sizes, and the cells (empty before the first call).
-_LAST: list[Any] = []
+#: Each thread's last call of :func:`evader_cells` (attribute ``call``: its ``E`` and ``P``
+#: (the objects), the bytes of ``E``, ``P`` and the box sizes, and the cells): one per
+#: thread, so that batches played in several threads at once never see another's cells.
+_LAST = threading.local()
 
 
 def evader_cells(E: F64, P: F64, box_half_size: F64) -> BatchCells:
@@ -623,9 +625,9 @@ def evader_cells(E: F64, P: F64, box_half_size: F64) -> BatchCells:
         previous call's cells: the same inputs give the same numbers.
     """
     b = np.asarray(box_half_size, dtype=float)
-    last = _LAST
+    last: tuple[Any, ...] | None = getattr(_LAST, "call", None)
     if (
-        last
+        last is not None
         and last[0] is E
         and last[1] is P
         and b.shape == last[4].shape
@@ -638,7 +640,7 @@ def evader_cells(E: F64, P: F64, box_half_size: F64) -> BatchCells:
     cells = _evader_cells(E, P, b)
     for a in (cells.X, cells.Y, cells.owners, cells.count, cells.shared):
         a.setflags(write=False)
-    last[:] = [E, P, E.tobytes(), P.tobytes(), b.copy(), cells]
+    _LAST.call = (E, P, E.tobytes(), P.tobytes(), b.copy(), cells)
     return cells
 
 
