@@ -1114,16 +1114,17 @@ class EGPTubeMPC(PursuitStrategy):
             )
         if self.guidance_used != "none":
             return self._act_guided(observation)
+        u = np.empty_like(p)
         e0, e1 = e.item(0), e.item(1)
         if self.repartition_used != "none":
             self._repartition(observation)
             self._prev_evader = (e0, e1)
         U = self._limits.pursuer
-        if len(self._chaser_list) <= _SCALAR_CHASERS:
-            return self._act_floats(p, e0, e1, U)
-        # many chasers: Direct Charge on arrays; the guardians as in _act_floats
-        u = np.empty_like(p)
-        u[self._chasers] = direct_charge_inputs(p[self._chasers], e, U)
+        if len(self._chaser_list) > _SCALAR_CHASERS:
+            u[self._chasers] = direct_charge_inputs(p[self._chasers], e, U)
+        else:
+            for i in self._chaser_list:
+                u[i, 0], u[i, 1] = _toward(U, e0 - p.item(i, 0), e1 - p.item(i, 1))
         # the same arithmetic as ``u[i] = tube.control(p[i] - e).u``, on floats: no
         # per-guardian arrays (the team step's hot path)
         L = self._unit
@@ -1138,35 +1139,6 @@ class EGPTubeMPC(PursuitStrategy):
                 u[i, 0] = u0 * L
                 u[i, 1] = u1 * L
         return u
-
-    def _act_floats(
-        self, p: NDArray[np.float64], e0: float, e1: float, U: InputSet
-    ) -> NDArray[np.float64]:
-        """:meth:`act`'s inputs (no guidance, few chasers) on floats, one array at the end.
-
-        The same operations as the array-filling form: the positions read once as floats
-        (``tolist`` gives the values of ``item``), each chaser's :func:`_toward` and each
-        guardian's :meth:`~encircle.tube.SectorTube.control_xy` on its offset (in units of
-        ``u_e``, scaled back), every row of the team written exactly once (the chasers are
-        the non-guardians).
-        """
-        rows: list[list[float]] = p.tolist()
-        out: list[Any] = [None] * len(rows)
-        for i in self._chaser_list:
-            q = rows[i]
-            out[i] = _toward(U, e0 - q[0], e1 - q[1])
-        L = self._unit
-        if L == 1.0:
-            for tube, i in zip(self.tubes, self._guardian_list, strict=True):
-                q = rows[i]
-                u0, u1, _, _ = tube.control_xy(q[0] - e0, q[1] - e1)
-                out[i] = (u0, u1)
-        else:  # the tubes work in units of u_e (see _normalise)
-            for tube, i in zip(self.tubes, self._guardian_list, strict=True):
-                q = rows[i]
-                u0, u1, _, _ = tube.control_xy((q[0] - e0) / L, (q[1] - e1) / L)
-                out[i] = (u0 * L, u1 * L)
-        return np.array(out, dtype=float)
 
     def _unit_frame(self, observation: Observation) -> Observation:
         """The observation relative to the evader, in the tubes' units (of ``u_e``).

@@ -615,21 +615,7 @@ class SectorTube:
             raise ValidationError(f"state x must be finite, got ({x0!r}, {x1!r})")
         laws = self._laws
         if laws is not None and not self._inject_failures:
-            # LawCache.locate's warm start inlined (the last law's pruned rows, inside the
-            # domain); anything else goes to locate itself, which repeats this check first
-            j = -1
-            last = laws._last
-            d = laws.domain
-            if last >= 0 and -d <= x0 <= d and -d <= x1 <= d:
-                rows = laws._laws[last].rows
-                if rows is not None:
-                    for c0, c1, c2 in rows:
-                        if not c0 * x0 + c1 * x1 + c2 <= 0.0:
-                            break
-                    else:
-                        j = last
-            if j < 0:
-                j = laws.locate(x0, x1)
+            j = laws.locate(x0, x1)
             if j >= 0:
                 laws.hits += 1
                 self._pending = (j, x0, x1)
