@@ -1108,7 +1108,7 @@ def _solve(
         binding = tuple(i for i, c in enumerate(hit) if c <= tol(steps)) or (int(np.argmin(hit)),)
     wx, wy = witness.tolist()
     ex, ey = e.tolist()  # e + steps * w, elementwise (the same two roundings)
-    return _new_bound(
+    return CaptureTimeBound(
         steps,
         np.array([wx, wy]),
         np.array([ex + steps * wx, ey + steps * wy]),
@@ -1123,48 +1123,6 @@ def _solve(
         tests,
         "arrangement" if ue > 0.0 else "stationary",
     )
-
-
-def _new_bound(
-    steps: int,
-    direction: NDArray[np.float64],
-    target: NDArray[np.float64],
-    binding: tuple[int, ...],
-    clearance: float,
-    reach_time: float,
-    horizon_reached: bool,
-    speed: float,
-    reduced: bool,
-    norm: Norm,
-    tolerance: float,
-    tests: int,
-    method: str,
-) -> CaptureTimeBound:
-    """:class:`CaptureTimeBound` from fresh float64 arrays owned by no one else.
-
-    What the constructor builds (same fields, read-only copies of the arrays), without
-    its per-field frozen ``__setattr__`` and copies: ``direction`` and ``target`` must be
-    new float64 arrays of shape ``(2,)`` that the caller does not keep.
-    """
-    direction.setflags(write=False)
-    target.setflags(write=False)
-    b = object.__new__(CaptureTimeBound)
-    b.__dict__.update(
-        steps=steps,
-        direction=direction,
-        target=target,
-        binding=binding,
-        clearance=clearance,
-        reach_time=reach_time,
-        horizon_reached=horizon_reached,
-        speed=speed,
-        reduced=reduced,
-        norm=norm,
-        tolerance=tolerance,
-        tests=tests,
-        method=method,
-    )
-    return b
 
 
 # -- public entry points ------------------------------------------------------------------
