@@ -8,7 +8,6 @@ computation: every array of the cell must be identical, NaN where NaN.
 
 from __future__ import annotations
 
-import itertools
 import math
 
 import numpy as np
@@ -294,65 +293,6 @@ def test_strategy_cell_is_the_last_steps_cell():
         assert_same_cell(strat.cell, reference_cell(e, P, 60.0))
     strat.reset(Observation.make(0, sc.evader, sc.pursuers), sc.limits, rng)
     assert strat.cell is None
-
-
-def _apart(poly: list[Vertex], tol: float) -> bool:
-    """Whether every vertex but the first is more than ``tol`` from its predecessor."""
-    return all(math.hypot(q[0] - p[0], q[1] - p[1]) > tol for p, q in itertools.pairwise(poly))
-
-
-@settings(max_examples=300, deadline=None)
-@given(
-    st.lists(
-        st.tuples(st.integers(-4, 4), st.integers(-4, 4), st.integers(-1, 6)),
-        min_size=3,
-        max_size=9,
-    ),
-    st.integers(0, 15),
-    st.sampled_from([0.0, 0.5, 1.0, -1.5, 2.0]),
-    st.sampled_from([1e-9, 1e-3, 0.3, 1.0]),
-    st.floats(-1e-6, 1e-6),
-)
-def test_clip_of_apart_vertices_equals_the_reference_clip(poly, direction, offset, tol, jitter):
-    # lattice polygons (vertices on the line, edges along it, non-convex ones too) and the
-    # axis and diagonal directions, every vertex but the first more than tol from the last
-    from encircle.voronoi_cells import _clip_apart
-
-    verts = [(x + jitter * k, float(y), o) for k, (x, y, o) in enumerate(poly)]
-    verts = _ref_dedupe(verts, tol)
-    if len(verts) < 3 or not _apart(verts, tol):
-        return
-    angle = direction * math.pi / 8
-    a0, a1 = math.cos(angle), math.sin(angle)
-    if direction % 4 == 0:  # exact axis directions
-        a0, a1 = [(1.0, 0.0), (0.0, 1.0), (-1.0, 0.0), (0.0, -1.0)][direction // 4]
-    want = _ref_clip(list(verts), a0, a1, offset, 7, tol)
-    assert _clip_apart(list(verts), a0, a1, offset, 7, tol) == want
-
-
-def test_clip_of_apart_vertices_on_random_polygons():
-    from encircle.voronoi_cells import _clip_apart
-
-    rng = np.random.default_rng(17)
-    checked = 0
-    for k in range(3000):
-        K = int(rng.integers(3, 9))
-        if k % 2:
-            ang = np.sort(rng.uniform(0, 2 * np.pi, K))
-            pts = np.column_stack([np.cos(ang), np.sin(ang)]) * rng.uniform(0.5, 2.0)
-        else:
-            pts = rng.normal(size=(K, 2)) * 10.0 ** rng.integers(-9, 3)
-        tol = float(10.0 ** rng.integers(-12, 0))
-        verts = _ref_dedupe([(float(x), float(y), int(rng.integers(-1, 5))) for x, y in pts], tol)
-        if len(verts) < 3 or not _apart(verts, tol):
-            continue
-        th = rng.uniform(0, 2 * np.pi)
-        a0, a1, c = math.cos(th), math.sin(th), float(rng.normal() * np.abs(pts).max())
-        assert _clip_apart(list(verts), a0, a1, c, 9, tol) == _ref_clip(
-            list(verts), a0, a1, c, 9, tol
-        )
-        checked += 1
-    assert checked > 1500
 
 
 @pytest.mark.parametrize("box", [1e-12, 1e-3])

@@ -90,11 +90,8 @@ compares the two): about 89, 143 and 233 us for the whole :func:`evader_cell` at
 10 and 20 in a ``--quick`` run of the benchmark on a loaded machine, against 284-297 us
 for Qhull's half-spaces there.
 
-The clips of :func:`evader_cell` skip the merge tests that cannot succeed
-(:func:`_clip_apart`: a vertex kept right after its predecessor was is farther than the
-tolerance from it, as in every polygon the clip returns), and the Voronoi strategy reads
-the shared edges from :func:`_cell_parts` and builds the :class:`EvaderCell` only when it
-is asked for; the cells are the same, bit for bit.
+The Voronoi strategy reads the shared edges from :func:`_cell_parts` and builds the
+:class:`EvaderCell` only when it is asked for; the cells are the same, bit for bit.
 """
 
 from __future__ import annotations
@@ -281,74 +278,6 @@ def _clip(
         else:
             append(v)
             px, py = x, y
-    while len(out) > 3 and hypot(out[-1][0] - out[0][0], out[-1][1] - out[0][1]) <= tol:
-        out.pop()
-    return out
-
-
-def _clip_apart(
-    poly: list[_Vertex], a0: float, a1: float, b: float, label: int, tol: float
-) -> list[_Vertex]:
-    """:func:`_clip` of a polygon whose consecutive vertices are more than ``tol`` apart.
-
-    The same list as :func:`_clip`, for a polygon each of whose vertices but the first is
-    more than ``tol`` (by :func:`math.hypot`) from its predecessor, as every polygon
-    :func:`_clip` returns is, and a box of side above ``tol``. An inside vertex emitted
-    right after its predecessor was (not merged) is then more than ``tol`` from the last
-    vertex kept: its merge test, which :func:`_clip` makes, would fail, so it is not made
-    (the input vertex itself is kept; :func:`_clip` keeps an equal tuple).
-    """
-    tol_s = tol * math.hypot(a0, a1)
-    s = [a0 * x + a1 * y - b for x, y, _ in poly]
-    if max(s) <= tol_s:
-        return poly
-    neg_tol_s = -tol_s
-    hypot = math.hypot
-    out: list[_Vertex] = []
-    append = out.append
-    nxt = poly[1:]
-    nxt.append(poly[0])
-    s_nxt = s[1:]
-    s_nxt.append(s[0])
-    px = py = math.nan
-    # whether the last vertex kept is the previous input vertex, kept as it is
-    prev = False
-    for v0, (x1, y1, _), sc, sn in zip(poly, nxt, s, s_nxt, strict=True):
-        if sc <= tol_s:
-            if sn <= tol_s:
-                if prev:  # more than tol from the last vertex kept
-                    append(v0)
-                    px, py = v0[0], v0[1]
-                    continue
-                x0, y0, owner = v0
-                v = v0
-            elif sc >= neg_tol_s:  # on the line, next outside: the clip edge starts here
-                x0, y0, owner = v0
-                v = (x0, y0, label)
-            else:  # inside, next outside: keep it, and leave through edge k
-                x0, y0, owner = v0
-                if out and hypot(x0 - px, y0 - py) <= tol:
-                    out[-1] = (px, py, owner)
-                else:
-                    append(v0)
-                    px, py = x0, y0
-                t = sc / (sc - sn)
-                v = (x0 + t * (x1 - x0), y0 + t * (y1 - y0), label)
-        elif sn < neg_tol_s:  # outside -> strictly inside: enter through edge k
-            x0, y0, owner = v0
-            t = sc / (sc - sn)
-            v = (x0 + t * (x1 - x0), y0 + t * (y1 - y0), owner)
-        else:  # outside -> outside or on the line: nothing
-            prev = False
-            continue
-        x, y, o = v
-        if out and hypot(x - px, y - py) <= tol:
-            out[-1] = (px, py, o)
-            prev = False
-        else:
-            append(v)
-            px, py = x, y
-            prev = v is v0
     while len(out) > 3 and hypot(out[-1][0] - out[0][0], out[-1][1] - out[0][1]) <= tol:
         out.pop()
     return out
@@ -553,11 +482,9 @@ def _cell_parts(evader: ArrayLike, pursuers: ArrayLike, box_half_size: float) ->
         (-b, b, BOUNDARY),
         (-b, -b, BOUNDARY),
     ]
-    # _clip_apart needs consecutive vertices more than tol apart: the box's sides are 2 b
-    clip = _clip_apart if 2.0 * b > tol else _clip
     for i, line in enumerate(lines):
         if line is not None:
-            poly = clip(poly, line[0], line[1], line[2], i, tol)
+            poly = _clip(poly, line[0], line[1], line[2], i, tol)
 
     K = len(poly)
     owners = [o for _, _, o in poly]
