@@ -69,7 +69,7 @@ from encircle.errors import (
     ValidationError,
 )
 from encircle.evaders import make_evader
-from encircle.game import Noise
+from encircle.game import _FAR_RTOL, Noise
 from encircle.geometry import GEOM_RTOL
 from encircle.scenario import Scenario
 from encircle.sets import CONTAINS_RTOL
@@ -217,8 +217,9 @@ def _split(scenarios: list[Scenario]) -> tuple[list[int], list[int]]:
 
 
 #: Relative band around ``r^2`` inside which the squared distances do not decide a capture
-#: (:func:`nearest_within`): far above their rounding (a few ``1e-16``).
-_CAPTURE_BAND = 1e-9
+#: (:func:`nearest_within`): the scalar game's own margin (:meth:`encircle.game.Game.captured`),
+#: far above the squares' rounding (a few ``1e-16``).
+_CAPTURE_BAND = _FAR_RTOL
 
 
 def nearest_within(d: F64, r: F64) -> NDArray[np.bool_]:
