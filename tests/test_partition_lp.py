@@ -187,3 +187,56 @@ def test_the_public_wrapper_takes_over_when_the_private_bindings_fail(
     assert P._HIGHS_DIRECT is False
     np.testing.assert_array_equal(fallback.boundaries, direct.boundaries)
     assert short2 == short
+
+
+def _boundary_lp(rng: np.random.Generator) -> tuple[np.ndarray, ...]:
+    """A random heading-partition LP (feasible or not), as the first test builds them."""
+    M = int(rng.integers(4, 9))
+    a = np.sort(rng.uniform(0.0, TWO_PI, M))
+    n = M + 2
+    rows, rhs = _boundary_rows(a, n)
+    r = np.zeros(n)
+    r[0], r[M + 1] = 1.0, 1.0
+    rows.append(r)
+    rhs.append(float(a[0]) + float(rng.uniform(-0.5, 0.5)))
+    cost = np.zeros(n)
+    cost[M], cost[M + 1] = -1.0, -float(rng.uniform(0.0, 3.0))
+    lower = np.full(n, -math.inf)
+    upper = np.full(n, math.inf)
+    lower[M], upper[M] = 0.0, math.pi
+    lower[M + 1], upper[M + 1] = 0.0, float(rng.uniform(0.1, 1.5))
+    return cost, np.array(rows), np.array(rhs), lower, upper
+
+
+def _solve_all(lps: list[tuple[np.ndarray, ...]], order: list[int]) -> dict[int, tuple]:
+    return {i: _highs_lp(*lps[i]) for i in order}
+
+
+def test_the_kept_highs_instance_answers_as_a_fresh_one_in_any_order() -> None:
+    """Each thread keeps one HiGHS instance and clears its model between LPs: the answers
+    are linprog's (a fresh solver each time), bit for bit, whatever came before (other
+    LPs, an infeasible or unbounded one), in another thread and in a forked child."""
+    import concurrent.futures
+    import multiprocessing
+
+    rng = np.random.default_rng(41)
+    lps = [_boundary_lp(rng) for _ in range(60)]
+    inf2 = np.full(2, math.inf)
+    A2 = np.array([[1.0, 0.0], [-1.0, 0.0]])
+    lps.append((np.array([1.0, 0.0]), A2, np.array([-1.0, -1.0]), -inf2, inf2))  # infeasible
+    lps.append((np.array([0.0, -1.0]), A2, np.array([1.0, 1.0]), -inf2, inf2))  # unbounded
+    want = [_reference(*lp, None) for lp in lps]
+    assert sum(w[0] == 0 for w in want) > 20 and sum(w[0] != 0 for w in want) > 2
+    order = list(range(len(lps)))
+    for perm in (order, order[::-1], rng.permutation(len(lps)).tolist()):
+        for i, got in _solve_all(lps, perm).items():
+            _assert_same(got, want[i])
+    with concurrent.futures.ThreadPoolExecutor(2) as pool:
+        runs = [pool.submit(_solve_all, lps, p) for p in (order, order[::-1])]
+        for run in runs:
+            for i, got in run.result().items():
+                _assert_same(got, want[i])
+    if "fork" in multiprocessing.get_all_start_methods():
+        with multiprocessing.get_context("fork").Pool(1) as pool:
+            for i, got in pool.apply(_solve_all, (lps, order[::-1])).items():
+                _assert_same(got, want[i])

@@ -58,7 +58,10 @@ largest gaps are split until there are ``M`` pursuers.
 
 from __future__ import annotations
 
+import bisect
+import itertools
 import math
+import os
 import threading
 from collections import OrderedDict
 from collections.abc import Sequence
@@ -168,7 +171,7 @@ class AnglePartition:
 
     def is_encirclement_guaranteed(self, tol: float = ANGLE_TOL) -> bool:
         """Theorem 1: ``theta_m + theta_{m+1} <= pi`` for every consecutive pair."""
-        return theorem1_holds(self.widths, tol)
+        return _theorem1(self.widths.tolist(), tol)  # (the widths are finite: validated)
 
     def sector_of(self, points: ArrayLike, origin: ArrayLike = (0.0, 0.0)) -> NDArray[np.intp]:
         """Index of the sector holding each point (``-1`` for a point at the origin).
@@ -182,13 +185,36 @@ class AnglePartition:
             raise ValidationError(f"points must be (N, 2) coordinates, got {points!r:.80}") from exc
         if not (np.all(np.isfinite(pts)) and o.shape == (2,) and np.all(np.isfinite(o))):
             raise ValidationError("points and origin must be finite coordinates")
-        d = pts - o
-        rel = wrap_angle(angles(d) - self.start)
-        edges = np.concatenate([[0.0], np.cumsum(self.widths)])
-        idx = np.searchsorted(edges, rel, side="right") - 1
-        idx = np.clip(idx, 0, self.n_sectors - 1)
-        at_origin = (d[:, 0] == 0.0) & (d[:, 1] == 0.0)
-        return np.where(at_origin, -1, idx).astype(np.intp)
+        return np.array(self._sectors(pts - o), dtype=np.intp)
+
+    def _sectors(self, d: NDArray[np.float64]) -> list[int]:
+        """:meth:`sector_of` of the finite offsets ``d`` (shape ``(k, 2)``) from the origin.
+
+        The angles are numpy's (:func:`~encircle.geometry.angles`: its ``arctan2`` on the
+        columns of ``d``, whose last bits a scalar ``atan2`` need not share); the rest on
+        floats, the same operations: ``numpy.mod`` is Python's ``%`` on floats (``fmod``,
+        then ``+ 2 pi`` where the signs differ, ``+0.0`` for a zero remainder), the
+        boundaries are the sequential sums ``numpy.cumsum`` forms, and ``searchsorted``
+        (right) minus one, clipped to ``[0, M - 1]``, is ``bisect_right`` minus one.
+        """
+        start = self.start
+        M = self.widths.size
+        edges = [0.0]
+        acc = 0.0
+        for i, w in enumerate(self.widths.tolist()):
+            acc = w if i == 0 else acc + w  # np.cumsum: w_0, w_0 + w_1, ...
+            edges.append(acc)
+        out: list[int] = []
+        for a, (x, y) in zip(angles(d).tolist(), d.tolist(), strict=True):
+            if x == 0.0 and y == 0.0:
+                out.append(-1)
+                continue
+            r = (a - start) % TWO_PI
+            if r >= TWO_PI:  # wrap_angle: a remainder rounded up to 2 pi is 0
+                r = 0.0
+            k = bisect.bisect_right(edges, r) - 1
+            out.append(0 if k < 0 else M - 1 if k > M - 1 else k)
+        return out
 
     def halfplanes(self, m: int) -> NDArray[np.float64]:
         """Sector ``m`` as a closed cone ``{x : A x <= 0}``; returns ``A`` (2x2, unit rows).
@@ -226,10 +252,20 @@ def theorem1_holds(widths: ArrayLike, tol: float = ANGLE_TOL) -> bool:
         raise ValidationError(f"widths must be numbers, got {widths!r:.80}") from exc
     if not np.all(np.isfinite(w)):
         raise ValidationError(f"widths must be finite, got {w.tolist()!r:.80}")
-    if w.size < 2:
+    return _theorem1(w.tolist(), tol)
+
+
+def _theorem1(w: list[float], tol: float) -> bool:
+    """:func:`theorem1_holds` on finite floats: ``w_m + w_{m+1} <= pi + tol``, cyclically.
+
+    The sums of ``w + numpy.roll(w, -1)`` (the same operands, in the same order); a sum
+    that overflows is ``inf`` and fails, as there.
+    """
+    if len(w) < 2:
         return False
-    with np.errstate(over="ignore"):  # huge widths: the sum is inf, and the answer False
-        return bool(np.all(w + np.roll(w, -1) <= math.pi + tol))
+    bound = math.pi + tol
+    nxt = w[1:] + w[:1]
+    return all(a + b <= bound for a, b in zip(w, nxt, strict=True))
 
 
 def _cyclic_gaps(sorted_angles: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -265,47 +301,85 @@ def solve_egp_qp(alphas: ArrayLike, margin: float = ANGLE_MARGIN) -> EGPQPResult
     ``[0, 2*pi)``. Infeasibility is a result (``status="infeasible"``), not an exception.
     """
     a = np.sort(wrap_angle(np.asarray(alphas, dtype=float).reshape(-1)))
+    return _egp_qp(a, margin)
+
+
+#: ``M -> (H, f, A, sense)`` of eq. (ERPQP): they depend on ``M`` alone. Private templates:
+#: every solve gets copies (DAQP's bindings need writable buffers).
+_EGP_QP_DATA: dict[int, tuple[NDArray[Any], ...]] = {}
+
+
+def _egp_qp_data(M: int) -> tuple[NDArray[Any], ...]:
+    """Copies of the angle-independent data ``(H, f, A, sense)`` of eq. (ERPQP) for ``M``."""
+    data = _EGP_QP_DATA.get(M)
+    if data is None:
+        n = M + 1  # y = (theta_bar, theta_0, ..., theta_{M-1})
+        H = 2.0 * np.eye(n)
+        f = np.concatenate([[0.0], np.full(M, -2.0 * TWO_PI / M)])
+        A = np.zeros((2 * M, n))
+        # (part_q5): boundaries phi_{j+1} = theta_bar + sum_{m<=j} theta_m, j = 0 .. M-2
+        A[: M - 1, 0] = 1.0
+        A[: M - 1, 1:] = np.tri(M - 1, M)
+        # theta_m + theta_{m+1} <= pi, cyclically
+        m = np.arange(M)
+        A[M - 1 + m, 1 + m] = 1.0
+        A[M - 1 + m, 1 + (m + 1) % M] = 1.0
+        # sum theta = 2 pi (equality)
+        A[2 * M - 1, 1:] = 1.0
+        sense = np.zeros(1 + M + 2 * M, dtype=np.int32)
+        sense[-1] = 5  # equality
+        data = _EGP_QP_DATA.setdefault(M, (H, f, A, sense))  # (a race stores equal data)
+    return tuple(x.copy() for x in data)
+
+
+def _egp_qp(a: NDArray[np.float64], margin: float) -> EGPQPResult:
+    """:func:`solve_egp_qp` of angles already wrapped to ``[0, 2 pi)`` and sorted.
+
+    The bounds are formed on floats (the same subtractions and additions as the array
+    expressions), the angle-independent data come from :func:`_egp_qp_data`, and the
+    answer is verified as before: Theorem 1 and each angle in its own sector (the unit
+    vectors of the angles, by numpy's ``cos`` and ``sin`` on the array of angles).
+    """
     M = int(a.size)
     if M < 4:
         return EGPQPResult("infeasible", None, f"an EGP needs at least 4 sectors, got {M}")
-    g = _cyclic_gaps(a)
+    al = a.tolist()
+    # _cyclic_gaps(a): a_1 - a_0, ..., (a_0 + 2 pi) - a_{M-1}
+    g = [y - x for x, y in zip(al, [*al[1:], al[0] + TWO_PI], strict=True)]
     # egp_feasible(a, margin), on the angles already wrapped and sorted
-    if not (np.all(g >= 2 * margin) and np.all(g <= math.pi - 2 * margin)):
+    # (each gap tested, as np.all does: a NaN gap fails both tests)
+    lo_ok = all(x >= 2 * margin for x in g)
+    if not (lo_ok and all(x <= math.pi - 2 * margin for x in g)):
+        ga = np.array(g)
         return EGPQPResult(
             "infeasible",
             None,
-            f"angular gaps must be in [2*margin, pi - 2*margin]; smallest {g.min():.6g}, "
-            f"largest {g.max():.6g} rad",
+            f"angular gaps must be in [2*margin, pi - 2*margin]; smallest {ga.min():.6g}, "
+            f"largest {ga.max():.6g} rad",
         )
-    n = M + 1  # y = (theta_bar, theta_0, ..., theta_{M-1})
-    H = 2.0 * np.eye(n)
-    f = np.concatenate([[0.0], np.full(M, -2.0 * TWO_PI / M)])
-    A = np.zeros((2 * M, n))
-    # (part_q5): boundaries phi_{j+1} = theta_bar + sum_{m<=j} theta_m, j = 0 .. M-2
-    A[: M - 1, 0] = 1.0
-    A[: M - 1, 1:] = np.tri(M - 1, M)
-    # theta_m + theta_{m+1} <= pi, cyclically
-    m = np.arange(M)
-    A[M - 1 + m, 1 + m] = 1.0
-    A[M - 1 + m, 1 + (m + 1) % M] = 1.0
-    # sum theta = 2 pi (equality)
-    A[2 * M - 1, 1:] = 1.0
-    lo = np.concatenate([a[:-1] + margin, np.full(M, -np.inf), [TWO_PI]])
-    hi = np.concatenate([a[1:] - margin, np.full(M, math.pi), [TWO_PI]])
-    # simple bounds first: (part_q1) on theta_bar, (part_q6) on theta_m
-    b_lo = np.concatenate([[a[-1] - TWO_PI + margin], np.full(M, margin), lo])
-    b_hi = np.concatenate([[a[0] - margin], np.full(M, math.pi), hi])
-    sense = np.zeros(b_lo.size, dtype=np.int32)
-    sense[-1] = 5  # equality
+    H, f, A, sense = _egp_qp_data(M)
+    inf, pi = math.inf, math.pi
+    # simple bounds first: (part_q1) on theta_bar, (part_q6) on theta_m; then the rows
+    # (part_q5), the pairs theta_m + theta_{m+1} <= pi and the sum (equality)
+    b_lo = np.array(
+        [al[-1] - TWO_PI + margin]
+        + [margin] * M
+        + [x + margin for x in al[:-1]]
+        + [-inf] * M
+        + [TWO_PI]
+    )
+    b_hi = np.array(
+        [al[0] - margin] + [pi] * M + [x - margin for x in al[1:]] + [pi] * M + [TWO_PI]
+    )
     x, _, exitflag, _ = daqp.solve(H, f, A, b_hi, b_lo, sense, primal_tol=_EGP_PRIMAL_TOL)
     if exitflag < 1:
         return EGPQPResult("solver-failure", None, f"DAQP exit flag {exitflag}")
     widths = np.asarray(x[1:], dtype=float)
     widths = widths * (TWO_PI / widths.sum())  # remove the solver's rounding of the sum
     part = AnglePartition(float(x[0]), widths)
-    ok = part.is_encirclement_guaranteed() and np.array_equal(
-        part.sector_of(np.column_stack([np.cos(a), np.sin(a)])), np.arange(M)
-    )
+    ok = part.is_encirclement_guaranteed() and part._sectors(
+        np.column_stack([np.cos(a), np.sin(a)])
+    ) == list(range(M))
     if not ok:
         return EGPQPResult("solver-failure", None, "solution failed verification")
     return EGPQPResult("optimal", part)
@@ -386,32 +460,51 @@ def choose_subset(
     Returns ``None`` when no such subset exists. Never enumerates all subsets: cost is
     ``O(N * sectors * log N)`` (see the module docstring).
     """
-    a_all = wrap_angle(np.asarray(alphas, dtype=float).reshape(-1))
+    raw = np.asarray(alphas, dtype=float).reshape(-1)
+    if not np.isfinite(raw).all():
+        raise ValidationError(f"alphas must be finite angles, got {raw.tolist()!r:.80}")
+    a_all = wrap_angle(raw)
     M = int(sectors)
     n = a_all.size
     if n < M or M < 4:
         return None
-    order = np.argsort(a_all, kind="stable")
-    a = a_all[order]
-    ext = np.concatenate([a - TWO_PI, a, a + TWO_PI])
-    ext_idx = np.concatenate([np.arange(n)] * 3)
+    # on floats: np.argsort(kind="stable") is a stable sort of the indices by angle
+    flat = a_all.tolist()
+    order_l = sorted(range(n), key=flat.__getitem__)
+    al = [flat[i] for i in order_l]
+    ext = [x - TWO_PI for x in al] + al + [x + TWO_PI for x in al]
+    top = 3 * n - 1
 
-    # 1) anchored even-spacing candidates, all anchors at once
-    targets = a[:, None] + (TWO_PI / M) * np.arange(M)[None, :]  # (n, M)
-    pos = np.searchsorted(ext, targets)
-    pos = np.clip(pos, 1, ext.size - 1)
-    left, right = ext[pos - 1], ext[pos]
-    pick = np.where(targets - left <= right - targets, pos - 1, pos)
-    pick[:, 0] = n + np.arange(n)  # the anchor itself
-    sel = ext_idx[pick]  # indices into sorted array
-    sel_sorted = np.sort(sel, axis=1)
-    distinct = np.all(np.diff(sel_sorted, axis=1) > 0, axis=1)
-    sel_ang = a[sel_sorted]
-    ok = distinct & _valid(sel_ang, margin)
-    if np.any(ok):
-        scores = np.where(ok, _score(sel_ang, M), np.inf)
+    # 1) anchored even-spacing candidates: for every anchor, the angle nearest to each
+    # ideal direction anchor + k 2 pi / M (searchsorted on the three turns, clipped to
+    # [1, 3n - 1], the left neighbour on a tie), then the valid ones scored
+    step = TWO_PI / M
+    cands: list[list[int]] = []
+    ok: list[bool] = []
+    lo_gap, hi_gap = 2 * margin, math.pi - 2 * margin
+    for i, anchor in enumerate(al):
+        sel = [i]
+        for k in range(1, M):
+            t = anchor + step * k  # (TWO_PI / M) * arange(M), then the anchor added
+            pos = min(max(bisect.bisect_left(ext, t), 1), top)
+            pick = pos - 1 if t - ext[pos - 1] <= ext[pos] - t else pos
+            sel.append(pick % n)  # ext_idx: the index into the sorted angles
+        sel.sort()
+        cands.append(sel)
+        if any(b <= a for a, b in itertools.pairwise(sel)):  # not distinct
+            ok.append(False)
+            continue
+        s_ang = [al[j] for j in sel]
+        row_gaps = [b - a for a, b in zip(s_ang, [*s_ang[1:], s_ang[0] + TWO_PI], strict=True)]
+        ok.append(all(lo_gap <= g <= hi_gap for g in row_gaps))  # _valid of the row
+    if any(ok):
+        # the scores by the array code itself (its row sums' association)
+        sel_ang = np.array([[al[j] for j in sel] for sel in cands])
+        scores = np.where(np.array(ok), _score(sel_ang, M), np.inf)
         best = int(np.argmin(scores))
-        return np.asarray(order[sel_sorted[best]], dtype=np.intp)
+        return np.array([order_l[j] for j in cands[best]], dtype=np.intp)
+    order = np.array(order_l, dtype=np.intp)
+    a = a_all[order]
 
     # 2) constructive fallback: minimal covering chain, then split the largest gaps
     chain = _min_chain(a, margin)
@@ -585,11 +678,14 @@ def _find_egp(p: NDArray[np.float64], e: NDArray[np.float64], M: int, margin: fl
         else:
             reason = f"no {M} pursuers at distinct directions (margin {margin}) encircle it"
         return _no_egp(e, reason)
-    res = solve_egp_qp(alpha[sub], margin)
+    # solve_egp_qp(alpha[sub], margin): the angles are wrapped already (wrap_angle leaves
+    # an angle in [0, 2 pi) as it is), so only sorted
+    res = _egp_qp(np.sort(alpha[sub]), margin)
     if res.partition is None:
         return _no_egp(e, f"EGP QP {res.status}: {res.message}")
     chosen = usable[sub]
-    sec = res.partition.sector_of(p[chosen], e)
+    # sector_of(p[chosen], e) on the validated positions: the same offsets p - e
+    sec = res.partition._sectors(p[chosen] - e)
     ordered = np.empty(M, dtype=np.intp)
     ordered[sec] = chosen
     part = res.partition
@@ -733,7 +829,7 @@ def _highs_direct(
     lp.a_matrix_.start_ = start
     lp.a_matrix_.index_ = rows.astype(np.int32)
     lp.a_matrix_.value_ = At[cols, rows]
-    highs = hc._Highs()
+    highs = _highs_solver(hc)
     opts = _HIGHS_OPTIONS.get(primal_tol)
     if opts is None:  # built once per tolerance (passOptions copies them into the solver)
         opts = hc.HighsOptions()
@@ -767,6 +863,30 @@ def _highs_direct(
     ):
         return 4, None, None
     return 0, x, fun
+
+
+#: Each thread's HiGHS instance (and the process it was made in): creating one costs
+#: about as much as solving these LPs, so an instance is kept and its model cleared.
+_HIGHS_LOCAL = threading.local()
+
+
+def _highs_solver(hc: Any) -> Any:
+    """The calling thread's HiGHS instance, its model and solver data cleared.
+
+    ``clearModel`` leaves an instance as a new one holding no model (the options are
+    passed again by the caller before every solve), so each LP is solved from the same
+    state as on a fresh instance; ``tests/test_partition_lp.py`` checks the answers are
+    the same, bit for bit, in any order. A forked child makes its own instance.
+    """
+    pid = os.getpid()
+    local = _HIGHS_LOCAL
+    highs = getattr(local, "highs", None)
+    if highs is None or local.pid != pid:
+        highs = hc._Highs()
+        local.highs, local.pid = highs, pid
+    else:
+        highs.clearModel()
+    return highs
 
 
 def _highs_inf(v: NDArray[np.float64], inf: float) -> NDArray[np.float64]:
