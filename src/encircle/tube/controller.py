@@ -121,6 +121,7 @@ from encircle.tube.explicit import DOMAIN_STEPS, PRIMAL_TOL, LawCache
 from encircle.tube.qp import ErrorSpec, ParametricQP, build_condensed_qp, build_qp
 from encircle.tube.sets import (
     TUBE_MARGIN,
+    FirstStepSets,
     first_step_sets,
     input_set_polygon,
     polygon_offset,
@@ -142,6 +143,9 @@ FORMULATIONS: tuple[str, ...] = ("paper", "first-step")
 
 _ZERO2 = np.zeros(2)
 _ZERO2.setflags(write=False)
+#: ``np.eye(2)``, read-only: tubes take writable copies (the same bits as ``np.eye(2)``)
+_EYE2 = np.eye(2)
+_EYE2.setflags(write=False)
 
 #: DAQP primal feasibility tolerance for the tube QP (DAQP's default, 1e-6, is above the
 #: margin and would let the solution violate the tightened sets by more than it). The
@@ -201,10 +205,33 @@ def _tightened_rows(
     different keys). A pure function of its arguments: the constructor and
     :meth:`SectorTube.retargeted` of every tube with the same rows share one array.
     """
-    A = np.frombuffer(A_bytes, dtype=float).reshape(-1, 2)
-    off = np.frombuffer(off_bytes, dtype=float)
     r_true, eps = struct.unpack("<2d", radii)
-    return _readonly(off + tightened_halfplanes(A, InputSet(r_true, norm), eps))
+    if norm == "inf":
+        # tightened_halfplanes on floats: b_i = off_i + -(r |a_i|_1 + eps |a_i|_1) with
+        # |a|_1 = |a0| + |a1|, the same IEEE operations in the same order as numpy's
+        # elementwise ufuncs (each correctly rounded, no fused multiply-add), so the same bits
+        A = np.frombuffer(A_bytes, dtype=float).tolist()
+        off = np.frombuffer(off_bytes, dtype=float).tolist()
+        out = []
+        for i, o in enumerate(off):
+            d = abs(A[2 * i]) + abs(A[2 * i + 1])
+            out.append(o + -(r_true * d + eps * d))
+        return _readonly(np.array(out, dtype=float))
+    A2 = np.frombuffer(A_bytes, dtype=float).reshape(-1, 2)
+    off2 = np.frombuffer(off_bytes, dtype=float)
+    return _readonly(off2 + tightened_halfplanes(A2, _input_set(r_true, norm), eps))
+
+
+@lru_cache(maxsize=64)
+def _input_set_of(r_bytes: bytes, norm: Norm) -> InputSet:
+    """``InputSet(r, norm)`` by the exact bytes of ``r`` (immutable, so shared)."""
+    (r,) = struct.unpack("<d", r_bytes)
+    return InputSet(r, norm)
+
+
+def _input_set(r: float, norm: Norm) -> InputSet:
+    """:func:`_input_set_of` of a float radius."""
+    return _input_set_of(struct.pack("<d", r), norm)
 
 
 def _b_bar(
@@ -229,17 +256,67 @@ def _guided_rows(
     """
     (r,) = struct.unpack("<d", r_bytes)
     A = np.frombuffer(A_bytes, dtype=float).reshape(-1, 2)
-    b_x = np.frombuffer(b_bytes, dtype=float)
     if disk:
+        b_x = np.frombuffer(b_bytes, dtype=float)
         C_in, d_in = input_set_polygon(r, sides)
         g_A = np.ascontiguousarray(np.vstack([A, C_in]))
         g_lo = np.full(2 + g_A.shape[0], -1e30)
         g_up = np.concatenate([[1e30, 1e30], b_x, d_in])
     else:
-        g_A = np.ascontiguousarray(A.copy())
-        g_lo = np.concatenate([[-r, -r], np.full(A.shape[0], -1e30)])
-        g_up = np.concatenate([[r, r], b_x])
+        # the same values as np.concatenate([[-r, -r], np.full(k, -1e30)]) and
+        # np.concatenate([[r, r], b_x]): floats copied, -r an exact negation
+        g_A = A.copy()
+        g_lo = np.array([-r, -r] + [-1e30] * A.shape[0])
+        g_up = np.array([r, r, *np.frombuffer(b_bytes, dtype=float).tolist()])
     return _readonly(g_A), _readonly(g_lo), _readonly(g_up)
+
+
+@lru_cache(maxsize=64)
+def _first_step_sets_of(key: bytes, norm: Norm, sides: int) -> FirstStepSets:
+    """:func:`~encircle.tube.sets.first_step_sets` by the exact bytes of its float arguments.
+
+    ``key`` packs ``(u_p, u_e, margin, nu_p, nu_u)`` as five doubles. A pure function of
+    them (it reads only the radii and the norm of ``U`` and ``W``), and its result is
+    frozen: every tube of a sweep with the same limits shares one.
+    """
+    u_p, u_e, margin, nu_p, nu_u = struct.unpack("<5d", key)
+    return first_step_sets(_input_set(u_p, norm), _input_set(u_e, norm), sides, margin, nu_p, nu_u)
+
+
+def _first_step_sets(
+    U: InputSet, W: InputSet, sides: int, margin: float, nu_p: float, nu_u: float
+) -> FirstStepSets:
+    """``first_step_sets(U, W, sides, margin, nu_p, nu_u)``, memoised for float arguments.
+
+    Only when every argument is a Python float (the radii of an :class:`InputSet` and the
+    noise bounds always are; ``margin`` is whatever the caller passed): another type, such
+    as a numpy float32, could compute in another precision, so it is not keyed by its
+    value as a double.
+    """
+    vals = (U.radius, W.radius, margin, nu_p, nu_u)
+    if U.norm == W.norm and all(type(v) is float for v in vals):
+        return _first_step_sets_of(struct.pack("<5d", *vals), U.norm, sides)
+    return first_step_sets(U, W, sides, margin, nu_p, nu_u)
+
+
+@lru_cache(maxsize=64)
+def _polygon_spec_of(offset_set: bool, r_bytes: bytes, sides: int) -> ErrorSpec:
+    """The error spec ``("poly", C bytes, d bytes)`` of a polygon, by its exact radius.
+
+    :func:`polygon_offset` (``offset_set``) or :func:`input_set_polygon` of the radius
+    packed in ``r_bytes``: a pure function of its arguments.
+    """
+    (r,) = struct.unpack("<d", r_bytes)
+    C, d = polygon_offset(r, sides) if offset_set else input_set_polygon(r, sides)
+    return ("poly", C.tobytes(), d.tobytes())
+
+
+def _polygon_spec(offset_set: bool, r: float, sides: int) -> ErrorSpec:
+    """:func:`_polygon_spec_of` of a radius (memoised for a Python float only, as above)."""
+    if type(r) is not float:
+        C, d = polygon_offset(r, sides) if offset_set else input_set_polygon(r, sides)
+        return ("poly", C.tobytes(), d.tobytes())
+    return _polygon_spec_of(offset_set, struct.pack("<d", r), sides)
 
 
 def _weights_bytes(settings: TubeSettings) -> bytes:
@@ -336,7 +413,7 @@ class SectorTube:
         except (TypeError, ValueError, OverflowError):
             self.A = np.full((0,), np.nan)
         rows_ok = self.A.ndim == 2 and self.A.shape[1:] == (2,) and self.A.shape[0] >= 1
-        if not (rows_ok and (first or self.A.shape == (2, 2))) or not np.all(np.isfinite(self.A)):
+        if not (rows_ok and (first or self.A.shape == (2, 2))) or not np.isfinite(self.A).all():
             want = "(k, 2)" if first else "2x2"
             raise ValidationError(
                 f"sector halfplanes A must be a finite {want} array, got {_short(A)}"
@@ -383,7 +460,7 @@ class SectorTube:
         self._inject_failures = 0
         self._u_radius = float(U.radius)
         if first:
-            fs = first_step_sets(U, W, sides, margin, nu_p, nu_u)
+            fs = _first_step_sets(U, W, sides, margin, nu_p, nu_u)
             if fs.r_meas > U.radius * (1.0 + 1e-12):
                 raise ValidationError(
                     f"tube MPC with input_noise={nu_u!r} and position_noise={nu_p!r} needs "
@@ -394,23 +471,30 @@ class SectorTube:
             self.eps = eps = fs.eps
             self.mode = "slack" if (fs.mode == "slack" and K >= 2) else "hold"
             self._slack = slack = self.mode == "slack"
-            # X_bar = X (-) (S_true (+) eps B): exact through the support function
-            b_x = _b_bar(self.A, self.offsets, fs.r_true, eps, U.norm)
+            # X_bar = X (-) (S_true (+) eps B): exact through the support function. The
+            # memos' keys are computed once: tobytes() is C order for any layout, the bytes
+            # np.ascontiguousarray(...).tobytes() of _b_bar and _set_guided_rows
+            A_bytes = self.A.tobytes()
+            b_x = _tightened_rows(
+                A_bytes,
+                np.ascontiguousarray(self.offsets, dtype=float).tobytes(),
+                struct.pack("<2d", fs.r_true, eps),
+                U.norm,
+            )
+            b_bytes = b_x.tobytes()
             err: ErrorSpec
             inp: ErrorSpec | None = None
             if disk:
-                C_in, d_in = input_set_polygon(float(U.radius), sides)
-                err = ("poly", C_in.tobytes(), d_in.tobytes())
+                err = _polygon_spec(False, float(U.radius), sides)
                 if slack:
-                    C_v, d_v = polygon_offset(fs.room, sides)
-                    inp = ("poly", C_v.tobytes(), d_v.tobytes())
+                    inp = _polygon_spec(True, fs.room, sides)
             else:
                 err = ("box", float(U.radius))
                 if slack:
                     inp = ("box", fs.room)
             self._qp = qp = build_condensed_qp(
-                np.ascontiguousarray(self.A).tobytes(),
-                np.ascontiguousarray(b_x).tobytes(),
+                A_bytes,
+                b_bytes,
                 K - 1,
                 QRP_bytes,
                 err,
@@ -486,8 +570,8 @@ class SectorTube:
         self.exact_guided_disk = False
         self._guided_only = False
         if first and not self._exact_hold:
-            self._g_H = np.eye(2)
-            self._set_guided_rows(b_x)
+            self._g_H = _EYE2.copy()
+            self._set_guided_rows(b_x, A_bytes, b_bytes)
 
     # -- QP data ----------------------------------------------------------------------
     @property
@@ -718,15 +802,23 @@ class SectorTube:
         u0, u1 = self._input(self._head, x0, x1)
         return u0, u1, "held", False
 
-    def _set_guided_rows(self, b_x: NDArray[np.float64]) -> None:
+    def _set_guided_rows(
+        self, b_x: NDArray[np.float64], A_bytes: bytes | None = None, b_bytes: bytes | None = None
+    ) -> None:
         """The guided step's 2-variable QP data for ``self.A``: ``u in U_in``, ``A (x + u) <= b_x``.
 
         Disk norm: the rows of ``A`` and of the inscribed polygon ``U_in``; box norm: the
-        rows of ``A`` with ``U`` as simple bounds (see :meth:`guided_xy`).
+        rows of ``A`` with ``U`` as simple bounds (see :meth:`guided_xy`). ``A_bytes`` and
+        ``b_bytes``, where the caller has them, are the C-order float64 bytes of ``self.A``
+        and ``b_x`` (the memo's key, computed here otherwise).
         """
+        if A_bytes is None:
+            A_bytes = np.ascontiguousarray(self.A, dtype=float).tobytes()
+        if b_bytes is None:
+            b_bytes = np.ascontiguousarray(b_x, dtype=float).tobytes()
         g_A, g_lo, g_up = _guided_rows(
-            np.ascontiguousarray(self.A, dtype=float).tobytes(),
-            np.ascontiguousarray(b_x, dtype=float).tobytes(),
+            A_bytes,
+            b_bytes,
             struct.pack("<d", float(self.U.radius)),
             self.sides,
             self._disk,

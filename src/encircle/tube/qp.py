@@ -218,6 +218,42 @@ def _sector_free(K: int, QRP_bytes: bytes, err: ErrorSpec, inp: ErrorSpec | None
     )
 
 
+class _Fixed(NamedTuple):
+    """The parts of a condensed QP that depend on the state set's row count only.
+
+    ``bu_head``/``bu_tail`` are the finite upper bounds before and after the state-set rows
+    (``s_up`` and the error and input bounds); ``bl0``, ``Eu`` and ``El`` are complete
+    (their state-set entries are ``-inf`` and zeros whatever the rows are).
+    """
+
+    fx: _SectorFree
+    bu_tail: tuple[NDArray[np.float64], ...]
+    bl0: NDArray[np.float64]
+    Eu: NDArray[np.float64]
+    El: NDArray[np.float64]
+
+
+@lru_cache(maxsize=64)
+def _fixed_parts(
+    K: int, QRP_bytes: bytes, err: ErrorSpec, inp: ErrorSpec | None, k_rows: int
+) -> _Fixed:
+    """The blocks of :func:`build_condensed_qp` that do not depend on the rows' values.
+
+    A pure function of its hashable arguments (read-only results), built by the same
+    concatenations as the per-sector construction did: with ``k_rows`` fixed, ``bl0``,
+    ``Eu`` and ``El`` hold ``-inf`` and zeros at the state-set rows whatever ``A`` and
+    ``b`` are, so every sector with that many rows shares one copy.
+    """
+    fx = _sector_free(K, QRP_bytes, err, inp)
+    n_a = k_rows * (K + 1) if fx.T is not None else k_rows
+    m_rows = sum(r.shape[0] for r in fx.rows)
+    mA = n_a + m_rows
+    bl0 = np.concatenate((fx.s_lo, np.full(mA, -math.inf)))
+    Eu = np.concatenate((fx.s_E, np.zeros((n_a, 2)), *fx.dep))
+    El = np.concatenate((fx.s_E, np.zeros((mA, 2))))
+    return _Fixed(fx, fx.up, _readonly(bl0), _readonly(Eu), _readonly(El))
+
+
 @lru_cache(maxsize=128)
 def build_condensed_qp(
     A_bytes: bytes,
@@ -234,30 +270,26 @@ def build_condensed_qp(
     ``A z_k <= b`` for every ``k``, ``x - y_0 in E`` (``err``; the only part that depends
     on ``x``), and ``v_k in V`` (``inp``; None: no ``v``, "hold" mode, ``y = y_0``). Cost
     ``sum_{k<K} z_k'Q z_k + z_K'P z_K + sum_k v_k'R v_k`` (hold mode: ``y_0'(KQ + P) y_0``).
-    A pure function of its hashable arguments, cached. Only the rows of ``A z_k <= b`` are
-    built here; the rest (Hessian, error and input rows) is shared by every ``(A, b)``
-    (:func:`_sector_free`), so the arrays ``H``, ``f`` may be shared between QPs.
+    A pure function of its hashable arguments, cached. Only the rows of ``A z_k <= b`` and
+    their bounds are built here; the rest (Hessian, error and input rows, the lower bounds
+    and the state dependence) is shared by every ``(A, b)`` with as many rows
+    (:func:`_sector_free`, :func:`_fixed_parts`), so those arrays may be shared between
+    QPs.
     """
     A = np.frombuffer(A_bytes, dtype=float).reshape(-1, 2)
     b_x = np.frombuffer(b_bytes, dtype=float)
-    fx = _sector_free(K, QRP_bytes, err, inp)
     k_rows = A.shape[0]
+    fixed = _fixed_parts(K, QRP_bytes, err, inp, k_rows)
+    fx = fixed.fx
     if fx.T is not None:
         a_rows = _kron_eye(K + 1, A) @ fx.T
         a_up = (b_x,) * (K + 1)  # np.tile(b_x, K + 1), joined below
-        n_a = k_rows * (K + 1)
     else:
         a_rows = A
         a_up = (b_x,)
-        n_a = k_rows
-    G = np.concatenate((fx.eye_n, a_rows, *fx.rows))
-    mA = G.shape[0] - fx.n
-    bu0 = np.concatenate((fx.s_up, *a_up, *fx.up))
-    bl0 = np.concatenate((fx.s_lo, np.full(mA, -math.inf)))
-    Eu = np.concatenate((fx.s_E, np.zeros((n_a, 2)), *fx.dep))
-    El = np.concatenate((fx.s_E, np.zeros((mA, 2))))
-    G, bu0, Eu, bl0, El = (_readonly(a) for a in (G, bu0, Eu, bl0, El))
-    return ParametricQP(fx.H, fx.f, G, bu0, Eu, bl0, El, n_simple=fx.n)
+    G = _readonly(np.concatenate((fx.eye_n, a_rows, *fx.rows)))
+    bu0 = _readonly(np.concatenate((fx.s_up, *a_up, *fixed.bu_tail)))
+    return ParametricQP(fx.H, fx.f, G, bu0, fixed.Eu, fixed.bl0, fixed.El, n_simple=fx.n)
 
 
 def _poly(C: NDArray[np.float64], d: NDArray[np.float64]) -> ErrorSpec:
