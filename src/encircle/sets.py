@@ -165,19 +165,22 @@ class InputSet:
             The inputs, flat in the same order.
         """
         r = self.radius
-        xs, ys = flat[0::2], flat[1::2]
         if self.norm == "inf":
-            # the box norm is the largest coordinate, the divisor of the unit direction too
+            # the box norm is the largest coordinate, the divisor of the unit direction too.
+            # The array path scales the unit direction u = (x / m, y / m) by
+            # r / max(|u0|, |u1|); that maximum is exactly 1.0 (the coordinate that is the
+            # maximum m gives x / |x| = +-1 exactly, the other |y| / m <= 1, rounded to at
+            # most 1), so the factor is r / 1.0 = r, exactly: multiply by r directly.
             out_box: list[float] = []
-            for x, y in zip(xs, ys, strict=True):
+            it = iter(flat)
+            for x, y in zip(it, it, strict=True):
                 m = max(abs(x), abs(y))
                 if m <= r:
                     out_box += (x, y)
                 else:
-                    u0, u1 = x / m, y / m
-                    s = r / max(abs(u0), abs(u1))
-                    out_box += (u0 * s, u1 * s)
+                    out_box += (x / m * r, y / m * r)
             return out_box
+        xs, ys = flat[0::2], flat[1::2]
         a = np.array(flat)  # (one conversion; numpy's hypot is layout-independent)
         norms = np.hypot(a[0::2], a[1::2]).tolist()
         out: list[float] = []

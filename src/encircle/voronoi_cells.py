@@ -92,6 +92,10 @@ for Qhull's half-spaces there.
 
 The Voronoi strategy reads the shared edges from :func:`_cell_parts` and builds the
 :class:`EvaderCell` only when it is asked for; the cells are the same, bit for bit.
+The clipping then takes an exact shortcut for the common cut (one run of vertices outside,
+see :func:`_cell_parts_flat`), and the shared edges skip the edge-length tests the
+clipping already made; the cells are the same, bit for bit
+(``tests/test_voronoi_fast.py`` compares them with a textbook clipping).
 """
 
 from __future__ import annotations
@@ -137,6 +141,11 @@ ON_EVADER_TOLS = 4.0
 _Vertex = tuple[float, float, int]  # (x, y, owner of the edge that starts here)
 
 _EPS = float(np.finfo(float).eps)
+
+#: :func:`_cell_parts` takes its clipping shortcut (see :func:`_cell_parts_flat`) only
+#: when the evader-centred picture is smaller than this: every value of the clipping is then
+#: finite (no inf, no NaN), so ``v > tol`` and ``not v <= tol`` agree.
+_NO_OVERFLOW = 1e150
 _F64 = np.dtype(np.float64)
 
 
@@ -456,6 +465,45 @@ def _cell_parts(evader: ArrayLike, pursuers: ArrayLike, box_half_size: float) ->
     :class:`EvaderCell`; the batched cells (:mod:`encircle.batch.cells`) store them as
     they are.
     """
+    return _cell_parts_flat(evader, pursuers, box_half_size)[0]
+
+
+def _cell_parts_flat(
+    evader: ArrayLike, pursuers: ArrayLike, box_half_size: float
+) -> tuple[_Parts, list[float]]:
+    """:func:`_cell_parts`, and the validated pursuers' coordinates flat (``x0, y0, ...``).
+
+    Notes
+    -----
+    The clipping takes a shortcut that returns what :func:`_clip` returns, the same tuples
+    of the same floats, whenever the picture is finite (:data:`_NO_OVERFLOW`) and the box's
+    consecutive corners are more than ``tol`` apart; otherwise, and whenever a condition
+    below fails, :func:`_clip` runs. Why it is exact:
+
+    * Every polygon of the chain (the box, and every output of :func:`_clip`) has
+      ``not hypot(x[k+1] - x[k], y[k+1] - y[k]) <= tol`` for each ``k < K - 1``:
+      :func:`_clip` appends a vertex only after that very test against the last kept vertex,
+      whose coordinates a merge keeps, and its final pops only shorten the list.
+    * In the common case the vertices outside (``s = a0 x + a1 y - c > tol_s``) form one
+      cyclic run ``f..l`` whose neighbours ``p = f - 1`` and ``m = l + 1`` are strictly
+      inside (``s < -tol_s``). :func:`_clip`'s loop then emits, in index order, every other
+      vertex as it is (owner kept), the exit point ``X_p`` on edge ``p`` right after ``v_p``
+      (owned by the new label) and the entry point ``X_l`` on edge ``l`` (owner of ``l``),
+      by the expressions used here (``s`` recomputed by the same expression is the same
+      float). Its merge test between two emitted input vertices ``v_{k-1}, v_k`` is the test
+      the polygon already passed, so it cannot merge; only the tests next to ``X_p`` and
+      ``X_l`` are made, and if one of them would merge :func:`_clip` runs instead. The
+      final pops are :func:`_clip`'s own loop.
+    * Emission order: if vertex 0 is outside, :func:`_clip`'s list starts with ``X_l`` (from
+      ``k = l``) and ends with ``X_p``; otherwise it is ``v_0 .. v_p, X_p, X_l, v_m ..``.
+
+    Returns ``(e, e_x, e_y, box_half_size, vertices, owners, shared)``: the validated
+    evader and box size, the vertices in clipping order (evader-centred), the owners of
+    their edges after the shared-edge relabelling, and each pursuer's shared edge
+    (evader-centred, see :data:`_Shared`). :func:`_evader_cell` turns them into the
+    :class:`EvaderCell`; the batched cells (:mod:`encircle.batch.cells`) store them as
+    they are.
+    """
     e, ex, ey, flat = _as_cell_input(evader, pursuers)
     if type(box_half_size) is float and 0.0 < box_half_size < math.inf:
         b = box_half_size  # what as_positive returns for it
@@ -470,27 +518,114 @@ def _cell_parts(evader: ArrayLike, pursuers: ArrayLike, box_half_size: float) ->
     tol = GEOM_RTOL * local + SUBTRACTION_ULPS * _EPS * absolute
     on_evader = ON_EVADER_TOLS * tol
     n = len(rx)
-    # each pursuer's bisector n . x = c in the evader-centred frame (unit n), or None
-    lines: list[tuple[float, float, float] | None] = []
-    for dx, dy in zip(rx, ry, strict=True):
-        d = hypot(dx, dy)
-        lines.append(None if d <= on_evader else (dx / d, dy / d, 0.5 * d))
-
     poly: list[_Vertex] = [
         (b, -b, BOUNDARY),
         (b, b, BOUNDARY),
         (-b, b, BOUNDARY),
         (-b, -b, BOUNDARY),
     ]
-    for i, line in enumerate(lines):
-        if line is not None:
-            poly = _clip(poly, line[0], line[1], line[2], i, tol)
+    # the box's consecutive vertices more than tol apart: what the shortcut needs
+    box_apart = hypot(0.0, b + b) > tol and hypot(-b - b, 0.0) > tol and hypot(0.0, -b - b) > tol
+    # (and coordinates far from overflow: no inf or NaN in the clipping values)
+    fast = box_apart and local < _NO_OVERFLOW
+    # each pursuer's bisector n . x = c in the evader-centred frame (unit n), or None; the
+    # polygon is clipped by each in turn (by _clip, or by the shortcut: the same values)
+    lines: list[tuple[float, float, float] | None] = []
+    for i, (dx, dy) in enumerate(zip(rx, ry, strict=True)):
+        d = hypot(dx, dy)
+        if d <= on_evader:
+            lines.append(None)
+            continue
+        a0, a1, c = dx / d, dy / d, 0.5 * d
+        lines.append((a0, a1, c))
+        if not fast:
+            poly = _clip(poly, a0, a1, c, i, tol)
+            continue
+        # -- _clip(poly, a0, a1, c, i, tol) by the shortcut (see the docstring)
+        tol_s = tol * hypot(a0, a1)
+        outs = [k for k, (x, y, _) in enumerate(poly) if a0 * x + a1 * y - c > tol_s]
+        if not outs:  # max(s) <= tol_s: _clip returns the polygon itself
+            continue
+        K = len(poly)
+        run = len(outs)
+        f = outs[0]
+        h = outs[-1]
+        if h - f + 1 != run:
+            # not the one run f..h: one run through the wrap, or several (-> _clip)
+            if f != 0 or h != K - 1:
+                poly = _clip(poly, a0, a1, c, i, tol)
+                continue
+            g = 0
+            while outs[g + 1] == outs[g] + 1:
+                g += 1
+            m = outs[g] + 1
+            p = outs[g + 1] - 1
+            if p - m + 1 != K - run:
+                poly = _clip(poly, a0, a1, c, i, tol)
+                continue
+            h = m - 1
+            f = p + 1
+        else:
+            if run >= K:
+                poly = _clip(poly, a0, a1, c, i, tol)
+                continue
+            p = f - 1 if f else K - 1
+            m = h + 1 if h + 1 < K else 0
+        neg_tol_s = -tol_s
+        x0, y0, _ = poly[p]
+        sp = a0 * x0 + a1 * y0 - c
+        mx, my, _ = poly[m]
+        sm = a0 * mx + a1 * my - c
+        if not (sp < neg_tol_s and sm < neg_tol_s):
+            poly = _clip(poly, a0, a1, c, i, tol)
+            continue
+        x1, y1, _ = poly[f]
+        t = sp / (sp - (a0 * x1 + a1 * y1 - c))
+        xp, yp = x0 + t * (x1 - x0), y0 + t * (y1 - y0)  # X_p: leaving through edge p
+        vx, vy, ol = poly[h]
+        sc = a0 * vx + a1 * vy - c
+        t = sc / (sc - sm)
+        xl, yl = vx + t * (mx - vx), vy + t * (my - vy)  # X_l: entering through edge h
+        # _clip's merge tests next to X_p and X_l, in its order and operand order
+        if hypot(xp - x0, yp - y0) <= tol:  # X_p after v_p
+            poly = _clip(poly, a0, a1, c, i, tol)
+            continue
+        if f > h or f == 0:  # vertex 0 outside: X_l, v_m .. v_p, X_p
+            if hypot(mx - xl, my - yl) <= tol:  # v_m after X_l
+                poly = _clip(poly, a0, a1, c, i, tol)
+                continue
+            out = [(xl, yl, ol)]
+            out += poly[m : p + 1]
+            out.append((xp, yp, i))
+        else:  # v_0 .. v_p, X_p, X_l, v_m .. v_{K-1}
+            if hypot(xl - xp, yl - yp) <= tol:  # X_l after X_p
+                poly = _clip(poly, a0, a1, c, i, tol)
+                continue
+            out = poly[: p + 1]
+            out.append((xp, yp, i))
+            out.append((xl, yl, ol))
+            if m != 0:
+                if hypot(mx - xl, my - yl) <= tol:  # v_m after X_l
+                    poly = _clip(poly, a0, a1, c, i, tol)
+                    continue
+                out += poly[m:]
+                if K > 3:
+                    # the last and the first vertex are the input's: the polygon of more
+                    # than 3 vertices passed the final test below for them (the box: the
+                    # box_apart test of that pair), so _clip would pop nothing
+                    poly = out
+                    continue
+        while len(out) > 3 and hypot(out[-1][0] - out[0][0], out[-1][1] - out[0][1]) <= tol:
+            out.pop()
+        poly = out
 
     K = len(poly)
     owners = [o for _, _, o in poly]
-    nxt = poly[1:] + poly[:1]
-    # whether each edge is longer than tol (computed when first needed, edge by edge in the
-    # common case)
+    last = K - 1
+    # whether each edge is longer than tol (`long`, computed when first needed, edge by
+    # edge in the common case). With `fast`, every edge but the last (K-1 -> 0) is: the
+    # clipping appended each vertex after testing exactly that (see the docstring), and no
+    # NaN can make `> tol` differ from `not <= tol`.
     long: list[bool] | None = None
     ks = range(K)
     # shared edges in the evader-centred frame, flat (x0, y0, x1, y1); None: no neighbour
@@ -503,6 +638,26 @@ def _cell_parts(evader: ArrayLike, pursuers: ArrayLike, box_half_size: float) ->
         # coincident pursuer, or a bisector that coincides with a box side)
         on = [abs(ax * x + ay * y - c) <= tol for x, y, _ in poly]
         n_on = on.count(True)
+        n_own = owners.count(i)
+        if n_on == 2 and n_own == 1 and K > 2:
+            own = owners.index(i)
+            nxt_own = own + 1 if own < last else 0
+            if on[own] and on[nxt_own]:
+                # the common case: the two vertices on the line are the ends of the one
+                # edge the pursuer owns, so the rule below finds that edge as `geo` (long
+                # or not, the edges are [own]); the shared edge is that edge, in the
+                # order the two-end rule gives, and no BOUNDARY edge is relabelled
+                x0, y0, _ = poly[own]
+                x1, y1, _ = poly[nxt_own]
+                a0 = ay * -x0 + ax * y0
+                a1 = ay * -x1 + ax * y1
+                if a1 < a0:
+                    shared[i] = (x1, y1, x0, y0)
+                elif a1 > a0:
+                    shared[i] = (x0, y0, x1, y1)
+                else:
+                    shared[i] = (x0, y0, x0, y0)
+                continue
         if n_on <= 2 and K > 2:
             # at most one edge has both ends on the line (the general rule below, by
             # cases): the one between the two vertices on it, if they are consecutive
@@ -512,14 +667,13 @@ def _cell_parts(evader: ArrayLike, pursuers: ArrayLike, box_half_size: float) ->
                 q = on.index(True, p + 1)
                 if q == p + 1:
                     geo = p
-                elif p == 0 and q == K - 1:
+                elif p == 0 and q == last:
                     geo = q
-                if geo >= 0:
+                if geo >= 0 and (geo == last or not fast):
                     x0, y0, _ = poly[geo]
-                    x1, y1, _ = nxt[geo]
+                    x1, y1, _ = poly[geo + 1 if geo < last else 0]
                     if not hypot(x1 - x0, y1 - y0) > tol:  # long[geo]
                         geo = -1
-            n_own = owners.count(i)
             if n_own == 0:
                 if geo < 0:
                     continue
@@ -531,9 +685,16 @@ def _cell_parts(evader: ArrayLike, pursuers: ArrayLike, box_half_size: float) ->
                 edges = [k for k, o in zip(ks, owners, strict=True) if o == i or k == geo]
         else:
             if long is None:
-                long = [
-                    hypot(q[0] - v[0], q[1] - v[1]) > tol for v, q in zip(poly, nxt, strict=True)
-                ]
+                if fast:
+                    x0, y0, _ = poly[last]
+                    x1, y1, _ = poly[0]
+                    long = [True] * last
+                    long.append(hypot(x1 - x0, y1 - y0) > tol)
+                else:
+                    long = [
+                        hypot(q[0] - v[0], q[1] - v[1]) > tol
+                        for v, q in zip(poly, poly[1:] + poly[:1], strict=True)
+                    ]
             on_nxt = on[1:] + on[:1]
             edges = [
                 k
@@ -546,18 +707,23 @@ def _cell_parts(evader: ArrayLike, pursuers: ArrayLike, box_half_size: float) ->
             # the general rule below for two ends: first minimum, first maximum
             k = edges[0]
             x0, y0, _ = poly[k]
-            x1, y1, _ = nxt[k]
+            x1, y1, _ = poly[k + 1 if k < last else 0]
             a0 = ay * -x0 + ax * y0
             a1 = ay * -x1 + ax * y1
-            lo = (x1, y1) if a1 < a0 else (x0, y0)
-            hi = (x1, y1) if a1 > a0 else (x0, y0)
+            if a1 < a0:
+                shared[i] = (x1, y1, x0, y0)
+            elif a1 > a0:
+                shared[i] = (x0, y0, x1, y1)
+            else:
+                shared[i] = (x0, y0, x0, y0)
         else:
+            nxt = poly[1:] + poly[:1]
             ends = [poly[k][:2] for k in edges] + [nxt[k][:2] for k in edges]
             along = [ay * -x + ax * y for x, y in ends]  # tangent (-ay, ax): counter-clockwise
             lo = ends[min(range(len(ends)), key=along.__getitem__)]
             hi = ends[max(range(len(ends)), key=along.__getitem__)]
-        shared[i] = (lo[0], lo[1], hi[0], hi[1])
+            shared[i] = (lo[0], lo[1], hi[0], hi[1])
         for k in edges:
             if owners[k] == BOUNDARY:
                 owners[k] = i
-    return e, ex, ey, b, poly, owners, shared
+    return (e, ex, ey, b, poly, owners, shared), flat

@@ -47,7 +47,7 @@ from encircle.voronoi_cells import (
     DEFAULT_BOX_HALF_SIZE,
     EvaderCell,
     _cell_from_parts,
-    _cell_parts,
+    _cell_parts_flat,
     _Parts,
     _Shared,
 )
@@ -83,6 +83,27 @@ def _offsets(ex: float, ey: float, shared: _Shared, pursuers: NDArray[np.float64
     """
     out: list[float] = []
     for edge, (px, py) in zip(shared, np.asarray(pursuers, dtype=float).tolist(), strict=True):
+        if edge is not None:
+            x0, y0, x1, y1 = edge
+            ax = x0 + ex
+            if ax == ax:  # (NaN, from overflowing coordinates: as for no neighbour)
+                out += (0.5 * (ax + (x1 + ex)) - px, 0.5 * ((y0 + ey) + (y1 + ey)) - py)
+                continue
+        out += (ex - px, ey - py)  # not a neighbour: the evader
+    return out
+
+
+def _offsets_flat(ex: float, ey: float, shared: _Shared, flat: list[float]) -> list[float]:
+    """:func:`_offsets` with the pursuers' coordinates given flat (``x0, y0, x1, ...``).
+
+    ``flat`` is what :func:`~encircle.voronoi_cells._cell_parts_flat` returns: the
+    validated pursuers' coordinates, the floats ``np.asarray(pursuers, dtype=float)``
+    holds, so the offsets are the same, bit for bit (the same operations, in the same
+    order, as :func:`_offsets`; no second conversion of the pursuers).
+    """
+    out: list[float] = []
+    it = iter(flat)
+    for edge, px, py in zip(shared, it, it, strict=True):
         if edge is not None:
             x0, y0, x1, y1 = edge
             ax = x0 + ex
@@ -149,13 +170,13 @@ class VoronoiPartition(PursuitStrategy):
         """
         if self._U is None:
             raise UsageError("VoronoiPartition.act called before reset")
-        parts = _cell_parts(observation.evader, observation.pursuers, self.box_half_size)
+        parts, flat = _cell_parts_flat(observation.evader, observation.pursuers, self.box_half_size)
         self._parts = parts
         self._cell = None
         _, ex, ey, _, _, owners, shared = parts
         self._steps += 1
         self._clipped_steps += int(BOUNDARY in owners)  # cell.clipped
-        offsets = _offsets(ex, ey, shared, observation.pursuers)
+        offsets = _offsets_flat(ex, ey, shared, flat)
         if all(map(math.isfinite, offsets)):
             u = np.array(self._U.toward_flat(offsets)).reshape(-1, 2)
         else:  # (overflowing coordinates) the array path, which handles them
