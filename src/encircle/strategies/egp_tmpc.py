@@ -309,6 +309,35 @@ def intercept_input(
     return w0 - lam * h0, w1 - lam * h1
 
 
+def _blend(rows: list[tuple[float, float]], uv: NDArray[np.float64]) -> list[tuple[float, float]]:
+    """``guidance="blend"``: the unit bisector of each ``u`` and ``uv``, at the shorter length.
+
+    Row by row ``a = u / max(|u|, 1e-300)``, ``b = uv / max(|uv|, 1e-300)``, ``d = a + b``
+    and, where ``|d| > 1e-9``, ``d / |d| * min(|u|, |uv|)`` (else ``u`` itself). The norms
+    are ``numpy.hypot`` on arrays as in the array form (``np.hypot`` has no SIMD loop: the
+    same libm call per element whatever the array, while ``math.hypot`` can differ in the
+    last bit); every other operation is one IEEE operation per element on either side, in
+    the same order, so the floats here are those of the array form bit for bit. The inputs
+    are finite (``intercept_input`` and the Voronoi law), so ``max``/``min`` agree with
+    ``np.maximum``/``np.minimum``.
+    """
+    hu = np.hypot([a for a, _ in rows], [b for _, b in rows]).tolist()
+    hv = np.hypot(uv[:, 0], uv[:, 1]).tolist()
+    d = []
+    for (u0, u1), (v0, v1), nu, nv in zip(rows, uv.tolist(), hu, hv, strict=True):
+        su, sv = max(nu, 1e-300), max(nv, 1e-300)
+        d.append((u0 / su + v0 / sv, u1 / su + v1 / sv))
+    nd = np.hypot([a for a, _ in d], [b for _, b in d]).tolist()
+    out = []
+    for row, (d0, d1), n, nu, nv in zip(rows, d, nd, hu, hv, strict=True):
+        if n > 1e-9:
+            full = nu if nu <= nv else nv
+            out.append((d0 / n * full, d1 / n * full))
+        else:
+            out.append(row)
+    return out
+
+
 def _unwrapped_angles(rel: NDArray[np.float64], part: AnglePartition) -> NDArray[np.float64] | None:
     """The guardians' angles unwrapped by their sectors of ``part`` (None: out of order).
 
@@ -1009,10 +1038,15 @@ class EGPTubeMPC(PursuitStrategy):
         :meth:`~encircle.tube.SectorTube.guided_start`): the guarantee is then that of the
         partition at ``t = 0``. The tubes' counters carry over to the copies.
         """
-        state = self._guardian_angles(observation)
-        if state is None:
+        # the guardians' unwrapped angles (None: out of order, no re-partition) are needed
+        # only past the exit for held targets, the usual step: computed there. Either
+        # test returns without a change, so their order changes nothing (a guardian whose
+        # offset overflows, where the angles would raise, makes its radius not finite and
+        # the held test false, and its tube's guided step raises this step regardless).
+        part = self.partition
+        if part is None:
             return
-        part, rel, alpha = state
+        rel = observation.pursuers[self.guardians] - observation.evader
         L = self._unit
         M = part.n_sectors
         phi = part.boundaries
@@ -1029,6 +1063,9 @@ class EGPTubeMPC(PursuitStrategy):
         beta = np.arcsin(np.minimum(1.0, self._tightening[1] / radius))
         tau = np.arctan2(y[:, 1], y[:, 0])
         if self._targets_held(part, phi.tolist(), rad, beta.tolist(), tau.tolist()):
+            return
+        alpha = _unwrapped_angles(rel, part)
+        if alpha is None:
             return
         # the clearance of the targets in the partition in force
         ends = phi + part.widths
@@ -1171,38 +1208,31 @@ class EGPTubeMPC(PursuitStrategy):
         assert self._limits is not None
         U = self._limits.pursuer
         r, box = float(U.radius), U.norm == "inf"
-        u = np.empty_like(p)
         L = self._unit
         law = self.guidance_used
         if law == "voronoi":
-            u[:] = self._voronoi.act(self._unit_frame(observation)) * L
+            u = self._voronoi.act(self._unit_frame(observation)) * L
         elif law == "pursuit":
-            u[:] = direct_charge_inputs(p, e, U)
+            u = np.array(direct_charge_inputs(p, e, U), dtype=float)
         else:
-            for i in range(p.shape[0]):
-                u[i, 0], u[i, 1] = intercept_input(
-                    p.item(i, 0) - e0, p.item(i, 1) - e1, w0, w1, r, box
-                )
+            rows = [intercept_input(p0 - e0, p1 - e1, w0, w1, r, box) for p0, p1 in p.tolist()]
+            if law == "blend":
+                uv = self._voronoi.act(self._unit_frame(observation)) * L
+                rows = _blend(rows, uv)
+            u = np.array(rows, dtype=float)
             if law in ("intercept-voronoi", "voronoi-intercept"):
                 uv = self._voronoi.act(self._unit_frame(observation)) * L
                 idx = self._chasers if law == "intercept-voronoi" else self.guardians
                 u[idx] = uv[idx]
-            elif law == "blend":
-                uv = self._voronoi.act(self._unit_frame(observation)) * L
-                a = u / np.maximum(np.hypot(u[:, 0], u[:, 1]), 1e-300)[:, None]
-                b = uv / np.maximum(np.hypot(uv[:, 0], uv[:, 1]), 1e-300)[:, None]
-                d = a + b
-                nd = np.hypot(d[:, 0], d[:, 1])
-                full = np.minimum(np.hypot(u[:, 0], u[:, 1]), np.hypot(uv[:, 0], uv[:, 1]))
-                ok = nd > 1e-9
-                u[ok] = d[ok] / nd[ok, None] * full[ok, None]
         if self.margin_budget_used[0] > 0.0:
             self._spend_margin(observation, u)
         if self.repartition_used == "guidance":
             self._repartition_to(observation, u)
+        pl, ul = p.tolist(), u.tolist()  # the same floats as p.item / u.item
         for tube, i in zip(self.tubes, self._guardian_list, strict=True):
-            x0, x1 = (p.item(i, 0) - e0) / L, (p.item(i, 1) - e1) / L
-            u0, u1, _, _ = tube.guided_xy(x0, x1, u.item(i, 0) / L, u.item(i, 1) / L)
+            (p0, p1), (g0, g1) = pl[i], ul[i]
+            x0, x1 = (p0 - e0) / L, (p1 - e1) / L
+            u0, u1, _, _ = tube.guided_xy(x0, x1, g0 / L, g1 / L)
             u[i, 0] = u0 * L
             u[i, 1] = u1 * L
         return u

@@ -946,12 +946,23 @@ class SectorTube:
         line-circle or a line-line crossing; the held plan is a candidate too.
         """
         r = self._u_radius
+        rows, lines, vertices = self._disk_geometry()
+        scale = max(1.0, math.hypot(x0, x1), r)
+        tol = 1e-12 * scale
+        lim = r + tol
+        # the target itself is the first candidate, at distance 0 from itself: when it is
+        # feasible no later candidate can replace it (a candidate wins only if strictly
+        # nearer), so it is the answer and the others need not be formed. The test is the
+        # candidate loop's own, with the same tolerance.
+        if math.hypot(c0 - x0, c1 - x1) <= lim and all(
+            not a0 * c0 + a1 * c1 > bj + tol for a0, a1, bj in rows
+        ):
+            return c0, c1
         cands: list[tuple[float, float]] = [(c0, c1)]
         q0, q1 = c0 - x0, c1 - x1
         nq = math.hypot(q0, q1)
         if nq > r:
             cands.append((x0 + q0 * (r / nq), x1 + q1 * (r / nq)))
-        rows, lines, vertices = self._disk_geometry()
         for (a0, a1, bj), (nn, p00, p01) in zip(rows, lines, strict=True):
             t = (bj - (a0 * c0 + a1 * c1)) / nn
             cands.append((c0 + t * a0, c1 + t * a1))
@@ -967,11 +978,8 @@ class SectorTube:
         cands.extend(vertices)
         if held:
             cands.append((float(self._head[0]), float(self._head[1])))
-        scale = max(1.0, math.hypot(x0, x1), r)
-        tol = 1e-12 * scale
         best: tuple[float, float] | None = None
         best_n = math.inf
-        lim = r + tol
         for z0, z1 in cands:
             if math.hypot(z0 - x0, z1 - x1) > lim:
                 continue
