@@ -76,12 +76,17 @@ _FAR_RTOL = 1e-9
 
 
 def read_only_copy(a: NDArray[np.float64]) -> NDArray[np.float64]:
-    """A read-only view of a read-only copy of ``a`` (its flag cannot be set back)."""
-    c = a.copy() if type(a) is np.ndarray and a.dtype == np.float64 else np.array(a, dtype=float)
-    c.setflags(write=False)
-    # a view of a read-only array is read-only, and its flag cannot be set back
-    v: NDArray[np.float64] = c.view()
-    return v
+    """A read-only copy of ``a`` whose flag cannot be set back.
+
+    A float array's copy is built on an immutable ``bytes`` of its values (``tobytes``, in C
+    order: the same numbers, bit for bit, in the layout of ``a.copy()``): numpy refuses to
+    make an array on a read-only buffer writeable, and one call does what a copy, a flag
+    and a view did. Anything else is converted by :func:`numpy.array` first.
+    """
+    if not (type(a) is np.ndarray and a.dtype == np.float64):
+        a = np.array(a, dtype=float)
+    c: NDArray[np.float64] = np.ndarray(a.shape, np.float64, a.tobytes())
+    return c
 
 
 def check_pursuer_inputs(u: Any, U: InputSet, n: int, who: str) -> NDArray[np.float64]:
@@ -388,14 +393,23 @@ class Noise:
     and the observed evader away from the pursuers' centroid (the team believes itself
     closer and the evader farther out than they are), and every applied input against its
     command (the pursuers are slower than they plan).
+
+    ``rng`` may be left out (None) while nothing is drawn: :func:`encircle.simulate` seeds
+    the noise's stream only for a scenario with noise (:attr:`active`).
     """
 
-    def __init__(self, scenario: Scenario, rng: np.random.Generator) -> None:
+    def __init__(self, scenario: Scenario, rng: np.random.Generator | None = None) -> None:
         self.position = float(scenario.position_noise)
         self.input = float(scenario.input_noise)
         self.norm = scenario.norm
         self.adversarial = scenario.noise == "adversarial"
+        #: The generator of the draws; may be None (set later) while nothing is drawn.
         self.rng = rng
+
+    def _generator(self) -> np.random.Generator:
+        if self.rng is None:
+            raise UsageError("Noise draws need a generator: pass rng or set Noise.rng")
+        return self.rng
 
     @property
     def active(self) -> bool:
@@ -413,7 +427,7 @@ class Noise:
             dp = _extreme_toward(evader - pursuers, nu, self.norm)
             de = _extreme_toward((evader - pursuers.mean(axis=0))[None, :], nu, self.norm)[0]
         else:
-            d = _ball_uniform(self.rng, nu, self.norm, pursuers.shape[0] + 1)
+            d = _ball_uniform(self._generator(), nu, self.norm, pursuers.shape[0] + 1)
             dp, de = d[1:], d[0]
         return evader + de, pursuers + dp
 
@@ -423,4 +437,4 @@ class Noise:
             return up
         if self.adversarial:
             return up - _extreme_toward(up, self.input, self.norm)
-        return up + _ball_uniform(self.rng, self.input, self.norm, up.shape[0])
+        return up + _ball_uniform(self._generator(), self.input, self.norm, up.shape[0])

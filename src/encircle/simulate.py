@@ -91,9 +91,13 @@ def simulate(
     game = Game(scenario)
     limits = game.limits
     ss = np.random.SeedSequence(seed)
-    # the first two streams are the same whether or not a third is spawned (SeedSequence)
-    rng_strategy, rng_evader, rng_noise = (np.random.default_rng(s) for s in ss.spawn(3))
-    noise = Noise(scenario, rng_noise)
+    noise = Noise(scenario)
+    # the first two streams are the same whether or not a third is spawned (SeedSequence):
+    # the third, the noise's, is spawned and seeded only when there is noise to draw
+    streams = ss.spawn(3 if noise.active else 2)
+    rng_strategy, rng_evader = np.random.default_rng(streams[0]), np.random.default_rng(streams[1])
+    if noise.active:
+        noise.rng = np.random.default_rng(streams[2])
     if game.double_integrator:
         return _simulate_di(scenario, strat, pol, game, T_max, seed, rng_strategy, rng_evader)
 

@@ -58,18 +58,26 @@ ORIENT_RTOL = 1e-12
 #: is left to :func:`encircle.geometry.hull_margin`.
 MAX_VECTOR_PURSUERS = 12
 
+#: Up to this many states per pass (an episode's) every edge's exact distance is computed;
+#: beyond, only those of the edges near the minimum (``hypot`` costs several square roots).
+EXACT_ALL_STATES = 256
+
 _CHUNK = 20_000  # states per vectorised pass (bounds the temporaries to a few MB)
 
 
 @lru_cache(maxsize=32)
-def _tables(n: int) -> tuple[I64, I64, NDArray[np.bool_]]:
+def _tables(n: int) -> tuple[I64, I64, I64, NDArray[np.bool_], I64]:
     """Index tables of the hull test for ``n`` pursuers.
 
-    Returns the unordered triples ``a < b < c`` (rows of ``tri``), and for every ordered
-    pair ``(i, j)``, ``i != j`` (``i`` major, ``j`` minor) and every other pursuer ``k`` the
-    row of the triple ``{i, j, k}`` (``where``) and whether the orientation of ``(i, j, k)``
-    is the opposite of that of ``(a, b, c)`` (``flip``: the permutation is odd; the
-    orientation is an alternating function of its three points).
+    The coordinates of a chunk are the rows of one ``(2 n, S)`` array, ``x_0 .. x_{n-1}``
+    then ``y_0 .. y_{n-1}``. Returns, for the unordered triples ``a < b < c``, the rows
+    ``(x_b, y_c, y_b, x_c)`` (``hi``) and ``(x_a, y_a, y_a, x_a)`` (``lo``) whose
+    differences make the cross product; for every ordered pair ``(i, j)``, ``i != j``
+    (``i`` major, ``j`` minor) and every other pursuer ``k`` the triple ``{i, j, k}``
+    (``where``) and whether the orientation of ``(i, j, k)`` is the opposite of that of
+    ``(a, b, c)`` (``flip``: the permutation is odd; the orientation is an alternating
+    function of its three points); and the pursuer ``j`` of each pair, shaped
+    ``(n, n - 1, 1)`` (``other``).
     """
     pairs = [(i, j) for i in range(n) for j in range(n) if i != j]
     triples = list(itertools.combinations(range(n), 3))
@@ -82,7 +90,11 @@ def _tables(n: int) -> tuple[I64, I64, NDArray[np.bool_]]:
             inversions = (i > j) + (i > k) + (j > k)
             flip[p, c] = inversions % 2 == 1
     tri = np.array(triples, dtype=np.intp).reshape(len(triples), 3)
-    return tri, where, flip
+    ta, tb, tc = tri[:, 0], tri[:, 1], tri[:, 2]
+    hi = np.stack([tb, n + tc, n + tb, tc])
+    lo = np.stack([ta, n + ta, n + ta, ta])
+    other = np.array([j for _, j in pairs], dtype=np.intp).reshape(n, max(n - 1, 0), 1)
+    return hi, lo, where, flip, other
 
 
 def _one_state(P: F64, E: F64) -> float:
@@ -96,53 +108,67 @@ def _chunk_margins(P: F64, E: F64, out: F64, scalar: Callable[[F64, F64], float]
     # elementwise in any layout (the same operations on the same numbers; minima and
     # boolean reductions are exact in any order)
     S, n = P.shape[0], P.shape[1]
-    tri, where, flip = _tables(n)
-    X = np.ascontiguousarray(P[..., 0].T)  # (n, S)
-    Y = np.ascontiguousarray(P[..., 1].T)
+    hi, lo, where, flip, other = _tables(n)
+    XY = P.transpose(2, 1, 0).reshape(2 * n, S)  # rows x_0 .. x_{n-1}, y_0 .. y_{n-1}
+    X, Y = XY[:n], XY[n:]
     # one cross product per unordered triple a < b < c: where it is safely away from zero,
     # its sign is the exact orientation, hence that of every ordering and evaluation order
-    # of the triple (the monotone chain's included)
-    xa, ya = X[tri[:, 0]], Y[tri[:, 0]]
-    cross = (X[tri[:, 1]] - xa) * (Y[tri[:, 2]] - ya) - (Y[tri[:, 1]] - ya) * (X[tri[:, 2]] - xa)
-    # max |coordinate| of each state (maxima are exact in any order: rows of (n, S))
-    scale = np.maximum(np.maximum(np.abs(X).max(axis=0), np.abs(Y).max(axis=0)), 1.0)
+    # of the triple (the monotone chain's included); the four differences are taken in
+    # one subtraction of gathered rows, the products and their difference as written:
+    # (x_b - x_a) (y_c - y_a) - (y_b - y_a) (x_c - x_a)
+    D = XY[hi] - XY[lo]
+    cross = D[0] * D[1] - D[2] * D[3]
+    # max |coordinate| of each state (maxima are exact in any order: rows of (2 n, S))
+    scale = np.maximum(np.abs(XY).max(axis=0), 1.0)
     safe = np.logical_and.reduce(np.abs(cross) > ORIENT_RTOL * scale * scale, axis=0)
     # i -> j is a counter-clockwise hull edge iff every (i, j, k) turns left
     left = (cross > 0.0)[where] ^ flip[:, :, None]  # (pairs, n - 2, S)
     edge = np.logical_and.reduce(left, axis=1).reshape(n, n - 1, S)
     # in a safe state every hull vertex has exactly one such edge (to its successor) and
-    # every other pursuer none: the edges are (i, succ[i]) for the vertices ``on``
+    # every other pursuer none: the edges are (i, succ[i]) for the vertices ``on``, and
+    # succ[i] is the sum of j over the edges i -> j (elsewhere it is not used: clipped to
+    # a valid row only)
     on = np.logical_or.reduce(edge, axis=1) & safe[None, :]  # (n, S)
-    after = np.argmax(edge, axis=1)  # among the j != i, in order
-    flat = (after + (after >= np.arange(n)[:, None])) * S + np.arange(S)  # succ[i], flat
+    succ = np.minimum(np.add.reduce(edge * other, axis=1), n - 1)
+    flat = succ * S + np.arange(S)  # succ[i], flat
     xi, yi = X, Y
     ex = X.ravel()[flat] - xi
     ey = Y.ravel()[flat] - yi
     qx, qy = E[:, 0], E[:, 1]
     num = ex * (qy - yi) - ey * (qx - xi)
-    # the signed distance of an edge is num / hypot(ex, ey); hypot costs several times a
-    # square root, so the minimum is found on num / sqrt(ex^2 + ey^2) first (within a few
-    # 1e-16 of it, relative: nothing can overflow below |coordinates| of 1e150, nor
-    # underflow, since the edges of a safe state are longer than 3e-13 max(1, scale)),
-    # and only the edges within 1e-12 of that minimum get their exact value
-    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        approx = np.where(on, num / np.sqrt(ex * ex + ey * ey), np.inf)
-    low_ap = np.minimum.reduce(approx, axis=0)
-    near = on & (approx <= low_ap + (1e-12 * (np.abs(low_ap) + np.abs(approx)) + 1e-300))
-    if float(scale.max()) > 1e150 or float(np.abs(E).max()) > 1e150:  # every edge exact
-        big = np.maximum(scale, np.maximum(np.abs(qx), np.abs(qy))) > 1e150
-        near |= on & big[None, :]
-    e_at, s_at = np.nonzero(near)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        exact = num[e_at, s_at] / np.hypot(ex[e_at, s_at], ey[e_at, s_at])
-    low = np.full(S, np.inf)
-    np.minimum.at(low, s_at, exact)
+    if S <= EXACT_ALL_STATES:
+        # few states: the calls that pick the edges near the minimum cost more than the
+        # exact signed distance num / hypot(ex, ey) of every edge (the same elementwise
+        # operations on the same numbers, so the same values); their minimum (exact in any
+        # order) is the minimum over the hull's edges that the scalar code takes; dividing
+        # only on them (where=) leaves the others inf and warns of no 0 / 0
+        signed = np.divide(num, np.hypot(ex, ey), out=np.full((n, S), np.inf), where=on)
+        low = np.minimum.reduce(signed, axis=0)
+    else:
+        # the signed distance of an edge is num / hypot(ex, ey); hypot costs several times a
+        # square root, so the minimum is found on num / sqrt(ex^2 + ey^2) first (within a few
+        # 1e-16 of it, relative: nothing can overflow below |coordinates| of 1e150, nor
+        # underflow, since the edges of a safe state are longer than 3e-13 max(1, scale)),
+        # and only the edges within 1e-12 of that minimum get their exact value
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+            approx = np.where(on, num / np.sqrt(ex * ex + ey * ey), np.inf)
+        low_ap = np.minimum.reduce(approx, axis=0)
+        near = on & (approx <= low_ap + (1e-12 * (np.abs(low_ap) + np.abs(approx)) + 1e-300))
+        if float(scale.max()) > 1e150 or float(np.abs(E).max()) > 1e150:  # every edge exact
+            big = np.maximum(scale, np.maximum(np.abs(qx), np.abs(qy))) > 1e150
+            near |= on & big[None, :]
+        e_at, s_at = np.nonzero(near)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            exact = num[e_at, s_at] / np.hypot(ex[e_at, s_at], ey[e_at, s_at])
+        low = np.full(S, np.inf)
+        np.minimum.at(low, s_at, exact)
     # a zero margin (the evader on the boundary) is a tie of +0.0 and -0.0 whose sign
     # depends on the order the scalar code visits the edges: leave it to that code
     safe &= low != 0.0
     inside = safe & (low >= 0.0)
     out[inside] = low[inside]
-    outside = np.flatnonzero(safe & ~inside)
+    # (nonzero of 1-D masks: flatnonzero's ravel adds calls and nothing else)
+    outside = (safe & ~inside).nonzero()[0]
     if outside.size:
         # -min over the hull's edges of segment_distance(q, a, b), its operations
         e_from, e_rows = np.nonzero(on[:, outside])
@@ -160,7 +186,7 @@ def _chunk_margins(P: F64, E: F64, out: F64, scalar: Callable[[F64, F64], float]
         nearest = np.full(S, np.inf)
         np.minimum.at(nearest, s_idx, dist)
         out[outside] = -nearest[outside]
-    for s in np.flatnonzero(~safe).tolist():
+    for s in (~safe).nonzero()[0].tolist():
         out[s] = scalar(P[s], E[s])
 
 

@@ -47,7 +47,23 @@ class Evader:
 
     def __init__(self) -> None:
         self.limits: Limits | None = None
-        self.rng: np.random.Generator = np.random.default_rng(0)
+        self._rng: np.random.Generator | None = None
+
+    @property
+    def rng(self) -> np.random.Generator:
+        """The generator of the episode (``default_rng(0)`` before any ``reset``).
+
+        The default is made on first use: seeding a generator costs about as much as a
+        few game steps, and every episode replaces it in ``reset``.
+        """
+        rng = getattr(self, "_rng", None)
+        if rng is None:
+            rng = self._rng = np.random.default_rng(0)
+        return rng
+
+    @rng.setter
+    def rng(self, rng: np.random.Generator) -> None:
+        self._rng = rng
 
     def reset(self, observation: Observation, limits: Limits, rng: np.random.Generator) -> None:
         """Store the limits and the generator; subclasses may extend."""
