@@ -59,7 +59,6 @@ largest gaps are split until there are ``M`` pursuers.
 from __future__ import annotations
 
 import bisect
-import itertools
 import math
 import os
 import threading
@@ -468,43 +467,27 @@ def choose_subset(
     n = a_all.size
     if n < M or M < 4:
         return None
-    # on floats: np.argsort(kind="stable") is a stable sort of the indices by angle
-    flat = a_all.tolist()
-    order_l = sorted(range(n), key=flat.__getitem__)
-    al = [flat[i] for i in order_l]
-    ext = [x - TWO_PI for x in al] + al + [x + TWO_PI for x in al]
-    top = 3 * n - 1
-
-    # 1) anchored even-spacing candidates: for every anchor, the angle nearest to each
-    # ideal direction anchor + k 2 pi / M (searchsorted on the three turns, clipped to
-    # [1, 3n - 1], the left neighbour on a tie), then the valid ones scored
-    step = TWO_PI / M
-    cands: list[list[int]] = []
-    ok: list[bool] = []
-    lo_gap, hi_gap = 2 * margin, math.pi - 2 * margin
-    for i, anchor in enumerate(al):
-        sel = [i]
-        for k in range(1, M):
-            t = anchor + step * k  # (TWO_PI / M) * arange(M), then the anchor added
-            pos = min(max(bisect.bisect_left(ext, t), 1), top)
-            pick = pos - 1 if t - ext[pos - 1] <= ext[pos] - t else pos
-            sel.append(pick % n)  # ext_idx: the index into the sorted angles
-        sel.sort()
-        cands.append(sel)
-        if any(b <= a for a, b in itertools.pairwise(sel)):  # not distinct
-            ok.append(False)
-            continue
-        s_ang = [al[j] for j in sel]
-        row_gaps = [b - a for a, b in zip(s_ang, [*s_ang[1:], s_ang[0] + TWO_PI], strict=True)]
-        ok.append(all(lo_gap <= g <= hi_gap for g in row_gaps))  # _valid of the row
-    if any(ok):
-        # the scores by the array code itself (its row sums' association)
-        sel_ang = np.array([[al[j] for j in sel] for sel in cands])
-        scores = np.where(np.array(ok), _score(sel_ang, M), np.inf)
-        best = int(np.argmin(scores))
-        return np.array([order_l[j] for j in cands[best]], dtype=np.intp)
-    order = np.array(order_l, dtype=np.intp)
+    order = np.argsort(a_all, kind="stable")
     a = a_all[order]
+    ext = np.concatenate([a - TWO_PI, a, a + TWO_PI])
+    ext_idx = np.concatenate([np.arange(n)] * 3)
+
+    # 1) anchored even-spacing candidates, all anchors at once
+    targets = a[:, None] + (TWO_PI / M) * np.arange(M)[None, :]  # (n, M)
+    pos = np.searchsorted(ext, targets)
+    pos = np.clip(pos, 1, ext.size - 1)
+    left, right = ext[pos - 1], ext[pos]
+    pick = np.where(targets - left <= right - targets, pos - 1, pos)
+    pick[:, 0] = n + np.arange(n)  # the anchor itself
+    sel = ext_idx[pick]  # indices into sorted array
+    sel_sorted = np.sort(sel, axis=1)
+    distinct = np.all(np.diff(sel_sorted, axis=1) > 0, axis=1)
+    sel_ang = a[sel_sorted]
+    ok = distinct & _valid(sel_ang, margin)
+    if np.any(ok):
+        scores = np.where(ok, _score(sel_ang, M), np.inf)
+        best = int(np.argmin(scores))
+        return np.asarray(order[sel_sorted[best]], dtype=np.intp)
 
     # 2) constructive fallback: minimal covering chain, then split the largest gaps
     chain = _min_chain(a, margin)
