@@ -60,22 +60,7 @@ def _assert_same(got: tuple, want: tuple) -> None:
 def test_highs_lp_is_linprog_bit_for_bit_on_the_boundary_lps(tol: float | None) -> None:
     rng = np.random.default_rng(14)
     for _ in range(150):
-        M = int(rng.integers(4, 9))
-        a = np.sort(rng.uniform(0.0, TWO_PI, M))
-        n = M + 2
-        rows, rhs = _boundary_rows(a, n)
-        # a heading row too (the LP of heading_partition), and a random objective
-        r = np.zeros(n)
-        r[0], r[M + 1] = 1.0, 1.0
-        rows.append(r)
-        rhs.append(float(a[0]) + float(rng.uniform(-0.5, 0.5)))
-        cost = np.zeros(n)
-        cost[M], cost[M + 1] = -1.0, -float(rng.uniform(0.0, 3.0))
-        lower = np.full(n, -math.inf)
-        upper = np.full(n, math.inf)
-        lower[M], upper[M] = 0.0, math.pi
-        lower[M + 1], upper[M + 1] = 0.0, float(rng.uniform(0.1, 1.5))
-        A, b = np.array(rows), np.array(rhs)
+        cost, A, b, lower, upper = _boundary_lp(rng)
         _assert_same(
             _highs_lp(cost, A, b, lower, upper, tol), _reference(cost, A, b, lower, upper, tol)
         )
@@ -190,7 +175,8 @@ def test_the_public_wrapper_takes_over_when_the_private_bindings_fail(
 
 
 def _boundary_lp(rng: np.random.Generator) -> tuple[np.ndarray, ...]:
-    """A random heading-partition LP (feasible or not), as the first test builds them."""
+    """A random heading-partition LP (feasible or not): the boundary rows, a heading row
+    (the LP of heading_partition) and a random objective."""
     M = int(rng.integers(4, 9))
     a = np.sort(rng.uniform(0.0, TWO_PI, M))
     n = M + 2

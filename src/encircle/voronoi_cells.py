@@ -455,6 +455,24 @@ def _cell_from_parts(parts: _Parts) -> tuple[EvaderCell, list[float], list[int]]
     return cell, edge_xy, owners
 
 
+def _edge_along(v: _Vertex, w: _Vertex, ax: float, ay: float) -> tuple[float, float, float, float]:
+    """The edge ``v -> w`` of a bisector with unit normal ``(ax, ay)``, ordered along it.
+
+    The two-end case of the shared-edge rule of :func:`_cell_parts_flat`: the end of the
+    first minimum of ``ay * -x + ax * y`` (the tangent ``(-ay, ax)``, counter-clockwise)
+    then that of the first maximum, so ``v`` twice when the two are tied (or NaN).
+    """
+    x0, y0, _ = v
+    x1, y1, _ = w
+    a0 = ay * -x0 + ax * y0
+    a1 = ay * -x1 + ax * y1
+    if a1 < a0:
+        return (x1, y1, x0, y0)
+    if a1 > a0:
+        return (x0, y0, x1, y1)
+    return (x0, y0, x0, y0)
+
+
 def _cell_parts(evader: ArrayLike, pursuers: ArrayLike, box_half_size: float) -> _Parts:
     """The cell in the evader-centred frame, before the canonical rotation.
 
@@ -647,16 +665,7 @@ def _cell_parts_flat(
                 # edge the pursuer owns, so the rule below finds that edge as `geo` (long
                 # or not, the edges are [own]); the shared edge is that edge, in the
                 # order the two-end rule gives, and no BOUNDARY edge is relabelled
-                x0, y0, _ = poly[own]
-                x1, y1, _ = poly[nxt_own]
-                a0 = ay * -x0 + ax * y0
-                a1 = ay * -x1 + ax * y1
-                if a1 < a0:
-                    shared[i] = (x1, y1, x0, y0)
-                elif a1 > a0:
-                    shared[i] = (x0, y0, x1, y1)
-                else:
-                    shared[i] = (x0, y0, x0, y0)
+                shared[i] = _edge_along(poly[own], poly[nxt_own], ax, ay)
                 continue
         if n_on <= 2 and K > 2:
             # at most one edge has both ends on the line (the general rule below, by
@@ -706,16 +715,7 @@ def _cell_parts_flat(
         if len(edges) == 1:
             # the general rule below for two ends: first minimum, first maximum
             k = edges[0]
-            x0, y0, _ = poly[k]
-            x1, y1, _ = poly[k + 1 if k < last else 0]
-            a0 = ay * -x0 + ax * y0
-            a1 = ay * -x1 + ax * y1
-            if a1 < a0:
-                shared[i] = (x1, y1, x0, y0)
-            elif a1 > a0:
-                shared[i] = (x0, y0, x1, y1)
-            else:
-                shared[i] = (x0, y0, x0, y0)
+            shared[i] = _edge_along(poly[k], poly[k + 1 if k < last else 0], ax, ay)
         else:
             nxt = poly[1:] + poly[:1]
             ends = [poly[k][:2] for k in edges] + [nxt[k][:2] for k in edges]

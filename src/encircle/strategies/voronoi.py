@@ -72,34 +72,15 @@ def voronoi_targets(cell: EvaderCell) -> NDArray[np.float64]:
     return targets
 
 
-def _offsets(ex: float, ey: float, shared: _Shared, pursuers: NDArray[np.float64]) -> list[float]:
+def _offsets(ex: float, ey: float, shared: _Shared, flat: list[float]) -> list[float]:
     """``voronoi_targets(cell) - pursuers``, flat, on floats (the same IEEE operations).
 
     ``(ex, ey)`` is the evader and ``shared`` the shared edges in the evader-centred frame,
-    as :func:`~encircle.voronoi_cells._cell_parts` returns them: the cell's absolute
-    endpoints are ``x + ex`` (the additions :class:`EvaderCell` makes). A shared edge's
-    midpoint is ``0.5 * (a + b)`` coordinate by coordinate, as
+    as :func:`~encircle.voronoi_cells._cell_parts_flat` returns them, with ``flat`` the
+    validated pursuers' coordinates (``x0, y0, x1, ...``) it returns too. The cell's
+    absolute endpoints are ``x + ex`` (the additions :class:`EvaderCell` makes); a shared
+    edge's midpoint is ``0.5 * (a + b)`` coordinate by coordinate, as
     :attr:`EvaderCell.midpoints` computes it; a pursuer without one targets the evader.
-    """
-    out: list[float] = []
-    for edge, (px, py) in zip(shared, np.asarray(pursuers, dtype=float).tolist(), strict=True):
-        if edge is not None:
-            x0, y0, x1, y1 = edge
-            ax = x0 + ex
-            if ax == ax:  # (NaN, from overflowing coordinates: as for no neighbour)
-                out += (0.5 * (ax + (x1 + ex)) - px, 0.5 * ((y0 + ey) + (y1 + ey)) - py)
-                continue
-        out += (ex - px, ey - py)  # not a neighbour: the evader
-    return out
-
-
-def _offsets_flat(ex: float, ey: float, shared: _Shared, flat: list[float]) -> list[float]:
-    """:func:`_offsets` with the pursuers' coordinates given flat (``x0, y0, x1, ...``).
-
-    ``flat`` is what :func:`~encircle.voronoi_cells._cell_parts_flat` returns: the
-    validated pursuers' coordinates, the floats ``np.asarray(pursuers, dtype=float)``
-    holds, so the offsets are the same, bit for bit (the same operations, in the same
-    order, as :func:`_offsets`; no second conversion of the pursuers).
     """
     out: list[float] = []
     it = iter(flat)
@@ -176,7 +157,7 @@ class VoronoiPartition(PursuitStrategy):
         _, ex, ey, _, _, owners, shared = parts
         self._steps += 1
         self._clipped_steps += int(BOUNDARY in owners)  # cell.clipped
-        offsets = _offsets_flat(ex, ey, shared, flat)
+        offsets = _offsets(ex, ey, shared, flat)
         if all(map(math.isfinite, offsets)):
             u = np.array(self._U.toward_flat(offsets)).reshape(-1, 2)
         else:  # (overflowing coordinates) the array path, which handles them
