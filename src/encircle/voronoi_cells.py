@@ -514,13 +514,6 @@ def _cell_parts_flat(
       final pops are :func:`_clip`'s own loop.
     * Emission order: if vertex 0 is outside, :func:`_clip`'s list starts with ``X_l`` (from
       ``k = l``) and ends with ``X_p``; otherwise it is ``v_0 .. v_p, X_p, X_l, v_m ..``.
-
-    Returns ``(e, e_x, e_y, box_half_size, vertices, owners, shared)``: the validated
-    evader and box size, the vertices in clipping order (evader-centred), the owners of
-    their edges after the shared-edge relabelling, and each pursuer's shared edge
-    (evader-centred, see :data:`_Shared`). :func:`_evader_cell` turns them into the
-    :class:`EvaderCell`; the batched cells (:mod:`encircle.batch.cells`) store them as
-    they are.
     """
     e, ex, ey, flat = _as_cell_input(evader, pursuers)
     if type(box_half_size) is float and 0.0 < box_half_size < math.inf:
