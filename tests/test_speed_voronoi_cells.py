@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from tests.references import Vertex, clip
 
 from encircle._validate import as_point, as_points, as_positive
 from encircle.errors import ValidationError
@@ -27,48 +28,6 @@ from encircle.voronoi_cells import (
     EvaderCell,
     evader_cell,
 )
-
-Vertex = tuple[float, float, int]
-
-
-def _ref_dedupe(poly: list[Vertex], tol: float) -> list[Vertex]:
-    out: list[Vertex] = []
-    for x, y, owner in poly:
-        if out and math.hypot(x - out[-1][0], y - out[-1][1]) <= tol:
-            out[-1] = (out[-1][0], out[-1][1], owner)
-        else:
-            out.append((x, y, owner))
-    while len(out) > 3 and math.hypot(out[-1][0] - out[0][0], out[-1][1] - out[0][1]) <= tol:
-        out.pop()
-    return out
-
-
-def _ref_clip(
-    poly: list[Vertex], a0: float, a1: float, b: float, label: int, tol: float
-) -> list[Vertex]:
-    tol_s = tol * math.hypot(a0, a1)
-    s = [a0 * x + a1 * y - b for x, y, _ in poly]
-    if max(s) <= tol_s:
-        return poly
-    out: list[Vertex] = []
-    K = len(poly)
-    for k in range(K):
-        x0, y0, owner = poly[k]
-        x1, y1, _ = poly[(k + 1) % K]
-        sc, sn = s[k], s[(k + 1) % K]
-        if sc <= tol_s:
-            if sn <= tol_s:
-                out.append((x0, y0, owner))
-            elif sc >= -tol_s:
-                out.append((x0, y0, label))
-            else:
-                t = sc / (sc - sn)
-                out.append((x0, y0, owner))
-                out.append((x0 + t * (x1 - x0), y0 + t * (y1 - y0), label))
-        elif sn < -tol_s:
-            t = sc / (sc - sn)
-            out.append((x0 + t * (x1 - x0), y0 + t * (y1 - y0), owner))
-    return _ref_dedupe(out, tol)
 
 
 def reference_cell(evader, pursuers, box_half_size=150.0):  # type: ignore[no-untyped-def]
@@ -94,7 +53,7 @@ def reference_cell(evader, pursuers, box_half_size=150.0):  # type: ignore[no-un
     ]
     for i, line in enumerate(lines):
         if line is not None:
-            poly = _ref_clip(poly, line[0], line[1], line[2], i, tol)
+            poly = clip(poly, line[0], line[1], line[2], i, tol)
     K = len(poly)
     owners = [o for _, _, o in poly]
     nxt = [poly[(k + 1) % K] for k in range(K)]

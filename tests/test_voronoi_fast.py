@@ -19,6 +19,7 @@ import pickle
 
 import numpy as np
 import pytest
+from tests.references import Vertex, clip
 
 import encircle
 from encircle import voronoi_cells as vc
@@ -26,44 +27,6 @@ from encircle.geometry import GEOM_RTOL, angles
 from encircle.sets import InputSet
 from encircle.strategies.voronoi import VoronoiPartition
 from encircle.voronoi_cells import BOUNDARY, ON_EVADER_TOLS, SUBTRACTION_ULPS, evader_cell
-
-Vertex = tuple[float, float, int]
-
-
-def _textbook_clip(
-    poly: list[Vertex], a0: float, a1: float, b: float, label: int, tol: float
-) -> list[Vertex]:
-    """Sutherland-Hodgman by ``a0 x + a1 y <= b``, then the short edges removed."""
-    tol_s = tol * math.hypot(a0, a1)
-    s = [a0 * x + a1 * y - b for x, y, _ in poly]
-    if max(s) <= tol_s:
-        return poly
-    K = len(poly)
-    emitted: list[Vertex] = []
-    for k in range(K):
-        (x0, y0, owner), (x1, y1, _) = poly[k], poly[(k + 1) % K]
-        sc, sn = s[k], s[(k + 1) % K]
-        if sc <= tol_s:
-            if sn <= tol_s:
-                emitted.append((x0, y0, owner))
-            elif sc >= -tol_s:
-                emitted.append((x0, y0, label))
-            else:
-                t = sc / (sc - sn)
-                emitted.append((x0, y0, owner))
-                emitted.append((x0 + t * (x1 - x0), y0 + t * (y1 - y0), label))
-        elif sn < -tol_s:
-            t = sc / (sc - sn)
-            emitted.append((x0 + t * (x1 - x0), y0 + t * (y1 - y0), owner))
-    out: list[Vertex] = []
-    for x, y, owner in emitted:
-        if out and math.hypot(x - out[-1][0], y - out[-1][1]) <= tol:
-            out[-1] = (out[-1][0], out[-1][1], owner)
-        else:
-            out.append((x, y, owner))
-    while len(out) > 3 and math.hypot(out[-1][0] - out[0][0], out[-1][1] - out[0][1]) <= tol:
-        out.pop()
-    return out
 
 
 def textbook_parts(e: np.ndarray, P: np.ndarray, b: float):  # type: ignore[no-untyped-def]
@@ -84,7 +47,7 @@ def textbook_parts(e: np.ndarray, P: np.ndarray, b: float):  # type: ignore[no-u
     ]
     for i, line in enumerate(lines):
         if line is not None:
-            poly = _textbook_clip(poly, *line, i, tol)
+            poly = clip(poly, *line, i, tol)
     K = len(poly)
     owners = [o for _, _, o in poly]
     nxt = [poly[(k + 1) % K] for k in range(K)]

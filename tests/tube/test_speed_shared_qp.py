@@ -15,6 +15,7 @@ import math
 
 import numpy as np
 import pytest
+from tests.references import condensed_qp
 
 from encircle.scenario import Limits, TubeSettings
 from encircle.sets import InputSet
@@ -23,74 +24,6 @@ from encircle.tube import explicit as ex
 from encircle.tube import qp as qpm
 from encircle.tube.qp import build_condensed_qp
 from encircle.tube.sets import input_set_polygon
-
-
-def _reference_qp(
-    A: np.ndarray,
-    b_x: np.ndarray,
-    K: int,
-    QRP: np.ndarray,
-    err: tuple[object, ...],
-    inp: tuple[object, ...] | None,
-) -> tuple[np.ndarray, ...]:
-    """The condensed QP built from scratch: ``(H, f, G, bu0, Eu, bl0, El)``."""
-    Q, R, P = QRP
-    I2 = np.eye(2)
-    inf = math.inf
-    k_rows = A.shape[0]
-    if inp is not None:
-        n = 2 + 2 * K
-        T = np.hstack([np.kron(np.ones((K + 1, 1)), I2), np.kron(np.tri(K + 1, K, -1), I2)])
-        Qbig = np.zeros((2 * (K + 1), 2 * (K + 1)))
-        Qbig[: 2 * K, : 2 * K] = np.kron(np.eye(K), Q)
-        Qbig[2 * K :, 2 * K :] = P
-        H = T.T @ Qbig @ T
-        H[2:, 2:] += np.kron(np.eye(K), R)
-        H = 2.0 * H
-        rows = [np.kron(np.eye(K + 1), A) @ T]
-        up_b = [np.tile(b_x, K + 1)]
-        dep_u = [np.zeros((k_rows * (K + 1), 2))]
-        s_up, s_lo, s_E = np.full(n, inf), np.full(n, -inf), np.zeros((n, 2))
-        if err[0] == "poly":
-            Cn = np.frombuffer(err[1], dtype=float).reshape(-1, 2)  # type: ignore[arg-type]
-            e_rows = np.zeros((Cn.shape[0], n))
-            e_rows[:, 0:2] = -Cn
-            rows.append(e_rows)
-            up_b.append(np.frombuffer(err[2], dtype=float))  # type: ignore[arg-type]
-            dep_u.append(-Cn)
-        else:
-            r = float(err[1])  # type: ignore[arg-type]
-            s_up[0:2], s_lo[0:2], s_E[0:2] = r, -r, I2
-        if inp[0] == "poly":
-            Cu = np.frombuffer(inp[1], dtype=float).reshape(-1, 2)  # type: ignore[arg-type]
-            bu = np.frombuffer(inp[2], dtype=float)  # type: ignore[arg-type]
-            rows.append(np.hstack([np.zeros((Cu.shape[0] * K, 2)), np.kron(np.eye(K), Cu)]))
-            up_b.append(np.tile(bu, K))
-            dep_u.append(np.zeros((Cu.shape[0] * K, 2)))
-        else:
-            room = float(inp[1])  # type: ignore[arg-type]
-            s_up[2:], s_lo[2:] = room, -room
-    else:
-        n = 2
-        H = 2.0 * (K * Q + P)
-        rows, up_b, dep_u = [A.copy()], [b_x.copy()], [np.zeros((k_rows, 2))]
-        if err[0] == "poly":
-            Cn = np.frombuffer(err[1], dtype=float).reshape(-1, 2)  # type: ignore[arg-type]
-            rows.append(-Cn)
-            up_b.append(np.frombuffer(err[2], dtype=float).copy())  # type: ignore[arg-type]
-            dep_u.append(-Cn)
-            s_up, s_lo, s_E = np.full(n, inf), np.full(n, -inf), np.zeros((n, 2))
-        else:
-            r = float(err[1])  # type: ignore[arg-type]
-            s_up, s_lo, s_E = np.full(2, r), np.full(2, -r), I2.copy()
-    Amat = np.vstack(rows)
-    mA = Amat.shape[0]
-    G = np.vstack([np.eye(n), Amat])
-    bu0 = np.concatenate([s_up, *up_b])
-    bl0 = np.concatenate([s_lo, np.full(mA, -inf)])
-    Eu = np.vstack([s_E, *dep_u])
-    El = np.vstack([s_E, np.zeros((mA, 2))])
-    return H, np.zeros(n), G, bu0, Eu, bl0, El
 
 
 def _poly(r: float, sides: int) -> tuple[str, bytes, bytes]:
@@ -122,7 +55,7 @@ def test_condensed_qp_matches_the_uncached_construction(sets: int) -> None:
         Q = rng.normal(size=(2, 2))
         QRP = np.stack([Q @ Q.T + np.eye(2), rng.uniform(0.1, 2) * np.eye(2), 3.0 * np.eye(2)])
         qp = build_condensed_qp(A.tobytes(), b.tobytes(), K, QRP.tobytes(), err, inp)
-        want = _reference_qp(A, b, K, QRP, err, inp)
+        want = condensed_qp(A, b, K, QRP, err, inp)
         got = (qp.H, qp.f, qp.G, qp.bu0, qp.Eu, qp.bl0, qp.El)
         for name, w, g in zip(("H", "f", "G", "bu0", "Eu", "bl0", "El"), want, got, strict=True):
             assert g.shape == w.shape and g.tobytes() == w.tobytes(), (name, trial)

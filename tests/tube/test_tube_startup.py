@@ -14,6 +14,7 @@ from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 import pytest
+from tests.references import condensed_qp
 
 import encircle.tube.controller as ctl
 import encircle.tube.qp as qpm
@@ -35,39 +36,18 @@ def _weights() -> bytes:
 
 def _reference_qp(
     A: np.ndarray, b: np.ndarray, K: int, QRP: bytes, r: float, room: float
-) -> ParametricQP:
-    """The box-norm slack-mode condensed QP as the uncached construction built it."""
-    Q, R, P = np.frombuffer(QRP, dtype=float).reshape(3, 2, 2)
-    I2 = np.eye(2)
-    n = 2 + 2 * K
-    T = np.hstack([np.kron(np.ones((K + 1, 1)), I2), np.kron(np.tri(K + 1, K, -1), I2)])
-    Qbig = np.zeros((2 * (K + 1), 2 * (K + 1)))
-    Qbig[: 2 * K, : 2 * K] = np.kron(np.eye(K), Q)
-    Qbig[2 * K :, 2 * K :] = P
-    H = T.T @ Qbig @ T
-    H[2:, 2:] += np.kron(np.eye(K), R)
-    H = 2.0 * H
-    s_up = np.full(n, math.inf)
-    s_lo = np.full(n, -math.inf)
-    s_E = np.zeros((n, 2))
-    s_up[0:2], s_lo[0:2], s_E[0:2] = r, -r, I2
-    s_up[2:], s_lo[2:] = room, -room
-    a_rows = np.kron(np.eye(K + 1), A) @ T
-    G = np.concatenate((np.eye(n), a_rows))
-    mA = G.shape[0] - n
-    bu0 = np.concatenate((s_up, np.tile(b, K + 1)))
-    bl0 = np.concatenate((s_lo, np.full(mA, -math.inf)))
-    Eu = np.concatenate((s_E, np.zeros((A.shape[0] * (K + 1), 2))))
-    El = np.concatenate((s_E, np.zeros((mA, 2))))
-    return ParametricQP(H, np.zeros(n), G, bu0, Eu, bl0, El, n_simple=n)
+) -> tuple[np.ndarray, ...]:
+    """The box-norm slack-mode condensed QP built from scratch (:mod:`tests.references`)."""
+    weights = np.frombuffer(QRP, dtype=float).reshape(3, 2, 2)
+    return condensed_qp(A, b, K, weights, ("box", r), ("box", room))
 
 
-def _same(a: ParametricQP, b: ParametricQP) -> None:
-    for name in ("H", "f", "G", "bu0", "Eu", "bl0", "El"):
-        x, y = getattr(a, name), getattr(b, name)
+def _same(a: ParametricQP, b: tuple[np.ndarray, ...]) -> None:
+    for name, y in zip(("H", "f", "G", "bu0", "Eu", "bl0", "El"), b, strict=True):
+        x = getattr(a, name)
         assert x.shape == y.shape, name
         assert x.tobytes() == y.tobytes(), name
-    assert a.n_simple == b.n_simple
+    assert a.n_simple == a.n_vars == b[0].shape[0]
 
 
 @pytest.mark.parametrize("K", [1, 9])
@@ -166,6 +146,6 @@ def test_memos_from_threads_agree() -> None:
         ref = _reference_qp(A, b, 9, QRP, 1.1, 0.1)
         with np.errstate(over="ignore", invalid="ignore"):
             rows = np.zeros(2) + tightened_halfplanes(A, InputSet(1.0, "inf"), 1e-7)
-        want = ref.G.tobytes() + ref.bu0.tobytes() + rows.tobytes()
+        want = ref[2].tobytes() + ref[3].tobytes() + rows.tobytes()  # G, bu0
         for j in range(4):
             assert first[i + j * len(jobs)] == want
