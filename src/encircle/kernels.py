@@ -1,0 +1,142 @@
+"""Compiled kernels: an optional backend for the hot loops, bit for bit with the reference code.
+
+The library's reference code is plain Python and NumPy. A few inner loops that every
+step of a sweep runs (the batched Voronoi cells, the dominance evader's capture-time
+search) also exist as *kernels*: the same IEEE operations in the same order, written in
+the subset of Python that `Numba <https://numba.readthedocs.io>`_ compiles. With Numba
+installed (the ``fast`` extra: ``pip install "encircle[fast]"``) they are compiled on
+first use and cached on disk; without it, or with the ``python`` backend chosen, the
+reference code runs. **Results do not depend on the backend**: a kernel returns the same
+bits as the code it replaces, and the tests check that on every kernel, input by input,
+and on whole episodes.
+
+Choosing the backend
+--------------------
+``"auto"`` (the default) uses Numba when it can be imported and the reference code
+otherwise; ``"numba"`` requires it; ``"python"`` never uses it (to read or step through
+the reference code, or to time it). Set it with :func:`set_backend`, for a block with
+:func:`use`, or for a whole process (and the worker processes it starts) with the
+environment variable ``ENCIRCLE_KERNELS``. A worker process started by an executor reads
+the variable, not the parent's :func:`set_backend`; since results are the same either
+way, only the speed can differ.
+
+Compilation
+-----------
+A kernel is compiled the first time it is called in a process (a second or two per
+kernel), then loaded from Numba's on-disk cache (next to the package, or a per-user
+directory when that is read-only) in later processes. Compilation runs under a lock, so
+threads that call a kernel at once compile it once. Kernels are compiled with Numba's
+defaults that keep IEEE semantics: no ``fastmath``, so no reassociation and no fused
+multiply-add. ``math.hypot`` is never called inside a kernel (CPython's differs from the C
+library's in the last bit for about 0.5% of inputs); ``encircle._kernels.common.hypot`` is
+CPython's algorithm written out.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import os
+import threading
+from collections.abc import Iterator
+from contextlib import contextmanager
+from types import ModuleType
+from typing import Literal
+
+from encircle.errors import UsageError, ValidationError
+
+__all__ = ["BACKENDS", "ENV_VAR", "available", "backend", "enabled", "set_backend", "use"]
+
+#: The backends :func:`set_backend` accepts.
+BACKENDS = ("auto", "python", "numba")
+
+#: The environment variable read at import (one of :data:`BACKENDS`).
+ENV_VAR = "ENCIRCLE_KERNELS"
+
+Backend = Literal["auto", "python", "numba"]
+
+_LOCK = threading.RLock()
+_AVAILABLE: bool | None = None
+_CHOICE: str = "auto"
+#: Whether kernels run: read on every call of a dispatching function, so a plain global.
+_ENABLED = False
+
+
+def available() -> bool:
+    """Whether Numba can be imported (the ``fast`` extra is installed)."""
+    global _AVAILABLE
+    if _AVAILABLE is None:
+        _AVAILABLE = importlib.util.find_spec("numba") is not None
+    return _AVAILABLE
+
+
+def _check(name: object, field: str) -> str:
+    if not isinstance(name, str) or name not in BACKENDS:
+        raise ValidationError(f"{field} must be one of {', '.join(BACKENDS)}; got {name!r}")
+    if name == "numba" and not available():
+        raise UsageError(
+            f"{field} is 'numba' but Numba is not installed: pip install \"encircle[fast]\""
+        )
+    return name
+
+
+def set_backend(name: Backend) -> None:
+    """Choose the kernels' backend for this process (see the module).
+
+    Raises
+    ------
+    ValidationError
+        ``name`` is not one of :data:`BACKENDS`.
+    UsageError
+        ``name`` is ``"numba"`` and Numba is not installed.
+    """
+    global _CHOICE, _ENABLED
+    with _LOCK:
+        _CHOICE = _check(name, "backend")
+        _ENABLED = _CHOICE == "numba" or (_CHOICE == "auto" and available())
+
+
+def backend() -> str:
+    """The backend in use: ``"numba"`` or ``"python"`` (what ``"auto"`` resolved to)."""
+    return "numba" if _ENABLED else "python"
+
+
+def enabled() -> bool:
+    """Whether compiled kernels run (the backend in use is ``"numba"``)."""
+    return _ENABLED
+
+
+@contextmanager
+def use(name: Backend) -> Iterator[None]:
+    """Run a block with the backend ``name``, then restore the previous choice.
+
+    The choice is process-wide, not per thread: do not switch backends while other
+    threads run kernels (results are the same; timings would be mixed).
+    """
+    with _LOCK:
+        before = _CHOICE
+        set_backend(name)
+    try:
+        yield
+    finally:
+        with _LOCK:
+            set_backend(before)  # type: ignore[arg-type]
+
+
+def _from_environment() -> None:
+    raw = os.environ.get(ENV_VAR, "").strip().lower()
+    if not raw:
+        set_backend("auto")
+        return
+    set_backend(_check(raw, f"environment variable {ENV_VAR}"))  # type: ignore[arg-type]
+
+
+def load(name: str) -> ModuleType:
+    """The compiled-kernel module ``encircle._kernels.<name>`` (imports Numba).
+
+    For call sites that have checked :func:`enabled`; the module is imported once and then
+    found in ``sys.modules``.
+    """
+    return importlib.import_module(f"encircle._kernels.{name}")
+
+
+_from_environment()

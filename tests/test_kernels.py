@@ -1,0 +1,130 @@
+"""The compiled-kernel seam: choosing the backend, and the kernels' shared scalar helper."""
+
+from __future__ import annotations
+
+import math
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from encircle import kernels
+from encircle.errors import EncircleError, UsageError, ValidationError
+
+numba = pytest.importorskip("numba", reason="the fast extra (numba) is not installed")
+
+
+def test_auto_uses_numba_when_installed() -> None:
+    with kernels.use("auto"):
+        assert kernels.available()
+        assert kernels.enabled()
+        assert kernels.backend() == "numba"
+
+
+def test_use_restores_the_previous_choice() -> None:
+    with kernels.use("python"):
+        assert not kernels.enabled()
+        assert kernels.backend() == "python"
+        with kernels.use("numba"):
+            assert kernels.backend() == "numba"
+        assert kernels.backend() == "python"
+
+
+def test_use_restores_after_an_exception() -> None:
+    before = kernels.backend()
+    with pytest.raises(RuntimeError), kernels.use("python"):
+        raise RuntimeError("boom")
+    assert kernels.backend() == before
+
+
+@pytest.mark.parametrize("bad", ["Numba", "cython", "", None, 1])
+def test_unknown_backend_is_named(bad: object) -> None:
+    with pytest.raises(ValidationError, match=repr(bad).replace("(", r"\(")):
+        kernels.set_backend(bad)  # type: ignore[arg-type]
+
+
+def test_numba_without_numba_is_a_usage_error(monkeypatch: pytest.MonkeyPatch) -> None:
+    before = kernels.backend()
+    monkeypatch.setattr(kernels, "_AVAILABLE", False)
+    try:
+        with pytest.raises(UsageError, match="fast"):
+            kernels.set_backend("numba")
+        with kernels.use("auto"):  # auto falls back to the reference code
+            assert kernels.backend() == "python"
+    finally:
+        monkeypatch.undo()
+        kernels.set_backend("auto")
+    assert kernels.backend() == before == "numba"
+
+
+def _backend_in_subprocess(value: str) -> subprocess.CompletedProcess[str]:
+    env = {**os.environ, kernels.ENV_VAR: value}
+    code = "from encircle import kernels; print(kernels.backend())"
+    return subprocess.run(
+        [sys.executable, "-c", code], env=env, capture_output=True, text=True, check=False
+    )
+
+
+@pytest.mark.parametrize(("value", "expected"), [("python", "python"), (" NUMBA ", "numba")])
+def test_environment_variable_chooses(value: str, expected: str) -> None:
+    out = _backend_in_subprocess(value)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip() == expected
+
+
+def test_bad_environment_variable_names_itself() -> None:
+    out = _backend_in_subprocess("fortran")
+    assert out.returncode != 0
+    assert "ENCIRCLE_KERNELS" in out.stderr and "'fortran'" in out.stderr
+
+
+def test_errors_are_encircle_errors() -> None:
+    assert issubclass(ValidationError, EncircleError)
+    assert issubclass(UsageError, EncircleError)
+
+
+# -- CPython's hypot, written out --------------------------------------------------------
+def _pairs(seed: int, n: int, lo: int, hi: int) -> tuple[list[float], list[float]]:
+    rng = np.random.default_rng(seed)
+    with np.errstate(over="ignore"):
+        x = rng.standard_normal(n) * np.exp2(rng.integers(lo, hi, n).astype(float))
+        y = rng.standard_normal(n) * np.exp2(rng.integers(lo, hi, n).astype(float))
+        # near-equal magnitudes and small integers (Pythagorean ties), where rounding is close
+        y[::3] = x[::3] * np.exp2(rng.integers(-3, 3, x[::3].size).astype(float))
+    ints = rng.integers(-2000, 2000, (2, 4000)).astype(float)
+    return np.concatenate([x, ints[0]]).tolist(), np.concatenate([y, ints[1]]).tolist()
+
+
+@pytest.mark.parametrize("fn", ["compiled", "python"])
+def test_hypot_is_cpythons_bit_for_bit(fn: str) -> None:
+    from encircle._kernels.common import hypot
+
+    h = hypot if fn == "compiled" else hypot.py_func
+    xs, ys = _pairs(7, 40_000, -1020, 1020)
+    bad = [(a, b) for a, b in zip(xs, ys, strict=True) if h(a, b) != math.hypot(a, b)]
+    assert bad == []
+
+
+@pytest.mark.parametrize(
+    ("x", "y"),
+    [
+        (0.0, 0.0),
+        (-0.0, 0.0),
+        (3.0, 4.0),
+        (0.0, -5.0),
+        (1e308, 1e308),
+        (math.inf, math.nan),
+        (math.nan, -math.inf),
+        (math.nan, 1.0),
+        (-math.inf, 2.0),
+        (2.2250738585072014e-308, 1e-310),
+    ],
+)
+def test_hypot_special_values(x: float, y: float) -> None:
+    from encircle._kernels.common import hypot
+
+    want = math.hypot(x, y)
+    got = hypot(x, y)
+    assert (math.isnan(want) and math.isnan(got)) or got == want
