@@ -109,6 +109,7 @@ nav:
           - plots and animations: api/viz-teams.md
       - Conformance checks: api/testing.md
       - Capture-time lower bound: api/capture-bound.md
+      - Compiled kernels: api/kernels.md
       - Verification:
           - encircle.verify: api/verify/index.md
           - falsifier: api/verify/falsifier.md

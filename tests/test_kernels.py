@@ -74,10 +74,38 @@ def test_environment_variable_chooses(value: str, expected: str) -> None:
     assert out.stdout.strip() == expected
 
 
-def test_bad_environment_variable_names_itself() -> None:
+def test_bad_environment_variable_warns_and_keeps_auto() -> None:
     out = _backend_in_subprocess("fortran")
-    assert out.returncode != 0
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip() == "numba"  # auto
     assert "ENCIRCLE_KERNELS" in out.stderr and "'fortran'" in out.stderr
+
+
+def test_cli_rejects_a_bad_environment_variable_in_one_line() -> None:
+    env = {**os.environ, kernels.ENV_VAR: "fortran"}
+    out = subprocess.run(
+        [sys.executable, "-W", "ignore", "-m", "encircle", "list"],
+        env=env,
+        capture_output=True,
+        text=True,
+        check=False,
+    )
+    assert out.returncode == 2
+    lines = out.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("encircle: error: ")
+    assert "ENCIRCLE_KERNELS" in lines[0] and "'fortran'" in lines[0]
+
+
+def test_cli_kernels_option_sets_the_backend() -> None:
+    code = (
+        "import sys; from encircle.cli import main; from encircle import kernels, cli;"
+        "import os;"
+        "rc = main(['--kernels', 'python', 'list']);"
+        "print('BACKEND', kernels.backend(), os.environ[kernels.ENV_VAR], rc)"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=False)
+    assert out.returncode == 0, out.stderr
+    assert "BACKEND python python 0" in out.stdout
 
 
 def test_errors_are_encircle_errors() -> None:

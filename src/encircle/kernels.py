@@ -16,9 +16,12 @@ Choosing the backend
 otherwise; ``"numba"`` requires it; ``"python"`` never uses it (to read or step through
 the reference code, or to time it). Set it with :func:`set_backend`, for a block with
 :func:`use`, or for a whole process (and the worker processes it starts) with the
-environment variable ``ENCIRCLE_KERNELS``. A worker process started by an executor reads
-the variable, not the parent's :func:`set_backend`; since results are the same either
-way, only the speed can differ.
+environment variable ``ENCIRCLE_KERNELS`` (on the command line: ``encircle --kernels
+NAME ...``, which sets the variable for the worker processes too). A worker process
+started by an executor reads the variable, not the parent's :func:`set_backend`; since
+results are the same either way, only the speed can differ. An invalid value of the
+variable never breaks ``import encircle``: it is reported by a warning, the backend stays
+``"auto"``, and :func:`check_environment` (which the command line calls) raises it.
 
 Compilation
 -----------
@@ -37,14 +40,25 @@ from __future__ import annotations
 import importlib.util
 import os
 import threading
+import warnings
 from collections.abc import Iterator
 from contextlib import contextmanager
 from types import ModuleType
 from typing import Literal
 
-from encircle.errors import UsageError, ValidationError
+from encircle.errors import EncircleError, UsageError, ValidationError
 
-__all__ = ["BACKENDS", "ENV_VAR", "available", "backend", "enabled", "set_backend", "use"]
+__all__ = [
+    "BACKENDS",
+    "ENV_VAR",
+    "available",
+    "backend",
+    "check_environment",
+    "enabled",
+    "load",
+    "set_backend",
+    "use",
+]
 
 #: The backends :func:`set_backend` accepts.
 BACKENDS = ("auto", "python", "numba")
@@ -122,12 +136,38 @@ def use(name: Backend) -> Iterator[None]:
             set_backend(before)  # type: ignore[arg-type]
 
 
+#: The problem with the environment variable found at import, if any (see
+#: :func:`check_environment`).
+_ENV_PROBLEM: EncircleError | None = None
+
+
+def check_environment() -> None:
+    """Raise the error of an invalid ``ENCIRCLE_KERNELS`` found at import, if any.
+
+    Importing encircle never fails because of the variable: an invalid value is reported
+    by a warning and the backend stays ``"auto"``. The command line calls this first, so a
+    bad value there is a one-line error (exit status 2).
+
+    Raises
+    ------
+    ValidationError
+        The variable is not one of :data:`BACKENDS`.
+    UsageError
+        The variable is ``numba`` and Numba is not installed.
+    """
+    if _ENV_PROBLEM is not None:
+        raise _ENV_PROBLEM
+
+
 def _from_environment() -> None:
+    global _ENV_PROBLEM
     raw = os.environ.get(ENV_VAR, "").strip().lower()
-    if not raw:
+    try:
+        set_backend(_check(raw or "auto", f"environment variable {ENV_VAR}"))  # type: ignore[arg-type]
+    except EncircleError as exc:
+        _ENV_PROBLEM = exc
         set_backend("auto")
-        return
-    set_backend(_check(raw, f"environment variable {ENV_VAR}"))  # type: ignore[arg-type]
+        warnings.warn(f"{exc}; using 'auto'", UserWarning, stacklevel=2)
 
 
 def load(name: str) -> ModuleType:

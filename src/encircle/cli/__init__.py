@@ -8,6 +8,7 @@ Subcommands::
     encircle egp   [--scenario NAME_OR_TOML] [--sectors M] [--out DIR] [--no-plot]
     encircle list
     encircle --version
+    encircle --kernels {auto,python,numba} COMMAND ...
 
 ``run`` plays one game (:func:`encircle.simulate.simulate`), prints its summary, writes the
 episode to ``<out>/<scenario>-<strategy>-<evader>-seed<k>.npz`` (or ``.json``) and a figure
@@ -92,6 +93,15 @@ def build_parser() -> argparse.ArgumentParser:
         ),
     )
     parser.add_argument("--version", action="version", version=f"{PROG} {__version__}")
+    parser.add_argument(
+        "--kernels",
+        choices=("auto", "python", "numba"),
+        default=None,
+        help=(
+            "backend of the compiled kernels (default: $ENCIRCLE_KERNELS, else auto: Numba "
+            "when installed); results are the same with every backend"
+        ),
+    )
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=Parser)
     for module_name in COMMAND_MODULES:
         module = importlib.import_module(module_name)
@@ -130,6 +140,7 @@ def run_parser(parser: argparse.ArgumentParser, argv: Sequence[str] | None) -> i
         print(f"{PROG}: error: a command is required (see `{PROG} --help`)", file=sys.stderr)
         return EXIT_USAGE
     try:
+        _choose_kernels(getattr(args, "kernels", None))
         status: int = args.handler(args, sys.stdout)
     except KeyboardInterrupt:
         print(f"{PROG}: interrupted", file=sys.stderr)
@@ -142,6 +153,17 @@ def run_parser(parser: argparse.ArgumentParser, argv: Sequence[str] | None) -> i
         print(f"{PROG}: error: {one_line(exc)}", file=sys.stderr)
         return EXIT_USAGE
     return status
+
+
+def _choose_kernels(name: str | None) -> None:
+    """Apply ``--kernels`` (and pass it to worker processes), or check the variable."""
+    from encircle import kernels
+
+    if name is None:
+        kernels.check_environment()
+        return
+    kernels.set_backend(name)  # type: ignore[arg-type]
+    os.environ[kernels.ENV_VAR] = name
 
 
 def one_line(exc: BaseException) -> str:
