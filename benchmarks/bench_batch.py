@@ -46,6 +46,7 @@ from typing import Any
 import numpy as np
 
 import encircle
+from encircle import kernels
 from encircle.batch import simulate_batch, simulate_batch_table
 from encircle.experiments.families import FAMILIES, sample_scenario
 
@@ -177,7 +178,10 @@ def main(argv: list[str] | None = None) -> int:
     )
     args = parser.parse_args(argv)
     B, S = (200, 40) if args.quick else (args.batch, args.serial)
-    print(f"bench_batch: B = {B}, serial on {min(S, B)}; before: {load()}")
+    print(
+        f"bench_batch: B = {B}, serial on {min(S, B)}; kernels {kernels.backend()}; "
+        f"before: {load()}"
+    )
     starts = family_starts(B)
     rows: list[tuple[str, str, str]] = []
     for strategy, evader in PAIRS:

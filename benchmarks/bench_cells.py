@@ -83,7 +83,9 @@ def main(argv: list[str] | None = None) -> int:
     cells = _cells(plan, args.batch, set(args.skip))
     cores = default_workers()
     print(f"machine: {cores} cores, {cpu_model()}; Python {platform.python_version()}")
-    print(f"load average at start: {_load()}")
+    from encircle import kernels
+
+    print(f"kernels: {kernels.backend()}; load average at start: {_load()}")
     print(
         f"plan {plan.name}: {len(cells)} strategy x evader cells (skipped evaders: "
         f"{', '.join(args.skip) or 'none'}), {args.batch} of its episodes per cell, one batch "

@@ -312,7 +312,9 @@ def main(argv: list[str] | None = None) -> int:
     workers = args.workers or default_workers()
     cpu = cpu_model()
     print(f"machine: {default_workers()} cores, {cpu}; Python {platform.python_version()}")
-    print(f"load average at start: {_load()}")
+    from encircle import kernels
+
+    print(f"kernels: {kernels.backend()}; load average at start: {_load()}")
 
     with tempfile.TemporaryDirectory(prefix="bench-sweep-") as tmp:
         directory = Path(tmp)

@@ -287,6 +287,12 @@ def _version(dist: str) -> str:
         return "not installed"
 
 
+def _kernels_backend() -> str:
+    from encircle import kernels
+
+    return kernels.backend()
+
+
 def machine_info() -> dict[str, Any]:
     """Cores, CPU model, load, Python and library versions of this machine."""
     try:
@@ -308,6 +314,8 @@ def machine_info() -> dict[str, Any]:
         "numpy": np.__version__,
         "daqp": _version("daqp"),
         "cvxpy": _version("cvxpy"),
+        "numba": _version("numba"),
+        "kernels": _kernels_backend(),
         "blas_threads_env": os.environ.get("OPENBLAS_NUM_THREADS", ""),
         "tag": f"{os.cpu_count() or 1} cores, {cpu}",
     }
@@ -1310,7 +1318,8 @@ def format_report(report: BenchReport) -> str:
     lines = [
         "encircle benchmark suite",
         f"machine: {m['cores']} cores ({m['usable_cores']} usable), {m['cpu']}; {m['platform']}",
-        f"python {m['python']}, numpy {m['numpy']}, daqp {m['daqp']}, cvxpy {m['cvxpy']}; "
+        f"python {m['python']}, numpy {m['numpy']}, daqp {m['daqp']}, cvxpy {m['cvxpy']}, "
+        f"numba {m.get('numba', '-')}; kernels {m.get('kernels', '-')}; "
         f"load average at start {', '.join(f'{v:.2f}' for v in m.get('load_average', []))}"
         + (
             f", at end {', '.join(f'{v:.2f}' for v in m['load_average_end'])}"
