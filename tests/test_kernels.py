@@ -16,11 +16,44 @@ from encircle.errors import EncircleError, UsageError, ValidationError
 numba = pytest.importorskip("numba", reason="the fast extra (numba) is not installed")
 
 
-def test_auto_uses_numba_when_installed() -> None:
+def test_auto_uses_numba_in_batched_runs_only() -> None:
     with kernels.use("auto"):
         assert kernels.available()
+        assert kernels.choice() == "auto"
+        assert not kernels.enabled() and kernels.backend() == "python"
+        with kernels.batch():
+            assert kernels.enabled() and kernels.backend() == "numba"
+            with kernels.batch():  # nested
+                assert kernels.enabled()
+            assert kernels.enabled()
+        assert not kernels.enabled()
+        assert "numba in batched runs" in kernels.describe()
+
+
+def test_explicit_choices_ignore_batches() -> None:
+    with kernels.use("python"), kernels.batch():
+        assert not kernels.enabled()
+    with kernels.use("numba"):
         assert kernels.enabled()
-        assert kernels.backend() == "numba"
+        assert kernels.describe() == "numba"
+
+
+def test_the_batched_engine_runs_inside_a_batch(monkeypatch: pytest.MonkeyPatch) -> None:
+    import encircle
+    from encircle.batch import engine
+
+    seen: list[bool] = []
+    margins = engine.hull_margins
+
+    def spy(*args: object, **kwargs: object) -> object:
+        seen.append(kernels.enabled())
+        return margins(*args, **kwargs)  # type: ignore[arg-type]
+
+    monkeypatch.setattr(engine, "hull_margins", spy)
+    with kernels.use("auto"):
+        engine.simulate_batch_table([encircle.Scenario.paper()], "direct-charge", "straight", [0])
+        assert not kernels.enabled()
+    assert len(seen) > 10 and all(seen)
 
 
 def test_use_restores_the_previous_choice() -> None:
@@ -46,17 +79,16 @@ def test_unknown_backend_is_named(bad: object) -> None:
 
 
 def test_numba_without_numba_is_a_usage_error(monkeypatch: pytest.MonkeyPatch) -> None:
-    before = kernels.backend()
+    before = kernels.choice()
     monkeypatch.setattr(kernels, "_AVAILABLE", False)
     try:
         with pytest.raises(UsageError, match="fast"):
             kernels.set_backend("numba")
-        with kernels.use("auto"):  # auto falls back to the reference code
+        with kernels.use("auto"), kernels.batch():  # auto falls back to the reference code
             assert kernels.backend() == "python"
     finally:
         monkeypatch.undo()
-        kernels.set_backend("auto")
-    assert kernels.backend() == before == "numba"
+        kernels.set_backend(before)  # type: ignore[arg-type]
 
 
 def _backend_in_subprocess(value: str) -> subprocess.CompletedProcess[str]:
@@ -67,7 +99,9 @@ def _backend_in_subprocess(value: str) -> subprocess.CompletedProcess[str]:
     )
 
 
-@pytest.mark.parametrize(("value", "expected"), [("python", "python"), (" NUMBA ", "numba")])
+@pytest.mark.parametrize(
+    ("value", "expected"), [("python", "python"), (" NUMBA ", "numba"), ("auto", "python")]
+)
 def test_environment_variable_chooses(value: str, expected: str) -> None:
     out = _backend_in_subprocess(value)
     assert out.returncode == 0, out.stderr
@@ -77,7 +111,7 @@ def test_environment_variable_chooses(value: str, expected: str) -> None:
 def test_bad_environment_variable_warns_and_keeps_auto() -> None:
     out = _backend_in_subprocess("fortran")
     assert out.returncode == 0, out.stderr
-    assert out.stdout.strip() == "numba"  # auto
+    assert out.stdout.strip() == "python"  # auto, outside a batched run
     assert "ENCIRCLE_KERNELS" in out.stderr and "'fortran'" in out.stderr
 
 

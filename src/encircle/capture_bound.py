@@ -91,11 +91,13 @@ import itertools
 import math
 from collections.abc import Iterator
 from dataclasses import dataclass
+from types import ModuleType
 from typing import TypeGuard
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from encircle import kernels
 from encircle._validate import as_int, as_point, as_points
 from encircle.errors import ValidationError
 from encircle.scenario import Limits, Scenario
@@ -982,7 +984,16 @@ def _solve(
     hint: NDArray[np.float64] | None,
     refine_iters: int,
 ) -> CaptureTimeBound:
-    """:func:`capture_time_bound_at` with ``d = p - e`` (the evader's frame); see the module."""
+    """:func:`capture_time_bound_at` with ``d = p - e`` (the evader's frame); see the module.
+
+    With compiled kernels (:mod:`encircle.kernels`), :func:`_solve_compiled` runs instead
+    (the same bits); the code below is the reference, and runs for the branches the kernel
+    hands back (captured at the start, speed 0, masked box-norm reach times).
+    """
+    if kernels.enabled():
+        out = _solve_compiled(e, d, up, ue_full, rc, norm, horizon, hint, refine_iters)
+        if out is not None:
+            return out
     dl = [(x, y) for x, y in d.tolist()]  # Python floats, the same values
     dist = [math.hypot(x, y) for x, y in dl]
     ue = min(ue_full, up)
@@ -1122,6 +1133,75 @@ def _solve(
         tol(lo),
         tests,
         "arrangement" if ue > 0.0 else "stationary",
+    )
+
+
+#: The compiled-kernel module, loaded on first use (:func:`encircle.kernels.load`).
+_KERNEL: dict[str, ModuleType] = {}
+
+#: ``_REFINE_PATTERN`` as rows, for the compiled kernel.
+_REFINE_ROWS = np.ascontiguousarray(_REFINE_PATTERN.reshape(-1, 2))
+
+
+def _solve_compiled(
+    e: NDArray[np.float64],
+    d: NDArray[np.float64],
+    up: float,
+    ue_full: float,
+    rc: float,
+    norm: Norm,
+    horizon: int,
+    hint: NDArray[np.float64] | None,
+    refine_iters: int,
+) -> CaptureTimeBound | None:
+    """:func:`_solve` by the compiled kernel ``encircle._kernels.capture.solve``, or None.
+
+    None when the kernel meets a branch it does not port (see that module) or the scalars
+    are not plain floats (the reference then runs, on the same inputs). Every field is the
+    one :func:`_solve` returns, bit for bit.
+    """
+    if not (type(up) is float and type(ue_full) is float and type(rc) is float):
+        return None
+    if norm not in ("inf", "2"):
+        return None
+    kc = _KERNEL.get("capture")
+    if kc is None:
+        kc = _KERNEL["capture"] = kernels.load("capture")
+    hx, hy = (0.0, 0.0) if hint is None else hint.tolist()
+    st, steps, wx, wy, bind, clear, reach, reached, tolv, tests = kc.solve(
+        np.ascontiguousarray(d, dtype=np.float64),
+        up,
+        ue_full,
+        rc,
+        norm == "2",
+        horizon,
+        hint is not None,
+        float(hx),
+        float(hy),
+        refine_iters,
+        _SAMPLES[norm],
+        _HINT_PATTERN,
+        _SAMPLES_COARSE[norm],
+        _REFINE_ROWS,
+        _REFINE_SCALES,
+    )
+    if st:
+        return None
+    ex, ey = e.tolist()  # e + steps * w, elementwise (the same two roundings)
+    return CaptureTimeBound(
+        steps,
+        np.array([wx, wy]),
+        np.array([ex + steps * wx, ey + steps * wy]),
+        tuple(i for i, b in enumerate(bind.tolist()) if b),
+        clear,
+        reach,
+        reached,
+        min(ue_full, up),
+        ue_full > up,
+        norm,
+        tolv,
+        tests,
+        "arrangement",
     )
 
 

@@ -53,7 +53,10 @@ __all__ = [
     "ENV_VAR",
     "available",
     "backend",
+    "batch",
     "check_environment",
+    "choice",
+    "describe",
     "enabled",
     "load",
     "set_backend",
@@ -71,6 +74,8 @@ Backend = Literal["auto", "python", "numba"]
 _LOCK = threading.RLock()
 _AVAILABLE: bool | None = None
 _CHOICE: str = "auto"
+#: Depth of the open :func:`batch` blocks.
+_BATCHES = 0
 #: Whether kernels run: read on every call of a dispatching function, so a plain global.
 _ENABLED = False
 
@@ -93,6 +98,11 @@ def _check(name: object, field: str) -> str:
     return name
 
 
+def _resolve() -> None:
+    global _ENABLED
+    _ENABLED = _CHOICE == "numba" or (_CHOICE == "auto" and _BATCHES > 0 and available())
+
+
 def set_backend(name: Backend) -> None:
     """Choose the kernels' backend for this process (see the module).
 
@@ -103,19 +113,36 @@ def set_backend(name: Backend) -> None:
     UsageError
         ``name`` is ``"numba"`` and Numba is not installed.
     """
-    global _CHOICE, _ENABLED
+    global _CHOICE
     with _LOCK:
         _CHOICE = _check(name, "backend")
-        _ENABLED = _CHOICE == "numba" or (_CHOICE == "auto" and available())
+        _resolve()
+
+
+def choice() -> str:
+    """The backend chosen: ``"auto"``, ``"python"`` or ``"numba"``."""
+    return _CHOICE
 
 
 def backend() -> str:
-    """The backend in use: ``"numba"`` or ``"python"`` (what ``"auto"`` resolved to)."""
+    """The backend in use right now: ``"numba"`` or ``"python"``.
+
+    Under ``"auto"`` it is ``"numba"`` inside :func:`batch` (when Numba is installed) and
+    ``"python"`` outside.
+    """
     return "numba" if _ENABLED else "python"
 
 
+def describe() -> str:
+    """One line for logs and benchmark headers: the choice and what it resolves to."""
+    if _CHOICE == "auto":
+        inside = "numba" if available() else "python (numba not installed)"
+        return f"auto ({inside} in batched runs, python elsewhere)"
+    return _CHOICE
+
+
 def enabled() -> bool:
-    """Whether compiled kernels run (the backend in use is ``"numba"``)."""
+    """Whether compiled kernels run right now (:func:`backend` is ``"numba"``)."""
     return _ENABLED
 
 
@@ -134,6 +161,26 @@ def use(name: Backend) -> Iterator[None]:
     finally:
         with _LOCK:
             set_backend(before)  # type: ignore[arg-type]
+
+
+@contextmanager
+def batch() -> Iterator[None]:
+    """Mark a block that plays many episodes: under ``"auto"``, kernels run inside it.
+
+    The batched engine (:func:`encircle.batch.simulate_batch`, and so the sweeps) enters
+    it; nesting is allowed. Like the choice, it is process-wide: another thread's code
+    that runs meanwhile uses the kernels too (with the same results).
+    """
+    global _BATCHES
+    with _LOCK:
+        _BATCHES += 1
+        _resolve()
+    try:
+        yield
+    finally:
+        with _LOCK:
+            _BATCHES -= 1
+            _resolve()
 
 
 #: The problem with the environment variable found at import, if any (see

@@ -55,6 +55,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from encircle import kernels
 from encircle.batch import _sets
 from encircle.batch._common import EpisodeConstants, observation
 from encircle.batch.evaders import BatchEvader, make_batch_evader
@@ -395,6 +396,10 @@ class _Run:
     # -- start ----------------------------------------------------------------------------
     def start(self) -> None:
         """Capture at t = 0, then reset every strategy and evader (``simulate``'s order)."""
+        with kernels.batch():
+            self._start()
+
+    def _start(self) -> None:
         d = self.P - self.E[:, None, :]
         cap0 = nearest_within(d, self.c.capture_radius)
         self.capture_step[cap0] = 0
@@ -447,7 +452,15 @@ class _Run:
         self.first_violation[first] = t
 
     def play(self) -> None:
-        """Step every running episode until all have ended."""
+        """Step every running episode until all have ended (compiled kernels, see below).
+
+        Both :meth:`start` and this run inside :func:`encircle.kernels.batch`: under the
+        default backend ``"auto"`` the compiled kernels run here (the same bits).
+        """
+        with kernels.batch():
+            self._play()
+
+    def _play(self) -> None:
         running = self.started.copy()
         if not running.any():
             return

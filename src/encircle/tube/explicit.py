@@ -40,7 +40,18 @@ polygon ``{x in D : C [x; 1] <= 0}`` is computed by clipping, and only the rows 
 it are kept: every other row is negative on the whole polygon by more than
 :data:`PRUNE_RTOL` times its scale, far above the rounding of the clipping, so it is
 implied by the kept rows on ``D``. States are certified with the kept rows (typically
-2-5). A region whose polygon degenerates keeps all its rows.
+2-5). A region whose polygon degenerates (fewer than three vertices), or whose row maxima
+are not finite, keeps all its rows.
+
+The clipping (:func:`touching_rows`) starts from the four corners of ``D`` and, while some
+row exceeds ``1e-3 PRUNE_RTOL`` times its scale at a vertex, clips the polygon by the
+first most exceeding row (Sutherland-Hodgman: a new vertex ``a + t (b - a)``, ``t = f_a /
+(f_a - f_b)``, on an edge whose ends have values of opposite sign). Row ``i`` at a vertex
+``(vx, vy)`` is evaluated as ``(C[i, 0] * vx + C[i, 1] * vy) + C[i, 2]``, in that order,
+one rounding per operation (NumPy's elementwise multiplies and adds, not a matrix product,
+whose summation order and fused multiply-adds are the BLAS's choice). The row's scale is
+``|C[i, 2]| + (|C[i, 0]| + |C[i, 1]|) d``. Written out like this, the compiled kernel of
+:mod:`encircle.kernels` keeps the same rows as the reference code, bit for bit.
 
 Arithmetic
 ----------
@@ -48,6 +59,12 @@ Arithmetic
 order, by both the single-state path (:meth:`LawCache.evaluate`, used by
 :class:`~encircle.tube.controller.SectorTube`) and the batched path
 (:class:`~encircle.tube.batch.TubeBatch`), so the two give the same bits for the same state and law.
+
+A law is built (:meth:`_QPLaws.build`) by NumPy's matrix products and solve, in both
+backends (so the laws are the BLAS's bits, the same in both); the elementwise rest (the
+signs, the tolerances, the dual rows and the finiteness check) is one IEEE operation per
+entry, and is compiled when kernels are enabled. The pruning is compiled whole (see
+*Pruned certificates*).
 """
 
 from __future__ import annotations
@@ -59,6 +76,7 @@ from functools import lru_cache
 import numpy as np
 from numpy.typing import NDArray
 
+from encircle import kernels
 from encircle.errors import ValidationError
 from encircle.tube.qp import ParametricQP
 
@@ -137,33 +155,60 @@ def touching_rows(C: NDArray[np.float64], d: float) -> NDArray[np.intp] | None:
     ndarray of int or None
         Indices of the rows to keep, or None when the polygon is degenerate (then every
         row must be kept).
+
+    Notes
+    -----
+    With compiled kernels enabled (:mod:`encircle.kernels`) this runs
+    ``encircle._kernels.laws.touching_rows``, the same operations as
+    :func:`_touching_rows_reference` in the same order (the same rows, and None in the
+    same cases).
     """
-    C2, c = C[:, :2], C[:, 2]
-    absC = np.abs(C)
-    # |c_0| + |c_1| (one rounding, as the row sum of |C2|), then the scale
-    scale = absC[:, 2] + (absC[:, 0] + absC[:, 1]) * d
+    if kernels.enabled() and C.shape[0] > 0:
+        ok, keep = kernels.load("laws").touching_rows(
+            np.ascontiguousarray(C, dtype=np.float64), float(d), PRUNE_RTOL
+        )
+        return keep if ok else None
+    return _touching_rows_reference(C, d)
+
+
+def _touching_rows_reference(C: NDArray[np.float64], d: float) -> NDArray[np.intp] | None:
+    """:func:`touching_rows` in NumPy: the reference code of the kernel.
+
+    Every value is one IEEE operation on two doubles, in an order written out here (see
+    the module's *Pruned certificates*): row ``i`` at vertex ``(vx, vy)`` is
+    ``(C[i, 0] * vx + C[i, 1] * vy) + C[i, 2]``, by elementwise multiplies and adds (no
+    matrix product, whose summation order and fused multiply-adds are the BLAS's).
+    """
+    C0, C1, c = np.asarray(C, dtype=np.float64).T.copy()
+    m = c.size
+    # |c_0| + |c_1| (one rounding), then the scale
+    scale = np.abs(c) + (np.abs(C0) + np.abs(C1)) * d
     drop_below = -PRUNE_RTOL * scale
     # a row violated by less than this at a vertex is left unclipped (and kept)
     cut_above = 1e-3 * PRUNE_RTOL * scale
     poly = [(-d, -d), (d, -d), (d, d), (-d, d)]
     maximum = np.maximum.reduce
-    # vals.T, with vals = C2 @ V.T + c[:, None] (the same product and sums), laid out with
-    # the rows of C along the contiguous axis: the row maxima (exact, whatever the order)
-    # are then a reduction over the few vertices, several times faster. One buffer, grown
-    # as the polygon gains vertices (at most one per clip).
-    buf = np.empty((8, C.shape[0]))
-    for _ in range(C.shape[0] + 1):
+    # vals[k, i]: row i at vertex k, the rows of C along the contiguous axis: the row maxima
+    # (exact, whatever the order) are then a reduction over the few vertices. Two buffers,
+    # grown as the polygon gains vertices (at most one per clip).
+    buf = np.empty((8, m))
+    tmp = np.empty((8, m))
+    for _ in range(m + 1):
         nv = len(poly)
         if nv > buf.shape[0]:
-            buf = np.empty((2 * nv, C.shape[0]))
-        vals_t = np.add((C2 @ np.array(poly).T).T, c, out=buf[:nv])
-        worst = maximum(vals_t)
+            buf = np.empty((2 * nv, m))
+            tmp = np.empty((2 * nv, m))
+        V = np.array(poly)
+        vals = np.multiply(V[:, :1], C0, out=buf[:nv])  # C[i, 0] * vx
+        np.add(vals, np.multiply(V[:, 1:], C1, out=tmp[:nv]), out=vals)  # + C[i, 1] * vy
+        np.add(vals, c, out=vals)  # + C[i, 2]
+        worst = maximum(vals)
         excess = worst - cut_above
         j = int(excess.argmax())
         if not excess.item(j) > 0.0:
             # nothing left to clip: `worst` holds the row maxima on the final polygon
             break
-        poly = _clip(poly, vals_t[:, j].tolist())
+        poly = _clip(poly, vals[:, j].tolist())
         if len(poly) < 3:
             return None
     else:  # pragma: no cover - each clip satisfies one more row; cannot loop m+1 times
@@ -302,16 +347,51 @@ class _QPLaws:
         # lam: signed multipliers of the active rows, affine in [x; 1]
         Y = -(HG @ lam)
         Y[:, 2] -= self.Hinv_f
-        C = self.side_sign[:, None] * (self.side_G @ Y - self.side_B)
-        C[:, 2] -= PRIMAL_TOL
-        # the dual rows, their tolerance subtracted before they are stored (the same
-        # values as storing them and subtracting in place: sides are distinct)
-        dual = -self.side_sign[sides][:, None] * lam
-        dual[:, 2] -= DUAL_TOL
-        C[sides] = dual
-        if not (np.isfinite(C).all() and np.isfinite(Y).all()):
-            return None
-        return C, Y
+        C = _certificate(self.side_G @ Y, self.side_B, self.side_sign, sides, lam, Y)
+        return None if C is None else (C, Y)
+
+
+def _certificate(
+    GY: NDArray[np.float64],
+    B: NDArray[np.float64],
+    sign: NDArray[np.float64],
+    sides: NDArray[np.intp],
+    lam: NDArray[np.float64],
+    Y: NDArray[np.float64],
+) -> NDArray[np.float64] | None:
+    """The certificate ``C`` of a law from its products, or None if ``C`` or ``Y`` is not finite.
+
+    ``GY = side_G @ Y`` and the multipliers ``lam`` come from the matrix products of
+    :meth:`_QPLaws.build`, which stay with NumPy (the BLAS) in both backends; the
+    elementwise rest runs here, compiled when kernels are enabled
+    (``encircle._kernels.laws.certificate``, the same operations in the same order).
+    """
+    if kernels.enabled():
+        ok, C = kernels.load("laws").certificate(GY, B, sign, sides, lam, Y, PRIMAL_TOL, DUAL_TOL)
+        return C if ok else None
+    return _certificate_reference(GY, B, sign, sides, lam, Y)
+
+
+def _certificate_reference(
+    GY: NDArray[np.float64],
+    B: NDArray[np.float64],
+    sign: NDArray[np.float64],
+    sides: NDArray[np.intp],
+    lam: NDArray[np.float64],
+    Y: NDArray[np.float64],
+) -> NDArray[np.float64] | None:
+    """:func:`_certificate` in NumPy: the reference code of the kernel."""
+    # primal rows: s (g'y(x) - b(x)) - PRIMAL_TOL
+    C: NDArray[np.float64] = sign[:, None] * (GY - B)
+    C[:, 2] -= PRIMAL_TOL
+    # the dual rows, their tolerance subtracted before they are stored (the same values
+    # as storing them and subtracting in place: sides are distinct)
+    dual = -sign[sides][:, None] * lam
+    dual[:, 2] -= DUAL_TOL
+    C[sides] = dual
+    if not (np.isfinite(C).all() and np.isfinite(Y).all()):
+        return None
+    return C
 
 
 @lru_cache(maxsize=64)
