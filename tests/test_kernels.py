@@ -80,6 +80,7 @@ def test_unknown_backend_is_named(bad: object) -> None:
 
 def test_numba_without_numba_is_a_usage_error(monkeypatch: pytest.MonkeyPatch) -> None:
     before = kernels.choice()
+    kernels.set_backend("auto")
     monkeypatch.setattr(kernels, "_AVAILABLE", False)
     try:
         with pytest.raises(UsageError, match="fast"):

@@ -19,6 +19,7 @@ import numpy as np
 import pytest
 
 import encircle
+from encircle import kernels
 from encircle.batch import cells, simulate_batch
 from encircle.batch._common import EpisodeConstants
 from encircle.batch.cells import evader_cells
@@ -151,6 +152,14 @@ def test_edge_ends_are_the_masked_extremes() -> None:
     assert (ecount > 1).any()
 
 
+@pytest.fixture
+def reference_backend() -> object:
+    """The numpy paths these tests look inside (the kernels have their own tests)."""
+    with kernels.use("python"):
+        yield
+
+
+@pytest.mark.usefixtures("reference_backend")
 def test_cells_with_merged_vertices_equal_evader_cell(monkeypatch: pytest.MonkeyPatch) -> None:
     E, P, b = _thin_wedges(400)
     replayed = []
@@ -202,6 +211,7 @@ def test_cells_equal_evader_cell_whether_uncut_states_are_gathered_or_not(
         assert mids[s].tobytes() == ref.midpoints.tobytes()
 
 
+@pytest.mark.usefixtures("reference_backend")
 def test_few_states_take_the_scalar_cells_with_the_same_fields(
     monkeypatch: pytest.MonkeyPatch,
 ) -> None:

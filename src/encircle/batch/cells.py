@@ -38,6 +38,11 @@ and returns it again for the very same arrays holding the same bytes (and box si
 same bytes), the cells of the same numbers. The small-batch path builds its arrays from
 flat Python lists, one array each.
 
+With compiled kernels enabled (:func:`encircle.kernels.enabled`), every call (any number
+of states) is computed by :mod:`encircle._kernels.voronoi` instead: the scalar cell's code
+state by state, compiled, the same bits (``tests/batch/test_cells_kernel.py`` compares the
+two backends array by array and on whole episodes).
+
 :class:`BatchCells` gives what the Voronoi strategy and the Voronoi evaders read:
 neighbours, shared-edge midpoints, whether the virtual box cuts the cell, centroids and
 farthest vertices (the vertices in the scalar cell's canonical order, from the smallest
@@ -54,6 +59,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from encircle import kernels
 from encircle.batch._pyhypot import py_hypot
 from encircle.geometry import GEOM_RTOL, TWO_PI
 from encircle.voronoi_cells import BOUNDARY, ON_EVADER_TOLS, SUBTRACTION_ULPS, _cell_parts
@@ -598,6 +604,28 @@ def _scalar_cells(E: F64, P: F64, b: F64) -> BatchCells:
     )
 
 
+def _kernel_cells(E: F64, P: F64, b: F64) -> BatchCells:
+    """:func:`evader_cells` by the compiled kernel (:mod:`encircle._kernels.voronoi`).
+
+    The kernel is the scalar cell's code state by state (the same bits); the vertices'
+    padding past ``count`` is zeros and :data:`BOUNDARY`, as in :func:`_scalar_cells`.
+    """
+    Ec = np.ascontiguousarray(E, dtype=float)
+    Pc = np.ascontiguousarray(P, dtype=float)
+    bc = np.ascontiguousarray(b, dtype=float)
+    X, Y, own, cnt, shared = kernels.load("voronoi").evader_cells(
+        Ec, Pc, bc, GEOM_RTOL, SUBTRACTION_ULPS * _EPS, ON_EVADER_TOLS
+    )
+    return BatchCells(
+        evader=E,
+        X=X,
+        Y=Y,
+        owners=own.astype(np.intp, copy=False),
+        count=cnt.astype(np.intp, copy=False),
+        shared=shared,
+    )
+
+
 #: Each thread's last call of :func:`evader_cells` (attribute ``call``: its ``E`` and ``P``
 #: (the objects), the bytes of ``E``, ``P`` and the box sizes, and the cells): one per
 #: thread, so that batches played in several threads at once never see another's cells.
@@ -646,6 +674,8 @@ def evader_cells(E: F64, P: F64, box_half_size: F64) -> BatchCells:
 
 def _evader_cells(E: F64, P: F64, b: F64) -> BatchCells:
     """:func:`evader_cells` computed (``b``: the box sizes as a float array)."""
+    if kernels.enabled():
+        return _kernel_cells(E, P, b)
     n, N = P.shape[0], P.shape[1]
     if n < SCALAR_BELOW:
         return _scalar_cells(E, P, b)

@@ -30,6 +30,11 @@ than :data:`MAX_VECTOR_PURSUERS` pursuers (the test is ``O(N^3)`` per state) are
 the scalar code itself: :func:`encircle.geometry.hull_margins` of that state (the values an
 episode records) or, with ``per_state=True``, :func:`encircle.geometry.hull_margin` (the
 values the environments report; they differ at most in the sign of a zero).
+
+With compiled kernels enabled (:func:`encircle.kernels.enabled`), the hull test and the
+margins of the states inside are computed state by state by
+:mod:`encircle._kernels.metrics` (the same operations, the same bits); the states outside
+and the unsafe ones are finished by the same code as above.
 """
 
 from __future__ import annotations
@@ -41,6 +46,7 @@ from functools import lru_cache
 import numpy as np
 from numpy.typing import NDArray
 
+from encircle import kernels
 from encircle.geometry import GEOM_RTOL, hull_margin
 from encircle.geometry import hull_margins as geometry_hull_margins
 
@@ -107,6 +113,9 @@ def _chunk_margins(P: F64, E: F64, out: F64, scalar: Callable[[F64, F64], float]
     # pairs and triples then combine whole rows, and every value is the one computed
     # elementwise in any layout (the same operations on the same numbers; minima and
     # boolean reductions are exact in any order)
+    if kernels.enabled():
+        _chunk_margins_kernel(P, E, out, scalar)
+        return
     S, n = P.shape[0], P.shape[1]
     hi, lo, where, flip, other = _tables(n)
     XY = P.transpose(2, 1, 0).reshape(2 * n, S)  # rows x_0 .. x_{n-1}, y_0 .. y_{n-1}
@@ -170,22 +179,54 @@ def _chunk_margins(P: F64, E: F64, out: F64, scalar: Callable[[F64, F64], float]
     # (nonzero of 1-D masks: flatnonzero's ravel adds calls and nothing else)
     outside = (safe & ~inside).nonzero()[0]
     if outside.size:
-        # -min over the hull's edges of segment_distance(q, a, b), its operations
-        e_from, e_rows = np.nonzero(on[:, outside])
-        s_idx = outside[e_rows]
-        a = np.stack([xi[e_from, s_idx], yi[e_from, s_idx]], axis=1)
-        ab = np.stack([ex[e_from, s_idx], ey[e_from, s_idx]], axis=1)
-        qa = E[s_idx] - a
-        denom = np.vecdot(ab, ab)
-        nz = denom != 0.0
-        with np.errstate(divide="ignore", invalid="ignore"):
-            t = np.vecdot(qa, ab) / np.where(nz, denom, 1.0)
-        t = np.where(nz, np.minimum(1.0, np.maximum(0.0, t)), 0.0)
-        rest = qa - t[:, None] * ab
-        dist = np.hypot(rest[:, 0], rest[:, 1])
-        nearest = np.full(S, np.inf)
-        np.minimum.at(nearest, s_idx, dist)
-        out[outside] = -nearest[outside]
+        _outside_margins(E, xi, yi, ex, ey, on, outside, out)
+    for s in (~safe).nonzero()[0].tolist():
+        out[s] = scalar(P[s], E[s])
+
+
+def _outside_margins(
+    E: F64, xi: F64, yi: F64, ex: F64, ey: F64, on: NDArray[np.bool_], outside: I64, out: F64
+) -> None:
+    """The margins of the safe states ``outside`` the hull (``(n, S)`` edge arrays)."""
+    S = E.shape[0]
+    # -min over the hull's edges of segment_distance(q, a, b), its operations
+    e_from, e_rows = np.nonzero(on[:, outside])
+    s_idx = outside[e_rows]
+    a = np.stack([xi[e_from, s_idx], yi[e_from, s_idx]], axis=1)
+    ab = np.stack([ex[e_from, s_idx], ey[e_from, s_idx]], axis=1)
+    qa = E[s_idx] - a
+    denom = np.vecdot(ab, ab)
+    nz = denom != 0.0
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = np.vecdot(qa, ab) / np.where(nz, denom, 1.0)
+    t = np.where(nz, np.minimum(1.0, np.maximum(0.0, t)), 0.0)
+    rest = qa - t[:, None] * ab
+    dist = np.hypot(rest[:, 0], rest[:, 1])
+    nearest = np.full(S, np.inf)
+    np.minimum.at(nearest, s_idx, dist)
+    out[outside] = -nearest[outside]
+
+
+def _chunk_margins_kernel(P: F64, E: F64, out: F64, scalar: Callable[[F64, F64], float]) -> None:
+    """:func:`_chunk_margins` with its vectorised pass compiled (:mod:`encircle._kernels.metrics`).
+
+    The kernel finds the hull edges and the margins of the states inside, as the pass
+    does; the states outside and the unsafe ones are finished by the same code as there.
+    """
+    S, n = P.shape[0], P.shape[1]
+    Pc = np.ascontiguousarray(P, dtype=float)
+    Ec = np.ascontiguousarray(E, dtype=float)
+    res = np.empty(S)
+    safe, inside, on, succ = kernels.load("metrics").hull_pass(Pc, Ec, ORIENT_RTOL, res)
+    out[inside] = res[inside]
+    outside = (safe & ~inside).nonzero()[0]
+    if outside.size:
+        XY = Pc.transpose(2, 1, 0).reshape(2 * n, S)
+        X, Y = XY[:n], XY[n:]
+        flat = succ * S + np.arange(S)
+        ex = X.ravel()[flat] - X
+        ey = Y.ravel()[flat] - Y
+        _outside_margins(Ec, X, Y, ex, ey, on, outside, out)
     for s in (~safe).nonzero()[0].tolist():
         out[s] = scalar(P[s], E[s])
 

@@ -1,0 +1,260 @@
+"""The compiled batched cells (:mod:`encircle._kernels.voronoi`) equal the reference, bit for bit.
+
+Every :class:`~encircle.batch.cells.BatchCells` array computed with the ``numba`` backend
+is compared with the ``python`` backend's (the vectorised numpy pass for 32 states or
+more, the scalar cell below): shapes, dtypes, counts, the vertices and owners of every
+cell and every shared edge, exactly (no tolerance), on tens of thousands of states built
+to reach the degenerate branches (merged vertices, coincident and collinear pursuers,
+pursuers on the evader, bisectors through box corners and along box sides, evaders far
+from the origin). Then whole episodes of the Voronoi strategy, played under both
+backends, are compared bit for bit. Last, the hull margins' compiled pass
+(:mod:`encircle._kernels.metrics`) is compared with the numpy pass the same way.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+import encircle
+from encircle import kernels
+from encircle.batch import cells, simulate_batch
+from encircle.batch.metrics import hull_margins
+from encircle.experiments.families import FAMILIES, sample_scenario
+from encircle.geometry import GEOM_RTOL
+from encircle.voronoi_cells import SUBTRACTION_ULPS
+
+pytestmark = pytest.mark.skipif(not kernels.available(), reason="Numba is not installed")
+
+_EPS = float(np.finfo(float).eps)
+
+
+def _tol(E: np.ndarray, P: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """The scalar cell's tolerance of each state."""
+    rel = P - E[:, None, :]
+    absolute = np.maximum(np.abs(E).max(axis=1), np.abs(P).max(axis=(1, 2)))
+    local = np.maximum(np.maximum(1.0, b), np.abs(rel).max(axis=(1, 2)))
+    out: np.ndarray = GEOM_RTOL * local + SUBTRACTION_ULPS * _EPS * absolute
+    return out
+
+
+def _random_states(
+    rng: np.random.Generator, S: int, N: int, scale: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Random states of ``N`` pursuers, a tenth of them in each of nine degenerate families."""
+    E = rng.uniform(-1.2, 1.2, (S, 2)) * scale
+    P = E[:, None, :] + rng.uniform(-1.0, 1.0, (S, N, 2)) * scale
+    b = rng.uniform(0.3, 1.5, S) * scale
+    k = S // 10
+    P[:k, 1] = P[:k, 0]  # coincident pursuers
+    sl = slice(k, 2 * k)
+    w = rng.uniform(-0.5, 1.5, (k, 1))
+    P[sl, 2] = P[sl, 0] + w * (P[sl, 1] - P[sl, 0])  # collinear (up to rounding)
+    P[sl, 3 % N] += rng.uniform(-1e-13, 1e-13, (k, 2)) * scale  # nearly so
+    sl = slice(2 * k, 3 * k)
+    P[sl] = np.round(P[sl] / (0.25 * scale)) * (0.25 * scale)  # lattice: ties everywhere
+    E[sl] = np.round(E[sl] / (0.25 * scale)) * (0.25 * scale)
+    b[sl] = 0.5 * scale
+    sl = slice(3 * k, 4 * k)
+    P[sl, 0] = E[sl]  # a pursuer on the evader
+    P[sl, 1] = E[sl] + rng.uniform(-1.0, 1.0, (k, 2)) * 1e-12 * scale  # very close to it
+    sl = slice(4 * k, 5 * k)
+    P[sl] = E[sl, None] + rng.uniform(-1e-6, 1e-6, (k, N, 2)) * scale  # a tiny cell
+    sl = slice(5 * k, 6 * k)
+    # pursuers at the evader's mirror images across the box sides and corners: bisectors
+    # along box sides and through its corners
+    side = rng.integers(0, 8, (k, N))
+    ang = side * (math.pi / 4)
+    rad = np.where(side % 2 == 0, 2.0, 2.0 * math.sqrt(2.0)) * b[sl, None]
+    P[sl, :, 0] = E[sl, 0, None] + rad * np.cos(ang)
+    P[sl, :, 1] = E[sl, 1, None] + rad * np.sin(ang)
+    sl = slice(6 * k, 7 * k)
+    # bisectors within a few tolerances of box corners (the clip's on-the-line cases)
+    t = _tol(E[sl], P[sl], b[sl])
+    P[sl, 0, 0] = E[sl, 0] + 2.0 * b[sl] + rng.uniform(-3, 3, k) * t
+    P[sl, 0, 1] = E[sl, 1] + 2.0 * b[sl] + rng.uniform(-3, 3, k) * t
+    sl = slice(8 * k, 9 * k)
+    # a box about a tolerance across (its corners within tol of each other: the clip
+    # merges vertices everywhere), pursuers a few tolerances away
+    b[sl] = rng.uniform(0.2, 3.0, k) * GEOM_RTOL * scale
+    P[sl] = E[sl, None] + rng.uniform(-1.0, 1.0, (k, N, 2)) * (20 * GEOM_RTOL * scale)
+    sl = slice(7 * k, 8 * k)
+    E[sl] += 1e3 * scale  # far from the origin: the subtraction's ulps in the tolerance
+    P[sl] += 1e3 * scale
+    return E, P, b
+
+
+def _thin_wedges(
+    rng: np.random.Generator, S: int, N: int, scale: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Cells with an acute vertex cut 0.5 to 3 tolerances deep: ``_dedupe`` merges there.
+
+    Two bisectors meet at the acute vertex, a third cuts its tip, so the cut's entry and
+    exit points are about a tolerance apart (as ``tests/batch/test_fast_paths.py``).
+    """
+    Es, Ps, bs = [], [], []
+    for _ in range(S):
+        b = 10.0 * scale
+        beta = math.radians(rng.uniform(70.0, 89.0))
+        Vx = scale / math.cos(beta)
+        E = rng.uniform(-5, 5, 2) * scale
+        absolute = float(np.abs(E).max()) + 2 * Vx
+        tol = GEOM_RTOL * max(1.0, b, 2 * Vx) + SUBTRACTION_ULPS * _EPS * absolute
+        h = tol * rng.uniform(0.5, 3.0)
+        lines = [(beta, scale), (-beta, scale), (0.0, Vx - h)]
+        while len(lines) < N:
+            lines.append((rng.uniform(0, 2 * math.pi), rng.uniform(4.0, 9.0) * scale))
+        order = rng.permutation(N)
+        rot = rng.uniform(0, 2 * math.pi) if rng.random() < 0.5 else 0.0
+        P = np.array([[2 * c * math.cos(a + rot), 2 * c * math.sin(a + rot)] for a, c in lines])
+        Es.append(E)
+        Ps.append(P[order] + E)
+        bs.append(b)
+    return np.array(Es), np.array(Ps), np.array(bs)
+
+
+def _both(E: np.ndarray, P: np.ndarray, b: np.ndarray) -> tuple[cells.BatchCells, ...]:
+    with kernels.use("python"):
+        ref = cells._evader_cells(E, P, b)
+    with kernels.use("numba"):
+        got = cells._evader_cells(E, P, b)
+    return ref, got
+
+
+def assert_same_cells(ref: cells.BatchCells, got: cells.BatchCells) -> None:
+    """Every array of the two, bit for bit (the vertices and owners up to the counts)."""
+    for name in ("X", "Y", "owners", "count", "shared"):
+        a, g = getattr(ref, name), getattr(got, name)
+        assert a.shape == g.shape, name
+        assert a.dtype == g.dtype, name
+    assert np.array_equal(ref.count, got.count)
+    # the shared edges: NaN exactly where the reference has NaN, every bit elsewhere
+    assert ref.shared.tobytes() == got.shared.tobytes()
+    valid = np.arange(ref.X.shape[1])[None, :] < ref.count[:, None]
+    for name in ("X", "Y", "owners"):
+        a, g = getattr(ref, name), getattr(got, name)
+        assert a[valid].tobytes() == g[valid].tobytes(), name  # also the sign of zero
+    if ref.count.size:  # (the canonical start of no cells is an argmin of nothing)
+        assert np.array_equal(ref.start, got.start)
+    assert np.array_equal(ref.clipped, got.clipped)
+    assert np.array_equal(ref.neighbours, got.neighbours)
+
+
+@pytest.mark.parametrize("N", [3, 4, 5, 6, 8])
+@pytest.mark.parametrize("scale", [1.0, 1e3])
+def test_kernel_cells_equal_the_reference(N: int, scale: float) -> None:
+    rng = np.random.default_rng(7 * N + int(scale))
+    E, P, b = _random_states(rng, 3000, N, scale)
+    ref, got = _both(E, P, b)
+    assert_same_cells(ref, got)
+    # and the scalar path's (fewer than SCALAR_BELOW states), state by state in slices
+    for lo in range(0, 3000, 600):
+        sl = slice(lo, lo + cells.SCALAR_BELOW - 1)
+        assert_same_cells(*_both(E[sl], P[sl], b[sl]))
+
+
+@pytest.mark.parametrize("N", [3, 5, 8])
+@pytest.mark.parametrize("scale", [1.0, 1e3])
+def test_kernel_cells_with_merged_vertices_equal_the_reference(N: int, scale: float) -> None:
+    rng = np.random.default_rng(100 + N)
+    E, P, b = _thin_wedges(rng, 400, N, scale)
+    ref, got = _both(E, P, b)
+    assert_same_cells(ref, got)
+    # and the scalar path's, on a few of them
+    assert_same_cells(*_both(E[:20], P[:20], b[:20]))
+
+
+def test_kernel_cells_of_evaders_at_the_box_edge_equal_the_reference() -> None:
+    # pursuers so far that the box cuts every cell, or just about: bisectors within a
+    # few tolerances of the box's sides
+    rng = np.random.default_rng(5)
+    S, N = 2000, 5
+    E = rng.uniform(-10, 10, (S, 2))
+    b = np.full(S, 150.0)
+    ang = rng.uniform(0, 2 * math.pi, (S, N))
+    t = _tol(E, E[:, None, :] + 300.0, b)
+    rad = 300.0 + rng.integers(-3, 4, (S, N)) * t[:, None]
+    axis = rng.random((S, N)) < 0.5
+    ang = np.where(axis, np.round(ang / (math.pi / 2)) * (math.pi / 2), ang)
+    P = E[:, None, :] + np.stack([rad * np.cos(ang), rad * np.sin(ang)], axis=-1)
+    assert_same_cells(*_both(E, P, b))
+
+
+def test_kernel_cells_of_no_states_and_of_one() -> None:
+    rng = np.random.default_rng(3)
+    E, P, b = _random_states(rng, 10, 4, 1.0)
+    for sl in (slice(0, 0), slice(0, 1)):
+        assert_same_cells(*_both(E[sl], P[sl], b[sl]))
+
+
+def test_evader_cells_dispatches_to_the_kernel() -> None:
+    rng = np.random.default_rng(4)
+    E, P, b = _random_states(rng, 50, 5, 1.0)
+    with kernels.use("numba"):
+        got = cells.evader_cells(E, P, b)
+        assert got.X.flags.c_contiguous and not got.X.flags.writeable
+        again = cells.evader_cells(E, P, b)  # the cached cells of the same state
+        assert again is got
+    with kernels.use("python"):
+        ref = cells.evader_cells(E.copy(), P.copy(), b.copy())
+    assert_same_cells(ref, got)
+
+
+def _family_starts(count: int, seed: int = 2021) -> list[encircle.Scenario]:
+    """``benchmarks/bench_batch.py:family_starts``: the families in turn, one generator."""
+    rng = np.random.default_rng(seed)
+    return [sample_scenario(FAMILIES[k % len(FAMILIES)], rng, n_pursuers=5) for k in range(count)]
+
+
+@pytest.mark.parametrize("evader", ["straight", "voronoi-centroid", "voronoi-vertex", "random"])
+def test_voronoi_episodes_do_not_depend_on_the_backend(evader: str) -> None:
+    starts = [sc.with_(max_steps=60) for sc in _family_starts(20)]
+    seeds = list(range(len(starts)))
+    with kernels.use("python"):
+        ref = simulate_batch(starts, "voronoi", evader, seeds)
+    with kernels.use("numba"):
+        got = simulate_batch(starts, "voronoi", evader, seeds)
+    for a, g in zip(ref, got, strict=True):
+        assert a.capture_step == g.capture_step
+        for name in ("pursuers", "evader", "pursuer_inputs", "evader_inputs", "hull_margin"):
+            x, y = getattr(a, name), getattr(g, name)
+            assert x.shape == y.shape, name
+            assert x.tobytes() == y.tobytes(), name
+
+
+def _margin_states(
+    rng: np.random.Generator, S: int, n: int, scale: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """Random hulls and evaders inside, outside, on an edge, at a vertex; regular polygons."""
+    P = rng.uniform(-1.0, 1.0, (S, n, 2)) * scale
+    E = rng.uniform(-1.5, 1.5, (S, 2)) * scale
+    k = S // 8
+    ang = np.linspace(0.0, 2.0 * np.pi, n, endpoint=False)[None, :] + rng.uniform(0, 1, (k, 1))
+    P[:k] = scale * np.stack([np.cos(ang), np.sin(ang)], axis=2)  # ties of distances
+    P[k : 2 * k] += rng.normal(size=(k, n, 2)) * 1e-13 * scale  # nearly a regular polygon
+    P[k : 2 * k] = P[:k] + rng.normal(size=(k, n, 2)) * 1e-11 * scale
+    E[2 * k : 3 * k] = 0.5 * (P[2 * k : 3 * k, 0] + P[2 * k : 3 * k, 1])  # on an edge
+    E[3 * k : 4 * k] = P[3 * k : 4 * k, 0]  # at a vertex
+    P[4 * k : 5 * k, 2] = 0.5 * (P[4 * k : 5 * k, 0] + P[4 * k : 5 * k, 1])  # collinear
+    P[5 * k : 6 * k, 1] = P[5 * k : 6 * k, 0]  # coincident
+    E[6 * k : 7 * k] *= 1e-14  # near the centre
+    return P, E
+
+
+@pytest.mark.parametrize("n", [3, 4, 5, 8, 12])
+@pytest.mark.parametrize("scale", [1.0, 1e3, 1e140])
+def test_kernel_hull_margins_equal_the_reference(n: int, scale: float) -> None:
+    rng = np.random.default_rng(31 * n + int(math.log10(scale) + 20))
+    P, E = _margin_states(rng, 480, n, scale)
+    # the many-states pass (more than EXACT_ALL_STATES) and the few-states one; the
+    # per-state values on the few
+    for sl, per_states in ((slice(None), (False,)), (slice(0, 120), (False, True))):
+        with np.errstate(over="ignore", invalid="ignore"):
+            for per_state in per_states:
+                with kernels.use("python"):
+                    want = hull_margins(P[sl], E[sl], per_state=per_state)
+                with kernels.use("numba"):
+                    got = hull_margins(P[sl], E[sl], per_state=per_state)
+                assert got.tobytes() == want.tobytes()
