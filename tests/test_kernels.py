@@ -6,6 +6,8 @@ import math
 import os
 import subprocess
 import sys
+import types
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -191,3 +193,41 @@ def test_hypot_special_values(x: float, y: float) -> None:
     want = math.hypot(x, y)
     got = hypot(x, y)
     assert (math.isnan(want) and math.isnan(got)) or got == want
+
+
+# -- stale machine code across files -----------------------------------------------------
+def _fake_kernel_module(src: Path, cache: Path) -> types.ModuleType:
+    module = types.ModuleType("fake_kernels")
+    module.__file__ = str(src / "a.py")
+    module.kernel = types.SimpleNamespace(_cache=types.SimpleNamespace(_cache_path=str(cache)))  # type: ignore[attr-defined]
+    return module
+
+
+def test_a_changed_kernel_source_drops_the_kernels_cache(tmp_path: Path) -> None:
+    src, cache = tmp_path / "src", tmp_path / "cache"
+    src.mkdir()
+    cache.mkdir()
+    (src / "a.py").write_text("x = 1\n")
+    (src / "b.py").write_text("y = 2\n")
+    ours = [cache / "a.kernel-10.py311.nbi", cache / "b.helper-3.py311.1.nbc"]
+    theirs = [cache / "zzz.other-1.py311.nbi", cache / "a.py311.pyc"]
+    for f in ours + theirs:
+        f.write_bytes(b"old")
+    module = _fake_kernel_module(src, cache)
+
+    kernels._fresh_cache(module)  # no stamp yet: ours go, theirs stay
+    assert [f.exists() for f in ours] == [False, False]
+    assert all(f.exists() for f in theirs)
+    stamp = (cache / "encircle-kernels.stamp").read_text()
+
+    for f in ours:  # written by the new sources
+        f.write_bytes(b"new")
+    kernels._fresh_cache(module)  # the same sources: kept
+    assert all(f.exists() for f in ours)
+    assert (cache / "encircle-kernels.stamp").read_text() == stamp
+
+    (src / "b.py").write_text("y = 3\n")  # a callee's file changed
+    kernels._fresh_cache(module)
+    assert not any(f.exists() for f in ours)
+    assert all(f.exists() for f in theirs)
+    assert (cache / "encircle-kernels.stamp").read_text() != stamp

@@ -221,9 +221,63 @@ def load(name: str) -> ModuleType:
     """The compiled-kernel module ``encircle._kernels.<name>`` (imports Numba).
 
     For call sites that have checked :func:`enabled`; the module is imported once and then
-    found in ``sys.modules``.
+    found in ``sys.modules``. The first load in a process also drops Numba's cached
+    machine code of the kernels when any kernel source changed since it was written (see
+    :func:`_fresh_cache`).
     """
-    return importlib.import_module(f"encircle._kernels.{name}")
+    module = importlib.import_module(f"encircle._kernels.{name}")
+    with _LOCK:
+        if not _CHECKED:
+            _fresh_cache(module)
+            _CHECKED.append(True)
+    return module
+
+
+_CHECKED: list[bool] = []
+_STAMP = "encircle-kernels.stamp"
+
+
+def _fresh_cache(module: ModuleType) -> None:
+    """Delete the kernels' cache files if the stamp of their sources changed.
+
+    Numba keys a cached function by its own file and bytecode only: a kernel that calls a
+    kernel of another file (every one calls ``common.hypot``) would keep the old callee's
+    machine code after that file changed (an edit, a ``git checkout``). So the cache
+    directory holds a stamp, the SHA-256 of every ``encircle/_kernels/*.py`` and Numba's
+    version; when it differs, the kernels' ``.nbi``/``.nbc`` files there are deleted (only
+    theirs: files named after the kernel modules) before anything is loaded from them.
+    Best effort: a cache that cannot be read or written is left to Numba.
+    """
+    import hashlib
+    from pathlib import Path
+
+    import numba
+
+    here = Path(module.__file__ or "").parent
+    digest = hashlib.sha256(numba.__version__.encode())
+    sources = sorted(here.glob("*.py"))
+    for path in sources:
+        digest.update(path.name.encode() + b"\0" + path.read_bytes())
+    stamp = digest.hexdigest()
+    cache_dirs: set[Path] = set()
+    for value in vars(module).values():
+        cache = getattr(value, "_cache", None)
+        cache_path = getattr(cache, "_cache_path", None)
+        if cache_path:
+            cache_dirs.add(Path(cache_path))
+    stems = tuple(f"{p.stem}." for p in sources)
+    for directory in cache_dirs:
+        try:
+            marker = directory / _STAMP
+            if marker.is_file() and marker.read_text().strip() == stamp:
+                continue
+            for f in directory.iterdir():
+                if f.suffix in (".nbi", ".nbc") and f.name.startswith(stems):
+                    f.unlink(missing_ok=True)
+            directory.mkdir(parents=True, exist_ok=True)
+            marker.write_text(stamp + "\n")
+        except OSError:  # pragma: no cover - a read-only or vanished cache: Numba's business
+            continue
 
 
 _from_environment()

@@ -3,13 +3,17 @@
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numba
+from numba import types
+from numba.extending import intrinsic
 
 __all__ = ["hypot"]
 
 _SPLIT = 134217729.0  # 2**27 + 1, Veltkamp's splitting constant
 _SMALLEST_NORMAL = 2.2250738585072014e-308
+_TWO_M1024 = 2.0**-1024  # (subnormal, exact)
 
 
 @numba.njit(cache=True)
@@ -34,8 +38,7 @@ def hypot(x: float, y: float) -> float:
         return math.nan
     if m == 0.0:
         return 0.0
-    _, e = math.frexp(m)
-    if e < -1023:
+    if m < _TWO_M1024:  # frexp's exponent below -1023
         # CPython: below 2**-1024 the scale 2**-e would overflow; the coordinates are
         # divided by the smallest normal (exact) and the norm multiplied back
         ax /= _SMALLEST_NORMAL
@@ -44,10 +47,49 @@ def hypot(x: float, y: float) -> float:
     return _hypot_normal(ax, ay, m)
 
 
+def _float_bits_typer(typingctx: Any, x: Any) -> Any:
+    """The IEEE bits of a float64 as an int64 (an LLVM bitcast: no arithmetic)."""
+    sig = types.int64(types.float64)
+
+    def codegen(context: Any, builder: Any, signature: Any, args: Any) -> Any:
+        return builder.bitcast(args[0], context.get_value_type(types.int64))
+
+    return sig, codegen
+
+
+def _bits_float_typer(typingctx: Any, x: Any) -> Any:
+    """The float64 of the IEEE bits in an int64 (an LLVM bitcast)."""
+    sig = types.float64(types.int64)
+
+    def codegen(context: Any, builder: Any, signature: Any, args: Any) -> Any:
+        return builder.bitcast(args[0], context.get_value_type(types.float64))
+
+    return sig, codegen
+
+
+# (typed as Any: called inside kernels with the value only, numba supplies the context)
+_float_bits: Any = intrinsic(_float_bits_typer)
+_bits_float: Any = intrinsic(_bits_float_typer)
+
+
+@numba.njit(cache=True)
+def _inverse_scale(m: float) -> float:
+    """``2**-e`` with ``e`` the exponent of ``math.frexp(m)`` (``m >= 2**-1024``, finite).
+
+    From the bits of ``m`` when ``m`` is normal and the result is too (exact: a power of
+    two built from its exponent field, frexp's ``e`` being the biased exponent minus 1022);
+    otherwise by ``frexp``/``ldexp`` themselves.
+    """
+    biased = (_float_bits(m) >> 52) & 0x7FF
+    if 1 <= biased <= 2044:
+        return float(_bits_float((2045 - biased) << 52))
+    _, e = math.frexp(m)
+    return math.ldexp(1.0, -e)
+
+
 @numba.njit(cache=True)
 def _hypot_normal(ax: float, ay: float, m: float) -> float:
-    _, e = math.frexp(m)
-    scale = math.ldexp(1.0, -e)
+    scale = _inverse_scale(m)
     # the first square: csum = 1 + hi, frac1 = lo, frac2 = (1 - csum) + hi
     v = ax * scale
     c = _SPLIT * v
