@@ -179,7 +179,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     B, S = (200, 40) if args.quick else (args.batch, args.serial)
     print(
-        f"bench_batch: B = {B}, serial on {min(S, B)}; kernels {kernels.backend()}; "
+        f"bench_batch: B = {B}, serial on {min(S, B)}; kernels {kernels.describe()}; "
         f"before: {load()}"
     )
     starts = family_starts(B)

@@ -85,7 +85,7 @@ def main(argv: list[str] | None = None) -> int:
     print(f"machine: {cores} cores, {cpu_model()}; Python {platform.python_version()}")
     from encircle import kernels
 
-    print(f"kernels: {kernels.backend()}; load average at start: {_load()}")
+    print(f"kernels: {kernels.describe()}; load average at start: {_load()}")
     print(
         f"plan {plan.name}: {len(cells)} strategy x evader cells (skipped evaders: "
         f"{', '.join(args.skip) or 'none'}), {args.batch} of its episodes per cell, one batch "

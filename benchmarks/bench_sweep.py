@@ -314,7 +314,7 @@ def main(argv: list[str] | None = None) -> int:
     print(f"machine: {default_workers()} cores, {cpu}; Python {platform.python_version()}")
     from encircle import kernels
 
-    print(f"kernels: {kernels.backend()}; load average at start: {_load()}")
+    print(f"kernels: {kernels.describe()}; load average at start: {_load()}")
 
     with tempfile.TemporaryDirectory(prefix="bench-sweep-") as tmp:
         directory = Path(tmp)

@@ -290,7 +290,7 @@ def _version(dist: str) -> str:
 def _kernels_backend() -> str:
     from encircle import kernels
 
-    return kernels.backend()
+    return kernels.describe()
 
 
 def machine_info() -> dict[str, Any]:

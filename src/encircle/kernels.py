@@ -1,38 +1,58 @@
 """Compiled kernels: an optional backend for the hot loops, bit for bit with the reference code.
 
-The library's reference code is plain Python and NumPy. A few inner loops that every
-step of a sweep runs (the batched Voronoi cells, the dominance evader's capture-time
-search) also exist as *kernels*: the same IEEE operations in the same order, written in
-the subset of Python that `Numba <https://numba.readthedocs.io>`_ compiles. With Numba
-installed (the ``fast`` extra: ``pip install "encircle[fast]"``) they are compiled on
-first use and cached on disk; without it, or with the ``python`` backend chosen, the
-reference code runs. **Results do not depend on the backend**: a kernel returns the same
-bits as the code it replaces, and the tests check that on every kernel, input by input,
-and on whole episodes.
+The library's reference code is plain Python and NumPy. A few inner loops that sweeps
+spend their time in also exist as *kernels*: the same IEEE operations in the same order,
+written in the subset of Python that `Numba <https://numba.readthedocs.io>`_ compiles.
+
+Each kernel (in ``encircle._kernels``) and the reference code it replaces:
+
+* ``voronoi.evader_cells``: the batched Voronoi cells (:mod:`encircle.batch.cells`);
+* ``metrics.hull_pass``: the batched hull margins of the states inside the hull
+  (:mod:`encircle.batch.metrics`);
+* ``capture.solve``: :func:`encircle.capture_bound.capture_time_bound_at`, the
+  dominance evader's search at every step;
+* ``laws.touching_rows`` and ``laws.certificate``: the pruning of a new explicit law's
+  certificate and the end of its build (:mod:`encircle.tube.explicit`).
+
+With Numba installed (the ``fast`` extra: ``pip install "encircle[fast]"``; the ``test``
+extra includes it) they are compiled on first use and cached on disk; without it, or with
+the ``python`` backend, the reference code runs. **Results do not depend on the
+backend**: a kernel returns the same bits as the code it replaces. The tests check that
+kernel by kernel on tens of thousands of inputs (degenerate ones included) and on whole
+episodes, and the kernels' CPython ``math.hypot`` (``encircle._kernels.common.hypot``) is
+checked against ``math.hypot`` itself.
 
 Choosing the backend
 --------------------
-``"auto"`` (the default) uses Numba when it can be imported and the reference code
-otherwise; ``"numba"`` requires it; ``"python"`` never uses it (to read or step through
-the reference code, or to time it). Set it with :func:`set_backend`, for a block with
-:func:`use`, or for a whole process (and the worker processes it starts) with the
-environment variable ``ENCIRCLE_KERNELS`` (on the command line: ``encircle --kernels
-NAME ...``, which sets the variable for the worker processes too). A worker process
-started by an executor reads the variable, not the parent's :func:`set_backend`; since
-results are the same either way, only the speed can differ. An invalid value of the
-variable never breaks ``import encircle``: it is reported by a warning, the backend stays
-``"auto"``, and :func:`check_environment` (which the command line calls) raises it.
+``"auto"`` (the default) runs the kernels inside batched runs (:func:`batch`: the batched
+engine, :func:`encircle.batch.simulate_batch` and ``simulate_batch_table``, and so every
+sweep) when Numba can be imported, and the reference code elsewhere. A single
+:func:`encircle.simulate` call, ``encircle run`` or an environment step does not pay
+Numba's import and cache load (about a second per process) or, the first time on a
+machine, its compilation (about a minute of CPU for all kernels). ``"numba"`` runs them
+everywhere (e.g. for a loop of your own over ``simulate()``); ``"python"`` never does (to
+read or step through the reference code, or to time it).
 
-Compilation
------------
-A kernel is compiled the first time it is called in a process (a second or two per
-kernel), then loaded from Numba's on-disk cache (next to the package, or a per-user
-directory when that is read-only) in later processes. Compilation runs under a lock, so
-threads that call a kernel at once compile it once. Kernels are compiled with Numba's
-defaults that keep IEEE semantics: no ``fastmath``, so no reassociation and no fused
-multiply-add. ``math.hypot`` is never called inside a kernel (CPython's differs from the C
-library's in the last bit for about 0.5% of inputs); ``encircle._kernels.common.hypot`` is
-CPython's algorithm written out.
+Set it with :func:`set_backend`, for a block with :func:`use`, or for a whole process
+with the environment variable ``ENCIRCLE_KERNELS``; on the command line, ``encircle
+--kernels NAME COMMAND ...`` sets both (so a sweep's worker processes follow it). A
+worker process reads the variable, not its parent's :func:`set_backend`; since results are
+the same either way, only the speed can differ. An invalid value of the variable never
+breaks ``import encircle``: a warning names it, the choice stays ``"auto"``, and
+:func:`check_environment` (which the command line calls first) raises the error.
+
+Compilation and the cache
+-------------------------
+A kernel is compiled the first time it runs in a process, then loaded from Numba's disk
+cache (``__pycache__`` next to the kernels, or a per-user directory when that is
+read-only) in later processes. Numba keys a cached function by its own file only, so
+:func:`load` keeps a stamp of all kernel sources in the cache directory and drops the
+kernels' cached code when it changes (an edited or checked-out kernel file cannot leave a
+stale callee behind). Kernels are compiled with Numba's IEEE defaults: no ``fastmath``, so
+no reassociation and no contraction into fused multiply-adds; ``math.hypot`` is never
+called inside a kernel (CPython's differs from the C library's in the last bit for about
+0.5% of inputs), its algorithm is written out instead. Matrix products stay in NumPy on
+both backends where a kernel would sum in another order (the law build).
 """
 
 from __future__ import annotations
