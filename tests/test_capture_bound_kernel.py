@@ -205,6 +205,28 @@ def test_crosses_cover_kernel(kc):
     assert answers == {True, False}
 
 
+def test_insertion_sort_and_bisect_kernels(kc):
+    """The stable sort and bisection of crosses_cover: ``sorted`` and ``bisect`` exactly.
+
+    Ties and zeros of both signs included: the stable sort keeps equal keys (0.0 and -0.0)
+    in their order, as Python's ``sorted``; ``np.sort`` does not promise that.
+    """
+    import bisect
+
+    rng = np.random.default_rng(12)
+    for _ in range(2000):
+        n = int(rng.integers(1, 40))
+        a = rng.choice([-2.0, -1.0, -0.0, 0.0, 0.5, 1.0, 3.0], n)
+        if rng.random() < 0.5:
+            a = a + rng.uniform(-1.0, 1.0, n) * rng.choice([0.0, 1.0], n)
+        got = a.copy()
+        kc._insertion_sort(got)
+        assert _bits(got) == _bits(np.array(sorted(a.tolist())))
+        for x in (*a[:5].tolist(), 0.0, -0.0, 10.0, -10.0):
+            assert kc._bisect(got, x, True) == bisect.bisect_right(got.tolist(), x)
+            assert kc._bisect(got, x, False) == bisect.bisect_left(got.tolist(), x)
+
+
 @pytest.mark.parametrize("norm", NORMS)
 def test_level_survivor_kernel(kc, norm):
     rng = np.random.default_rng(11)

@@ -62,25 +62,25 @@ _QY = (1.0, 1.0, -1.0, -1.0)
 
 
 # -- scalar semantics ----------------------------------------------------------------------
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True)
 def _npmax(a: float, b: float) -> float:
     """``np.maximum(a, b)``: ``a`` on ties (signed zeros) and NaN propagated."""
     return a if (a >= b or a != a) else b
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True)
 def _npmin(a: float, b: float) -> float:
     """``np.minimum(a, b)``: ``a`` on ties (signed zeros) and NaN propagated."""
     return a if (a <= b or a != a) else b
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True)
 def _pymax(a: float, b: float) -> float:
     """Python's ``max(a, b)``: the first unless the second is larger."""
     return b if b > a else a
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True)
 def _pymin(a: float, b: float) -> float:
     """Python's ``min(a, b)``: the first unless the second is smaller."""
     return b if b < a else a
@@ -198,9 +198,42 @@ def _argmax(f: np.ndarray) -> int:
 
 
 @numba.njit(cache=True)
+def _argmin(f: np.ndarray) -> int:
+    """``np.argmin``: the first minimum (the first NaN, if any)."""
+    k = 0
+    best = f[0]
+    if best != best:
+        return 0
+    for i in range(1, f.shape[0]):
+        x = f[i]
+        if x != x:
+            return i
+        if x < best:
+            best = x
+            k = i
+    return k
+
+
+# (the row offsets below are passed as computed values, not literals: a literal argument
+# compiles a specialisation of its own)
+@numba.njit(cache=True)
+def _scaled_into(out: np.ndarray, start: int, unit: np.ndarray, scale: float) -> None:
+    """``out[start:start + len(unit)] = scale * unit``, element by element."""
+    for r in range(unit.shape[0]):
+        out[start + r, 0] = scale * unit[r, 0]
+        out[start + r, 1] = scale * unit[r, 1]
+
+
+@numba.njit(cache=True)
 def _project_rows(u: np.ndarray, radius: float, disk: bool) -> None:
     """``_project(u, radius, norm)`` in place (``radius > 0``)."""
-    for m in range(u.shape[0]):
+    _project_range(u, u.shape[0] - u.shape[0], u.shape[0], radius, disk)  # all rows
+
+
+@numba.njit(cache=True)
+def _project_range(u: np.ndarray, start: int, stop: int, radius: float, disk: bool) -> None:
+    """:func:`_project_rows` on the rows ``start:stop`` of ``u``."""
+    for m in range(start, stop):
         if disk:
             n = math.hypot(u[m, 0], u[m, 1])  # the C library's hypot, as np.hypot
             if n > radius:
@@ -240,7 +273,7 @@ def refine(
         for m in range(pattern.shape[0]):
             cand[m, 0] = w0x + step * pattern[m, 0]
             cand[m, 1] = w0y + step * pattern[m, 1]
-        _project_rows(cand, ue, disk)
+        _project_range(cand, cand.shape[0] - pattern.shape[0], cand.shape[0], ue, disk)  # all
         ok, f = _phi(pts, cst, cand, up, rc, disk)
         if not ok:
             return False, w0x, w0y, f0
@@ -286,6 +319,42 @@ def clearance_min(
 
 # -- the box cover ---------------------------------------------------------------------------
 @numba.njit(cache=True)
+def _insertion_sort(a: np.ndarray) -> None:
+    """Sort ``a`` in place, stably (as Python's ``sorted``: equal keys keep their order).
+
+    The few dozen edges of :func:`crosses_cover`: an insertion sort, far cheaper to compile
+    than ``np.sort``. The sorted values are the same as ``sorted``'s, ties included (a
+    zero of either sign stays where the stable sort leaves it).
+    """
+    for i in range(1, a.shape[0]):
+        x = a[i]
+        j = i - 1
+        while j >= 0 and a[j] > x:
+            a[j + 1] = a[j]
+            j -= 1
+        a[j + 1] = x
+
+
+@numba.njit(cache=True)
+def _bisect(a: np.ndarray, x: float, right: bool) -> int:
+    """``bisect.bisect_right(a, x)`` if ``right``, else ``bisect.bisect_left(a, x)``."""
+    lo = 0
+    hi = a.shape[0]
+    while lo < hi:
+        mid = (lo + hi) // 2
+        if right:
+            if x < a[mid]:
+                hi = mid
+            else:
+                lo = mid + 1
+        elif a[mid] < x:
+            lo = mid + 1
+        else:
+            hi = mid
+    return lo
+
+
+@numba.njit(cache=True)
 def crosses_cover(pts: np.ndarray, R: float, h: float, rc: float, rounded: bool) -> bool:
     """``_crosses_cover(pts, R, h, rc, rounded)``, with a boolean grid of cells."""
     n = pts.shape[0]
@@ -327,8 +396,8 @@ def crosses_cover(pts: np.ndarray, R: float, h: float, rc: float, rounded: bool)
         xe[2 + nr + r] = rects[r, 1]
         ye[2 + r] = rects[r, 2]
         ye[2 + nr + r] = rects[r, 3]
-    xe = np.sort(xe)
-    ye = np.sort(ye)
+    _insertion_sort(xe)
+    _insertion_sort(ye)
     xs = np.empty((xe.shape[0] - 1, 2))
     ys = np.empty((ye.shape[0] - 1, 2))
     nx = 0
@@ -350,12 +419,14 @@ def crosses_cover(pts: np.ndarray, R: float, h: float, rc: float, rounded: bool)
     for j in range(ny):
         my[j] = 0.5 * (ys[j, 0] + ys[j, 1])
     grid = np.zeros((nx, ny), dtype=np.bool_)
+    right = nx > -1  # True and False as values, not literals: one specialisation
+    left = not right
     for r in range(nr):
-        b = np.searchsorted(my, rects[r, 3], side="right")
-        a = np.searchsorted(my, rects[r, 2], side="left")
+        b = _bisect(my, rects[r, 3], right)
+        a = _bisect(my, rects[r, 2], left)
         if b > a:
-            j0 = np.searchsorted(mx, rects[r, 0], side="left")
-            j1 = np.searchsorted(mx, rects[r, 1], side="right")
+            j0 = _bisect(mx, rects[r, 0], left)
+            j1 = _bisect(mx, rects[r, 1], right)
             for j in range(j0, j1):
                 for i in range(a, b):
                     grid[j, i] = True
@@ -528,6 +599,7 @@ def _disk_search(
     rho: float,
 ) -> tuple[bool, float, float]:
     """``_Level._disk_search``."""
+    disk = pts.shape[0] >= 0  # True, typed bool (a literal would compile the callees once more)
     D0 = R + h + rc
     n = pts.shape[0]
     for i in range(n + 1):
@@ -571,7 +643,7 @@ def _disk_search(
                 nb = hypot(bx, by)
                 if nb > 1e-9:
                     found, wx, wy = _probe(
-                        pts, t, up, ue, rc, True, tol, px, py, D, bx / nb, by / nb
+                        pts, t, up, ue, rc, disk, tol, px, py, D, bx / nb, by / nb
                     )
                     if found:
                         return True, wx, wy
@@ -597,10 +669,299 @@ def _box_candidate(
     by: float,
 ) -> tuple[bool, float, float]:
     """``_Level.candidate`` in the box norm."""
-    D = _clear(pts, order, R, h, rc, rc, False, px, py, ka, kb)
+    disk = pts.shape[0] < 0  # False, typed bool (a literal would compile the callees once more)
+    D = _clear(pts, order, R, h, rc, rc, disk, px, py, ka, kb)
     if D != D:
         return False, 0.0, 0.0
-    return _probe(pts, t, up, ue, rc, False, tol, px, py, D, bx, by)
+    return _probe(pts, t, up, ue, rc, disk, tol, px, py, D, bx, by)
+
+
+@numba.njit(cache=True)
+def _box_shapes(
+    pts: np.ndarray,
+    R: float,
+    h: float,
+    rc: float,
+    atol: float,
+    arcs: np.ndarray,
+    arck: np.ndarray,
+    edges: np.ndarray,
+    ek: np.ndarray,
+    ne: np.ndarray,
+) -> int:
+    """The arcs and edges of ``_Level._box_crossings`` into the arrays; the number of arcs.
+
+    ``arcs``: rows ``x, y, s_x, s_y`` (owners in ``arck``); ``edges[e]``: rows ``fixed,
+    lo, hi, sign`` (owners in ``ek[e]``, counts in ``ne``), ``e`` 0 horizontal, 1 vertical.
+    """
+    n = pts.shape[0]
+    lim = R + atol
+    ext = h + rc
+    na = 0
+    for e in range(2):
+        edges[e, 0, 0] = R
+        edges[e, 0, 1] = -R
+        edges[e, 0, 2] = R
+        edges[e, 0, 3] = -1.0
+        edges[e, 1, 0] = -R
+        edges[e, 1, 1] = -R
+        edges[e, 1, 2] = R
+        edges[e, 1, 3] = 1.0
+        ek[e, 0] = 0
+        ek[e, 1] = 0
+        ne[e] = 2
+    rca = rc + atol
+    for i in range(n):
+        k = i + 1
+        cx = pts[i, 0]
+        cy = pts[i, 1]
+        for qd in range(4):
+            sx = _QX[qd]
+            sy = _QY[qd]
+            ax = cx + sx * h
+            ay = cy + sy * h
+            qx = abs(ax) - R
+            qy = abs(ay) - R
+            if qx > 0.0:
+                if qx > rca or hypot(qx, qy if qy > 0.0 else 0.0) > rca:
+                    continue
+            elif qy > 0.0 and (qy > rca or hypot(0.0, qy) > rca):
+                continue
+            arcs[na, 0] = ax
+            arcs[na, 1] = ay
+            arcs[na, 2] = sx
+            arcs[na, 3] = sy
+            arck[na] = k
+            na += 1
+        for sg in range(2):
+            sgn = 1.0 if sg == 0 else -1.0
+            y = cy + sgn * ext
+            if abs(y) <= lim and cx - h <= lim and cx + h >= -lim:
+                m = ne[0]
+                edges[0, m, 0] = y
+                edges[0, m, 1] = cx - h
+                edges[0, m, 2] = cx + h
+                edges[0, m, 3] = sgn
+                ek[0, m] = k
+                ne[0] = m + 1
+            x = cx + sgn * ext
+            if abs(x) <= lim and cy - h <= lim and cy + h >= -lim:
+                m = ne[1]
+                edges[1, m, 0] = x
+                edges[1, m, 1] = cy - h
+                edges[1, m, 2] = cy + h
+                edges[1, m, 3] = sgn
+                ek[1, m] = k
+                ne[1] = m + 1
+    return na
+
+
+@numba.njit(cache=True)
+def _box_arc_arc(
+    pts: np.ndarray,
+    order: np.ndarray,
+    t: int,
+    up: float,
+    ue: float,
+    rc: float,
+    tol: float,
+    atol: float,
+    R: float,
+    h: float,
+    arcs: np.ndarray,
+    arck: np.ndarray,
+    na: int,
+) -> tuple[bool, float, float]:
+    """The arc x arc crossings of ``_Level._box_crossings``, each tried in turn."""
+    lim = R + atol
+    cut = (rc + rc + atol) * (1.0 + 1e-9)
+    for i in range(na):
+        x1 = arcs[i, 0]
+        y1 = arcs[i, 1]
+        sx1 = arcs[i, 2]
+        sy1 = arcs[i, 3]
+        k1 = arck[i]
+        for j in range(i + 1, na):
+            x2 = arcs[j, 0]
+            y2 = arcs[j, 1]
+            k2 = arck[j]
+            if k1 == k2 or abs(x2 - x1) > cut or abs(y2 - y1) > cut:
+                continue
+            sx2 = arcs[j, 2]
+            sy2 = arcs[j, 3]
+            cnt, pax, pay, pbx, pby = _circle_circle(x1, y1, rc, x2, y2, rc, atol)
+            for c in range(cnt):
+                px = pax if c == 0 else pbx
+                py = pay if c == 0 else pby
+                if (
+                    abs(px) > lim
+                    or abs(py) > lim
+                    or (px - x1) * sx1 < -atol
+                    or (py - y1) * sy1 < -atol
+                    or (px - x2) * sx2 < -atol
+                    or (py - y2) * sy2 < -atol
+                ):
+                    continue
+                bx = px - x1 + px - x2
+                by = py - y1 + py - y2
+                nb = hypot(bx, by)
+                if nb > 1e-9 * rc:
+                    found, wx, wy = _box_candidate(
+                        pts, order, t, up, ue, rc, tol, R, h, px, py, k1, k2, bx / nb, by / nb
+                    )
+                    if found:
+                        return True, wx, wy
+    return False, 0.0, 0.0
+
+
+@numba.njit(cache=True)
+def _box_arc_edge(
+    pts: np.ndarray,
+    order: np.ndarray,
+    t: int,
+    up: float,
+    ue: float,
+    rc: float,
+    tol: float,
+    atol: float,
+    R: float,
+    h: float,
+    arcs: np.ndarray,
+    arck: np.ndarray,
+    na: int,
+    edges: np.ndarray,
+    ek: np.ndarray,
+    ne: np.ndarray,
+) -> tuple[bool, float, float]:
+    """The arc x edge crossings of ``_Level._box_crossings``, each tried in turn."""
+    lim = R + atol
+    for i in range(na):
+        ax = arcs[i, 0]
+        ay = arcs[i, 1]
+        sx = arcs[i, 2]
+        sy = arcs[i, 3]
+        ka = arck[i]
+        for e in range(2):
+            horizontal = e == 0
+            cf = ay if horizontal else ax
+            cv = ax if horizontal else ay
+            sv = sx if horizontal else sy
+            sf = sy if horizontal else sx
+            for m in range(ne[e]):
+                fixed = edges[e, m, 0]
+                k = ek[e, m]
+                off = fixed - cf
+                if k == ka or off * sf < -atol:
+                    continue
+                disc = rc * rc - off * off
+                if disc < -2.0 * rc * atol:
+                    continue
+                root = math.sqrt(_pymax(disc, 0.0))
+                var = cv + sv * root
+                if not (edges[e, m, 1] - atol <= var <= edges[e, m, 2] + atol and abs(var) <= lim):
+                    continue
+                sgn = edges[e, m, 3]
+                px = var if horizontal else fixed
+                py = fixed if horizontal else var
+                bx = (px - ax) / rc + (0.0 if horizontal else sgn)
+                by = (py - ay) / rc + (sgn if horizontal else 0.0)
+                nb = hypot(bx, by)
+                if nb > 1e-9:
+                    found, wx, wy = _box_candidate(
+                        pts, order, t, up, ue, rc, tol, R, h, px, py, ka, k, bx / nb, by / nb
+                    )
+                    if found:
+                        return True, wx, wy
+    return False, 0.0, 0.0
+
+
+@numba.njit(cache=True)
+def _box_edge_edge(
+    pts: np.ndarray,
+    order: np.ndarray,
+    t: int,
+    up: float,
+    ue: float,
+    rc: float,
+    tol: float,
+    atol: float,
+    R: float,
+    h: float,
+    edges: np.ndarray,
+    ek: np.ndarray,
+    ne: np.ndarray,
+) -> tuple[bool, float, float]:
+    """The horizontal x vertical edge crossings of ``_Level._box_crossings``."""
+    for a in range(ne[0]):
+        y = edges[0, a, 0]
+        hlo = edges[0, a, 1]
+        hhi = edges[0, a, 2]
+        hsg = edges[0, a, 3]
+        hk = ek[0, a]
+        for b in range(ne[1]):
+            x = edges[1, b, 0]
+            vk = ek[1, b]
+            if (
+                hk != vk
+                and hlo - atol <= x <= hhi + atol
+                and edges[1, b, 1] - atol <= y <= edges[1, b, 2] + atol
+            ):
+                vsg = edges[1, b, 3]
+                found, wx, wy = _box_candidate(
+                    pts, order, t, up, ue, rc, tol, R, h, x, y, hk, vk,
+                    vsg * _SQRT_HALF, hsg * _SQRT_HALF,
+                )  # fmt: skip
+                if found:
+                    return True, wx, wy
+    return False, 0.0, 0.0
+
+
+@numba.njit(cache=True)
+def _box_collinear(
+    pts: np.ndarray,
+    order: np.ndarray,
+    t: int,
+    up: float,
+    ue: float,
+    rc: float,
+    tol: float,
+    atol: float,
+    R: float,
+    h: float,
+    edges: np.ndarray,
+    ek: np.ndarray,
+    ne: np.ndarray,
+) -> tuple[bool, float, float]:
+    """The end points of collinear overlapping edges of ``_Level._box_crossings``."""
+    for e in range(2):
+        horizontal = e == 0
+        for i in range(ne[e]):
+            for j in range(i + 1, ne[e]):
+                if (
+                    ek[e, i] == ek[e, j]
+                    or abs(edges[e, i, 0] - edges[e, j, 0]) > atol
+                    or edges[e, i, 3] != edges[e, j, 3]
+                ):
+                    continue
+                for p in range(2):
+                    f = i if p == 0 else j
+                    s = j if p == 0 else i
+                    for q in range(2):
+                        end = edges[e, f, 1 + q]
+                        if edges[e, s, 1] - atol <= end <= edges[e, s, 2] + atol:
+                            fixed = edges[e, f, 0]
+                            sgn = edges[e, f, 3]
+                            px = end if horizontal else fixed
+                            py = fixed if horizontal else end
+                            bx = 0.0 if horizontal else sgn
+                            by = sgn if horizontal else 0.0
+                            found, wx, wy = _box_candidate(
+                                pts, order, t, up, ue, rc, tol, R, h, px, py,
+                                ek[e, f], ek[e, s], bx, by,
+                            )  # fmt: skip
+                            if found:
+                                return True, wx, wy
+    return False, 0.0, 0.0
 
 
 @numba.njit(cache=True)
@@ -616,175 +977,30 @@ def _box_search(
     R: float,
     h: float,
 ) -> tuple[bool, float, float]:
-    """:meth:`_Level.candidate` on each of ``_Level._box_crossings``, in its order."""
+    """:meth:`_Level.candidate` on each of ``_Level._box_crossings``, in its order.
+
+    In four parts (arc x arc, arc x edge, edge x edge, collinear edges), each its own
+    kernel: the same candidates in the same order, and much less to compile than one body.
+    """
     n = pts.shape[0]
-    lim = R + atol
-    ext = h + rc
     arcs = np.empty((4 * n, 4))
     arck = np.empty(4 * n, dtype=np.int64)
-    na = 0
-    # edges: columns fixed, lo, hi, sign; owners apart. Index 0: horizontal, 1: vertical.
     edges = np.empty((2, 2 * n + 2, 4))
     ek = np.empty((2, 2 * n + 2), dtype=np.int64)
-    ne = np.zeros(2, dtype=np.int64)
-    for e in range(2):
-        edges[e, 0, 0], edges[e, 0, 1], edges[e, 0, 2], edges[e, 0, 3] = R, -R, R, -1.0
-        edges[e, 1, 0], edges[e, 1, 1], edges[e, 1, 2], edges[e, 1, 3] = -R, -R, R, 1.0
-        ek[e, 0] = 0
-        ek[e, 1] = 0
-        ne[e] = 2
-    rca = rc + atol
-    for i in range(n):
-        k = i + 1
-        cx = pts[i, 0]
-        cy = pts[i, 1]
-        for qd in range(4):
-            sx = _QX[qd]
-            sy = _QY[qd]
-            ax, ay = cx + sx * h, cy + sy * h
-            qx, qy = abs(ax) - R, abs(ay) - R
-            if qx > 0.0:
-                if qx > rca or hypot(qx, qy if qy > 0.0 else 0.0) > rca:
-                    continue
-            elif qy > 0.0 and (qy > rca or hypot(0.0, qy) > rca):
-                continue
-            arcs[na, 0], arcs[na, 1], arcs[na, 2], arcs[na, 3] = ax, ay, sx, sy
-            arck[na] = k
-            na += 1
-        for sgn in (1.0, -1.0):
-            y = cy + sgn * ext
-            if abs(y) <= lim and cx - h <= lim and cx + h >= -lim:
-                m = ne[0]
-                edges[0, m, 0], edges[0, m, 1], edges[0, m, 2], edges[0, m, 3] = (
-                    y,
-                    cx - h,
-                    cx + h,
-                    sgn,
-                )
-                ek[0, m] = k
-                ne[0] = m + 1
-            x = cx + sgn * ext
-            if abs(x) <= lim and cy - h <= lim and cy + h >= -lim:
-                m = ne[1]
-                edges[1, m, 0], edges[1, m, 1], edges[1, m, 2], edges[1, m, 3] = (
-                    x,
-                    cy - h,
-                    cy + h,
-                    sgn,
-                )
-                ek[1, m] = k
-                ne[1] = m + 1
-    cut = (rc + rc + atol) * (1.0 + 1e-9)
-    for i in range(na):  # arc x arc
-        x1, y1, sx1, sy1, k1 = arcs[i, 0], arcs[i, 1], arcs[i, 2], arcs[i, 3], arck[i]
-        for j in range(i + 1, na):
-            x2, y2, sx2, sy2, k2 = arcs[j, 0], arcs[j, 1], arcs[j, 2], arcs[j, 3], arck[j]
-            if k1 == k2 or abs(x2 - x1) > cut or abs(y2 - y1) > cut:
-                continue
-            cnt, pax, pay, pbx, pby = _circle_circle(x1, y1, rc, x2, y2, rc, atol)
-            for c in range(cnt):
-                px, py = (pax, pay) if c == 0 else (pbx, pby)
-                if (
-                    abs(px) > lim
-                    or abs(py) > lim
-                    or (px - x1) * sx1 < -atol
-                    or (py - y1) * sy1 < -atol
-                    or (px - x2) * sx2 < -atol
-                    or (py - y2) * sy2 < -atol
-                ):
-                    continue
-                bx, by = px - x1 + px - x2, py - y1 + py - y2
-                nb = hypot(bx, by)
-                if nb > 1e-9 * rc:
-                    found, wx, wy = _box_candidate(
-                        pts, order, t, up, ue, rc, tol, R, h, px, py, k1, k2, bx / nb, by / nb
-                    )
-                    if found:
-                        return True, wx, wy
-    for i in range(na):  # arc x edge
-        ax, ay, sx, sy, ka = arcs[i, 0], arcs[i, 1], arcs[i, 2], arcs[i, 3], arck[i]
-        for e in range(2):
-            horizontal = e == 0
-            cf, cv = (ay, ax) if horizontal else (ax, ay)
-            sv = sx if horizontal else sy
-            sf = sy if horizontal else sx
-            for m in range(ne[e]):
-                fixed, lo, hi, sgn, k = (
-                    edges[e, m, 0],
-                    edges[e, m, 1],
-                    edges[e, m, 2],
-                    edges[e, m, 3],
-                    ek[e, m],
-                )
-                off = fixed - cf
-                if k == ka or off * sf < -atol:
-                    continue
-                disc = rc * rc - off * off
-                if disc < -2.0 * rc * atol:
-                    continue
-                root = math.sqrt(_pymax(disc, 0.0))
-                var = cv + sv * root
-                if not (lo - atol <= var <= hi + atol and abs(var) <= lim):
-                    continue
-                px, py = (var, fixed) if horizontal else (fixed, var)
-                bx = (px - ax) / rc + (0.0 if horizontal else sgn)
-                by = (py - ay) / rc + (sgn if horizontal else 0.0)
-                nb = hypot(bx, by)
-                if nb > 1e-9:
-                    found, wx, wy = _box_candidate(
-                        pts, order, t, up, ue, rc, tol, R, h, px, py, ka, k, bx / nb, by / nb
-                    )
-                    if found:
-                        return True, wx, wy
-    for a in range(ne[0]):  # horizontal x vertical edges
-        y, hlo, hhi, hsg, hk = (
-            edges[0, a, 0],
-            edges[0, a, 1],
-            edges[0, a, 2],
-            edges[0, a, 3],
-            ek[0, a],
-        )
-        for b in range(ne[1]):
-            x, vlo, vhi, vsg, vk = (
-                edges[1, b, 0],
-                edges[1, b, 1],
-                edges[1, b, 2],
-                edges[1, b, 3],
-                ek[1, b],
-            )
-            if hk != vk and hlo - atol <= x <= hhi + atol and vlo - atol <= y <= vhi + atol:
-                found, wx, wy = _box_candidate(
-                    pts, order, t, up, ue, rc, tol, R, h, x, y, hk, vk,
-                    vsg * _SQRT_HALF, hsg * _SQRT_HALF,
-                )  # fmt: skip
-                if found:
-                    return True, wx, wy
-    for e in range(2):  # collinear overlapping edges
-        horizontal = e == 0
-        for i in range(ne[e]):
-            for j in range(i + 1, ne[e]):
-                if (
-                    ek[e, i] == ek[e, j]
-                    or abs(edges[e, i, 0] - edges[e, j, 0]) > atol
-                    or edges[e, i, 3] != edges[e, j, 3]
-                ):
-                    continue
-                for p in range(2):
-                    f, s = (i, j) if p == 0 else (j, i)
-                    for q in range(2):
-                        end = edges[e, f, 1 + q]
-                        if edges[e, s, 1] - atol <= end <= edges[e, s, 2] + atol:
-                            if horizontal:
-                                px, py, bx, by = end, edges[e, f, 0], 0.0, edges[e, f, 3]
-                            else:
-                                px, py, bx, by = edges[e, f, 0], end, edges[e, f, 3], 0.0
-                            found, wx, wy = _box_candidate(
-                                pts, order, t, up, ue, rc, tol, R, h, px, py,
-                                ek[e, f], ek[e, s], bx, by,
-                            )  # fmt: skip
-                            if found:
-                                return True, wx, wy
-    return False, 0.0, 0.0
+    ne = np.empty(2, dtype=np.int64)
+    na = _box_shapes(pts, R, h, rc, atol, arcs, arck, edges, ek, ne)
+    found, wx, wy = _box_arc_arc(pts, order, t, up, ue, rc, tol, atol, R, h, arcs, arck, na)
+    if found:
+        return True, wx, wy
+    found, wx, wy = _box_arc_edge(
+        pts, order, t, up, ue, rc, tol, atol, R, h, arcs, arck, na, edges, ek, ne
+    )
+    if found:
+        return True, wx, wy
+    found, wx, wy = _box_edge_edge(pts, order, t, up, ue, rc, tol, atol, R, h, edges, ek, ne)
+    if found:
+        return True, wx, wy
+    return _box_collinear(pts, order, t, up, ue, rc, tol, atol, R, h, edges, ek, ne)
 
 
 @numba.njit(cache=True)
@@ -792,20 +1008,22 @@ def level_survivor(
     pts: np.ndarray, t: int, up: float, ue: float, rc: float, disk: bool, tol: float
 ) -> tuple[bool, float, float]:
     """``_level_survivor`` (``ue > 0``): ``(found, w_x, w_y)``."""
-    if not disk and crosses_cover(pts, t * ue, t * up, rc, True):
+    if not disk and crosses_cover(pts, t * ue, t * up, rc, not disk):
         return False, 0.0, 0.0
     R, h = t * ue, t * up
     rho = h + rc if disk else rc
     atol = _ON_CURVE_RTOL * tol / _CLEARANCE_RTOL
-    order = np.arange(pts.shape[0])
+    order = np.empty(pts.shape[0], dtype=np.int64)
+    for i in range(pts.shape[0]):
+        order[i] = i
     if disk:
-        wx, wy = _to_velocity(R, 0.0, t, ue, True)
-        if _survives(pts, t, up, rc, True, tol, wx, wy):
+        wx, wy = _to_velocity(R, 0.0, t, ue, disk)
+        if _survives(pts, t, up, rc, disk, tol, wx, wy):
             return True, wx, wy
     else:
         for qd in range(4):
-            wx, wy = _to_velocity(_QX[qd] * R, _QY[qd] * R, t, ue, False)
-            if _survives(pts, t, up, rc, False, tol, wx, wy):
+            wx, wy = _to_velocity(_QX[qd] * R, _QY[qd] * R, t, ue, disk)
+            if _survives(pts, t, up, rc, disk, tol, wx, wy):
                 return True, wx, wy
     top = h + rc
     for i in range(pts.shape[0]):
@@ -888,12 +1106,11 @@ def solve(
     cst = box_constants(pts, rc)
     # 1. sampled witness, refined
     if not has_hint:
-        samples = ue * samples_unit
+        samples = np.empty((samples_unit.shape[0], 2))
+        _scaled_into(samples, samples.shape[0] - samples_unit.shape[0], samples_unit, ue)  # 0
     else:
-        pattern = ue * pattern_unit
-        coarse = ue * coarse_unit
-        mm = 1 + pattern.shape[0]
-        samples = np.empty((mm + coarse.shape[0], 2))
+        mm = 1 + pattern_unit.shape[0]
+        samples = np.empty((mm + coarse_unit.shape[0], 2))
         if not disk:
             h0x = _pymin(_pymax(hx, -ue), ue)
             h0y = _pymin(_pymax(hy, -ue), ue)
@@ -904,11 +1121,11 @@ def solve(
                 h0x, h0y = h0x * (ue / nh), h0y * (ue / nh)
         samples[0, 0] = h0x
         samples[0, 1] = h0y
-        for r in range(pattern.shape[0]):
-            samples[1 + r, 0] = h0x + pattern[r, 0]
-            samples[1 + r, 1] = h0y + pattern[r, 1]
-        _project_rows(samples[1:mm], ue, disk)
-        samples[mm:] = coarse
+        for r in range(pattern_unit.shape[0]):  # h0 + ue * pattern, rounded twice
+            samples[1 + r, 0] = h0x + ue * pattern_unit[r, 0]
+            samples[1 + r, 1] = h0y + ue * pattern_unit[r, 1]
+        _project_range(samples, mm - pattern_unit.shape[0], mm, ue, disk)  # rows 1:mm
+        _scaled_into(samples, mm, coarse_unit, ue)
     ok, f = _phi(pts, cst, samples, up, rc, disk)
     if not ok:
         return 1, 0, 0.0, 0.0, empty, 0.0, 0.0, False, 0.0, 0
@@ -997,5 +1214,5 @@ def solve(
                 binding[i] = 1
                 anyb = True
         if not anyb:
-            binding[np.argmin(hit)] = 1
+            binding[_argmin(hit)] = 1
     return 0, steps, wx, wy, binding, clear, reach, reached, _CLEARANCE_RTOL * (rr + lo * up), tests
