@@ -310,3 +310,154 @@ def test_level_survivor_kernel_at_the_critical_level(kc, norm):
                 found_any += 1
                 assert _bits(np.array([wx, wy])) == _bits(ref)
     assert found_any > 20
+
+
+# -- the batched solve (solve_many) and the batched dominance evader ------------------------
+def _many_states(rng: np.random.Generator, n_pursuers: int, count: int):
+    """``count`` states of ``n_pursuers`` pursuers: both norms, hints, u_e <, =, > u_p."""
+    out = []
+    while len(out) < count:
+        p, e, up, ue, rc = _state(rng, float(rng.choice([1.0, 1e3])))
+        if p.shape[0] < n_pursuers:
+            continue
+        p = p[:n_pursuers].copy()
+        if rng.random() < 0.15:  # duplicate pursuers
+            p[-1] = p[0]
+        norm = str(rng.choice(NORMS))
+        ue = float(rng.choice([ue, up, 1.3 * up])) if rng.random() < 0.3 else ue
+        horizon = int(rng.choice([1, 3, 5, 40, 400]))
+        hint = None if rng.random() < 0.4 else rng.uniform(-1.2, 1.2, 2) * ue
+        out.append((p, e, up, ue, rc, norm, horizon, hint))
+    return out
+
+
+@pytest.mark.parametrize("n_pursuers", [2, 3, 5, 8])
+def test_solve_many_identical(n_pursuers):
+    """Every state of one batched call: the reference bound's fields, or a fallback that
+    the single-state kernel hands back too."""
+    rng = np.random.default_rng(77 + n_pursuers)
+    states = _many_states(rng, n_pursuers, 150)
+    D = np.array([p - e for p, e, *_ in states])
+    col = list(zip(*states, strict=True))
+    up, ue, rc = (np.array(col[k], dtype=float) for k in (2, 3, 4))
+    disk = np.array([s[5] == "2" for s in states])
+    horizon = np.array(col[6], dtype=np.int64)
+    has_hint = np.array([h is not None for h in col[7]])
+    hint = np.array([(0.0, 0.0) if h is None else h for h in col[7]], dtype=float)
+    iters = np.full(len(states), 200, dtype=np.int64)
+    with kernels.use("numba"):
+        status, steps, w, bind, clear, reach, reached, tolv, tests = cb._solve_many_compiled(
+            D, up, ue, rc, disk, horizon, has_hint, hint, iters
+        )
+    compiled = fallback = 0
+    for r, (p, e, u_p, u_e, r_c, norm, H, h) in enumerate(states):
+        limits = Limits(InputSet(u_p, norm), InputSet(u_e, norm), r_c)
+        with kernels.use("python"):
+            ref = _bound(p, e, limits, H, h)
+        if status[r]:
+            fallback += 1
+            d = np.asarray(p - e, dtype=float)
+            with kernels.use("numba"):
+                assert cb._solve_compiled(e, d, u_p, u_e, r_c, norm, H, h, 200) is None
+            continue
+        compiled += 1
+        ex, ey = e.tolist()
+        wx, wy = w[r].tolist()
+        got = cb._kernel_bound(
+            ex,
+            ey,
+            int(steps[r]),
+            wx,
+            wy,
+            bind[r].tolist(),
+            float(clear[r]),
+            float(reach[r]),
+            bool(reached[r]),
+            u_p,
+            u_e,
+            norm,
+            float(tolv[r]),
+            int(tests[r]),
+        )
+        _assert_same(ref, got)
+        assert steps[r] >= 1  # the evader's input is w itself
+    assert compiled > 60 and fallback > 0
+
+
+def _family_starts(count: int) -> list[encircle.Scenario]:
+    from encircle.experiments.families import FAMILIES, sample_scenario
+
+    rng = np.random.default_rng(2021)  # benchmarks/bench_batch.py:family_starts
+    return [sample_scenario(FAMILIES[k % len(FAMILIES)], rng, n_pursuers=5) for k in range(count)]
+
+
+@pytest.mark.parametrize("strategy", ["direct-charge", "voronoi", "egp-tmpc"])
+def test_batched_dominance_equals_simulate(strategy):
+    """simulate_batch with the batched dominance evader (numba) vs simulate() (python)."""
+    from encircle.batch import simulate_batch
+    from encircle.batch.engine import _Run
+    from encircle.batch.evaders import _Dominance
+
+    starts = _family_starts(8)
+    scenarios = [*starts, *(sc.with_(norm="2") for sc in starts)]
+    scenarios = [sc.with_(max_steps=min(sc.max_steps, 120)) for sc in scenarios]
+    seeds = list(range(len(scenarios)))
+    run = _Run(scenarios, strategy, "dominance", seeds, None, None, None, True, False)
+    assert isinstance(run.evader, _Dominance)
+    with kernels.use("numba"):
+        batch = simulate_batch(scenarios, strategy, "dominance", seeds)
+    for ep, sc, seed in zip(batch, scenarios, seeds, strict=True):
+        try:
+            with kernels.use("python"):
+                ref = encircle.simulate(sc, strategy, "dominance", seed=seed)
+        except encircle.EncircleError:
+            continue
+        assert ep.capture_step == ref.capture_step and ep.steps == ref.steps
+        for name in ("pursuers", "evader", "pursuer_inputs", "evader_inputs", "hull_margin"):
+            a, b = getattr(ep, name), getattr(ref, name)
+            assert a.shape == b.shape and a.tobytes() == b.tobytes(), name
+        assert ep.info == ref.info
+        assert ep.solver_failures == ref.solver_failures
+
+
+def test_batched_dominance_state_and_fallback():
+    """The batched evader's hints and last bounds equal the scalar evader's, step by step,
+    fallback episodes (captured at the start, zero evader speed) included."""
+    from encircle.batch._common import EpisodeConstants, observation
+    from encircle.evaders import DominanceEvader
+
+    paper = encircle.Scenario.paper()
+    scenarios = [
+        paper,
+        encircle.Scenario.paper("2"),
+        paper.with_(evader_speed=0.0),
+        paper.with_(evader_speed=1.5),
+        paper.with_(pursuers=paper.pursuers * 0.02),  # pursuers within r_c: captured
+    ]
+    from encircle.batch.evaders import make_batch_evader
+
+    c = EpisodeConstants.of(scenarios)
+    rng = np.random.default_rng(5)
+    for backend in ("numba", "python"):
+        bev = make_batch_evader("dominance", c, {"horizon": 60})
+        refs = [DominanceEvader(horizon=60) for _ in scenarios]
+        E = np.array([sc.evader for sc in scenarios], dtype=float)
+        P = np.array([sc.pursuers for sc in scenarios], dtype=float)
+        for b, sc in enumerate(scenarios):
+            obs = observation(0, E[b], P[b])
+            bev.reset(b, obs, sc.limits, np.random.default_rng(0))
+            refs[b].reset(obs, sc.limits, np.random.default_rng(0))
+        idx = np.arange(len(scenarios))
+        for t in range(6):
+            with kernels.use(backend):
+                got = bev.act(np.full(idx.size, t), idx, E, P)
+            with kernels.use("python"):
+                want = np.array([refs[b](observation(t, E[b], P[b])) for b in idx])
+            assert got.tobytes() == want.tobytes()
+            for b in idx.tolist():
+                lb, rb = bev.last_bound(b), refs[b].last_bound
+                assert (lb is None) == (rb is None)
+                if rb is not None:
+                    _assert_same(lb, rb)
+            E = E + got
+            P = P + rng.uniform(-0.5, 0.5, P.shape)

@@ -92,7 +92,7 @@ import math
 from collections.abc import Iterator
 from dataclasses import dataclass
 from types import ModuleType
-from typing import TypeGuard
+from typing import Any, TypeGuard
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -1187,12 +1187,34 @@ def _solve_compiled(
     )
     if st:
         return None
-    ex, ey = e.tolist()  # e + steps * w, elementwise (the same two roundings)
+    ex, ey = e.tolist()
+    return _kernel_bound(
+        ex, ey, steps, wx, wy, bind.tolist(), clear, reach, reached, up, ue_full, norm, tolv, tests
+    )
+
+
+def _kernel_bound(
+    ex: float,
+    ey: float,
+    steps: int,
+    wx: float,
+    wy: float,
+    bind: list[int],
+    clear: float,
+    reach: float,
+    reached: bool,
+    up: float,
+    ue_full: float,
+    norm: Norm,
+    tolv: float,
+    tests: int,
+) -> CaptureTimeBound:
+    """The :class:`CaptureTimeBound` of a kernel answer (status 0) from ``e = (ex, ey)``."""
     return CaptureTimeBound(
         steps,
         np.array([wx, wy]),
-        np.array([ex + steps * wx, ey + steps * wy]),
-        tuple(i for i, b in enumerate(bind.tolist()) if b),
+        np.array([ex + steps * wx, ey + steps * wy]),  # e + steps * w, elementwise
+        tuple(i for i, b in enumerate(bind) if b),
         clear,
         reach,
         reached,
@@ -1203,6 +1225,50 @@ def _solve_compiled(
         tests,
         "arrangement",
     )
+
+
+def _solve_many_compiled(
+    D: NDArray[np.float64],
+    up: NDArray[np.float64],
+    ue_full: NDArray[np.float64],
+    rc: NDArray[np.float64],
+    disk: NDArray[np.bool_],
+    horizon: NDArray[np.int64],
+    has_hint: NDArray[np.bool_],
+    hint: NDArray[np.float64],
+    refine_iters: NDArray[np.int64],
+) -> tuple[NDArray[Any], ...]:
+    """:func:`_solve_compiled` on many states at once (``encircle._kernels.capture.solve_many``).
+
+    ``D (n, N, 2)`` holds the offsets ``p - e`` of each state; the other arguments are per
+    state (``disk`` True for the Euclidean norm; ``hint (n, 2)`` read where ``has_hint``).
+    The scalars must be what :func:`_solve_compiled` accepts (plain floats there: here
+    float64 arrays of the same values). Returns the kernel's ``(status, steps, w,
+    binding, clearance, reach_time, horizon_reached, tolerance, tests)``; a state with
+    status 1 is one :func:`_solve_compiled` hands back to the reference.
+    """
+    kc = _KERNEL.get("capture")
+    if kc is None:
+        kc = _KERNEL["capture"] = kernels.load("capture")
+    out: tuple[NDArray[Any], ...] = kc.solve_many(
+        np.ascontiguousarray(D, dtype=np.float64),
+        np.ascontiguousarray(up, dtype=np.float64),
+        np.ascontiguousarray(ue_full, dtype=np.float64),
+        np.ascontiguousarray(rc, dtype=np.float64),
+        np.ascontiguousarray(disk, dtype=np.bool_),
+        np.ascontiguousarray(horizon, dtype=np.int64),
+        np.ascontiguousarray(has_hint, dtype=np.bool_),
+        np.ascontiguousarray(hint, dtype=np.float64),
+        np.ascontiguousarray(refine_iters, dtype=np.int64),
+        _SAMPLES["inf"],
+        _SAMPLES["2"],
+        _HINT_PATTERN,
+        _SAMPLES_COARSE["inf"],
+        _SAMPLES_COARSE["2"],
+        _REFINE_ROWS,
+        _REFINE_SCALES,
+    )
+    return out
 
 
 # -- public entry points ------------------------------------------------------------------

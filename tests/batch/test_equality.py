@@ -6,9 +6,10 @@ The contract of :mod:`encircle.batch`: each batched episode is the episode
 ``compute_time`` (wall time) differs. Each pair is checked on one batch holding the
 paper scenario in both norms, random starts of the ``"uniform"`` family and episodes with
 bounded noise, with different seeds. The searching evaders (``lookahead``, ``dominance``)
-run per episode through their scalar code inside the batch (exact by construction); they
-are checked on short episodes in their own test, as they cost 10 to 100 times a step of
-the others.
+run per episode through their scalar code inside the batch (exact by construction; with
+compiled kernels ``dominance`` solves all episodes in one kernel call, checked against
+``simulate()`` in ``tests/test_capture_bound_kernel.py``); they are checked on short
+episodes in their own test, as they cost 10 to 100 times a step of the others.
 """
 
 from __future__ import annotations

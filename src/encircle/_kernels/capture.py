@@ -12,7 +12,9 @@ Ported from :mod:`encircle.capture_bound` (the reference, run by the ``python`` 
   (``survives``, ``to_velocity``, ``clear``, ``probe``, ``_disk_search`` and the
   candidates of ``_box_crossings`` in the order the generator yields them);
 * :func:`solve`: the whole of ``_solve`` for the box norm and the disk (samples, refine,
-  the galloping and bisection level search, the certificate and the binding pursuers).
+  the galloping and bisection level search, the certificate and the binding pursuers);
+* :func:`solve_many`: :func:`solve` on many states in one call (the batched dominance
+  evader, :mod:`encircle.batch.evaders`).
 
 Why the bits are the same: every value is formed by the same IEEE double operations in
 the same order as the reference (Numba without ``fastmath`` neither reassociates nor fuses
@@ -49,6 +51,7 @@ __all__ = [
     "phi_disk",
     "refine",
     "solve",
+    "solve_many",
 ]
 
 _CLEARANCE_RTOL = 1e-9
@@ -1216,3 +1219,99 @@ def solve(
         if not anyb:
             binding[_argmin(hit)] = 1
     return 0, steps, wx, wy, binding, clear, reach, reached, _CLEARANCE_RTOL * (rr + lo * up), tests
+
+
+# -- many solves at once (the batched dominance evader) --------------------------------------
+@numba.njit(cache=True)
+def solve_many(
+    D: np.ndarray,
+    up: np.ndarray,
+    ue_full: np.ndarray,
+    rc: np.ndarray,
+    disk: np.ndarray,
+    horizon: np.ndarray,
+    has_hint: np.ndarray,
+    hint: np.ndarray,
+    refine_iters: np.ndarray,
+    samples_box: np.ndarray,
+    samples_disk: np.ndarray,
+    pattern_unit: np.ndarray,
+    coarse_box: np.ndarray,
+    coarse_disk: np.ndarray,
+    refine_pattern: np.ndarray,
+    refine_scales: np.ndarray,
+) -> tuple[
+    np.ndarray,
+    np.ndarray,
+    np.ndarray,
+    np.ndarray,
+    np.ndarray,
+    np.ndarray,
+    np.ndarray,
+    np.ndarray,
+    np.ndarray,
+]:
+    """:func:`solve` on every row: ``D (n, N, 2)`` offsets, per-row scalars and hints.
+
+    Row ``r`` is ``solve(D[r], up[r], ue_full[r], rc[r], disk[r], horizon[r],
+    has_hint[r], hint[r, 0], hint[r, 1], refine_iters[r], ...)`` with the samples of its
+    norm (``samples_box`` / ``coarse_box`` for the box, the ``_disk`` ones for the disk).
+
+    Returns
+    -------
+    tuple
+        ``(status, steps, w, binding, clearance, reach_time, horizon_reached, tolerance,
+        tests)`` as arrays over the rows (``w (n, 2)``, ``binding (n, N)``); a row's fields
+        are meaningless when its ``status`` is 1 (the caller runs the reference for it).
+    """
+    n = D.shape[0]
+    N = D.shape[1]
+    status = np.zeros(n, dtype=np.int8)
+    steps = np.zeros(n, dtype=np.int64)
+    w = np.zeros((n, 2))
+    binding = np.zeros((n, N), dtype=np.int8)
+    clear = np.zeros(n)
+    reach = np.zeros(n)
+    reached = np.zeros(n, dtype=np.bool_)
+    tolv = np.zeros(n)
+    tests = np.zeros(n, dtype=np.int64)
+    d = np.empty((N, 2))
+    for r in range(n):
+        for i in range(N):
+            d[i, 0] = D[r, i, 0]
+            d[i, 1] = D[r, i, 1]
+        if disk[r]:
+            samples, coarse = samples_disk, coarse_disk
+        else:
+            samples, coarse = samples_box, coarse_box
+        st, k, wx, wy, bind, c, a, hr, tv, nt = solve(
+            d,
+            up[r],
+            ue_full[r],
+            rc[r],
+            disk[r],
+            horizon[r],
+            has_hint[r],
+            hint[r, 0],
+            hint[r, 1],
+            refine_iters[r],
+            samples,
+            pattern_unit,
+            coarse,
+            refine_pattern,
+            refine_scales,
+        )
+        status[r] = st
+        if st:
+            continue
+        steps[r] = k
+        w[r, 0] = wx
+        w[r, 1] = wy
+        for i in range(N):
+            binding[r, i] = bind[i]
+        clear[r] = c
+        reach[r] = a
+        reached[r] = hr
+        tolv[r] = tv
+        tests[r] = nt
+    return status, steps, w, binding, clear, reach, reached, tolv, tests

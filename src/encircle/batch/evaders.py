@@ -15,7 +15,9 @@ Vectorised: ``straight``, ``flee-nearest``, ``widest-gap``, ``random``, ``repuls
 ``zigzag``, ``max-min``, ``voronoi-centroid`` and ``voronoi-vertex`` (the last two on the
 batched Voronoi cell of :mod:`encircle.batch.cells`). Every other evader, the searching
 ones (``lookahead``, ``dominance``) and any user-registered name, runs per episode through
-its own scalar instance (:class:`ScalarEvaders`), which is exact by construction.
+its own scalar instance (:class:`ScalarEvaders`), which is exact by construction; with
+compiled kernels (:mod:`encircle.kernels`), ``dominance`` solves every running episode in
+one kernel call instead (:class:`_Dominance`, the same bits).
 
 The random evader draws each episode's inputs from that episode's generator in blocks
 (:data:`RANDOM_BLOCK` steps per call); a block call of :meth:`numpy.random.Generator.
@@ -33,6 +35,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from encircle import capture_bound as _capture_bound
+from encircle import kernels
 from encircle.batch import _sets
 from encircle.batch._common import (
     HEADING_SNAP,
@@ -44,6 +48,7 @@ from encircle.batch._common import (
 from encircle.batch.cells import BatchCells, evader_cells
 from encircle.errors import ValidationError
 from encircle.evaders import Straight, make_evader
+from encircle.evaders.dominance import DominanceEvader
 from encircle.observation import Observation
 from encircle.scenario import Limits
 
@@ -128,25 +133,185 @@ class ScalarEvaders(BatchEvader):
         """Each episode's evader on its own observation."""
         out = np.empty((idx.size, 2))
         for r, b in enumerate(idx.tolist()):
-            u = self._policies[b](observation(int(t[r]), E[r], P[r]))
-            try:
-                arr = np.asarray(u, dtype=float)
-            except (TypeError, ValueError) as exc:
-                raise ValidationError(
-                    f"evader {self.name!r} returned a non-numeric input {u!r}"
-                ) from exc
-            if arr.shape != (2,):
-                raise ValidationError(
-                    f"evader {self.name!r} returned an input of shape {arr.shape}, need (2,)"
-                )
-            out[r] = arr
+            out[r] = self._one(b, int(t[r]), E[r], P[r])
         return out
+
+    def _one(self, b: int, t: int, e: F64, p: F64) -> F64:
+        """Episode ``b``'s evader on its observation at step ``t`` (its input, checked)."""
+        u = self._policies[b](observation(t, e, p))
+        try:
+            arr = np.asarray(u, dtype=float)
+        except (TypeError, ValueError) as exc:
+            raise ValidationError(
+                f"evader {self.name!r} returned a non-numeric input {u!r}"
+            ) from exc
+        if arr.shape != (2,):
+            raise ValidationError(
+                f"evader {self.name!r} returned an input of shape {arr.shape}, need (2,)"
+            )
+        return arr
 
     def info(self, b: int) -> dict[str, Any]:
         """The scalar evader's ``info()`` if it has one."""
         pol = self._policies[b]
         info = getattr(pol, "info", None)
         return dict(info()) if callable(info) else {}
+
+
+class _Dominance(ScalarEvaders):
+    """``dominance``: with compiled kernels, every running episode's solve in one call.
+
+    When :func:`encircle.kernels.enabled` at :meth:`act`, the episodes' per-step solves
+    (:func:`~encircle.capture_bound.capture_time_bound_at` from the true positions, with
+    each episode's previous escape as the hint) run in one call of the compiled kernel
+    ``encircle._kernels.capture.solve_many``; its answers are those of
+    ``capture_bound._solve_compiled``, bit for bit, so the input, the new hint and the
+    bound are the scalar :class:`~encircle.evaders.DominanceEvader`'s. The episodes the
+    kernel hands back (captured at the start, speed 0, masked box reach times) and those
+    whose limits it does not take (a zero evader speed, scalars that are not plain
+    floats, limits the solve rejects) are played by their own scalar instance that step,
+    with the same hint; so is every episode when the kernels are off.
+
+    The hints live here (``_has_hint``, ``_hint``) and are handed to the scalar instance
+    around each of its calls; :meth:`last_bound` gives an episode's latest bound.
+    """
+
+    def __init__(
+        self, prototype: Any, constants: EpisodeConstants, spec: Any, options: dict[str, Any]
+    ) -> None:
+        super().__init__(prototype, constants, spec, options)
+        B = self.B
+        self._horizon = int(prototype.horizon)
+        self._iters = int(prototype.refine_iters)
+        self._up, self._ue, self._rc = np.zeros(B), np.zeros(B), np.zeros(B)
+        self._disk = np.zeros(B, dtype=bool)
+        self._ok = np.zeros(B, dtype=bool)  # the kernel takes this episode's limits
+        self._norm: list[Any] = ["inf"] * B
+        self._has_hint = np.zeros(B, dtype=bool)
+        self._hint = np.zeros((B, 2))
+        # the latest kernel answer per episode (last_bound), valid where _from_kernel
+        self._from_kernel = np.zeros(B, dtype=bool)
+        self._k: dict[str, NDArray[Any]] = {}
+        self._e = np.zeros((B, 2))
+
+    def reset(self, b: int, obs: Observation, limits: Limits, rng: np.random.Generator) -> None:
+        """Build episode ``b``'s scalar evader; keep its limits; forget its escape."""
+        super().reset(b, obs, limits, rng)
+        U, W = limits.pursuer, limits.evader
+        up, ue, rc = U.radius, W.radius, limits.capture_radius
+        self._ok[b] = (
+            type(up) is float
+            and type(ue) is float
+            and type(rc) is float
+            and U.norm == W.norm
+            and W.norm in ("inf", "2")
+            and up > 0.0
+            and rc > 0.0
+            and ue != 0.0
+        )
+        if self._ok[b]:
+            self._up[b], self._ue[b], self._rc[b] = up, ue, rc
+            self._disk[b] = W.norm == "2"
+            self._norm[b] = W.norm
+        self._has_hint[b] = False
+        self._hint[b] = 0.0
+        self._from_kernel[b] = False
+
+    def act(self, t: NDArray[np.intp], idx: NDArray[np.intp], E: F64, P: F64) -> F64:
+        """The escapes of the episodes ``idx`` (one kernel call; the rest per episode)."""
+        out = np.zeros((idx.size, 2))
+        if kernels.enabled():
+            ok = self._ok[idx] & np.isfinite(E).all(axis=1) & np.isfinite(P).all(axis=(1, 2))
+            rows = np.flatnonzero(ok)
+        else:
+            ok = np.zeros(idx.size, dtype=bool)
+            rows = np.zeros(0, dtype=np.intp)
+        if rows.size:
+            kb = idx[rows]
+            D = P[rows] - E[rows][:, None, :]  # P - e per episode, elementwise
+            n = rows.size
+            status, steps, w, bind, clear, reach, reached, tolv, tests = (
+                _capture_bound._solve_many_compiled(
+                    D,
+                    self._up[kb],
+                    self._ue[kb],
+                    self._rc[kb],
+                    self._disk[kb],
+                    np.full(n, self._horizon, dtype=np.int64),
+                    self._has_hint[kb],
+                    self._hint[kb],
+                    np.full(n, self._iters, dtype=np.int64),
+                )
+            )
+            good = status == 0
+            g, gk = rows[good], kb[good]
+            wg = w[good]
+            out[g] = wg  # np.array(bound.direction): steps >= 1 on status 0
+            self._hint[gk] = wg
+            self._has_hint[gk] = True
+            self._from_kernel[gk] = True
+            self._e[gk] = E[g]
+            k = self._k
+            if not k:
+                B = self.B
+                k["steps"] = np.zeros(B, dtype=np.int64)
+                k["bind"] = np.zeros((B, bind.shape[1]), dtype=np.int8)
+                k["reached"] = np.zeros(B, dtype=bool)
+                k["tests"] = np.zeros(B, dtype=np.int64)
+                for name in ("clear", "reach", "tol"):
+                    k[name] = np.zeros(B)
+            k["steps"][gk] = steps[good]
+            k["bind"][gk] = bind[good]
+            k["clear"][gk] = clear[good]
+            k["reach"][gk] = reach[good]
+            k["reached"][gk] = reached[good]
+            k["tol"][gk] = tolv[good]
+            k["tests"][gk] = tests[good]
+            ok[rows[~good]] = False
+        for r in np.flatnonzero(~ok).tolist():
+            out[r] = self._scalar(int(idx[r]), int(t[r]), E[r], P[r])
+        return out
+
+    def _scalar(self, b: int, t: int, e: F64, p: F64) -> F64:
+        """Episode ``b``'s scalar evader this step, with the hint handed over and back."""
+        pol = self._policies[b]
+        pol._hint = self._hint[b].copy() if self._has_hint[b] else None
+        if self._from_kernel[b]:
+            pol.last_bound = self.last_bound(b)
+        u = self._one(b, t, e, p)
+        hint = pol._hint
+        if hint is None:
+            self._has_hint[b] = False
+            self._hint[b] = 0.0
+        else:
+            self._has_hint[b] = True
+            self._hint[b] = hint
+        self._from_kernel[b] = False
+        return u
+
+    def last_bound(self, b: int) -> Any:
+        """Episode ``b``'s latest bound (``DominanceEvader.last_bound``; None before one)."""
+        if not self._from_kernel[b]:
+            return self._policies[b].last_bound
+        k = self._k
+        ex, ey = self._e[b].tolist()
+        wx, wy = self._hint[b].tolist()
+        return _capture_bound._kernel_bound(
+            ex,
+            ey,
+            int(k["steps"][b]),
+            wx,
+            wy,
+            k["bind"][b].tolist(),
+            float(k["clear"][b]),
+            float(k["reach"][b]),
+            bool(k["reached"][b]),
+            float(self._up[b]),
+            float(self._ue[b]),
+            self._norm[b],
+            float(k["tol"][b]),
+            int(k["tests"][b]),
+        )
 
 
 class _Straight(BatchEvader):
@@ -451,6 +616,8 @@ def make_batch_evader(
     own_name = getattr(proto, "name", None)
     if builtin and spec in kinds and own_name == spec:
         return kinds[spec](proto, constants)
+    if builtin and spec == "dominance" and type(proto) is DominanceEvader:
+        return _Dominance(proto, constants, spec, opts)
     if builtin and spec in ("voronoi-centroid", "voronoi-vertex") and own_name == spec:
         return _VoronoiEvader(proto, constants, centroid=spec == "voronoi-centroid")
     return ScalarEvaders(proto, constants, spec, opts)
