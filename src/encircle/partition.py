@@ -140,17 +140,25 @@ class AnglePartition:
             w = np.array(self.widths, dtype=float).reshape(-1)
         except (TypeError, ValueError, OverflowError) as exc:
             raise ValidationError(f"partition widths must be numbers, got {self.widths!r}") from exc
-        if w.size < 1 or not np.all(np.isfinite(w)):
+        wl = w.tolist()
+        if w.size < 1 or not all(math.isfinite(v) for v in wl):
             raise ValidationError(f"partition widths must be finite, got {self.widths!r}")
-        if np.any(w <= 0):
-            raise ValidationError(f"partition widths must be > 0, got {w.tolist()}")
+        if any(v <= 0 for v in wl):
+            raise ValidationError(f"partition widths must be > 0, got {wl}")
         if abs(float(w.sum()) - TWO_PI) > ANGLE_TOL:
             raise ValidationError(f"partition widths must sum to 2*pi, got sum {w.sum()!r}")
         w.setflags(write=False)
         object.__setattr__(self, "start", start)
         object.__setattr__(self, "widths", w)
-        # the boundaries, computed once (a partition is immutable); see `boundaries`
-        phi = start + np.concatenate([[0.0], np.cumsum(w[:-1])])
+        # the boundaries, computed once (a partition is immutable); see `boundaries`:
+        # start + [0, cumsum(w[:-1])] on floats, the same additions (np.cumsum is the
+        # running sum w_0, w_0 + w_1, ...; each element then one addition to start)
+        phi_l = [start + 0.0]
+        acc = 0.0
+        for i, v in enumerate(wl[:-1]):
+            acc = v if i == 0 else acc + v
+            phi_l.append(start + acc)
+        phi = np.array(phi_l, dtype=float)
         phi.setflags(write=False)
         object.__setattr__(self, "_phi", phi)
 
@@ -226,8 +234,8 @@ class AnglePartition:
             raise ValidationError(f"sector index must be in [0, {self.n_sectors}), got {m}")
         if self.widths[m] > math.pi + ANGLE_TOL:
             raise ValidationError(f"sector {m} has width {self.widths[m]!r} > pi and is not convex")
-        phi_s = float(self.boundaries[m])
-        phi_e = phi_s + float(self.widths[m])
+        phi_s = self._phi.item(m)  # float(self.boundaries[m]), without the copy
+        phi_e = phi_s + self.widths.item(m)
         return np.array(
             [
                 [math.sin(phi_s), -math.cos(phi_s)],
@@ -789,14 +797,31 @@ def _highs_direct(
     A = np.asarray(A_ub, dtype=float)
     m, n = A.shape
     # compressed columns without explicit zeros, row indices increasing within a column
-    At = A.T
-    nz = At != 0.0
-    cols, rows = np.nonzero(nz)
-    start = np.zeros(n + 1, dtype=np.int32)
-    np.cumsum(np.count_nonzero(nz, axis=1), out=start[1:])
+    if m * n <= _FLOAT_LP_ENTRIES:
+        # the entries np.nonzero(A.T != 0.0) selects, in its order, gathered on floats (the
+        # same doubles; a NaN is kept, as `!= 0.0` keeps it): cheaper for these small LPs
+        rows_l = A.tolist()
+        start: Any = [0]
+        index: Any = []
+        value: Any = []
+        for j in range(n):
+            for i in range(m):
+                v = rows_l[i][j]
+                if v != 0.0:
+                    index.append(i)
+                    value.append(v)
+            start.append(len(index))
+    else:  # a large LP (many sectors): the same entries by array operations
+        At = A.T
+        nz = At != 0.0
+        cols, rws = np.nonzero(nz)
+        start = np.zeros(n + 1, dtype=np.int32)
+        np.cumsum(np.count_nonzero(nz, axis=1), out=start[1:])
+        index = rws.astype(np.int32)
+        value = At[cols, rws]
     inf = hc.kHighsInf
-    lb = _highs_inf(lower, inf)
-    ub = _highs_inf(upper, inf)
+    lo_l = np.asarray(lower, dtype=float).tolist()
+    up_l = np.asarray(upper, dtype=float).tolist()
     rhs = _highs_inf(b_ub, inf)
     lp = hc.HighsLp()
     lp.num_col_ = n
@@ -805,13 +830,13 @@ def _highs_direct(
     lp.a_matrix_.num_row_ = m
     lp.a_matrix_.format_ = hc.MatrixFormat.kColwise
     lp.col_cost_ = c
-    lp.col_lower_ = lb
-    lp.col_upper_ = ub
-    lp.row_lower_ = np.full(m, -inf)
+    lp.col_lower_ = _highs_inf_list(lo_l, inf)
+    lp.col_upper_ = _highs_inf_list(up_l, inf)
+    lp.row_lower_ = [-inf] * m
     lp.row_upper_ = rhs
     lp.a_matrix_.start_ = start
-    lp.a_matrix_.index_ = rows.astype(np.int32)
-    lp.a_matrix_.value_ = At[cols, rows]
+    lp.a_matrix_.index_ = index
+    lp.a_matrix_.value_ = value
     highs = _highs_solver(hc)
     opts = _HIGHS_OPTIONS.get(primal_tol)
     if opts is None:  # built once per tolerance (passOptions copies them into the solver)
@@ -835,14 +860,19 @@ def _highs_direct(
     fun = float(highs.getInfo().objective_function_value)
     sol = highs.getSolution()
     x = np.array(sol.col_value)
-    slack = rhs - np.asarray(sol.row_value)
     tol = _LINPROG_CHECK_TOL
+    # linprog's check on floats: the same subtractions and comparisons, element by element
+    # (x - bounds and rhs - row values, each one IEEE operation as numpy's)
+    xl = x.tolist()
+    slack = [r - v for r, v in zip(rhs.tolist(), sol.row_value, strict=True)]
     if (
-        np.isnan(x).any()
+        any(v != v for v in xl)
         or math.isnan(fun)
-        or np.isnan(slack).any()
-        or not np.all((x >= lower - tol) & (x <= upper + tol))
-        or (slack < -tol).any()
+        or any(s != s for s in slack)
+        or not all(
+            v >= lo - tol and v <= hi + tol for v, lo, hi in zip(xl, lo_l, up_l, strict=True)
+        )
+        or any(s < -tol for s in slack)
     ):
         return 4, None, None
     return 0, x, fun
@@ -870,6 +900,16 @@ def _highs_solver(hc: Any) -> Any:
     else:
         highs.clearModel()
     return highs
+
+
+#: Up to this many matrix entries (``m * n``) the centred and re-partition LPs are handed
+#: to HiGHS from Python lists (the few-sector LPs of every start); larger ones from arrays.
+_FLOAT_LP_ENTRIES = 4096
+
+
+def _highs_inf_list(v: list[float], inf: float) -> list[float]:
+    """:func:`_highs_inf` on floats: infinities at ``+-inf`` (``np.sign(v) * inf``, exact)."""
+    return [inf if w == math.inf else -inf if w == -math.inf else w for w in v]
 
 
 def _highs_inf(v: NDArray[np.float64], inf: float) -> NDArray[np.float64]:
