@@ -28,7 +28,7 @@ Choosing the backend
 engine, :func:`encircle.batch.simulate_batch` and ``simulate_batch_table``, and so every
 sweep) when Numba can be imported, and the reference code elsewhere. A single
 :func:`encircle.simulate` call, ``encircle run`` or an environment step does not pay
-Numba's import and cache load (about a second per process) or, the first time on a
+Numba's import and cache load (one to two seconds per process) or, the first time on a
 machine, its compilation (about a minute of CPU for all kernels). ``"numba"`` runs them
 everywhere (e.g. for a loop of your own over ``simulate()``); ``"python"`` never does (to
 read or step through the reference code, or to time it).
