@@ -111,17 +111,32 @@ def test_environment_variable_chooses(value: str, expected: str) -> None:
     assert out.stdout.strip() == expected
 
 
-def test_bad_environment_variable_warns_and_keeps_auto() -> None:
-    out = _backend_in_subprocess("fortran")
+def test_bad_environment_variable_warns_at_the_first_batch_and_keeps_auto() -> None:
+    out = _backend_in_subprocess("fortran")  # the import alone: silent, auto
     assert out.returncode == 0, out.stderr
-    assert out.stdout.strip() == "python"  # auto, outside a batched run
-    assert "ENCIRCLE_KERNELS" in out.stderr and "'fortran'" in out.stderr
+    assert out.stdout.strip() == "python" and out.stderr == ""
+    code = (
+        "import warnings; from encircle import kernels\n"
+        "with warnings.catch_warnings(record=True) as w:\n"
+        "    warnings.simplefilter('always')\n"
+        "    with kernels.batch(): pass\n"
+        "    with kernels.batch(): pass\n"
+        "print(kernels.choice(), len(w), str(w[0].message))"
+    )
+    env = {**os.environ, kernels.ENV_VAR: "fortran"}
+    run = subprocess.run(
+        [sys.executable, "-c", code], env=env, capture_output=True, text=True, check=False
+    )
+    assert run.returncode == 0, run.stderr
+    choice, count, message = run.stdout.strip().split(" ", 2)
+    assert choice == "auto" and count == "1"  # once
+    assert "ENCIRCLE_KERNELS" in message and "'fortran'" in message
 
 
 def test_cli_rejects_a_bad_environment_variable_in_one_line() -> None:
     env = {**os.environ, kernels.ENV_VAR: "fortran"}
     out = subprocess.run(
-        [sys.executable, "-W", "ignore", "-m", "encircle", "list"],
+        [sys.executable, "-m", "encircle", "list"],
         env=env,
         capture_output=True,
         text=True,

@@ -38,8 +38,9 @@ with the environment variable ``ENCIRCLE_KERNELS``; on the command line, ``encir
 --kernels NAME COMMAND ...`` sets both (so a sweep's worker processes follow it). A
 worker process reads the variable, not its parent's :func:`set_backend`; since results are
 the same either way, only the speed can differ. An invalid value of the variable never
-breaks ``import encircle``: a warning names it, the choice stays ``"auto"``, and
-:func:`check_environment` (which the command line calls first) raises the error.
+breaks ``import encircle``: the choice stays ``"auto"``, a warning names the variable and
+the value at the first batched run, and :func:`check_environment` (which the command line
+calls first, so there it is a one-line error) raises it.
 
 Compilation and the cache
 -------------------------
@@ -191,7 +192,10 @@ def batch() -> Iterator[None]:
     it; nesting is allowed. Like the choice, it is process-wide: another thread's code
     that runs meanwhile uses the kernels too (with the same results).
     """
-    global _BATCHES
+    global _BATCHES, _ENV_WARNED
+    if _ENV_PROBLEM is not None and not _ENV_WARNED:
+        _ENV_WARNED = True
+        warnings.warn(f"{_ENV_PROBLEM}; using 'auto'", UserWarning, stacklevel=3)
     with _LOCK:
         _BATCHES += 1
         _resolve()
@@ -206,13 +210,16 @@ def batch() -> Iterator[None]:
 #: The problem with the environment variable found at import, if any (see
 #: :func:`check_environment`).
 _ENV_PROBLEM: EncircleError | None = None
+#: Whether the warning about it was given (once, at the first :func:`batch`).
+_ENV_WARNED = False
 
 
 def check_environment() -> None:
     """Raise the error of an invalid ``ENCIRCLE_KERNELS`` found at import, if any.
 
-    Importing encircle never fails because of the variable: an invalid value is reported
-    by a warning and the backend stays ``"auto"``. The command line calls this first, so a
+    Importing encircle never fails because of the variable: an invalid value leaves the
+    choice at ``"auto"`` and is reported by a warning at the first batched run (where the
+    choice matters). The command line calls this first, so a
     bad value there is a one-line error (exit status 2).
 
     Raises
@@ -232,9 +239,8 @@ def _from_environment() -> None:
     try:
         set_backend(_check(raw or "auto", f"environment variable {ENV_VAR}"))  # type: ignore[arg-type]
     except EncircleError as exc:
-        _ENV_PROBLEM = exc
+        _ENV_PROBLEM = exc  # warned about at the first batch(), raised by the CLI
         set_backend("auto")
-        warnings.warn(f"{exc}; using 'auto'", UserWarning, stacklevel=2)
 
 
 def load(name: str) -> ModuleType:
