@@ -246,3 +246,36 @@ def test_a_changed_kernel_source_drops_the_kernels_cache(tmp_path: Path) -> None
     assert not any(f.exists() for f in ours)
     assert all(f.exists() for f in theirs)
     assert (cache / "encircle-kernels.stamp").read_text() != stamp
+
+
+def test_a_broken_numba_counts_as_missing(tmp_path: Path) -> None:
+    fake = tmp_path / "numba"
+    fake.mkdir()
+    (fake / "__init__.py").write_text("raise ImportError('built for another NumPy')\n")
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(tmp_path), *sys.path])}
+    env.pop(kernels.ENV_VAR, None)
+    code = (
+        "from encircle import kernels\n"
+        "with kernels.batch(): print(kernels.available(), kernels.backend())\n"
+        "try:\n"
+        "    kernels.set_backend('numba')\n"
+        "except Exception as exc:\n"
+        "    print(type(exc).__name__, exc)\n"
+    )
+    run = subprocess.run(
+        [sys.executable, "-c", code], env=env, capture_output=True, text=True, check=False
+    )
+    assert run.returncode == 0, run.stderr
+    first, second = run.stdout.strip().splitlines()
+    assert first == "False python"  # auto falls back to the reference code
+    assert second.startswith("UsageError") and "built for another NumPy" in second
+    cli = subprocess.run(
+        [sys.executable, "-m", "encircle", "--kernels", "numba", "list"],
+        env=env,
+        capture_output=True,
+        text=True,
+        check=False,
+    )
+    assert cli.returncode == 2
+    lines = cli.stderr.strip().splitlines()
+    assert len(lines) == 1 and "built for another NumPy" in lines[0]

@@ -94,6 +94,7 @@ Backend = Literal["auto", "python", "numba"]
 
 _LOCK = threading.RLock()
 _AVAILABLE: bool | None = None
+_UNAVAILABLE_WHY = "Numba is not installed"
 _CHOICE: str = "auto"
 #: Depth of the open :func:`batch` blocks.
 _BATCHES = 0
@@ -102,10 +103,25 @@ _ENABLED = False
 
 
 def available() -> bool:
-    """Whether Numba can be imported (the ``fast`` extra is installed)."""
-    global _AVAILABLE
+    """Whether Numba can be imported (the ``fast`` extra is installed and works).
+
+    Imports Numba on the first call (about half a second), so that an installed but
+    broken Numba (e.g. built for another NumPy) counts as missing: ``"auto"`` then runs the
+    reference code, and ``"numba"`` is an error that says why. Not called by ``import
+    encircle`` itself.
+    """
+    global _AVAILABLE, _UNAVAILABLE_WHY
     if _AVAILABLE is None:
-        _AVAILABLE = importlib.util.find_spec("numba") is not None
+        if importlib.util.find_spec("numba") is None:
+            _AVAILABLE, _UNAVAILABLE_WHY = False, "Numba is not installed"
+        else:
+            try:
+                importlib.import_module("numba")
+            except Exception as exc:  # any failure of a broken install
+                _AVAILABLE = False
+                _UNAVAILABLE_WHY = f"Numba cannot be imported ({type(exc).__name__}: {exc})"
+            else:
+                _AVAILABLE = True
     return _AVAILABLE
 
 
@@ -114,7 +130,7 @@ def _check(name: object, field: str) -> str:
         raise ValidationError(f"{field} must be one of {', '.join(BACKENDS)}; got {name!r}")
     if name == "numba" and not available():
         raise UsageError(
-            f"{field} is 'numba' but Numba is not installed: pip install \"encircle[fast]\""
+            f"{field} is 'numba' but {_UNAVAILABLE_WHY}: pip install \"encircle[fast]\""
         )
     return name
 
