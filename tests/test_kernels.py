@@ -279,3 +279,72 @@ def test_a_broken_numba_counts_as_missing(tmp_path: Path) -> None:
     assert cli.returncode == 2
     lines = cli.stderr.strip().splitlines()
     assert len(lines) == 1 and "built for another NumPy" in lines[0]
+
+
+# -- a kernel Numba cannot compile: the batch is replayed on the reference code ----------
+def _failing_kernels(monkeypatch: pytest.MonkeyPatch, error: BaseException) -> None:
+    def fail(*args: object) -> object:
+        raise error
+
+    for module, name in (("metrics", "hull_pass"), ("voronoi", "evader_cells")):
+        monkeypatch.setattr(kernels.load(module), name, fail)
+    # restored after the test, whatever disable() does to them
+    monkeypatch.setattr(kernels, "_AVAILABLE", kernels._AVAILABLE)
+    monkeypatch.setattr(kernels, "_UNAVAILABLE_WHY", kernels._UNAVAILABLE_WHY)
+
+
+def _voronoi_rows(n: int) -> list[dict[str, object]]:
+    import encircle
+    from encircle.batch import simulate_batch_table
+    from encircle.experiments.families import FAMILIES, sample_scenario
+
+    rng = np.random.default_rng(3)
+    starts = [sample_scenario(FAMILIES[k % len(FAMILIES)], rng, n_pursuers=5) for k in range(n)]
+    starts.append(encircle.Scenario.paper())
+    table = simulate_batch_table(starts, "voronoi", "straight", list(range(len(starts))))
+    return [{k: v for k, v in row.items() if k != "compute_time"} for row in table.rows()]
+
+
+def test_a_kernel_numba_cannot_compile_falls_back_with_the_same_results(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    from numba.core.errors import TypingError
+
+    want = _voronoi_rows(6)  # the reference backend (the session's default)
+    before = kernels.choice()
+    _failing_kernels(monkeypatch, TypingError("a newer Numba cannot type this kernel"))
+    try:
+        with kernels.use("auto"), pytest.warns(UserWarning, match="newer Numba"):
+            got = _voronoi_rows(6)
+        assert got == want
+        assert not kernels.available()  # off for the rest of the process
+        with kernels.batch():
+            assert not kernels.enabled()
+        with pytest.raises(UsageError, match="a compiled kernel failed"):
+            kernels.set_backend("numba")
+    finally:
+        monkeypatch.undo()
+        kernels.set_backend(before)  # type: ignore[arg-type]
+    assert kernels.available()
+
+
+def test_other_errors_inside_a_kernel_propagate(monkeypatch: pytest.MonkeyPatch) -> None:
+    before = kernels.choice()
+    _failing_kernels(monkeypatch, RuntimeError("not Numba's"))
+    try:
+        with kernels.use("auto"), pytest.raises(RuntimeError, match="not Numba's"):
+            _voronoi_rows(2)
+        assert kernels.available()
+    finally:
+        monkeypatch.undo()
+        kernels.set_backend(before)  # type: ignore[arg-type]
+
+
+def test_is_kernel_error() -> None:
+    from numba.core.errors import LoweringError, NumbaError, TypingError
+
+    assert kernels.is_kernel_error(TypingError("x"))
+    assert kernels.is_kernel_error(NumbaError("x"))
+    assert kernels.is_kernel_error(LoweringError("x"))
+    assert not kernels.is_kernel_error(ValueError("x"))
+    assert not kernels.is_kernel_error(ValidationError("x"))

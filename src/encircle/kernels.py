@@ -78,7 +78,9 @@ __all__ = [
     "check_environment",
     "choice",
     "describe",
+    "disable",
     "enabled",
+    "is_kernel_error",
     "load",
     "set_backend",
     "use",
@@ -137,7 +139,10 @@ def _check(name: object, field: str) -> str:
 
 def _resolve() -> None:
     global _ENABLED
-    _ENABLED = _CHOICE == "numba" or (_CHOICE == "auto" and _BATCHES > 0 and available())
+    if _CHOICE == "numba":  # checked available when chosen; False after disable()
+        _ENABLED = bool(_AVAILABLE)
+    else:
+        _ENABLED = _CHOICE == "auto" and _BATCHES > 0 and available()
 
 
 def set_backend(name: Backend) -> None:
@@ -190,6 +195,7 @@ def use(name: Backend) -> Iterator[None]:
     The choice is process-wide, not per thread: do not switch backends while other
     threads run kernels (results are the same; timings would be mixed).
     """
+    global _CHOICE
     with _LOCK:
         before = _CHOICE
         set_backend(name)
@@ -197,7 +203,10 @@ def use(name: Backend) -> Iterator[None]:
         yield
     finally:
         with _LOCK:
-            set_backend(before)  # type: ignore[arg-type]
+            # restored as it was chosen, without checking it again: a ``"numba"`` whose
+            # kernels were switched off meanwhile (:func:`disable`) stays off, not an error
+            _CHOICE = before
+            _resolve()
 
 
 @contextmanager
@@ -257,6 +266,31 @@ def _from_environment() -> None:
     except EncircleError as exc:
         _ENV_PROBLEM = exc  # warned about at the first batch(), raised by the CLI
         set_backend("auto")
+
+
+def is_kernel_error(exc: BaseException) -> bool:
+    """Whether ``exc`` is one of Numba's own errors (a kernel that cannot compile or run)."""
+    return any(c.__module__.split(".")[0] == "numba" for c in type(exc).__mro__)
+
+
+def disable(reason: BaseException | str) -> None:
+    """Switch the kernels off for this process: the reference code runs from now on.
+
+    Called by the batched engine when a kernel fails inside Numba (see
+    :func:`is_kernel_error`); warns with the reason. A later ``set_backend("numba")`` is
+    an error naming it.
+    """
+    global _AVAILABLE, _UNAVAILABLE_WHY
+    why = reason if isinstance(reason, str) else f"{type(reason).__name__}: {reason}"
+    with _LOCK:
+        _AVAILABLE = False
+        _UNAVAILABLE_WHY = f"a compiled kernel failed ({' '.join(why.split())[:300]})"
+        warnings.warn(
+            f"encircle: {_UNAVAILABLE_WHY}; the reference code runs instead (the same results)",
+            UserWarning,
+            stacklevel=3,
+        )
+        _resolve()
 
 
 def load(name: str) -> ModuleType:

@@ -48,7 +48,7 @@ it, instead of an error.
 from __future__ import annotations
 
 import time
-from collections.abc import Iterator, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -671,6 +671,31 @@ class BatchTable:
             }
 
 
+def _played(make: Callable[[], _Run]) -> _Run:
+    """``make()``, started and played; replayed on the reference code if a kernel fails.
+
+    A compiled kernel that cannot be compiled or run by the installed Numba (an error of
+    Numba's own, e.g. a typing error at its first call under a newer Numba) must not stop
+    the batch: the kernels are switched off for the process (with one warning, see
+    :func:`encircle.kernels.disable`) and the batch is built and played again from its
+    start on the reference code. Results are the same bits on both backends, and the
+    batch is a pure function of its scenarios and seeds, so the replay is the answer the
+    kernels would have given. Any other error propagates as before.
+    """
+    run = make()
+    try:
+        run.start()
+        run.play()
+    except Exception as exc:
+        if not kernels.is_kernel_error(exc):  # (only kernels raise Numba's errors)
+            raise
+        kernels.disable(exc)
+        run = make()
+        run.start()
+        run.play()
+    return run
+
+
 def simulate_batch(
     scenarios: Scenario | Sequence[Scenario],
     strategy: str,
@@ -726,19 +751,19 @@ def simulate_batch(
     si, di = _split(scs)
     out: list[Episode | None] = [None] * len(scs)
     if si:
-        run = _Run(
-            [scs[k] for k in si],
-            strategy,
-            evader,
-            [seed_list[k] for k in si],
-            T,
-            strategy_options,
-            evader_options,
-            record=True,
-            record_errors=False,
+        run = _played(
+            lambda: _Run(
+                [scs[k] for k in si],
+                strategy,
+                evader,
+                [seed_list[k] for k in si],
+                T,
+                strategy_options,
+                evader_options,
+                record=True,
+                record_errors=False,
+            )
         )
-        run.start()
-        run.play()
         for k, ep in zip(si, run.episodes(), strict=True):
             out[k] = ep
     for k in di:  # double integrators: simulate() itself, episode by episode
@@ -780,36 +805,36 @@ def simulate_batch_table(
     T = _as_max_steps(max_steps)
     si, di = _split(scs)
     if not di:
-        run = _Run(
-            scs,
-            strategy,
-            evader,
-            seed_list,
-            T,
-            strategy_options,
-            evader_options,
-            record=False,
-            record_errors=True,
+        run = _played(
+            lambda: _Run(
+                scs,
+                strategy,
+                evader,
+                seed_list,
+                T,
+                strategy_options,
+                evader_options,
+                record=False,
+                record_errors=True,
+            )
         )
-        run.start()
-        run.play()
         return run.table(time.perf_counter() - t0)
     rows: list[dict[str, Any] | None] = [None] * len(scs)
     names: tuple[str, str] | None = None
     if si:
-        run = _Run(
-            [scs[k] for k in si],
-            strategy,
-            evader,
-            [seed_list[k] for k in si],
-            T,
-            strategy_options,
-            evader_options,
-            record=False,
-            record_errors=True,
+        run = _played(
+            lambda: _Run(
+                [scs[k] for k in si],
+                strategy,
+                evader,
+                [seed_list[k] for k in si],
+                T,
+                strategy_options,
+                evader_options,
+                record=False,
+                record_errors=True,
+            )
         )
-        run.start()
-        run.play()
         part = run.table(0.0)
         names = (part.strategy, part.evader)
         for r, k in enumerate(si):
