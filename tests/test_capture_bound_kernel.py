@@ -108,15 +108,20 @@ def _random_pts(rng, n, scale=1.0):
     return rng.uniform(-60.0, 60.0, (n, 2)) * scale
 
 
+def _random_case(rng, n):
+    """Speeds, radius and ``n`` pursuer offsets outside the capture disk (maybe none)."""
+    up, rc = float(rng.uniform(0.5, 3.0)), float(rng.uniform(0.5, 6.0))
+    ue = up * float(rng.uniform(0.2, 0.99))
+    pts = _random_pts(rng, n)
+    return up, rc, ue, pts[np.hypot(pts[:, 0], pts[:, 1]) > rc + 1e-6]
+
+
 @pytest.mark.parametrize("norm", NORMS)
 def test_phi_kernels(kc, norm):
     rng = np.random.default_rng(7)
     for _ in range(200):
         n = int(rng.integers(1, 9))
-        up, rc = float(rng.uniform(0.5, 3.0)), float(rng.uniform(0.5, 6.0))
-        ue = up * float(rng.uniform(0.2, 0.99))
-        pts = _random_pts(rng, n)
-        pts = pts[np.hypot(pts[:, 0], pts[:, 1]) > rc + 1e-6]
+        up, rc, ue, pts = _random_case(rng, n)
         if not len(pts):
             continue
         w = cb._project(rng.uniform(-1.0, 1.0, (37, 2)) * ue * 1.3, ue, norm)
@@ -137,10 +142,7 @@ def test_refine_kernel(kc, norm):
     rng = np.random.default_rng(8)
     for _ in range(60):
         n = int(rng.integers(2, 9))
-        up, rc = float(rng.uniform(0.5, 3.0)), float(rng.uniform(0.5, 6.0))
-        ue = up * float(rng.uniform(0.2, 0.99))
-        pts = _random_pts(rng, n)
-        pts = pts[np.hypot(pts[:, 0], pts[:, 1]) > rc + 1e-6]
+        up, rc, ue, pts = _random_case(rng, n)
         if not len(pts):
             continue
         pre: object

@@ -91,7 +91,6 @@ import itertools
 import math
 from collections.abc import Iterator
 from dataclasses import dataclass
-from types import ModuleType
 from typing import Any, TypeGuard
 
 import numpy as np
@@ -1136,9 +1135,6 @@ def _solve(
     )
 
 
-#: The compiled-kernel module, loaded on first use (:func:`encircle.kernels.load`).
-_KERNEL: dict[str, ModuleType] = {}
-
 #: ``_REFINE_PATTERN`` as rows, for the compiled kernel.
 _REFINE_ROWS = np.ascontiguousarray(_REFINE_PATTERN.reshape(-1, 2))
 
@@ -1164,9 +1160,7 @@ def _solve_compiled(
         return None
     if norm not in ("inf", "2"):
         return None
-    kc = _KERNEL.get("capture")
-    if kc is None:
-        kc = _KERNEL["capture"] = kernels.load("capture")
+    kc = kernels.load("capture")  # (imported once; then found in sys.modules)
     hx, hy = (0.0, 0.0) if hint is None else hint.tolist()
     st, steps, wx, wy, bind, clear, reach, reached, tolv, tests = kc.solve(
         np.ascontiguousarray(d, dtype=np.float64),
@@ -1247,9 +1241,7 @@ def _solve_many_compiled(
     binding, clearance, reach_time, horizon_reached, tolerance, tests)``; a state with
     status 1 is one :func:`_solve_compiled` hands back to the reference.
     """
-    kc = _KERNEL.get("capture")
-    if kc is None:
-        kc = _KERNEL["capture"] = kernels.load("capture")
+    kc = kernels.load("capture")  # (imported once; then found in sys.modules)
     out: tuple[NDArray[Any], ...] = kc.solve_many(
         np.ascontiguousarray(D, dtype=np.float64),
         np.ascontiguousarray(up, dtype=np.float64),

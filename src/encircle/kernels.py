@@ -302,10 +302,11 @@ def load(name: str) -> ModuleType:
     :func:`_fresh_cache`).
     """
     module = importlib.import_module(f"encircle._kernels.{name}")
-    with _LOCK:
-        if not _CHECKED:
-            _fresh_cache(module)
-            _CHECKED.append(True)
+    if not _CHECKED:  # (once per process; the lock only on that first load)
+        with _LOCK:
+            if not _CHECKED:
+                _fresh_cache(module)
+                _CHECKED.append(True)
     return module
 
 
