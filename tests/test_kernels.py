@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 import os
+import struct
 import subprocess
 import sys
 import types
@@ -184,6 +185,32 @@ def test_hypot_is_cpythons_bit_for_bit(fn: str) -> None:
     h = hypot if fn == "compiled" else hypot.py_func
     xs, ys = _pairs(7, 40_000, -1020, 1020)
     bad = [(a, b) for a, b in zip(xs, ys, strict=True) if h(a, b) != math.hypot(a, b)]
+    assert bad == []
+
+
+def _mul12_lo(v: float, hi: float) -> float:
+    """Dekker's mul12 error of ``hi = v * v`` (the kernels' squares before the fma)."""
+    c = 134217729.0 * v
+    hp = c - (c - v)
+    lp = v - hp
+    return ((hp * hp - hi) + hp * lp + lp * hp) + lp * lp
+
+
+def test_square_error_is_dekkers_mul12_bit_for_bit() -> None:
+    """The kernels' exact square error (fma from 2**-480 up) equals mul12 everywhere."""
+    from encircle._kernels.common import _square_lo
+
+    rng = np.random.default_rng(11)
+    # every binade of [2**-1074, 2), the threshold's neighbourhood and h near 1 densely
+    e = np.concatenate([rng.integers(-1074, 1, 60_000), rng.integers(-484, -476, 20_000)])
+    vs = (rng.random(e.size) + 1.0) * np.exp2(e.astype(float) - 1.0)
+    near_one = 1.0 + rng.integers(-(2**30), 2**30, 20_000) * 2.0**-52
+    values = [*vs.tolist(), *near_one.tolist(), 0.0, 5e-324, 2.0**-480, 2.0**-481]
+    bad = [
+        v
+        for v in values
+        if struct.pack("<d", _square_lo(v, v * v)) != struct.pack("<d", _mul12_lo(v, v * v))
+    ]
     assert bad == []
 
 

@@ -50,9 +50,11 @@ read-only) in later processes. Numba keys a cached function by its own file only
 :func:`load` keeps a stamp of all kernel sources in the cache directory and drops the
 kernels' cached code when it changes (an edited or checked-out kernel file cannot leave a
 stale callee behind). Kernels are compiled with Numba's IEEE defaults: no ``fastmath``, so
-no reassociation and no contraction into fused multiply-adds; ``math.hypot`` is never
-called inside a kernel (CPython's differs from the C library's in the last bit for about
-0.5% of inputs), its algorithm is written out instead. Matrix products stay in NumPy on
+no reassociation and no contraction into fused multiply-adds (the one explicit ``fma``,
+in the kernels' ``hypot``, computes the exact rounding error of a square: the same float
+as the reference's Dekker product); ``math.hypot`` is never called inside a kernel
+(CPython's differs from the C library's in the last bit for about 0.5% of inputs), its
+algorithm is written out instead. Matrix products stay in NumPy on
 both backends where a kernel would sum in another order (the law build).
 """
 

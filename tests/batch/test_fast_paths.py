@@ -305,6 +305,32 @@ def test_straight_inputs_shared_by_input_set_equal_simulate() -> None:
             assert ep.info == ref.info
 
 
+@pytest.mark.parametrize("evader", ["straight", "max-min", "widest-gap", "random"])
+@pytest.mark.parametrize("strategy", ["voronoi", "direct-charge"])
+def test_plain_resets_equal_simulate(strategy: str, evader: str) -> None:
+    """The engine's plain resets (one call for all episodes, grouped by evader set) and
+    the per-episode path for noisy episodes and evaders that draw: each equals simulate()."""
+    paper = encircle.Scenario.paper()
+    scenarios = [
+        paper,
+        paper.with_(evader_speed=0.5),
+        paper.with_(norm="2"),
+        paper.with_(evader_speed=0.5),
+        paper.with_(position_noise=0.02, input_noise=0.02),
+        paper.with_(norm="2", evader_speed=0.5),
+    ]
+    seeds = [0, 1, 2, 3, 4, 5]
+    c = EpisodeConstants.of(scenarios)
+    assert make_batch_strategy(strategy, c).plain_reset
+    got = simulate_batch(scenarios, strategy, evader, seeds, max_steps=12)
+    for ep, sc, seed in zip(got, scenarios, seeds, strict=True):
+        ref = encircle.simulate(sc, strategy, evader, seed=seed, max_steps=12)
+        for name in ("pursuers", "evader", "pursuer_inputs", "evader_inputs", "hull_margin"):
+            assert getattr(ep, name).tobytes() == getattr(ref, name).tobytes(), name
+        assert ep.capture_step == ref.capture_step
+        assert ep.info == ref.info
+
+
 def test_table_outcomes_equal_the_episodes() -> None:
     from encircle.batch import engine
     from encircle.experiments.families import FAMILIES, sample_scenario

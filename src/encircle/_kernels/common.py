@@ -6,6 +6,7 @@ import math
 from typing import Any
 
 import numba
+from llvmlite import ir  # type: ignore[import-untyped]  # (numba's own dependency)
 from numba import types
 from numba.extending import intrinsic
 
@@ -14,6 +15,9 @@ __all__ = ["hypot"]
 _SPLIT = 134217729.0  # 2**27 + 1, Veltkamp's splitting constant
 _SMALLEST_NORMAL = 2.2250738585072014e-308
 _TWO_M1024 = 2.0**-1024  # (subnormal, exact)
+#: From this magnitude up, the rounding error of ``v * v`` is a float (no underflow):
+#: ``fma(v, v, -v * v)`` and Dekker's mul12 both give it exactly (see :func:`_square`).
+_EXACT_SQUARE = 2.0**-480
 
 
 @numba.njit(cache=True)
@@ -21,9 +25,10 @@ def hypot(x: float, y: float) -> float:
     """CPython's ``math.hypot(x, y)`` (3.10 and later), written out for kernels.
 
     The algorithm of :mod:`encircle.batch._pyhypot` (CPython's ``vector_norm`` for two
-    coordinates: a lossless power-of-two scaling, exact squares by Dekker's mul12, Fast2Sum
-    accumulation into ``csum = 1``, a square root and one differential correction), on
-    scalars. Zero, infinite and NaN
+    coordinates: a lossless power-of-two scaling, exact squares (Dekker's mul12, or the
+    single ``fma`` of CPython 3.12's ``dl_mul`` where that is the same float:
+    :func:`_square_lo`), Fast2Sum accumulation into ``csum = 1``, a square root and one
+    differential correction), on scalars. Zero, infinite and NaN
     inputs take CPython's branches. Bit for bit with ``math.hypot`` for every pair whose
     larger magnitude is at least ``2**-1024``; below that (distances under 1e-308, far
     inside any capture radius) the last bit may differ. Compiled inside kernels; as plain
@@ -67,9 +72,41 @@ def _bits_float_typer(typingctx: Any, x: Any) -> Any:
     return sig, codegen
 
 
+def _fma_typer(typingctx: Any, x: Any, y: Any, z: Any) -> Any:
+    """``fma(x, y, z)``: ``x * y + z`` rounded once (LLVM's ``llvm.fma``, never contracted)."""
+    sig = types.float64(types.float64, types.float64, types.float64)
+
+    def codegen(context: Any, builder: Any, signature: Any, args: Any) -> Any:
+        ty = context.get_value_type(types.float64)
+        fn = builder.module.declare_intrinsic("llvm.fma", [ty], ir.FunctionType(ty, [ty] * 3))
+        return builder.call(fn, args)
+
+    return sig, codegen
+
+
 # (typed as Any: called inside kernels with the value only, numba supplies the context)
 _float_bits: Any = intrinsic(_float_bits_typer)
 _bits_float: Any = intrinsic(_bits_float_typer)
+_fma: Any = intrinsic(_fma_typer)
+
+
+@numba.njit(cache=True)
+def _square_lo(v: float, hi: float) -> float:
+    """The rounding error ``v * v - hi`` of ``hi = v * v`` (``|v| < 2``), exactly.
+
+    Dekker's mul12 (Veltkamp's split, the exact partial products) is CPython's
+    ``dl_mul`` for builds without a reliable ``fma``; CPython 3.12 and later compute the
+    same error as ``fma(v, v, -hi)``. Both are exact (the same float) whenever the error
+    is a float, which holds from :data:`_EXACT_SQUARE` up (no partial product and no
+    error term underflows): there the single ``fma`` is used, a third of the latency;
+    below it, mul12 as before. So the value is the mul12 value for every ``v``.
+    """
+    if abs(v) >= _EXACT_SQUARE:
+        return float(_fma(v, v, -hi))
+    c = _SPLIT * v
+    hp = c - (c - v)
+    lp = v - hp
+    return ((hp * hp - hi) + hp * lp + lp * hp) + lp * lp
 
 
 @numba.njit(cache=True)
@@ -92,34 +129,24 @@ def _hypot_normal(ax: float, ay: float, m: float) -> float:
     scale = _inverse_scale(m)
     # the first square: csum = 1 + hi, frac1 = lo, frac2 = (1 - csum) + hi
     v = ax * scale
-    c = _SPLIT * v
-    hp = c - (c - v)
-    lp = v - hp
     hi = v * v
-    lo = ((hp * hp - hi) + hp * lp + lp * hp) + lp * lp
+    lo = _square_lo(v, hi)
     csum = 1.0 + hi
     frac1 = lo
     frac2 = (1.0 - csum) + hi
     # the second square, by Fast2Sum
     v = ay * scale
-    c = _SPLIT * v
-    hp = c - (c - v)
-    lp = v - hp
     hi = v * v
-    lo = ((hp * hp - hi) + hp * lp + lp * hp) + lp * lp
+    lo = _square_lo(v, hi)
     s = csum + hi
     frac2 += (csum - s) + hi
     csum = s
     frac1 += lo
     h = math.sqrt((csum - 1.0) + (frac1 + frac2))
-    # the correction: -h*h added the same way
-    c = _SPLIT * h
-    hh = c - (c - h)
-    hl = h - hh
-    nh = -hh
-    nl = -hl
+    # the correction: -h*h added the same way; the error of (-h) * h (mul12 of -h and h)
+    # is that of h * h negated, every rounding being symmetric
     hi = (-h) * h
-    lo = ((nh * hh - hi) + nh * hl + nl * hh) + nl * hl
+    lo = -_square_lo(h, -hi)
     s = csum + hi
     frac2 += (csum - s) + hi
     csum = s

@@ -9,7 +9,8 @@ IEEE operations in the same order:
   (CPython's algorithm, :func:`encircle._kernels.common.hypot`), the "on the evader" test
   ``d <= ON_EVADER_TOLS * tol`` and the bisector ``dx / d, dy / d, 0.5 * d``;
 * the box clipped by each bisector in pursuer order by :func:`_clip`, the port of
-  :func:`encircle.voronoi_cells._clip` (``tol_s = tol * hypot(a0, a1)``, ``s = a0 x + a1
+  :func:`encircle.voronoi_cells._clip` (``tol_s = tol * hypot(a0, a1)``, computed only
+  when some ``s`` is within ``1e-12 tol`` of ``tol_s``'s bounds, ``s = a0 x + a1
   y - c``, Python's ``max`` of the list, the four cases, the crossing points ``x0 + t
   (x1 - x0)`` with ``t = sc / (sc - sn)``, the merge of a vertex within ``tol`` of the
   last kept one into it, the final pops): the scalar code's clipping shortcut returns
@@ -53,6 +54,10 @@ _BOUNDARY = -1  # encircle.voronoi_cells.BOUNDARY
 #: :data:`encircle.batch.cells._SUM_MARGIN`.
 _SUM_MARGIN = 1e-12
 
+#: ``|hypot(a0, a1) - 1| < 1e-12`` for ``(a0, a1) = (dx, dy) / hypot(dx, dy)`` (finite): two
+#: divisions and a hypot, each within an ulp, put it within ``4 eps`` of 1 (:func:`_clip`).
+_UNIT_MARGIN = 1e-12
+
 
 @numba.njit(cache=True)
 def _within(dx: float, dy: float, tol: float) -> bool:
@@ -95,7 +100,7 @@ def _clip(
     a0: float,
     a1: float,
     c: float,
-    hyp_a: float,
+    unit: bool,
     label: int,
     tol: float,
 ) -> int:
@@ -107,15 +112,28 @@ def _clip(
     count, or ``-1`` when ``_clip`` returns the polygon as it is (``max(s) <= tol_s``).
     (Two buffers indexed by parity, not arrays passed and swapped: the same values,
     without reference counting in the loop.)
+
+    ``tol_s = tol * hypot(a0, a1)`` is only compared with the values ``s`` (and ``-s``).
+    With ``unit`` (``(a0, a1) = (dx, dy) / d`` for a finite ``d = hypot(dx, dy)``: a unit
+    vector to a few ulps), ``tol_s`` lies in ``[tol (1 - m), tol (1 + m)]`` for
+    :data:`_UNIT_MARGIN` ``m``; when no ``|s|`` falls in that band, every comparison has
+    the same outcome with ``tol`` itself, and the ``hypot`` is not computed.
     """
     dst = 1 - src
     xs = 2 * src
     ys = xs + 1
     xd = 2 * dst
     yd = xd + 1
-    tol_s = tol * hyp_a
+    band_lo = tol * (1.0 - _UNIT_MARGIN)
+    band_hi = tol * (1.0 + _UNIT_MARGIN)
+    decided = unit
     for k in range(K):
-        F[4, k] = a0 * F[xs, k] + a1 * F[ys, k] - c
+        v = a0 * F[xs, k] + a1 * F[ys, k] - c
+        F[4, k] = v
+        av = abs(v)
+        if not (av < band_lo or av > band_hi):  # (NaN: undecided)
+            decided = False
+    tol_s = tol if decided else tol * hypot(a0, a1)
     # Python's max of the list: the first item, replaced by a larger one
     smax = F[4, 0]
     for k in range(1, K):
@@ -276,7 +294,7 @@ def evader_cells(
                 F = F2
                 OB = O2
                 edg = np.empty(grow, dtype=np.int64)
-            m = _clip(F, OB, cur, K, a0, a1, c, hypot(a0, a1), i, tol)
+            m = _clip(F, OB, cur, K, a0, a1, c, d < math.inf, i, tol)
             if m >= 0:
                 cur = 1 - cur
                 K = m

@@ -52,7 +52,7 @@ def _one_kind(box: Mask) -> bool | None:
 
 def _shaped(value: F64, *operands: NDArray[np.generic]) -> F64:
     """``value`` with the shape ``numpy.where`` would give for ``operands`` (a new array)."""
-    shape = np.broadcast_shapes(*(a.shape for a in operands))
+    shape = np.broadcast(*operands).shape  # (the shape numpy.broadcast_shapes gives)
     if value.shape == shape:
         return value
     out: F64 = np.broadcast_to(value, shape).copy()

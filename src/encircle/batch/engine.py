@@ -199,8 +199,11 @@ def _episode_generators(
     drawn from (the flags); the others are :data:`_UNUSED_RNG`. The streams built are the
     ones ``simulate`` uses, state for state.
     """
-    root = np.random.SeedSequence(seed)
-    entropy = root.entropy
+    if not (strategy or evader or noise):
+        return _UNUSED_RNG, _UNUSED_RNG, _UNUSED_RNG
+    # the root's entropy: the seed itself (SeedSequence keeps an integer as it is), or
+    # fresh entropy for None
+    entropy = seed if seed is not None else np.random.SeedSequence().entropy
     out = [
         np.random.default_rng(np.random.SeedSequence(entropy, spawn_key=(i,)))
         if wanted
@@ -395,7 +398,13 @@ class _Run:
 
     # -- start ----------------------------------------------------------------------------
     def start(self) -> None:
-        """Capture at t = 0, then reset every strategy and evader (``simulate``'s order)."""
+        """Capture at t = 0, then reset every strategy and evader (``simulate``'s order).
+
+        A policy whose reset reads nothing of the episode's start (``plain_reset``: the
+        Voronoi and Direct Charge strategies, most built-in evaders) resets all episodes
+        in one call; only what reads the start (and the noise's first observation, which
+        draws from the noise stream) is done episode by episode.
+        """
         with kernels.batch():
             self._start()
 
@@ -408,33 +417,52 @@ class _Run:
             self.hist.E[:, 0] = self.E
         if not self.record:
             self._margins(np.arange(self.B), self.P, self.E, 0)
-        for b in range(self.B):
-            if cap0[b] or self.T_max[b] == 0:
-                continue
+        live = np.flatnonzero(~cap0 & (self.T_max > 0))
+        strategy, evader = self.strategy, self.evader
+        plain_s, plain_e = strategy.plain_reset, evader.plain_reset
+        noisy = np.array(
+            [sc.position_noise > 0 or sc.input_noise > 0 for sc in self.scenarios], dtype=bool
+        )
+        if plain_s:
+            # reads nothing of the episode's start and raises nothing: every episode at once
+            strategy.reset_plain(live)
+            self.started[live] = True
+        # per episode: what reads the start, and the noise (its observation at reset is
+        # drawn even when the strategy does not read it: the noise stream's next draws)
+        each = live[noisy[live]] if plain_s and plain_e else live
+        for b in each.tolist():
             sc = self.scenarios[b]
-            noisy = sc.position_noise > 0 or sc.input_noise > 0
             rng_strategy, rng_evader, rng_noise = _episode_generators(
-                self.seeds[b], self.strategy.uses_rng, self.evader.uses_rng, noisy
+                self.seeds[b],
+                strategy.uses_rng and not plain_s,
+                evader.uses_rng and not plain_e,
+                bool(noisy[b]),
             )
-            noise = Noise(sc, rng_noise)
-            limits = sc.limits
             e0, p0 = self.E[b], self.P[b]
+            limits = sc.limits if not (plain_s and plain_e) else None
             obs = observation(0, e0, p0)
-            try:
-                if noise.active:
-                    seen = observation(0, *noise.observe(e0.copy(), p0.copy()))
-                    self.strategy.reset(b, seen, limits, rng_strategy)
-                else:
-                    self.strategy.reset(b, obs, limits, rng_strategy)
-            except EncircleError as exc:
-                status = _status_of(exc)
-                if not self.record_errors or status is None:
-                    raise type(exc)(f"episode {b} (seed {self.seeds[b]}): {exc}") from exc
-                self.status[b], self.messages[b] = status, str(exc)
-                continue
-            self.evader.reset(b, obs, limits, rng_evader)
-            self.noise[b] = noise if noise.active else None
+            seen = obs
+            if noisy[b]:
+                noise = Noise(sc, rng_noise)
+                seen = observation(0, *noise.observe(e0.copy(), p0.copy()))
+                self.noise[b] = noise
+            if not plain_s:
+                assert limits is not None
+                try:
+                    strategy.reset(b, seen, limits, rng_strategy)
+                except EncircleError as exc:
+                    self.noise[b] = None
+                    status = _status_of(exc)
+                    if not self.record_errors or status is None:
+                        raise type(exc)(f"episode {b} (seed {self.seeds[b]}): {exc}") from exc
+                    self.status[b], self.messages[b] = status, str(exc)
+                    continue
+            if not plain_e:
+                assert limits is not None
+                evader.reset(b, obs, limits, rng_evader)
             self.started[b] = True
+        if plain_e:
+            evader.reset_plain(np.flatnonzero(self.started))
 
     # -- the loop -------------------------------------------------------------------------
     def _margins(self, idx: I64, P: F64, E: F64, t: int) -> None:
@@ -442,13 +470,20 @@ class _Run:
         if idx.size == 0:
             return
         m = hull_margins(P, E)
-        # max |coordinate| of each state, column by column (maxima are exact in any order)
-        scale = np.maximum(np.abs(E[:, 0]), np.abs(E[:, 1]))
-        for col in np.abs(P.reshape(P.shape[0], -1)).T:
-            np.maximum(scale, col, out=scale)
-        bad = m < -(GEOM_RTOL * np.maximum(scale, 1.0))
         self.min_margin[idx] = np.minimum(self.min_margin[idx], m)
-        first = idx[bad & (self.first_violation[idx] < 0)]
+        # a violation is a margin below -GEOM_RTOL max(1, scale) < 0: only the states with
+        # a negative margin can have one
+        neg = (m < 0.0).nonzero()[0]
+        if neg.size == 0:
+            return
+        Pg, Eg = P[neg], E[neg]
+        # max |coordinate| of each state, column by column (maxima are exact in any order)
+        scale = np.maximum(np.abs(Eg[:, 0]), np.abs(Eg[:, 1]))
+        for col in np.abs(Pg.reshape(Pg.shape[0], -1)).T:
+            np.maximum(scale, col, out=scale)
+        bad = m[neg] < -(GEOM_RTOL * np.maximum(scale, 1.0))
+        rows = idx[neg[bad]]
+        first = rows[self.first_violation[rows] < 0]
         self.first_violation[first] = t
 
     def play(self) -> None:
@@ -468,11 +503,14 @@ class _Run:
         hist = self.hist
         limit = int(self.T_max[running].max())
         has_noise = np.array([nz is not None for nz in self.noise], dtype=bool)
+        # the running episodes and their states, kept compact: rows leave when their
+        # episode ends (its last state, step count and capture written back then)
+        idx = np.flatnonzero(running)
+        Et, Pt = self.E[idx], self.P[idx]
+        t_max, radius = self.T_max[idx], self.c.capture_radius[idx]
         for t in range(limit):
-            idx = np.flatnonzero(running)
             if idx.size == 0:
                 break
-            Et, Pt = self.E[idx], self.P[idx]
             Es, Ps = Et, Pt
             noisy = [
                 (int(r), self.noise[int(idx[r])]) for r in np.flatnonzero(has_noise[idx]).tolist()
@@ -498,8 +536,6 @@ class _Run:
             ue = check_evader_inputs(ue_raw, idx, self.c, self.evader.name)
             Pn = Pt + up
             En = Et + ue
-            self.P[idx], self.E[idx] = Pn, En
-            self.T[idx] = t + 1
             if hist is not None:
                 hist.ensure(t, limit)
                 hist.UP[idx, t] = up
@@ -510,12 +546,22 @@ class _Run:
             else:
                 self._margins(idx, Pn, En, t + 1)
             d = Pn - En[:, None, :]
-            caught = nearest_within(d, self.c.capture_radius[idx])
+            caught = nearest_within(d, radius)
+            ended = caught | (t + 1 >= t_max)
+            if not ended.any():
+                Et, Pt = En, Pn
+                continue
+            done = idx[ended]
             self.capture_step[idx[caught]] = t + 1
-            ended = caught | (t + 1 >= self.T_max[idx])
-            running[idx[ended]] = False
-            for b in idx[ended].tolist():
+            self.P[done], self.E[done] = Pn[ended], En[ended]
+            self.T[done] = t + 1
+            running[done] = False
+            for b in done.tolist():
                 self.strategy.finish(b)
+            keep = ~ended
+            idx = idx[keep]
+            Et, Pt = En[keep], Pn[keep]
+            t_max, radius = t_max[keep], radius[keep]
 
     # -- results --------------------------------------------------------------------------
     def _facts(self, b: int) -> tuple[int, dict[str, Any]]:

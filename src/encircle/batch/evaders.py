@@ -50,7 +50,7 @@ from encircle.errors import ValidationError
 from encircle.evaders import Straight, make_evader
 from encircle.evaders.dominance import DominanceEvader
 from encircle.observation import Observation
-from encircle.scenario import Limits
+from encircle.scenario import Limits, Scenario
 
 __all__ = [
     "BatchEvader",
@@ -92,6 +92,12 @@ class BatchEvader(ABC):
     #: :attr:`encircle.batch.strategies.BatchStrategy.uses_rng`).
     uses_rng: bool = True
 
+    #: Whether :meth:`reset` reads nothing but the episode's index and its constants (not
+    #: its observation, limits or generator) and raises nothing: the engine then starts
+    #: all such episodes with one :meth:`reset_plain` call (see
+    #: :attr:`encircle.batch.strategies.BatchStrategy.plain_reset`).
+    plain_reset: bool = False
+
     def __init__(self, prototype: Any, constants: EpisodeConstants) -> None:
         self.prototype = prototype
         self.name = _policy_name(prototype)
@@ -100,6 +106,10 @@ class BatchEvader(ABC):
 
     def reset(self, b: int, obs: Observation, limits: Limits, rng: np.random.Generator) -> None:
         """Start episode ``b`` (default: nothing to remember)."""
+        return None
+
+    def reset_plain(self, rows: NDArray[np.intp]) -> None:
+        """:meth:`reset` of the episodes ``rows`` at once (default: nothing to remember)."""
         return None
 
     @abstractmethod
@@ -314,10 +324,45 @@ class _Dominance(ScalarEvaders):
         )
 
 
+#: The generator handed to a plain reset's scalar call (never drawn from).
+_NO_DRAWS = np.random.default_rng(0)
+
+
+def _start_observation(scenario: Scenario) -> Observation:
+    """The observation at ``t = 0`` of ``scenario``'s start (the true positions)."""
+    E = np.array(scenario.evader, dtype=float).reshape(2)
+    P = np.array(scenario.pursuers, dtype=float).reshape(-1, 2)
+    return observation(0, E, P)
+
+
+def _by_evader_set(
+    c: EpisodeConstants, rows: NDArray[np.intp]
+) -> list[tuple[tuple[float, str], NDArray[np.intp]]]:
+    """The episodes ``rows`` grouped by their evader set: ``((u_e, norm), rows)``.
+
+    The key is the one of :meth:`_Straight.reset` (``(float(W.radius), str(W.norm))``:
+    ``W.radius`` is the scenario's ``evader_speed`` as a float, ``w_radius``), the groups
+    in the order of their first episode. A radius of ``-0.0`` and one of ``0.0`` are
+    different groups (their sets' points differ in the signs of zeros).
+    """
+    wr, box = c.w_radius[rows], c.box[rows]
+    neg = np.signbit(wr)
+    out: list[tuple[tuple[float, str], NDArray[np.intp]]] = []
+    seen: set[tuple[float, bool, bool]] = set()
+    for r, sg, bx in zip(wr.tolist(), neg.tolist(), box.tolist(), strict=True):
+        if (r, sg, bx) in seen:
+            continue
+        seen.add((r, sg, bx))
+        sel = rows[(wr == r) & (neg == sg) & (box == bx)]
+        out.append(((r, "inf" if bx else "2"), sel))
+    return out
+
+
 class _Straight(BatchEvader):
     """``straight``: a constant input per episode (the scalar instance's own answer)."""
 
     uses_rng = False
+    plain_reset = True
 
     def __init__(self, prototype: Any, constants: EpisodeConstants) -> None:
         super().__init__(prototype, constants)
@@ -335,6 +380,22 @@ class _Straight(BatchEvader):
             pol.reset(obs, limits, rng)
             u = self._by_set[key] = np.asarray(pol(obs), dtype=float)
         self._u[b] = u
+
+    def reset_plain(self, rows: NDArray[np.intp]) -> None:
+        """:meth:`reset` of the episodes ``rows``, one scalar answer per evader set.
+
+        The answer does not depend on the observation or the generator, so the first
+        episode of each set ``W`` (``(u_e, norm)``, the constants ``w_radius`` and ``box``)
+        is reset on its own start and the others take its input.
+        """
+        for key, sel in _by_evader_set(self.c, rows):
+            u = self._by_set.get(key)
+            if u is None:
+                b = int(sel[0])
+                obs = _start_observation(self.c.scenarios[b])
+                self.reset(b, obs, self.c.scenarios[b].limits, _NO_DRAWS)
+                u = self._by_set[key]
+            self._u[sel] = u
 
     def act(self, t: NDArray[np.intp], idx: NDArray[np.intp], E: F64, P: F64) -> F64:
         """The stored inputs."""
@@ -375,6 +436,7 @@ class _WidestGap(BatchEvader):
     """``widest-gap``: full speed along the bisector of the widest angular gap."""
 
     uses_rng = False
+    plain_reset = True
 
     def act(self, t: NDArray[np.intp], idx: NDArray[np.intp], E: F64, P: F64) -> F64:
         """Inputs of the episodes ``idx``."""
@@ -389,6 +451,7 @@ class _Zigzag(BatchEvader):
     """``zigzag``: the widest-gap bisector plus or minus the amplitude, square wave."""
 
     uses_rng = False
+    plain_reset = True
 
     def act(self, t: NDArray[np.intp], idx: NDArray[np.intp], E: F64, P: F64) -> F64:
         """Inputs of the episodes ``idx`` at step ``t``."""
@@ -406,6 +469,7 @@ class _FleeNearest(BatchEvader):
     """``flee-nearest``: full speed directly away from the nearest pursuer."""
 
     uses_rng = False
+    plain_reset = True
 
     def act(self, t: NDArray[np.intp], idx: NDArray[np.intp], E: F64, P: F64) -> F64:
         """Inputs of the episodes ``idx``."""
@@ -431,6 +495,7 @@ class _Repulsion(BatchEvader):
     """``repulsion``: full speed along the inverse-distance weighted sum of pushes."""
 
     uses_rng = False
+    plain_reset = True
 
     def act(self, t: NDArray[np.intp], idx: NDArray[np.intp], E: F64, P: F64) -> F64:
         """Inputs of the episodes ``idx``."""
@@ -462,6 +527,7 @@ class _MaxMin(BatchEvader):
     """``max-min``: the candidate move maximising the distance after a Direct Charge step."""
 
     uses_rng = False
+    plain_reset = True
 
     def __init__(self, prototype: Any, constants: EpisodeConstants) -> None:
         super().__init__(prototype, constants)
@@ -480,6 +546,19 @@ class _MaxMin(BatchEvader):
         if self._cand is None:
             self._cand = np.zeros((self.B, *cand.shape))
         self._cand[b] = cand
+
+    def reset_plain(self, rows: NDArray[np.intp]) -> None:
+        """:meth:`reset` of the episodes ``rows``: the candidates are a function of ``W``.
+
+        The first episode of each set ``W`` (``(u_e, norm)``) is reset from its
+        scenario's limits, the others of that set copy its candidates.
+        """
+        for _, sel in _by_evader_set(self.c, rows):
+            b = int(sel[0])
+            sc = self.c.scenarios[b]
+            self.reset(b, _start_observation(sc), sc.limits, _NO_DRAWS)
+            assert self._cand is not None
+            self._cand[sel] = self._cand[b]
 
     def act(self, t: NDArray[np.intp], idx: NDArray[np.intp], E: F64, P: F64) -> F64:
         """Inputs of the episodes ``idx``."""
@@ -557,6 +636,7 @@ class _VoronoiEvader(BatchEvader):
     """``voronoi-centroid`` and ``voronoi-vertex`` on the batched cell."""
 
     uses_rng = False
+    plain_reset = True
 
     def __init__(self, prototype: Any, constants: EpisodeConstants, centroid: bool) -> None:
         super().__init__(prototype, constants)

@@ -91,6 +91,12 @@ class BatchStrategy(ABC):
     #: not built: a generator nobody draws from changes no result).
     uses_rng: bool = True
 
+    #: Whether :meth:`reset` reads nothing but the episode's index (neither its observation
+    #: nor its limits nor its generator) and raises nothing. The engine then starts all
+    #: such episodes with one :meth:`reset_plain` call, without building an observation
+    #: and limits per episode (the same state: :meth:`reset` would not read them).
+    plain_reset: bool = False
+
     def __init__(self, name: str, constants: EpisodeConstants) -> None:
         self.name = name
         self.c = constants
@@ -99,6 +105,10 @@ class BatchStrategy(ABC):
     @abstractmethod
     def reset(self, b: int, obs: Observation, limits: Limits, rng: np.random.Generator) -> None:
         """Start episode ``b`` (raises what the scalar strategy's ``reset`` raises)."""
+
+    def reset_plain(self, rows: I64) -> None:
+        """:meth:`reset` of the episodes ``rows`` at once (a class with :attr:`plain_reset`)."""
+        raise NotImplementedError(f"{type(self).__name__} has no plain reset")
 
     @abstractmethod
     def act(self, t: I64, idx: I64, E: F64, P: F64) -> tuple[F64, F64 | None]:
@@ -186,9 +196,13 @@ class _DirectCharge(BatchStrategy):
     """``direct-charge``: every pursuer full speed at the evader, no overshoot."""
 
     uses_rng = False
+    plain_reset = True
 
     def reset(self, b: int, obs: Observation, limits: Limits, rng: np.random.Generator) -> None:
         """Nothing to prepare (the input sets are the batch's constants)."""
+
+    def reset_plain(self, rows: I64) -> None:
+        """Nothing to prepare."""
 
     def act(self, t: I64, idx: I64, E: F64, P: F64) -> tuple[F64, F64 | None]:
         """``U.toward(e - p)`` of every pursuer."""
@@ -200,6 +214,7 @@ class _Voronoi(BatchStrategy):
     """``voronoi``: neighbours to their shared-edge midpoints, the others at the evader."""
 
     uses_rng = False
+    plain_reset = True
 
     def __init__(self, name: str, constants: EpisodeConstants, box_half_size: float) -> None:
         super().__init__(name, constants)
@@ -211,6 +226,11 @@ class _Voronoi(BatchStrategy):
         """Clear episode ``b``'s counters."""
         self._steps[b] = 0
         self._clipped[b] = 0
+
+    def reset_plain(self, rows: I64) -> None:
+        """Clear the counters of the episodes ``rows``."""
+        self._steps[rows] = 0
+        self._clipped[rows] = 0
 
     def adopt(self, b: int, strategy: PursuitStrategy) -> None:
         """Start episode ``b``'s counters from the scalar strategy's (zero after reset)."""
