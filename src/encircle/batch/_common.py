@@ -82,6 +82,10 @@ def unit_headings(heading: F64) -> F64:
     on floats (NumPy's vectorised versions need not give the same bits everywhere).
     """
     hs = heading.tolist()
-    out = np.array([(math.cos(h), math.sin(h)) for h in hs], dtype=float).reshape(-1, 2)
+    n = len(hs)
+    out = np.empty((n, 2))
+    # the functions themselves mapped over the Python floats (no per-element tuples)
+    out[:, 0] = np.fromiter(map(math.cos, hs), dtype=float, count=n)
+    out[:, 1] = np.fromiter(map(math.sin, hs), dtype=float, count=n)
     out[np.abs(out) < HEADING_SNAP] = 0.0
     return out

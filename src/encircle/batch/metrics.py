@@ -179,32 +179,61 @@ def _chunk_margins(P: F64, E: F64, out: F64, scalar: Callable[[F64, F64], float]
     # (nonzero of 1-D masks: flatnonzero's ravel adds calls and nothing else)
     outside = (safe & ~inside).nonzero()[0]
     if outside.size:
-        _outside_margins(E, xi, yi, ex, ey, on, outside, out)
+        _outside_margins(P, E, succ, on, outside, out)
     for s in (~safe).nonzero()[0].tolist():
         out[s] = scalar(P[s], E[s])
 
 
 def _outside_margins(
-    E: F64, xi: F64, yi: F64, ex: F64, ey: F64, on: NDArray[np.bool_], outside: I64, out: F64
+    P: F64, E: F64, succ: I64, on: NDArray[np.bool_], outside: I64, out: F64
 ) -> None:
-    """The margins of the safe states ``outside`` the hull (``(n, S)`` edge arrays)."""
-    S = E.shape[0]
-    # -min over the hull's edges of segment_distance(q, a, b), its operations
-    e_from, e_rows = np.nonzero(on[:, outside])
+    """The margins of the safe states ``outside`` the hull.
+
+    Parameters
+    ----------
+    P : ndarray, shape (S, n, 2)
+        The pursuers of the states.
+    E : ndarray, shape (S, 2)
+        Their evaders.
+    succ : ndarray of int, shape (n, S)
+        The successor ``j`` of each hull vertex ``i`` (edge ``i -> j``; any valid row
+        elsewhere).
+    on : ndarray of bool, shape (n, S)
+        Which pursuers are hull vertices.
+    outside : ndarray of int
+        The states whose evader is outside the hull.
+    out : ndarray, shape (S,)
+        Receives, at ``outside``, minus the distance to the nearest hull edge segment.
+
+    Notes
+    -----
+    The distances are those of :func:`~encircle.geometry.segment_distance`, in its
+    operations, of the evader to each hull edge ``i -> succ[i]``, gathered state by state
+    from ``P`` (the same numbers as the ``(2 n, S)`` rows of :func:`_chunk_margins`, the
+    same differences) as contiguous 2-vectors, whose dot products are
+    :func:`numpy.vecdot`. Each state's minimum is taken by :func:`numpy.minimum.at` over
+    its edges in pursuer order (exact; of NaNs, from overflowing states, the first).
+    """
+    # the hull's edges, state-major and in pursuer order within a state; the points are
+    # gathered as rows of (S n, 2) (numpy.take: one index, the fast gather)
+    S, n = P.shape[0], P.shape[1]
+    e_rows, e_from = np.nonzero(on.T[outside])
     s_idx = outside[e_rows]
-    a = np.stack([xi[e_from, s_idx], yi[e_from, s_idx]], axis=1)
-    ab = np.stack([ex[e_from, s_idx], ey[e_from, s_idx]], axis=1)
-    qa = E[s_idx] - a
+    pts = P.reshape(S * n, 2)
+    base = s_idx * n
+    a = np.take(pts, base + e_from, axis=0)
+    ab = np.take(pts, base + np.take(succ, e_from * S + s_idx), axis=0) - a
+    qa = np.take(E, s_idx, axis=0) - a
     denom = np.vecdot(ab, ab)
     nz = denom != 0.0
     with np.errstate(divide="ignore", invalid="ignore"):
         t = np.vecdot(qa, ab) / np.where(nz, denom, 1.0)
     t = np.where(nz, np.minimum(1.0, np.maximum(0.0, t)), 0.0)
-    rest = qa - t[:, None] * ab
-    dist = np.hypot(rest[:, 0], rest[:, 1])
-    nearest = np.full(S, np.inf)
-    np.minimum.at(nearest, s_idx, dist)
-    out[outside] = -nearest[outside]
+    # qa - t ab by coordinate (the same products and differences, without broadcasting)
+    dist = np.hypot(qa[:, 0] - t * ab[:, 0], qa[:, 1] - t * ab[:, 1])
+    nearest = np.full(outside.size, np.inf)
+    np.minimum.at(nearest, e_rows, dist)
+    out[outside] = -nearest
 
 
 def _chunk_margins_kernel(P: F64, E: F64, out: F64, scalar: Callable[[F64, F64], float]) -> None:
@@ -213,7 +242,7 @@ def _chunk_margins_kernel(P: F64, E: F64, out: F64, scalar: Callable[[F64, F64],
     The kernel finds the hull edges and the margins of the states inside, as the pass
     does; the states outside and the unsafe ones are finished by the same code as there.
     """
-    S, n = P.shape[0], P.shape[1]
+    S = P.shape[0]
     Pc = np.ascontiguousarray(P, dtype=float)
     Ec = np.ascontiguousarray(E, dtype=float)
     res = np.empty(S)
@@ -221,12 +250,7 @@ def _chunk_margins_kernel(P: F64, E: F64, out: F64, scalar: Callable[[F64, F64],
     out[inside] = res[inside]
     outside = (safe & ~inside).nonzero()[0]
     if outside.size:
-        XY = Pc.transpose(2, 1, 0).reshape(2 * n, S)
-        X, Y = XY[:n], XY[n:]
-        flat = succ * S + np.arange(S)
-        ex = X.ravel()[flat] - X
-        ey = Y.ravel()[flat] - Y
-        _outside_margins(Ec, X, Y, ex, ey, on, outside, out)
+        _outside_margins(Pc, Ec, succ, on, outside, out)
     for s in (~safe).nonzero()[0].tolist():
         out[s] = scalar(P[s], E[s])
 
