@@ -48,7 +48,7 @@ it, instead of an error.
 from __future__ import annotations
 
 import time
-from collections.abc import Callable, Iterator, Mapping, Sequence
+from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -717,8 +717,22 @@ class BatchTable:
             }
 
 
-def _played(make: Callable[[], _Run]) -> _Run:
-    """``make()``, started and played; replayed on the reference code if a kernel fails.
+def _played(
+    scenarios: Sequence[Scenario],
+    strategy: str,
+    evader: str,
+    seeds: Sequence[int | None],
+    max_steps: int | None,
+    strategy_options: Mapping[str, Any] | None,
+    evader_options: Mapping[str, Any] | None,
+    *,
+    record: bool,
+) -> _Run:
+    """These games as one batch, played (again on the reference code if a kernel fails).
+
+    ``record``: keep every step (:func:`simulate_batch`; a strategy that cannot start is
+    an error) or only the outcomes (:func:`simulate_batch_table`; it is a row with its
+    status).
 
     A compiled kernel that cannot be compiled or run by the installed Numba (an error of
     Numba's own, e.g. a typing error at its first call under a newer Numba) must not stop
@@ -728,6 +742,20 @@ def _played(make: Callable[[], _Run]) -> _Run:
     batch is a pure function of its scenarios and seeds, so the replay is the answer the
     kernels would have given. Any other error propagates as before.
     """
+
+    def make() -> _Run:
+        return _Run(
+            list(scenarios),
+            strategy,
+            evader,
+            list(seeds),
+            max_steps,
+            strategy_options,
+            evader_options,
+            record=record,
+            record_errors=not record,
+        )
+
     run = make()
     try:
         run.start()
@@ -798,17 +826,14 @@ def simulate_batch(
     out: list[Episode | None] = [None] * len(scs)
     if si:
         run = _played(
-            lambda: _Run(
-                [scs[k] for k in si],
-                strategy,
-                evader,
-                [seed_list[k] for k in si],
-                T,
-                strategy_options,
-                evader_options,
-                record=True,
-                record_errors=False,
-            )
+            [scs[k] for k in si],
+            strategy,
+            evader,
+            [seed_list[k] for k in si],
+            T,
+            strategy_options,
+            evader_options,
+            record=True,
         )
         for k, ep in zip(si, run.episodes(), strict=True):
             out[k] = ep
@@ -852,34 +877,28 @@ def simulate_batch_table(
     si, di = _split(scs)
     if not di:
         run = _played(
-            lambda: _Run(
-                scs,
-                strategy,
-                evader,
-                seed_list,
-                T,
-                strategy_options,
-                evader_options,
-                record=False,
-                record_errors=True,
-            )
+            scs,
+            strategy,
+            evader,
+            seed_list,
+            T,
+            strategy_options,
+            evader_options,
+            record=False,
         )
         return run.table(time.perf_counter() - t0)
     rows: list[dict[str, Any] | None] = [None] * len(scs)
     names: tuple[str, str] | None = None
     if si:
         run = _played(
-            lambda: _Run(
-                [scs[k] for k in si],
-                strategy,
-                evader,
-                [seed_list[k] for k in si],
-                T,
-                strategy_options,
-                evader_options,
-                record=False,
-                record_errors=True,
-            )
+            [scs[k] for k in si],
+            strategy,
+            evader,
+            [seed_list[k] for k in si],
+            T,
+            strategy_options,
+            evader_options,
+            record=False,
         )
         part = run.table(0.0)
         names = (part.strategy, part.evader)
