@@ -715,50 +715,65 @@ EPISODES: tuple[tuple[str, str, str], ...] = (
 )
 
 
+def _episode_backends() -> tuple[str, ...]:
+    """The kernel backends the ``episode`` group runs: the reference, and Numba if it works."""
+    from encircle import kernels
+
+    return ("python", "numba") if kernels.available() else ("python",)
+
+
 def _group_episode(cfg: BenchConfig, tag: str, log: TextIO | None) -> list[BenchRow]:
+    from encircle import kernels
     from encircle.scenario import Scenario
     from encircle.simulate import simulate
 
     rows: list[BenchRow] = []
     for norm, strategy, evader in EPISODES:
-        sc = Scenario.paper(norm)
-        simulate(sc, strategy, evader, seed=0)  # imports and caches warmed up
-        times, cpu, steps, bare = [], [], [], []
-        for i in range(cfg.episodes):
-            c0, t0 = time.thread_time_ns(), time.perf_counter_ns()
-            ep = simulate(sc, strategy, evader, seed=i)
-            times.append((time.perf_counter_ns() - t0) * 1e-9)
-            cpu.append((time.thread_time_ns() - c0) * 1e-9)
-            steps.append(ep.steps)
-            # the same number of steps of the bare loop, right after (the same load)
-            bare.append(_bare_loop(ep.pursuer_inputs, ep.evader_inputs, sc.pursuers, sc.evader))
-        med, p99 = _stats(times)
-        cpu_med = float(np.median(cpu))
-        bare_med = float(np.median(bare))
-        ratio = med / bare_med if bare_med > 0 else math.inf
-        rows.append(
-            BenchRow(
-                "episode",
-                f"paper scenario (norm {norm}), {strategy} vs {evader}, end to end",
-                med,
-                p99,
-                "s",
-                len(times),
-                f"{int(np.median(steps))} steps; {med / np.median(steps) * 1e6:.1f} us per step "
-                f"all included; CPU time median {_fmt(cpu_med, 's')}; bare loop "
-                f"{_fmt(bare_med, 's')}, x{ratio:.0f}",
-                tag,
-                {
-                    "steps": int(np.median(steps)),
-                    "cpu_time_median": cpu_med,
-                    "strategy": strategy,
-                    "evader": evader,
-                    "norm": norm,
-                    "bare_loop_median": bare_med,
-                    "bare_loop_ratio": ratio,
-                },
+        for backend in _episode_backends():
+            sc = Scenario.paper(norm)
+            with kernels.use(backend):  # type: ignore[arg-type]
+                simulate(sc, strategy, evader, seed=0)  # imports, caches, kernels warmed up
+                times, cpu, steps, bare = [], [], [], []
+                for i in range(cfg.episodes):
+                    c0, t0 = time.thread_time_ns(), time.perf_counter_ns()
+                    ep = simulate(sc, strategy, evader, seed=i)
+                    times.append((time.perf_counter_ns() - t0) * 1e-9)
+                    cpu.append((time.thread_time_ns() - c0) * 1e-9)
+                    steps.append(ep.steps)
+                    # the same number of steps of the bare loop, right after (the same load)
+                    bare.append(
+                        _bare_loop(ep.pursuer_inputs, ep.evader_inputs, sc.pursuers, sc.evader)
+                    )
+            med, p99 = _stats(times)
+            cpu_med = float(np.median(cpu))
+            bare_med = float(np.median(bare))
+            ratio = med / bare_med if bare_med > 0 else math.inf
+            # the reference code's row keeps its name; the kernels' row says so
+            label = "" if backend == "python" else ", numba kernels"
+            rows.append(
+                BenchRow(
+                    "episode",
+                    f"paper scenario (norm {norm}), {strategy} vs {evader}, end to end{label}",
+                    med,
+                    p99,
+                    "s",
+                    len(times),
+                    f"{int(np.median(steps))} steps; {med / np.median(steps) * 1e6:.1f} us per "
+                    f"step all included; CPU time median {_fmt(cpu_med, 's')}; bare loop "
+                    f"{_fmt(bare_med, 's')}, x{ratio:.0f}",
+                    tag,
+                    {
+                        "steps": int(np.median(steps)),
+                        "cpu_time_median": cpu_med,
+                        "strategy": strategy,
+                        "evader": evader,
+                        "norm": norm,
+                        "kernels": backend,
+                        "bare_loop_median": bare_med,
+                        "bare_loop_ratio": ratio,
+                    },
+                )
             )
-        )
     _log(log, rows)
     return rows
 
@@ -1222,27 +1237,36 @@ def _targets(report_rows: Sequence[BenchRow]) -> list[Target]:
 def _issue14_targets(report_rows: Sequence[BenchRow], out: list[Target]) -> None:
     """Issue 14's targets: single paper episodes and the batched engine against serial."""
 
-    def episode(strategy: str) -> BenchRow | None:
+    def episode(strategy: str, backend: str) -> BenchRow | None:
         for r in report_rows:
             if (
                 r.group == "episode"
                 and r.extra.get("strategy") == strategy
                 and r.extra.get("norm") == "inf"
+                and r.extra.get("kernels", "python") == backend
             ):
                 return r
         return None
 
-    for strategy, limit in (("egp-tmpc", 10e-3), ("voronoi", 15e-3)):
-        r = episode(strategy)
-        name = f"paper episode, {strategy} vs {r.extra['evader'] if r else '-'}"
-        goal = f"<= {limit * 1e3:.0f} ms end to end (bare-loop ratio in the same run)"
-        if r is None or r.median is None:
-            out.append(Target(name, goal, "not measured", None, issue=14))
-            continue
-        met = r.median <= limit
-        shown = f"{_fmt(r.median, 's')} (x{r.extra['bare_loop_ratio']:.0f} bare)"
-        detail = "" if met else f"missed by {_fmt(r.median - limit, 's')} ({r.median / limit:.2f}x)"
-        out.append(Target(name, goal, shown, met, detail, issue=14))
+    # the reference code (simulate()'s default), then the same episode with the kernels
+    # (ENCIRCLE_KERNELS=numba: a loop over simulate() that has paid Numba's load)
+    for backend in ("python", "numba"):
+        for strategy, limit in (("egp-tmpc", 10e-3), ("voronoi", 15e-3)):
+            r = episode(strategy, backend)
+            if r is None and backend == "numba":
+                continue  # (Numba not installed: the reference rows only)
+            label = "" if backend == "python" else ", numba kernels"
+            name = f"paper episode, {strategy} vs {r.extra['evader'] if r else '-'}{label}"
+            goal = f"<= {limit * 1e3:.0f} ms end to end (bare-loop ratio in the same run)"
+            if r is None or r.median is None:
+                out.append(Target(name, goal, "not measured", None, issue=14))
+                continue
+            met = r.median <= limit
+            shown = f"{_fmt(r.median, 's')} (x{r.extra['bare_loop_ratio']:.0f} bare)"
+            detail = (
+                "" if met else f"missed by {_fmt(r.median - limit, 's')} ({r.median / limit:.2f}x)"
+            )
+            out.append(Target(name, goal, shown, met, detail, issue=14))
     for strategy, evader in BATCH_PAIRS:
         found = [
             r

@@ -9,9 +9,10 @@ import sys
 from pathlib import Path
 
 import pytest
-from benchmarks.suite import GROUPS, BenchConfig, format_report, run_suite
+from benchmarks.suite import EPISODES, GROUPS, BenchConfig, format_report, run_suite
 
 import encircle.cli
+import encircle.kernels
 from encircle import ValidationError
 from encircle.cli import bench as bench_command
 from encircle.cli.bench import register
@@ -57,6 +58,18 @@ def test_every_row_is_reported(report) -> None:
     for r in report.rows:
         if r.group == "episode":
             assert r.extra["bare_loop_ratio"] > 1 and "bare loop" in r.note
+            assert ("numba kernels" in r.name) == (r.extra["kernels"] == "numba")
+    # each paper episode with the reference code, and again with the kernels
+    backends = ["python", "numba"] if encircle.kernels.available() else ["python"]
+    for norm, strategy, evader in EPISODES:
+        got = [
+            r.extra["kernels"]
+            for r in report.rows
+            if r.group == "episode"
+            and r.name.startswith(f"paper scenario (norm {norm}), ")
+            and f"{strategy} vs {evader}" in r.name
+        ]
+        assert got == backends, (norm, strategy)
     for pair in ("egp-tmpc vs widest-gap", "voronoi vs straight"):
         row = next(r for r in report.rows if r.group == "batch" and pair in r.name)
         assert row.extra["B"] == TINY.batch_episodes and row.extra["ratio"] > 0
@@ -107,6 +120,11 @@ def test_report_prints_machine_table_and_targets(report) -> None:
         "batched vs serial, egp-tmpc vs widest-gap",
         "batched vs serial, voronoi vs straight",
     }
+    if encircle.kernels.available():
+        assert {t.name for t in report.targets} >= {
+            "paper episode, egp-tmpc vs widest-gap, numba kernels",
+            "paper episode, voronoi vs straight, numba kernels",
+        }
     assert {t.issue for t in report.targets} == {5, 14}
     data = json.loads(json.dumps(report.to_dict()))
     assert data["schema"] == "encircle.bench/1"

@@ -7,6 +7,9 @@ written in the subset of Python that `Numba <https://numba.readthedocs.io>`_ com
 Each kernel (in ``encircle._kernels``) and the reference code it replaces:
 
 * ``voronoi.evader_cells``: the batched Voronoi cells (:mod:`encircle.batch.cells`);
+* ``voronoi.cell_parts``: the same code for one cell, the scalar
+  :func:`encircle.voronoi_cells.evader_cell` that :func:`encircle.simulate`'s Voronoi
+  strategy and Voronoi evaders call at every step;
 * ``metrics.hull_pass``: the batched hull margins of the states inside the hull
   (:mod:`encircle.batch.metrics`);
 * ``capture.solve``: :func:`encircle.capture_bound.capture_time_bound_at`, the
@@ -30,8 +33,10 @@ sweep) when Numba can be imported, and the reference code elsewhere. A single
 :func:`encircle.simulate` call, ``encircle run`` or an environment step does not pay
 Numba's import and cache load (one to two seconds per process) or, the first time on a
 machine, its compilation (about a minute of CPU for all kernels). ``"numba"`` runs them
-everywhere (e.g. for a loop of your own over ``simulate()``); ``"python"`` never does (to
-read or step through the reference code, or to time it).
+everywhere, e.g. for a loop of your own over ``simulate()``: there the compiled cell
+makes a Voronoi episode of the paper scenario take about a third less time (``encircle
+bench`` times the paper episodes under both backends). ``"python"`` never does (to read
+or step through the reference code, or to time it).
 
 Set it with :func:`set_backend`, for a block with :func:`use`, or for a whole process
 with the environment variable ``ENCIRCLE_KERNELS``; on the command line, ``encircle
@@ -62,6 +67,7 @@ from __future__ import annotations
 
 import importlib.util
 import os
+import sys
 import threading
 import warnings
 from collections.abc import Iterator
@@ -303,7 +309,9 @@ def load(name: str) -> ModuleType:
     machine code of the kernels when any kernel source changed since it was written (see
     :func:`_fresh_cache`).
     """
-    module = importlib.import_module(f"encircle._kernels.{name}")
+    module = sys.modules.get(f"encircle._kernels.{name}")  # (the common case: loaded)
+    if module is None:
+        module = importlib.import_module(f"encircle._kernels.{name}")
     if not _CHECKED:  # (once per process; the lock only on that first load)
         with _LOCK:
             if not _CHECKED:

@@ -107,6 +107,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from encircle import kernels
 from encircle._validate import as_point, as_points, as_positive
 from encircle.geometry import GEOM_RTOL, TWO_PI, angles
 
@@ -486,6 +487,52 @@ def _cell_parts(evader: ArrayLike, pursuers: ArrayLike, box_half_size: float) ->
     return _cell_parts_flat(evader, pursuers, box_half_size)[0]
 
 
+def _kernel_parts(
+    e: NDArray[np.float64], ex: float, ey: float, b: float, flat: list[float]
+) -> _Parts | None:
+    """:func:`_cell_parts` by the compiled kernel, or None where it must run itself.
+
+    The kernel (:mod:`encircle._kernels.voronoi`, ``centred``) is this module's code for
+    one state, the same IEEE operations in the same order
+    (``tests/batch/test_cells_kernel.py`` checks the two against each other), and returns
+    the vertices, both owner lists and the evader-centred shared edges packed in one
+    array. Its shared edges are NaN for a pursuer that
+    is not a neighbour, where :func:`_cell_parts` has None; a real edge's ends are
+    vertices of the cell, so when every vertex is finite NaN means None. With a
+    non-finite vertex (coordinates near overflow) None is returned and the Python code
+    runs: it keeps such an edge's NaN apart from a missing one. So does a kernel that
+    fails inside Numba (a version that cannot compile it): the kernels are switched off
+    for the process (:func:`encircle.kernels.disable`, which warns) and None is returned.
+    """
+    try:
+        packed: list[float] = (
+            kernels.load("voronoi")
+            .cell_parts(
+                np.array([ex, ey, b, *flat]), GEOM_RTOL, SUBTRACTION_ULPS * _EPS, ON_EVADER_TOLS
+            )
+            .tolist()
+        )
+    except Exception as exc:
+        if not kernels.is_kernel_error(exc):  # (only kernels raise Numba's errors)
+            raise
+        kernels.disable(exc)  # a kernel Numba cannot compile: the reference from now on
+        return None
+    K = int(packed[0])
+    xs = packed[1 : 1 + K]
+    ys = packed[1 + K : 1 + 2 * K]
+    isfinite = math.isfinite
+    if not (all(map(isfinite, xs)) and all(map(isfinite, ys))):
+        return None
+    owners = [int(o) for o in packed[1 + 2 * K : 1 + 3 * K]]
+    poly: list[_Vertex] = list(zip(xs, ys, map(int, packed[1 + 3 * K : 1 + 4 * K]), strict=True))
+    it = iter(packed[1 + 4 * K :])
+    edges: _Shared = [
+        None if x0 != x0 else (x0, y0, x1, y1)
+        for x0, y0, x1, y1 in zip(it, it, it, it, strict=True)
+    ]
+    return e, ex, ey, b, poly, owners, edges
+
+
 def _cell_parts_flat(
     evader: ArrayLike, pursuers: ArrayLike, box_half_size: float
 ) -> tuple[_Parts, list[float]]:
@@ -520,6 +567,10 @@ def _cell_parts_flat(
         b = box_half_size  # what as_positive returns for it
     else:
         b = as_positive(box_half_size, "box_half_size")
+    if kernels.enabled():
+        parts = _kernel_parts(e, ex, ey, b, flat)
+        if parts is not None:
+            return parts, flat
     hypot = math.hypot
     rx = [x - ex for x in flat[0::2]]
     ry = [y - ey for y in flat[1::2]]

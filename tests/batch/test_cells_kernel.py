@@ -7,19 +7,24 @@ cell and every shared edge, exactly (no tolerance), on tens of thousands of stat
 to reach the degenerate branches (merged vertices, coincident and collinear pursuers,
 pursuers on the evader, bisectors through box corners and along box sides, evaders far
 from the origin). Then whole episodes of the Voronoi strategy, played under both
-backends, are compared bit for bit. Last, the hull margins' compiled pass
-(:mod:`encircle._kernels.metrics`) is compared with the numpy pass the same way.
+backends, are compared bit for bit. The hull margins' compiled pass
+(:mod:`encircle._kernels.metrics`) is compared with the numpy pass the same way. Last,
+the scalar cell (``voronoi_cells._cell_parts_flat``, which ``simulate()``'s Voronoi
+strategy and evaders call) computed by the kernel is compared with the Python code, the
+pickles of everything it returns, on the same states and at the ends of the floats, and
+whole ``simulate()`` episodes under both backends.
 """
 
 from __future__ import annotations
 
 import math
+import pickle
 
 import numpy as np
 import pytest
 
 import encircle
-from encircle import kernels
+from encircle import kernels, voronoi_cells
 from encircle.batch import cells, simulate_batch
 from encircle.batch.metrics import hull_margins
 from encircle.experiments.families import FAMILIES, sample_scenario
@@ -258,3 +263,120 @@ def test_kernel_hull_margins_equal_the_reference(n: int, scale: float) -> None:
                 with kernels.use("numba"):
                     got = hull_margins(P[sl], E[sl], per_state=per_state)
                 assert got.tobytes() == want.tobytes()
+
+
+# -- the scalar cell (simulate()'s Voronoi strategy and evaders) with the kernel ---------
+def _scalar_both(e: np.ndarray, P: np.ndarray, b: float) -> tuple[bytes, bytes]:
+    """Pickles of ``_cell_parts_flat`` and the cell's arrays under each backend."""
+    out = []
+    for name in ("python", "numba"):
+        with kernels.use(name):
+            parts, flat = voronoi_cells._cell_parts_flat(e, P, b)
+            try:
+                cell = voronoi_cells.evader_cell(e, P, b)
+            except encircle.ValidationError as exc:  # NaN vertices: no canonical start
+                arrays: object = str(exc)
+            else:
+                names = ("evader", "vertices", "owners", "shared_edges", "box_half_size")
+                arrays = [np.asarray(getattr(cell, a)).tobytes() for a in names]
+        out.append(pickle.dumps((parts[1:], flat, arrays)))
+    return out[0], out[1]
+
+
+@pytest.mark.parametrize("N", [1, 2, 3, 5, 8])
+@pytest.mark.parametrize("scale", [1.0, 1e3, 1e140])
+def test_the_scalar_cell_by_the_kernel_equals_the_reference(N: int, scale: float) -> None:
+    rng = np.random.default_rng(N * 131 + int(math.log10(scale)))
+    E, P, b = _random_states(rng, 600, max(N, 4), scale)
+    P = P[:, :N]
+    if N >= 3:
+        E2, P2, b2 = _thin_wedges(rng, 60, N, scale)
+        E, P, b = np.concatenate([E, E2]), np.concatenate([P, P2]), np.concatenate([b, b2])
+    for r in range(E.shape[0]):
+        ref, got = _scalar_both(E[r], P[r], float(b[r]))
+        assert ref == got, r
+
+
+@pytest.mark.parametrize(
+    ("e", "P"),
+    [
+        # beyond the shortcut's finite picture: the kernel's clip, then (non-finite
+        # vertices) the reference itself
+        ([1e300, -1e300], [[-1e300, 1e300], [1e300, 1e300], [1.7e308, -1e300]]),
+        ([1.7e308, 0.0], [[-1.7e308, 0.0], [0.0, 1.7e308], [0.0, -1.7e308]]),
+        ([0.0, 0.0], [[1e-300, 0.0], [-1e-300, 5e-324], [0.0, -1e-300]]),
+        ([-0.0, 0.0], [[-0.0, -0.0], [0.0, 0.0], [1.0, 0.0]]),
+    ],
+)
+def test_the_scalar_cell_at_the_ends_of_the_floats(e: list[float], P: list[list[float]]) -> None:
+    for b in (1.0, 150.0, 1e300, 1e308):
+        for ea, Pa in ((np.array(e), np.array(P)), (e, P)):  # arrays, and validated lists
+            ref, got = _scalar_both(ea, Pa, b)  # type: ignore[arg-type]
+            assert ref == got
+
+
+def test_a_non_finite_vertex_leaves_the_cell_to_the_reference() -> None:
+    # the box's crossing points overflow (x1 - x0 = 2e308): NaN vertices, and the third
+    # pursuer's shared edge is NaN, not absent; the kernel's NaN cannot tell the two apart
+    e, P = [1e300, -1e300], [[-1e300, 1e300], [1e300, 1e300], [1.7e308, -1e300]]
+    with kernels.use("numba"):
+        assert voronoi_cells._kernel_parts(np.array(e), *e, 1e308, np.ravel(P).tolist()) is None
+        parts = voronoi_cells._cell_parts_flat(np.array(e), np.array(P), 1e308)[0]
+    shared = parts[6]
+    assert shared[0] is None and shared[2] is not None and all(map(math.isnan, shared[2]))
+
+
+def test_the_scalar_cell_rejects_bad_input_under_both_backends() -> None:
+    for name in ("python", "numba"):
+        with kernels.use(name):
+            with pytest.raises(encircle.ValidationError, match="pursuers"):
+                voronoi_cells.evader_cell(np.zeros(2), [[1.0, math.nan], [0.0, 1.0]])
+            with pytest.raises(encircle.ValidationError, match="box_half_size"):
+                voronoi_cells.evader_cell(np.zeros(2), [[1.0, 0.0], [0.0, 1.0]], -1.0)
+
+
+_SCALAR_EVADERS = ["straight", "widest-gap", "voronoi-centroid", "voronoi-vertex", "random"]
+
+
+@pytest.mark.parametrize("evader", _SCALAR_EVADERS)
+def test_simulate_with_the_kernel_cells_equals_the_reference(evader: str) -> None:
+    starts = [encircle.Scenario.paper("inf"), encircle.Scenario.paper("2")]
+    starts += [sc.with_(max_steps=80) for sc in _family_starts(6, seed=7)]
+    for k, sc in enumerate(starts):
+        for strategy in ("voronoi", "egp-tmpc") if evader.startswith("voronoi") else ("voronoi",):
+            with kernels.use("python"):
+                ref = encircle.simulate(sc, strategy, evader, seed=k)
+            with kernels.use("numba"):
+                got = encircle.simulate(sc, strategy, evader, seed=k)
+            assert ref.capture_step == got.capture_step
+            assert ref.info == got.info
+            for name in ("pursuers", "evader", "pursuer_inputs", "evader_inputs", "hull_margin"):
+                assert getattr(ref, name).tobytes() == getattr(got, name).tobytes(), name
+
+
+def test_a_scalar_cell_numba_cannot_compile_falls_back_with_the_same_cell(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    from numba.core.errors import TypingError
+
+    e, P = np.array([0.5, -0.25]), np.array([[3.0, 0.0], [-2.0, 2.0], [-1.0, -3.0]])
+    with kernels.use("python"):
+        want = pickle.dumps(voronoi_cells._cell_parts_flat(e, P, 150.0)[0][1:])
+    before = kernels.choice()
+
+    def fail(*args: object) -> object:
+        raise TypingError("a newer Numba cannot type this kernel")
+
+    monkeypatch.setattr(kernels.load("voronoi"), "cell_parts", fail)
+    monkeypatch.setattr(kernels, "_AVAILABLE", kernels._AVAILABLE)
+    monkeypatch.setattr(kernels, "_UNAVAILABLE_WHY", kernels._UNAVAILABLE_WHY)
+    try:
+        kernels.set_backend("numba")
+        with pytest.warns(UserWarning, match="newer Numba"):
+            got = pickle.dumps(voronoi_cells._cell_parts_flat(e, P, 150.0)[0][1:])
+        assert got == want
+        assert not kernels.enabled()  # off for the rest of the process
+    finally:
+        monkeypatch.undo()
+        kernels.set_backend(before)  # type: ignore[arg-type]
+    assert kernels.available()

@@ -24,7 +24,10 @@ IEEE operations in the same order:
   edges' starts then their ends (Python's ``min``/``max``: replace on ``<``/``>``); a
   boundary edge among them is relabelled ``i``;
 * the shared edges moved by the evader (``x + e_x``), the vertices left evader-centred
-  and in clipping order, as :class:`~encircle.batch.cells.BatchCells` stores them.
+  and in clipping order, as :class:`~encircle.batch.cells.BatchCells` stores them; or,
+  for the scalar cell (``centred``: one state, from
+  :func:`encircle.voronoi_cells._cell_parts_flat`), the shared edges left
+  evader-centred too and the clipping's owners besides, what ``_cell_parts`` returns.
 
 The vertices of a state live in two scratch buffers of ``2 * (4 + N) + 2`` slots, the
 polygon and the clip's output, indexed by parity (a clip at most doubles the vertices it
@@ -45,7 +48,7 @@ import numpy as np
 
 from encircle._kernels.common import hypot
 
-__all__ = ["evader_cells"]
+__all__ = ["cell_parts", "evader_cells"]
 
 _BOUNDARY = -1  # encircle.voronoi_cells.BOUNDARY
 
@@ -200,7 +203,13 @@ def _clip(
 
 @numba.njit(cache=True)
 def evader_cells(
-    E: Any, P: Any, b: Any, GEOM_RTOL: float, ulps_eps: float, ON_EVADER_TOLS: float
+    E: Any,
+    P: Any,
+    b: Any,
+    GEOM_RTOL: float,
+    ulps_eps: float,
+    ON_EVADER_TOLS: float,
+    centred: bool,
 ) -> Any:
     """The arrays of :class:`~encircle.batch.cells.BatchCells` for ``n`` states.
 
@@ -213,6 +222,9 @@ def evader_cells(
     GEOM_RTOL, ulps_eps, ON_EVADER_TOLS : float
         :data:`~encircle.geometry.GEOM_RTOL`, ``SUBTRACTION_ULPS * eps`` (the scalar
         code's product, evaluated first) and :data:`~encircle.voronoi_cells.ON_EVADER_TOLS`.
+    centred : bool
+        Leave the shared edges in the evader-centred frame (what the scalar cell's
+        ``_cell_parts`` returns) instead of moving them by the evader.
 
     Returns
     -------
@@ -220,7 +232,11 @@ def evader_cells(
     owners : ndarray of int64, shape (n, K)
     count : ndarray of int64, shape (n,)
     shared : ndarray, shape (n, N, 2, 2)
-        As :func:`encircle.batch.cells.evader_cells` stores them.
+        As :func:`encircle.batch.cells.evader_cells` stores them (evader-centred if
+        ``centred``).
+    clip_owners : ndarray of int64, shape (n, K)
+        The owners before the shared-edge relabelling (the clipping's labels: the third
+        entry of each vertex of the scalar ``_cell_parts``).
     """
     n = E.shape[0]
     N = P.shape[1]
@@ -229,6 +245,7 @@ def evader_cells(
     AX = np.zeros((n, W))
     AY = np.zeros((n, W))
     AO = np.full((n, W), _BOUNDARY, dtype=np.int64)
+    AC = np.full((n, W), _BOUNDARY, dtype=np.int64)
     count = np.zeros(n, dtype=np.int64)
     shared = np.full((n, N, 2, 2), np.nan)
     # scratch: the polygon and the clip's output (two parities), the values, the edges
@@ -300,6 +317,19 @@ def evader_cells(
                 K = m
         xr = 2 * cur
         yr = xr + 1
+        if K > W:
+            W2 = max(K, 2 * W)
+            NX = np.zeros((n, W2))
+            NY = np.zeros((n, W2))
+            NO = np.full((n, W2), _BOUNDARY, dtype=np.int64)
+            NC = np.full((n, W2), _BOUNDARY, dtype=np.int64)
+            NX[:, :W] = AX
+            NY[:, :W] = AY
+            NO[:, :W] = AO
+            NC[:, :W] = AC
+            AX, AY, AO, AC, W = NX, NY, NO, NC, W2
+        for k in range(K):
+            AC[r, k] = OB[cur, k]
         # the shared edges, by the scalar general rule (see the module docstring)
         for i in range(N):
             if not has[i]:
@@ -343,23 +373,20 @@ def evader_cells(
                 if v > vhi:
                     vhi = v
                     hi = k
-            shared[r, i, 0, 0] = F[xr, lo] + ex
-            shared[r, i, 0, 1] = F[yr, lo] + ey
-            shared[r, i, 1, 0] = F[xr, hi] + ex
-            shared[r, i, 1, 1] = F[yr, hi] + ey
+            if centred:
+                shared[r, i, 0, 0] = F[xr, lo]
+                shared[r, i, 0, 1] = F[yr, lo]
+                shared[r, i, 1, 0] = F[xr, hi]
+                shared[r, i, 1, 1] = F[yr, hi]
+            else:
+                shared[r, i, 0, 0] = F[xr, lo] + ex
+                shared[r, i, 0, 1] = F[yr, lo] + ey
+                shared[r, i, 1, 0] = F[xr, hi] + ex
+                shared[r, i, 1, 1] = F[yr, hi] + ey
             for j in range(ne):
                 k = edg[j]
                 if OB[cur, k] == _BOUNDARY:
                     OB[cur, k] = i
-        if K > W:
-            W2 = max(K, 2 * W)
-            NX = np.zeros((n, W2))
-            NY = np.zeros((n, W2))
-            NO = np.full((n, W2), _BOUNDARY, dtype=np.int64)
-            NX[:, :W] = AX
-            NY[:, :W] = AY
-            NO[:, :W] = AO
-            AX, AY, AO, W = NX, NY, NO, W2
         for k in range(K):
             AX[r, k] = F[xr, k]
             AY[r, k] = F[yr, k]
@@ -372,4 +399,56 @@ def evader_cells(
         AO[:, :Kmax].copy(),
         count,
         shared,
+        AC[:, :Kmax].copy(),
     )
+
+
+@numba.njit(cache=True)
+def cell_parts(state: Any, GEOM_RTOL: float, ulps_eps: float, ON_EVADER_TOLS: float) -> Any:
+    """One state's cell for :func:`encircle.voronoi_cells._cell_parts_flat`, packed flat.
+
+    Parameters
+    ----------
+    state : ndarray, shape (3 + 2 N,)
+        ``(e_x, e_y, b, x_0, y_0, x_1, ...)``: the evader, the box half-side and the
+        pursuers, finite, ``b > 0``.
+    GEOM_RTOL, ulps_eps, ON_EVADER_TOLS : float
+        As :func:`evader_cells`.
+
+    Returns
+    -------
+    ndarray, shape (1 + 4 K + 4 N,)
+        ``K``, then the ``K`` vertices' ``x``, their ``y``, the owners after the shared-edge
+        relabelling, the clipping's owners (small integers, exact as floats), then each
+        pursuer's evader-centred shared edge ``(x0, y0, x1, y1)`` (NaN: none): the outputs
+        of :func:`evader_cells` with ``centred`` for one state, in one array (one
+        conversion to Python floats instead of six).
+    """
+    N = (state.shape[0] - 3) // 2
+    E = np.empty((1, 2))
+    E[0, 0] = state[0]
+    E[0, 1] = state[1]
+    b = np.empty(1)
+    b[0] = state[2]
+    P = np.empty((1, N, 2))
+    for i in range(N):
+        P[0, i, 0] = state[3 + 2 * i]
+        P[0, i, 1] = state[4 + 2 * i]
+    X, Y, own, cnt, shared, clip_own = evader_cells(
+        E, P, b, GEOM_RTOL, ulps_eps, ON_EVADER_TOLS, True
+    )
+    K = cnt[0]
+    out = np.empty(1 + 4 * K + 4 * N)
+    out[0] = K
+    for k in range(K):
+        out[1 + k] = X[0, k]
+        out[1 + K + k] = Y[0, k]
+        out[1 + 2 * K + k] = own[0, k]
+        out[1 + 3 * K + k] = clip_own[0, k]
+    base = 1 + 4 * K
+    for i in range(N):
+        out[base + 4 * i] = shared[0, i, 0, 0]
+        out[base + 4 * i + 1] = shared[0, i, 0, 1]
+        out[base + 4 * i + 2] = shared[0, i, 1, 0]
+        out[base + 4 * i + 3] = shared[0, i, 1, 1]
+    return out

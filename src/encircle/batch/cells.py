@@ -613,8 +613,8 @@ def _kernel_cells(E: F64, P: F64, b: F64) -> BatchCells:
     Ec = np.ascontiguousarray(E, dtype=float)
     Pc = np.ascontiguousarray(P, dtype=float)
     bc = np.ascontiguousarray(b, dtype=float)
-    X, Y, own, cnt, shared = kernels.load("voronoi").evader_cells(
-        Ec, Pc, bc, GEOM_RTOL, SUBTRACTION_ULPS * _EPS, ON_EVADER_TOLS
+    X, Y, own, cnt, shared, _ = kernels.load("voronoi").evader_cells(
+        Ec, Pc, bc, GEOM_RTOL, SUBTRACTION_ULPS * _EPS, ON_EVADER_TOLS, False
     )
     return BatchCells(
         evader=E,
