@@ -13,7 +13,7 @@ from encircle.errors import ValidationError
 __all__ = ["Observation"]
 
 
-@dataclass(frozen=True, eq=False)
+@dataclass(frozen=True, eq=False, init=False)
 class Observation:
     """The state of the game at step ``t`` (the information structure of Problem 1).
 
@@ -34,6 +34,22 @@ class Observation:
     evader: NDArray[np.float64]
     pursuers: NDArray[np.float64]
     pursuer_velocities: NDArray[np.float64] | None = None
+
+    def __init__(
+        self,
+        t: int,
+        evader: NDArray[np.float64],
+        pursuers: NDArray[np.float64],
+        pursuer_velocities: NDArray[np.float64] | None = None,
+    ) -> None:
+        # what the generated __init__ of a frozen dataclass does, without its four
+        # object.__setattr__ calls (one observation per player per step): the fields are
+        # set once, here, and the instance is frozen from then on
+        state = self.__dict__
+        state["t"] = t
+        state["evader"] = evader
+        state["pursuers"] = pursuers
+        state["pursuer_velocities"] = pursuer_velocities
 
     @classmethod
     def make(

@@ -125,8 +125,8 @@ def simulate(
         observe, pursuer_inputs, evader_input = game.observe, game.pursuer_inputs, game.evader_input
         move, captured = game.move, game.captured
         noisy = noise.active
+        pt, et = P[0], E[0]
         for t in range(T_max):
-            pt, et = P[t], E[t]
             obs = observe(t, et, pt)
             seen = observe(t, *noise.observe(et, pt)) if noisy else obs
             t0 = clock()
@@ -143,6 +143,7 @@ def simulate(
             if captured(pn, en):
                 capture_step = T
                 break
+            pt, et = pn, en
     P, E, UP, UE, ct = P[: T + 1], E[: T + 1], UP[:T], UE[:T], ct[:T]
     margins, encircled, nearest = step_metrics(P, E)
     return Episode(

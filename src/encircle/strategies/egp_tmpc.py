@@ -1157,22 +1157,26 @@ class EGPTubeMPC(PursuitStrategy):
             self._repartition(observation)
             self._prev_evader = (e0, e1)
         U = self._limits.pursuer
+        pl = p.tolist()  # the same floats as p.item(i, k), in one call
         if len(self._chaser_list) > _SCALAR_CHASERS:
             u[self._chasers] = direct_charge_inputs(p[self._chasers], e, U)
         else:
             for i in self._chaser_list:
-                u[i, 0], u[i, 1] = _toward(U, e0 - p.item(i, 0), e1 - p.item(i, 1))
+                p0, p1 = pl[i]
+                u[i, 0], u[i, 1] = _toward(U, e0 - p0, e1 - p1)
         # the same arithmetic as ``u[i] = tube.control(p[i] - e).u``, on floats: no
         # per-guardian arrays (the team step's hot path)
         L = self._unit
         if L == 1.0:
             for tube, i in zip(self.tubes, self._guardian_list, strict=True):
-                u0, u1, _, _ = tube.control_xy(p.item(i, 0) - e0, p.item(i, 1) - e1)
+                p0, p1 = pl[i]
+                u0, u1, _, _ = tube.control_xy(p0 - e0, p1 - e1)
                 u[i, 0] = u0
                 u[i, 1] = u1
         else:  # the tubes work in units of u_e (see _normalise)
             for tube, i in zip(self.tubes, self._guardian_list, strict=True):
-                u0, u1, _, _ = tube.control_xy((p.item(i, 0) - e0) / L, (p.item(i, 1) - e1) / L)
+                p0, p1 = pl[i]
+                u0, u1, _, _ = tube.control_xy((p0 - e0) / L, (p1 - e1) / L)
                 u[i, 0] = u0 * L
                 u[i, 1] = u1 * L
         return u

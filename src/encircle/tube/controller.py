@@ -704,8 +704,20 @@ class SectorTube:
                 laws.hits += 1
                 self._pending = (j, x0, x1)
                 self._plan_x = (x0, x1)
-                # y[0:4] of the law, as LawCache.head computes it (inlined: the hot path)
-                self._head = h = [a * x0 + b * x1 + c for a, b, c in laws.heads[j]]
+                # y[0:4] of the law, as LawCache.head computes it (inlined: the hot path;
+                # unrolled for the four entries of z_0 and v_0)
+                hj = laws.heads[j]
+                if len(hj) == 4:
+                    (a0, b0, c0), (a1, b1, c1), (a2, b2, c2), (a3, b3, c3) = hj
+                    h = [
+                        a0 * x0 + b0 * x1 + c0,
+                        a1 * x0 + b1 * x1 + c1,
+                        a2 * x0 + b2 * x1 + c2,
+                        a3 * x0 + b3 * x1 + c3,
+                    ]
+                else:
+                    h = [a * x0 + b * x1 + c for a, b, c in hj]
+                self._head = h
                 u0, u1 = self._input(h, x0, x1)
                 return u0, u1, "qp", False
         if self._solve(np.array((x0, x1))):

@@ -69,6 +69,7 @@ entry, and is compiled when kernels are enabled. The pruning is compiled whole (
 
 from __future__ import annotations
 
+import math
 import threading
 from collections import OrderedDict
 from functools import lru_cache
@@ -222,7 +223,7 @@ def _touching_rows_reference(C: NDArray[np.float64], d: float) -> NDArray[np.int
 class _Law:
     """One cached active set: its affine optimum and its certificate."""
 
-    __slots__ = ("C", "P", "Y0", "Y1", "Y2", "head", "rows")
+    __slots__ = ("C", "P", "Y0", "Y1", "Y2", "Y_rows", "head", "rows")
 
     def __init__(
         self, C: NDArray[np.float64], Y: NDArray[np.float64], keep: NDArray[np.intp] | None
@@ -230,8 +231,10 @@ class _Law:
         self.C = _readonly(C)
         # the columns of Y, contiguous: rows of one read-only transposed copy
         self.Y0, self.Y1, self.Y2 = _readonly(Y.T.copy())
+        #: the rows of Y as float triples, for the agreement test of LawCache.add
+        self.Y_rows: list[tuple[float, float, float]] = [tuple(r) for r in Y.tolist()]
         #: the first rows of Y as floats (the tube's z_0 and v_0), for the scalar path
-        self.head: list[tuple[float, float, float]] = [tuple(r) for r in Y[:4].tolist()]
+        self.head: list[tuple[float, float, float]] = self.Y_rows[:4]
         #: the pruned certificate rows (None: check all rows)
         self.P: NDArray[np.float64] | None = (
             None if keep is None else _readonly(np.ascontiguousarray(C[keep]))
@@ -499,14 +502,11 @@ class LawCache:
         """Sides active in a DAQP multiplier vector (``lam > 0`` upper, ``< 0`` lower)."""
         d = self._data
         up, lo = d.up_list, d.lo_list
-        sides: list[int] = []
         # on floats (a few dozen multipliers): np.flatnonzero, np.where(lam > 0, up, lo)
-        for i, v in enumerate(np.asarray(lam, dtype=float).ravel().tolist()):
-            if v != 0.0:
-                side = up[i] if v > 0 else lo[i]
-                if side < 0:
-                    return None  # a multiplier on an absent side: not a usable active set
-                sides.append(side)
+        lam_list = np.asarray(lam, dtype=float).ravel().tolist()
+        sides = [up[i] if v > 0 else lo[i] for i, v in enumerate(lam_list) if v != 0.0]
+        if sides and min(sides) < 0:
+            return None  # a multiplier on an absent side: not a usable active set
         sides.sort()
         return np.array(sides, dtype=_INT)
 
@@ -537,14 +537,20 @@ class LawCache:
             self.rejected += 1
             return -1
         x0, x1 = float(x[0]), float(x[1])
-        y_law = (law.Y0 * x0 + law.Y1 * x1) + law.Y2
-        # the methods of np.max / np.abs / np.append / np.vstack (the same values, without
-        # their dispatch: this runs at every solver call)
-        scale = 1.0 + float(np.abs(y).max())
-        if not (
-            float(np.abs(y_law - y).max()) <= LAW_AGREE_TOL * scale
-            and float(law.C.dot(np.array((x0, x1, 1.0))).max()) <= 0.0
-        ):
+        # max |y_law - y| <= tol * (1 + max |y|) with y_law = evaluate(x), on floats: the
+        # same elementwise operations as the arrays (a NaN in y rejects, as its NaN maximum
+        # would; a NaN difference fails the test, as it fails against the NaN maximum)
+        y_list = np.asarray(y, dtype=float).ravel().tolist()
+        agree = not any(map(math.isnan, y_list))
+        if agree:
+            bound = LAW_AGREE_TOL * (1.0 + max(map(abs, y_list)))
+            for (a, b, c), v in zip(law.Y_rows, y_list, strict=True):
+                if not abs((a * x0 + b * x1) + c - v) <= bound:
+                    agree = False
+                    break
+        # the methods of np.max / np.append / np.vstack (the same values, without their
+        # dispatch: this runs at every solver call)
+        if not (agree and float(law.C.dot(np.array((x0, x1, 1.0))).max()) <= 0.0):
             self.rejected += 1
             return -1
         r = self.n_regions
