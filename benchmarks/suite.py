@@ -29,7 +29,10 @@ Rows
     egp-tmpc vs widest-gap in both norms and Voronoi vs straight (box norm). Each episode
     is followed by a **bare loop** of the same number of steps that only steps the
     dynamics (``p + u``, ``e + w`` on the recorded inputs), so the row's ratio to it is
-    measured under the same load (issue 14).
+    measured under the same load (issue 14). Each episode is timed with the reference
+    code and, when Numba works, again with the compiled kernels (rows named ``numba
+    kernels``: ``ENCIRCLE_KERNELS=numba``, a loop over ``simulate()`` that has paid
+    Numba's load), the two backends in turn episode by episode.
 ``batch``
     :class:`~encircle.tube.batch.TubeBatch` on 10,000 states of one sector: cold (empty
     cache), warm (the same states again), and the next step of all 10,000 with the
@@ -728,25 +731,34 @@ def _group_episode(cfg: BenchConfig, tag: str, log: TextIO | None) -> list[Bench
     from encircle.simulate import simulate
 
     rows: list[BenchRow] = []
+    backends = _episode_backends()
     for norm, strategy, evader in EPISODES:
-        for backend in _episode_backends():
-            sc = Scenario.paper(norm)
+        sc = Scenario.paper(norm)
+        times: dict[str, list[float]] = {b: [] for b in backends}
+        cpu: dict[str, list[float]] = {b: [] for b in backends}
+        steps: dict[str, list[int]] = {b: [] for b in backends}
+        bare: dict[str, list[float]] = {b: [] for b in backends}
+        for backend in backends:
             with kernels.use(backend):  # type: ignore[arg-type]
                 simulate(sc, strategy, evader, seed=0)  # imports, caches, kernels warmed up
-                times, cpu, steps, bare = [], [], [], []
-                for i in range(cfg.episodes):
+        # the backends in turn, episode by episode: both rows see the same machine (a
+        # shared host changes speed over seconds), each episode followed by the bare loop
+        for i in range(cfg.episodes):
+            for backend in backends:
+                with kernels.use(backend):  # type: ignore[arg-type]
                     c0, t0 = time.thread_time_ns(), time.perf_counter_ns()
                     ep = simulate(sc, strategy, evader, seed=i)
-                    times.append((time.perf_counter_ns() - t0) * 1e-9)
-                    cpu.append((time.thread_time_ns() - c0) * 1e-9)
-                    steps.append(ep.steps)
-                    # the same number of steps of the bare loop, right after (the same load)
-                    bare.append(
-                        _bare_loop(ep.pursuer_inputs, ep.evader_inputs, sc.pursuers, sc.evader)
-                    )
-            med, p99 = _stats(times)
-            cpu_med = float(np.median(cpu))
-            bare_med = float(np.median(bare))
+                    times[backend].append((time.perf_counter_ns() - t0) * 1e-9)
+                    cpu[backend].append((time.thread_time_ns() - c0) * 1e-9)
+                steps[backend].append(ep.steps)
+                bare[backend].append(
+                    _bare_loop(ep.pursuer_inputs, ep.evader_inputs, sc.pursuers, sc.evader)
+                )
+        for backend in backends:
+            med, p99 = _stats(times[backend])
+            cpu_med = float(np.median(cpu[backend]))
+            bare_med = float(np.median(bare[backend]))
+            n_steps = int(np.median(steps[backend]))
             ratio = med / bare_med if bare_med > 0 else math.inf
             # the reference code's row keeps its name; the kernels' row says so
             label = "" if backend == "python" else ", numba kernels"
@@ -757,13 +769,13 @@ def _group_episode(cfg: BenchConfig, tag: str, log: TextIO | None) -> list[Bench
                     med,
                     p99,
                     "s",
-                    len(times),
-                    f"{int(np.median(steps))} steps; {med / np.median(steps) * 1e6:.1f} us per "
+                    len(times[backend]),
+                    f"{n_steps} steps; {med / n_steps * 1e6:.1f} us per "
                     f"step all included; CPU time median {_fmt(cpu_med, 's')}; bare loop "
                     f"{_fmt(bare_med, 's')}, x{ratio:.0f}",
                     tag,
                     {
-                        "steps": int(np.median(steps)),
+                        "steps": n_steps,
                         "cpu_time_median": cpu_med,
                         "strategy": strategy,
                         "evader": evader,
