@@ -191,7 +191,7 @@ def main(argv: list[str] | None = None) -> int:
     print(f"load average at end: {load1[0]:.2f} {load1[1]:.2f} {load1[2]:.2f}")
     if "processes" in ratios:
         got = ratios["processes"]
-        verdict = "met" if got >= TARGET else f"missed by {TARGET - got:.2f}"
+        verdict = "met" if got >= TARGET else f"missed: {got / TARGET:.0%} of the target"
         print(f"target: processes >= {TARGET}x serial on 2 idle cores: {got:.2f}x ({verdict})")
     if args.json is not None:
         args.json.write_text(

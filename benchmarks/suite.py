@@ -1181,7 +1181,7 @@ def _targets(report_rows: Sequence[BenchRow]) -> list[Target]:
                 ">= 100x faster",
                 f"{ratio:.0f}x",
                 ratio >= 100,
-                "" if ratio >= 100 else f"missed by {100 - ratio:.0f}x",
+                "" if ratio >= 100 else f"short by a factor {100 / ratio:.1f}",
             )
         )
     else:
@@ -1194,7 +1194,7 @@ def _targets(report_rows: Sequence[BenchRow]) -> list[Target]:
                 "<= 1.5x",
                 f"{ratio:.2f}x",
                 ratio <= 1.5,
-                "" if ratio <= 1.5 else f"missed by {ratio - 1.5:.2f}x",
+                "" if ratio <= 1.5 else f"over by a factor {ratio / 1.5:.2f}",
             )
         )
     else:
@@ -1294,7 +1294,7 @@ def _issue14_targets(report_rows: Sequence[BenchRow], out: list[Target]) -> None
         r = found[0]
         ratio = float(r.extra["ratio"])
         goal = f">= 100x serial simulate() (B={r.extra['B']}; issue: B=1000)"
-        detail = "" if ratio >= 100 else f"missed by {100 - ratio:.0f}x"
+        detail = "" if ratio >= 100 else f"short by a factor {100 / ratio:.1f}"
         out.append(Target(name, goal, f"x{ratio:.1f}", ratio >= 100, detail, issue=14))
 
 

@@ -1,8 +1,8 @@
 """Hypothesis fuzzing of every public entry point.
 
 The contract under test: whatever the input, a public function either returns a valid
-result or raises an :class:`~encircle.errors.EncircleError` subclass (TypeError only where
-the API documents it, e.g. unknown keyword options); the CLI always returns an exit status,
+result or raises an :class:`~encircle.errors.EncircleError` subclass (an unknown keyword
+option too); the CLI always returns an exit status,
 never raises, and reports an error as one line. Every other exception that escapes is a
 bug; Hypothesis shrinks it to a minimal input.
 
@@ -42,6 +42,7 @@ from encircle import (
     Scenario,
     SectorTube,
     TubeSettings,
+    ValidationError,
     find_egp,
     load_episode,
     load_scenario,
@@ -575,7 +576,9 @@ def test_evaders(data: st.DataObject, name: str) -> None:
 @FEW
 @given(st.sampled_from(EVADERS.names()), junk)
 def test_make_evader_options(name: str, value: Any) -> None:
-    only_documented(make_evader, name, allowed=(TypeError,), bogus=value)
+    only_documented(make_evader, name, bogus=value)  # a ValidationError naming 'bogus'
+    with pytest.raises(ValidationError, match="unknown option 'bogus'"):
+        make_evader(name, bogus=value)
     only_documented(make_evader, value)
 
 

@@ -61,6 +61,7 @@ __all__ = [
     "Game",
     "Noise",
     "check_pursuer_inputs",
+    "check_single_evader_game",
     "check_pursuer_accels",
     "check_evader_input",
     "project_input",
@@ -191,6 +192,46 @@ def check_evader_input(u: Any, who: str) -> NDArray[np.float64]:
     return arr
 
 
+def check_single_evader_game(scenario: Scenario) -> None:
+    """Raise unless the single-evader game can play ``scenario`` (what :class:`Game` checks).
+
+    One rule for :func:`encircle.simulate`, the environments and the batched engine
+    (:func:`encircle.batch.simulate_batch`, which builds no :class:`Game`).
+
+    Raises
+    ------
+    ValidationError
+        ``scenario`` is not a :class:`~encircle.scenario.Scenario`.
+    ScenarioError
+        Several evaders (:func:`encircle.simulate_teams` plays them); an evader speed of
+        its own (``evader_speeds``) below ``evader_speed``, which this game would not
+        play (its evader moves within ``W``, the bound ``evader_speed``); noise with
+        double-integrator pursuers.
+    """
+    if not isinstance(scenario, Scenario):
+        raise ValidationError(f"scenario must be a Scenario, got {type(scenario).__name__}")
+    if scenario.n_evaders != 1:
+        raise ScenarioError(
+            f"scenario {scenario.name!r} has {scenario.n_evaders} evaders; the single-evader "
+            f"game plays one (use encircle.simulate_teams for several)"
+        )
+    speeds = scenario.evader_speeds
+    if speeds is not None and speeds[0] != scenario.evader_speed:
+        raise ScenarioError(
+            f"scenario {scenario.name!r}: evader_speeds = {list(speeds)} differs from "
+            f"evader_speed = {scenario.evader_speed}; the single-evader game moves its evader "
+            f"within evader_speed (the bound W of the tubes): set evader_speed = {speeds[0]} "
+            f"(and drop evader_speeds), or play it with encircle.simulate_teams"
+        )
+    if scenario.double_integrator and (scenario.position_noise > 0 or scenario.input_noise > 0):
+        raise ScenarioError(
+            f"scenario {scenario.name!r}: noise (position_noise="
+            f"{scenario.position_noise}, input_noise={scenario.input_noise}) is not "
+            f"supported with double-integrator pursuers (their tube is built for the "
+            f"evader's input alone); set both to 0 or use single-integrator pursuers"
+        )
+
+
 class Game:
     """The rules of one scenario's game (see the module docstring).
 
@@ -210,13 +251,7 @@ class Game:
     """
 
     def __init__(self, scenario: Scenario, dynamics: Dynamics = SINGLE_INTEGRATOR) -> None:
-        if not isinstance(scenario, Scenario):
-            raise ValidationError(f"scenario must be a Scenario, got {type(scenario).__name__}")
-        if scenario.n_evaders != 1:
-            raise ScenarioError(
-                f"scenario {scenario.name!r} has {scenario.n_evaders} evaders; the single-evader "
-                f"game plays one (use encircle.simulate_teams for several)"
-            )
+        check_single_evader_game(scenario)
         self.scenario = scenario
         self.limits = scenario.limits
         self.U: InputSet = self.limits.pursuer
@@ -233,13 +268,6 @@ class Game:
         #: The acceleration set of double-integrator pursuers (None for single integrators).
         self.A: InputSet | None = None
         if self.double_integrator:
-            if scenario.position_noise > 0 or scenario.input_noise > 0:
-                raise ScenarioError(
-                    f"scenario {scenario.name!r}: noise (position_noise="
-                    f"{scenario.position_noise}, input_noise={scenario.input_noise}) is not "
-                    f"supported with double-integrator pursuers (their tube is built for the "
-                    f"evader's input alone); set both to 0 or use single-integrator pursuers"
-                )
             self.pursuer_dynamics = DOUBLE_INTEGRATOR
             self.A = InputSet(float(scenario.accel_limit), scenario.norm)
 

@@ -2,12 +2,13 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterator
-from typing import Generic, TypeVar
+import inspect
+from collections.abc import Callable, Iterator, Mapping
+from typing import Any, Generic, TypeVar
 
-from encircle.errors import RegistryError
+from encircle.errors import RegistryError, ValidationError
 
-__all__ = ["Registry"]
+__all__ = ["Registry", "check_options"]
 
 T = TypeVar("T")
 
@@ -56,3 +57,32 @@ class Registry(Generic[T]):
 
     def __iter__(self) -> Iterator[str]:
         return iter(self.names())
+
+
+def check_options(factory: Callable[..., Any], options: Mapping[str, Any], what: str) -> None:
+    """Raise :class:`~encircle.errors.ValidationError` if ``factory`` cannot take ``options``.
+
+    The options are bound to the factory's signature before it is called, so a misspelt
+    or unknown option is an error that names it and lists the accepted ones (not Python's
+    ``TypeError`` from the call). A factory whose signature cannot be read, or that takes
+    ``**kwargs``, is left to the call itself.
+    """
+    try:
+        sig = inspect.signature(factory)
+    except (TypeError, ValueError):  # pragma: no cover - builtins without a signature
+        return
+    params = sig.parameters.values()
+    if any(p.kind is inspect.Parameter.VAR_KEYWORD for p in params):
+        return
+    accepted = [
+        p.name
+        for p in params
+        if p.kind in (inspect.Parameter.POSITIONAL_OR_KEYWORD, inspect.Parameter.KEYWORD_ONLY)
+    ]
+    unknown = [k for k in options if k not in accepted]
+    if unknown:
+        raise ValidationError(
+            f"{what}: unknown option{'s' if len(unknown) > 1 else ''} "
+            f"{', '.join(repr(k) for k in unknown)}; it accepts "
+            f"{', '.join(accepted) if accepted else 'no options'}"
+        )

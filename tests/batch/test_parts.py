@@ -275,6 +275,29 @@ def test_rejects_bad_batches() -> None:
     with pytest.raises(encircle.RegistryError, match="voronoi"):
         simulate_batch(paper, "no-such-strategy", "straight", [0])
     assert simulate_batch([], "voronoi", "straight", []) == []
+    with pytest.raises(encircle.ValidationError, match="unknown option 'bogus'"):
+        simulate_batch(paper, "voronoi", "straight", [0], strategy_options={"bogus": 1})
+    with pytest.raises(encircle.ValidationError, match=r"unknown option 'headin'.*heading"):
+        simulate_batch(paper, "voronoi", "straight", [0], evader_options={"headin": 1.0})
+
+
+@pytest.mark.parametrize("table", [False, True])
+def test_refuses_what_the_single_evader_game_refuses(table: bool) -> None:
+    # what simulate() refuses (its Game) is refused by the batch too, naming the scenario
+    paper = encircle.Scenario.paper()
+    play = simulate_batch_table if table else simulate_batch
+    two = paper.with_(evaders=[[0.0, 0.0], [30.0, 1.0]], evader=None)
+    slow = paper.with_(evaders=[[0.0, 0.0]], evader=None, evader_speeds=[0.5])
+    for bad, match in ((two, "has 2 evaders"), (slow, r"evader_speeds = \[0.5\] differs")):
+        with pytest.raises(encircle.ScenarioError, match=match):
+            encircle.simulate(bad, "voronoi", "straight", 0)
+        with pytest.raises(encircle.ScenarioError, match=r"scenarios\[1\]: .*" + match):
+            play([paper, bad], "voronoi", "straight", [0, 1], max_steps=3)
+    # an evader speed equal to the bound is the same game
+    same = paper.with_(evaders=[[0.0, 0.0]], evader=None, evader_speeds=[1.0])
+    got = simulate_batch([same], "voronoi", "straight", [0], max_steps=3)[0]
+    want = encircle.simulate(paper, "voronoi", "straight", 0, max_steps=3)
+    assert got.pursuers.tobytes() == want.pursuers.tobytes()
 
 
 @pytest.mark.parametrize("seed", [0, 1])

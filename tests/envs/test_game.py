@@ -274,7 +274,12 @@ def test_reset_option_replaces_the_scenario() -> None:
         ({"render_mode": "ansi"}, ValidationError, "render_mode must be None or one of"),
         ({"scenario": 3}, ValidationError, "scenario must be a Scenario"),
         ({"strategy_options": {"sectors": 3}}, ValidationError, "sectors must be >= 4"),
-        ({"strategy": "direct-charge", "strategy_options": {"k": 1}}, TypeError, "no options"),
+        (
+            {"strategy": "direct-charge", "strategy_options": {"k": 1}},
+            ValidationError,
+            "no options",
+        ),
+        ({"strategy_options": {"sector": 5}}, ValidationError, "unknown option 'sector'"),
     ],
 )
 def test_bad_arguments_are_named(kwargs: dict[str, Any], error: type, match: str) -> None:

@@ -154,7 +154,7 @@ def test_options_are_validated(cls, kwargs, field):
 def test_lookahead_model_must_be_registered():
     with pytest.raises(RegistryError, match=r"'nope'.*direct-charge.*egp-tmpc.*voronoi"):
         LookAhead(model="nope")
-    with pytest.raises(TypeError):
+    with pytest.raises(ValidationError, match="unknown option 'speed'; it accepts model, depth"):
         make_evader("lookahead", speed=3)
 
 

@@ -127,7 +127,7 @@ def test_make_evader_errors():
         make_evader(42)
     with pytest.raises(ValidationError, match="heading"):
         make_evader(lambda o: np.zeros(2), heading=0.0)
-    with pytest.raises(TypeError):
+    with pytest.raises(ValidationError, match="unknown option 'speed'; it accepts heading"):
         make_evader("straight", speed=2.0)
 
 

@@ -138,7 +138,7 @@ def test_registered_and_built_with_options():
     assert isinstance(strat, VoronoiPartition) and strat.name == "voronoi"
     assert strat.box_half_size == DEFAULT_BOX_HALF_SIZE
     assert make_strategy("voronoi", s, box_half_size=60.0).box_half_size == 60.0
-    with pytest.raises(TypeError):
+    with pytest.raises(ValidationError, match="unknown option 'size'; it accepts box_half_size"):
         make_strategy("voronoi", s, size=3.0)
 
 

@@ -66,11 +66,12 @@ from encircle.errors import (
     EncircleError,
     InfeasibleError,
     NoEGPError,
+    ScenarioError,
     SolverError,
     ValidationError,
 )
 from encircle.evaders import make_evader
-from encircle.game import _FAR_RTOL, Noise
+from encircle.game import _FAR_RTOL, Noise, check_single_evader_game
 from encircle.geometry import GEOM_RTOL
 from encircle.scenario import Scenario
 from encircle.sets import CONTAINS_RTOL
@@ -140,6 +141,15 @@ def _prepare(
     for k, sc in enumerate(scs):
         if not isinstance(sc, Scenario):
             raise ValidationError(f"scenarios[{k}] must be a Scenario, got {type(sc).__name__}")
+    checked: set[int] = set()
+    for k, sc in enumerate(scs):
+        if id(sc) in checked:  # (a scenario given for many seeds: checked once)
+            continue
+        checked.add(id(sc))
+        try:
+            check_single_evader_game(sc)  # what simulate()'s Game refuses
+        except ScenarioError as exc:
+            raise ScenarioError(f"scenarios[{k}]: {exc}") from None
     seed_list: list[int | None] = [None] * len(scs)
     if seeds is not None:
         seed_list = [_as_seed(s, k) for k, s in enumerate(seeds)]
@@ -858,7 +868,11 @@ def simulate_batch_table(
 
     Nothing per step is stored: the hull margins are folded into the outcomes as the
     games go. An episode whose strategy cannot start (no EGP, an infeasible tube, a
-    solver error at reset) is a row with that status rather than an error.
+    solver error at reset) is a row with that status rather than an error. Invalid input
+    still raises, as :func:`simulate_batch` and ``simulate()`` do: a scenario the
+    single-evader game refuses, an unknown option, pursuers not faster than the evader
+    for a tube strategy, and an empty list of scenarios (a table is named after its
+    episodes' strategy and evader).
 
     Parameters
     ----------

@@ -204,14 +204,29 @@ class EvaderVectorEnv(gymnasium.vector.VectorEnv):
         infos : dict
             Gymnasium's vector form: one array per key, with a ``"_key"`` mask.
         """
-        if isinstance(seed, bool):
-            raise ValidationError(f"seed must be an int, None or a list of seeds, got {seed!r}")
+
+        def bad(what: object) -> ValidationError:
+            return ValidationError(
+                f"seed must be an int >= 0, None or a list of them, got {what!r:.80}"
+            )
+
+        def one(s: object) -> int | None:
+            if s is None:
+                return None
+            if isinstance(s, bool) or not isinstance(s, (int, np.integer)) or s < 0:
+                raise bad(s)
+            return int(s)
+
         if seed is None:
             seeds: list[int | None] = [None] * self.num_envs
-        elif isinstance(seed, (int, np.integer)):
-            seeds = [int(seed) + i for i in range(self.num_envs)]
+        elif isinstance(seed, (int, np.integer)) and not isinstance(seed, bool):
+            first = one(seed)
+            assert first is not None
+            seeds = [first + i for i in range(self.num_envs)]
+        elif isinstance(seed, (list, tuple, np.ndarray)):
+            seeds = [one(s) for s in seed]
         else:
-            seeds = [None if s is None else int(s) for s in seed]
+            raise bad(seed)
         if len(seeds) != self.num_envs:
             raise ValidationError(
                 f"seed must be an int, None or {self.num_envs} seeds, got {len(seeds)} seeds"

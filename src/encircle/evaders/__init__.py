@@ -40,7 +40,7 @@ from encircle.evaders.coordinated import (
     make_team_evader,
 )
 from encircle.evaders.dominance import DominanceEvader
-from encircle.registry import Registry
+from encircle.registry import Registry, check_options
 
 __all__ = [
     "EVADERS",
@@ -146,13 +146,16 @@ def make_evader(spec: Any, **options: Any) -> EvaderPolicy:
     RegistryError
         ``spec`` is a string that is not registered (the message lists the names).
     ValidationError
-        ``spec`` is neither a string nor callable, or options are given with a callable.
-    TypeError
-        An option is not accepted by the evader's class.
+        ``spec`` is neither a string nor callable, options are given with a callable, or
+        an option is not accepted by the evader's class (the message lists the ones it
+        accepts).
     """
     if isinstance(spec, str):
-        return EVADERS.get(spec)(**options)
+        factory = EVADERS.get(spec)
+        check_options(factory, options, f"evader {spec!r}")
+        return factory(**options)
     if isinstance(spec, type) and issubclass(spec, Evader):
+        check_options(spec, options, f"evader {spec.__name__}")
         return spec(**options)
     if callable(spec):
         if options:

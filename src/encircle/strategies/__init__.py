@@ -17,7 +17,7 @@ from __future__ import annotations
 from typing import Any
 
 from encircle.errors import ValidationError
-from encircle.registry import Registry
+from encircle.registry import Registry, check_options
 from encircle.scenario import Scenario
 from encircle.strategies.base import PursuitStrategy
 from encircle.strategies.direct_charge import DirectCharge
@@ -39,13 +39,15 @@ STRATEGIES: Registry[PursuitStrategy] = Registry("strategy")
 
 
 def _egp_tmpc(**options: Any) -> PursuitStrategy:
+    check_options(EGPTubeMPC, options, "strategy 'egp-tmpc'")
     return EGPTubeMPC(**options)
 
 
 def _egp_tmpc_paper(**options: Any) -> PursuitStrategy:
     for key in ("formulation", "partition"):
         if key in options:
-            raise TypeError(f"egp-tmpc-paper fixes {key!r}; use egp-tmpc to choose it")
+            raise ValidationError(f"egp-tmpc-paper fixes {key!r}; use egp-tmpc to choose it")
+    check_options(EGPTubeMPC, options, "strategy 'egp-tmpc-paper'")
     strategy = EGPTubeMPC(formulation="paper", partition="paper", **options)
     strategy.name = "egp-tmpc-paper"
     return strategy
@@ -53,11 +55,12 @@ def _egp_tmpc_paper(**options: Any) -> PursuitStrategy:
 
 def _direct_charge(**options: Any) -> PursuitStrategy:
     if options:
-        raise TypeError(f"direct-charge takes no options, got {sorted(options)}")
+        raise ValidationError(f"direct-charge takes no options, got {sorted(options)}")
     return DirectCharge()
 
 
 def _voronoi(**options: Any) -> PursuitStrategy:
+    check_options(VoronoiPartition, options, "strategy 'voronoi'")
     return VoronoiPartition(**options)
 
 
@@ -80,6 +83,7 @@ STRATEGIES.register(
 
 
 def _egp_tmpc_di(**options: Any) -> PursuitStrategy:
+    check_options(EGPTubeMPCDI, options, "strategy 'egp-tmpc' (double integrator)")
     return EGPTubeMPCDI(**options)
 
 
@@ -112,11 +116,12 @@ def make_strategy(
     Raises
     ------
     ValidationError
-        ``"egp-tmpc-paper"`` on a double-integrator scenario, or a bad ``spec``.
+        ``"egp-tmpc-paper"`` on a double-integrator scenario, a bad ``spec``, or an
+        option the strategy does not take (the message lists the ones it does).
     """
     if isinstance(spec, PursuitStrategy):
         if options:
-            raise TypeError("options are only accepted with a strategy name")
+            raise ValidationError("options are only accepted with a strategy name")
         return spec
     if isinstance(spec, str):
         if scenario is not None and scenario.double_integrator and spec in _DI_DISPATCH:
