@@ -96,6 +96,12 @@ The clipping then takes an exact shortcut for the common cut (one run of vertice
 see :func:`_cell_parts_flat`), and the shared edges skip the edge-length tests the
 clipping already made; the cells are the same, bit for bit
 (``tests/test_voronoi_fast.py`` compares them with a textbook clipping).
+
+With the compiled kernels enabled (:func:`encircle.kernels.enabled`: the ``numba``
+backend, or ``auto`` inside a batched run) the cell of one state is computed by the
+kernel ``encircle._kernels.voronoi.cell_parts``, a port of this code (see
+:func:`_kernel_parts`); the cells are the same, bit for bit
+(``tests/batch/test_cells_kernel.py``).
 """
 
 from __future__ import annotations
@@ -496,13 +502,13 @@ def _kernel_parts(
     one state, the same IEEE operations in the same order
     (``tests/batch/test_cells_kernel.py`` checks the two against each other), and returns
     the vertices, both owner lists and the evader-centred shared edges packed in one
-    array. Its shared edges are NaN for a pursuer that
-    is not a neighbour, where :func:`_cell_parts` has None; a real edge's ends are
-    vertices of the cell, so when every vertex is finite NaN means None. With a
-    non-finite vertex (coordinates near overflow) None is returned and the Python code
-    runs: it keeps such an edge's NaN apart from a missing one. So does a kernel that
-    fails inside Numba (a version that cannot compile it): the kernels are switched off
-    for the process (:func:`encircle.kernels.disable`, which warns) and None is returned.
+    array. Its shared edges are NaN for a pursuer that is not a neighbour, where
+    :func:`_cell_parts` has None; a real edge's ends are vertices of the cell, so when
+    every vertex is finite NaN means None. With a non-finite vertex (coordinates near
+    overflow) None is returned and the Python code runs: it keeps such an edge's NaN
+    apart from a missing one. So it does when the kernel fails inside Numba (a version
+    that cannot compile it): the kernels are switched off for the process
+    (:func:`encircle.kernels.disable`, which warns) and None is returned.
     """
     try:
         packed: list[float] = (
