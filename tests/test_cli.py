@@ -97,6 +97,22 @@ def test_egp_no_partition_is_an_answer(tmp_path: Path, capsys: pytest.CaptureFix
     assert (tmp_path / "open-egp4.png").stat().st_size > 0
 
 
+def test_egp_refuses_several_evaders(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["egp", "--scenario", str(EXAMPLE_TEAMS), "--no-plot"]) == 2
+    assert "has 2 evaders" in _one_error_line(capsys.readouterr().err)
+
+
+@pytest.mark.parametrize(("flag", "value"), [("--fps", "0"), ("--stride", "-1")])
+def test_run_checks_the_animation_numbers_before_playing(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], flag: str, value: str
+) -> None:
+    assert main(["run", "--animate", flag, value, "--out", str(tmp_path / "o")]) == 2
+    assert f"{flag} must be a positive integer, got {value}" in _one_error_line(
+        capsys.readouterr().err
+    )
+    assert not (tmp_path / "o").exists()  # nothing played, nothing written
+
+
 def test_egp_too_many_sectors(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["egp", "--sectors", "7", "--no-plot"]) == 2
     err = _one_error_line(capsys.readouterr().err)

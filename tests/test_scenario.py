@@ -77,6 +77,8 @@ def test_frozen_and_with_revalidates():
     assert s.evader_speed == 1.0
     with pytest.raises(ScenarioError, match="evader_speed"):
         s.with_(evader_speed=-1.0)
+    with pytest.raises(ScenarioError, match=r"no field 'bogus'; its fields are pursuers, "):
+        s.with_(bogus=1)
 
 
 def test_equality_and_hash():

@@ -81,3 +81,14 @@ def test_broken_evaders_are_caught() -> None:
 
 def test_a_conformance_error_is_an_encircle_error() -> None:
     assert issubclass(ConformanceError, encircle.EncircleError)
+
+
+def test_an_evader_policy_itself_is_checked() -> None:
+    # a callable that takes the observation is the evader, not a factory of evaders
+    check_evader(lambda observation: np.zeros(2))
+
+    def broken(observation: object) -> np.ndarray:
+        return np.full(2, np.nan)
+
+    with pytest.raises(ConformanceError, match="returned a non-finite input"):
+        check_evader(broken)

@@ -464,7 +464,20 @@ class Scenario:
         (and a new ``evader`` drops ``evaders``); new ``pursuers`` of another count drop
         velocities at rest; single-integrator ``dynamics`` drops ``accel_limit`` and
         ``pursuer_velocities``.
+
+        Raises
+        ------
+        ScenarioError
+            A name that is not a field (listing the fields), or a changed value that is
+            not valid.
         """
+        known = [f.name for f in fields(self)]
+        unknown = [k for k in changes if k not in known]
+        if unknown:
+            raise ScenarioError(
+                f"Scenario has no field{'s' if len(unknown) > 1 else ''} "
+                f"{', '.join(repr(k) for k in unknown)}; its fields are {', '.join(known)}"
+            )
         if "evaders" in changes and "evader" not in changes:
             changes["evader"] = None
         elif "evader" in changes and "evaders" not in changes:

@@ -27,6 +27,7 @@ you pass scenarios) through the one game step of :mod:`encircle.game`, and raise
 from __future__ import annotations
 
 import copy
+import inspect
 import json
 import pickle
 from collections.abc import Callable, Sequence
@@ -60,8 +61,25 @@ def _factory(spec: Any, make: Callable[..., Any]) -> Callable[[Scenario], Any]:
     if isinstance(spec, str):
         return lambda sc: make(spec, sc) if make is make_strategy else make(spec)
     if callable(spec):
+        if not isinstance(spec, type) and _needs_an_argument(spec):
+            return lambda sc: spec  # a policy itself (observation -> input): checked as it is
         return lambda sc: spec()
-    raise ConformanceError(f"expected a registered name, a class or a factory, got {spec!r}")
+    raise ConformanceError(
+        f"expected a registered name, a class, a factory or a policy, got {spec!r}"
+    )
+
+
+def _needs_an_argument(fn: Callable[..., Any]) -> bool:
+    """Whether ``fn`` cannot be called without arguments (a policy, not a factory)."""
+    try:
+        sig = inspect.signature(fn)
+    except (TypeError, ValueError):  # pragma: no cover - builtins without a signature
+        return False
+    return any(
+        p.default is inspect.Parameter.empty
+        and p.kind in (inspect.Parameter.POSITIONAL_ONLY, inspect.Parameter.POSITIONAL_OR_KEYWORD)
+        for p in sig.parameters.values()
+    )
 
 
 def _observe(game: Game, t: int, E: Any, X: Any) -> Any:
@@ -221,7 +239,9 @@ def check_evader(
     Parameters
     ----------
     evader : str or callable
-        A registered name, or a class / zero-argument factory of fresh evaders.
+        A registered name, a class / zero-argument factory of fresh evaders, or an evader
+        itself (a callable ``observation -> (2,) input``, as :func:`encircle.simulate`
+        takes it; one that needs an argument is taken to be the policy, not a factory).
     scenarios : sequence of Scenario, optional
         Games to play (default: the paper's scenario in both norms).
     strategy : str

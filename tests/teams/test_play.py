@@ -215,3 +215,12 @@ def test_one_evader_with_noise_equals_simulate() -> None:
     assert np.array_equal(a.pursuers, b.pursuers)
     assert np.array_equal(a.pursuer_inputs, b.pursuer_inputs)
     assert np.array_equal(a.evader, b.evaders[:, 0])
+
+
+def test_an_unknown_evader_name_lists_the_team_evaders_too() -> None:
+    from encircle.errors import RegistryError
+
+    with pytest.raises(RegistryError, match=r"unknown evader 'bogus'.*team evaders.*split"):
+        simulate_teams(SC2, "egp-tmpc", "bogus", seed=0)
+    with pytest.raises(RegistryError, match=r"unknown evader 'bogus'"):
+        simulate_teams(SC2, "egp-tmpc", ["straight", "bogus"], seed=0)

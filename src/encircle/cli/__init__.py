@@ -98,8 +98,9 @@ def build_parser() -> argparse.ArgumentParser:
         choices=("auto", "python", "numba"),
         default=None,
         help=(
-            "backend of the compiled kernels (default: $ENCIRCLE_KERNELS, else auto: Numba "
-            "when installed); results are the same with every backend"
+            "backend of the compiled kernels (default: $ENCIRCLE_KERNELS, else auto: Numba, "
+            "when installed, in batched runs and sweeps only; numba: everywhere); results are "
+            "the same with every backend"
         ),
     )
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=Parser)

@@ -7,6 +7,7 @@ from pathlib import Path
 from typing import Any, TextIO
 
 from encircle.cli.output import SCENARIO_HELP, print_partition, print_scenario, safe_name
+from encircle.errors import ScenarioError
 from encircle.scenario import load_scenario
 
 
@@ -33,6 +34,11 @@ def _cmd_egp(args: argparse.Namespace, out: TextIO) -> int:
     from encircle.partition import find_egp
 
     scenario = load_scenario(args.scenario)
+    if scenario.n_evaders != 1:
+        raise ScenarioError(
+            f"scenario {scenario.name!r} has {scenario.n_evaders} evaders; `encircle egp` "
+            f"partitions around one (`encircle run` plays several: each team finds its own)"
+        )
     egp = find_egp(scenario.pursuers, scenario.evader, args.sectors)
     print_scenario(scenario, out)
     print_partition(egp, scenario, args.sectors, out)

@@ -7,6 +7,7 @@ from pathlib import Path
 from typing import Any, TextIO
 
 from encircle.cli.output import SCENARIO_HELP, print_episode, safe_name
+from encircle.errors import ValidationError
 from encircle.scenario import load_scenario
 
 
@@ -72,6 +73,10 @@ def _cmd_run(args: argparse.Namespace, out: TextIO) -> int:
     from encircle.simulate import simulate
     from encircle.strategies import STRATEGIES
 
+    # the animation's numbers before any game is played (not after it, with its files)
+    for flag, value in (("--fps", args.fps), ("--stride", args.stride)):
+        if value < 1:
+            raise ValidationError(f"{flag} must be a positive integer, got {value}")
     scenario = load_scenario(args.scenario)
     if args.norm is not None and args.norm != scenario.norm:
         scenario = scenario.with_(norm=args.norm, name=f"{scenario.name}-norm{args.norm}")
@@ -110,7 +115,7 @@ def _cmd_run(args: argparse.Namespace, out: TextIO) -> int:
 
 def _run_teams(args: argparse.Namespace, scenario: Any, out: TextIO) -> int:
     """``run`` with ``E >= 2`` evaders: :func:`encircle.teams.simulate_teams`."""
-    from encircle.errors import UsageError, ValidationError
+    from encircle.errors import UsageError
     from encircle.evaders import EVADERS, TEAM_EVADERS
     from encircle.teams import TEAM_STRATEGIES, simulate_teams
 

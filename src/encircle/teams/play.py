@@ -70,10 +70,11 @@ from encircle.assignment import MAX_EXACT_SIZE, Assignment, assign_exact, assign
 from encircle.errors import (
     InfeasibleError,
     NoEGPError,
+    RegistryError,
     ScenarioError,
     ValidationError,
 )
-from encircle.evaders import make_evader
+from encircle.evaders import EVADERS, make_evader
 from encircle.evaders.coordinated import (
     TEAM_EVADERS,
     PerEvader,
@@ -217,6 +218,13 @@ def _resolve_evaders(spec: Any, E: int) -> TeamEvader:
         items = list(spec)
     else:
         items = [spec] * E
+    for s in items:
+        if isinstance(s, str) and s not in EVADERS:
+            # a typo: name the team evaders too, which a single name may also be
+            raise RegistryError(
+                f"unknown evader {s!r}; registered: {', '.join(EVADERS.names())}; team "
+                f"evaders (one name for all): {', '.join(TEAM_EVADERS.names())}"
+            )
     return PerEvader([make_evader(s) for s in items])
 
 
