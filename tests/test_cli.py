@@ -50,6 +50,15 @@ def test_run_paper_writes_episode_and_png(
     assert ep.info["egp"]["exists"]
 
 
+def test_run_names_the_egp_when_the_partition_is_the_egps(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    # egp-tmpc-paper holds its guardians in the EGP itself (start 0): not "centred"
+    assert main(["run", "--strategy", "egp-tmpc-paper", "--no-plot", "--out", str(tmp_path)]) == 0
+    out = capsys.readouterr().out
+    assert "  EGP: start 0.0°" in out and "centred" not in out
+
+
 def test_run_norm2_json_quiet(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     args = ["run", "--norm", "2", "--out", str(tmp_path), "--format", "json", "--no-plot"]
     assert main([*args, "--quiet"]) == 0

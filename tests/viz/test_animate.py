@@ -236,3 +236,46 @@ def test_progress_bar_when_asked(
     err = capsys.readouterr().err
     n = frame_count(short.steps, 4)
     assert "animate shown.gif" in err and f"{n}/{n}" in err
+
+
+def test_rays_are_the_partition_held_at_each_step(short: encircle.Episode) -> None:
+    import dataclasses
+    import math
+
+    from matplotlib.figure import Figure
+
+    info = dict(short.info)
+    held, egp = info["partition"], info["egp"]
+    # the centred partition of t = 0 is not the EGP's (the run summary prints it)
+    assert abs(held["start"] - egp["start"]) > 1e-3
+    later = {"t": 4, "start": held["start"] + 0.25, "widths": held["widths"]}
+    info["partitions"] = [*info["partitions"], later]
+    ep = dataclasses.replace(short, info=info)
+    frames = animate_module._Frames(ep, Figure(), "shared")
+
+    def drawn(t: int) -> list[float]:
+        frames.update(t)
+        e = ep.evader[t]
+        out = []
+        for line in frames.ray_lines:
+            x, y = line.get_data()
+            out.append(math.atan2(y[1] - e[1], x[1] - e[0]))
+        return out
+
+    def want(p: dict) -> list[float]:
+        rays = p["start"] + np.concatenate([[0.0], np.cumsum(p["widths"][:-1])])
+        return [math.atan2(math.sin(a), math.cos(a)) for a in rays]
+
+    assert np.allclose(drawn(0), want(held), atol=1e-9)
+    assert np.allclose(drawn(3), want(held), atol=1e-9)
+    assert np.allclose(drawn(5), want(later), atol=1e-9)
+    assert frames.rays_label == "sectors held"
+    # an episode without a recorded partition draws the EGP's rays
+    bare = dataclasses.replace(
+        short, info={k: v for k, v in short.info.items() if k not in ("partition", "partitions")}
+    )
+    plain = animate_module._Frames(bare, Figure(), "shared")
+    assert plain.rays_label == "EGP sectors"
+    assert np.allclose(
+        [math.atan2(math.sin(a), math.cos(a)) for a in plain.rays], want(egp), atol=1e-9
+    )

@@ -316,3 +316,67 @@ def test_velocity_stamps_validated(di_episode: Episode) -> None:
             plot_trajectories(di_episode, velocity_stamps=bad)  # type: ignore[arg-type]
     res = plot_trajectories(di_episode, velocity_stamps=0)
     assert _quivers(res.axes[0]) == [] and "velocities" not in res.artists
+
+
+def _ray_angles(res: PlotArtists) -> np.ndarray:
+    """Angles (rad, in [0, 2 pi)) of the sector boundary rays drawn."""
+    from matplotlib.lines import Line2D
+
+    rays = [a for a in res.artists["sectors"] if isinstance(a, Line2D)]
+    out = []
+    for ray in rays:
+        x, y = (np.asarray(v, dtype=float) for v in ray.get_data())
+        out.append(np.arctan2(y[1] - y[0], x[1] - x[0]) % (2 * np.pi))
+    return np.sort(np.array(out))
+
+
+def _boundaries(start: float, widths: list[float]) -> np.ndarray:
+    w = np.asarray(widths, dtype=float)
+    return np.sort((start + np.concatenate([[0.0], np.cumsum(w[:-1])])) % (2 * np.pi))
+
+
+def _same_angles(a: np.ndarray, b: np.ndarray) -> bool:
+    return a.shape == b.shape and bool(np.all(np.abs(np.angle(np.exp(1j * (a - b)))) < 1e-9))
+
+
+def test_plot_episode_draws_the_partition_held_at_t0_not_the_egp(
+    egp_episode: Episode, tmp_path: Path
+) -> None:
+    info = egp_episode.info
+    held, egp = info["partition"], info["egp"]
+    want = _boundaries(held["start"], held["widths"])
+    # the centred partition differs from the EGP's boundaries in this episode
+    assert not _same_angles(want, _boundaries(egp["start"], egp["widths"]))
+    res = plot_episode(egp_episode)
+    assert _same_angles(_ray_angles(res), want)
+    labels = [t.get_text() for t in res.legend.get_texts()] if res.legend else []
+    assert "partition held (centred EGP, t = 0)" in labels
+    assert "EGP sector boundaries (t = 0)" not in labels
+    written = save_figure(res.figure, tmp_path / "held", "png")
+    assert written[0].read_bytes()[:8] == PNG_SIGNATURE
+
+
+def test_plot_trajectories_without_recorded_partition_draws_the_egp(
+    egp_episode: Episode,
+) -> None:
+    from dataclasses import replace
+
+    info = {k: v for k, v in egp_episode.info.items() if k != "partition"}
+    ep = replace(egp_episode, info=info)
+    res = plot_trajectories(ep)
+    egp = info["egp"]
+    assert _same_angles(_ray_angles(res), _boundaries(egp["start"], egp["widths"]))
+    labels = [t.get_text() for t in res.legend.get_texts()] if res.legend else []
+    assert "EGP sector boundaries (t = 0)" in labels
+
+
+def test_plot_trajectories_partition_equal_to_the_egp_is_labelled_egp(
+    egp_episode: Episode,
+) -> None:
+    from dataclasses import replace
+
+    egp = egp_episode.info["egp"]
+    info = {**egp_episode.info, "partition": {"start": egp["start"], "widths": egp["widths"]}}
+    res = plot_trajectories(replace(egp_episode, info=info))
+    labels = [t.get_text() for t in res.legend.get_texts()] if res.legend else []
+    assert "EGP sector boundaries (t = 0)" in labels

@@ -110,7 +110,12 @@ def print_episode(ep: Episode, out: TextIO) -> None:
     if isinstance(egp, dict) and egp.get("exists"):
         used = ep.info.get("partition")
         part = used if isinstance(used, dict) else egp
-        label = "partition (centred EGP)" if isinstance(used, dict) else "EGP"
+        same = part is egp or (
+            len(part["widths"]) == len(egp["widths"])
+            and abs(math.remainder(float(part["start"]) - float(egp["start"]), 2 * math.pi)) <= 1e-9
+            and all(abs(a - b) <= 1e-9 for a, b in zip(part["widths"], egp["widths"], strict=True))
+        )
+        label = "EGP" if same else "partition (centred EGP)"
         widths = ", ".join(deg(w) for w in part["widths"])
         print(
             f"  {label}: start {deg(float(part['start']) % (2 * math.pi))}, widths {widths}",

@@ -10,7 +10,8 @@
 
 ``figures`` regenerates every figure of the paper's Section V
 (:func:`encircle.viz.figures.make_all_figures`); ``animate`` writes a GIF or MP4 of a
-saved episode (:func:`encircle.viz.animate.animate_episode`); ``reproduce`` writes
+saved episode (:func:`encircle.viz.animate.animate_episode`; a multi-evader episode,
+schema ``encircle.episode/2``, with :func:`encircle.viz.teams.animate_teams`); ``reproduce`` writes
 ``DIR/reproduction.md`` and its figures into ``DIR/figures``
 (:func:`encircle.viz.reproduction.build_report`).
 
@@ -70,7 +71,8 @@ def register(subparsers: Any) -> None:
         "animate",
         help="write an animation (GIF or MP4) of a saved episode",
         description=(
-            "Animate a saved episode (.npz or .json from `encircle run`). MP4 needs an "
+            "Animate a saved episode (.npz or .json from `encircle run`), with one evader "
+            "or several (schema encircle.episode/2: every team in its colour). MP4 needs an "
             "ffmpeg encoder (the 'anim' extra, or ffmpeg on PATH); GIF needs none."
         ),
     )
@@ -87,8 +89,11 @@ def register(subparsers: Any) -> None:
     anim.add_argument(
         "--view",
         choices=("shared", "follow"),
-        default="shared",
-        help="one fixed view of the episode, or zoom with the agents (shared)",
+        default=None,
+        help=(
+            "one fixed view of the episode, or zoom with the agents (shared; "
+            "multi-evader episodes: shared only)"
+        ),
     )
     anim.set_defaults(handler=_cmd_animate)
 
@@ -152,15 +157,39 @@ def _cmd_figures(args: argparse.Namespace, out: TextIO) -> int:
 
 
 def _cmd_animate(args: argparse.Namespace, out: TextIO) -> int:
-    from encircle.episode import load_episode
-    from encircle.viz.animate import animate_episode, frame_count
+    from encircle.cli.view import is_team_episode_file
+    from encircle.viz.animate import frame_count
 
-    episode = load_episode(args.episode)
     target = Path(args.out) if args.out is not None else Path(args.episode).with_suffix(".gif")
-    path = animate_episode(
-        episode, target, fps=args.fps, stride=args.stride, dpi=args.dpi, view=args.view
-    )
-    print(f"wrote {path} ({frame_count(episode.steps, args.stride)} frames)", file=out)
+    if is_team_episode_file(args.episode):
+        # several evaders (schema encircle.episode/2): the teams animation
+        from encircle.errors import UsageError
+        from encircle.teams.episode import load_team_episode
+        from encircle.viz.teams import animate_teams
+
+        if args.view == "follow":
+            raise UsageError(
+                "--view follow is for one-evader episodes; a multi-evader episode is "
+                "animated in one shared view (drop --view)"
+            )
+        teams = load_team_episode(args.episode)
+        path = animate_teams(teams, target, fps=args.fps, stride=args.stride, dpi=args.dpi)
+        steps = teams.steps
+    else:
+        from encircle.episode import load_episode
+        from encircle.viz.animate import animate_episode
+
+        episode = load_episode(args.episode)
+        path = animate_episode(
+            episode,
+            target,
+            fps=args.fps,
+            stride=args.stride,
+            dpi=args.dpi,
+            view=args.view or "shared",
+        )
+        steps = episode.steps
+    print(f"wrote {path} ({frame_count(steps, args.stride)} frames)", file=out)
     return 0
 
 

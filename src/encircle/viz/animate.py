@@ -5,10 +5,11 @@ with :func:`~encircle.load_episode`) and writes one frame per shown step. Each f
 the pursuers (red squares; for egp-tmpc the guardians red and the chasers light red), the
 evader (blue circle) with its capture disk (radius ``r_c``, dotted), the paths travelled so
 far, the convex hull of all pursuers (brown, dashed), the polygon of the guardians (brown,
-solid) and the EGP's sector boundary rays drawn from the evader's current position
-(egp-tmpc: the partition is fixed in the evader-centred frame, so its rays move with the
-evader), a time counter and the encirclement/capture status. :func:`render_frames` yields
-the same frames as arrays.
+solid) and the sector boundary rays drawn from the evader's current position (egp-tmpc:
+the partition its guardians are held in at that step, ``info["partitions"]``, the EGP's
+when the episode records none; the partition is fixed in the evader-centred frame, so its
+rays move with the evader), a time counter and the encirclement/capture status.
+:func:`render_frames` yields the same frames as arrays.
 
 Frames
 ------
@@ -201,9 +202,15 @@ class _Frames:
         self.leads = [i for i in range(n) if i not in self.chasers]
         egp = info.get("egp")
         self.rays: NDArray[np.float64] = np.zeros(0)
+        #: ``(t, rays)`` of each partition the guardians were held in, from step ``t`` on
+        self.ray_log: list[tuple[int, NDArray[np.float64]]] = []
+        self.rays_label = "EGP sectors"
         if isinstance(egp, dict) and egp.get("exists") and egp.get("widths"):
-            widths = np.asarray(egp["widths"], dtype=float)
-            self.rays = float(egp["start"]) + np.concatenate([[0.0], np.cumsum(widths[:-1])])
+            self.rays = _ray_angles(egp["start"], egp["widths"])
+            self.ray_log = _partition_rays(info, self.rays.size)
+            if self.ray_log:
+                self.rays = self.ray_log[0][1]
+                self.rays_label = "sectors held"
         pts = np.concatenate([self.P.reshape(-1, 2), self.E])
         lo, hi = pts.min(axis=0), pts.max(axis=0)
         self.extent = float(max(hi[0] - lo[0], hi[1] - lo[1], 1.0))
@@ -308,7 +315,7 @@ class _Frames:
         if self.guardians:
             handles.append(Line2D([], [], color=HULL_COLOR, lw=1.8, label="guardians' polygon"))
         if self.rays.size:
-            handles.append(Line2D([], [], color=SECTOR_COLORS[0], lw=1.3, label="EGP sectors"))
+            handles.append(Line2D([], [], color=SECTOR_COLORS[0], lw=1.3, label=self.rays_label))
         self.legend = ax.legend(handles=handles, loc="lower left", fontsize=8, framealpha=0.85)
         if view == "shared":
             self._set_view(self.whole)
@@ -363,7 +370,11 @@ class _Frames:
                 self._square(pts.min(axis=0), pts.max(axis=0), 0.15, min_span=self.min_span)
             )
         reach = 4.0 * self.extent
-        for line, phi in zip(self.ray_lines, self.rays, strict=True):
+        rays = self.rays
+        for t_from, held in self.ray_log:  # the partition in force at step t
+            if t_from <= t:
+                rays = held
+        for line, phi in zip(self.ray_lines, rays, strict=True):
             line.set_data(
                 [e[0], e[0] + reach * math.cos(phi)], [e[1], e[1] + reach * math.sin(phi)]
             )
@@ -493,6 +504,37 @@ def _check_episode(episode: Any) -> None:
 
     if not isinstance(episode, encircle.Episode):
         raise ValidationError(f"episode must be an Episode, got {episode!r}")
+
+
+def _ray_angles(start: Any, widths: Any) -> NDArray[np.float64]:
+    """The boundary ray angles of a partition ``(start, widths)``."""
+    w = np.asarray(widths, dtype=float)
+    out: NDArray[np.float64] = float(start) + np.concatenate([[0.0], np.cumsum(w[:-1])])
+    return out
+
+
+def _partition_rays(info: dict[str, Any], M: int) -> list[tuple[int, NDArray[np.float64]]]:
+    """The partitions egp-tmpc held its guardians in, ``(first step, rays)``, in order.
+
+    ``info["partitions"]`` (the one of ``t = 0``, recorded with ``t = -1``, then each
+    re-partition with the step it was adopted at), else ``info["partition"]`` (the one of
+    ``t = 0``); entries that are not ``M``-sector partitions are skipped, and an episode
+    that records none gives ``[]`` (the EGP's rays are drawn then).
+    """
+    log = info.get("partitions")
+    if not isinstance(log, list) or not log:
+        held = info.get("partition")
+        log = [{"t": -1, **held}] if isinstance(held, dict) else []
+    out: list[tuple[int, NDArray[np.float64]]] = []
+    for entry in log:
+        try:
+            t = int(entry["t"])
+            rays = _ray_angles(entry["start"], entry["widths"])
+        except (KeyError, TypeError, ValueError):
+            continue
+        if rays.size == M and np.all(np.isfinite(rays)):
+            out.append((t, rays))
+    return out
 
 
 def render_frames(

@@ -186,6 +186,60 @@ def _egp_data(egp: EGP | Mapping[str, Any]) -> _EGPData:
     return _EGPData(True, start, widths, pursuers, reason)
 
 
+def _partition_at_start(
+    info: Mapping[str, Any], egp_info: Mapping[str, Any]
+) -> tuple[_EGPData, str]:
+    """The partition the guardians hold at ``t = 0``, and its legend label.
+
+    egp-tmpc records the partition it holds its guardians in as ``info["partition"]``
+    (``start``, ``widths``; the centred boundaries of
+    :func:`~encircle.partition.centred_partition` by default, the one in force at
+    ``t = 0`` even when it re-partitions later), next to the EGP of Algorithm 1
+    (``info["egp"]``), whose boundaries may differ. That partition is the one returned
+    when present, else the EGP's.
+
+    Parameters
+    ----------
+    info : mapping
+        The episode's ``info``.
+    egp_info : mapping
+        ``info["egp"]``, an EGP that exists.
+
+    Returns
+    -------
+    _EGPData
+        The partition (guardians: ``info["guardians"]``, else the EGP's pursuers).
+    str
+        ``"EGP sector boundaries (t = 0)"`` when the partition drawn is the EGP's,
+        ``"partition held (centred EGP, t = 0)"`` when its boundaries differ.
+
+    Raises
+    ------
+    ValidationError
+        If the EGP or the recorded partition is malformed.
+    """
+    egp = _egp_data(egp_info)
+    held = info.get("partition")
+    if not isinstance(held, Mapping):
+        return egp, "EGP sector boundaries (t = 0)"
+    guardians = info.get("guardians", egp_info.get("pursuers"))
+    part = _egp_data(
+        {
+            "exists": True,
+            "start": held.get("start"),
+            "widths": held.get("widths"),
+            "pursuers": guardians,
+        }
+    )
+    same = part.widths.size == egp.widths.size and bool(
+        np.allclose(part.widths, egp.widths, rtol=0.0, atol=1e-9)
+        and abs(math.remainder(part.start - egp.start, 2.0 * math.pi)) <= 1e-9
+    )
+    if same:
+        return part, "EGP sector boundaries (t = 0)"
+    return part, "partition held (centred EGP, t = 0)"
+
+
 def _shorten_reason(reason: str, width: int = 60) -> str:
     """Cut a no-EGP reason to its gist (the part before the details), in two lines."""
     head = reason.split(":", 1)[0].strip() or "no reason given"
@@ -309,9 +363,13 @@ def plot_trajectories(
     ones, each start labelled ``P<i>``), the evader's path blue (hollow circle at the start,
     filled at the end), the convex hull of the pursuers' final positions a brown polygon,
     and the capture disk (radius ``r_c`` around the evader at capture) dashed black. For an
-    egp-tmpc episode (``episode.info["egp"]`` with ``exists``), the EGP's sector boundary
-    rays are drawn from the evader's initial position (coloured as in Fig. "ERP"), and
-    guardians (solid) are told apart from chasers (dashed) in the legend.
+    egp-tmpc episode (``episode.info["egp"]`` with ``exists``), the sector boundary rays
+    of the partition the guardians are held in at ``t = 0`` are drawn from the evader's
+    initial position (coloured as in Fig. "ERP"): ``info["partition"]`` when the episode
+    records it (egp-tmpc's centred boundaries, which the run summary prints and the HTML
+    viewer draws; labelled "partition held (centred EGP, t = 0)" when they differ from the
+    EGP's), else the EGP's own (labelled "EGP sector boundaries (t = 0)"). Guardians
+    (solid) are told apart from chasers (dashed) in the legend.
 
     Parameters
     ----------
@@ -323,7 +381,7 @@ def plot_trajectories(
         Also draw the pursuers' hull every this many steps (faded, from ``t = 0``), like
         the paper's snapshots.
     show_sectors : bool
-        Draw the EGP sectors when the episode has one.
+        Draw the sectors (the partition held at ``t = 0``) when the episode has an EGP.
     velocity_stamps : int
         Double-integrator episodes only (``episode.pursuer_velocities`` not None): the
         number of time stamps, evenly spaced from ``t = 0`` to the last step, at which
@@ -368,7 +426,7 @@ def plot_trajectories(
     # sectors first, below everything; they do not take part in autoscaling
     egp_info = info.get("egp")
     if show_sectors and isinstance(egp_info, Mapping) and egp_info.get("exists"):
-        egp = _egp_data(egp_info)
+        egp, sectors_label = _partition_at_start(info, egp_info)
         origin = np.asarray(egp_info.get("evader", E[0]), dtype=float).reshape(2)
         extent = float(np.max(np.abs(np.concatenate([P.reshape(-1, 2), E]) - origin)))
         out["sectors"] = _draw_sectors(
@@ -377,7 +435,7 @@ def plot_trajectories(
             egp,
             3.0 * max(extent, 1.0),
             autoscale=False,
-            label="EGP sector boundaries (t = 0)",
+            label=sectors_label,
         )
 
     if show_hull_every is not None:

@@ -665,9 +665,13 @@ def render_report(
     add("")
     L.extend(_scenario_lines(sc))
     add("")
+    from encircle.evaders import EVADERS
+
+    every = sorted(study.evaders) == sorted(EVADERS.names())
     add(
-        f"Methods: {_names(list(study.methods))} (registry names). Evaders: every registered "
-        f"one, {_names(list(study.evaders))}, with default options. Seeds: "
+        f"Methods: {_names(list(study.methods))} (registry names). Evaders: "
+        f"{'every registered one, ' if every else ''}{_names(list(study.evaders))}, with "
+        f"default options. Seeds: "
         f"{_seeds_text(study.seeds)}. The figures use the evader `{ev}` and seed "
         f"{data.seed}."
     )

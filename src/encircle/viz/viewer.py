@@ -56,7 +56,13 @@ and everything else works without it. All keys are optional and read with ``.get
   box of three arena sides around the evader and draws the polygon.
 * ``"nominal"``: an array of shape ``(T, M, K+1, 2)``: the nominal plan ``z_0 .. z_K`` of
   each guardian at each step (also read from an attribute ``episode.tube_nominal``, which
-  takes precedence).
+  takes precedence), drawn as a polyline with its first point ``z_0`` marked; or an array
+  of shape ``(T, M, 2)``, the layout egp-tmpc's double-integrator guardians record
+  (:mod:`encircle.strategies.egp_tmpc_di`): the nominal position ``z_0`` of each guardian
+  at each step, in the *world* frame, columns in increasing pursuer index. The viewer
+  moves it to the evader-centred frame (``z_0 - e(t)``), puts it in sector order (by
+  ``info["guardians"]``) and draws the marker ``z_0`` alone, as a plan of one point
+  (``plan_points = 1``): that strategy does not record the rest of the plan.
 * ``"status"``: an array of shape ``(T, M)`` of strings, e.g. the
   :class:`~encircle.tube.TubeStep` ``source`` (``"qp"``, ``"shifted"``, ``"held"``), shown
   on hover (also read from an attribute ``episode.tube_status``, which takes precedence).
@@ -269,8 +275,65 @@ def _per_step(
     return arr
 
 
+def _nominal_plans(
+    episode: Episode,
+    tube: Mapping[str, Any],
+    sectors: int,
+    guardians: Sequence[int] | None,
+) -> NDArray[np.float64] | None:
+    """The nominal plans ``(T, M, K+1, 2)``, evader-centred, in sector order (or None).
+
+    Read from ``episode.tube_nominal``, else ``info["tube"]["nominal"]``, in either layout
+    of the module docstring: plans ``(T, M, K+1, 2)`` as they are, or the nominal
+    positions ``(T, M, 2)`` of egp-tmpc's double-integrator guardians (world frame,
+    columns in increasing pursuer index), moved to the evader-centred frame
+    (``z_0 - e(t)``), put in sector order and returned as plans of one point
+    (``K + 1 = 1``).
+
+    Raises
+    ------
+    ValidationError
+        If the data fits neither layout (or, for ``(T, M, 2)``, the guardians of the
+        sectors are not known).
+    """
+    raw = getattr(episode, "tube_nominal", None)
+    name = "episode.tube_nominal"
+    if raw is None:
+        raw = tube.get("nominal")
+        name = 'info["tube"]["nominal"]'
+    if raw is None:
+        return None
+    T = episode.steps
+    expected = (
+        f"{name} must have shape (T, M, K+1, 2) = ({T}, {sectors}, *, 2) (plans, "
+        f"evader-centred) or (T, M, 2) = ({T}, {sectors}, 2) (nominal positions, world frame)"
+    )
+    try:
+        arr = np.asarray(raw, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise ValidationError(f"{expected}, got {raw!r:.80}") from exc
+    if arr.ndim == 4 and arr.shape[:2] == (T, sectors) and arr.shape[3] == 2:
+        return arr
+    if arr.ndim == 3 and arr.shape == (T, sectors, 2):
+        order = sorted(int(g) for g in guardians or [])
+        if len(order) != sectors or len(set(order)) != sectors:
+            raise ValidationError(
+                f"{name} of shape (T, M, 2) needs the M = {sectors} guardians of the sectors "
+                f'(info["guardians"]) to order its columns, got {guardians!r:.80}'
+            )
+        cols = [order.index(int(g)) for g in guardians or []]
+        evader: NDArray[np.float64] = np.asarray(episode.evader, dtype=float)[:T]
+        rel: NDArray[np.float64] = arr[:, cols, :] - evader[:, None, :]
+        return rel[:, :, None, :]
+    raise ValidationError(f"{expected}, got {arr.shape}")
+
+
 def _tube_payload(
-    episode: Episode, sectors: int, length_dec: int, half: float
+    episode: Episode,
+    sectors: int,
+    guardians: Sequence[int] | None,
+    length_dec: int,
+    half: float,
 ) -> dict[str, Any] | None:
     raw = episode.info.get("tube") if isinstance(episode.info, Mapping) else None
     tube: Mapping[str, Any] = raw if isinstance(raw, Mapping) else {}
@@ -287,13 +350,11 @@ def _tube_payload(
             A, b = _halfplane_entry(entry, m)
             polys.append(_flat(_clip_halfplanes(A, b, half), length_dec))
         out["sectors"] = polys
-    T = episode.steps
-    nominal = _per_step(
-        episode, "tube_nominal", "nominal", tube, (T, sectors, -1, 2), "(T, M, K+1, 2)"
-    )
+    nominal = _nominal_plans(episode, tube, sectors, guardians)
     if nominal is not None:
         out["nominal"] = _flat(nominal, length_dec)
         out["plan_points"] = int(nominal.shape[2])
+    T = episode.steps
     status = _per_step(episode, "tube_status", "status", tube, (T, sectors), "(T, M)")
     if status is not None:
         out["status"] = [str(s) for s in status.reshape(-1).tolist()]
@@ -380,7 +441,7 @@ def _episode_payload(ep: Episode, length_dec: int, input_dec: int, half: float) 
         "egp": egp,
         "guardians": guardians,
         "chasers": _index_list(info.get("chasers")),
-        "tube": _tube_payload(ep, sectors, length_dec, half) if sectors else None,
+        "tube": _tube_payload(ep, sectors, guardians, length_dec, half) if sectors else None,
     }
 
 

@@ -183,11 +183,16 @@
     var gP = layer("tube-plan");
     P.planFrame = el("g", {}, gP);
     P.plans = [];
+    P.planStarts = [];
     if (e.tube && e.tube.nominal) {
       var M = e.egp ? e.egp.widths.length : (e.guardians || []).length;
       for (var m = 0; m < M; m++) {
         P.plans.push(el("polyline", { fill: "none", stroke: SECTOR[m % SECTOR.length], "stroke-width": 2,
           "vector-effect": "non-scaling-stroke", "data-sector": m }, P.planFrame));
+        // the plan's first point z_0 (the tube's centre); alone when plan_points is 1
+        P.planStarts.push(el("circle", { r: 0.5 * AGENT_R, fill: "none", stroke: SECTOR[m % SECTOR.length],
+          "stroke-width": 1.5, "vector-effect": "non-scaling-stroke", "data-sector": m,
+          "class": "plan-start", visibility: "hidden" }, P.planFrame));
       }
     }
     var gA = layer("arrows");
@@ -332,14 +337,23 @@
     if (P.plans.length) {
       var K1 = e.tube.plan_points, M = P.plans.length, fp = Math.min(f, e.steps - 1);
       P.plans.forEach(function (line, m) {
-        var s = [];
+        var s = [], z0 = null;
         if (fp >= 0) {
           for (var k = 0; k < K1; k++) {
             var j = ((fp * M + m) * K1 + k) * 2;
-            s.push(pt(e.tube.nominal[j], e.tube.nominal[j + 1]));
+            var x = e.tube.nominal[j], y = e.tube.nominal[j + 1];
+            if (k === 0 && x !== null && y !== null) { z0 = [x, y]; }
+            s.push(pt(x, y));
           }
         }
         line.setAttribute("points", s.join(" "));
+        var c = P.planStarts[m];
+        if (z0) {
+          c.setAttribute("cx", z0[0]); c.setAttribute("cy", -z0[1]);
+          c.setAttribute("visibility", "visible");
+        } else {
+          c.setAttribute("visibility", "hidden");
+        }
       });
     }
     P.cursor.setAttribute("x1", P.X(f)); P.cursor.setAttribute("x2", P.X(f));
