@@ -103,6 +103,9 @@ def test_not_a_store(tmp_path: Path) -> None:
         ResultStore(other)
     with pytest.raises(StoreError, match="does not exist"):
         ResultStore(tmp_path / "missing.sqlite", create=False)
+    (tmp_path / "afile").write_text("x")
+    with pytest.raises(StoreError, match=r"'.*afile' is a file, not a directory"):
+        ResultStore(tmp_path / "afile" / "deeper" / "r.sqlite")
     assert not (tmp_path / "missing.sqlite").exists()
 
 

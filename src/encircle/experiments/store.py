@@ -342,9 +342,13 @@ class ResultStore:
             self._lock = _WriterLock(self.path)
             self._lock.acquire()
         except OSError as exc:
-            raise StoreError(
-                f"cannot write results store {str(self.path)!r}: {exc.strerror or exc}"
-            ) from exc
+            blocked = next((p for p in self.path.parents if p.exists() and not p.is_dir()), None)
+            why = (
+                f"{str(blocked)!r} is a file, not a directory"
+                if blocked is not None
+                else exc.strerror or exc
+            )
+            raise StoreError(f"cannot write results store {str(self.path)!r}: {why}") from exc
         try:
             self._db = sqlite3.connect(str(self.path), isolation_level=None, timeout=60.0)
             self._db.execute("PRAGMA journal_mode=WAL")
