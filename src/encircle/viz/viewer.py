@@ -14,9 +14,11 @@ play/pause, speed (steps per second), step keys (``Left``/``Right``, with ``Shif
 steps, ``Home``/``End``, ``Space`` to play or pause). An episode shorter than the longest
 one holds its last frame. Layers, each with a labelled toggle:
 
-* **EGP sectors**: the rays ``phi_m = theta_bar + sum_{l<m} theta_l`` of
-  ``info["egp"]`` (Definition 3, evader-centred frame, so the sectors move with the evader),
-  each sector tinted in its own colour;
+* **sectors held (t = 0)**: the rays ``phi_m = theta_bar + sum_{l<m} theta_l`` of the
+  partition the guardians are held in at ``t = 0``, ``info["partition"]`` (egp-tmpc's
+  centred boundaries), else the EGP's, ``info["egp"]`` (Definition 3); evader-centred
+  frame, so the sectors move with the evader; each sector tinted in its own colour (a
+  later re-partition, ``info["partitions"]``, is not drawn);
 * **guardians' polygon**: the polygon through ``info["guardians"]`` in sector order;
 * **pursuers' hull**: the convex hull of all pursuers (Definition 1);
 * **tube: tightened sector** and **tube: nominal plan** (see the data contract below;

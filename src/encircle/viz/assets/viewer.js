@@ -23,7 +23,7 @@
     "#7f7f7f", "#006d5b"];
 
   var LAYERS = [
-    { id: "sectors", label: "EGP sectors", on: true, has: function (e) { return !!e.egp; } },
+    { id: "sectors", label: "sectors held (t = 0)", on: true, has: function (e) { return !!e.egp; } },
     { id: "guardians", label: "guardians' polygon", on: true,
       has: function (e) { return !!(e.guardians && e.guardians.length > 2); } },
     { id: "hull", label: "pursuers' hull", on: true, has: function () { return true; } },
