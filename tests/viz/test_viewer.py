@@ -314,3 +314,24 @@ def test_malformed_tube_data_is_rejected(
 def test_loaded_episode_gives_the_same_page(egp_ep: encircle.Episode, tmp_path: Path) -> None:
     path = egp_ep.save(tmp_path / "ep.npz")
     assert episode_html(encircle.load_episode(path)) == episode_html(egp_ep)
+
+
+def test_partitions_payload_keeps_the_usable_entries_in_order() -> None:
+    from encircle.viz.viewer import _ANGLE_DECIMALS, _partitions_payload
+
+    w = [math.pi / 2] * 4
+    log = [
+        {"t": 7, "start": 0.5, "widths": w},
+        {"t": -1, "start": 0.25, "widths": w},
+        {"t": 3, "start": float("nan"), "widths": w},  # not finite: skipped
+        {"t": 5, "start": 0.1, "widths": [math.pi] * 2},  # another M: skipped
+        {"start": 0.1, "widths": w},  # no step: skipped
+        "junk",
+    ]
+    got = _partitions_payload({"partitions": log}, 4)
+    assert got is not None
+    assert [p["t"] for p in got] == [-1, 7]
+    assert got[1]["start"] == 0.5
+    assert got[1]["widths"] == [round(x, _ANGLE_DECIMALS) for x in w]
+    assert _partitions_payload({"partitions": log[:1]}, 4) is None  # one partition: none
+    assert _partitions_payload({}, 4) is None

@@ -361,3 +361,38 @@ def test_zero_step_episode_loads(page: Loaded, tmp_path: Path) -> None:
     )
     assert radii == [ep.scenario.capture_radius for ep in eps]  # each its own r_c
     assert page.errors == []
+
+
+#: The first ray's angle of the sector set each panel shows (read from the SVG).
+SHOWN_RAYS = """() => Array.from(document.querySelectorAll("section.panel")).map((sec) => {
+  const sets = Array.from(sec.querySelectorAll("g.sector-set"))
+    .filter((g) => g.getAttribute("visibility") === "visible");
+  return sets.map((g) => {
+    const l = g.querySelector("line.sector-ray");
+    return [Number(g.getAttribute("data-from")),
+            Math.atan2(-Number(l.getAttribute("y2")), Number(l.getAttribute("x2")))];
+  });
+})"""
+
+
+def test_sectors_follow_the_partitions_in_force(page: Loaded, tmp_path: Path) -> None:
+    # a disk-norm start where egp-tmpc re-partitions (guidance): the page shows, at each
+    # step, the last partition adopted at or before it
+    from encircle.experiments.families import FAMILIES, sample_scenario
+
+    rng = np.random.default_rng(2021)
+    starts = [sample_scenario(FAMILIES[k % len(FAMILIES)], rng, n_pursuers=5) for k in range(2)]
+    ep = encircle.simulate(starts[1].with_(norm="2"), "egp-tmpc", "widest-gap", seed=1)
+    log = ep.info["partitions"]
+    assert len(log) >= 3
+    path = write_viewer([ep], tmp_path / "repartition.html")
+    show(page, path)
+    slider = page.page.locator("#step")
+    for k in (0, int(log[1]["t"]), int(log[-1]["t"]), ep.steps):
+        slider.fill(str(k))
+        shown = page.page.evaluate(SHOWN_RAYS)[0]
+        assert len(shown) == 1  # one set at a time
+        want = [p for p in log if int(p["t"]) <= k][-1]
+        assert shown[0][0] == int(want["t"])
+        assert abs(math.remainder(shown[0][1] - want["start"], 2 * math.pi)) < 1e-5
+    assert page.errors == []

@@ -14,11 +14,12 @@ play/pause, speed (steps per second), step keys (``Left``/``Right``, with ``Shif
 steps, ``Home``/``End``, ``Space`` to play or pause). An episode shorter than the longest
 one holds its last frame. Layers, each with a labelled toggle:
 
-* **sectors held (t = 0)**: the rays ``phi_m = theta_bar + sum_{l<m} theta_l`` of the
-  partition the guardians are held in at ``t = 0``, ``info["partition"]`` (egp-tmpc's
-  centred boundaries), else the EGP's, ``info["egp"]`` (Definition 3); evader-centred
-  frame, so the sectors move with the evader; each sector tinted in its own colour (a
-  later re-partition, ``info["partitions"]``, is not drawn);
+* **sectors held**: the rays ``phi_m = theta_bar + sum_{l<m} theta_l`` of the partition
+  the guardians are held in at the step shown: ``info["partitions"]`` (egp-tmpc's log:
+  the partition of ``t = 0``, then each re-partition from the step it was adopted at),
+  else ``info["partition"]`` (its centred boundaries), else the EGP's, ``info["egp"]``
+  (Definition 3); evader-centred frame, so the sectors move with the evader; each sector
+  tinted in its own colour;
 * **guardians' polygon**: the polygon through ``info["guardians"]`` in sector order;
 * **pursuers' hull**: the convex hull of all pursuers (Definition 1);
 * **tube: tightened sector** and **tube: nominal plan** (see the data contract below;
@@ -402,7 +403,42 @@ def _egp_payload(info: Mapping[str, Any]) -> dict[str, Any] | None:
         "start": round(float(start), _ANGLE_DECIMALS),
         "widths": [round(float(x), _ANGLE_DECIMALS) for x in w],
         "pursuers": pursuers,
+        "partitions": _partitions_payload(info, w.size),
     }
+
+
+def _partitions_payload(info: Mapping[str, Any], M: int) -> list[dict[str, Any]] | None:
+    """egp-tmpc's partitions in force, ``[{t, start, widths}, ...]``, or None.
+
+    ``info["partitions"]`` lists the partition of ``t = 0`` (with ``t = -1``) and each
+    re-partition with the step it was adopted at (in force from that step on). None when
+    it has fewer than two usable entries (the one partition of :func:`_egp_payload` is
+    drawn then); entries that are not finite ``M``-sector partitions are skipped.
+    """
+    log = info.get("partitions")
+    if not isinstance(log, list):
+        return None
+    out: list[dict[str, Any]] = []
+    for entry in log:
+        if not isinstance(entry, Mapping):
+            continue
+        try:
+            t = int(entry["t"])
+            start = float(entry["start"])
+            w = np.asarray(entry["widths"], dtype=float).reshape(-1)
+        except (KeyError, TypeError, ValueError):
+            continue
+        if w.size != M or not (math.isfinite(start) and np.all(np.isfinite(w))):
+            continue
+        out.append(
+            {
+                "t": t,
+                "start": round(start, _ANGLE_DECIMALS),
+                "widths": [round(float(x), _ANGLE_DECIMALS) for x in w],
+            }
+        )
+    out.sort(key=lambda p: int(p["t"]))
+    return out if len(out) >= 2 else None
 
 
 def _index_list(value: Any) -> list[int] | None:

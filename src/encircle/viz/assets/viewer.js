@@ -23,7 +23,7 @@
     "#7f7f7f", "#006d5b"];
 
   var LAYERS = [
-    { id: "sectors", label: "sectors held (t = 0)", on: true, has: function (e) { return !!e.egp; } },
+    { id: "sectors", label: "sectors held", on: true, has: function (e) { return !!e.egp; } },
     { id: "guardians", label: "guardians' polygon", on: true,
       has: function (e) { return !!(e.guardians && e.guardians.length > 2); } },
     { id: "hull", label: "pursuers' hull", on: true, has: function () { return true; } },
@@ -136,16 +136,25 @@
     // sectors: wedges and boundary rays in the evader-centred frame
     var gS = layer("sectors");
     P.sectorFrame = el("g", {}, gS);
+    // one group per partition in force (egp-tmpc's re-partitions), shown from its step on
+    P.sectorSets = [];
+    P.shownSet = -1;
     if (e.egp) {
-      var phi = e.egp.start;
-      e.egp.widths.forEach(function (w, m) {
-        var a = phi, b = phi + w, c = SECTOR[m % SECTOR.length];
-        var d = "M0,0L" + pt(RAY * Math.cos(a), RAY * Math.sin(a)) + "A" + RAY + "," + RAY +
-          " 0 " + (w > Math.PI ? 1 : 0) + " 0 " + pt(RAY * Math.cos(b), RAY * Math.sin(b)) + "Z";
-        el("path", { d: d, fill: c, "fill-opacity": 0.08, stroke: "none", "data-sector": m }, P.sectorFrame);
-        el("line", { x1: 0, y1: 0, x2: RAY * Math.cos(a), y2: -RAY * Math.sin(a), stroke: c,
-          "stroke-width": 1.5, "stroke-dasharray": "6 4", "vector-effect": "non-scaling-stroke" }, P.sectorFrame);
-        phi = b;
+      var held = e.egp.partitions || [{ t: -1, start: e.egp.start, widths: e.egp.widths }];
+      held.forEach(function (p) {
+        var g = el("g", { "class": "sector-set", "data-from": p.t, visibility: "hidden" }, P.sectorFrame);
+        var phi = p.start;
+        p.widths.forEach(function (w, m) {
+          var a = phi, b = phi + w, c = SECTOR[m % SECTOR.length];
+          var d = "M0,0L" + pt(RAY * Math.cos(a), RAY * Math.sin(a)) + "A" + RAY + "," + RAY +
+            " 0 " + (w > Math.PI ? 1 : 0) + " 0 " + pt(RAY * Math.cos(b), RAY * Math.sin(b)) + "Z";
+          el("path", { d: d, fill: c, "fill-opacity": 0.08, stroke: "none", "data-sector": m }, g);
+          el("line", { x1: 0, y1: 0, x2: RAY * Math.cos(a), y2: -RAY * Math.sin(a), stroke: c,
+            "stroke-width": 1.5, "stroke-dasharray": "6 4", "vector-effect": "non-scaling-stroke",
+            "data-sector": m, "class": "sector-ray" }, g);
+          phi = b;
+        });
+        P.sectorSets.push({ t: p.t, g: g });
       });
     }
     var gT = layer("tube-sector");
@@ -318,6 +327,16 @@
     var e = P.e, f = frameOf(e), i;
     var ev = evader(e, f), shift = "translate(" + ev[0] + "," + (-ev[1]) + ")";
     P.sectorFrame.setAttribute("transform", shift);
+    if (P.sectorSets.length) {
+      // the partition in force at step f: the last one adopted at or before f
+      var k = 0;
+      for (var j = 1; j < P.sectorSets.length; j++) { if (P.sectorSets[j].t <= f) { k = j; } }
+      if (k !== P.shownSet) {
+        if (P.shownSet >= 0) { P.sectorSets[P.shownSet].g.setAttribute("visibility", "hidden"); }
+        P.sectorSets[k].g.setAttribute("visibility", "visible");
+        P.shownSet = k;
+      }
+    }
     P.tubeFrame.setAttribute("transform", shift);
     P.planFrame.setAttribute("transform", shift);
     P.capture.setAttribute("cx", ev[0]); P.capture.setAttribute("cy", -ev[1]);
