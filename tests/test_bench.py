@@ -120,6 +120,11 @@ def test_report_prints_machine_table_and_targets(report) -> None:
         "batched vs serial, egp-tmpc vs widest-gap",
         "batched vs serial, voronoi vs straight",
     }
+    for t in report.targets:  # a missed ratio says by what factor (not "missed by 98x")
+        if t.name.startswith("batched vs serial") and t.met is False:
+            pair = t.name.removeprefix("batched vs serial, ")
+            row = next(r for r in report.rows if r.group == "batch" and pair in r.name)
+            assert t.detail == f"short by a factor {100 / float(row.extra['ratio']):.1f}"
     if encircle.kernels.available():
         assert {t.name for t in report.targets} >= {
             "paper episode, egp-tmpc vs widest-gap, numba kernels",

@@ -420,6 +420,9 @@ def test_render_report_states_measured_outcomes(data: FigureData) -> None:
     for method in study.methods:
         assert f"(`{method}`): " in closing
     assert "against all 2 evaders" in closing  # egp-tmpc kept against both
+    # a subset of the evaders is not "every registered one"
+    assert "Evaders: `flee-nearest` and `straight`, with default options" in text
+    assert "every registered one" not in text
 
 
 @pytest.mark.slow
