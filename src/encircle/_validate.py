@@ -9,7 +9,15 @@ from numpy.typing import NDArray
 
 from encircle.errors import ValidationError
 
-__all__ = ["as_points", "as_point", "as_matrix2", "as_positive", "as_nonnegative", "as_int"]
+__all__ = [
+    "as_points",
+    "as_point",
+    "as_matrix2",
+    "as_positive",
+    "as_nonnegative",
+    "as_int",
+    "as_seed",
+]
 
 
 def _short(value: Any) -> str:
@@ -111,6 +119,17 @@ def as_int(
         raise error(f"{field} must be >= {minimum}, got {value}")
     if maximum is not None and value > maximum:
         raise error(f"{field} must be <= {maximum}, got {_short(value)}")
+    return int(value)
+
+
+def as_seed(
+    value: Any, field: str, *, error: type[ValidationError] = ValidationError
+) -> int | None:
+    """A random seed: None, or an integer >= 0 (bools and floats are rejected)."""
+    if value is None:
+        return None
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 0:
+        raise error(f"{field} must be an integer >= 0 or None, got {_short(value)}")
     return int(value)
 
 

@@ -158,5 +158,5 @@ def test_rejects_bad_arguments() -> None:
     with pytest.raises(ValidationError, match="seeds"):
         env.reset(seed=[1, 2, 3])
     for bad in (1.5, [1.5, 2], [-1, 2], True, "x", [0, True]):
-        with pytest.raises(ValidationError, match="seed must be an int >= 0"):
+        with pytest.raises(ValidationError, match=r"seed(\[\d\])? must be an integer >= 0"):
             env.reset(seed=bad)  # type: ignore[arg-type]

@@ -335,3 +335,16 @@ def test_partitions_payload_keeps_the_usable_entries_in_order() -> None:
     assert got[1]["widths"] == [round(x, _ANGLE_DECIMALS) for x in w]
     assert _partitions_payload({"partitions": log[:1]}, 4) is None  # one partition: none
     assert _partitions_payload({}, 4) is None
+
+
+def test_held_partitions_falls_back_to_the_partition_and_compares_modulo_a_turn() -> None:
+    from encircle.viz.partitions import held_partitions, same_partition
+
+    w = [math.pi / 2] * 4
+    only = held_partitions({"partition": {"start": 0.3, "widths": w}}, 4)
+    assert [(t, s) for t, s, _ in only] == [(-1, 0.3)]
+    assert held_partitions({"partition": {"start": 0.3, "widths": w}}, 5) == []
+    assert held_partitions({}, 4) == []
+    assert same_partition({"start": 0.1, "widths": w}, {"start": 0.1 + 2 * math.pi, "widths": w})
+    assert not same_partition({"start": 0.1, "widths": w}, {"start": 0.1 + 1e-6, "widths": w})
+    assert not same_partition({"start": 0.1, "widths": w}, {"start": 0.1, "widths": w[:3]})

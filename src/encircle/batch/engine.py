@@ -56,6 +56,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from encircle import kernels
+from encircle._validate import as_seed
 from encircle.batch import _sets
 from encircle.batch._common import EpisodeConstants, observation
 from encircle.batch.evaders import BatchEvader, make_batch_evader
@@ -109,14 +110,6 @@ def _status_of(exc: BaseException) -> str | None:
     return None
 
 
-def _as_seed(value: Any, k: int) -> int | None:
-    if value is None:
-        return None
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 0:
-        raise ValidationError(f"seeds[{k}] must be an integer >= 0 or None, got {value!r}")
-    return int(value)
-
-
 def _as_max_steps(value: Any) -> int | None:
     if value is None:
         return None
@@ -152,7 +145,7 @@ def _prepare(
             raise ScenarioError(f"scenarios[{k}]: {exc}") from None
     seed_list: list[int | None] = [None] * len(scs)
     if seeds is not None:
-        seed_list = [_as_seed(s, k) for k, s in enumerate(seeds)]
+        seed_list = [as_seed(s, f"seeds[{k}]") for k, s in enumerate(seeds)]
     if len(seed_list) != len(scs):
         raise ValidationError(
             f"seeds must have one entry per scenario: {len(seed_list)} seeds for "

@@ -13,6 +13,7 @@ from typing import TYPE_CHECKING, Any, TextIO
 import numpy as np
 
 from encircle.scenario import Scenario
+from encircle.viz.partitions import same_partition
 
 if TYPE_CHECKING:
     from encircle.episode import Episode
@@ -110,11 +111,7 @@ def print_episode(ep: Episode, out: TextIO) -> None:
     if isinstance(egp, dict) and egp.get("exists"):
         used = ep.info.get("partition")
         part = used if isinstance(used, dict) else egp
-        same = part is egp or (
-            len(part["widths"]) == len(egp["widths"])
-            and abs(math.remainder(float(part["start"]) - float(egp["start"]), 2 * math.pi)) <= 1e-9
-            and all(abs(a - b) <= 1e-9 for a, b in zip(part["widths"], egp["widths"], strict=True))
-        )
+        same = part is egp or same_partition(part, egp)
         label = "EGP" if same else "partition (centred EGP)"
         widths = ", ".join(deg(w) for w in part["widths"])
         print(

@@ -46,6 +46,7 @@ from gymnasium.vector.utils import batch_space
 from gymnasium.vector.vector_env import AutoresetMode
 from numpy.typing import NDArray
 
+from encircle._validate import as_seed
 from encircle.batch._common import EpisodeConstants
 from encircle.batch.engine import check_pursuer_inputs
 from encircle.batch.metrics import hull_margins
@@ -204,29 +205,14 @@ class EvaderVectorEnv(gymnasium.vector.VectorEnv):
         infos : dict
             Gymnasium's vector form: one array per key, with a ``"_key"`` mask.
         """
-
-        def bad(what: object) -> ValidationError:
-            return ValidationError(
-                f"seed must be an int >= 0, None or a list of them, got {what!r:.80}"
-            )
-
-        def one(s: object) -> int | None:
-            if s is None:
-                return None
-            if isinstance(s, bool) or not isinstance(s, (int, np.integer)) or s < 0:
-                raise bad(s)
-            return int(s)
-
         if seed is None:
             seeds: list[int | None] = [None] * self.num_envs
-        elif isinstance(seed, (int, np.integer)) and not isinstance(seed, bool):
-            first = one(seed)
+        elif isinstance(seed, (list, tuple, np.ndarray)):
+            seeds = [as_seed(s, f"seed[{i}]") for i, s in enumerate(seed)]
+        else:
+            first = as_seed(seed, "seed")
             assert first is not None
             seeds = [first + i for i in range(self.num_envs)]
-        elif isinstance(seed, (list, tuple, np.ndarray)):
-            seeds = [one(s) for s in seed]
-        else:
-            raise bad(seed)
         if len(seeds) != self.num_envs:
             raise ValidationError(
                 f"seed must be an int, None or {self.num_envs} seeds, got {len(seeds)} seeds"

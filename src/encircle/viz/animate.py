@@ -84,6 +84,7 @@ from numpy.typing import NDArray
 from encircle.errors import EncircleError, EncoderUnavailableError, ValidationError
 from encircle.geometry import convex_hull
 from encircle.progress import progress as progress_bar
+from encircle.viz.partitions import held_partitions
 from encircle.viz.plots import CHASER_COLOR, EVADER_COLOR, HULL_COLOR, PURSUER_COLOR, SECTOR_COLORS
 
 if TYPE_CHECKING:
@@ -516,25 +517,9 @@ def _ray_angles(start: Any, widths: Any) -> NDArray[np.float64]:
 def _partition_rays(info: dict[str, Any], M: int) -> list[tuple[int, NDArray[np.float64]]]:
     """The partitions egp-tmpc held its guardians in, ``(first step, rays)``, in order.
 
-    ``info["partitions"]`` (the one of ``t = 0``, recorded with ``t = -1``, then each
-    re-partition with the step it was adopted at), else ``info["partition"]`` (the one of
-    ``t = 0``); entries that are not ``M``-sector partitions are skipped, and an episode
-    that records none gives ``[]`` (the EGP's rays are drawn then).
+    From :func:`encircle.viz.partitions.held_partitions`; ``[]``: the EGP's rays are drawn.
     """
-    log = info.get("partitions")
-    if not isinstance(log, list) or not log:
-        held = info.get("partition")
-        log = [{"t": -1, **held}] if isinstance(held, dict) else []
-    out: list[tuple[int, NDArray[np.float64]]] = []
-    for entry in log:
-        try:
-            t = int(entry["t"])
-            rays = _ray_angles(entry["start"], entry["widths"])
-        except (KeyError, TypeError, ValueError):
-            continue
-        if rays.size == M and np.all(np.isfinite(rays)):
-            out.append((t, rays))
-    return out
+    return [(t, _ray_angles(start, w)) for t, start, w in held_partitions(info, M)]
 
 
 def render_frames(

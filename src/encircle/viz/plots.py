@@ -47,6 +47,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from encircle.errors import ValidationError
 from encircle.geometry import convex_hull
+from encircle.viz.partitions import same_partition
 
 if TYPE_CHECKING:
     from encircle.episode import Episode
@@ -231,11 +232,7 @@ def _partition_at_start(
             "pursuers": guardians,
         }
     )
-    same = part.widths.size == egp.widths.size and bool(
-        np.allclose(part.widths, egp.widths, rtol=0.0, atol=1e-9)
-        and abs(math.remainder(part.start - egp.start, 2.0 * math.pi)) <= 1e-9
-    )
-    if same:
+    if same_partition(held, egp_info):
         return part, "EGP sector boundaries (t = 0)"
     return part, "partition held (centred EGP, t = 0)"
 

@@ -101,6 +101,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from encircle.errors import ValidationError
+from encircle.viz.partitions import held_partitions
 
 if TYPE_CHECKING:
     from encircle.episode import Episode
@@ -415,30 +416,17 @@ def _partitions_payload(info: Mapping[str, Any], M: int) -> list[dict[str, Any]]
     it has fewer than two usable entries (the one partition of :func:`_egp_payload` is
     drawn then); entries that are not finite ``M``-sector partitions are skipped.
     """
-    log = info.get("partitions")
-    if not isinstance(log, list):
+    held = held_partitions(info, M)
+    if len(held) < 2:
         return None
-    out: list[dict[str, Any]] = []
-    for entry in log:
-        if not isinstance(entry, Mapping):
-            continue
-        try:
-            t = int(entry["t"])
-            start = float(entry["start"])
-            w = np.asarray(entry["widths"], dtype=float).reshape(-1)
-        except (KeyError, TypeError, ValueError):
-            continue
-        if w.size != M or not (math.isfinite(start) and np.all(np.isfinite(w))):
-            continue
-        out.append(
-            {
-                "t": t,
-                "start": round(start, _ANGLE_DECIMALS),
-                "widths": [round(float(x), _ANGLE_DECIMALS) for x in w],
-            }
-        )
-    out.sort(key=lambda p: int(p["t"]))
-    return out if len(out) >= 2 else None
+    return [
+        {
+            "t": t,
+            "start": round(start, _ANGLE_DECIMALS),
+            "widths": [round(float(x), _ANGLE_DECIMALS) for x in w],
+        }
+        for t, start, w in held
+    ]
 
 
 def _index_list(value: Any) -> list[int] | None:
