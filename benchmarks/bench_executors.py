@@ -2,13 +2,13 @@
 
 Run from the repository root::
 
-    python -m benchmarks.bench_executors                  # 324 episodes, 3 rounds
+    python -m benchmarks.bench_executors                  # 360 episodes, 3 rounds
     python -m benchmarks.bench_executors --seeds 1 --repeats 1 --executors serial processes
     python -m benchmarks.bench_executors --json executors.json
 
 The plan is ``paper-claim`` without the ``lookahead`` evader (the paper's three methods x
-nine evaders x the four scenario families, N = 5, paper settings), ``--seeds`` replicates:
-108 episodes per seed. Each round runs the whole plan once on every executor, in turn,
+ten evaders x the four scenario families, N = 5, paper settings), ``--seeds`` replicates:
+120 episodes per seed. Each round runs the whole plan once on every executor, in turn,
 into a fresh results store, so that a change of machine load affects all of them alike;
 the figures are the median over the rounds, and each executor's ratio to serial is the
 median over the rounds of its rate over the serial rate of the same round (the speed of a
@@ -115,7 +115,7 @@ def main(argv: list[str] | None = None) -> int:
     from encircle.experiments.executors import default_workers
 
     parser = argparse.ArgumentParser(prog="python -m benchmarks.bench_executors")
-    parser.add_argument("--seeds", type=int, default=3, help="replicates (108 episodes each)")
+    parser.add_argument("--seeds", type=int, default=3, help="replicates (120 episodes each)")
     parser.add_argument("--repeats", type=int, default=3, help="rounds over the executors")
     parser.add_argument("--workers", type=int, default=None, help="default: every core")
     parser.add_argument(

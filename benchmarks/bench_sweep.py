@@ -16,7 +16,7 @@ store (worker start-up and the store's writes included, as ``encircle sweep`` re
    ratio to serial and whether the stored rows are identical (timing columns aside). The
    target is processes >= 1.7 x serial on 2 idle cores.
 2. **paper-claim without lookahead** (the issue's ">= 1,000 episodes/s on 2 cores"):
-   ``--full-seeds`` replicates (108 episodes per seed) on the process executor.
+   ``--full-seeds`` replicates (120 episodes per seed) on the process executor.
 
 Besides the rates, each row counts what a parallel sweep pays on top of the play: the
 chunks the sweep was cut into, the executor's start-up in a fresh interpreter (as
@@ -299,7 +299,7 @@ def main(argv: list[str] | None = None) -> int:
         "--seeds", type=int, default=100, help="executor comparison: 36 episodes per seed"
     )
     parser.add_argument(
-        "--full-seeds", type=int, default=4, help="paper-claim without lookahead: 108 per seed"
+        "--full-seeds", type=int, default=4, help="paper-claim without lookahead: 120 per seed"
     )
     parser.add_argument("--workers", type=int, default=None, help="default: every core")
     parser.add_argument(
