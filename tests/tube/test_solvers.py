@@ -591,3 +591,83 @@ def test_highs_is_deterministic_and_silent(capfd: pytest.CaptureFixture[str]) ->
     np.testing.assert_array_equal(r1.y, r2.y)  # no hot start: the answer is the QP's alone
     out, err = capfd.readouterr()
     assert out == "" and err == ""
+
+
+# -- copies of a warm workspace: DAQP replays the solves since its set-up ---------------------
+def _warm_sequence(seed: int, norm: str, count: int) -> list[QP]:
+    """``count`` QPs of one tube at the states of a random walk (one H, f, A; new bounds)."""
+    rng = np.random.default_rng(seed)
+    w = rng.uniform(0.5, math.pi - 0.5)
+    widths = np.r_[w, np.full(3, (2 * math.pi - w) / 3)]
+    t = tube(norm, 1.1, rng.uniform(0, 2 * math.pi), widths, 0, int(rng.integers(3, 11)))
+    mid = -(t.A[0] + t.A[1])
+    x = mid / np.hypot(*mid) * rng.uniform(20, 120)
+    out = []
+    for _ in range(count):
+        out.append(t.qp_matrices(x))
+        x = x + rng.normal(size=2) * 3.0
+    return out
+
+
+def _answers(b: QPBackend, qps: list[QP]) -> list[tuple[bytes, bytes, str]]:
+    res = []
+    for qp in qps:
+        r = b.solve(qp[3], qp[4])
+        res.append(
+            (
+                b"" if r.y is None else r.y.tobytes(),
+                b"" if r.lam is None else r.lam.tobytes(),
+                r.status,
+            )
+        )
+    return res
+
+
+@pytest.mark.parametrize("norm", ["inf", "2"])
+@pytest.mark.parametrize("seed", range(6))
+@pytest.mark.parametrize("how", ["pickle", "deepcopy"])
+def test_a_daqp_copy_answers_as_the_uncopied_original_would(norm: str, seed: int, how: str) -> None:
+    # a twin that is never copied is the reference: the copy and the original (copied
+    # mid-sequence) must both answer the rest of the sequence with the twin's bits
+    qps = _warm_sequence(seed, norm, 24)
+    clone = pickle.loads if how == "pickle" else None
+    for cut in (1, 5, 17):
+        twin, orig = fresh("daqp", qps[0]), fresh("daqp", qps[0])
+        ref = _answers(twin, qps)
+        assert _answers(orig, qps[:cut]) == ref[:cut]
+        copied = (
+            clone(pickle.dumps(orig)) if clone is not None else copy.deepcopy(orig)
+        )
+        # a copy of a copy that has not solved yet replays the same solves
+        second = copy.deepcopy(copied)
+        assert _answers(copied, qps[cut:]) == ref[cut:]
+        assert _answers(orig, qps[cut:]) == ref[cut:]
+        assert _answers(second, qps[cut:]) == ref[cut:]
+
+
+def test_past_the_replay_limit_a_copy_and_its_original_restart_cold_together() -> None:
+    from encircle.tube.solvers.daqp_ import REPLAY_LIMIT
+
+    qps = _warm_sequence(3, "inf", REPLAY_LIMIT + 6)
+    orig = fresh("daqp", qps[0])
+    _answers(orig, qps[: REPLAY_LIMIT + 2])
+    copied = pickle.loads(pickle.dumps(orig))
+    # both cold now: each answers as a fresh workspace given the rest of the sequence
+    cold = fresh("daqp", qps[0])
+    ref = _answers(cold, qps[REPLAY_LIMIT + 2 :])
+    assert _answers(copied, qps[REPLAY_LIMIT + 2 :]) == ref
+    assert _answers(orig, qps[REPLAY_LIMIT + 2 :]) == ref
+
+
+def test_a_copy_after_a_failed_solve_starts_from_the_next_set_up() -> None:
+    qps = _warm_sequence(5, "2", 8)
+    twin, orig = fresh("daqp", qps[0]), fresh("daqp", qps[0])
+    bad = np.full_like(qps[0][3], -1.0)  # bupper < blower somewhere: no optimum
+    for b in (twin, orig):
+        _answers(b, qps[:3])
+        assert not b.solve(bad, qps[0][4]).optimal
+        _answers(b, qps[3:5])
+    copied = copy.deepcopy(orig)
+    ref = _answers(twin, qps[5:])
+    assert _answers(copied, qps[5:]) == ref
+    assert _answers(orig, qps[5:]) == ref

@@ -98,9 +98,12 @@ class QPBackend(ABC):
 
         Workspaces of compiled solvers do not pickle, so a copy rebuilds its workspace at
         its next solve. A warm-started workspace's answer depends (at rounding level) on
-        the solves since its set-up, so the *original's* workspace is dropped too: both
-        then continue from the same cold start and give the same bits, as a planner that
-        copies an environment expects.
+        the solves since its set-up, so by default the *original's* workspace is dropped
+        too: both then continue from the same cold start and give the same bits, as a
+        planner that copies an environment expects. A backend that can rebuild its warm
+        state exactly overrides this and leaves the original alone
+        (:class:`~encircle.tube.solvers.daqp_.DAQPBackend` replays its solves); a wrapper
+        around another backend leaves the choice to it.
         """
         self.invalidate()
         state = dict(self.__dict__)

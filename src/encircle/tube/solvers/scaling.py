@@ -202,6 +202,10 @@ class ScaledBackend(QPBackend):
         """Drop the inner backend's workspace."""
         self.inner.invalidate()
 
+    def __getstate__(self) -> dict[str, Any]:
+        """Everything; the inner backend's own pickling decides about its workspace."""
+        return dict(self.__dict__)
+
     def solve(self, bupper: NDArray[np.float64], blower: NDArray[np.float64]) -> QPResult:
         """Solve the scaled problem; ``y`` and the multipliers in the original scaling."""
         d = self._d
@@ -471,6 +475,14 @@ class CertifiedBackend(QPBackend):
     def invalidate(self) -> None:
         """Drop the inner backend's workspace."""
         self.inner.invalidate()
+
+    def __getstate__(self) -> dict[str, Any]:
+        """Everything; the inner backend's own pickling decides about its workspace.
+
+        (The margin LP, built at the first "infeasible" answer, pickles without its
+        HiGHS object: :meth:`MarginLP.__getstate__`.)
+        """
+        return dict(self.__dict__)
 
     def solve(self, bupper: NDArray[np.float64], blower: NDArray[np.float64]) -> QPResult:
         """The inner backend's answer, with its "infeasible" checked (NaN bounds: failed)."""
