@@ -472,8 +472,13 @@ def test_target_partition_bad_input() -> None:
         target_partition(a[::-1], a, np.zeros(4))
 
 
-def test_theorem1_on_huge_widths_is_false_without_overflow() -> None:
-    """Found by the fuzz tests: widths near the float maximum overflowed the pair sums."""
+def test_theorem1_on_huge_widths_is_refused_without_overflow() -> None:
+    """Found by the fuzz tests: widths near the float maximum overflowed the pair sums.
+
+    They are no partition (the sum is not ``2*pi``): refused, with no overflow warning.
+    """
     huge = np.finfo(float).max
-    assert theorem1_holds([huge, huge, 1.0, 1.0]) is False
-    assert theorem1_holds([huge, 1.0, 1.0, 1.0]) is False
+    with pytest.raises(ValidationError, match="sum to 2\\*pi"):
+        theorem1_holds([huge, 1.0, 1.0, 1.0])
+    with pytest.raises(ValidationError, match="sum to 2\\*pi"):
+        theorem1_holds([huge, huge, 1.0, 1.0])

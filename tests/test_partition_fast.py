@@ -25,6 +25,7 @@ from encircle.partition import (
     AnglePartition,
     _find_egp,
     _score,
+    _theorem1,
     _valid,
     choose_subset,
     find_egp,
@@ -194,6 +195,7 @@ def test_sector_of_is_cumsum_and_searchsorted() -> None:
 
 def test_theorem1_on_floats_is_the_array_test() -> None:
     rng = np.random.default_rng(8)
+    checked = 0
     for _ in range(2000):
         M = int(rng.integers(2, 9))
         w = rng.uniform(0.0, 2.0, M)
@@ -202,7 +204,18 @@ def test_theorem1_on_floats_is_the_array_test() -> None:
             w[1] = np.nextafter(w[1], 10.0) if rng.random() < 0.5 else w[1]
         tol = float(rng.choice([0.0, 1e-9]))
         want = bool(np.all(w + np.roll(w, -1) <= math.pi + tol))
-        assert theorem1_holds(w, tol) is want
+        # theorem1_holds takes partitions only (widths summing to 2*pi); its float test
+        # is _theorem1, checked here on any widths
+        assert _theorem1(w.tolist(), tol) is want
+        if abs(float(w.sum()) - TWO_PI) <= 1e-9:
+            assert theorem1_holds(w, tol) is want
+            checked += 1
+        scaled = w * (TWO_PI / float(w.sum()))
+        if abs(float(scaled.sum()) - TWO_PI) <= 1e-9:
+            want_s = bool(np.all(scaled + np.roll(scaled, -1) <= math.pi + tol))
+            assert theorem1_holds(scaled, tol) is want_s
+            checked += 1
+    assert checked > 1000
 
 
 def test_choose_subset_rejects_non_finite_angles() -> None:

@@ -13,10 +13,23 @@ Optional key (still ``encircle.episode/1``: files without it read as before, and
 that do not know it ignore it): ``pursuer_velocities (T+1, N, 2)``, the velocities of
 double-integrator pursuers (``scenario.dynamics = "double-integrator"``), present exactly
 when the pursuers are double integrators; their ``pursuer_inputs`` are then accelerations.
+
+Reproducible: two runs of the same command (same scenario, strategy, evader and seed) give
+files that differ only in ``compute_time`` (wall-clock timings); the simulated arrays and
+the metadata are identical bit for bit.
+
+Checked: :func:`load_episode` refuses (:class:`~encircle.errors.EpisodeFormatError`, naming
+the field and the value) a file whose arrays do not fit ``T = evader.shape[0] - 1`` steps
+and the scenario's ``N`` pursuers, whose positions, inputs, velocities or timings are not
+finite, whose ``capture_step`` is not in ``[0, T]`` exactly when ``captured``, or whose
+``seed``, ``solver_failures``, ``captured`` or ``encircled`` are not of their types; the
+same checks run on every :class:`Episode` built (``dataclasses.replace`` included, as
+:class:`~encircle.errors.ValidationError`), whose arrays are read-only.
 """
 
 from __future__ import annotations
 
+import io
 import json
 import zipfile
 from dataclasses import dataclass, field
@@ -26,7 +39,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from encircle.errors import EpisodeFormatError
+from encircle._validate import _short, as_int, as_seed
+from encircle.errors import EpisodeFormatError, ValidationError
 from encircle.scenario import Scenario
 
 __all__ = ["Episode", "load_episode", "SCHEMA"]
@@ -103,6 +117,24 @@ class Episode:
     solver_failures: int = 0
     info: dict[str, Any] = field(default_factory=dict)
     pursuer_velocities: NDArray[np.float64] | None = None
+
+    def __post_init__(self) -> None:
+        """Check the fields against each other and make the arrays read-only.
+
+        Raises
+        ------
+        ValidationError
+            A field of the wrong type, an array of the wrong shape or dtype (``T`` is the
+            number of steps, ``evader.shape[0] - 1``, and ``N`` the scenario's pursuers),
+            a non-finite position, input, velocity or compute time (the metrics
+            ``hull_margin`` and ``nearest_distance`` may hold NaN or infinities), a
+            negative nearest distance or compute time, ``capture_step`` outside
+            ``[0, T]`` or not None exactly when ``captured`` is False, a seed that is not
+            None or an integer >= 0, a negative or non-integer ``solver_failures``, or
+            ``pursuer_velocities`` given (or missing) for single (double) integrator
+            pursuers.
+        """
+        _check_fields(self)
 
     @property
     def steps(self) -> int:
@@ -192,23 +224,40 @@ class Episode:
         }
 
     def save(self, path: str | Path) -> Path:
-        """Write to ``.npz`` (default) or ``.json`` (by suffix); returns the path."""
-        p = Path(path)
+        """Write to ``.npz`` or ``.json`` (by suffix); returns the path written.
+
+        Parameters
+        ----------
+        path : str or Path
+            The file: suffix ``.json`` for JSON, ``.npz`` for NumPy's compressed archive;
+            with no suffix, ``.npz`` is appended.
+
+        Returns
+        -------
+        Path
+            The file written (``path``, or ``path`` with ``.npz`` appended).
+
+        Raises
+        ------
+        ValidationError
+            Another suffix (``ep.txt``), a path that is a directory, or a file that cannot
+            be written (a missing directory, no permission); the message names the path.
+        """
+        p = _save_path(path)
         if p.suffix == ".json":
             data = self._meta()
             for name in _ARRAYS:
                 data[name] = getattr(self, name).tolist()
             if self.pursuer_velocities is not None:
                 data["pursuer_velocities"] = self.pursuer_velocities.tolist()
-            p.write_text(json.dumps(data), encoding="utf-8")
+            _write(p, json.dumps(data).encode("utf-8"))
             return p
-        if p.suffix != ".npz":
-            p = p.with_suffix(".npz")
         arrays = {name: getattr(self, name) for name in _ARRAYS}
         if self.pursuer_velocities is not None:
             arrays["pursuer_velocities"] = self.pursuer_velocities
-        with p.open("wb") as fh:
-            np.savez_compressed(fh, meta=np.array(json.dumps(self._meta())), **arrays)
+        buf = io.BytesIO()
+        np.savez_compressed(buf, meta=np.array(json.dumps(self._meta())), **arrays)
+        _write(p, buf.getvalue())
         return p
 
     def to_html(self, path: str | Path | None = None, *, title: str | None = None) -> str:
@@ -226,6 +275,186 @@ class Episode:
     def load(cls, path: str | Path) -> Episode:
         """Read an episode written by :meth:`save`."""
         return load_episode(path)
+
+
+#: The suffixes :meth:`Episode.save` writes (no suffix: ``.npz`` is appended).
+SAVE_SUFFIXES = (".npz", ".json")
+
+
+def _save_path(path: str | Path) -> Path:
+    """The file :meth:`Episode.save` writes for ``path`` (``.npz`` appended to no suffix).
+
+    Raises
+    ------
+    ValidationError
+        ``path`` is not a path, is a directory, or has a suffix other than ``.npz`` and
+        ``.json``.
+    """
+    if not isinstance(path, (str, Path)) or str(path) == "":
+        raise _fail("path", "a file path ending in .npz or .json", path)
+    p = Path(path)
+    if p.is_dir():
+        raise ValidationError(
+            f"cannot save an episode to {str(p)!r}: it is a directory (give a file name "
+            f"ending in {' or '.join(SAVE_SUFFIXES)})"
+        )
+    if p.suffix == "":
+        p = p.with_name(p.name + ".npz")
+        if p.is_dir():
+            raise ValidationError(f"cannot save an episode to {str(p)!r}: it is a directory")
+    elif p.suffix not in SAVE_SUFFIXES:
+        raise ValidationError(
+            f"cannot save an episode to {str(p)!r}: suffix {p.suffix!r} is not one of "
+            f"{', '.join(SAVE_SUFFIXES)} (no suffix: .npz)"
+        )
+    return p
+
+
+def _write(p: Path, data: bytes) -> None:
+    """Write ``data`` to ``p``; an OS error becomes a :class:`ValidationError` naming it."""
+    try:
+        p.write_bytes(data)
+    except OSError as exc:
+        why = exc.strerror or type(exc).__name__
+        raise ValidationError(f"cannot save an episode to {str(p)!r}: {why}") from exc
+
+
+def _fail(field_: str, what: str, value: Any) -> ValidationError:
+    return ValidationError(f"{field_} must be {what}, got {_short(value)}")
+
+
+def _checked_array(
+    value: Any,
+    name: str,
+    shape: tuple[int, ...],
+    kind: str,
+    context: str,
+    *,
+    nonfinite: str = "refuse",
+) -> NDArray[Any]:
+    """``value`` as a read-only view, checked for shape, dtype and finiteness.
+
+    Parameters
+    ----------
+    value : ndarray
+        The array (not copied when already of the dtype asked for).
+    name : str
+        The field, for the error message.
+    shape : tuple of int
+        The shape it must have.
+    kind : {"f", "i", "b"}
+        float64 (from any real dtype), int64 (from any integer dtype), or bool.
+    context : str
+        What fixes the shape, e.g. ``"T = 30 steps and N = 4 pursuers"``.
+    nonfinite : {"refuse", "nan", "allow"}
+        A float array's NaN and infinities: both refused, NaN allowed (infinities
+        refused), or both allowed.
+
+    Raises
+    ------
+    ValidationError
+        Not an array, another shape or dtype, or a non-finite entry.
+    """
+    if not isinstance(value, np.ndarray):
+        raise _fail(name, "a NumPy array", value)
+    if value.shape != shape:
+        raise ValidationError(
+            f"{name} must have shape {shape} for {context}, got shape {value.shape}"
+        )
+    arr: NDArray[Any]
+    if kind == "b":
+        if value.dtype.kind != "b":
+            raise ValidationError(f"{name} must be an array of bool, got dtype {value.dtype}")
+        arr = value
+    elif kind == "i":
+        if value.dtype.kind not in "iu":
+            raise ValidationError(f"{name} must be an array of integers, got dtype {value.dtype}")
+        arr = np.asarray(value, dtype=np.int64)
+    else:
+        if value.dtype.kind not in "iuf":
+            raise ValidationError(f"{name} must be an array of numbers, got dtype {value.dtype}")
+        arr = np.asarray(value, dtype=np.float64)  # no copy when already float64
+        ok = ~np.isinf(arr) if nonfinite == "nan" else np.isfinite(arr)
+        if nonfinite != "allow" and arr.size and not ok.all():
+            bad = float(arr[~ok][0])
+            raise ValidationError(f"{name} must be finite, got {bad!r}")
+    view: NDArray[Any] = arr.view()
+    view.setflags(write=False)
+    return view
+
+
+def _check_fields(ep: Episode) -> None:
+    """The checks of :meth:`Episode.__post_init__` (cheap: no copy of a float64 array)."""
+    set_ = object.__setattr__
+    if not isinstance(ep.scenario, Scenario):
+        raise _fail("scenario", "a Scenario", ep.scenario)
+    for name in ("strategy", "evader_policy"):
+        if not isinstance(getattr(ep, name), str):
+            raise _fail(name, "a string", getattr(ep, name))
+    set_(ep, "seed", as_seed(ep.seed, "seed"))
+    if not isinstance(ep.captured, (bool, np.bool_)):
+        raise _fail("captured", "a bool", ep.captured)
+    set_(ep, "captured", bool(ep.captured))
+    set_(ep, "solver_failures", as_int(ep.solver_failures, "solver_failures", minimum=0))
+    if not isinstance(ep.info, dict):
+        raise _fail("info", "a dict", ep.info)
+    evader = ep.evader
+    if not isinstance(evader, np.ndarray) or evader.ndim != 2 or evader.shape[0] < 1:
+        shape = getattr(evader, "shape", None)
+        raise ValidationError(
+            f"evader must have shape (T+1, 2) with T+1 >= 1 frames, got "
+            f"{'shape ' + str(shape) if shape is not None else _short(evader)}"
+        )
+    T, N = evader.shape[0] - 1, ep.scenario.n_pursuers
+    ctx = f"T = {T} steps and N = {N} pursuers"
+    for name, shape, kind in (
+        ("evader", (T + 1, 2), "f"),
+        ("pursuers", (T + 1, N, 2), "f"),
+        ("pursuer_inputs", (T, N, 2), "f"),
+        ("evader_inputs", (T, 2), "f"),
+        ("encircled", (T + 1,), "b"),
+    ):
+        set_(ep, name, _checked_array(getattr(ep, name), name, shape, kind, ctx))
+    # the metrics are finite for finite positions (simulate, the batch engine), but the
+    # viewer and the figures take NaN and infinities (shown as gaps): not refused here
+    margin = _checked_array(ep.hull_margin, "hull_margin", (T + 1,), "f", ctx, nonfinite="allow")
+    set_(ep, "hull_margin", margin)
+    nearest = _checked_array(
+        ep.nearest_distance, "nearest_distance", (T + 1,), "f", ctx, nonfinite="allow"
+    )
+    if (nearest < 0).any():
+        raise _fail("nearest_distance", ">= 0", float(nearest[nearest < 0][0]))
+    set_(ep, "nearest_distance", nearest)
+    ct = _checked_array(ep.compute_time, "compute_time", (T,), "f", ctx)
+    if (ct < 0).any():
+        raise _fail("compute_time", ">= 0 (seconds)", float(ct[ct < 0][0]))
+    set_(ep, "compute_time", ct)
+    di = ep.scenario.double_integrator
+    if ep.pursuer_velocities is None:
+        if di:
+            raise ValidationError(
+                "pursuer_velocities must be given for double-integrator pursuers "
+                "(scenario.dynamics = 'double-integrator'), got None"
+            )
+    elif not di:
+        raise ValidationError(
+            "pursuer_velocities must be None for single-integrator pursuers "
+            f"(scenario.dynamics = {ep.scenario.dynamics!r}), got an array"
+        )
+    else:
+        vel = _checked_array(ep.pursuer_velocities, "pursuer_velocities", (T + 1, N, 2), "f", ctx)
+        set_(ep, "pursuer_velocities", vel)
+    cs = ep.capture_step
+    span = f"an integer in [0, T] = [0, {T}] when captured"
+    if cs is None:
+        if ep.captured:
+            raise ValidationError(f"capture_step must be {span}, got None")
+    elif not ep.captured:
+        raise ValidationError(f"capture_step must be None when not captured, got {_short(cs)}")
+    elif isinstance(cs, bool) or not isinstance(cs, (int, np.integer)) or not 0 <= cs <= T:
+        raise _fail("capture_step", span, cs)
+    else:
+        set_(ep, "capture_step", int(cs))
 
 
 def load_episode(path: str | Path) -> Episode:
@@ -257,33 +486,69 @@ def load_episode(path: str | Path) -> Episode:
         raise EpisodeFormatError(f"cannot read episode {str(p)!r}: {text}") from exc
     try:
         scenario = Scenario.from_dict(meta["scenario"], source=f"{p}:scenario")
+        N = scenario.n_pursuers
+        floats = {
+            name: _loaded_floats(arrays[name], name, tail)
+            for name, tail in (
+                ("pursuers", (N, 2)),
+                ("evader", (2,)),
+                ("pursuer_inputs", (N, 2)),
+                ("evader_inputs", (2,)),
+                ("hull_margin", ()),
+                ("nearest_distance", ()),
+                ("compute_time", ()),
+            )
+        }
+        velocities = arrays.get("pursuer_velocities")
         return Episode(
             scenario=scenario,
-            strategy=str(meta["strategy"]),
-            evader_policy=str(meta["evader_policy"]),
+            strategy=meta["strategy"],
+            evader_policy=meta["evader_policy"],
             seed=meta["seed"],
-            pursuers=arrays["pursuers"].astype(float).reshape(-1, scenario.n_pursuers, 2),
-            evader=arrays["evader"].astype(float).reshape(-1, 2),
-            pursuer_inputs=arrays["pursuer_inputs"]
-            .astype(float)
-            .reshape(-1, scenario.n_pursuers, 2),
-            evader_inputs=arrays["evader_inputs"].astype(float).reshape(-1, 2),
-            encircled=arrays["encircled"].astype(bool),
-            hull_margin=arrays["hull_margin"].astype(float),
-            nearest_distance=arrays["nearest_distance"].astype(float),
-            compute_time=arrays["compute_time"].astype(float),
-            captured=bool(meta["captured"]),
+            encircled=_loaded_bools(arrays["encircled"], "encircled"),
+            captured=meta["captured"],
             capture_step=meta["capture_step"],
-            solver_failures=int(meta["solver_failures"]),
-            info=dict(meta["info"]),
+            solver_failures=meta["solver_failures"],
+            info=meta["info"],
             pursuer_velocities=(
-                arrays["pursuer_velocities"].astype(float).reshape(-1, scenario.n_pursuers, 2)
-                if "pursuer_velocities" in arrays
-                else None
+                None
+                if velocities is None
+                else _loaded_floats(velocities, "pursuer_velocities", (N, 2))
             ),
+            **floats,
         )
+    except EpisodeFormatError:
+        raise
     except (KeyError, TypeError, ValueError, OverflowError) as exc:
-        raise EpisodeFormatError(f"{p}: malformed episode: {exc}") from exc
+        # ValidationError (a ValueError) included: the field's message, with the path
+        text = f"missing key {exc}" if isinstance(exc, KeyError) else str(exc)
+        raise EpisodeFormatError(f"{p}: malformed episode: {text}") from exc
+
+
+def _loaded_floats(raw: NDArray[Any], name: str, tail: tuple[int, ...]) -> NDArray[np.float64]:
+    """A float array of a file; an empty one (``[]`` in JSON) gets its trailing shape."""
+    if raw.dtype.kind not in "iuf":  # bool, strings, null in JSON, ragged lists
+        raise ValidationError(f"{name} must be an array of numbers, got dtype {raw.dtype}")
+    arr = np.asarray(raw, dtype=float)
+    if arr.size == 0 and arr.ndim == 1:
+        arr = arr.reshape(0, *tail)
+    return arr
+
+
+def _loaded_bools(raw: NDArray[Any], name: str) -> NDArray[np.bool_]:
+    """A bool array of a file: bools, or the integers 0 and 1."""
+    if raw.dtype.kind == "b":
+        return raw
+    if raw.size == 0:  # ``[]`` in JSON: the shape check names it
+        return np.zeros(raw.shape, dtype=bool)
+    if raw.dtype.kind in "iu":
+        bad = raw[(raw != 0) & (raw != 1)]
+        if not bad.size:
+            return raw.astype(bool)
+        raise ValidationError(
+            f"{name} must hold booleans (true/false, or 0/1), got {_short(bad.flat[0].item())}"
+        )
+    raise ValidationError(f"{name} must be an array of booleans, got dtype {raw.dtype}")
 
 
 def _check_schema(meta: Any, p: Path) -> None:

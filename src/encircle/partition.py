@@ -252,14 +252,52 @@ def theorem1_holds(widths: ArrayLike, tol: float = ANGLE_TOL) -> bool:
     """Theorem 1, eq. (angle_part_thm): consecutive widths sum to at most ``pi``.
 
     Checked cyclically, with ``theta_{M-1} + theta_0`` included, up to ``tol``.
+
+    Parameters
+    ----------
+    widths : array_like, shape (M,)
+        ``theta_0 .. theta_{M-1}`` of an angle-based partition (Definition 3): finite,
+        positive (``theta_m > 0``: a zero width is no sector) and summing to ``2*pi``
+        within ``ANGLE_TOL`` (the widths :class:`AnglePartition` accepts).
+    tol : float
+        Slack on each pair sum, ``theta_m + theta_{m+1} <= pi + tol``; finite, ``>= 0``.
+
+    Returns
+    -------
+    bool
+        Whether the partition guarantees encirclement (False when ``M < 2``; with
+        ``M < 4`` it cannot hold, Corollary 1).
+
+    Raises
+    ------
+    ValidationError
+        ``widths`` not a 1-D array of finite numbers ``> 0`` summing to ``2*pi``, or
+        ``tol`` not a finite number ``>= 0``.
     """
+    if isinstance(tol, bool) or not isinstance(tol, (int, float, np.integer, np.floating)):
+        raise ValidationError(f"tol must be a finite number >= 0, got {tol!r:.80}")
+    t = float(tol)
+    if not (math.isfinite(t) and t >= 0.0):
+        raise ValidationError(f"tol must be a finite number >= 0, got {tol!r}")
     try:
-        w = np.asarray(widths, dtype=float).reshape(-1)
+        raw = np.asarray(widths)
+        w = np.asarray(raw, dtype=float)
     except (TypeError, ValueError, OverflowError) as exc:
         raise ValidationError(f"widths must be numbers, got {widths!r:.80}") from exc
-    if not np.all(np.isfinite(w)):
-        raise ValidationError(f"widths must be finite, got {w.tolist()!r:.80}")
-    return _theorem1(w.tolist(), tol)
+    if raw.dtype.kind not in "iuf":
+        raise ValidationError(f"widths must be numbers, got {widths!r:.80}")
+    if w.ndim != 1:
+        raise ValidationError(f"widths must be a 1-D array (M,), got shape {w.shape}")
+    wl = w.tolist()
+    if not all(math.isfinite(v) for v in wl):
+        raise ValidationError(f"widths must be finite, got {wl!r:.80}")
+    if any(v <= 0 for v in wl):
+        raise ValidationError(f"widths must be > 0 (Definition 3), got {wl!r:.80}")
+    with np.errstate(over="ignore"):  # huge widths: the sum is inf, refused below
+        total = float(w.sum())  # AnglePartition's test, the same sum
+    if abs(total - TWO_PI) > ANGLE_TOL:
+        raise ValidationError(f"widths must sum to 2*pi (within {ANGLE_TOL:g}), got sum {total!r}")
+    return _theorem1(wl, t)
 
 
 def _theorem1(w: list[float], tol: float) -> bool:
@@ -420,6 +458,17 @@ class EGP:
     evader: NDArray[np.float64]
     reason: str = ""
     partition: AnglePartition | None = field(default=None, repr=False)
+
+    def __post_init__(self) -> None:
+        """Make ``widths``, ``pursuers`` and ``evader`` read-only (views: no copy).
+
+        The arrays given are not changed; the EGP's own views of them refuse writes
+        (``ValueError: assignment destination is read-only``), as a frozen result should.
+        """
+        for name in ("widths", "pursuers", "evader"):
+            view = np.asarray(getattr(self, name)).view()
+            view.setflags(write=False)
+            object.__setattr__(self, name, view)
 
     @property
     def n_sectors(self) -> int:

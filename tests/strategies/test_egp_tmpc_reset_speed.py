@@ -65,7 +65,10 @@ def test_a_caller_cannot_corrupt_the_find_egp_memo() -> None:
     sc = Scenario.paper("inf")
     egp = find_egp(sc.pursuers, sc.evader)
     want = egp.pursuers.copy()
-    egp.pursuers[:] = 0  # the caller's own array
+    with pytest.raises(ValueError):
+        egp.pursuers[:] = 0  # read-only: a caller cannot write into a memo's result
+    writable = egp.pursuers.copy()
+    writable[:] = 0  # the caller's own copy
     again = find_egp(sc.pursuers, sc.evader)
     np.testing.assert_array_equal(again.pursuers, want)
     assert again.pursuers is not egp.pursuers

@@ -13,10 +13,17 @@ and ``meta``, a JSON string with ``schema``, ``scenario``, ``strategy``, ``evade
 (one per evader), ``assignment`` and ``info``. ``.json``: one object with the same keys,
 arrays as nested lists. :func:`load_team_episode` also reads ``encircle.episode/1`` files
 (:mod:`encircle.episode`) as a game with ``E = 1``.
+
+As for version 1: two runs of the same command give files that differ only in
+``compute_time`` (wall-clock timings), the simulated arrays are identical bit for bit;
+a file whose arrays do not fit ``T`` steps, ``N`` pursuers and ``E`` evaders, or whose
+capture steps, solver failures or seed are invalid, is refused
+(:class:`~encircle.errors.EpisodeFormatError`, naming the field); the arrays are read-only.
 """
 
 from __future__ import annotations
 
+import io
 import json
 import math
 import zipfile
@@ -27,9 +34,18 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from encircle._validate import _short, as_int, as_seed
 from encircle.episode import SCHEMA as SCHEMA_V1
-from encircle.episode import Episode, load_episode
-from encircle.errors import EpisodeFormatError
+from encircle.episode import (
+    Episode,
+    _checked_array,
+    _loaded_bools,
+    _loaded_floats,
+    _save_path,
+    _write,
+    load_episode,
+)
+from encircle.errors import EpisodeFormatError, ValidationError
 from encircle.scenario import Scenario
 
 __all__ = ["TeamEpisode", "load_team_episode", "SCHEMA", "SCHEMA_V1"]
@@ -114,6 +130,21 @@ class TeamEpisode:
     solver_failures: tuple[int, ...]
     assignment: dict[str, Any] = field(default_factory=dict)
     info: dict[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        """Check the fields against each other and make the arrays read-only.
+
+        Raises
+        ------
+        ValidationError
+            A field of the wrong type, an array of the wrong shape or dtype (``T`` is the
+            number of steps, ``evaders.shape[0] - 1``; ``N`` and ``E`` the scenario's
+            pursuers and evaders), a non-finite position, input or time (``hull_margin``
+            may hold NaN, not infinities), a ``team_of`` entry outside ``[-1, E-1]``,
+            ``capture_steps`` or ``solver_failures`` not one entry per evader, a capture
+            step outside ``[0, T]``, a negative solver failure count, or a bad seed.
+        """
+        _check_team_fields(self)
 
     # -- derived ---------------------------------------------------------------------------
     @property
@@ -221,8 +252,18 @@ class TeamEpisode:
         }
 
     def save(self, path: str | Path) -> Path:
-        """Write to ``.npz`` (default) or ``.json`` (by suffix); returns the path."""
-        p = Path(path)
+        """Write to ``.npz`` or ``.json`` (by suffix); returns the path written.
+
+        The suffix rules of :meth:`encircle.episode.Episode.save`: ``.json``, ``.npz``,
+        or none (``.npz`` is appended).
+
+        Raises
+        ------
+        ValidationError
+            Another suffix, a path that is a directory, or a file that cannot be written;
+            the message names the path.
+        """
+        p = _save_path(path)
         if p.suffix == ".json":
             data = self._meta()
             for name in _ARRAYS:
@@ -233,13 +274,12 @@ class TeamEpisode:
                     data[name] = obj.tolist()
                 else:
                     data[name] = arr.tolist()
-            p.write_text(json.dumps(data), encoding="utf-8")
+            _write(p, json.dumps(data).encode("utf-8"))
             return p
-        if p.suffix != ".npz":
-            p = p.with_suffix(".npz")
         arrays = {name: getattr(self, name) for name in _ARRAYS}
-        with p.open("wb") as fh:
-            np.savez_compressed(fh, meta=np.array(json.dumps(self._meta())), **arrays)
+        buf = io.BytesIO()
+        np.savez_compressed(buf, meta=np.array(json.dumps(self._meta())), **arrays)
+        _write(p, buf.getvalue())
         return p
 
     @classmethod
@@ -284,6 +324,74 @@ class TeamEpisode:
             assignment={},
             info={"from_schema": SCHEMA_V1, "single": episode.info},
         )
+
+
+def _check_team_fields(ep: TeamEpisode) -> None:
+    """The checks of :meth:`TeamEpisode.__post_init__` (no copy of a float64 array)."""
+    set_ = object.__setattr__
+    if not isinstance(ep.scenario, Scenario):
+        raise ValidationError(f"scenario must be a Scenario, got {_short(ep.scenario)}")
+    for name in ("strategy", "evader_policy"):
+        if not isinstance(getattr(ep, name), str):
+            raise ValidationError(f"{name} must be a string, got {_short(getattr(ep, name))}")
+    for name in ("assignment", "info"):
+        if not isinstance(getattr(ep, name), dict):
+            raise ValidationError(f"{name} must be a dict, got {_short(getattr(ep, name))}")
+    set_(ep, "seed", as_seed(ep.seed, "seed"))
+    N, E = ep.scenario.n_pursuers, ep.scenario.n_evaders
+    ev = ep.evaders
+    if not isinstance(ev, np.ndarray) or ev.ndim != 3 or ev.shape[0] < 1:
+        shape = getattr(ev, "shape", None)
+        raise ValidationError(
+            f"evaders must have shape (T+1, {E}, 2) with T+1 >= 1 frames, got "
+            f"{'shape ' + str(shape) if shape is not None else _short(ev)}"
+        )
+    T = ev.shape[0] - 1
+    ctx = f"T = {T} steps, N = {N} pursuers and E = {E} evaders"
+    for name, shape, kind in (
+        ("evaders", (T + 1, E, 2), "f"),
+        ("pursuers", (T + 1, N, 2), "f"),
+        ("pursuer_inputs", (T, N, 2), "f"),
+        ("evader_inputs", (T, E, 2), "f"),
+        ("active", (T + 1, E), "b"),
+        ("guaranteed", (T + 1, E), "b"),
+        ("encircled", (T + 1, E), "b"),
+        ("team_of", (T + 1, N), "i"),
+        ("guardian", (T + 1, N), "b"),
+        ("compute_time", (T,), "f"),
+    ):
+        set_(ep, name, _checked_array(getattr(ep, name), name, shape, kind, ctx))
+    margin = _checked_array(ep.hull_margin, "hull_margin", (T + 1, E), "f", ctx, nonfinite="nan")
+    set_(ep, "hull_margin", margin)
+    if ep.team_of.size and not ((ep.team_of >= -1) & (ep.team_of < E)).all():
+        bad = ep.team_of[(ep.team_of < -1) | (ep.team_of >= E)][0]
+        raise ValidationError(
+            f"team_of must hold -1 (no team) or an evader in [0, {E - 1}], got {bad}"
+        )
+    if (ep.compute_time < 0).any():
+        bad_t = float(ep.compute_time[ep.compute_time < 0][0])
+        raise ValidationError(f"compute_time must be >= 0 (seconds), got {bad_t!r}")
+    for name in ("capture_steps", "solver_failures"):
+        value = getattr(ep, name)
+        if not isinstance(value, (tuple, list)) or len(value) != E:
+            raise ValidationError(
+                f"{name} must have one entry per evader ({E}), got {_short(value)}"
+            )
+    caps = []
+    for j, c in enumerate(ep.capture_steps):
+        if c is not None and (
+            isinstance(c, bool) or not isinstance(c, (int, np.integer)) or not 0 <= c <= T
+        ):
+            raise ValidationError(
+                f"capture_steps[{j}] must be None or an integer in [0, T] = [0, {T}], "
+                f"got {_short(c)}"
+            )
+        caps.append(None if c is None else int(c))
+    set_(ep, "capture_steps", tuple(caps))
+    fails = tuple(
+        as_int(x, f"solver_failures[{j}]", minimum=0) for j, x in enumerate(ep.solver_failures)
+    )
+    set_(ep, "solver_failures", fails)
 
 
 def _schema_of(path: Path) -> Any:
@@ -333,36 +441,40 @@ def load_team_episode(path: str | Path) -> TeamEpisode:
         scenario = Scenario.from_dict(meta["scenario"], source=f"{p}:scenario")
         N, E = scenario.n_pursuers, scenario.n_evaders
 
-        def f(name: str, *shape: int) -> NDArray[np.float64]:
-            return np.asarray(arrays[name], dtype=float).reshape(-1, *shape)
+        def f(name: str, *tail: int) -> NDArray[np.float64]:
+            return _loaded_floats(arrays[name], name, tail)
 
-        def b(name: str, width: int) -> NDArray[np.bool_]:
-            return np.asarray(arrays[name], dtype=bool).reshape(-1, width)
+        def b(name: str) -> NDArray[np.bool_]:
+            return _loaded_bools(arrays[name], name)
 
-        caps = tuple(None if c is None else int(c) for c in meta["capture_steps"])
-        fails = tuple(int(x) for x in meta["solver_failures"])
-        if len(caps) != E or len(fails) != E:
-            raise ValueError(f"capture_steps and solver_failures need {E} entries")
+        team_of = np.asarray(arrays["team_of"])
+        if team_of.size == 0:  # ``[]`` in JSON: the shape check names it
+            team_of = np.zeros((0, N), dtype=np.int64)
+        caps, fails = meta["capture_steps"], meta["solver_failures"]
         return TeamEpisode(
             scenario=scenario,
-            strategy=str(meta["strategy"]),
-            evader_policy=str(meta["evader_policy"]),
+            strategy=meta["strategy"],
+            evader_policy=meta["evader_policy"],
             seed=meta["seed"],
             pursuers=f("pursuers", N, 2),
             evaders=f("evaders", E, 2),
             pursuer_inputs=f("pursuer_inputs", N, 2),
             evader_inputs=f("evader_inputs", E, 2),
-            active=b("active", E),
-            guaranteed=b("guaranteed", E),
-            encircled=b("encircled", E),
+            active=b("active"),
+            guaranteed=b("guaranteed"),
+            encircled=b("encircled"),
             hull_margin=f("hull_margin", E),
-            team_of=np.asarray(arrays["team_of"], dtype=np.int64).reshape(-1, N),
-            guardian=b("guardian", N),
-            compute_time=np.asarray(arrays["compute_time"], dtype=float).reshape(-1),
-            capture_steps=caps,
-            solver_failures=fails,
-            assignment=dict(meta["assignment"]),
-            info=dict(meta["info"]),
+            team_of=team_of,
+            guardian=b("guardian"),
+            compute_time=f("compute_time"),
+            capture_steps=tuple(caps) if isinstance(caps, list) else caps,
+            solver_failures=tuple(fails) if isinstance(fails, list) else fails,
+            assignment=meta["assignment"],
+            info=meta["info"],
         )
+    except EpisodeFormatError:
+        raise
     except (KeyError, TypeError, ValueError, OverflowError) as exc:
-        raise EpisodeFormatError(f"{p}: malformed episode: {exc}") from exc
+        # ValidationError (a ValueError) included: the field's message, with the path
+        text = f"missing key {exc}" if isinstance(exc, KeyError) else str(exc)
+        raise EpisodeFormatError(f"{p}: malformed episode: {text}") from exc
