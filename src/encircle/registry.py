@@ -27,10 +27,47 @@ class Registry(Generic[T]):
         self._entries: dict[str, Callable[..., T]] = {}
         self._docs: dict[str, str] = {}
 
-    def register(self, name: str, factory: Callable[..., T], *, summary: str = "") -> None:
-        """Register ``factory`` under ``name``; re-registering a name is an error."""
-        if name in self._entries:
-            raise RegistryError(f"{self.kind} {name!r} is already registered")
+    def register(
+        self, name: str, factory: Callable[..., T], *, summary: str = "", replace: bool = False
+    ) -> None:
+        """Register ``factory`` under ``name``.
+
+        Parameters
+        ----------
+        name : str
+            A non-empty name (what ``encircle list`` and the error messages show).
+        factory : callable
+            Called with keyword options only, ``factory(**options)``: a class or a function.
+        summary : str
+            One-line description (``encircle list``).
+        replace : bool
+            Replace an entry already registered under ``name`` (e.g. when a notebook cell
+            that registers a component runs again). By default re-registering a name is an
+            error, so that two components cannot silently share it.
+
+        Raises
+        ------
+        RegistryError
+            ``name`` is not a non-empty string, ``factory`` is not callable, or ``name`` is
+            already registered and ``replace`` is False.
+        """
+        if not isinstance(name, str) or not name.strip():
+            raise RegistryError(
+                f"{self.kind} name must be a non-empty string, got {name!r} ({type(name).__name__})"
+            )
+        if not callable(factory):
+            raise RegistryError(
+                f"{self.kind} {name!r}: the factory must be callable (a class or a function "
+                f"taking keyword options), got {factory!r} ({type(factory).__name__})"
+            )
+        if not isinstance(summary, str):
+            raise RegistryError(
+                f"{self.kind} {name!r}: summary must be a string, got {type(summary).__name__}"
+            )
+        if name in self._entries and not replace:
+            raise RegistryError(
+                f"{self.kind} {name!r} is already registered; pass replace=True to replace it"
+            )
         self._entries[name] = factory
         self._docs[name] = summary
 

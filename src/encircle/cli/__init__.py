@@ -22,7 +22,13 @@ command and entry point (:func:`run_parser`) and nothing else.
 
 Exit status: 0 on success; 2 on bad input (any :class:`~encircle.errors.EncircleError`,
 an unwritable output, or an argparse usage error), reported as one line
-``encircle: error: <message>`` on stderr; 130 when interrupted.
+``encircle: error: <message>`` on stderr; 3 on an internal error (any other exception: a
+bug), reported as one line ``encircle: internal error: <type>: <message>; please report
+it`` (``ENCIRCLE_DEBUG=1`` re-raises it, with its traceback); 130 when interrupted.
+
+A reader that closes standard output early (``encircle run | head -1``) does not stop a
+command: what it prints is dropped from then on, its files are written all the same and
+the exit status is the command's own.
 """
 
 from __future__ import annotations
@@ -30,10 +36,11 @@ from __future__ import annotations
 import argparse
 import contextlib
 import importlib
+import io
 import os
 import sys
 from collections.abc import Sequence
-from typing import NoReturn
+from typing import NoReturn, TextIO, cast
 
 from encircle import __version__
 from encircle.errors import EncircleError
@@ -46,14 +53,20 @@ __all__ = [
     "Parser",
     "PROG",
     "EXIT_USAGE",
+    "EXIT_INTERNAL",
+    "DEBUG_ENV_VAR",
     "COMMAND_MODULES",
 ]
 
 PROG = "encircle"
 #: Exit status for bad input (argparse uses the same for usage errors).
 EXIT_USAGE = 2
+#: Exit status after an internal error: an exception that is not an ``EncircleError`` (a bug).
+EXIT_INTERNAL = 3
 #: Exit status after Ctrl-C (128 + SIGINT), as shells report it.
 EXIT_INTERRUPTED = 130
+#: Set to ``1`` to re-raise internal errors with their traceback (for developers).
+DEBUG_ENV_VAR = "ENCIRCLE_DEBUG"
 
 #: Modules that add further subcommands. Each has ``register(subparsers) -> None``, which
 #: adds its parsers with ``set_defaults(handler=f)``, ``f(args, out: TextIO) -> int``. The
@@ -121,7 +134,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     Returns
     -------
     int
-        The exit status: 0 on success, 2 on bad input or usage, 130 when interrupted.
+        The exit status: 0 on success, 2 on bad input or usage, 3 on an internal error
+        (a bug), 130 when interrupted.
     """
     return run_parser(build_parser(), argv)
 
@@ -130,7 +144,11 @@ def run_parser(parser: argparse.ArgumentParser, argv: Sequence[str] | None) -> i
     """Parse ``argv`` with ``parser`` and run the chosen handler, with the CLI's error rules.
 
     Shared by :func:`main` and the module entry points (``python -m encircle.experiments``):
-    one-line errors on stderr, exit status 2 on bad input, 130 when interrupted.
+    one-line errors on stderr, exit status 2 on bad input, 3 on an internal error (any
+    exception that is not an :class:`~encircle.errors.EncircleError`; re-raised when the
+    environment variable ``ENCIRCLE_DEBUG`` is ``1``), 130 when interrupted. The handler
+    prints through a stream that drops its output once the reader has closed standard
+    output, so the command still writes its files and returns its own status.
     """
     try:
         args = parser.parse_args(None if argv is None else list(argv))
@@ -138,22 +156,92 @@ def run_parser(parser: argparse.ArgumentParser, argv: Sequence[str] | None) -> i
         return exc.code if isinstance(exc.code, int) else EXIT_USAGE
     if getattr(args, "handler", None) is None:
         parser.print_help(sys.stdout)
-        print(f"{PROG}: error: a command is required (see `{PROG} --help`)", file=sys.stderr)
+        _say(f"{PROG}: error: a command is required (see `{PROG} --help`)")
         return EXIT_USAGE
+    out = _PipeSafeOutput(sys.stdout)
     try:
         _choose_kernels(getattr(args, "kernels", None))
-        status: int = args.handler(args, sys.stdout)
+        status: int = args.handler(args, cast(TextIO, out))
+        out.flush()
     except KeyboardInterrupt:
-        print(f"{PROG}: interrupted", file=sys.stderr)
+        _say(f"{PROG}: interrupted")
         return EXIT_INTERRUPTED
-    except BrokenPipeError:  # the reader closed the pipe (e.g. `| head`): stop quietly
+    except (EncircleError, OSError) as exc:
+        _say(f"{PROG}: error: {one_line(exc)}")
+        return EXIT_USAGE
+    except Exception as exc:  # a bug: one line all the same, unless a developer asks
+        if os.environ.get(DEBUG_ENV_VAR, "") == "1":
+            raise
+        _say(
+            f"{PROG}: internal error: {type(exc).__name__}: {one_line(exc)}; please report it "
+            f"(set {DEBUG_ENV_VAR}=1 for the traceback)"
+        )
+        return EXIT_INTERNAL
+    finally:
+        if out.broken:
+            _silence_stdout()
+    return status
+
+
+class _PipeSafeOutput(io.TextIOBase):
+    """Standard output for a handler: once the reader has gone, writes are dropped.
+
+    ``encircle run | head -1`` closes the pipe after one line; a plain ``print`` would then
+    raise :class:`BrokenPipeError` before the command has written its files. This stream
+    swallows that error (and every later write), so the command runs to its end.
+    """
+
+    def __init__(self, stream: TextIO) -> None:
+        super().__init__()
+        self._stream = stream
+        #: Whether the reader has closed the stream (nothing is written from then on).
+        self.broken = False
+
+    def writable(self) -> bool:
+        return True
+
+    def write(self, text: str) -> int:
+        if not self.broken:
+            try:
+                self._stream.write(text)
+            except BrokenPipeError:
+                self.broken = True
+        return len(text)
+
+    def flush(self) -> None:
+        if not self.broken:
+            try:
+                self._stream.flush()
+            except BrokenPipeError:
+                self.broken = True
+
+    def isatty(self) -> bool:
+        return bool(self._stream.isatty())
+
+    @property
+    def encoding(self) -> str:  # type: ignore[override]
+        return str(getattr(self._stream, "encoding", None) or "utf-8")
+
+
+def _silence_stdout() -> None:
+    """Point standard output at the null device once its reader has gone.
+
+    Exiting then does not flush into the closed pipe (and report ``Exception ignored ...
+    BrokenPipeError``).
+    """
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        os.close(devnull)
+    except (OSError, ValueError, io.UnsupportedOperation):  # not a real file (in-process)
         with contextlib.suppress(OSError):
             sys.stdout = open(os.devnull, "w")  # noqa: SIM115 - replaces the closed stream
-        return 0
-    except (EncircleError, OSError) as exc:
-        print(f"{PROG}: error: {one_line(exc)}", file=sys.stderr)
-        return EXIT_USAGE
-    return status
+
+
+def _say(message: str) -> None:
+    """Print one line on stderr; a closed stderr is not an error of its own."""
+    with contextlib.suppress(OSError):
+        print(message, file=sys.stderr)
 
 
 def _choose_kernels(name: str | None) -> None:

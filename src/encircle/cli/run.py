@@ -40,7 +40,11 @@ def register(sub: Any) -> None:
         "--norm", choices=("inf", "2"), default=None, help="override the scenario's input norm"
     )
     run.add_argument(
-        "--max-steps", type=int, default=None, metavar="INT", help="override max_steps"
+        "--max-steps",
+        type=int,
+        default=None,
+        metavar="INT",
+        help="override the scenario's max_steps (>= 1)",
     )
     run.add_argument("--out", default="out", metavar="DIR", help="output directory (out/)")
     run.add_argument(
@@ -73,8 +77,12 @@ def _cmd_run(args: argparse.Namespace, out: TextIO) -> int:
     from encircle.simulate import simulate
     from encircle.strategies import STRATEGIES
 
-    # the animation's numbers before any game is played (not after it, with its files)
-    for flag, value in (("--fps", args.fps), ("--stride", args.stride)):
+    # the numbers before any game is played (not after it, with its files); --max-steps
+    # >= 1 like a scenario file's or a plan's max_steps: a 0-step game is no game
+    checks = [("--fps", args.fps), ("--stride", args.stride)]
+    if args.max_steps is not None:
+        checks.append(("--max-steps", args.max_steps))
+    for flag, value in checks:
         if value < 1:
             raise ValidationError(f"{flag} must be a positive integer, got {value}")
     scenario = load_scenario(args.scenario)

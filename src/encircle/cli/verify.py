@@ -93,7 +93,9 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
         metavar="NAMES",
         help="comma-separated evaders played closed loop first, or 'none' (default: all)",
     )
-    p.add_argument("--max-steps", type=int, default=None, metavar="INT", help="override max_steps")
+    p.add_argument(
+        "--max-steps", type=int, default=None, metavar="INT", help="override max_steps (>= 1)"
+    )
     p.add_argument(
         "--norm", choices=("inf", "2"), default=None, help="override the scenario's input norm"
     )
@@ -117,6 +119,10 @@ def _cmd_verify(args: argparse.Namespace, out: TextIO) -> int:
     from encircle.strategies import STRATEGIES
     from encircle.verify import FalsifierConfig, falsify
 
+    if args.max_steps is not None and args.max_steps < 1:
+        from encircle.errors import ValidationError
+
+        raise ValidationError(f"--max-steps must be a positive integer, got {args.max_steps}")
     scenario = load_scenario(args.scenario)
     if args.norm is not None and args.norm != scenario.norm:
         scenario = scenario.with_(norm=args.norm, name=f"{scenario.name}-norm{args.norm}")

@@ -14,9 +14,9 @@ registered in :data:`TEAM_EVADERS` (``"split"``, ``"shared-gap"``, ``"team-look-
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, cast
 
-from encircle.errors import ValidationError
+from encircle.errors import RegistryError, ValidationError
 from encircle.evaders.advanced import (
     LookAhead,
     MaxMin,
@@ -144,7 +144,8 @@ def make_evader(spec: Any, **options: Any) -> EvaderPolicy:
     Raises
     ------
     RegistryError
-        ``spec`` is a string that is not registered (the message lists the names).
+        ``spec`` is a string that is not registered (the message lists the names), or its
+        registered factory returned something that is not callable (not an evader).
     ValidationError
         ``spec`` is neither a string nor callable, options are given with a callable, or
         an option is not accepted by the evader's class (the message lists the ones it
@@ -153,7 +154,16 @@ def make_evader(spec: Any, **options: Any) -> EvaderPolicy:
     if isinstance(spec, str):
         factory = EVADERS.get(spec)
         check_options(factory, options, f"evader {spec!r}")
-        return factory(**options)
+        built: object = factory(**options)
+        if not callable(built):
+            text = repr(built)
+            text = text if len(text) <= 60 else text[:57] + "..."
+            raise RegistryError(
+                f"evader {spec!r}: its registered factory returned {type(built).__name__} "
+                f"{text}, not an evader (a callable observation -> input, e.g. an Evader "
+                "instance)"
+            )
+        return cast(EvaderPolicy, built)
     if isinstance(spec, type) and issubclass(spec, Evader):
         check_options(spec, options, f"evader {spec.__name__}")
         return spec(**options)

@@ -28,7 +28,8 @@ several values of them) of ``n`` episodes:
   open-loop value of the start: no strategy captures before it against the evader that
   plays the bound's constant escape, and an evader that plays anything else may be caught
   sooner (a ratio below 1 says the evader, not the pursuers, fell short of it). Episodes
-  not captured are counted beside (``not captured``): their ratio exceeds
+  not captured are counted beside (``not captured``, the episodes that could not start
+  included, so that captured + not captured = ``n``): a played one's ratio exceeds
   ``max_steps / T*``.
 
 Rates carry Wilson score 95% intervals (:func:`wilson_interval`).
@@ -186,8 +187,9 @@ def summarize(frame: Any, order: dict[str, Sequence[Any]] | None = None) -> Any:
         ``capture_lo``, ``capture_hi``, ``success``, ``success_rate``, ``success_lo``,
         ``success_hi``, ``violations``, ``violation_rate``, ``violation_lo``,
         ``violation_hi``, ``no_egp``, ``no_egp_rate``, ``not_started``,
-        ``capture_median``, ``capture_p90``, ``capture_worst``, ``not_captured`` (played,
-        not captured), ``bound_n`` (episodes with a lower bound), ``bound_median``,
+        ``capture_median``, ``capture_p90``, ``capture_worst``, ``not_captured`` (every
+        episode not captured, started or not: ``n - captured``), ``bound_n`` (episodes
+        with a lower bound), ``bound_median``,
         ``ratio_n`` (captured episodes with a bound >= 1), ``ratio_median``,
         ``ratio_worst``, ``solver_failures``, ``ctrl_median_us``, ``ctrl_p99_us``.
     """
@@ -226,7 +228,9 @@ def summarize(frame: Any, order: dict[str, Sequence[Any]] | None = None) -> Any:
         row["capture_median"] = float(np.median(steps)) if steps.size else math.nan
         row["capture_p90"] = float(np.percentile(steps, 90)) if steps.size else math.nan
         row["capture_worst"] = float(steps.max()) if steps.size else math.nan
-        row["not_captured"] = int((played & ~captured).sum())
+        # every episode not captured, started or not (captured + not_captured == n): an
+        # episode the strategy could not start counts as not captured, as in the rate
+        row["not_captured"] = n - k_cap
         row.update(_bound_stats(g, captured))
         row["solver_failures"] = int(g["solver_failures"].sum())
         t_med = g.loc[played, "time_median_us"].astype(float)
@@ -982,7 +986,8 @@ def write_report(
     else:
         doc.p(
             "Per cell: capture and success rates (%), the median and worst capture step over "
-            "captured episodes, the episodes not captured, the median lower bound `T*` of the "
+            "captured episodes, the episodes not captured (those that could not start "
+            "included), the median lower bound `T*` of the "
             "cell's starts (`encircle.capture_time_bound`: no strategy captures before it "
             "against the evader that plays its constant escape), and the median and worst of "
             "the per-episode ratios capture step / `T*` (captured episodes with `T* >= 1`). "

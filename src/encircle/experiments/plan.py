@@ -348,6 +348,10 @@ class EpisodeSpec:
         )
 
 
+#: Plurals of the axes' names in messages (not every one is the name plus "s").
+_PLURALS = {"strategy": "strategies", "family": "families"}
+
+
 def _freeze_options(value: Any, field_name: str, kind: str, allowed: tuple[str, ...]) -> Any:
     if not isinstance(value, Mapping):
         raise PlanError(f"{field_name} must be a table of tables, got {_short(value)}")
@@ -356,7 +360,7 @@ def _freeze_options(value: Any, field_name: str, kind: str, allowed: tuple[str, 
         if name not in allowed:
             raise PlanError(
                 f"{field_name}: {name!r} is not in axes.{kind} {list(allowed)}; options "
-                f"apply to the {kind}s the plan plays"
+                f"apply to the {_PLURALS.get(kind, kind + 's')} the plan plays"
             )
         if not isinstance(opts, Mapping):
             raise PlanError(f"{field_name}.{name} must be a table, got {_short(opts)}")

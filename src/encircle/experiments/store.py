@@ -314,7 +314,7 @@ class ResultStore:
     ------
     StoreError
         The file is not a results store of this schema (or is missing and ``create`` is
-        False), cannot be opened, or (writers) another writer holds it.
+        False, or is a directory), cannot be opened, or (writers) another writer holds it.
 
     Notes
     -----
@@ -328,6 +328,11 @@ class ResultStore:
         #: Whether the store was opened with ``readonly=True``.
         self.readonly = bool(readonly)
         create = create and not self.readonly
+        if self.path.is_dir():
+            raise StoreError(
+                f"results store {str(self.path)!r} is a directory, not a results file; name "
+                f"an SQLite file (e.g. {str(self.path / 'results.sqlite')!r})"
+            )
         if not create and not self.path.is_file():
             raise StoreError(f"results store {str(self.path)!r} does not exist")
         self._lock: _WriterLock | None = None
@@ -504,8 +509,9 @@ class ResultStore:
         ------
         StoreError
             The store holds episodes and ``resume`` is False, or it holds episodes of a
-            plan with another :attr:`~encircle.experiments.plan.Plan.fingerprint` (another
-            seed, base scenario or options: its rows would not be the rows of ``plan``).
+            plan of another name (its rows carry that name), or of a plan with another
+            :attr:`~encircle.experiments.plan.Plan.fingerprint` (another seed, base scenario
+            or options: its rows would not be the rows of ``plan``).
         """
         self._check_writable()
         stored = self.count()
@@ -516,6 +522,12 @@ class ResultStore:
                     f"{str(self.path)!r} already holds {stored} episodes (plan "
                     f"{meta.get('plan')!r}); pass --resume (resume=True) to continue it, or "
                     "choose another output"
+                )
+            if meta.get("plan") is not None and meta.get("plan") != plan.name:
+                raise StoreError(
+                    f"{str(self.path)!r} holds episodes of plan {meta.get('plan')!r}, not of "
+                    f"plan {plan.name!r}; resume only under the same plan name, or choose "
+                    "another output"
                 )
             if meta.get("plan_fingerprint") != plan.fingerprint:
                 raise StoreError(

@@ -16,7 +16,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from encircle.errors import ValidationError
+from encircle.errors import RegistryError, ValidationError
 from encircle.registry import Registry, check_options
 from encircle.scenario import Scenario
 from encircle.strategies.base import PursuitStrategy
@@ -116,9 +116,21 @@ def make_strategy(
     Raises
     ------
     ValidationError
-        ``"egp-tmpc-paper"`` on a double-integrator scenario, a bad ``spec``, or an
+        ``"egp-tmpc-paper"`` on a double-integrator scenario, a bad ``spec``, a
+        ``scenario`` that is not a :class:`~encircle.scenario.Scenario` (nor None), or an
         option the strategy does not take (the message lists the ones it does).
+    RegistryError
+        ``spec`` is not a registered name, or its factory returned something that is not a
+        :class:`PursuitStrategy` (the rule for a strategy object given as is).
     """
+    given: object = scenario  # callers without type checking pass anything
+    if given is not None and not isinstance(given, Scenario):
+        hint = (
+            f" (load one with encircle.load_scenario({given!r}))" if isinstance(given, str) else ""
+        )
+        raise ValidationError(
+            f"scenario must be a Scenario or None, got {given!r} ({type(given).__name__}){hint}"
+        )
     if isinstance(spec, PursuitStrategy):
         if options:
             raise ValidationError("options are only accepted with a strategy name")
@@ -130,5 +142,18 @@ def make_strategy(
             factory = STRATEGIES.get(spec)
         merged = dict(scenario.strategy_options(spec)) if scenario is not None else {}
         merged.update(options)
-        return factory(**merged)
+        built: object = factory(**merged)
+        if not isinstance(built, PursuitStrategy):
+            raise RegistryError(
+                f"strategy {spec!r}: its registered factory returned {type(built).__name__} "
+                f"{_short(built)}, not a PursuitStrategy (register a PursuitStrategy subclass "
+                "or a function that returns an instance of one)"
+            )
+        return built
     raise ValidationError(f"strategy must be a registered name or a PursuitStrategy, got {spec!r}")
+
+
+def _short(value: object, limit: int = 60) -> str:
+    """``repr(value)``, cut to ``limit`` characters."""
+    text = repr(value)
+    return text if len(text) <= limit else text[: limit - 3] + "..."

@@ -39,7 +39,13 @@ class PursuitStrategy(ABC):
 
     @abstractmethod
     def act(self, observation: Observation) -> NDArray[np.float64]:
-        """Inputs of all pursuers for this step, shape ``(N, 2)``, each inside ``U``."""
+        """Inputs of all pursuers for this step, shape ``(N, 2)``, each inside ``U``.
+
+        ``act`` may update the strategy's internal state (e.g. egp-tmpc's history of the
+        evader's headings and its re-partitioning), so calling it twice on the same
+        observation may give different inputs; to predict what a strategy would do, ask a
+        copy (``copy.deepcopy(strategy)``) and leave the original untouched.
+        """
 
     def info(self) -> dict[str, Any]:
         """JSON-serialisable facts about the episode so far (partition, roles, ...)."""

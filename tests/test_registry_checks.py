@@ -1,0 +1,160 @@
+"""Registries check what is registered and what a factory builds; ``act`` may change state."""
+
+from __future__ import annotations
+
+import copy
+import re
+import subprocess
+import sys
+from collections.abc import Iterator
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import encircle
+from encircle.errors import RegistryError, ValidationError
+from encircle.evaders import EVADERS, Straight, WidestGap, make_evader
+from encircle.game import Game
+from encircle.registry import Registry
+from encircle.strategies import STRATEGIES, DirectCharge, make_strategy
+
+DOCS = Path(__file__).resolve().parents[1] / "docs"
+
+
+@pytest.fixture
+def scratch() -> Iterator[list[tuple[Registry[object], str]]]:
+    """Names registered by a test, removed afterwards (the registries are global)."""
+    added: list[tuple[Registry[object], str]] = []
+    yield added
+    for registry, name in added:
+        registry._entries.pop(name, None)
+        registry._docs.pop(name, None)
+
+
+@pytest.mark.parametrize("name", ["", "   ", 5, None, b"foo"])
+def test_register_refuses_a_name_that_is_not_a_non_empty_string(name: object) -> None:
+    for registry in (STRATEGIES, EVADERS):
+        with pytest.raises(RegistryError, match=r"name must be a non-empty string, got "):
+            registry.register(name, DirectCharge)  # type: ignore[arg-type]
+        assert name not in registry
+
+
+@pytest.mark.parametrize("factory", [5, "egp-tmpc", None, [DirectCharge]])
+def test_register_refuses_a_factory_that_is_not_callable(factory: object) -> None:
+    with pytest.raises(RegistryError, match=r"strategy 'foo': the factory must be callable"):
+        STRATEGIES.register("foo", factory)  # type: ignore[arg-type]
+    with pytest.raises(RegistryError, match=r"evader 'foo': the factory must be callable"):
+        EVADERS.register("foo", factory)  # type: ignore[arg-type]
+    assert "foo" not in STRATEGIES and "foo" not in EVADERS
+
+
+def test_re_registering_needs_replace(scratch: list[tuple[Registry[object], str]]) -> None:
+    scratch.append((STRATEGIES, "again"))  # type: ignore[arg-type]
+    STRATEGIES.register("again", DirectCharge, summary="first")
+    with pytest.raises(RegistryError, match=r"'again' is already registered; pass replace=True"):
+        STRATEGIES.register("again", DirectCharge, summary="second")
+    assert STRATEGIES.summary("again") == "first"
+    STRATEGIES.register("again", DirectCharge, summary="second", replace=True)
+    assert STRATEGIES.summary("again") == "second"
+    assert isinstance(make_strategy("again"), DirectCharge)
+    # the built-in entries are never replaced by accident
+    with pytest.raises(RegistryError, match="already registered"):
+        STRATEGIES.register("egp-tmpc", DirectCharge)
+
+
+def test_an_evader_registered_as_a_strategy_is_named(
+    scratch: list[tuple[Registry[object], str]],
+) -> None:
+    scratch.append((STRATEGIES, "runner"))  # type: ignore[arg-type]
+    STRATEGIES.register("runner", WidestGap)
+    with pytest.raises(RegistryError, match=r"strategy 'runner': .*returned WidestGap.*not a Pur"):
+        make_strategy("runner")
+    # the same error from simulate, before any step (no AttributeError from inside the loop)
+    with pytest.raises(RegistryError, match=r"strategy 'runner'"):
+        encircle.simulate(encircle.Scenario.paper(), "runner", "straight", seed=0, max_steps=3)
+
+
+def test_a_factory_returning_no_evader_is_named(
+    scratch: list[tuple[Registry[object], str]],
+) -> None:
+    scratch.append((EVADERS, "number"))  # type: ignore[arg-type]
+    EVADERS.register("number", lambda **options: 5)
+    with pytest.raises(RegistryError, match=r"evader 'number': .*returned int 5, not an evader"):
+        make_evader("number")
+    with pytest.raises(encircle.EncircleError, match=r"evader 'number'"):
+        encircle.simulate(encircle.Scenario.paper(), "direct-charge", "number", max_steps=3)
+
+
+def test_user_components_still_register_and_build(
+    scratch: list[tuple[Registry[object], str]],
+) -> None:
+    scratch += [(STRATEGIES, "mine"), (EVADERS, "mine")]  # type: ignore[list-item]
+    STRATEGIES.register("mine", lambda **options: DirectCharge(), summary="a function")
+    EVADERS.register("mine", Straight, summary="a class")
+    assert isinstance(make_strategy("mine"), DirectCharge)
+    assert isinstance(make_evader("mine", heading=1.0), Straight)
+    ep = encircle.simulate(encircle.Scenario.paper(), "mine", "mine", seed=0, max_steps=4)
+    assert ep.strategy == "direct-charge" and ep.steps == 4
+
+
+@pytest.mark.parametrize("scenario", ["paper", 3, {"name": "paper"}])
+def test_make_strategy_names_a_scenario_of_the_wrong_type(scenario: object) -> None:
+    with pytest.raises(ValidationError, match=r"^scenario must be a Scenario or None, got "):
+        make_strategy("egp-tmpc", scenario)  # type: ignore[arg-type]
+
+
+def test_make_strategy_hints_at_load_scenario_for_a_name() -> None:
+    with pytest.raises(ValidationError, match=re.escape("encircle.load_scenario('paper')")):
+        make_strategy("egp-tmpc", "paper")  # type: ignore[arg-type]
+    # and the hint is right: with the loaded scenario the call builds
+    assert make_strategy("egp-tmpc", encircle.load_scenario("paper")).name == "egp-tmpc"
+
+
+def test_the_squeeze_example_of_extending_md_checks_its_options(tmp_path: Path) -> None:
+    text = (DOCS / "extending.md").read_text(encoding="utf-8")
+    blocks = re.findall(r"```python\n(.*?)```", text, re.DOTALL)
+    (squeeze,) = [b for b in blocks if "class Squeeze" in b]
+    script = tmp_path / "squeeze.py"
+    script.write_text(
+        squeeze
+        + "\nimport encircle\n"
+        + "assert encircle.make_strategy('squeeze', gain=0.8).gain == 0.8\n"
+        + "try:\n    encircle.make_strategy('squeeze', gan=0.8)\n"
+        + "except encircle.ValidationError as exc:\n    print(exc)\n",
+        encoding="utf-8",
+    )
+    result = subprocess.run(
+        [sys.executable, str(script)], capture_output=True, text=True, timeout=120, check=False
+    )
+    assert result.returncode == 0, result.stderr[-2000:]
+    assert result.stdout.strip() == "strategy 'squeeze': unknown option 'gan'; it accepts gain"
+
+
+def test_a_deep_copy_of_a_reset_egp_tmpc_predicts_the_original() -> None:
+    """Predicting with ``copy.deepcopy`` at every step leaves the game as ``simulate`` plays it."""
+    sc = encircle.Scenario.paper()
+    steps, seed = 25, 3
+    reference = encircle.simulate(sc, "egp-tmpc", "widest-gap", seed=seed, max_steps=steps)
+    game, limits = Game(sc), Game(sc).limits
+    rng_strategy, rng_evader = (
+        np.random.default_rng(s) for s in np.random.SeedSequence(seed).spawn(2)
+    )
+    strategy, evader = make_strategy("egp-tmpc", sc), make_evader("widest-gap")
+    P, E = sc.pursuers.copy(), sc.evader.copy()
+    obs = game.observe(0, E, P)
+    strategy.reset(obs, limits, rng_strategy)
+    evader.reset(obs, limits, rng_evader)  # type: ignore[attr-defined]
+    for t in range(reference.steps):
+        obs = game.observe(t, E, P)
+        predicted = copy.deepcopy(strategy).act(obs)
+        again = copy.deepcopy(strategy).act(obs)
+        u = strategy.act(obs)
+        np.testing.assert_array_equal(predicted, u)  # bit for bit
+        np.testing.assert_array_equal(again, u)
+        up = game.pursuer_inputs(u, strategy.name)
+        np.testing.assert_array_equal(up, reference.pursuer_inputs[t])
+        ue = game.evader_input(evader(obs), "widest-gap")
+        P, E = game.move(P, E, up, ue)
+    np.testing.assert_array_equal(P, reference.pursuers[-1])
+    assert reference.steps == steps  # the copies were asked at every step of a long game
