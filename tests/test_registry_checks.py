@@ -158,3 +158,13 @@ def test_a_deep_copy_of_a_reset_egp_tmpc_predicts_the_original() -> None:
         P, E = game.move(P, E, up, ue)
     np.testing.assert_array_equal(P, reference.pursuers[-1])
     assert reference.steps == steps  # the copies were asked at every step of a long game
+
+
+def test_a_team_evader_factory_must_build_a_team_evader() -> None:
+    from encircle.evaders.coordinated import TEAM_EVADERS, TeamEvader, make_team_evader
+
+    name = "test-not-a-team-evader"
+    TEAM_EVADERS.register(name, lambda **options: 5, replace=True)
+    with pytest.raises(RegistryError, match=r"'test-not-a-team-evader'.*int 5, not a TeamEvader"):
+        make_team_evader(name)
+    assert isinstance(make_team_evader("split"), TeamEvader)

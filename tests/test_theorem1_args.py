@@ -73,3 +73,11 @@ def test_pair_tolerance_decides_at_pi() -> None:
     assert abs(sum(w) - 2 * math.pi) < 1e-12
     assert theorem1_holds(w, 0.0) is (a + b <= math.pi and b + c <= math.pi)
     assert theorem1_holds(w, 1e-9) is True
+
+
+@pytest.mark.parametrize("tol", [float("nan"), -1e-9, float("inf"), "0", True, None])
+def test_the_partitions_own_test_refuses_a_bad_tol(tol: object) -> None:
+    part = AnglePartition(0.0, [math.pi / 2] * 4)
+    assert part.is_encirclement_guaranteed() and part.is_encirclement_guaranteed(0.0)
+    with pytest.raises(ValidationError, match="tol must be a finite number >= 0"):
+        part.is_encirclement_guaranteed(tol)  # type: ignore[arg-type]

@@ -177,8 +177,14 @@ class AnglePartition:
         return phi
 
     def is_encirclement_guaranteed(self, tol: float = ANGLE_TOL) -> bool:
-        """Theorem 1: ``theta_m + theta_{m+1} <= pi`` for every consecutive pair."""
-        return _theorem1(self.widths.tolist(), tol)  # (the widths are finite: validated)
+        """Theorem 1: ``theta_m + theta_{m+1} <= pi`` for every consecutive pair.
+
+        Raises
+        ------
+        ValidationError
+            ``tol`` not a finite number ``>= 0``.
+        """
+        return _theorem1(self.widths.tolist(), _as_angle_tol(tol))  # (widths: validated)
 
     def sector_of(self, points: ArrayLike, origin: ArrayLike = (0.0, 0.0)) -> NDArray[np.intp]:
         """Index of the sector holding each point (``-1`` for a point at the origin).
@@ -248,6 +254,16 @@ class AnglePartition:
         return {"start": self.start, "widths": self.widths.tolist()}
 
 
+def _as_angle_tol(tol: Any) -> float:
+    """``tol`` of Theorem 1's test as a float: a finite number ``>= 0`` (else ValidationError)."""
+    if isinstance(tol, bool) or not isinstance(tol, (int, float, np.integer, np.floating)):
+        raise ValidationError(f"tol must be a finite number >= 0, got {tol!r:.80}")
+    t = float(tol)
+    if not (math.isfinite(t) and t >= 0.0):
+        raise ValidationError(f"tol must be a finite number >= 0, got {tol!r}")
+    return t
+
+
 def theorem1_holds(widths: ArrayLike, tol: float = ANGLE_TOL) -> bool:
     """Theorem 1, eq. (angle_part_thm): consecutive widths sum to at most ``pi``.
 
@@ -274,11 +290,7 @@ def theorem1_holds(widths: ArrayLike, tol: float = ANGLE_TOL) -> bool:
         ``widths`` not a 1-D array of finite numbers ``> 0`` summing to ``2*pi``, or
         ``tol`` not a finite number ``>= 0``.
     """
-    if isinstance(tol, bool) or not isinstance(tol, (int, float, np.integer, np.floating)):
-        raise ValidationError(f"tol must be a finite number >= 0, got {tol!r:.80}")
-    t = float(tol)
-    if not (math.isfinite(t) and t >= 0.0):
-        raise ValidationError(f"tol must be a finite number >= 0, got {tol!r}")
+    t = _as_angle_tol(tol)
     try:
         raw = np.asarray(widths)
         w = np.asarray(raw, dtype=float)

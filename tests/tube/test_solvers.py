@@ -635,9 +635,7 @@ def test_a_daqp_copy_answers_as_the_uncopied_original_would(norm: str, seed: int
         twin, orig = fresh("daqp", qps[0]), fresh("daqp", qps[0])
         ref = _answers(twin, qps)
         assert _answers(orig, qps[:cut]) == ref[:cut]
-        copied = (
-            clone(pickle.dumps(orig)) if clone is not None else copy.deepcopy(orig)
-        )
+        copied = clone(pickle.dumps(orig)) if clone is not None else copy.deepcopy(orig)
         # a copy of a copy that has not solved yet replays the same solves
         second = copy.deepcopy(copied)
         assert _answers(copied, qps[cut:]) == ref[cut:]

@@ -45,7 +45,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from encircle._validate import as_int
-from encircle.errors import UsageError, ValidationError
+from encircle.errors import RegistryError, UsageError, ValidationError
 from encircle.geometry import TWO_PI, angles, hull_margin
 from encircle.observation import Observation
 from encircle.registry import Registry
@@ -418,9 +418,26 @@ TEAM_EVADERS.register(
 
 
 def make_team_evader(spec: Any, **options: Any) -> TeamEvader:
-    """A team policy from a registered name (:data:`TEAM_EVADERS`) or an instance as is."""
+    """A team policy from a registered name (:data:`TEAM_EVADERS`) or an instance as is.
+
+    Raises
+    ------
+    RegistryError
+        ``spec`` is a name that is not registered, or its factory built something that is
+        not a :class:`TeamEvader`.
+    ValidationError
+        ``spec`` is neither, or options come with an instance.
+    """
     if isinstance(spec, str):
-        return TEAM_EVADERS.get(spec)(**options)
+        built: object = TEAM_EVADERS.get(spec)(**options)
+        if not isinstance(built, TeamEvader):
+            text = repr(built)
+            text = text if len(text) <= 60 else text[:57] + "..."
+            raise RegistryError(
+                f"team evader {spec!r}: its registered factory returned "
+                f"{type(built).__name__} {text}, not a TeamEvader"
+            )
+        return built
     if isinstance(spec, TeamEvader):
         if options:
             raise ValidationError("options are only accepted with a team evader name")
