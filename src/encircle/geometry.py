@@ -13,7 +13,9 @@ Conventions
 from __future__ import annotations
 
 import math
+import numbers
 from fractions import Fraction
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -71,7 +73,13 @@ def _points(value: ArrayLike, field: str, *, single: bool = False) -> NDArray[np
 
 
 def geom_tol(*arrays: ArrayLike) -> float:
-    """Absolute tolerance for a configuration: ``GEOM_RTOL * max(1, largest |coordinate|)``."""
+    """Absolute tolerance for a configuration: ``GEOM_RTOL * max(1, largest |coordinate|)``.
+
+    Relative to the configuration's scale above unit scale, absolute (``GEOM_RTOL``) below
+    it: for configurations whose size is near or below ``GEOM_RTOL`` it is not small
+    compared with the configuration, and callers should pass their own tolerance (e.g.
+    ``tol`` of :func:`is_encircled`).
+    """
     scale = 1.0
     for a in arrays:
         arr = np.asarray(a, dtype=float)
@@ -294,13 +302,53 @@ def hull_margins(pursuers: ArrayLike, evader: ArrayLike) -> NDArray[np.float64]:
     return out
 
 
+def _real(value: Any, field: str, want: str) -> float:
+    """``value`` as a float if it is a finite real number (not a bool), else ValidationError."""
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real):
+        raise ValidationError(f"{field} must be a real number {want}, got {value!r:.80}")
+    x = float(value)
+    if not math.isfinite(x):
+        raise ValidationError(f"{field} must be finite, got {value!r:.80}")
+    return x
+
+
 def is_encircled(pursuers: ArrayLike, evader: ArrayLike, tol: float | None = None) -> bool:
     """Whether the evader lies in the closed convex hull (Definition 1), up to ``tol``.
 
-    ``tol`` defaults to :func:`geom_tol` of the configuration.
+    Parameters
+    ----------
+    pursuers : array_like, shape (N, 2)
+        Finite coordinates, ``N >= 1``.
+    evader : array_like, shape (2,)
+        Finite coordinates.
+    tol : float or None, optional
+        Absolute tolerance: the evader is encircled when :func:`hull_margin` ``>= -tol``.
+        A finite real number ``>= 0`` (not a bool). ``None`` (the default) means
+        :func:`geom_tol` of the configuration, ``GEOM_RTOL * max(1, largest |coordinate|)``:
+        relative above unit scale but *absolute* (``1e-9``) below it, so for a configuration
+        whose size is near or below ``1e-9`` the default accepts points far outside the
+        hull relative to its size (e.g. every evader within ``1e-9`` of a hull of size
+        ``1e-100``); pass an explicit ``tol`` there. Below about ``1e-150`` the products
+        in :func:`hull_margin` underflow (the margin of a point outside can come out as
+        ``0.0``), so rescale such configurations instead.
+
+    Returns
+    -------
+    bool
+
+    Raises
+    ------
+    ValidationError
+        If the coordinates are invalid, or ``tol`` is not None and not a finite real number
+        ``>= 0``.
     """
     margin = hull_margin(pursuers, evader)  # validates the input
-    t = geom_tol(pursuers, evader) if tol is None else tol
+    if tol is None:
+        t = geom_tol(pursuers, evader)
+    else:
+        t = _real(tol, "tol", ">= 0 or None")
+        if not t >= 0:
+            raise ValidationError(f"tol must be >= 0 or None, got {tol!r:.80}")
     return margin >= -t
 
 
@@ -311,8 +359,32 @@ def nearest_distance(pursuers: ArrayLike, evader: ArrayLike) -> float:
 
 
 def is_captured(pursuers: ArrayLike, evader: ArrayLike, capture_radius: float) -> bool:
-    """Capture condition (Definition 2): some ``||p^i - e||_2 <= r_c``."""
-    return nearest_distance(pursuers, evader) <= capture_radius
+    """Capture condition (Definition 2): some ``||p^i - e||_2 <= r_c``.
+
+    Parameters
+    ----------
+    pursuers : array_like, shape (N, 2)
+        Finite coordinates, ``N >= 1``.
+    evader : array_like, shape (2,)
+        Finite coordinates.
+    capture_radius : float
+        ``r_c``: a finite real number ``>= 0`` (not a bool). The test is exact (no
+        tolerance); ``0`` means capture only when a pursuer is at the evader.
+
+    Returns
+    -------
+    bool
+
+    Raises
+    ------
+    ValidationError
+        If the coordinates are invalid, or ``capture_radius`` is not a finite real number
+        ``>= 0``.
+    """
+    r_c = _real(capture_radius, "capture_radius", ">= 0")
+    if not r_c >= 0:
+        raise ValidationError(f"capture_radius must be >= 0, got {capture_radius!r:.80}")
+    return nearest_distance(pursuers, evader) <= r_c
 
 
 def max_angular_gap(points: ArrayLike, origin: ArrayLike = (0.0, 0.0)) -> float:

@@ -16,6 +16,7 @@ in ``V``), and every step goes through :meth:`encircle.game.Game.pursuer_accels`
 
 from __future__ import annotations
 
+import numbers
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -50,6 +51,7 @@ __all__ = [
     "GameViews",
     "StartsCapturedError",
     "action_to_input",
+    "check_action",
     "input_to_action",
     "resolve_scenario",
     "saturate_accels",
@@ -57,6 +59,9 @@ __all__ = [
 
 #: Actions are boxes ``[-ACTION_BOUND, ACTION_BOUND]^2`` per agent.
 ACTION_BOUND = 1.0
+
+#: The largest float32: observations are float32 and must stay below it in magnitude.
+_F32_MAX = float(np.finfo(np.float32).max)
 
 #: How many scenarios a reset draws from a family before giving up, when drawn scenarios
 #: start captured or are rejected by the driving strategy (no EGP, infeasible tube).
@@ -118,6 +123,21 @@ def input_to_action(u: ArrayLike, input_set: InputSet) -> NDArray[np.float64]:
     Inputs outside the set are first projected onto it (so a strategy's output always has
     an action). A zero-radius set maps everything to the zero action.
 
+    The round trip ``action_to_input(input_to_action(u, S), S)`` gives back ``u`` (inside
+    ``S``) only up to rounding:
+
+    * box norm (``"inf"``): **exactly**, bit for bit, when the radius ``r`` is a power of
+      two (the paper's ``u_e = 1`` included): ``r * (u / r)`` is then exact. For other
+      radii the round trip is within one ulp of each component,
+      ``|u'_i - u_i| <= numpy.spacing(u_i)`` (about 15% of random inputs differ);
+    * Euclidean norm (``"2"``): never guaranteed exact (the square-to-disk map and its
+      inverse round several times): ``|u'_i - u_i| <= 1e-15 * r`` (typically ~4e-16 r;
+      about 60% of random inputs differ).
+
+    So driving an environment with the actions of a policy's inputs replays that policy's
+    trajectory bit for bit only in the first case; otherwise the trajectories agree to
+    rounding at first and may drift apart over an episode.
+
     Parameters
     ----------
     u : array_like, shape (..., 2)
@@ -178,16 +198,61 @@ def saturate_accels(
     return out
 
 
-def _finite_vectors(value: ArrayLike, field: str) -> NDArray[np.float64]:
+def _short(value: Any) -> str:
+    text = repr(value)
+    return text if len(text) <= 80 else text[:77] + "..."
+
+
+def _real_array(value: Any, field: str) -> NDArray[np.float64]:
+    """``value`` as a float array if every entry is a real number (no bool, complex, text).
+
+    Ragged input, strings, bytes, booleans, complex numbers and objects that are not real
+    numbers (``None`` included) are refused as non-numeric instead of being coerced
+    (numpy would drop an imaginary part, or turn ``None`` into NaN).
+    """
     try:
-        arr = np.asarray(value, dtype=float)
+        raw = np.asarray(value)
     except (TypeError, ValueError) as exc:
-        raise ValidationError(f"{field} must be numeric, got {value!r}") from exc
+        raise ValidationError(f"{field} must be numeric, got {_short(value)}") from exc
+    kind = raw.dtype.kind
+    if kind == "O":
+        ok = all(
+            isinstance(x, numbers.Real) and not isinstance(x, (bool, np.bool_)) for x in raw.flat
+        )
+    else:
+        ok = kind in "iuf"
+    if not ok:
+        raise ValidationError(
+            f"{field} must be numeric (real numbers), got {_short(value)} of dtype {raw.dtype}"
+        )
+    try:
+        return np.asarray(raw, dtype=float)
+    except (TypeError, ValueError, OverflowError) as exc:
+        raise ValidationError(f"{field} must be numeric, got {_short(value)}") from exc
+
+
+def _finite_vectors(value: ArrayLike, field: str) -> NDArray[np.float64]:
+    arr = _real_array(value, field)
     if arr.ndim == 0 or arr.shape[-1] != 2:
         raise ValidationError(f"{field} must have shape (..., 2), got shape {arr.shape}")
     if not np.all(np.isfinite(arr)):
         raise ValidationError(f"{field} must be finite, got {arr.tolist()}")
     return arr
+
+
+def check_action(value: Any, field: str) -> NDArray[np.float64]:
+    """One agent's action as a float array of shape ``(2,)``, or a ValidationError naming it.
+
+    Entries must be real numbers (not bool, complex, text or None) and finite; components
+    outside ``[-1, 1]`` are accepted (:func:`action_to_input` clips them). The environments
+    check every action with it before anything of the game is changed.
+    """
+    a = _real_array(value, field)
+    if a.shape != (2,):
+        raise ValidationError(f"{field} must have shape (2,), got shape {a.shape}")
+    if not np.all(np.isfinite(a)):
+        raise ValidationError(f"{field} must be finite, got {a.tolist()}")
+    return a
 
 
 @dataclass(frozen=True)
@@ -364,6 +429,12 @@ class GameDriver:
         if scripted is None:
             scripted = range(n) if strategy is not None else ()
         scripted = [_index(i, n) for i in scripted]
+        repeated = sorted({i for i in scripted if scripted.count(i) > 1})
+        if repeated:
+            raise ValidationError(
+                f"scripted_pursuers must list each pursuer once, got {scripted} (repeated: "
+                f"{repeated})"
+            )
         if strategy is None and scripted:
             raise ValidationError(f"scripted pursuers {list(scripted)} need a strategy")
         if strategy is not None and not scripted:
@@ -401,6 +472,8 @@ class GameDriver:
             if length_scale == 0.0:
                 length_scale = 1.0
         self.length_scale = as_positive(length_scale, "length_scale")
+        if family is None:
+            self._check_length_scale(self.base)
         self.n_pursuers = n
         self.scenario: Scenario = self.base
         self.game = Game(self.base)
@@ -486,6 +559,28 @@ class GameDriver:
             return None
         return np.array(sc.pursuer_velocities, dtype=float)
 
+    def _check_length_scale(self, sc: Scenario) -> None:
+        """ValidationError unless every observation of an episode of ``sc`` is finite in float32.
+
+        In an episode ``|p^i - e|_inf <= |p_0^i - e_0|_inf + t (u_p + u_e)`` and the
+        velocities of double integrators are within ``u_p``; divided by ``length_scale``,
+        the bound at the step limit must not exceed the largest float32 (beyond it the
+        observation would be ``inf``, outside the observation space).
+        """
+        limit = sc.max_steps if self.max_steps is None else self.max_steps
+        d0 = float(np.max(np.abs(np.asarray(sc.pursuers) - np.asarray(sc.evader))))
+        reach = max(d0 + limit * (sc.pursuer_speed + sc.evader_speed), sc.pursuer_speed)
+        with np.errstate(over="ignore"):
+            bound = reach / self.length_scale
+        if not bound <= _F32_MAX:
+            need = reach / _F32_MAX
+            raise ValidationError(
+                f"length_scale must be >= {need:.3g} for scenario {sc.name!r} (|p - e| can "
+                f"reach {reach:.3g} within {limit} steps, and the observations "
+                f"(p - e) / length_scale must stay finite in float32), got "
+                f"{self.length_scale!r}"
+            )
+
     def _start(self, sc: Scenario, rng: np.random.Generator) -> None:
         self._check_dynamics(sc, f"scenario {sc.name!r}")
         if sc.n_pursuers != self.n_pursuers:
@@ -499,6 +594,7 @@ class GameDriver:
                 f"{nearest_distance(sc.pursuers, sc.evader):.6g} <= capture_radius "
                 f"{sc.capture_radius:g})"
             )
+        self._check_length_scale(sc)
         seeds = rng.integers(0, 2**63, size=2)
         velocities = self._initial_velocities(sc)
         obs = Game.observe(0, sc.evader, sc.pursuers, velocities)
@@ -617,6 +713,13 @@ class GameDriver:
         self.check_running()
         game = self.game
         limits = game.limits
+        # every action is checked before anything of the game (the built-in policies
+        # included) moves: a refused step leaves the state as it was
+        ue_agent: NDArray[np.float64] | None = None
+        if self.evader_policy is None:
+            if evader_action is None:
+                raise ValidationError("the evader's action is missing")
+            ue_agent = action_to_input(check_action(evader_action, "evader action"), limits.evader)
         obs = self.observation()
         n = self.n_pursuers
         up = np.zeros((n, 2))
@@ -645,15 +748,10 @@ class GameDriver:
             else:
                 u = game.pursuer_inputs(self.strategy.act(obs), self.strategy.name)
                 up[idx] = u[idx]
-        if self.evader_policy is not None:
+        if ue_agent is None:
             ue = game.evader_input(self.evader_policy(obs), _policy_name(self.evader_policy))
         else:
-            if evader_action is None:
-                raise ValidationError("the evader's action is missing")
-            a = np.asarray(evader_action)
-            if a.shape != (2,):
-                raise ValidationError(f"evader action must have shape (2,), got {a.shape}")
-            ue = action_to_input(a, limits.evader)
+            ue = ue_agent
         if self.velocities is not None:
             if pursuer_actions is not None:
                 # the agents' (saturated) rows through the game's check too

@@ -65,6 +65,7 @@ import numpy as np
 from gymnasium import spaces
 from numpy.typing import NDArray
 
+from encircle._validate import as_seed
 from encircle.envs.game import ACTION_BOUND, GameDriver, GameViews, Rewards
 from encircle.envs.render import (
     RENDER_FPS,
@@ -104,6 +105,7 @@ class _PursuitEnv(GameViews, gymnasium.Env[ObsT, ActT]):
         self._render_window = opens_window(self.render_mode)  # False: headless fallback
         self._driver = driver
         self._renderer: Renderer | None = None
+        self._closed = False
         self.observation_space = _obs_space(driver.obs_size)
 
     # -- Gymnasium API --------------------------------------------------------------------
@@ -115,8 +117,9 @@ class _PursuitEnv(GameViews, gymnasium.Env[ObsT, ActT]):
         Parameters
         ----------
         seed : int, optional
-            Seeds the environment's generator; None continues its stream (or draws
-            fresh entropy on the first reset).
+            An integer ``>= 0`` (else a ValidationError naming ``seed``): seeds the
+            environment's generator; None continues its stream (or draws fresh entropy on
+            the first reset).
         options : dict, optional
             ``{"scenario": Scenario | name | path}`` plays that scenario in this episode
             (same number of pursuers). Other keys are ignored.
@@ -126,8 +129,9 @@ class _PursuitEnv(GameViews, gymnasium.Env[ObsT, ActT]):
         observation : ndarray, shape (2N,) (or (4N,) with double-integrator pursuers)
         info : dict
         """
-        super().reset(seed=seed)
+        super().reset(seed=as_seed(seed, "seed"))
         self._driver.reset(self.np_random, options)
+        self._closed = False
         if self.render_mode is not None and self._renderer is None:
             self._renderer = Renderer(
                 self.render_mode, self._driver.n_pursuers, window=self._render_window
@@ -162,11 +166,16 @@ class _PursuitEnv(GameViews, gymnasium.Env[ObsT, ActT]):
             )
             return None
         if self._renderer is None:
+            if self._closed:
+                raise UsageError(
+                    "render() called after close(); reset() the environment to render again"
+                )
             raise UsageError("render() called before reset()")
         return self._renderer.render(self._driver.status())
 
     def close(self) -> None:
-        """Release the renderer (idempotent)."""
+        """Release the renderer (idempotent); a later :meth:`reset` opens a new one."""
+        self._closed = True
         if self._renderer is not None:
             self._renderer.close()
             self._renderer = None

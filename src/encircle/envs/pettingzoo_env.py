@@ -61,7 +61,8 @@ from numpy.typing import NDArray
 from pettingzoo import ParallelEnv
 from pettingzoo.utils import parallel_to_aec
 
-from encircle.envs.game import ACTION_BOUND, GameDriver, GameViews, Rewards
+from encircle._validate import as_seed
+from encircle.envs.game import ACTION_BOUND, GameDriver, GameViews, Rewards, check_action
 from encircle.envs.gymnasium_envs import OBS_BOUND
 from encircle.envs.render import (
     RENDER_FPS,
@@ -182,6 +183,7 @@ class PursuitParallelEnv(GameViews, ParallelEnv):  # type: ignore[misc]
         }
         self._rng: np.random.Generator | None = None
         self._renderer: Renderer | None = None
+        self._closed = False
 
     # -- spaces -----------------------------------------------------------------------------
     def _check_agent(self, agent: str) -> None:
@@ -220,8 +222,8 @@ class PursuitParallelEnv(GameViews, ParallelEnv):  # type: ignore[misc]
         Parameters
         ----------
         seed : int, optional
-            Seeds the environment's generator; None continues it (fresh entropy on the
-            first reset).
+            An integer ``>= 0``: seeds the environment's generator; None continues it
+            (fresh entropy on the first reset).
         options : dict, optional
             ``{"scenario": Scenario | name | path}`` plays that scenario in this episode
             (same number of pursuers). Other keys are ignored.
@@ -230,10 +232,17 @@ class PursuitParallelEnv(GameViews, ParallelEnv):  # type: ignore[misc]
         -------
         observations, infos : dict
             Keyed by agent.
+
+        Raises
+        ------
+        ValidationError
+            If ``seed`` is not None or an integer ``>= 0`` (bools and floats included).
         """
+        seed = as_seed(seed, "seed")
         if seed is not None or self._rng is None:
             self._rng = np.random.default_rng(seed)
         self._driver.reset(self._rng, options)
+        self._closed = False
         self.agents = list(self.possible_agents)
         if self.render_mode is not None and self._renderer is None:
             self._renderer = Renderer(
@@ -307,26 +316,23 @@ class PursuitParallelEnv(GameViews, ParallelEnv):  # type: ignore[misc]
             )
             return None
         if self._renderer is None:
+            if self._closed:
+                raise UsageError(
+                    "render() called after close(); reset() the environment to render again"
+                )
             raise UsageError("render() called before reset()")
         return self._renderer.render(self._driver.status())
 
     def close(self) -> None:
-        """Release the renderer (idempotent)."""
+        """Release the renderer (idempotent); a later :meth:`reset` opens a new one."""
+        self._closed = True
         if self._renderer is not None:
             self._renderer.close()
             self._renderer = None
 
 
 def _action(value: Any, agent: str) -> NDArray[np.float64]:
-    try:
-        a = np.asarray(value, dtype=float)
-    except (TypeError, ValueError) as exc:
-        raise ValidationError(f"action of {agent!r} must be numeric, got {value!r}") from exc
-    if a.shape != (2,):
-        raise ValidationError(f"action of {agent!r} must have shape (2,), got shape {a.shape}")
-    if not np.all(np.isfinite(a)):
-        raise ValidationError(f"action of {agent!r} must be finite, got {a.tolist()}")
-    return a
+    return check_action(value, f"action of {agent!r}")
 
 
 def parallel_env(**kwargs: Any) -> PursuitParallelEnv:

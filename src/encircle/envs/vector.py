@@ -51,7 +51,14 @@ from encircle.batch._common import EpisodeConstants
 from encircle.batch.engine import check_pursuer_inputs
 from encircle.batch.metrics import hull_margins
 from encircle.batch.strategies import BatchStrategy, make_batch_strategy
-from encircle.envs.game import ACTION_BOUND, GameDriver, Rewards, Transition, action_to_input
+from encircle.envs.game import (
+    ACTION_BOUND,
+    GameDriver,
+    Rewards,
+    Transition,
+    action_to_input,
+    check_action,
+)
 from encircle.envs.gymnasium_envs import OBS_BOUND
 from encircle.errors import ValidationError
 from encircle.geometry import GEOM_RTOL
@@ -248,16 +255,23 @@ class EvaderVectorEnv(gymnasium.vector.VectorEnv):
         observations, rewards, terminations, truncations, infos
         """
         a = np.asarray(actions)
+        if a.dtype.kind not in "iufO":
+            raise ValidationError(
+                f"actions must be numeric (real numbers), got dtype {a.dtype}: {a.tolist()!r:.80}"
+            )
         if a.shape != (self.num_envs, 2):
             raise ValidationError(
                 f"actions must have shape ({self.num_envs}, 2), got shape {a.shape}"
             )
+        stepping = np.flatnonzero(~self._autoreset)
+        for i in stepping.tolist():
+            # before anything moves: a refused step leaves every sub-environment as it was
+            check_action(a[i], f"evader action of sub-environment {i}")
         rewards = np.zeros(self.num_envs)
         terminated = np.zeros(self.num_envs, dtype=bool)
         truncated = np.zeros(self.num_envs, dtype=bool)
         infos: dict[str, Any] = {}
         env_infos: dict[int, dict[str, Any]] = {}
-        stepping = np.flatnonzero(~self._autoreset)
         if stepping.size:
             for i, info in self._step_batch(stepping, a, rewards, terminated, truncated).items():
                 env_infos[i] = info

@@ -105,6 +105,7 @@ paper's distances (tested to 1e-9), not bit for bit: inputs differ from a solver
 from __future__ import annotations
 
 import math
+import numbers
 import struct
 from functools import lru_cache
 from typing import Literal, NamedTuple
@@ -133,7 +134,16 @@ from encircle.tube.solvers import DEFAULT_SOLVER, SOLVERS, QPBackend, QPResult, 
 #: The second backend, where its library is installed (None: DAQP alone).
 FALLBACK_SOLVER: str | None = getattr(_solvers, "FALLBACK_SOLVER", None)
 
-__all__ = ["MAX_LAWS", "FORMULATIONS", "Formulation", "TubeStep", "SectorTube"]
+__all__ = [
+    "MAX_LAWS",
+    "MAX_MARGIN",
+    "ROW_LENGTH_TOL",
+    "ROW_LENGTH_RANGE",
+    "FORMULATIONS",
+    "Formulation",
+    "TubeStep",
+    "SectorTube",
+]
 
 #: ``"paper"``: eq. (TMPCOp) as written, ``y = (z_0, v_0, ...)`` with ``x - z_0 in S``.
 #: ``"first-step"``: the current state is known, so the first step is not tightened:
@@ -151,6 +161,27 @@ _EYE2.setflags(write=False)
 #: margin and would let the solution violate the tightened sets by more than it). The
 #: explicit laws' certificate uses the same tolerance.
 _PRIMAL_TOL = PRIMAL_TOL
+
+#: Largest relative margin ``eps / u_e`` a tube accepts. The margin guards the tube's
+#: constraints against rounding (default :data:`TUBE_MARGIN`, 1e-7); at 1 it already
+#: tightens the sector and the input set by a whole evader step, and far larger values
+#: overflow ``eps`` (the tube would then be infeasible everywhere).
+MAX_MARGIN = 1.0
+
+#: Tolerance on the Euclidean length of the sector's rows (the paper's formulation):
+#: ``| ||a_i||_2 - 1 | <= 1e-2``. The rows are the unit normals of the sector's two rays
+#: (:meth:`encircle.partition.AnglePartition.halfplanes`, exact to rounding); the solver's
+#: primal tolerance (1e-10) is absolute in the units of ``a_i . x`` while the margin scales
+#: with ``||a_i||``, so rows far from unit length would change the guarantee's room (a zero
+#: row is no constraint at all). 1e-2 accepts normals rounded to two decimals.
+ROW_LENGTH_TOL = 1e-2
+
+#: Range of the Euclidean row lengths of the general half-planes ``A x <= offsets`` of the
+#: first-step formulation: the tightening scales exactly with each row's dual norm, so rows
+#: need not be unit, but the margin ``eps ||a_i||`` (``eps = 1e-7 u_e``) must stay above the
+#: solver's absolute tolerance (1e-10): ``||a_i|| >= 1e-2`` keeps it 10 times above;
+#: ``<= 1e2`` keeps the rows' scale within that of the paper's unit rows.
+ROW_LENGTH_RANGE = (1e-2, 1e2)
 
 #: Default capacity of a tube's explicit-law cache. An episode of the paper scenario meets
 #: 2-10 active sets per guardian; 64 bounds the memory (64 * m * 3 floats) and the cost of
@@ -347,6 +378,20 @@ def _as_state(x: ArrayLike, field: str) -> NDArray[np.float64]:
     return xv
 
 
+def _check_margin(margin: object) -> None:
+    """ValidationError unless ``margin`` is a real number in ``[0, MAX_MARGIN]`` (not a bool)."""
+    if isinstance(margin, (bool, np.bool_)) or not isinstance(margin, numbers.Real):
+        raise ValidationError(
+            f"margin must be a real number in [0, {MAX_MARGIN:g}], got {_short(margin)}"
+        )
+    m = float(margin)
+    if not (math.isfinite(m) and 0.0 <= m <= MAX_MARGIN):
+        raise ValidationError(
+            f"margin must be finite and in [0, {MAX_MARGIN:g}] (relative to evader_speed), "
+            f"got {_short(margin)}"
+        )
+
+
 def _line_crossings(rows: list[tuple[float, float, float]]) -> list[tuple[float, float]]:
     """The crossing points of every two lines ``a0 z0 + a1 z1 = b`` of ``rows``.
 
@@ -371,13 +416,19 @@ class SectorTube:
     Parameters
     ----------
     A : array_like, shape (2, 2)
-        The sector as the cone ``{x : A x <= 0}`` (unit rows).
+        The sector as the cone ``{x : A x <= 0}``: finite, rows of unit Euclidean length
+        within :data:`ROW_LENGTH_TOL` (the outward normals of its two rays, as
+        :meth:`encircle.partition.AnglePartition.halfplanes` gives them). With
+        ``formulation="first-step"``: shape ``(k, 2)``, ``k >= 1``, the half-planes
+        ``A x <= offsets``, rows of Euclidean length in :data:`ROW_LENGTH_RANGE`.
     limits : Limits
         The input sets ``U`` (pursuer) and ``W`` (evader); both in the same norm.
     settings : TubeSettings
         Horizon and weights of eq. (TMPCOp).
     margin : float, optional
-        Relative margin ``eps / u_e`` (default :data:`TUBE_MARGIN`).
+        Relative margin ``eps / u_e`` (default :data:`TUBE_MARGIN`): a real number in
+        ``[0, MAX_MARGIN]``. Negative values would loosen the tube's tightening (and lose the
+        guarantee), so they are refused.
     max_laws : int, optional
         Capacity of the explicit-law cache (default :data:`MAX_LAWS`); 0 solves every
         step with the QP backend (the warm-started solver path alone).
@@ -387,7 +438,9 @@ class SectorTube:
     Raises
     ------
     ValidationError
-        If ``u_p < u_e`` (then ``U (-) W`` is empty, the Remark of Sec. IV-B).
+        If ``u_p < u_e`` (then ``U (-) W`` is empty, the Remark of Sec. IV-B); if ``A``,
+        ``margin`` or another argument is malformed, or ``limits`` / ``settings`` is not a
+        :class:`~encircle.scenario.Limits` / :class:`~encircle.scenario.TubeSettings`.
     """
 
     def __init__(
@@ -406,6 +459,17 @@ class SectorTube:
     ) -> None:
         if formulation not in FORMULATIONS:
             raise ValidationError(f"formulation must be one of {FORMULATIONS}, got {formulation!r}")
+        if not isinstance(limits, Limits):
+            raise ValidationError(
+                f"limits must be an encircle.scenario.Limits, got {type(limits).__name__} "
+                f"{_short(limits)}"
+            )
+        if not isinstance(settings, TubeSettings):
+            raise ValidationError(
+                f"settings must be an encircle.scenario.TubeSettings, got "
+                f"{type(settings).__name__} {_short(settings)}"
+            )
+        _check_margin(margin)
         self.formulation: Formulation = formulation
         first = formulation == "first-step"
         try:
@@ -417,6 +481,20 @@ class SectorTube:
             want = "(k, 2)" if first else "2x2"
             raise ValidationError(
                 f"sector halfplanes A must be a finite {want} array, got {_short(A)}"
+            )
+        lengths = np.hypot(self.A[:, 0], self.A[:, 1])
+        if first:
+            lo, hi = ROW_LENGTH_RANGE
+            if not np.all((lengths >= lo) & (lengths <= hi)):
+                raise ValidationError(
+                    f"halfplanes A must have rows of Euclidean length in [{lo:g}, {hi:g}], "
+                    f"got {_short(self.A.tolist())} with row lengths {_short(lengths.tolist())}"
+                )
+        elif not np.all(np.abs(lengths - 1.0) <= ROW_LENGTH_TOL):
+            raise ValidationError(
+                f"sector halfplanes A must have rows of unit length (within "
+                f"{ROW_LENGTH_TOL:g}), got {_short(self.A.tolist())} with row lengths "
+                f"{_short(lengths.tolist())}"
             )
         self.offsets = np.zeros(self.A.shape[0])
         if offsets is not None:
