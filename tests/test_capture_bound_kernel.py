@@ -422,6 +422,29 @@ def test_batched_dominance_equals_simulate(strategy):
         assert ep.solver_failures == ref.solver_failures
 
 
+@pytest.mark.parametrize("strategy", ["direct-charge", "voronoi"])
+def test_batched_dominance_with_input_noise_equals_simulate(strategy):
+    """The batched evader gives the pursuers their reach u_p + input_noise, as the scalar one."""
+    from encircle.batch import simulate_batch
+
+    starts = _family_starts(4)
+    scenarios = [
+        sc.with_(input_noise=noise, norm=norm, max_steps=60)
+        for sc in starts
+        for noise, norm in ((0.05, "inf"), (0.2, "2"))
+    ]
+    seeds = list(range(len(scenarios)))
+    with kernels.use("numba"):
+        batch = simulate_batch(scenarios, strategy, "dominance", seeds)
+    for ep, sc, seed in zip(batch, scenarios, seeds, strict=True):
+        with kernels.use("python"):
+            ref = encircle.simulate(sc, strategy, "dominance", seed=seed)
+        assert ep.capture_step == ref.capture_step and ep.steps == ref.steps
+        for name in ("pursuers", "evader", "evader_inputs"):
+            a, b = getattr(ep, name), getattr(ref, name)
+            assert a.tobytes() == b.tobytes(), name
+
+
 def test_batched_dominance_state_and_fallback():
     """The batched evader's hints and last bounds equal the scalar evader's, step by step,
     fallback episodes (captured at the start, zero evader speed) included."""

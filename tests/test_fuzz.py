@@ -157,7 +157,7 @@ def scenarios(draw: st.DrawFn) -> Scenario:
         pursuers=P,
         evader=e,
         pursuer_speed=draw(st.sampled_from([0.5, 1.0, 1.0 + 1e-9, 1.1, 2.0, 1e-3])),
-        evader_speed=draw(st.sampled_from([0.0, 1e-12, 0.5, 1.0])),
+        evader_speed=draw(st.sampled_from([0.0, 1e-6, 0.5, 1.0])),
         capture_radius=draw(st.sampled_from([1e-6, 0.5, 5.0, 50.0])),
         norm=draw(st.sampled_from(["inf", "2"])),
         max_steps=draw(st.integers(1, 4)),

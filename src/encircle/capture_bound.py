@@ -13,6 +13,16 @@ Setting (the paper's): unit time step, eq. (1) ``p(t+1) = p(t) + u_p`` with
 the scenario's norm; capture (Definition 2) at the first integer ``t`` with
 ``min_i ||p_i(t) - e(t)||_2 <= r_c``.
 
+Input noise (:class:`encircle.game.Noise`): the pursuers' *applied* input is the command
+(in ``U``) plus an error of norm at most ``input_noise``, so it lies in
+``U (+) input_noise B = (u_p + input_noise) B`` (same norm), and a pursuer can move that far
+per step. Everywhere below ``U`` and ``u_p`` stand for these true reach sets:
+:func:`capture_time_bound` and :func:`capture_time_bound_at` use
+``u_p + input_noise`` (:func:`pursuer_reach`). Position noise only changes what the
+pursuers *see*, not where anyone is, so it does not enter (the bound holds against any
+information). With input noise statement (c) is about pursuers able to choose their
+errors; (a), the lower bound, holds whatever the noise does.
+
 Theorem
 -------
 Let ``d_i = p_i(0) - e(0)``, ``W' = {w in W : ||w|| <= u_p}`` (so ``W' = W`` when
@@ -107,6 +117,7 @@ __all__ = [
     "capture_time_bound",
     "capture_time_bound_at",
     "reach_times",
+    "pursuer_reach",
     "DEFAULT_HORIZON",
 ]
 
@@ -117,6 +128,10 @@ DEFAULT_HORIZON = 10_000
 #: Largest accepted horizon (the search is logarithmic in it, but ``t u_p`` must stay a
 #: well-scaled float).
 MAX_HORIZON = 10_000_000
+
+#: Largest speed, capture radius or noise bound :func:`capture_time_bound_at` accepts (the
+#: coordinate bound :data:`encircle.geometry.MAX_COORD`): the reach times square them.
+MAX_MAGNITUDE = 1e150
 
 #: Relative size of the survival margin a witness must have, with respect to
 #: ``r_c + max_i ||d_i|| + t u_p`` (the magnitude of the positions compared): rounding of
@@ -202,7 +217,8 @@ class CaptureTimeBound:
     horizon_reached : bool
         Whether the search stopped at the horizon with the escape still uncaught.
     speed : float
-        The evader speed bound used, ``min(u_e, u_p)`` (``W'`` of the theorem).
+        The evader speed bound used, ``min(u_e, u_p)`` (``W'`` of the theorem; ``u_p`` is
+        the pursuers' reach ``u_{p,max} + input_noise``).
     reduced : bool
         ``u_e > u_p``: only speeds up to ``u_p`` were considered (the bound is still valid,
         not tight).
@@ -1264,6 +1280,18 @@ def _solve_many_compiled(
 
 
 # -- public entry points ------------------------------------------------------------------
+def pursuer_reach(pursuer_speed: float, input_noise: float) -> float:
+    """The radius of the set of a pursuer's *applied* inputs, ``u_p + input_noise``.
+
+    The game applies the command (in ``U``, radius ``u_p``) plus an error of norm at most
+    ``input_noise`` in the same norm (:class:`encircle.game.Noise`), so the applied input
+    lies in ``U (+) input_noise B = (u_p + input_noise) B``: the set the bound must give the
+    pursuers. Without input noise it is ``u_p`` itself (``u_p + 0.0``, the same float).
+    Position noise moves nobody and does not enter.
+    """
+    return float(pursuer_speed) + float(input_noise)
+
+
 def _is_clean(value: object, ndim: int) -> TypeGuard[NDArray[np.float64]]:
     """Whether ``value`` already is what the validator would return (up to a copy).
 
@@ -1297,7 +1325,9 @@ def capture_time_bound(scenario: Scenario, *, horizon: int | None = None) -> Cap
     Parameters
     ----------
     scenario : Scenario
-        Initial positions, speeds ``u_{p,max}``, ``u_{e,max}``, capture radius and norm.
+        Initial positions, speeds ``u_{p,max}``, ``u_{e,max}``, capture radius, norm and
+        ``input_noise``: the pursuers are given their true reach ``u_{p,max} +
+        input_noise`` per step (:func:`pursuer_reach`); ``position_noise`` plays no part.
     horizon : int, optional
         Largest step examined (default ``scenario.max_steps``): when the escape survives
         it, ``steps = horizon + 1`` and ``horizon_reached`` is set.
@@ -1329,7 +1359,7 @@ def capture_time_bound(scenario: Scenario, *, horizon: int | None = None) -> Cap
     return _solve(
         scenario.evader,
         d,
-        scenario.pursuer_speed,
+        pursuer_reach(scenario.pursuer_speed, scenario.input_noise),
         scenario.evader_speed,
         scenario.capture_radius,
         scenario.norm,
@@ -1357,7 +1387,9 @@ def capture_time_bound_at(
     evader : array_like, shape (2,)
         Current evader position.
     limits : Limits
-        Input sets ``U``, ``W`` (same norm) and capture radius.
+        Input sets ``U``, ``W`` (same norm), capture radius and ``input_noise`` (the
+        pursuers reach ``U``'s radius plus ``input_noise`` per step, :func:`pursuer_reach`);
+        every radius at most :data:`MAX_MAGNITUDE`.
     horizon : int
         Largest step examined (see :func:`capture_time_bound`).
     hint : array_like, shape (2,), optional
@@ -1377,7 +1409,8 @@ def capture_time_bound_at(
     ------
     ValidationError
         Malformed positions, a ``limits`` that is not a :class:`~encircle.scenario.Limits`,
-        input sets of different norms, or ``horizon`` / ``refine_iters`` out of range.
+        input sets of different norms, a radius or noise bound above
+        :data:`MAX_MAGNITUDE`, or ``horizon`` / ``refine_iters`` out of range.
     """
     if not isinstance(limits, Limits):
         raise ValidationError(f"limits must be a Limits, got {type(limits).__name__}")
@@ -1390,6 +1423,17 @@ def capture_time_bound_at(
         raise ValidationError(f"limits.pursuer.radius must be > 0, got {limits.pursuer.radius!r}")
     if not limits.capture_radius > 0:
         raise ValidationError(f"limits.capture_radius must be > 0, got {limits.capture_radius!r}")
+    for label, value in (
+        ("limits.pursuer.radius", limits.pursuer.radius),
+        ("limits.evader.radius", limits.evader.radius),
+        ("limits.capture_radius", limits.capture_radius),
+        ("limits.input_noise", limits.input_noise),
+    ):
+        if not 0 <= value <= MAX_MAGNITUDE:
+            raise ValidationError(
+                f"{label} must be in [0, {MAX_MAGNITUDE:g}] (beyond it the reach times "
+                f"overflow), got {value!r}"
+            )
     P = pursuers if _is_clean(pursuers, 2) else as_points(pursuers, "pursuers")
     e = evader if _is_clean(evader, 1) else as_point(evader, "evader")
     H = as_int(horizon, "horizon", minimum=1, maximum=MAX_HORIZON)
@@ -1398,7 +1442,7 @@ def capture_time_bound_at(
     return _solve(
         e,
         np.asarray(P - e, dtype=float),
-        limits.pursuer.radius,
+        pursuer_reach(limits.pursuer.radius, limits.input_noise),
         limits.evader.radius,
         limits.capture_radius,
         limits.norm,

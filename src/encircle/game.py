@@ -64,6 +64,7 @@ __all__ = [
     "check_single_evader_game",
     "check_pursuer_accels",
     "check_evader_input",
+    "numeric_array",
     "project_input",
     "read_only_copy",
 ]
@@ -90,16 +91,52 @@ def read_only_copy(a: NDArray[np.float64]) -> NDArray[np.float64]:
     return c
 
 
+#: The kinds of numpy arrays a player's input may be given as (float, signed and unsigned
+#: integer, bool; object arrays are converted element by element): complex, string, byte
+#: and date arrays are refused rather than converted (numpy would drop an imaginary part
+#: with a warning, or parse strings).
+_NUMERIC_KINDS = frozenset("fiubO")
+
+
+def numeric_array(u: Any, what: str) -> NDArray[np.float64]:
+    """``np.asarray(u, dtype=float)``, or a :class:`ValidationError` for a non-numeric ``u``.
+
+    ``what`` starts the message, e.g. ``"strategy 'mine' returned"``: the error reads
+    ``"<what> non-numeric inputs <u>"``. A float64 array is returned as it is (the same
+    object, as ``np.asarray`` does).
+
+    Raises
+    ------
+    ValidationError
+        ``u`` is (or holds) something that is not a real number: complex numbers,
+        strings (even numeric ones), ragged nesting, or an array of such a kind (None
+        entries become NaN, which the callers refuse as non-finite).
+    """
+    if type(u) is np.ndarray and u.dtype == np.float64:
+        return u
+    try:
+        raw = np.asarray(u)
+        if raw.dtype.kind not in _NUMERIC_KINDS:
+            raise ValidationError(f"{what} non-numeric inputs {u!r:.200} (dtype {raw.dtype})")
+        arr = np.asarray(raw, dtype=float)
+    except (TypeError, ValueError, OverflowError) as exc:
+        if isinstance(exc, ValidationError):
+            raise
+        raise ValidationError(f"{what} non-numeric inputs {u!r:.200}") from exc
+    return arr
+
+
 def check_pursuer_inputs(u: Any, U: InputSet, n: int, who: str) -> NDArray[np.float64]:
     """The strategy's inputs, checked and (within rounding) projected onto ``U``.
 
     Raises
     ------
     ValidationError
-        Wrong shape, non-finite values, or an input outside ``U`` by more than rounding;
-        the message names the strategy ``who``.
+        Non-numeric values (complex numbers, strings, ...), wrong shape, non-finite
+        values, or an input outside ``U`` by more than rounding; the message names the
+        strategy ``who``.
     """
-    arr = np.asarray(u, dtype=float)
+    arr = numeric_array(u, f"strategy {who!r} returned")
     if arr.shape != (n, 2):
         raise ValidationError(
             f"strategy {who!r} returned inputs of shape {arr.shape}, need ({n}, 2)"
@@ -143,7 +180,7 @@ def check_pursuer_accels(
         outside ``V`` by more than rounding; the message names the strategy ``who``.
     """
     n = velocities.shape[0]
-    arr = np.asarray(a, dtype=float)
+    arr = numeric_array(a, f"strategy {who!r} returned")
     if arr.shape != (n, 2):
         raise ValidationError(
             f"strategy {who!r} returned accelerations of shape {arr.shape}, need ({n}, 2)"
@@ -181,10 +218,12 @@ def project_input(W: InputSet, arr: NDArray[np.float64]) -> NDArray[np.float64]:
 
 def check_evader_input(u: Any, who: str) -> NDArray[np.float64]:
     """The evader's input as a finite ``(2,)`` array, or an error naming the evader."""
+    if type(u) is np.ndarray and u.dtype.kind not in _NUMERIC_KINDS:
+        raise ValidationError(f"evader {who!r} returned a non-numeric input {u!r:.200}")
     try:
         arr = np.asarray(u, dtype=float)
-    except (TypeError, ValueError) as exc:
-        raise ValidationError(f"evader {who!r} returned a non-numeric input {u!r}") from exc
+    except (TypeError, ValueError, OverflowError) as exc:
+        raise ValidationError(f"evader {who!r} returned a non-numeric input {u!r:.200}") from exc
     if arr.shape != (2,):
         raise ValidationError(f"evader {who!r} returned an input of shape {arr.shape}, need (2,)")
     if not (math.isfinite(arr.item(0)) and math.isfinite(arr.item(1))):
@@ -416,11 +455,25 @@ def _extreme_toward(v: NDArray[np.float64], radius: float, norm: str) -> NDArray
 class Noise:
     """Bounded sensing and actuation noise of a scenario, drawn from one generator.
 
-    ``"uniform"``: uniform in the bound. ``"adversarial"``: the extreme point of the bound
-    that hurts most in a stated sense: every observed pursuer shifted toward the evader
-    and the observed evader away from the pursuers' centroid (the team believes itself
-    closer and the evader farther out than they are), and every applied input against its
-    command (the pursuers are slower than they plan).
+    ``"uniform"``: uniform in the bound (the box or the disk of the scenario's norm), drawn
+    independently for every position and input.
+
+    ``"adversarial"``: a fixed deterministic rule, no draw. Each error is the point where
+    the ray along a chosen direction ``v`` leaves the bound's ball, ``nu v / ||v||`` in the
+    scenario's norm (in the box norm that is on an edge of the box, a corner only for a
+    diagonal ``v``; zero for ``v = 0``):
+
+    * observed pursuer ``i``: ``v = e - p_i`` (shifted toward the true evader);
+    * observed evader: ``v = e - mean_i p_i`` (shifted away from the pursuers' centroid);
+    * applied input: the command ``u_i`` minus ``input_noise u_i / ||u_i||`` (shortened
+      along itself by ``input_noise``; a command shorter than that is reversed, a zero
+      command is applied unchanged).
+
+    It is *not* the worst case of any criterion: no maximisation is done (over the
+    bound's extreme points, over time, or against the tube's error set or the capture
+    time), and other errors in the bound can hurt a strategy more; it is a reproducible
+    stress that makes the team believe itself closer and the evader farther out than
+    they are, and move slower than commanded.
 
     ``rng`` may be left out (None) while nothing is drawn: :func:`encircle.simulate` seeds
     the noise's stream only for a scenario with noise (:attr:`active`).

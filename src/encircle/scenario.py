@@ -78,9 +78,36 @@ DEFAULT_HORIZON = 10
 #: :class:`TubeSettings`): the condensed Hessian's condition number grows with it.
 MAX_WEIGHT_RATIO = 1e8
 
+#: Largest magnitude of every length of a scenario (coordinates of the positions and
+#: velocities, speeds, capture radius, margin, noise bounds, acceleration bound). Tighter
+#: than the geometry's coordinate bound :data:`encircle.geometry.MAX_COORD` (1e150, where
+#: squares stay finite): some strategies multiply a squared speed by a squared distance
+#: (egp-tmpc's double-integrator intercept overflows at 1e100), so fourth powers must stay
+#: finite too; at 1e75 every strategy of :data:`encircle.STRATEGIES` against ``straight``
+#: and ``widest-gap`` plays, or refuses with an :class:`~encircle.errors.EncircleError`,
+#: without a floating-point warning (measured with the paper scenario scaled to it, and
+#: each length at it alone).
+MAX_LENGTH = 1e75
+
+#: Smallest *positive* ``pursuer_speed``, ``evader_speed`` and ``capture_radius``. The
+#: geometry's tolerance ``GEOM_RTOL * max(1, |coord|)`` (``GEOM_RTOL = 1e-9``) has an
+#: absolute floor of ``1e-9``, so a game measured in a tiny unit of length plays
+#: differently from the same game in a larger one. Measured: the paper scenario scaled by
+#: ``s`` (positions, speeds, capture radius) plays exactly as at ``s = 1`` for
+#: ``s = 1e-2 ... 1e-7`` (voronoi, direct-charge, egp-tmpc against widest-gap and
+#: straight); at ``s = 1e-8`` (speeds ~1e-8, ten times the absolute tolerance) voronoi
+#: captures at 73 and loses encirclement at 49 instead of 61 with encirclement kept. The
+#: floor keeps a factor 100 above that scale. ``evader_speed = 0`` (a standing evader)
+#: stays allowed.
+MIN_LENGTH = 1e-6
+
 #: Largest accepted horizon: the condensed QP has 2K + 2 variables and its dense Hessian
-#: grows as K^2; beyond a few hundred steps a tube horizon has no use.
-MAX_HORIZON = 1000
+#: grows as K^2. Measured (``encircle run``, egp-tmpc, paper scenario, 20 steps, wall
+#: time on the development machine): K = 50: 5.3 s (box norm) / 7.6 s (disk) and
+#: K = 100: 8.3 / 11.8 s (with other jobs running: upper bounds); alone, K = 200:
+#: 3.7 / 12.7 s and K = 400: 17.5 / 106 s (K = 1000 took more than 120 s). 200 is the
+#: largest of these whose 20-step run stays under 30 s in both norms.
+MAX_HORIZON = 200
 
 
 @dataclass(frozen=True, eq=False)
@@ -210,8 +237,10 @@ _TOP_FIELDS = (
 DYNAMICS_KINDS: tuple[str, ...] = ("single-integrator", "double-integrator")
 
 #: How :func:`encircle.simulate` draws the noise of a scenario with noise bounds:
-#: ``"uniform"`` in the bound, or ``"adversarial"``, the extreme point that hurts most (the
-#: observed pursuers shifted toward the evader, each applied input against its command).
+#: ``"uniform"`` in the bound, or ``"adversarial"``, a fixed rule on the bound's boundary
+#: (the observed pursuers shifted toward the evader, the observed evader away from their
+#: centroid, each applied input shortened along its command; not a computed worst case:
+#: see :class:`encircle.game.Noise`).
 NOISE_MODES: tuple[str, ...] = ("uniform", "adversarial")
 
 
@@ -263,6 +292,18 @@ class Scenario:
         Settings of eq. (TMPCOp).
     name : str
         A label.
+
+    Notes
+    -----
+    Ranges of the lengths (refused with a :class:`~encircle.errors.ScenarioError` naming
+    the field): every coordinate of ``pursuers``, ``evader`` / ``evaders`` and
+    ``pursuer_velocities``, and every speed, ``capture_radius``, ``encirclement_margin``,
+    ``position_noise``, ``input_noise`` and ``accel_limit`` must be at most
+    :data:`MAX_LENGTH` (``1e75``) in magnitude, so the game's arithmetic stays finite.
+    A positive ``pursuer_speed``, ``evader_speed`` or ``capture_radius`` below
+    :data:`MIN_LENGTH` (``1e-6``) is refused: the geometry's absolute tolerance is
+    ``1e-9``, and below the floor results would depend on the unit of length
+    (``evader_speed = 0`` is allowed).
     """
 
     pursuers: Any
@@ -309,6 +350,55 @@ class Scenario:
             raise ScenarioError(f"tube must be a TubeSettings or a table, got {self.tube!r}")
         if not isinstance(self.name, str):
             raise ScenarioError(f"name must be a string, got {self.name!r}")
+        self._check_ranges()
+
+    def _check_ranges(self) -> None:
+        """Refuse lengths the game cannot keep finite, or too small for its tolerance."""
+        arrays: list[tuple[str, Any]] = [("pursuers", self.pursuers)]
+        if self.evaders is not None:
+            arrays.append(("evaders", self.evaders))
+        else:
+            arrays.append(("evader", self.evader))
+        if self.pursuer_velocities is not None:
+            arrays.append(("pursuer_velocities", self.pursuer_velocities))
+        for key, arr in arrays:
+            big = np.abs(np.asarray(arr, dtype=float))
+            if big.size and float(big.max()) > MAX_LENGTH:
+                where = np.unravel_index(int(np.argmax(big)), big.shape)
+                value = float(np.asarray(arr)[where])
+                raise ScenarioError(
+                    f"{key} coordinates must be within +-{MAX_LENGTH:g} (beyond it the game's "
+                    f"arithmetic overflows), got {value!r}"
+                )
+        scalars = [
+            "pursuer_speed",
+            "evader_speed",
+            "capture_radius",
+            "encirclement_margin",
+            "position_noise",
+            "input_noise",
+        ]
+        if self.accel_limit is not None:
+            scalars.append("accel_limit")
+        for key in scalars:
+            value = float(getattr(self, key))
+            if value > MAX_LENGTH:
+                raise ScenarioError(
+                    f"{key} must be at most {MAX_LENGTH:g} (beyond it the game's arithmetic "
+                    f"overflows), got {value!r}"
+                )
+        for key in ("pursuer_speed", "evader_speed", "capture_radius"):
+            value = float(getattr(self, key))
+            if 0.0 < value < MIN_LENGTH:
+                raise ScenarioError(
+                    f"{key} must be 0 or at least {MIN_LENGTH:g} (the geometry's absolute "
+                    f"tolerance is 1e-9: a game in so small a unit of length plays "
+                    f"differently; choose a larger unit), got {value!r}"
+                    if key == "evader_speed"
+                    else f"{key} must be at least {MIN_LENGTH:g} (the geometry's absolute "
+                    f"tolerance is 1e-9: a game in so small a unit of length plays "
+                    f"differently; choose a larger unit), got {value!r}"
+                )
 
     def _init_evaders(self) -> None:
         set_ = object.__setattr__
@@ -350,6 +440,13 @@ class Scenario:
             as_nonnegative(v, f"evader_speeds[{j}]", error=err) for j, v in enumerate(raw)
         )
         object.__setattr__(self, "evader_speeds", speeds)
+        for j, v in enumerate(speeds):
+            if 0.0 < v < MIN_LENGTH:  # the floor of evader_speed (see _check_ranges)
+                raise ScenarioError(
+                    f"evader_speeds[{j}] must be 0 or at least {MIN_LENGTH:g} (the geometry's "
+                    f"absolute tolerance is 1e-9: a game in so small a unit of length plays "
+                    f"differently; choose a larger unit), got {v!r}"
+                )
         if max(speeds) > self.evader_speed:
             j = int(np.argmax(speeds))
             raise ScenarioError(

@@ -113,7 +113,8 @@ def test_a_guardian_that_cannot_start_is_replaced_by_another_of_its_sector() -> 
     assert ep.info["replacements"] and 4 in ep.info["guardians"]
 
 
-@pytest.mark.parametrize("s", [1e-9, 1e-3, 1e6])
+# 1e-6: the smallest unit of length a Scenario accepts (scenario.MIN_LENGTH)
+@pytest.mark.parametrize("s", [1e-6, 1e-3, 1e6])
 def test_the_same_game_at_every_scale(s: float) -> None:
     base = Scenario.paper()
     ref = simulate(base, "egp-tmpc", "widest-gap", seed=0)

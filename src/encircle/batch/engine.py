@@ -72,7 +72,7 @@ from encircle.errors import (
     ValidationError,
 )
 from encircle.evaders import make_evader
-from encircle.game import _FAR_RTOL, Noise, check_single_evader_game
+from encircle.game import _FAR_RTOL, Noise, check_single_evader_game, numeric_array
 from encircle.geometry import GEOM_RTOL
 from encircle.scenario import Scenario
 from encircle.sets import CONTAINS_RTOL
@@ -120,11 +120,39 @@ def _as_max_steps(value: Any) -> int | None:
     return int(value)
 
 
+def _check_options(value: Any, field: str) -> None:
+    """Refuse ``strategy_options`` / ``evader_options`` that are not a mapping (or None)."""
+    if value is not None and not isinstance(value, Mapping):
+        raise ValidationError(
+            f"{field} must be a mapping of option names to values (a dict) or None, got "
+            f"{value!r:.80} ({type(value).__name__})"
+        )
+
+
+def _check_seeds(seeds: Any) -> None:
+    """Refuse seeds that are not a sequence: a dict or a set would give keys, in no order."""
+    if seeds is None:
+        return
+    if isinstance(seeds, np.ndarray):
+        ok = seeds.ndim == 1 and (seeds.dtype.kind in "iu" or seeds.size == 0)
+    else:
+        ok = isinstance(seeds, Sequence) and not isinstance(seeds, (str, bytes, bytearray))
+    if not ok:
+        raise ValidationError(
+            f"seeds must be a sequence (list, tuple, range or 1-D integer ndarray) of ints "
+            f"(or None entries), got {seeds!r:.80} ({type(seeds).__name__})"
+        )
+
+
 def _prepare(
-    scenarios: Scenario | Sequence[Scenario], seeds: Sequence[int | None] | None
+    scenarios: Scenario | Sequence[Scenario],
+    seeds: Sequence[int | None] | None,
+    strategy_options: Any = None,
+    evader_options: Any = None,
 ) -> tuple[list[Scenario], list[int | None]]:
-    if seeds is not None and (isinstance(seeds, (str, bytes)) or not hasattr(seeds, "__len__")):
-        raise ValidationError(f"seeds must be a sequence of integers or None, got {seeds!r}")
+    _check_options(strategy_options, "strategy_options")
+    _check_options(evader_options, "evader_options")
+    _check_seeds(seeds)
     if isinstance(scenarios, Scenario):
         if seeds is None:
             raise ValidationError("seeds are needed with a single scenario (one per episode)")
@@ -266,15 +294,19 @@ def nearest_within(d: F64, r: F64) -> NDArray[np.bool_]:
     return inside
 
 
-def check_pursuer_inputs(u: F64, idx: I64, c: EpisodeConstants, n_pursuers: int, who: str) -> F64:
+def check_pursuer_inputs(
+    inputs: Any, idx: I64, c: EpisodeConstants, n_pursuers: int, who: str
+) -> F64:
     """:func:`encircle.game.check_pursuer_inputs` for the episodes ``idx`` at once.
 
     Raises
     ------
     ValidationError
-        Wrong shape, non-finite values, or an input outside ``U`` by more than rounding;
-        the message names the strategy ``who`` and the episode.
+        Non-numeric values (:func:`encircle.game.numeric_array`), wrong shape, non-finite
+        values, or an input outside ``U`` by more than rounding; the message names the
+        strategy ``who`` and the episode.
     """
+    u: F64 = numeric_array(inputs, f"strategy {who!r} returned")
     if u.shape != (idx.size, n_pursuers, 2):
         raise ValidationError(
             f"strategy {who!r} returned inputs of shape {u.shape[1:]}, need ({n_pursuers}, 2)"
@@ -304,8 +336,16 @@ def check_pursuer_inputs(u: F64, idx: I64, c: EpisodeConstants, n_pursuers: int,
     return u
 
 
-def check_evader_inputs(ue: F64, idx: I64, c: EpisodeConstants, who: str) -> F64:
-    """:func:`encircle.game.project_input` after the evader input checks, all at once."""
+def check_evader_inputs(inputs: Any, idx: I64, c: EpisodeConstants, who: str) -> F64:
+    """:func:`encircle.game.project_input` after the evader input checks, all at once.
+
+    Raises
+    ------
+    ValidationError
+        Non-numeric values, wrong shape or non-finite values; the message names the evader
+        ``who``.
+    """
+    ue: F64 = numeric_array(inputs, f"evader {who!r} returned")
     if ue.shape != (idx.size, 2):
         raise ValidationError(f"evader {who!r} returned inputs of shape {ue.shape}, need (2,)")
     finite = np.isfinite(ue).all(axis=1)
@@ -527,15 +567,13 @@ class _Run:
             t0 = clock()
             u, times = self.strategy.act(tt, idx, Es, Ps)
             dt = (clock() - t0) * 1e-9
-            up = check_pursuer_inputs(
-                np.asarray(u, dtype=float), idx, self.c, self.N, self.strategy.name
-            )
+            up = check_pursuer_inputs(u, idx, self.c, self.N, self.strategy.name)
             if noisy:
                 up = up.copy()
                 for r, nz in noisy:
                     assert nz is not None
                     up[r] = nz.apply(up[r])
-            ue_raw = np.asarray(self.evader.act(tt, idx, Et, Pt), dtype=float)
+            ue_raw = self.evader.act(tt, idx, Et, Pt)
             ue = check_evader_inputs(ue_raw, idx, self.c, self.evader.name)
             Pn = Pt + up
             En = Et + ue
@@ -796,7 +834,8 @@ def simulate_batch(
     evader : str
         A registered evader name (``encircle.EVADERS.names()``).
     seeds : sequence of int or None
-        One seed per episode (None: fresh entropy, as in ``simulate``).
+        One seed per episode (None: fresh entropy, as in ``simulate``): a list, tuple,
+        range or 1-D integer ndarray.
     max_steps : int, optional
         Overrides every scenario's ``max_steps``.
     strategy_options, evader_options : mapping, optional
@@ -812,8 +851,10 @@ def simulate_batch(
     Raises
     ------
     ValidationError
-        Mismatched lengths, scenarios of different team sizes, bad seeds or
-        ``max_steps``, or inputs a policy returns that the game rejects.
+        Mismatched lengths, scenarios of different team sizes, bad seeds (not a list,
+        tuple, range or 1-D integer ndarray of ints, e.g. a dict or a set) or
+        ``max_steps``, options that are not a mapping, or inputs a policy returns that the
+        game rejects (non-numeric, wrong shape, non-finite, outside ``U``).
     RegistryError
         An unknown strategy or evader name.
     EncircleError
@@ -821,7 +862,7 @@ def simulate_batch(
         ``NotEncircledError``, ``InfeasibleError``), of the same type, its message
         prefixed with the episode's index and seed.
     """
-    scs, seed_list = _prepare(scenarios, seeds)
+    scs, seed_list = _prepare(scenarios, seeds, strategy_options, evader_options)
     if not scs:
         return []
     T = _as_max_steps(max_steps)
@@ -877,7 +918,7 @@ def simulate_batch_table(
     BatchTable
     """
     t0 = time.perf_counter()
-    scs, seed_list = _prepare(scenarios, seeds)
+    scs, seed_list = _prepare(scenarios, seeds, strategy_options, evader_options)
     if not scs:
         raise ValidationError("simulate_batch_table needs at least one scenario")
     T = _as_max_steps(max_steps)

@@ -49,6 +49,7 @@ from encircle.batch.cells import BatchCells, evader_cells
 from encircle.errors import ValidationError
 from encircle.evaders import Straight, make_evader
 from encircle.evaders.dominance import DominanceEvader
+from encircle.game import numeric_array
 from encircle.observation import Observation
 from encircle.scenario import Limits, Scenario
 
@@ -149,12 +150,7 @@ class ScalarEvaders(BatchEvader):
     def _one(self, b: int, t: int, e: F64, p: F64) -> F64:
         """Episode ``b``'s evader on its observation at step ``t`` (its input, checked)."""
         u = self._policies[b](observation(t, e, p))
-        try:
-            arr = np.asarray(u, dtype=float)
-        except (TypeError, ValueError) as exc:
-            raise ValidationError(
-                f"evader {self.name!r} returned a non-numeric input {u!r}"
-            ) from exc
+        arr = numeric_array(u, f"evader {self.name!r} returned")
         if arr.shape != (2,):
             raise ValidationError(
                 f"evader {self.name!r} returned an input of shape {arr.shape}, need (2,)"
@@ -208,7 +204,10 @@ class _Dominance(ScalarEvaders):
         """Build episode ``b``'s scalar evader; keep its limits; forget its escape."""
         super().reset(b, obs, limits, rng)
         U, W = limits.pursuer, limits.evader
-        up, ue, rc = U.radius, W.radius, limits.capture_radius
+        # the pursuers' reach per step, input noise included, as the scalar evader's
+        # capture_time_bound_at gives them (the same float: u_p + 0.0 without noise)
+        up = _capture_bound.pursuer_reach(U.radius, limits.input_noise)
+        ue, rc = W.radius, limits.capture_radius
         self._ok[b] = (
             type(up) is float
             and type(ue) is float

@@ -56,6 +56,7 @@ from encircle.batch._common import EpisodeConstants, observation
 from encircle.batch._memo import RESETS
 from encircle.batch.cells import evader_cells
 from encircle.errors import ValidationError
+from encircle.game import numeric_array
 from encircle.observation import Observation
 from encircle.scenario import Limits
 from encircle.strategies import (
@@ -175,7 +176,7 @@ class ScalarStrategies(BatchStrategy):
             t0 = clock()
             u = strat.act(obs)
             times[r] = (clock() - t0) * 1e-9
-            arr = np.asarray(u, dtype=float)
+            arr = numeric_array(u, f"strategy {self.name!r} returned")
             if arr.shape != (N, 2):
                 raise ValidationError(
                     f"strategy {self.name!r} returned inputs of shape {arr.shape}, need ({N}, 2)"

@@ -300,9 +300,7 @@ class EvaderVectorEnv(gymnasium.vector.VectorEnv):
         P = np.array([d.pursuers for d in drivers], dtype=float)
         t = np.array([d.t for d in drivers], dtype=np.intp)
         u, _ = self._batch.act(t, idx, E, P)
-        up = check_pursuer_inputs(
-            np.asarray(u, dtype=float), idx, self._constants, self.n_pursuers, self._batch.name
-        )
+        up = check_pursuer_inputs(u, idx, self._constants, self.n_pursuers, self._batch.name)
         ue = np.empty((idx.size, 2))
         for r, d in enumerate(drivers):
             ai = np.asarray(actions[idx[r]])

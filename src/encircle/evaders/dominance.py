@@ -65,7 +65,9 @@ class DominanceEvader(Evader):
     -----
     A state that is already captured (a pursuer within ``r_c``) has no escape; the evader
     then stands still. With ``u_e > u_p`` the escape is computed over speeds up to ``u_p``
-    (see :mod:`encircle.capture_bound`).
+    (see :mod:`encircle.capture_bound`). With input noise the pursuers are given their
+    true reach ``u_p + input_noise`` per step (``limits.input_noise``, read by
+    :func:`~encircle.capture_bound.capture_time_bound_at`).
     """
 
     name = "dominance"

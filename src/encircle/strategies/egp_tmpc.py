@@ -542,6 +542,8 @@ class EGPTubeMPC(PursuitStrategy):
                 f"input_noise={limits.input_noise!r}); use formulation='first-step'"
             )
         self._normalise(observation, limits)
+        if noisy:
+            self._check_noise(limits)
         n = observation.pursuers.shape[0]
         if n < self.sectors:
             raise ValidationError(
@@ -781,6 +783,31 @@ class EGPTubeMPC(PursuitStrategy):
             )
             best = min(best, float(res.x[2]) if res.status == 0 else 0.0)
         return max(best, 0.0)
+
+    def _check_noise(self, limits: Limits) -> None:
+        """Refuse noise too large for the pursuers' speed, before anything else is judged.
+
+        The tubes' condition (:func:`encircle.tube.sets.first_step_sets`: the nominal
+        inputs must cancel ``r_meas = u_e + nu_u + 4 nu_p``), checked on the same tube-unit
+        numbers the tubes will see, so that this cause is reported rather than a symptom
+        of it (the observed positions, shifted by the noise, need not be encircled).
+
+        Raises
+        ------
+        ValidationError
+            ``pursuer_speed < evader_speed + input_noise + 4 * position_noise``.
+        """
+        tl = self._tube_limits
+        if tl is None:  # pragma: no cover - _normalise set it
+            return
+        r_meas = tl.evader.radius + tl.input_noise + 4.0 * tl.position_noise
+        if r_meas > tl.pursuer.radius * (1.0 + 1e-12):
+            need = limits.evader.radius + limits.input_noise + 4.0 * limits.position_noise
+            raise ValidationError(
+                f"tube MPC with input_noise={limits.input_noise!r} and position_noise="
+                f"{limits.position_noise!r} needs pursuer_speed >= evader_speed + input_noise "
+                f"+ 4*position_noise = {need!r}, got pursuer_speed={limits.pursuer.radius!r}"
+            )
 
     def _normalise(self, observation: Observation, limits: Limits) -> None:
         """Units and margin of the tubes: the same game at every scale.
