@@ -102,20 +102,14 @@ def check_options(factory: Callable[..., Any], options: Mapping[str, Any], what:
     The options are bound to the factory's signature before it is called, so a misspelt
     or unknown option is an error that names it and lists the accepted ones (not Python's
     ``TypeError`` from the call). A factory whose signature cannot be read, or that takes
-    ``**kwargs``, is left to the call itself.
+    ``**kwargs``, is left to the call itself. No options: nothing to check (the common
+    case, at every episode's start: reading a signature costs tens of microseconds).
     """
-    try:
-        sig = inspect.signature(factory)
-    except (TypeError, ValueError):  # pragma: no cover - builtins without a signature
+    if not options:
         return
-    params = sig.parameters.values()
-    if any(p.kind is inspect.Parameter.VAR_KEYWORD for p in params):
+    accepted = _accepted_options(factory)
+    if accepted is None:
         return
-    accepted = [
-        p.name
-        for p in params
-        if p.kind in (inspect.Parameter.POSITIONAL_OR_KEYWORD, inspect.Parameter.KEYWORD_ONLY)
-    ]
     unknown = [k for k in options if k not in accepted]
     if unknown:
         raise ValidationError(
@@ -123,3 +117,19 @@ def check_options(factory: Callable[..., Any], options: Mapping[str, Any], what:
             f"{', '.join(repr(k) for k in unknown)}; it accepts "
             f"{', '.join(accepted) if accepted else 'no options'}"
         )
+
+
+def _accepted_options(factory: Callable[..., Any]) -> list[str] | None:
+    """The keyword parameters of ``factory`` (None: it takes ``**kwargs`` or has none known)."""
+    try:
+        sig = inspect.signature(factory)
+    except (TypeError, ValueError):  # pragma: no cover - builtins without a signature
+        return None
+    params = sig.parameters.values()
+    if any(p.kind is inspect.Parameter.VAR_KEYWORD for p in params):
+        return None
+    return [
+        p.name
+        for p in params
+        if p.kind in (inspect.Parameter.POSITIONAL_OR_KEYWORD, inspect.Parameter.KEYWORD_ONLY)
+    ]
