@@ -432,3 +432,76 @@ def test_a_store_without_bounds_says_so(known_store: Path, tmp_path: Path) -> No
     assert "No episode of this store has a capture-time lower bound" in (
         report.markdown.read_text(encoding="utf-8")
     )
+
+
+# -- an episode that could not start is not captured (captured + not captured = n) --------
+
+_COUNTED = replace(
+    _TEMPLATE,
+    plan="counts",
+    family="near-degenerate",
+    evader="straight",
+    capture_step=20,
+    steps=20,
+    capture_bound=10,
+)
+
+
+def _counts_store(tmp_path: Path) -> Path:
+    """One cell of 4: captured, played and not captured, no EGP, infeasible tube."""
+    not_started = {
+        "captured": False,
+        "capture_step": None,
+        "steps": 0,
+        "encirclement_kept": False,
+        "min_hull_margin": None,
+        "time_median_us": None,
+        "time_p99_us": None,
+    }
+    rows = [
+        replace(_COUNTED, id="c/0", replicate=0),
+        replace(_COUNTED, id="c/1", replicate=1, captured=False, capture_step=None, steps=400),
+        replace(_COUNTED, id="c/2", replicate=2, status="no-egp", no_egp=True, **not_started),
+        replace(_COUNTED, id="c/3", replicate=3, status="infeasible", **not_started),
+    ]
+    path = tmp_path / "counts.sqlite"
+    plan = Plan(
+        name="counts",
+        seeds=4,
+        axes=Axes(family=("near-degenerate",), strategy=("egp-tmpc",), evader=("straight",)),
+    )
+    with ResultStore(path) as store:
+        store.prepare(plan, resume=False)
+        assert store.write(rows) == 4
+    return path
+
+
+def test_not_captured_counts_the_episodes_that_never_started(tmp_path: Path) -> None:
+    (cell,) = summarize(load_results(_counts_store(tmp_path))).to_dict("records")
+    assert cell["n"] == 4 and cell["played"] == 2 and cell["not_started"] == 2
+    assert cell["captured"] == 1 and cell["capture_rate"] == 0.25
+    assert cell["not_captured"] == 3  # one played to max_steps, two that could not start
+    assert cell["captured"] + cell["not_captured"] == cell["n"]
+    assert cell["no_egp"] == 1 and cell["no_egp_rate"] == 0.25
+    assert cell["success"] == 1 and cell["success_rate"] == 0.25
+    assert cell["violations"] == 0 and cell["violation_rate"] == 0.0  # over played episodes
+
+
+def test_the_printed_bound_table_agrees_with_the_capture_rate(tmp_path: Path) -> None:
+    path = _counts_store(tmp_path)
+    report = write_report(path, tmp_path / "out", figures=False, viewers=False)
+    table = report.bound_markdown
+    header, _, row = table.splitlines()[:3]
+    cells = dict(
+        zip(
+            [c.strip() for c in header.strip("|").split("|")],
+            [c.strip() for c in row.strip("|").split("|")],
+            strict=True,
+        )
+    )
+    assert cells["n"] == "4" and cells["capture %"] == "25.0"
+    assert cells["not captured"] == "3"
+    n, rate = int(cells["n"]), float(cells["capture %"]) / 100
+    assert round(n * rate) + int(cells["not captured"]) == n
+    md = report.markdown.read_text(encoding="utf-8")
+    assert "those that could not start included" in md
