@@ -482,3 +482,11 @@ def test_theorem1_on_huge_widths_is_refused_without_overflow() -> None:
         theorem1_holds([huge, 1.0, 1.0, 1.0])
     with pytest.raises(ValidationError, match="sum to 2\\*pi"):
         theorem1_holds([huge, huge, 1.0, 1.0])
+
+
+def test_no_egp_for_pursuers_within_the_tolerance_names_it() -> None:
+    P = Scenario.paper().pursuers
+    egp = find_egp(P * 1e-200, [0.0, 0.0])
+    assert not egp.exists
+    assert "only 0 pursuers are away from the evader" in egp.reason
+    assert "tolerance 1e-09" in egp.reason and "fewer than the 4 sectors" in egp.reason

@@ -715,7 +715,11 @@ def _find_egp(p: NDArray[np.float64], e: NDArray[np.float64], M: int, margin: fl
     tol = geom_tol(p, e)
     usable = np.flatnonzero(np.hypot(d[:, 0], d[:, 1]) > tol)
     if usable.size < M:
-        return _no_egp(e, f"only {usable.size} pursuers are away from the evader")
+        return _no_egp(
+            e,
+            f"only {usable.size} pursuers are away from the evader (farther than the "
+            f"geometry's tolerance {tol:.3g}), fewer than the {M} sectors",
+        )
     alpha = angles(d[usable])
     sub = choose_subset(alpha, M, margin)
     if sub is None:

@@ -147,6 +147,8 @@ def test_one_line_errors() -> None:
         simulate_teams(SC2, assignment="best")
     with pytest.raises(ValidationError, match="lists 3 policies for 2 evaders"):
         simulate_teams(SC2, evaders=["straight"] * 3)
+    with pytest.raises(ValidationError, match="partial must be True or False, got 'yes'"):
+        simulate_teams(SC2, partial="yes")  # type: ignore[arg-type]
     with pytest.raises(ScenarioError, match="noise"):
         simulate_teams(SC2.with_(position_noise=0.1))
     di = SC2.with_(dynamics="double-integrator", accel_limit=0.5)
