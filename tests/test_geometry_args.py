@@ -23,12 +23,12 @@ E = np.array([0.0, 0.0])
         (math.inf, "finite"),
         (-1, ">= 0"),
         (-1e-300, ">= 0"),
-        (True, "real number"),
-        (np.bool_(False), "real number"),
-        ("5", "real number"),
-        (1j, "real number"),
-        (None, "real number"),
-        ([5.0], "real number"),
+        (True, "number"),
+        (np.bool_(False), "number"),
+        ("5", "number"),
+        (1j, "number"),
+        (None, "number"),
+        ([5.0], "number"),
     ],
 )
 def test_capture_radius_is_validated(bad: object, words: str) -> None:
@@ -42,9 +42,9 @@ def test_capture_radius_is_validated(bad: object, words: str) -> None:
         (math.nan, "finite"),
         (-math.inf, "finite"),
         (-1.0, ">= 0"),
-        (True, "real number"),
-        ("a", "real number"),
-        (1j, "real number"),
+        (True, "number"),
+        ("a", "number"),
+        (1j, "number"),
     ],
 )
 def test_tol_is_validated(bad: object, words: str) -> None:

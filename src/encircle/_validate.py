@@ -150,7 +150,7 @@ def _numeric_array(
 
 
 def _as_float(value: Any, field: str, error: type[ValidationError]) -> float:
-    if isinstance(value, (bool, str, bytes)):
+    if isinstance(value, (bool, np.bool_, str, bytes)):
         raise error(f"{field} must be a number, got {_short(value)}")
     try:
         x = float(value)

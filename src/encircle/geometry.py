@@ -13,13 +13,12 @@ Conventions
 from __future__ import annotations
 
 import math
-import numbers
 from fractions import Fraction
-from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from encircle._validate import as_nonnegative
 from encircle.errors import ValidationError
 
 __all__ = [
@@ -302,16 +301,6 @@ def hull_margins(pursuers: ArrayLike, evader: ArrayLike) -> NDArray[np.float64]:
     return out
 
 
-def _real(value: Any, field: str, want: str) -> float:
-    """``value`` as a float if it is a finite real number (not a bool), else ValidationError."""
-    if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real):
-        raise ValidationError(f"{field} must be a real number {want}, got {value!r:.80}")
-    x = float(value)
-    if not math.isfinite(x):
-        raise ValidationError(f"{field} must be finite, got {value!r:.80}")
-    return x
-
-
 def is_encircled(pursuers: ArrayLike, evader: ArrayLike, tol: float | None = None) -> bool:
     """Whether the evader lies in the closed convex hull (Definition 1), up to ``tol``.
 
@@ -343,12 +332,7 @@ def is_encircled(pursuers: ArrayLike, evader: ArrayLike, tol: float | None = Non
         ``>= 0``.
     """
     margin = hull_margin(pursuers, evader)  # validates the input
-    if tol is None:
-        t = geom_tol(pursuers, evader)
-    else:
-        t = _real(tol, "tol", ">= 0 or None")
-        if not t >= 0:
-            raise ValidationError(f"tol must be >= 0 or None, got {tol!r:.80}")
+    t = geom_tol(pursuers, evader) if tol is None else as_nonnegative(tol, "tol")
     return margin >= -t
 
 
@@ -381,9 +365,7 @@ def is_captured(pursuers: ArrayLike, evader: ArrayLike, capture_radius: float) -
         If the coordinates are invalid, or ``capture_radius`` is not a finite real number
         ``>= 0``.
     """
-    r_c = _real(capture_radius, "capture_radius", ">= 0")
-    if not r_c >= 0:
-        raise ValidationError(f"capture_radius must be >= 0, got {capture_radius!r:.80}")
+    r_c = as_nonnegative(capture_radius, "capture_radius")
     return nearest_distance(pursuers, evader) <= r_c
 
 
