@@ -111,3 +111,19 @@ def test_a_valid_tube_still_reports_the_apex() -> None:
     tube = SectorTube(A, limits(), S)
     with pytest.raises(InfeasibleError, match="apex"):
         tube.reset([0.0, 0.0])
+
+
+@pytest.mark.parametrize("which", ["pursuer", "evader"])
+@pytest.mark.parametrize("radius", [1e-300, 1e-9, 9.99e-7])
+def test_a_speed_bound_below_the_scenario_floor_is_refused(which: str, radius: float) -> None:
+    # Hypothesis found u = (3e-211, -1.7e-166) outside U of radius 1e-300: the tube's
+    # absolute tolerances cannot keep so small a set
+    up, ue = (radius, 0.0) if which == "pursuer" else (1.1, radius)
+    limits = Limits(InputSet(up, "2"), InputSet(ue, "2"), 1.0)
+    A = np.array([[0.0, -1.0], [-0.863209367, -0.504846105]])
+    with pytest.raises(
+        ValidationError, match=rf"limits\.{which}\.radius must be 0 or at least 1e-06"
+    ):
+        SectorTube(A, limits, TubeSettings(horizon=1))
+    ok = Limits(InputSet(1e-6 if which == "pursuer" else 1.1, "2"), InputSet(0.0, "2"), 1.0)
+    SectorTube(A, ok, TubeSettings(horizon=1))  # the floor itself is accepted

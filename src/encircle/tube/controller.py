@@ -116,7 +116,7 @@ from numpy.typing import ArrayLike, NDArray
 
 import encircle.tube.solvers as _solvers
 from encircle.errors import InfeasibleError, UsageError, ValidationError
-from encircle.scenario import Limits, TubeSettings
+from encircle.scenario import MIN_LENGTH, Limits, TubeSettings
 from encircle.sets import InputSet, Norm
 from encircle.tube.explicit import DOMAIN_STEPS, PRIMAL_TOL, LawCache
 from encircle.tube.qp import ErrorSpec, ParametricQP, build_condensed_qp, build_qp
@@ -440,7 +440,9 @@ class SectorTube:
     ValidationError
         If ``u_p < u_e`` (then ``U (-) W`` is empty, the Remark of Sec. IV-B); if ``A``,
         ``margin`` or another argument is malformed, or ``limits`` / ``settings`` is not a
-        :class:`~encircle.scenario.Limits` / :class:`~encircle.scenario.TubeSettings`.
+        :class:`~encircle.scenario.Limits` / :class:`~encircle.scenario.TubeSettings`; if a
+        positive speed bound is below :data:`~encircle.scenario.MIN_LENGTH` (``1e-6``, the
+        floor a :class:`~encircle.scenario.Scenario` keeps).
     """
 
     def __init__(
@@ -470,6 +472,13 @@ class SectorTube:
                 f"{type(settings).__name__} {_short(settings)}"
             )
         _check_margin(margin)
+        for label, radius in (("pursuer", limits.pursuer.radius), ("evader", limits.evader.radius)):
+            if 0.0 < radius < MIN_LENGTH:  # the Scenario's floor, for tubes built directly
+                raise ValidationError(
+                    f"limits.{label}.radius must be 0 or at least {MIN_LENGTH:g}, got "
+                    f"{radius!r}: the tube's tolerances are absolute (1e-9 and below), so its "
+                    f"inputs cannot be kept inside so small a set; choose a larger unit"
+                )
         self.formulation: Formulation = formulation
         first = formulation == "first-step"
         try:
