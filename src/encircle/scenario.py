@@ -110,6 +110,15 @@ MIN_LENGTH = 1e-6
 MAX_HORIZON = 200
 
 
+def _below_floor(key: str, value: float, *, zero_ok: bool) -> ScenarioError:
+    """The error for a positive length below :data:`MIN_LENGTH`."""
+    allowed = f"0 or at least {MIN_LENGTH:g}" if zero_ok else f"at least {MIN_LENGTH:g}"
+    return ScenarioError(
+        f"{key} must be {allowed} (the geometry's absolute tolerance is 1e-9: a game in so "
+        f"small a unit of length plays differently; choose a larger unit), got {value!r}"
+    )
+
+
 @dataclass(frozen=True, eq=False)
 class TubeSettings:
     """Settings of the tube MPC of eq. (TMPCOp).
@@ -390,15 +399,7 @@ class Scenario:
         for key in ("pursuer_speed", "evader_speed", "capture_radius"):
             value = float(getattr(self, key))
             if 0.0 < value < MIN_LENGTH:
-                raise ScenarioError(
-                    f"{key} must be 0 or at least {MIN_LENGTH:g} (the geometry's absolute "
-                    f"tolerance is 1e-9: a game in so small a unit of length plays "
-                    f"differently; choose a larger unit), got {value!r}"
-                    if key == "evader_speed"
-                    else f"{key} must be at least {MIN_LENGTH:g} (the geometry's absolute "
-                    f"tolerance is 1e-9: a game in so small a unit of length plays "
-                    f"differently; choose a larger unit), got {value!r}"
-                )
+                raise _below_floor(key, value, zero_ok=key == "evader_speed")
 
     def _init_evaders(self) -> None:
         set_ = object.__setattr__
@@ -442,11 +443,7 @@ class Scenario:
         object.__setattr__(self, "evader_speeds", speeds)
         for j, v in enumerate(speeds):
             if 0.0 < v < MIN_LENGTH:  # the floor of evader_speed (see _check_ranges)
-                raise ScenarioError(
-                    f"evader_speeds[{j}] must be 0 or at least {MIN_LENGTH:g} (the geometry's "
-                    f"absolute tolerance is 1e-9: a game in so small a unit of length plays "
-                    f"differently; choose a larger unit), got {v!r}"
-                )
+                raise _below_floor(f"evader_speeds[{j}]", v, zero_ok=True)
         if max(speeds) > self.evader_speed:
             j = int(np.argmax(speeds))
             raise ScenarioError(
