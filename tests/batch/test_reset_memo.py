@@ -93,3 +93,87 @@ def test_a_memo_stores_on_the_second_sighting_and_evicts_by_size() -> None:
     assert memo.get(k1) is None
     memo.clear()
     assert len(memo) == 0 and memo.get(k3) is None
+
+
+def test_a_copy_refers_to_what_never_changes_and_copies_the_rest() -> None:
+    memo = ResetMemo()
+    key = ResetMemo.key("sharing")
+    frozen = np.arange(6.0)
+    frozen.setflags(write=False)
+    base = np.arange(6.0)
+    view = base[1:]
+    view.setflags(write=False)  # read-only, but its memory can still be written
+    mutable = np.zeros(3)
+    blob = np.frombuffer(b"\x00" * 16)  # read-only, backed by immutable bytes
+    state = {"frozen": frozen, "view": view, "mutable": mutable, "blob": blob}
+    memo.offer(key, state)
+    memo.offer(key, state)
+    a, b = memo.get(key), memo.get(key)
+    assert a is not None and b is not None
+    assert a["frozen"] is frozen and b["frozen"] is frozen and a["blob"] is blob
+    assert a["view"] is not view and a["mutable"] is not mutable
+    base[3] = -1.0  # the original's view changes; the stored copy does not
+    assert a["view"].tolist() == [1.0, 2.0, 3.0, 4.0, 5.0]
+    assert b["view"].tolist() == [1.0, 2.0, 3.0, 4.0, 5.0]
+    a["mutable"][0] = 7.0
+    assert b["mutable"][0] == 0.0
+
+
+def test_the_shared_objects_count_towards_the_memo_size() -> None:
+    big = np.zeros(4_000)  # 32 KB, shared (read-only), a tiny pickle
+    big.setflags(write=False)
+    memo = ResetMemo(max_bytes=16_000)
+    key = ResetMemo.key("big")
+    memo.offer(key, {"big": big})
+    memo.offer(key, {"big": big})
+    assert len(memo) == 0 and memo.get(key) is None
+    memo = ResetMemo(max_bytes=40_000)
+    memo.offer(key, {"big": big})
+    memo.offer(key, {"big": big})
+    got = memo.get(key)
+    assert got is not None and got["big"] is big
+
+
+def test_copies_share_their_qps_and_the_laws_built_by_earlier_episodes(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    # the laws a start's episodes build stay with its tube QPs, which the copies share: a
+    # start and evader played again from a copy builds no law, and plays simulate()'s
+    # episode bit for bit
+    import encircle.tube.explicit as ex
+
+    builds = [0]
+    build = ex._QPLaws.build
+
+    def counting(self: ex._QPLaws, sides: np.ndarray) -> object:
+        builds[0] += 1
+        return build(self, sides)
+
+    monkeypatch.setattr(ex._QPLaws, "build", counting)
+    starts = _starts(2)
+    RESETS.clear()
+    for evader in ["straight", "widest-gap", "zigzag"]:  # met, stored, copied
+        simulate_batch(starts, "egp-tmpc", evader, [1, 2])
+    builds[0] = 0
+    hits = RESETS.hits
+    eps = simulate_batch(starts, "egp-tmpc", "zigzag", [1, 2])
+    assert RESETS.hits - hits == len(starts) and builds[0] == 0
+    for sc, seed, ep in zip(starts, [1, 2], eps, strict=True):
+        _same(ep, encircle.simulate(sc, "egp-tmpc", "zigzag", seed=seed))
+
+
+def test_an_eager_memo_stores_at_the_first_sighting_in_its_thread_only() -> None:
+    import threading
+
+    memo = ResetMemo()
+    k1, k2, k3 = (ResetMemo.key("eager", i) for i in range(3))
+    with memo.eager():
+        memo.offer(k1, {"x": 1})
+        other = threading.Thread(target=memo.offer, args=(k2, {"x": 2}))
+        other.start()
+        other.join()
+    memo.offer(k3, {"x": 3})
+    assert memo.get(k1) == {"x": 1}  # stored at once
+    assert memo.get(k2) is None and memo.get(k3) is None  # another thread; after the block
+    memo.offer(k3, {"x": 3})
+    assert memo.get(k3) == {"x": 3}

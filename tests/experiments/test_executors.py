@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Callable
+from dataclasses import asdict
 from pathlib import Path
 
 import pytest
@@ -429,3 +430,32 @@ def test_the_driver_prefetches_the_bounds_of_a_parallel_sweep(
     thread, stop = _prefetch_bounds(specs, known)
     thread.join(timeout=60)
     assert not thread.is_alive() and known == {} and not stop.is_set()
+
+
+def test_a_sweep_that_meets_its_starts_again_keeps_them_from_the_first_episode(
+    make_plan: Callable[..., Plan], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from encircle.batch._memo import RESETS
+    from encircle.experiments.executors import _starts_repeat, run_chunk
+
+    plan = make_plan(seeds=2)
+    specs = list(plan.episodes())
+    assert _starts_repeat(specs)  # two evaders: every start twice per strategy
+    one_evader = [s for s in specs if s.evader == "random"]
+    assert not _starts_repeat(one_evader)
+    tmpc = [s for s in specs if s.strategy == "egp-tmpc"]
+    first = [s for s in tmpc if s.evader == "widest-gap"]
+    second = [s for s in tmpc if s.evader == "random"]
+    plain = {r.id: r for r in run_chunk(first, batch=True) + run_chunk(second, batch=True)}
+    RESETS.clear()
+    hits = RESETS.hits
+    eager = run_chunk(first, batch=True, repeats=True) + run_chunk(second, batch=True, repeats=True)
+    # the second evader's episodes started from copies kept at their first episode
+    assert RESETS.hits - hits == len(second) > 0
+
+    def outcome(r: object) -> dict[str, object]:
+        return {k: v for k, v in asdict(r).items() if k not in TIMING_COLUMNS}  # type: ignore[call-overload]
+
+    assert len(eager) == len(plain)
+    for r in eager:
+        assert outcome(r) == outcome(plain[r.id])

@@ -158,3 +158,48 @@ def test_degenerate_polygons_keep_every_row() -> None:
         np.array([[1.0, 1.0, 1.0], [-1.0, -1.0, 1.0], [0.0, 1.0, -1.0]]),
     ):
         assert ex.touching_rows(C, 10.0) is None
+
+
+@pytest.mark.parametrize("norm", ["inf", "2"])
+def test_a_copied_law_cache_finds_its_qps_laws_and_answers_as_the_original(norm: str) -> None:
+    import pickle
+
+    tube, _ = _laws(norm, 4)
+    batch = TubeBatch(tube)
+    rng = np.random.default_rng(9)
+    batch.solve(rng.uniform(-90, 90, (60, 2)))
+    batch_cache = batch.cache
+    copy = pickle.loads(pickle.dumps(batch_cache))
+    # a plain pickle carries the QP: the copy's law data is its own QP's, rebuilt
+    assert copy.qp is not batch_cache.qp and copy._data is ex._qp_laws(copy.qp)
+    assert copy.n_regions == batch_cache.n_regions > 0
+    for x0, x1 in rng.uniform(-90, 90, (200, 2)).tolist():
+        j = batch_cache.locate(x0, x1)
+        assert copy.locate(x0, x1) == j
+        if j >= 0:
+            assert copy.evaluate(j, x0, x1).tobytes() == batch_cache.evaluate(j, x0, x1).tobytes()
+
+
+def test_laws_live_with_their_qp_and_are_built_again_after_a_clear(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    tube, active = _laws("inf", 6)
+    data = ex._qp_laws(tube.parametric_qp)
+    assert data is ex._qp_laws(tube.parametric_qp)
+    builds = [0]
+    build = ex._QPLaws.build
+
+    def counting(self: ex._QPLaws, sides: np.ndarray) -> object:
+        builds[0] += 1
+        return build(self, sides)
+
+    monkeypatch.setattr(ex._QPLaws, "build", counting)
+    domain = tube.law_domain  # the domain of the batch's cache that met them
+    first = [ex._memo_law(data, s, domain) for s in active]
+    assert builds[0] == 0  # met by the cache already: built once, kept with the QP
+    ex.clear_law_memo()
+    again = [ex._memo_law(data, s, domain) for s in active]
+    assert builds[0] == len(active)
+    for a, b in zip(first, again, strict=True):
+        assert a is not None and b is not None and a is not b
+        assert a.C.tobytes() == b.C.tobytes() and a.Y0.tobytes() == b.Y0.tobytes()

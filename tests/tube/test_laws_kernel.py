@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import contextlib
 import math
-from collections import OrderedDict
 from collections.abc import Iterator
 from typing import TypeAlias
 
@@ -64,9 +63,8 @@ def _check_same(certs: list[Cert]) -> int:
 @contextlib.contextmanager
 def _fresh_law_memo() -> Iterator[None]:
     """An empty law memo for the block (so laws are built there, not reused)."""
-    with pytest.MonkeyPatch.context() as mp:
-        mp.setattr(ex, "_LAW_MEMO", OrderedDict())
-        yield
+    ex.clear_law_memo()
+    yield
 
 
 def _scenarios(count: int) -> list[encircle.Scenario]:

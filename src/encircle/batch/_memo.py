@@ -16,24 +16,115 @@ digest alone), so a batch of distinct starts (a benchmark, a vector environment 
 fresh starts) pays a digest per episode and nothing else. The memo is per process,
 bounded by :data:`MEMO_BYTES` of pickles and :data:`MEMO_SIGHTINGS` digests, least
 recently used out; a miss only costs time, never changes a result.
+
+What never changes is not copied: a stored strategy keeps references to its immutable
+parts instead of their pickles (:func:`_shared`: the tube QPs, :class:`~encircle.tube.qp.
+ParametricQP`, the explicit laws, and arrays that are read-only down to their memory), and
+every copy refers to those same objects. So a copy is cheaper to make, and the laws the
+episodes of one start build (kept with their QP, :func:`encircle.tube.explicit._memo_law`)
+serve every later episode of that start, whichever evader it meets.
 """
 
 from __future__ import annotations
 
 import hashlib
+import io
 import pickle
 import threading
 from collections import OrderedDict
+from collections.abc import Iterator
+from contextlib import contextmanager
 from typing import Any
 
-__all__ = ["MEMO_BYTES", "MEMO_SIGHTINGS", "ResetMemo", "RESETS"]
+import numpy as np
 
-#: Largest total size of the pickled strategies a memo keeps (about 140 KB each for
-#: ``egp-tmpc`` on the paper family at ``K = 10``: some 900 starts).
-MEMO_BYTES = 128 * 2**20
+from encircle.tube.explicit import _Law
+from encircle.tube.qp import ParametricQP
+
+__all__ = ["LAW_ALLOWANCE", "MEMO_BYTES", "MEMO_SIGHTINGS", "ResetMemo", "RESETS"]
+
+#: Largest total size of what a memo keeps: the pickles, the objects they refer to, and
+#: :data:`LAW_ALLOWANCE` per QP among those. Measured for ``egp-tmpc`` on the paper family
+#: at ``K = 10``: 64 KB of pickle and 69 KB of shared objects per start, plus 4 x 36 KB of
+#: laws: about 280 KB, so some 950 starts.
+MEMO_BYTES = 256 * 2**20
+
+#: What a stored start's QPs are expected to gather in laws while its episodes play (they
+#: live with the QP, which the memo keeps alive: :func:`encircle.tube.explicit._memo_law`);
+#: measured on the ten egp-tmpc cells of ``paper-claim``: 8.6 laws and 35 KB per QP on
+#: average (at most :data:`~encircle.tube.explicit.LAWS_PER_QP` laws).
+LAW_ALLOWANCE = 36 * 2**10
 
 #: Most digests of starts met once that a memo remembers.
 MEMO_SIGHTINGS = 1 << 16
+
+
+def _immutable_array(a: np.ndarray[Any, Any]) -> bool:
+    """Whether ``a`` and every array it views are read-only, down to bytes (or its own data)."""
+    base: Any = a
+    while isinstance(base, np.ndarray):
+        if base.flags.writeable:
+            return False
+        base = base.base
+    return base is None or isinstance(base, bytes)
+
+
+def _shared(obj: Any) -> bool:
+    """Whether a stored strategy refers to ``obj`` instead of copying it (it never changes).
+
+    A :class:`~encircle.tube.qp.ParametricQP` (frozen, read-only arrays), an explicit law
+    (read-only arrays, lists that are never modified), and a NumPy array that no one can
+    write: read-only, as is every array it is a view of, down to its own memory or bytes.
+    """
+    if isinstance(obj, np.ndarray):
+        return _immutable_array(obj)
+    return type(obj) is ParametricQP or type(obj) is _Law
+
+
+class _SharingPickler(pickle.Pickler):
+    """A pickler that refers to the objects of :func:`_shared` by their index in ``shared``."""
+
+    def __init__(self, file: io.BytesIO) -> None:
+        super().__init__(file, protocol=5)
+        self.shared: list[Any] = []
+        self._index: dict[int, int] = {}
+
+    def persistent_id(self, obj: Any) -> int | None:
+        if not _shared(obj):
+            return None
+        i = self._index.get(id(obj))
+        if i is None:
+            i = self._index[id(obj)] = len(self.shared)
+            self.shared.append(obj)
+        return i
+
+
+class _SharingUnpickler(pickle.Unpickler):
+    """The unpickler of :class:`_SharingPickler`: the references resolve to the objects."""
+
+    def __init__(self, blob: bytes, shared: tuple[Any, ...]) -> None:
+        super().__init__(io.BytesIO(blob))
+        self._shared = shared
+
+    def persistent_load(self, pid: Any) -> Any:
+        return self._shared[pid]
+
+
+def _shared_bytes(shared: tuple[Any, ...]) -> int:
+    """The memory a stored strategy keeps alive: arrays, laws, QPs (and their laws to come)."""
+    total = 0
+    for obj in shared:
+        if isinstance(obj, np.ndarray):
+            total += obj.nbytes
+        else:
+            if isinstance(obj, ParametricQP):
+                total += LAW_ALLOWANCE
+            names = vars(obj) if isinstance(obj, ParametricQP) else obj.__slots__
+            for name in names:
+                value = getattr(obj, name)
+                if isinstance(value, np.ndarray):
+                    total += value.nbytes
+    return total
 
 
 class ResetMemo:
@@ -50,10 +141,12 @@ class ResetMemo:
     def __init__(self, max_bytes: int = MEMO_BYTES, max_sightings: int = MEMO_SIGHTINGS) -> None:
         self.max_bytes = max_bytes
         self.max_sightings = max_sightings
-        self._blobs: OrderedDict[bytes, bytes] = OrderedDict()
+        #: key -> (pickle, the objects it refers to, the bytes counted for both)
+        self._blobs: OrderedDict[bytes, tuple[bytes, tuple[Any, ...], int]] = OrderedDict()
         self._seen: OrderedDict[bytes, None] = OrderedDict()
         self._bytes = 0
         self._lock = threading.Lock()
+        self._eager = threading.local()
         #: Copies handed out, strategies stored, and starts met for the first time.
         self.hits = 0
         self.stores = 0
@@ -71,12 +164,12 @@ class ResetMemo:
     def get(self, key: bytes) -> Any | None:
         """An unpickled copy of the strategy stored under ``key``, or None."""
         with self._lock:
-            blob = self._blobs.get(key)
-            if blob is None:
+            entry = self._blobs.get(key)
+            if entry is None:
                 return None
             self._blobs.move_to_end(key)
             self.hits += 1
-        return pickle.loads(blob)
+        return _SharingUnpickler(entry[0], entry[1]).load()
 
     def offer(self, key: bytes, strategy: Any) -> None:
         """Record a reset ``strategy`` of ``key``: remembered, or pickled if met before.
@@ -86,25 +179,46 @@ class ResetMemo:
         with self._lock:
             if key in self._blobs:
                 return
-            if key not in self._seen:
+            if key not in self._seen and not getattr(self._eager, "on", False):
                 self._seen[key] = None
                 self.sightings += 1
                 if len(self._seen) > self.max_sightings:
                     self._seen.popitem(last=False)
                 return
-            del self._seen[key]
-        blob = pickle.dumps(strategy, protocol=5)
-        if len(blob) > self.max_bytes:
+            self._seen.pop(key, None)
+        out = io.BytesIO()
+        pickler = _SharingPickler(out)
+        pickler.dump(strategy)
+        blob = out.getvalue()
+        shared = tuple(pickler.shared)
+        size = len(blob) + _shared_bytes(shared)
+        if size > self.max_bytes:
             return
         with self._lock:
             if key in self._blobs:
                 return
-            self._blobs[key] = blob
-            self._bytes += len(blob)
+            self._blobs[key] = (blob, shared, size)
+            self._bytes += size
             self.stores += 1
             while self._bytes > self.max_bytes:
-                _, old = self._blobs.popitem(last=False)
-                self._bytes -= len(old)
+                _, (_, _, old) = self._blobs.popitem(last=False)
+                self._bytes -= old
+
+    @contextmanager
+    def eager(self) -> Iterator[None]:
+        """Store a start at its first sighting, in this thread, for the block.
+
+        For a caller that knows its starts will be played again: a sweep plays every
+        start of its plan against every evader (:func:`encircle.experiments.executors.
+        run_chunk`), so its second episode of a start is already a copy. (Otherwise a
+        start is stored at its second sighting: a batch of fresh starts pays nothing.)
+        """
+        before = getattr(self._eager, "on", False)
+        self._eager.on = True
+        try:
+            yield
+        finally:
+            self._eager.on = before
 
     def clear(self) -> None:
         """Forget every start (the counters stay)."""

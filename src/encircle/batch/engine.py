@@ -48,7 +48,7 @@ it, instead of an error.
 from __future__ import annotations
 
 import time
-from collections.abc import Iterator, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -58,6 +58,7 @@ from numpy.typing import NDArray
 from encircle import kernels
 from encircle._validate import as_seed
 from encircle.batch import _sets
+from encircle.batch._collector import SettledCollector
 from encircle.batch._common import EpisodeConstants, observation
 from encircle.batch.evaders import BatchEvader, make_batch_evader
 from encircle.batch.metrics import hull_margins, step_metrics
@@ -396,6 +397,10 @@ class _History:
         self.cap = new
 
 
+def _nothing() -> None:
+    """The default ``settle`` of :meth:`_Run.start` and :meth:`_Run.play`."""
+
+
 class _Run:
     """One batch of games played to the end (the shared loop of both entry points)."""
 
@@ -440,18 +445,19 @@ class _Run:
         self.first_violation = np.full(B, -1, dtype=np.intp)
 
     # -- start ----------------------------------------------------------------------------
-    def start(self) -> None:
+    def start(self, settle: Callable[[], None] = _nothing) -> None:
         """Capture at t = 0, then reset every strategy and evader (``simulate``'s order).
 
         A policy whose reset reads nothing of the episode's start (``plain_reset``: the
         Voronoi and Direct Charge strategies, most built-in evaders) resets all episodes
         in one call; only what reads the start (and the noise's first observation, which
-        draws from the noise stream) is done episode by episode.
+        draws from the noise stream) is done episode by episode. ``settle`` is called
+        after each episode's reset (:class:`~encircle.batch._collector.SettledCollector`).
         """
         with kernels.batch():
-            self._start()
+            self._start(settle)
 
-    def _start(self) -> None:
+    def _start(self, settle: Callable[[], None]) -> None:
         d = self.P - self.E[:, None, :]
         cap0 = nearest_within(d, self.c.capture_radius)
         self.capture_step[cap0] = 0
@@ -504,6 +510,7 @@ class _Run:
                 assert limits is not None
                 evader.reset(b, obs, limits, rng_evader)
             self.started[b] = True
+            settle()
         if plain_e:
             evader.reset_plain(np.flatnonzero(self.started))
 
@@ -529,16 +536,17 @@ class _Run:
         first = rows[self.first_violation[rows] < 0]
         self.first_violation[first] = t
 
-    def play(self) -> None:
+    def play(self, settle: Callable[[], None] = _nothing) -> None:
         """Step every running episode until all have ended (compiled kernels, see below).
 
         Both :meth:`start` and this run inside :func:`encircle.kernels.batch`: under the
         default backend ``"auto"`` the compiled kernels run here (the same bits).
+        ``settle`` is called after each step (as in :meth:`start`).
         """
         with kernels.batch():
-            self._play()
+            self._play(settle)
 
-    def _play(self) -> None:
+    def _play(self, settle: Callable[[], None]) -> None:
         running = self.started.copy()
         if not running.any():
             return
@@ -589,6 +597,7 @@ class _Run:
             d = Pn - En[:, None, :]
             caught = nearest_within(d, radius)
             ended = caught | (t + 1 >= t_max)
+            settle()
             if not ended.any():
                 Et, Pt = En, Pn
                 continue
@@ -797,17 +806,18 @@ def _played(
             record_errors=not record,
         )
 
-    run = make()
-    try:
-        run.start()
-        run.play()
-    except Exception as exc:
-        if not kernels.is_kernel_error(exc):  # (only kernels raise Numba's errors)
-            raise
-        kernels.disable(exc)
+    with SettledCollector() as collector:
         run = make()
-        run.start()
-        run.play()
+        try:
+            run.start(collector.settle)
+            run.play(collector.settle)
+        except Exception as exc:
+            if not kernels.is_kernel_error(exc):  # (only kernels raise Numba's errors)
+                raise
+            kernels.disable(exc)
+            run = make()
+            run.start(collector.settle)
+            run.play(collector.settle)
     return run
 
 

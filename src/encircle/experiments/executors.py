@@ -600,7 +600,7 @@ def play_batch(specs: Sequence[EpisodeSpec], *, bound: bool = True) -> list[Epis
 
 
 def run_chunk(
-    specs: Sequence[EpisodeSpec], batch: bool = True, bound: bool = True
+    specs: Sequence[EpisodeSpec], batch: bool = True, bound: bool = True, repeats: bool = False
 ) -> list[EpisodeResult]:
     """Play a chunk of episodes (the task every executor runs); results in chunk order.
 
@@ -614,9 +614,19 @@ def run_chunk(
         through :func:`play` (the reference path; it records controller times).
     bound : bool
         Fill ``capture_bound`` (False: None, for :func:`run_sweep` to fill).
+    repeats : bool
+        The sweep plays each start of these specs more than once (against several
+        evaders, say): the batched engine then keeps a start's reset strategy from its
+        first episode on (:meth:`encircle.batch._memo.ResetMemo.eager`) rather than its
+        second. Only the time changes.
     """
     if not batch:
         return [play(spec, bound=bound) for spec in specs]
+    if repeats:
+        from encircle.batch._memo import RESETS
+
+        with RESETS.eager():
+            return run_chunk(specs, batch, bound)
     groups: dict[tuple[Any, ...] | None, list[int]] = {}
     for k, spec in enumerate(specs):
         groups.setdefault(batch_key(spec), []).append(k)
@@ -667,11 +677,16 @@ class Executor(ABC):
 
     @abstractmethod
     def imap_unordered(
-        self, chunks: Iterable[Sequence[EpisodeSpec]], *, batch: bool = True, bound: bool = True
+        self,
+        chunks: Iterable[Sequence[EpisodeSpec]],
+        *,
+        batch: bool = True,
+        bound: bool = True,
+        repeats: bool = False,
     ) -> Iterator[list[EpisodeResult]]:
         """Run every chunk; yield each chunk's results as soon as it is finished.
 
-        ``batch`` and ``bound`` are passed to :func:`run_chunk`.
+        ``batch``, ``bound`` and ``repeats`` are passed to :func:`run_chunk`.
         """
 
 
@@ -681,11 +696,16 @@ class SerialExecutor(Executor):
     name = "serial"
 
     def imap_unordered(
-        self, chunks: Iterable[Sequence[EpisodeSpec]], *, batch: bool = True, bound: bool = True
+        self,
+        chunks: Iterable[Sequence[EpisodeSpec]],
+        *,
+        batch: bool = True,
+        bound: bool = True,
+        repeats: bool = False,
     ) -> Iterator[list[EpisodeResult]]:
         """Run every chunk in order, here."""
         for chunk in chunks:
-            yield run_chunk(chunk, batch, bound)
+            yield run_chunk(chunk, batch, bound, repeats)
 
 
 def _check_workers(workers: int | None) -> int:
@@ -768,7 +788,12 @@ class ProcessExecutor(Executor):
         super().close()
 
     def imap_unordered(
-        self, chunks: Iterable[Sequence[EpisodeSpec]], *, batch: bool = True, bound: bool = True
+        self,
+        chunks: Iterable[Sequence[EpisodeSpec]],
+        *,
+        batch: bool = True,
+        bound: bool = True,
+        repeats: bool = False,
     ) -> Iterator[list[EpisodeResult]]:
         """Run the chunks on the pool, a few per worker in flight."""
         from concurrent.futures.process import BrokenProcessPool
@@ -782,7 +807,7 @@ class ProcessExecutor(Executor):
 
         def refill() -> None:
             for chunk in itertools.islice(source, limit - len(pending)):
-                pending.add(pool.submit(run_chunk, list(chunk), batch, bound))
+                pending.add(pool.submit(run_chunk, list(chunk), batch, bound, repeats))
 
         refill()
         try:
@@ -1028,7 +1053,12 @@ class DaskExecutor(Executor):
         return len(self._client.nthreads())
 
     def imap_unordered(
-        self, chunks: Iterable[Sequence[EpisodeSpec]], *, batch: bool = True, bound: bool = True
+        self,
+        chunks: Iterable[Sequence[EpisodeSpec]],
+        *,
+        batch: bool = True,
+        bound: bool = True,
+        repeats: bool = False,
     ) -> Iterator[list[EpisodeResult]]:
         """Submit the chunks, a few per worker in flight, and yield results as they come.
 
@@ -1051,7 +1081,7 @@ class DaskExecutor(Executor):
 
         def refill() -> None:
             for chunk in itertools.islice(source, limit - len(live)):
-                live.add(client.submit(run_chunk, list(chunk), batch, bound, pure=False))
+                live.add(client.submit(run_chunk, list(chunk), batch, bound, repeats, pure=False))
 
         workerless_since: float | None = None
         try:
@@ -1383,6 +1413,17 @@ def _start_of(spec: EpisodeSpec) -> tuple[Any, ...]:
     )
 
 
+def _starts_repeat(specs: Sequence[EpisodeSpec]) -> bool:
+    """Whether a strategy meets one of these starts more than once (several evaders)."""
+    seen: set[tuple[Any, ...]] = set()
+    for spec in specs:
+        key = (spec.strategy, repr(spec.strategy_options), _start_of(spec))
+        if key in seen:
+            return True
+        seen.add(key)
+    return False
+
+
 def _with_bounds(
     results: list[EpisodeResult],
     specs: dict[str, EpisodeSpec],
@@ -1537,7 +1578,9 @@ def run_sweep(
                     else _chunks(pending, chunk_size, ex.workers)
                 )
                 by_id = {s.id: s for s in pending}
-                for results in ex.imap_unordered(chunks, batch=batch, bound=False):
+                for results in ex.imap_unordered(
+                    chunks, batch=batch, bound=False, repeats=_starts_repeat(pending)
+                ):
                     if prefetch is not None:
                         prefetch.join()  # done long before a first chunk, as a rule
                         prefetch = None

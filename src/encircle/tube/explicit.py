@@ -71,8 +71,10 @@ from __future__ import annotations
 
 import math
 import threading
+import weakref
 from collections import OrderedDict
 from functools import lru_cache
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -323,6 +325,9 @@ class _QPLaws:
     """What every law of one :class:`ParametricQP` needs, computed once per QP and shared."""
 
     def __init__(self, qp: ParametricQP) -> None:
+        #: the laws built so far, by (active set bytes, domain), least recently used out at
+        #: :data:`LAWS_PER_QP` (see :func:`_memo_law`)
+        self.laws: OrderedDict[tuple[bytes, float], _Law | None] = OrderedDict()
         self.Hinv, self.Hinv_f = _hessian_inverse(qp.H, qp.f)
         # one-sided constraints ("sides"): row index, sign (+1 upper, -1 lower), b(x) data
         up, lo, side_row, self.side_sign, self.up_side, self.lo_side, self.up_list, self.lo_list = (
@@ -397,38 +402,60 @@ def _certificate_reference(
     return C
 
 
-@lru_cache(maxsize=64)
+#: The shared law data of every live QP, by the QP object (a QP is hashed by identity, and
+#: tubes of identical data share one QP object: :func:`encircle.tube.qp.build_condensed_qp`
+#: caches them, and a copy made by :mod:`encircle.batch._memo` refers to the original's).
+#: Weak: the data, with its laws, lives as long as its QP.
+_QP_LAWS: weakref.WeakKeyDictionary[ParametricQP, _QPLaws] = weakref.WeakKeyDictionary()
+_QP_LAWS_LOCK = threading.Lock()
+
+#: Most laws one QP keeps (least recently used out): a tube caches at most
+#: :data:`~encircle.tube.controller.MAX_LAWS`, and the episodes of a sweep that share a QP
+#: (one start against every evader) meet a few dozen between them.
+LAWS_PER_QP = 256
+
+
 def _qp_laws(qp: ParametricQP) -> _QPLaws:
-    """The shared law data of ``qp``.
+    """The shared law data of ``qp``, computed once per QP object (see :data:`_QP_LAWS`)."""
+    with _QP_LAWS_LOCK:
+        data = _QP_LAWS.get(qp)
+    if data is None:
+        built = _QPLaws(qp)
+        with _QP_LAWS_LOCK:
+            data = _QP_LAWS.setdefault(qp, built)
+    return data
 
-    A QP is hashed by identity; tubes of identical data share one QP object.
-    """
-    return _QPLaws(qp)
 
-
-#: Laws already built, by (QP, active set, domain): a law is a pure function of these, so
-#: sharing them between caches (and episodes) changes no result, only the time to build
-#: it. Bounded (least recently used out): 512 laws, ~1 MB for the box norm at K = 10 and
-#: ~3 MB for the disk; a sweep over one scenario meets a few dozen.
-_LAW_MEMO: OrderedDict[tuple[_QPLaws, bytes, float], _Law | None] = OrderedDict()
-_LAW_MEMO_SIZE = 512
+def clear_law_memo() -> None:
+    """Forget every law built so far (they are rebuilt when met; no result changes)."""
+    with _QP_LAWS_LOCK:
+        for data in list(_QP_LAWS.values()):
+            data.laws.clear()
 
 
 _LAW_MEMO_LOCK = threading.Lock()
 
 
 def _memo_law(data: _QPLaws, sides: NDArray[np.intp], domain: float) -> _Law | None:
-    key = (data, sides.tobytes(), domain)
+    """The law of active set ``sides`` of ``data``'s QP on ``[-domain, domain]^2``, built once.
+
+    A law is a pure function of the QP's data, the active set and the domain, so sharing
+    it between caches (and episodes) changes no result, only the time to build it. The
+    laws live with their QP's data (:func:`_qp_laws`): as long as the QP does, at most
+    :data:`LAWS_PER_QP` of them.
+    """
+    key = (sides.tobytes(), domain)
+    memo = data.laws
     with _LAW_MEMO_LOCK:
-        if key in _LAW_MEMO:
-            _LAW_MEMO.move_to_end(key)
-            return _LAW_MEMO[key]
+        if key in memo:
+            memo.move_to_end(key)
+            return memo[key]
     built = data.build(sides)
     law = None if built is None else _Law(built[0], built[1], touching_rows(built[0], domain))
     with _LAW_MEMO_LOCK:
-        _LAW_MEMO[key] = law
-        if len(_LAW_MEMO) > _LAW_MEMO_SIZE:
-            _LAW_MEMO.popitem(last=False)
+        memo[key] = law
+        if len(memo) > LAWS_PER_QP:
+            memo.popitem(last=False)
     return law
 
 
@@ -479,6 +506,16 @@ class LawCache:
         self.hits = 0
         self.misses = 0
         self.rejected = 0
+
+    def __getstate__(self) -> dict[str, Any]:
+        """The cache without its QP's shared law data, which a copy finds from its QP."""
+        state = dict(self.__dict__)
+        del state["_data"]
+        return state
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__dict__.update(state)
+        self._data = _qp_laws(self.qp)
 
     # -- building laws ----------------------------------------------------------------
     @property
