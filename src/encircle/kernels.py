@@ -15,7 +15,9 @@ Each kernel (in ``encircle._kernels``) and the reference code it replaces:
 * ``capture.solve``: :func:`encircle.capture_bound.capture_time_bound_at`, the
   dominance evader's search at every step;
 * ``laws.touching_rows`` and ``laws.certificate``: the pruning of a new explicit law's
-  certificate and the end of its build (:mod:`encircle.tube.explicit`).
+  certificate and the end of its build (:mod:`encircle.tube.explicit`);
+* ``egp.guardian_hits``: the batched egp-tmpc step's certified hits, the guardians whose
+  current explicit law certifies their state (:mod:`encircle.batch.strategies`).
 
 With Numba installed (the ``fast`` extra: ``pip install "encircle[fast]"``; the ``test``
 extra includes it) they are compiled on first use and cached on disk; without it, or with

@@ -51,6 +51,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from encircle import kernels
 from encircle.batch import _sets
 from encircle.batch._common import EpisodeConstants, observation
 from encircle.batch._memo import RESETS
@@ -333,6 +334,12 @@ class _EGPTubeMPC(BatchStrategy):
     (:func:`_plain_team_step`: a guidance law in force, e.g. ``guidance="auto"`` in the
     disk norm, an online re-partition, or ``u_e != 1``) is played by its own ``act``, the
     others of the batch still on arrays.
+
+    With compiled kernels enabled (:func:`encircle.kernels.enabled`), the guardians'
+    vectorised pass (the domain and certificate tests, the head, the input and the pending
+    hits) is one loop over the live tubes, :func:`encircle._kernels.egp.guardian_hits`:
+    the same operations in the same order, the same bits; the misses are answered by their
+    tubes as on the reference path, in the same order.
     """
 
     def __init__(self, name: str, constants: EpisodeConstants, options: dict[str, Any]) -> None:
@@ -419,6 +426,10 @@ class _EGPTubeMPC(BatchStrategy):
         self._px0 = np.zeros(G)
         self._px1 = np.zeros(G)
         self._ph = np.zeros((G, 4))
+        # the compiled hit path's list of misses (tube, state), filled at every step
+        self._miss = np.zeros(G, dtype=np.intp)
+        self._mx0 = np.zeros(G)
+        self._mx1 = np.zeros(G)
         for g in range(G):
             self._refresh(g)
         chasers = [
@@ -500,6 +511,9 @@ class _EGPTubeMPC(BatchStrategy):
             eb = self._C_ep[live_c]
             u[cr, ci] = _sets.toward(E[cr] - P[cr, ci], self.c.u_radius[eb], self.c.box[eb])
         # guardians
+        if kernels.enabled():
+            self._guardians_compiled(row, E, P, u)
+            return u, None
         live = np.flatnonzero(row[self._T_ep] >= 0)
         if live.size == 0:
             return u, None
@@ -543,6 +557,51 @@ class _EGPTubeMPC(BatchStrategy):
             u[gr[k], gi[k], 1] = u1s
             self._refresh(gk)
         return u, None
+
+    def _guardians_compiled(self, row: I64, E: F64, P: F64, u: F64) -> None:
+        """The guardians' part of :meth:`act`, the hit path compiled (``_kernels.egp``).
+
+        The kernel answers every live tube whose current law certifies its state, with the
+        operations of the vectorised path above in their order (the same bits), writes
+        those inputs into ``u`` and the pending hits into the arrays; the misses, in
+        ascending tube order as above, are answered by the tube's own ``control_xy``.
+        """
+        if self._T_ep.size == 0:
+            return
+        m = kernels.load("egp").guardian_hits(
+            row,
+            self._T_ep,
+            self._T_i,
+            np.ascontiguousarray(E, dtype=np.float64),
+            np.ascontiguousarray(P, dtype=np.float64),
+            self._elig,
+            self._domain,
+            self._rows,
+            self._heads,
+            self._z_only,
+            self._disk,
+            self._ur,
+            u,
+            self._pend,
+            self._px0,
+            self._px1,
+            self._ph,
+            self._miss,
+            self._mx0,
+            self._mx1,
+        )
+        if m == 0:
+            return
+        T_ep, T_i = self._T_ep, self._T_i
+        for gk, x0, x1 in zip(
+            self._miss[:m].tolist(), self._mx0[:m].tolist(), self._mx1[:m].tolist(), strict=True
+        ):
+            self._sync(gk)
+            u0s, u1s, _, _ = self._tubes[gk].control_xy(x0, x1)
+            r, i = int(row[T_ep[gk]]), int(T_i[gk])
+            u[r, i, 0] = u0s
+            u[r, i, 1] = u1s
+            self._refresh(gk)
 
     def finish(self, b: int) -> None:
         """Write episode ``b``'s pending hits back to its tubes."""

@@ -475,10 +475,13 @@ class LawCache:
     Each law's full certificate has the same number of rows (``n_sides``): every finite
     one-sided constraint contributes one row, primal if inactive, dual if active. The
     checked (pruned) rows of all laws are also stacked, for checking all laws at one state
-    at once. Which
-    laws a cache holds depends only on the states it was given (and the solver's answers
-    there), never on other caches: the coefficients of a law are computed once per process
-    and shared, being a pure function of the QP and the active set.
+    at once. Which laws a cache holds depends only on the states it was given (and the
+    solver's answers there), never on other caches: the coefficients of a law are computed
+    once per QP object and kept with it (:func:`_memo_law`), being a pure function of the
+    QP and the active set, and every cache of that QP (the tubes of one start, in every
+    episode that shares the QP) uses them.
+
+    A pickled copy leaves the shared law data out and finds it again from its QP.
     """
 
     def __init__(self, qp: ParametricQP, max_regions: int = 256, domain: float = 1e4) -> None:
