@@ -251,3 +251,54 @@ def test_spec_rebuilds_the_same_scenario(make_plan: Callable[..., Plan]) -> None
     assert a == b
     assert a.pursuers.tobytes() == b.pursuers.tobytes()
     assert a.max_steps == 300
+
+
+def test_the_specs_of_one_start_share_its_scenario_sampled_once(
+    make_plan: Callable[..., Plan],
+) -> None:
+    import numpy as np
+
+    from encircle.experiments import plan as plan_module
+    from encircle.experiments.families import sample_scenario
+    from encircle.experiments.plan import EpisodeSpec
+
+    specs = list(make_plan().episodes())
+    by_start: dict[tuple[object, ...], list[EpisodeSpec]] = {}
+    for s in specs:
+        by_start.setdefault((s.family, s.scenario_seed), []).append(s)
+    assert all(len(v) == 4 for v in by_start.values())  # 2 strategies x 2 evaders
+    plan_module._STARTS.clear()
+    for group in by_start.values():
+        first = group[0].scenario()
+        assert all(s.scenario() is first for s in group)
+        s0 = group[0]
+        direct = sample_scenario(
+            s0.family,
+            np.random.default_rng(s0.scenario_seed),
+            n_pursuers=s0.n_pursuers,
+            speed_ratio=s0.speed_ratio,
+            norm=s0.norm,
+            base=s0.base,
+            velocity_scale=s0.velocity_scale,
+        )
+        assert direct == first and direct.pursuers.tobytes() == first.pursuers.tobytes()
+    assert len(plan_module._STARTS) == len(by_start)
+    # another base (a different step limit) is another start
+    from dataclasses import replace
+
+    s0 = specs[0]
+    longer = replace(s0, base=s0.base.with_(max_steps=301))
+    assert longer.scenario().max_steps == 301 and s0.scenario().max_steps == 300
+
+
+def test_the_start_memo_is_bounded(
+    make_plan: Callable[..., Plan], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from encircle.experiments import plan as plan_module
+
+    monkeypatch.setattr(plan_module, "STARTS_KEPT", 3)
+    plan_module._STARTS.clear()
+    specs = list(make_plan(seeds=4).episodes())
+    for s in specs:
+        s.scenario()
+    assert len(plan_module._STARTS) == 3

@@ -74,6 +74,9 @@ import json
 import math
 import re
 import sys
+import threading
+import weakref
+from collections import OrderedDict
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field, fields
 from importlib import resources
@@ -333,19 +336,90 @@ class EpisodeSpec:
     velocity_scale: float = MOVING_VELOCITY_SCALE
 
     def scenario(self) -> Scenario:
-        """The episode's initial state: the same for every call, in every process."""
-        import numpy as np
+        """The episode's initial state: the same for every call, in every process.
 
-        rng = np.random.default_rng(self.scenario_seed)
-        return sample_scenario(
+        A pure function of the spec's start (family, team size, speed ratio, norm,
+        scenario seed, base scenario and velocity scale), which the episodes of every
+        strategy and evader of a plan share: sampled once per process and start (a
+        family's rejection sampling checks its precondition with the hull margin, about
+        3 ms a start; :data:`STARTS_KEPT` starts are kept, least recently used out). The
+        scenario is immutable (a frozen dataclass of read-only arrays), so sharing it
+        changes nothing.
+        """
+        return _sampled_start(
             self.family,
-            rng,
-            n_pursuers=self.n_pursuers,
-            speed_ratio=self.speed_ratio,
-            norm=self.norm,
-            base=self.base,
-            velocity_scale=self.velocity_scale,
+            int(self.scenario_seed),
+            int(self.n_pursuers),
+            repr(float(self.speed_ratio)),
+            self.norm,
+            _base_key(self.base),
+            repr(float(self.velocity_scale)),
+            self.base,
         )
+
+
+#: Starts a process keeps sampled (:meth:`EpisodeSpec.scenario`): a paper-claim sweep
+#: has 1,600 starts a team size; a scenario is about 2 KB.
+STARTS_KEPT = 4096
+
+_STARTS: OrderedDict[tuple[Any, ...], Scenario] = OrderedDict()
+_STARTS_LOCK = threading.Lock()
+
+
+#: ``id(base) -> (weak reference, repr(base.to_dict()))``: the key of a base scenario,
+#: computed once per object (the specs of a plan, or of a chunk, share one).
+_BASE_KEYS: dict[int, tuple[weakref.ref[Scenario], str]] = {}
+
+
+def _base_key(base: Scenario) -> str:
+    """``repr(base.to_dict())``: every field, floats exactly (``-0.0`` is not ``0.0``)."""
+    with _STARTS_LOCK:
+        known = _BASE_KEYS.get(id(base))
+    if known is not None and known[0]() is base:
+        return known[1]
+    key = repr(base.to_dict())
+    with _STARTS_LOCK:
+        if len(_BASE_KEYS) > 64:
+            for k in [k for k, (ref, _) in _BASE_KEYS.items() if ref() is None]:
+                del _BASE_KEYS[k]
+        _BASE_KEYS[id(base)] = (weakref.ref(base), key)
+    return key
+
+
+def _sampled_start(
+    family: str,
+    scenario_seed: int,
+    n_pursuers: int,
+    speed_ratio: str,
+    norm: str,
+    base_key: str,
+    velocity_scale: str,
+    base: Scenario,
+) -> Scenario:
+    """The start of :meth:`EpisodeSpec.scenario`, by its exact inputs (floats by repr)."""
+    import numpy as np
+
+    key = (family, scenario_seed, n_pursuers, speed_ratio, norm, base_key, velocity_scale)
+    with _STARTS_LOCK:
+        hit = _STARTS.get(key)
+        if hit is not None:
+            _STARTS.move_to_end(key)
+            return hit
+    sc = sample_scenario(
+        family,
+        np.random.default_rng(scenario_seed),
+        n_pursuers=n_pursuers,
+        speed_ratio=float(speed_ratio),
+        norm=norm,
+        base=base,
+        velocity_scale=float(velocity_scale),
+    )
+    with _STARTS_LOCK:
+        _STARTS[key] = sc
+        _STARTS.move_to_end(key)
+        while len(_STARTS) > STARTS_KEPT:
+            _STARTS.popitem(last=False)
+    return sc
 
 
 #: Plurals of the axes' names in messages (not every one is the name plus "s").
