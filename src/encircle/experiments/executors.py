@@ -534,7 +534,7 @@ def play_batch(specs: Sequence[EpisodeSpec], *, bound: bool = True) -> list[Epis
         As :func:`play`.
     """
     from encircle.batch import simulate_batch_table
-    from encircle.geometry import hull_margin
+    from encircle.batch.metrics import hull_margins
 
     if not specs:
         return []
@@ -572,6 +572,12 @@ def play_batch(specs: Sequence[EpisodeSpec], *, bound: bool = True) -> list[Epis
             stacklevel=2,
         )
         return results
+    # the starts' margins in one call: encircle.geometry.hull_margin's values, state by state
+    initial = hull_margins(
+        np.stack([sc.pursuers for sc in scenarios]),
+        np.stack([sc.evader for sc in scenarios]),
+        per_state=True,
+    ).tolist()
     share = (time.perf_counter() - t0) / len(specs)
     out = []
     for k, (spec, sc) in enumerate(zip(specs, scenarios, strict=True)):
@@ -579,7 +585,7 @@ def play_batch(specs: Sequence[EpisodeSpec], *, bound: bool = True) -> list[Epis
         cs, fv = int(table.capture_step[k]), int(table.first_violation[k])
         out.append(
             EpisodeResult(
-                **_spec_fields(spec, hull_margin(sc.pursuers, sc.evader)),
+                **_spec_fields(spec, initial[k]),
                 status=table.status[k],
                 no_egp=table.status[k] == "no-egp",
                 captured=bool(table.captured[k]) if played else False,

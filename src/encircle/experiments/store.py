@@ -99,7 +99,7 @@ import socket
 import sqlite3
 import sys
 from collections.abc import Iterable, Sequence
-from dataclasses import astuple, dataclass, fields
+from dataclasses import dataclass, fields
 from pathlib import Path
 from types import TracebackType
 from typing import TYPE_CHECKING, Any
@@ -566,7 +566,9 @@ class ResultStore:
         overwritten).
         """
         self._check_writable()
-        rows = [astuple(r) for r in results]
+        # by column name, shallow (the fields are plain values: astuple's deep copy costs
+        # a tenth of a millisecond a row)
+        rows = [tuple(getattr(r, n) for n in _NAMES) for r in results]
         if not rows:
             return 0
         marks = ", ".join("?" for _ in _NAMES)
