@@ -459,3 +459,26 @@ def test_a_sweep_that_meets_its_starts_again_keeps_them_from_the_first_episode(
     assert len(eager) == len(plain)
     for r in eager:
         assert outcome(r) == outcome(plain[r.id])
+
+
+def test_an_executor_of_the_earlier_signature_still_runs_a_sweep(
+    tmp_path: Path, make_plan: Callable[..., Plan], rows_of: Callable[[Path], list[dict[str, str]]]
+) -> None:
+    from collections.abc import Iterable, Iterator, Sequence
+
+    from encircle.experiments.executors import run_chunk
+    from encircle.experiments.plan import EpisodeSpec
+    from encircle.experiments.store import EpisodeResult
+
+    class Old(SerialExecutor):
+        def imap_unordered(  # the signature before ``repeats``
+            self, chunks: Iterable[Sequence[EpisodeSpec]], *, batch: bool = True, bound: bool = True
+        ) -> Iterator[list[EpisodeResult]]:
+            for chunk in chunks:
+                yield run_chunk(chunk, batch, bound)
+
+    plan = make_plan(seeds=1)  # two evaders: its starts repeat
+    for name, ex in (("old", Old()), ("new", SerialExecutor())):
+        with ResultStore(tmp_path / f"{name}.sqlite") as store:
+            run_sweep(plan, store, ex)
+    assert rows_of(tmp_path / "old.sqlite") == rows_of(tmp_path / "new.sqlite")

@@ -302,3 +302,21 @@ def test_the_start_memo_is_bounded(
     for s in specs:
         s.scenario()
     assert len(plan_module._STARTS) == 3
+
+
+def test_a_shared_start_cannot_be_written_and_its_key_is_exact(
+    make_plan: Callable[..., Plan],
+) -> None:
+    from dataclasses import replace
+
+    spec = next(iter(make_plan().episodes()))
+    sc = spec.scenario()
+    with pytest.raises(ValueError):
+        sc.pursuers.flags.writeable = True  # on bytes: the shared start stays as sampled
+    # bases that differ only in the sign of a zero are two starts
+    neg = replace(spec, base=spec.base.with_(encirclement_margin=-0.0))
+    pos = replace(spec, base=spec.base.with_(encirclement_margin=0.0))
+    assert str(neg.scenario().encirclement_margin) == "-0.0"
+    assert str(pos.scenario().encirclement_margin) == "0.0"
+    # no base: the family's default, as before
+    assert replace(spec, base=None).scenario().max_steps == 1000

@@ -180,7 +180,7 @@ def test_a_copied_law_cache_finds_its_qps_laws_and_answers_as_the_original(norm:
             assert copy.evaluate(j, x0, x1).tobytes() == batch_cache.evaluate(j, x0, x1).tobytes()
 
 
-def test_laws_live_with_their_qp_and_are_built_again_after_a_clear(
+def test_the_laws_of_a_qp_are_built_once_and_again_after_a_clear(
     monkeypatch: pytest.MonkeyPatch,
 ) -> None:
     tube, active = _laws("inf", 6)
@@ -196,7 +196,7 @@ def test_laws_live_with_their_qp_and_are_built_again_after_a_clear(
     monkeypatch.setattr(ex._QPLaws, "build", counting)
     domain = tube.law_domain  # the domain of the batch's cache that met them
     first = [ex._memo_law(data, s, domain) for s in active]
-    assert builds[0] == 0  # met by the cache already: built once, kept with the QP
+    assert builds[0] == 0  # met by the cache already: built once, shared by the QP's caches
     ex.clear_law_memo()
     again = [ex._memo_law(data, s, domain) for s in active]
     assert builds[0] == len(active)

@@ -13,8 +13,10 @@ its exit (:func:`gc.unfreeze`), so collections during the batch examine only wha
 current step allocated. A reference cycle that becomes garbage during the batch is
 collected after it (its memory is held until then: the batch's own objects). It does
 nothing if the collector is disabled or if someone else has frozen objects (the
-application, for a ``fork``, say): their objects are never unfrozen here. Results do not
-depend on it; only the time spent in the collector does.
+application, for a ``fork``, say) when the batch starts: their objects are not unfrozen
+here. (Objects another thread freezes *while* a batch runs are unfrozen with the batch's
+at its end: :func:`gc.unfreeze` cannot tell them apart. Only collection times change.)
+Results do not depend on it; only the time spent in the collector does.
 """
 
 from __future__ import annotations

@@ -21,8 +21,11 @@ What never changes is not copied: a stored strategy keeps references to its immu
 parts instead of their pickles (:func:`_shared`: the tube QPs, :class:`~encircle.tube.qp.
 ParametricQP`, the explicit laws, and arrays that are read-only down to their memory), and
 every copy refers to those same objects. So a copy is cheaper to make, and the laws the
-episodes of one start build (kept with their QP, :func:`encircle.tube.explicit._memo_law`)
-serve every later episode of that start, whichever evader it meets.
+episodes of one start build (by QP object, :func:`encircle.tube.explicit._memo_law`) serve
+every later episode of that start, whichever evader it meets. Read-only is this library's
+mark of data that is shared and never written (its caches hand out read-only arrays the
+same way); an array that merely has its write flag off but whose memory something else
+can write (a read-only view of a writable array) is copied.
 """
 
 from __future__ import annotations
@@ -41,19 +44,13 @@ import numpy as np
 from encircle.tube.explicit import _Law
 from encircle.tube.qp import ParametricQP
 
-__all__ = ["LAW_ALLOWANCE", "MEMO_BYTES", "MEMO_SIGHTINGS", "ResetMemo", "RESETS"]
+__all__ = ["MEMO_BYTES", "MEMO_SIGHTINGS", "ResetMemo", "RESETS"]
 
-#: Largest total size of what a memo keeps: the pickles, the objects they refer to, and
-#: :data:`LAW_ALLOWANCE` per QP among those. Measured for ``egp-tmpc`` on the paper family
-#: at ``K = 10``: 64 KB of pickle and 69 KB of shared objects per start, plus 4 x 36 KB of
-#: laws: about 280 KB, so some 950 starts.
-MEMO_BYTES = 256 * 2**20
-
-#: What a stored start's QPs are expected to gather in laws while its episodes play (they
-#: live with the QP, which the memo keeps alive: :func:`encircle.tube.explicit._memo_law`);
-#: measured on the ten egp-tmpc cells of ``paper-claim``: 8.6 laws and 35 KB per QP on
-#: average (at most :data:`~encircle.tube.explicit.LAWS_PER_QP` laws).
-LAW_ALLOWANCE = 36 * 2**10
+#: Largest total size of what a memo keeps: the pickles and the objects they refer to.
+#: Measured for ``egp-tmpc`` on the paper family at ``K = 10``: 64 KB of pickle and 69 KB
+#: of shared objects per start, so some 980 starts. (The laws its QPs gather live in the
+#: bounded law memo, :data:`encircle.tube.explicit.LAW_MEMO_SIZE`, not here.)
+MEMO_BYTES = 128 * 2**20
 
 #: Most digests of starts met once that a memo remembers.
 MEMO_SIGHTINGS = 1 << 16
@@ -111,14 +108,15 @@ class _SharingUnpickler(pickle.Unpickler):
 
 
 def _shared_bytes(shared: tuple[Any, ...]) -> int:
-    """The memory a stored strategy keeps alive: arrays, laws, QPs (and their laws to come)."""
+    """The memory a stored strategy keeps alive: shared arrays, its laws' and QPs' arrays.
+
+    (A law's float lists besides, about as large again, are not counted.)
+    """
     total = 0
     for obj in shared:
         if isinstance(obj, np.ndarray):
             total += obj.nbytes
         else:
-            if isinstance(obj, ParametricQP):
-                total += LAW_ALLOWANCE
             names = vars(obj) if isinstance(obj, ParametricQP) else obj.__slots__
             for name in names:
                 value = getattr(obj, name)

@@ -813,7 +813,9 @@ class ProcessExecutor(Executor):
 
         def refill() -> None:
             for chunk in itertools.islice(source, limit - len(pending)):
-                pending.add(pool.submit(run_chunk, list(chunk), batch, bound, repeats))
+                pending.add(
+                    pool.submit(run_chunk, list(chunk), batch, bound, *((True,) if repeats else ()))
+                )
 
         refill()
         try:
@@ -1087,7 +1089,16 @@ class DaskExecutor(Executor):
 
         def refill() -> None:
             for chunk in itertools.islice(source, limit - len(live)):
-                live.add(client.submit(run_chunk, list(chunk), batch, bound, repeats, pure=False))
+                live.add(
+                    client.submit(
+                        run_chunk,
+                        list(chunk),
+                        batch,
+                        bound,
+                        *((True,) if repeats else ()),
+                        pure=False,
+                    )
+                )
 
         workerless_since: float | None = None
         try:
@@ -1419,6 +1430,17 @@ def _start_of(spec: EpisodeSpec) -> tuple[Any, ...]:
     )
 
 
+def _takes(method: Any, name: str) -> bool:
+    """Whether ``method`` accepts the keyword argument ``name``."""
+    import inspect
+
+    try:
+        params = inspect.signature(method).parameters
+    except (TypeError, ValueError):
+        return False
+    return name in params or any(p.kind is p.VAR_KEYWORD for p in params.values())
+
+
 def _starts_repeat(specs: Sequence[EpisodeSpec]) -> bool:
     """Whether a strategy meets one of these starts more than once (several evaders)."""
     seen: set[tuple[Any, ...]] = set()
@@ -1584,9 +1606,14 @@ def run_sweep(
                     else _chunks(pending, chunk_size, ex.workers)
                 )
                 by_id = {s.id: s for s in pending}
-                for results in ex.imap_unordered(
-                    chunks, batch=batch, bound=False, repeats=_starts_repeat(pending)
-                ):
+                # (repeats only when it is True and the executor takes it: an Executor
+                # subclass of the earlier signature still runs the sweep)
+                extra = (
+                    {"repeats": True}
+                    if _starts_repeat(pending) and _takes(ex.imap_unordered, "repeats")
+                    else {}
+                )
+                for results in ex.imap_unordered(chunks, batch=batch, bound=False, **extra):
                     if prefetch is not None:
                         prefetch.join()  # done long before a first chunk, as a rule
                         prefetch = None

@@ -72,6 +72,7 @@ import copy
 import hashlib
 import json
 import math
+import pickle
 import re
 import sys
 import threading
@@ -343,19 +344,42 @@ class EpisodeSpec:
         strategy and evader of a plan share: sampled once per process and start (a
         family's rejection sampling checks its precondition with the hull margin, about
         3 ms a start; :data:`STARTS_KEPT` starts are kept, least recently used out). The
-        scenario is immutable (a frozen dataclass of read-only arrays), so sharing it
-        changes nothing.
+        scenario is immutable (a frozen dataclass whose arrays are built on bytes, so no
+        one can make them writable again), so sharing it changes nothing.
         """
-        return _sampled_start(
-            self.family,
-            int(self.scenario_seed),
-            int(self.n_pursuers),
-            repr(float(self.speed_ratio)),
-            self.norm,
-            _base_key(self.base),
-            repr(float(self.velocity_scale)),
-            self.base,
+        key = (
+            repr(self.family),
+            repr(self.scenario_seed),
+            repr(self.n_pursuers),
+            repr(self.speed_ratio),
+            repr(self.norm),
+            repr(self.velocity_scale),
+            None if self.base is None else _base_key(self.base),
         )
+        with _STARTS_LOCK:
+            hit = _STARTS.get(key)
+            if hit is not None:
+                _STARTS.move_to_end(key)
+                return hit
+        import numpy as np
+
+        sc = _unwritable(
+            sample_scenario(
+                self.family,
+                np.random.default_rng(self.scenario_seed),
+                n_pursuers=self.n_pursuers,
+                speed_ratio=self.speed_ratio,
+                norm=self.norm,
+                base=self.base,
+                velocity_scale=self.velocity_scale,
+            )
+        )
+        with _STARTS_LOCK:
+            _STARTS[key] = sc
+            _STARTS.move_to_end(key)
+            while len(_STARTS) > STARTS_KEPT:
+                _STARTS.popitem(last=False)
+        return sc
 
 
 #: Starts a process keeps sampled (:meth:`EpisodeSpec.scenario`): a paper-claim sweep
@@ -366,18 +390,21 @@ _STARTS: OrderedDict[tuple[Any, ...], Scenario] = OrderedDict()
 _STARTS_LOCK = threading.Lock()
 
 
-#: ``id(base) -> (weak reference, repr(base.to_dict()))``: the key of a base scenario,
-#: computed once per object (the specs of a plan, or of a chunk, share one).
-_BASE_KEYS: dict[int, tuple[weakref.ref[Scenario], str]] = {}
+#: ``id(base) -> (weak reference, pickle)``: the key of a base scenario, computed once per
+#: object (the specs of a plan, or of a chunk, share one).
+_BASE_KEYS: dict[int, tuple[weakref.ref[Scenario], bytes]] = {}
 
 
-def _base_key(base: Scenario) -> str:
-    """``repr(base.to_dict())``: every field, floats exactly (``-0.0`` is not ``0.0``)."""
+def _base_key(base: Scenario) -> bytes:
+    """The pickle of ``base``: every field, floats and arrays exactly.
+
+    Equal pickles are equal scenarios; equal scenarios that pickle differently only miss.
+    """
     with _STARTS_LOCK:
         known = _BASE_KEYS.get(id(base))
     if known is not None and known[0]() is base:
         return known[1]
-    key = repr(base.to_dict())
+    key = pickle.dumps(base, protocol=5)
     with _STARTS_LOCK:
         if len(_BASE_KEYS) > 64:
             for k in [k for k, (ref, _) in _BASE_KEYS.items() if ref() is None]:
@@ -386,39 +413,22 @@ def _base_key(base: Scenario) -> str:
     return key
 
 
-def _sampled_start(
-    family: str,
-    scenario_seed: int,
-    n_pursuers: int,
-    speed_ratio: str,
-    norm: str,
-    base_key: str,
-    velocity_scale: str,
-    base: Scenario,
-) -> Scenario:
-    """The start of :meth:`EpisodeSpec.scenario`, by its exact inputs (floats by repr)."""
+def _unwritable(sc: Scenario) -> Scenario:
+    """``sc`` with its arrays on immutable bytes (the same values).
+
+    A shared start's arrays cannot be made writable again
+    (:func:`encircle.game.read_only_copy`).
+    """
+    from dataclasses import fields as dataclass_fields
+
     import numpy as np
 
-    key = (family, scenario_seed, n_pursuers, speed_ratio, norm, base_key, velocity_scale)
-    with _STARTS_LOCK:
-        hit = _STARTS.get(key)
-        if hit is not None:
-            _STARTS.move_to_end(key)
-            return hit
-    sc = sample_scenario(
-        family,
-        np.random.default_rng(scenario_seed),
-        n_pursuers=n_pursuers,
-        speed_ratio=float(speed_ratio),
-        norm=norm,
-        base=base,
-        velocity_scale=float(velocity_scale),
-    )
-    with _STARTS_LOCK:
-        _STARTS[key] = sc
-        _STARTS.move_to_end(key)
-        while len(_STARTS) > STARTS_KEPT:
-            _STARTS.popitem(last=False)
+    from encircle.game import read_only_copy
+
+    for f in dataclass_fields(sc):
+        value = getattr(sc, f.name)
+        if isinstance(value, np.ndarray) and value.dtype == np.float64:
+            object.__setattr__(sc, f.name, read_only_copy(value))
     return sc
 
 

@@ -325,9 +325,6 @@ class _QPLaws:
     """What every law of one :class:`ParametricQP` needs, computed once per QP and shared."""
 
     def __init__(self, qp: ParametricQP) -> None:
-        #: the laws built so far, by (active set bytes, domain), least recently used out at
-        #: :data:`LAWS_PER_QP` (see :func:`_memo_law`)
-        self.laws: OrderedDict[tuple[bytes, float], _Law | None] = OrderedDict()
         self.Hinv, self.Hinv_f = _hessian_inverse(qp.H, qp.f)
         # one-sided constraints ("sides"): row index, sign (+1 upper, -1 lower), b(x) data
         up, lo, side_row, self.side_sign, self.up_side, self.lo_side, self.up_list, self.lo_list = (
@@ -405,14 +402,9 @@ def _certificate_reference(
 #: The shared law data of every live QP, by the QP object (a QP is hashed by identity, and
 #: tubes of identical data share one QP object: :func:`encircle.tube.qp.build_condensed_qp`
 #: caches them, and a copy made by :mod:`encircle.batch._memo` refers to the original's).
-#: Weak: the data, with its laws, lives as long as its QP.
+#: Weak: the data lives as long as its QP (or a law of it in :data:`_LAW_MEMO`).
 _QP_LAWS: weakref.WeakKeyDictionary[ParametricQP, _QPLaws] = weakref.WeakKeyDictionary()
 _QP_LAWS_LOCK = threading.Lock()
-
-#: Most laws one QP keeps (least recently used out): a tube caches at most
-#: :data:`~encircle.tube.controller.MAX_LAWS`, and the episodes of a sweep that share a QP
-#: (one start against every evader) meet a few dozen between them.
-LAWS_PER_QP = 256
 
 
 def _qp_laws(qp: ParametricQP) -> _QPLaws:
@@ -426,36 +418,38 @@ def _qp_laws(qp: ParametricQP) -> _QPLaws:
     return data
 
 
-def clear_law_memo() -> None:
-    """Forget every law built so far (they are rebuilt when met; no result changes)."""
-    with _QP_LAWS_LOCK:
-        for data in list(_QP_LAWS.values()):
-            data.laws.clear()
-
-
+#: Laws already built, by (QP law data, active set, domain): a law is a pure function of
+#: these, so sharing them between caches (and episodes) changes no result, only the time
+#: to build it. The data is one object per QP object (:func:`_qp_laws`), so the episodes
+#: that share a QP (one start against every evader, through :mod:`encircle.batch._memo`)
+#: share its laws. Bounded, least recently used out: :data:`LAW_MEMO_SIZE` laws, each
+#: about 6 KB in the box norm at ``K = 10`` (9 KB in the disk's), so at most some 50 to
+#: 75 MB; a sweep's worker meets a few thousand between two episodes of one start.
+_LAW_MEMO: OrderedDict[tuple[_QPLaws, bytes, float], _Law | None] = OrderedDict()
+LAW_MEMO_SIZE = 8192
 _LAW_MEMO_LOCK = threading.Lock()
 
 
-def _memo_law(data: _QPLaws, sides: NDArray[np.intp], domain: float) -> _Law | None:
-    """The law of active set ``sides`` of ``data``'s QP on ``[-domain, domain]^2``, built once.
-
-    A law is a pure function of the QP's data, the active set and the domain, so sharing
-    it between caches (and episodes) changes no result, only the time to build it. The
-    laws live with their QP's data (:func:`_qp_laws`): as long as the QP does, at most
-    :data:`LAWS_PER_QP` of them.
-    """
-    key = (sides.tobytes(), domain)
-    memo = data.laws
+def clear_law_memo() -> None:
+    """Forget every law built so far (they are rebuilt when met; no result changes)."""
     with _LAW_MEMO_LOCK:
-        if key in memo:
-            memo.move_to_end(key)
-            return memo[key]
+        _LAW_MEMO.clear()
+
+
+def _memo_law(data: _QPLaws, sides: NDArray[np.intp], domain: float) -> _Law | None:
+    """The law of active set ``sides`` of ``data``'s QP on ``[-domain, domain]^2``, built once."""
+    key = (data, sides.tobytes(), domain)
+    with _LAW_MEMO_LOCK:
+        if key in _LAW_MEMO:
+            _LAW_MEMO.move_to_end(key)
+            return _LAW_MEMO[key]
     built = data.build(sides)
     law = None if built is None else _Law(built[0], built[1], touching_rows(built[0], domain))
     with _LAW_MEMO_LOCK:
-        memo[key] = law
-        if len(memo) > LAWS_PER_QP:
-            memo.popitem(last=False)
+        _LAW_MEMO[key] = law
+        _LAW_MEMO.move_to_end(key)
+        while len(_LAW_MEMO) > LAW_MEMO_SIZE:
+            _LAW_MEMO.popitem(last=False)
     return law
 
 
@@ -477,9 +471,9 @@ class LawCache:
     checked (pruned) rows of all laws are also stacked, for checking all laws at one state
     at once. Which laws a cache holds depends only on the states it was given (and the
     solver's answers there), never on other caches: the coefficients of a law are computed
-    once per QP object and kept with it (:func:`_memo_law`), being a pure function of the
-    QP and the active set, and every cache of that QP (the tubes of one start, in every
-    episode that shares the QP) uses them.
+    once per QP object and shared (:func:`_memo_law`), being a pure function of the QP and
+    the active set, by every cache of that QP (the tubes of one start, in every episode
+    that shares the QP).
 
     A pickled copy leaves the shared law data out and finds it again from its QP.
     """
@@ -513,7 +507,7 @@ class LawCache:
     def __getstate__(self) -> dict[str, Any]:
         """The cache without its QP's shared law data, which a copy finds from its QP."""
         state = dict(self.__dict__)
-        del state["_data"]
+        state.pop("_data", None)
         return state
 
     def __setstate__(self, state: dict[str, Any]) -> None:
