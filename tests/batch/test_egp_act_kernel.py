@@ -101,7 +101,7 @@ def _objects(seed: int, B: int = 300, N: int = 5) -> tuple[Any, Any]:
     obj._cur = np.zeros(G, dtype=np.intp)
     obj._pend = np.zeros(G, dtype=np.int64)
     obj._px0, obj._px1, obj._ph = np.zeros(G), np.zeros(G), np.zeros((G, 4))
-    obj._miss, obj._mx0, obj._mx1 = np.zeros(G, dtype=np.intp), np.zeros(G), np.zeros(G)
+    obj._miss_g, obj._mx0, obj._mx1 = np.zeros(G, dtype=np.intp), np.zeros(G), np.zeros(G)
     for g in range(G):
         k = int(rng.integers(1, R + 1))
         obj._rows[g, :k, :2] = rng.integers(-2, 3, (k, 2))

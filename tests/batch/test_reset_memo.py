@@ -135,21 +135,12 @@ def test_the_shared_objects_count_towards_the_memo_size() -> None:
 
 
 def test_copies_share_their_qps_and_the_laws_built_by_earlier_episodes(
-    monkeypatch: pytest.MonkeyPatch,
+    law_builds: list[int],
 ) -> None:
     # the laws a start's episodes build stay with its tube QPs, which the copies share: a
     # start and evader played again from a copy builds no law, and plays simulate()'s
     # episode bit for bit
-    import encircle.tube.explicit as ex
-
-    builds = [0]
-    build = ex._QPLaws.build
-
-    def counting(self: ex._QPLaws, sides: np.ndarray) -> object:
-        builds[0] += 1
-        return build(self, sides)
-
-    monkeypatch.setattr(ex._QPLaws, "build", counting)
+    builds = law_builds
     starts = _starts(2)
     RESETS.clear()
     for evader in ["straight", "widest-gap", "zigzag"]:  # met, stored, copied

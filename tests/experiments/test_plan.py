@@ -296,7 +296,7 @@ def test_the_start_memo_is_bounded(
 ) -> None:
     from encircle.experiments import plan as plan_module
 
-    monkeypatch.setattr(plan_module, "STARTS_KEPT", 3)
+    monkeypatch.setattr(plan_module._STARTS, "maxsize", 3)
     plan_module._STARTS.clear()
     specs = list(make_plan(seeds=4).episodes())
     for s in specs:

@@ -181,19 +181,13 @@ def test_a_copied_law_cache_finds_its_qps_laws_and_answers_as_the_original(norm:
 
 
 def test_the_laws_of_a_qp_are_built_once_and_again_after_a_clear(
-    monkeypatch: pytest.MonkeyPatch,
+    law_builds: list[int],
 ) -> None:
     tube, active = _laws("inf", 6)
     data = ex._qp_laws(tube.parametric_qp)
     assert data is ex._qp_laws(tube.parametric_qp)
-    builds = [0]
-    build = ex._QPLaws.build
-
-    def counting(self: ex._QPLaws, sides: np.ndarray) -> object:
-        builds[0] += 1
-        return build(self, sides)
-
-    monkeypatch.setattr(ex._QPLaws, "build", counting)
+    builds = law_builds
+    builds[0] = 0  # count from here: the laws met above are built
     domain = tube.law_domain  # the domain of the batch's cache that met them
     first = [ex._memo_law(data, s, domain) for s in active]
     assert builds[0] == 0  # met by the cache already: built once, shared by the QP's caches

@@ -427,7 +427,7 @@ class _EGPTubeMPC(BatchStrategy):
         self._px1 = np.zeros(G)
         self._ph = np.zeros((G, 4))
         # the compiled hit path's list of misses (tube, state), filled at every step
-        self._miss = np.zeros(G, dtype=np.intp)
+        self._miss_g = np.zeros(G, dtype=np.intp)
         self._mx0 = np.zeros(G)
         self._mx1 = np.zeros(G)
         for g in range(G):
@@ -550,13 +550,18 @@ class _EGPTubeMPC(BatchStrategy):
             self._px1[g] = hx1
             self._ph[g] = head
         for k in np.flatnonzero(~hit).tolist():
-            gk = int(live[k])
-            self._sync(gk)
-            u0s, u1s, _, _ = self._tubes[gk].control_xy(float(x0[k]), float(x1[k]))
-            u[gr[k], gi[k], 0] = u0s
-            u[gr[k], gi[k], 1] = u1s
-            self._refresh(gk)
+            u[gr[k], gi[k]] = self._miss(int(live[k]), float(x0[k]), float(x1[k]))
         return u, None
+
+    def _miss(self, g: int, x0: float, x1: float) -> tuple[float, float]:
+        """Tube ``g``'s input at a state no cached law certifies: its own ``control_xy``.
+
+        Its pending hits are written back first, and its new current law read after.
+        """
+        self._sync(g)
+        u0, u1, _, _ = self._tubes[g].control_xy(x0, x1)
+        self._refresh(g)
+        return u0, u1
 
     def _guardians_compiled(self, row: I64, E: F64, P: F64, u: F64) -> None:
         """The guardians' part of :meth:`act`, the hit path compiled (``_kernels.egp``).
@@ -586,7 +591,7 @@ class _EGPTubeMPC(BatchStrategy):
             self._px0,
             self._px1,
             self._ph,
-            self._miss,
+            self._miss_g,
             self._mx0,
             self._mx1,
         )
@@ -594,14 +599,9 @@ class _EGPTubeMPC(BatchStrategy):
             return
         T_ep, T_i = self._T_ep, self._T_i
         for gk, x0, x1 in zip(
-            self._miss[:m].tolist(), self._mx0[:m].tolist(), self._mx1[:m].tolist(), strict=True
+            self._miss_g[:m].tolist(), self._mx0[:m].tolist(), self._mx1[:m].tolist(), strict=True
         ):
-            self._sync(gk)
-            u0s, u1s, _, _ = self._tubes[gk].control_xy(x0, x1)
-            r, i = int(row[T_ep[gk]]), int(T_i[gk])
-            u[r, i, 0] = u0s
-            u[r, i, 1] = u1s
-            self._refresh(gk)
+            u[int(row[T_ep[gk]]), int(T_i[gk])] = self._miss(gk, x0, x1)
 
     def finish(self, b: int) -> None:
         """Write episode ``b``'s pending hits back to its tubes."""

@@ -77,7 +77,6 @@ import re
 import sys
 import threading
 import weakref
-from collections import OrderedDict
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field, fields
 from importlib import resources
@@ -85,6 +84,7 @@ from pathlib import Path
 from types import MappingProxyType
 from typing import Any
 
+from encircle._lru import MISSING, LRUMemo
 from encircle.errors import EncircleError, PlanError, ScenarioError
 from encircle.experiments.families import (
     FAMILIES,
@@ -356,11 +356,9 @@ class EpisodeSpec:
             repr(self.velocity_scale),
             None if self.base is None else _base_key(self.base),
         )
-        with _STARTS_LOCK:
-            hit = _STARTS.get(key)
-            if hit is not None:
-                _STARTS.move_to_end(key)
-                return hit
+        hit = _STARTS.get(key)
+        if hit is not MISSING:
+            return hit  # type: ignore[return-value]
         import numpy as np
 
         sc = _unwritable(
@@ -374,11 +372,7 @@ class EpisodeSpec:
                 velocity_scale=self.velocity_scale,
             )
         )
-        with _STARTS_LOCK:
-            _STARTS[key] = sc
-            _STARTS.move_to_end(key)
-            while len(_STARTS) > STARTS_KEPT:
-                _STARTS.popitem(last=False)
+        _STARTS.put(key, sc)
         return sc
 
 
@@ -386,8 +380,8 @@ class EpisodeSpec:
 #: has 1,600 starts a team size; a scenario is about 2 KB.
 STARTS_KEPT = 4096
 
-_STARTS: OrderedDict[tuple[Any, ...], Scenario] = OrderedDict()
-_STARTS_LOCK = threading.Lock()
+_STARTS: LRUMemo[tuple[Any, ...], Scenario] = LRUMemo(STARTS_KEPT)
+_BASE_KEYS_LOCK = threading.Lock()
 
 
 #: ``id(base) -> (weak reference, pickle)``: the key of a base scenario, computed once per
@@ -400,12 +394,12 @@ def _base_key(base: Scenario) -> bytes:
 
     Equal pickles are equal scenarios; equal scenarios that pickle differently only miss.
     """
-    with _STARTS_LOCK:
+    with _BASE_KEYS_LOCK:
         known = _BASE_KEYS.get(id(base))
     if known is not None and known[0]() is base:
         return known[1]
     key = pickle.dumps(base, protocol=5)
-    with _STARTS_LOCK:
+    with _BASE_KEYS_LOCK:
         if len(_BASE_KEYS) > 64:
             for k in [k for k, (ref, _) in _BASE_KEYS.items() if ref() is None]:
                 del _BASE_KEYS[k]

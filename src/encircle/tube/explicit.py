@@ -72,7 +72,6 @@ from __future__ import annotations
 import math
 import threading
 import weakref
-from collections import OrderedDict
 from functools import lru_cache
 from typing import Any
 
@@ -80,6 +79,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from encircle import kernels
+from encircle._lru import MISSING, LRUMemo
 from encircle.errors import ValidationError
 from encircle.tube.qp import ParametricQP
 
@@ -249,11 +249,10 @@ class _Law:
 #: ``(H bytes, f bytes) -> (Hinv, Hinv f)``: the inverse depends on the Hessian alone, which
 #: every sector of a scenario shares (:func:`encircle.tube.qp.build_condensed_qp`), so it is
 #: computed once per (horizon, weights, sets). Bounded, least recently used out.
-_HINV_MEMO: OrderedDict[tuple[bytes, bytes], tuple[NDArray[np.float64], NDArray[np.float64]]] = (
-    OrderedDict()
-)
 _HINV_MEMO_SIZE = 32
-_HINV_LOCK = threading.Lock()
+_HINV_MEMO: LRUMemo[tuple[bytes, bytes], tuple[NDArray[np.float64], NDArray[np.float64]]] = LRUMemo(
+    _HINV_MEMO_SIZE
+)
 
 
 def _hessian_inverse(
@@ -265,18 +264,13 @@ def _hessian_inverse(
     them, computed by the same operations for every caller.
     """
     key = (np.ascontiguousarray(H).tobytes() + repr(H.shape).encode(), f.tobytes())
-    with _HINV_LOCK:
-        hit = _HINV_MEMO.get(key)
-        if hit is not None:
-            _HINV_MEMO.move_to_end(key)
-            return hit
+    hit = _HINV_MEMO.get(key)
+    if hit is not MISSING:
+        return hit  # type: ignore[return-value]
     Hinv = np.linalg.inv(H)
     Hinv = 0.5 * (Hinv + Hinv.T)
     out = (_readonly(Hinv), _readonly(Hinv @ f))
-    with _HINV_LOCK:
-        _HINV_MEMO[key] = out
-        if len(_HINV_MEMO) > _HINV_MEMO_SIZE:
-            _HINV_MEMO.popitem(last=False)
+    _HINV_MEMO.put(key, out)
     return out
 
 
@@ -425,31 +419,24 @@ def _qp_laws(qp: ParametricQP) -> _QPLaws:
 #: share its laws. Bounded, least recently used out: :data:`LAW_MEMO_SIZE` laws, each
 #: about 6 KB in the box norm at ``K = 10`` (9 KB in the disk's), so at most some 50 to
 #: 75 MB; a sweep's worker meets a few thousand between two episodes of one start.
-_LAW_MEMO: OrderedDict[tuple[_QPLaws, bytes, float], _Law | None] = OrderedDict()
 LAW_MEMO_SIZE = 8192
-_LAW_MEMO_LOCK = threading.Lock()
+_LAW_MEMO: LRUMemo[tuple[_QPLaws, bytes, float], _Law | None] = LRUMemo(LAW_MEMO_SIZE)
 
 
 def clear_law_memo() -> None:
     """Forget every law built so far (they are rebuilt when met; no result changes)."""
-    with _LAW_MEMO_LOCK:
-        _LAW_MEMO.clear()
+    _LAW_MEMO.clear()
 
 
 def _memo_law(data: _QPLaws, sides: NDArray[np.intp], domain: float) -> _Law | None:
     """The law of active set ``sides`` of ``data``'s QP on ``[-domain, domain]^2``, built once."""
     key = (data, sides.tobytes(), domain)
-    with _LAW_MEMO_LOCK:
-        if key in _LAW_MEMO:
-            _LAW_MEMO.move_to_end(key)
-            return _LAW_MEMO[key]
+    known = _LAW_MEMO.get(key)
+    if known is not MISSING:
+        return known  # type: ignore[return-value]
     built = data.build(sides)
     law = None if built is None else _Law(built[0], built[1], touching_rows(built[0], domain))
-    with _LAW_MEMO_LOCK:
-        _LAW_MEMO[key] = law
-        _LAW_MEMO.move_to_end(key)
-        while len(_LAW_MEMO) > LAW_MEMO_SIZE:
-            _LAW_MEMO.popitem(last=False)
+    _LAW_MEMO.put(key, law)
     return law
 
 
