@@ -267,9 +267,11 @@ def test_a_group_the_engine_rejects_is_played_one_by_one(make_plan: Callable[...
 def _cut_plan(seeds: int = 40, **axes: object) -> Plan:
     from encircle.experiments import Axes
 
+    # strategies whose groups are cut one by one (egp-tmpc's groups of the same starts are
+    # cut together: tests/experiments/test_batch_chunks_affinity.py)
     chosen: dict[str, object] = {
         "family": ("ring", "uniform", "teams"),
-        "strategy": ("egp-tmpc", "direct-charge"),
+        "strategy": ("voronoi", "direct-charge"),
         "evader": ("random", "straight"),
     }
     chosen.update(axes)
@@ -352,7 +354,7 @@ def test_batch_chunks_hand_out_each_round_longest_first() -> None:
         ]
         assert costs == sorted(costs, reverse=True)
         first = chunk_list[0][0]
-        assert (first.strategy, first.evader) == ("egp-tmpc", "dominance")
+        assert (first.strategy, first.evader) == ("voronoi", "dominance")
         last = chunk_list[-1][0]
         assert last.strategy == "direct-charge" and last.evader in ("straight", "random")
         # every round holds one piece of every group (a partial sweep stays balanced)

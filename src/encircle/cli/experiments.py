@@ -120,8 +120,9 @@ def register(subparsers: Any) -> None:
         default=None,
         metavar="N",
         help=(
-            "largest number of episodes per task and per database transaction; chunks "
-            "shrink towards the end of the sweep (default: 1024 with batches, 8 without)"
+            "largest batch (with batches: a task holds one, or one per evader for egp-tmpc's "
+            "groups of the same starts, at most 256 starts each) or largest task (without: "
+            "tasks shrink towards the end of the sweep); default 1024 with batches, 8 without"
         ),
     )
     sweep.add_argument(

@@ -40,7 +40,13 @@ little work. With batches (the default) the sweep cuts every chunk from one batc
 (:func:`batch_chunks`), each group into as few chunks as ``--chunk-size`` allows (a batch
 cut in two costs up to twice the CPU time: the engine's cost is largely per step of the
 batch), taking the groups in turn so that a partial sweep stays balanced over the plan's
-cells; played one by one (``--no-batch``), chunks shrink towards the end of a sweep
+cells. The groups of a strategy that memoises its resets (:data:`RESET_MEMO_STRATEGIES`:
+egp-tmpc) that meet the same starts against different evaders are cut together, piece
+``r`` of each in one chunk (a batch per evader), so that one worker resets each start
+once and copies it for the other evaders; ``--chunk-size`` then bounds each batch of such
+a chunk (at most 256 starts), and they are cut finer on several workers for balance
+(about four chunks per worker, pieces of at least 64 starts). Played one by one
+(``--no-batch``), chunks shrink towards the end of a sweep
 (:func:`chunk_sizes`) so that the workers finish together. A parallel sweep's driver
 computes the starts' lower bounds in a thread while its workers start.
 
@@ -102,6 +108,7 @@ __all__ = [
     "run_chunk",
     "chunk_sizes",
     "batch_chunks",
+    "RESET_MEMO_STRATEGIES",
     "estimated_cost",
     "STRATEGY_COST_MS",
     "EVADER_COST_MS",
@@ -128,7 +135,8 @@ DEFAULT_CHUNK_SIZE = 8
 #: several batch groups), and the engine's cost per episode falls with the batch, whose
 #: steps it shares (CPU per episode on paper-family starts, one process: Voronoi against
 #: the straight runner 6.4 ms at 64 episodes, 2.9 at 256, 1.3 at 1,000; Direct Charge
-#: against widest-gap 3.6 at 256, 1.7 at 1,000; egp-tmpc, per episode, 27 and 26 ms). A
+#: against widest-gap 3.6 at 256, 1.7 at 1,000; egp-tmpc against widest-gap, fresh starts,
+#: 20 ms at 64, 16.5 at 256: see :data:`_MERGED_BATCH`). A
 #: batch of 1,024 egp-tmpc episodes holds ~400 MB (its tubes and laws); a killed sweep loses
 #: at most the chunks in flight.
 DEFAULT_BATCH_SIZE = 1024
@@ -1289,16 +1297,77 @@ def _chunks(
 #: Smallest batch :func:`batch_chunks` cuts a group into to give every worker a chunk.
 _SMALLEST_BATCH = 16
 
+#: Strategies whose batched player keeps a start's reset strategy in the process's memo
+#: (:data:`encircle.batch._memo.RESETS`: ``_EGPTubeMPC`` of :mod:`encircle.batch.strategies`),
+#: so that a process that plays a start against several evaders resets it once and copies
+#: it for the others (a reset about 10 ms, a copy about 1 ms). :func:`batch_chunks` cuts the
+#: groups of such a strategy that meet the same starts together. Only the chunks depend on
+#: it, never a result (a strategy listed here that does not memoise only gets other chunks).
+RESET_MEMO_STRATEGIES: tuple[str, ...] = ("egp-tmpc", "egp-tmpc-paper")
+
+#: Most starts per batch in a chunk of merged groups (:func:`batch_chunks`): each group's
+#: piece is one batch, and the memo must still hold a start's reset when the chunk's last
+#: batch meets it (:data:`encircle.batch._memo.MEMO_BYTES`: some 980 egp-tmpc starts; the
+#: law memo, 8,192 laws). Egp-tmpc's CPU per episode falls with the batch (paper-claim
+#: starts against widest-gap, one process, fresh starts: 37 ms at 16, 27 at 32, 20 at 64,
+#: 18 at 128, 16.5 at 256; 2026-12), so the pieces are not cut smaller than needed.
+_MERGED_BATCH = 256
+
+#: Fewest starts per piece when :func:`batch_chunks` cuts merged groups finer for balance
+#: over the workers (below it a batch's fixed cost per step weighs: see above).
+_MERGED_SMALLEST = 64
+
+#: Chunks per worker that the merged groups of a parallel sweep aim at, by estimated cost.
+_MERGED_CHUNKS_PER_WORKER = 4
+
 
 def _split(n: int, pieces: int) -> list[int]:
     """``n`` cut into ``pieces`` consecutive sizes that differ by at most one."""
     return [n // pieces + (1 if k < n % pieces else 0) for k in range(pieces)]
 
 
+def _rounds_of(pieces: int, rounds: int) -> list[int]:
+    """The round of each of ``pieces`` pieces spread over ``rounds`` (piece k of ``rounds``: k).
+
+    A group with fewer pieces has its pieces in the later rounds (its last in the last
+    round), so the last round holds a piece of every group, longest first: no long chunk of
+    a finely cut group is left to play alone at the end.
+    """
+    return [-(-(k + 1) * rounds // pieces) - 1 for k in range(pieces)]
+
+
+def _merged_groups(
+    groups: dict[tuple[Any, ...] | None, list[EpisodeSpec]],
+) -> list[list[tuple[Any, ...]]]:
+    """The batch groups :func:`batch_chunks` cuts together (two or more each, plan order).
+
+    Groups merge when their strategy is in :data:`RESET_MEMO_STRATEGIES`, their keys differ
+    only in the evader and its options, and their specs meet the same starts in the same
+    order (position by position the same :func:`_start_of` and base scenario: what
+    :meth:`EpisodeSpec.scenario` is drawn from).
+    """
+    from encircle.experiments.plan import _base_key
+
+    bases: dict[bytes, int] = {}
+    sets: dict[tuple[Any, ...], list[tuple[Any, ...]]] = {}
+    for key, queue in groups.items():
+        if key is None or key[1] not in RESET_MEMO_STRATEGIES:
+            continue
+        starts = tuple(
+            (
+                _start_of(s),
+                None if s.base is None else bases.setdefault(_base_key(s.base), len(bases)),
+            )
+            for s in queue
+        )
+        sets.setdefault((key[0], key[1], key[3], starts), []).append(key)
+    return [members for members in sets.values() if len(members) > 1]
+
+
 def batch_chunks(
     specs: Sequence[EpisodeSpec], largest: int, workers: int = 1
 ) -> Iterator[list[EpisodeSpec]]:
-    """Cut specs into chunks of one :func:`batch_key` each, as few and as large as possible.
+    """Cut specs into chunks of batch groups (:func:`batch_key`), as few and as large as possible.
 
     The specs are grouped by batch key (each group in the given order, i.e. the plan's:
     replicate by replicate). Every group is cut into the fewest chunks of at most
@@ -1307,20 +1376,36 @@ def batch_chunks(
     number of pieces, none below ``min(largest, 16)`` episodes. The chunks are taken from
     the groups in rounds (the first piece of every group, then the second, ...), so that a
     partial sweep stays balanced over the plan's cells (every group of a plan has the same
-    number of episodes per replicate: a round covers the same replicates in every group).
-    Within a round the chunks come longest first, by :func:`estimated_cost` times their
-    size (measured on paper-claim at 64 seeds, 2 workers: in plan order the last chunk, of
-    the dominance evader, ran alone for 22.5 s of a 111 s sweep).
+    number of episodes per replicate: a round covers the same replicates in every group;
+    a group cut into fewer pieces than another has them in the later rounds, its last in
+    the last round). Within a round the chunks come longest first, by
+    :func:`estimated_cost` of their episodes (measured on paper-claim at 64 seeds, 2
+    workers: in plan order the last chunk, of the dominance evader, ran alone for 22.5 s
+    of a 111 s sweep).
+
+    Groups that differ only in the evader (and its options), of a strategy in
+    :data:`RESET_MEMO_STRATEGIES`, whose specs meet the same starts in the same order,
+    are *merged*: cut into the same pieces, piece ``r`` of each of them in one chunk (one
+    batch per group), so that one worker meets every evader of a start and resets it once
+    (the memo of :func:`run_chunk` with ``repeats``; in a 2-worker sweep the pieces of
+    such groups went to both workers, and each worker reset each start several times). For
+    merged groups ``largest`` bounds each batch of a chunk, not the chunk: a piece holds at
+    most ``min(largest, 256)`` starts (the memo must still hold a start when the chunk's
+    last batch meets it), and a chunk of ``E`` merged groups up to ``E`` times that. With
+    more than one worker, merged groups are cut into more pieces until each of their
+    chunks is estimated (:func:`estimated_cost`) at most a quarter of a worker's share of
+    the sweep (some four chunks per worker), none below 64 starts, and at most a whole
+    share, none below ``min(largest, 16)`` starts; and, as the other groups, so that every
+    worker gets a chunk (none below 16).
 
     A group is not cut smaller towards the end of a sweep (as :func:`chunk_sizes` does for
     episodes played one by one): the batched engine plays a batch in lock-step, and much of
     its cost is per step of the batch, not per episode. Measured on paper-claim's groups of
     240 episodes (60 seeds), in one process: Voronoi against widest-gap took 15 to 20 ms
     of CPU per episode as one batch, 31 ms as two halves, 47 ms as four quarters (direct
-    charge alike; egp-tmpc, whose cost is per episode, about the same either way). The
-    guided cut of a 2-worker sweep (chunks of ``left / 8``) cost its workers 16 % more CPU
-    per episode than the serial sweep's chunks, and the serial sweep 5 % more than whole
-    groups.
+    charge alike). The guided cut of a 2-worker sweep (chunks of ``left / 8``) cost its
+    workers 16 % more CPU per episode than the serial sweep's chunks, and the serial sweep
+    5 % more than whole groups.
     Specs of the team families (key None: played one by one) go in chunks of at most
     :data:`DEFAULT_CHUNK_SIZE`, spread evenly over the rounds.
 
@@ -1329,7 +1414,7 @@ def batch_chunks(
     specs : sequence of EpisodeSpec
         Episodes to run.
     largest : int
-        Largest chunk (``--chunk-size``).
+        Largest chunk (``--chunk-size``); for merged groups the largest batch of a chunk.
     workers : int
         The executor's workers.
 
@@ -1352,30 +1437,67 @@ def batch_chunks(
     floor = min(largest, _SMALLEST_BATCH)
     # one chunk per worker at least: every group in the same number of pieces
     wanted = math.ceil(workers / (len(batched) + (1 if teams else 0)))
+    merged = _merged_groups(groups)
+    in_merged = {key for members in merged for key in members}
+    # units: what is cut into chunks (a group, merged groups, the team specs)
+    singles = [key for key in batched if key not in in_merged]
+    units: list[list[tuple[Any, ...] | None]] = [[key] for key in singles]
     pieces: dict[tuple[Any, ...] | None, list[int]] = {}
-    for group in batched:
+    for group in singles:
         n = len(groups[group])
         pieces[group] = _split(n, max(math.ceil(n / largest), min(wanted, n // floor), 1))
+    if merged:
+        total = sum(estimated_cost(s) for s in specs)
+        share = math.ceil(workers / (len(singles) + len(merged) + (1 if teams else 0)))
+        for members in merged:
+            units.append(list(members))
+            n = len(groups[members[0]])
+            bound = min(largest, _MERGED_BATCH)
+            count = max(math.ceil(n / bound), min(share, n // floor), 1)
+            if workers > 1 and total > 0:
+                cost = sum(n * estimated_cost(groups[key][0]) for key in members)
+                # no chunk above a worker's share of the sweep (pieces down to 16 starts),
+                # none above a quarter of it (pieces down to 64 starts)
+                whole = math.ceil(workers * cost / total)
+                aim = math.ceil(_MERGED_CHUNKS_PER_WORKER * workers * cost / total)
+                count = max(
+                    count,
+                    min(whole, n // floor),
+                    min(aim, n // min(bound, _MERGED_SMALLEST)),
+                )
+            for key in members:
+                pieces[key] = _split(n, count)
     rounds = max(len(p) for p in pieces.values())
     if teams:
         portions = _split(len(teams), min(rounds, len(teams)))
         pieces[None] = portions
-    cursor = dict.fromkeys(groups, 0)
-    for r in range(rounds):
-        this_round: list[list[EpisodeSpec]] = []
-        for key, queue in groups.items():
-            sizes = pieces[key]
-            if r >= len(sizes):
-                continue
-            start, n = cursor[key], sizes[r]
-            cursor[key] += n
-            step = n if key is not None else DEFAULT_CHUNK_SIZE
-            for k in range(start, start + n, step):
-                this_round.append(queue[k : min(k + step, start + n)])
+        units.append([None])
+    # per round: (estimated cost, chunk)
+    plays: list[list[tuple[float, list[EpisodeSpec]]]] = [[] for _ in range(rounds)]
+    order = {key: k for k, key in enumerate(groups)}
+    units.sort(key=lambda unit: order[unit[0]])  # the groups' order, as the plan's
+    for unit in units:
+        cursor = 0
+        head = pieces[unit[0]]
+        where = _rounds_of(len(head), rounds) if unit[0] is not None else range(len(head))
+        for r, n in zip(where, head, strict=True):
+            if unit[0] is None:
+                for k in range(cursor, cursor + n, DEFAULT_CHUNK_SIZE):
+                    chunk = teams[k : min(k + DEFAULT_CHUNK_SIZE, cursor + n)]
+                    plays[r].append((len(chunk) * estimated_cost(chunk[0]), chunk))
+            else:
+                chunk, cost = [], 0.0
+                for member in unit:
+                    part = groups[member][cursor : cursor + n]
+                    chunk.extend(part)
+                    cost += len(part) * estimated_cost(part[0])
+                plays[r].append((cost, chunk))
+            cursor += n
+    for this_round in plays:
         # longest first (stable): the round's last chunks are its cheap ones, so no worker
         # plays a long chunk alone at the end of the sweep
-        this_round.sort(key=lambda chunk: -len(chunk) * estimated_cost(chunk[0]))
-        yield from this_round
+        this_round.sort(key=lambda item: -item[0])
+        yield from (chunk for _, chunk in this_round)
 
 
 #: Rough CPU milliseconds per episode of the built-in strategies and evaders' own work in
@@ -1536,9 +1658,10 @@ def run_sweep(
         Keep the stored episodes of the same plan and run only the others.
     chunk_size : int, optional
         Largest number of episodes per task and per transaction: with ``batch`` each
-        batch group in the fewest equal chunks of at most this size (:func:`batch_chunks`),
-        without it chunks that get smaller towards the end of the sweep
-        (:func:`chunk_sizes`). Default :data:`DEFAULT_BATCH_SIZE` with ``batch``, else
+        batch group in the fewest equal chunks of at most this size (:func:`batch_chunks`;
+        egp-tmpc's groups of the same starts are cut together, and the size bounds each of
+        their batches, not the chunk), without it chunks that get smaller towards the end
+        of the sweep (:func:`chunk_sizes`). Default :data:`DEFAULT_BATCH_SIZE` with ``batch``, else
         :data:`DEFAULT_CHUNK_SIZE`.
     batch : bool
         Play the episodes through the batched engine (:func:`play_batch`, chunks cut by
