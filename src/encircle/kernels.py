@@ -16,6 +16,9 @@ Each kernel (in ``encircle._kernels``) and the reference code it replaces:
   dominance evader's search at every step;
 * ``laws.touching_rows`` and ``laws.certificate``: the pruning of a new explicit law's
   certificate and the end of its build (:mod:`encircle.tube.explicit`);
+* ``laws.active_sides`` and ``laws.agrees``: the two loops of an explicit-law miss (the
+  active set of the solver's multipliers, and the check that the law agrees with the
+  solver's answer: :meth:`encircle.tube.explicit.LawCache.add`);
 * ``egp.guardian_hits``: the batched egp-tmpc step's certified hits, the guardians whose
   current explicit law certifies their state (:mod:`encircle.batch.strategies`).
 

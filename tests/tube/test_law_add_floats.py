@@ -1,10 +1,12 @@
-"""``LawCache.add`` on floats against its array formulation.
+"""``LawCache.add`` on floats, and its compiled kernels, against the array formulation.
 
 The agreement test of :meth:`encircle.tube.explicit.LawCache.add` (the law's ``y`` at the
 solver's state within ``LAW_AGREE_TOL * (1 + max |y|)`` of the solver's answer) and the
 active sides of :meth:`~encircle.tube.explicit.LawCache.active_sides` are computed on Python
-floats; these tests check the decisions against the array expressions they replace,
-including answers that are off by the tolerance, NaN and infinite.
+floats by the reference code, and by ``encircle._kernels.laws.agrees`` / ``active_sides``
+with compiled kernels; these tests check both backends' decisions against the array
+expressions they replace, including answers that are off by the tolerance, NaN and
+infinite, and multipliers on absent sides.
 """
 
 from __future__ import annotations
@@ -15,9 +17,18 @@ import numpy as np
 import pytest
 
 import encircle.tube.explicit as ex
-from encircle import InputSet, Limits, TubeSettings
+from encircle import InputSet, Limits, TubeSettings, kernels
 from encircle.partition import AnglePartition
 from encircle.tube import SectorTube
+
+#: The kernel backends: the reference code, and the compiled kernels where Numba imports.
+BACKENDS = [
+    "python",
+    pytest.param(
+        "numba",
+        marks=pytest.mark.skipif(not kernels.available(), reason="numba is not installed"),
+    ),
+]
 
 
 def _tube(norm: str) -> SectorTube:
@@ -38,8 +49,14 @@ def _array_agree(law: ex._Law, x: np.ndarray, y: np.ndarray) -> bool:
     return bool(float(np.abs(y_law - y).max()) <= ex.LAW_AGREE_TOL * scale)
 
 
+@pytest.mark.parametrize("backend", BACKENDS)
 @pytest.mark.parametrize("norm", ["inf", "2"])
-def test_add_decides_as_the_array_formulation(norm: str) -> None:
+def test_add_decides_as_the_array_formulation(norm: str, backend: str) -> None:
+    with kernels.use(backend):  # type: ignore[arg-type]
+        _check_add_decisions(norm)
+
+
+def _check_add_decisions(norm: str) -> None:
     tube = _tube(norm)
     x = np.array(tube._plan_x, dtype=float)
     res = tube._backend.solve(*tube._bounds(x))
@@ -81,20 +98,33 @@ def test_y_rows_are_the_columns_of_the_law() -> None:
     assert law.head == law.Y_rows[:4]
 
 
+@pytest.mark.parametrize("backend", BACKENDS)
 @pytest.mark.parametrize("seed", range(5))
-def test_active_sides_match_the_array_formulation(seed: int) -> None:
+def test_active_sides_match_the_array_formulation(seed: int, backend: str) -> None:
     laws = _tube("inf")._laws
     assert laws is not None
     d = laws._data
     up, lo = np.array(d.up_list), np.array(d.lo_list)
     rng = np.random.default_rng(seed)
     n = len(d.up_list)
-    for _ in range(50):
+    outcomes = set()
+    for k in range(60):
         lam = np.where(rng.random(n) < 0.3, rng.normal(size=n), 0.0)
+        if k % 4 == 1:  # a NaN multiplier: not zero and not positive, so its lower side
+            lam[rng.integers(n)] = np.nan
+        if k % 4 == 2:  # signed zeros are zero
+            lam[rng.integers(n)] = -0.0
+        if k % 4 == 3:  # signs of sides that exist only: a usable active set
+            lam = np.where(up >= 0, np.abs(lam), np.where(lo >= 0, -np.abs(lam), 0.0))
         nz = np.flatnonzero(lam)
-        sides = np.where(lam[nz] > 0, up[nz], lo[nz])
-        got = laws.active_sides(lam)
+        with np.errstate(invalid="ignore"):
+            sides = np.where(lam[nz] > 0, up[nz], lo[nz])
+        with kernels.use(backend):  # type: ignore[arg-type]
+            got = laws.active_sides(lam)
         if np.any(sides < 0):
             assert got is None
         else:
-            assert got is not None and got.tolist() == sorted(sides.tolist())
+            assert got is not None and got.dtype == np.intp
+            assert got.tolist() == sorted(sides.tolist())
+        outcomes.add(got is None)
+    assert outcomes == {True, False}  # both answers met (sides absent, and usable sets)

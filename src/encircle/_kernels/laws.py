@@ -1,7 +1,10 @@
-"""Kernels of the law cache (:mod:`encircle.tube.explicit`): pruning and certificates.
+"""Kernels of the law cache (:mod:`encircle.tube.explicit`): pruning, certificates, misses.
 
 ``touching_rows`` replaces :func:`encircle.tube.explicit.touching_rows`; ``certificate``
-the elementwise end of a law build (``encircle.tube.explicit._certificate``).
+the elementwise end of a law build (``encircle.tube.explicit._certificate``);
+``active_sides`` and ``agrees`` the two loops of a solver call's law check
+(:meth:`encircle.tube.explicit.LawCache.active_sides` and the agreement test of
+:meth:`~encircle.tube.explicit.LawCache.add`), run at every explicit-law miss.
 
 The reference evaluates every row at every vertex of the polygon as
 ``(C[i, 0] * vx + C[i, 1] * vy) + C[i, 2]`` (NumPy's elementwise multiplies and adds, no
@@ -18,7 +21,7 @@ import numba
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["certificate", "touching_rows"]
+__all__ = ["active_sides", "agrees", "certificate", "touching_rows"]
 
 
 @numba.njit(cache=True)
@@ -181,3 +184,60 @@ def certificate(
             if not math.isfinite(v):
                 return False, C
     return True, C
+
+
+@numba.njit(cache=True)
+def active_sides(
+    lam: NDArray[np.float64], up_side: NDArray[np.intp], lo_side: NDArray[np.intp]
+) -> tuple[bool, NDArray[np.intp]]:
+    """``(ok, sides)``: the sorted sides of the non-zero multipliers of ``lam``.
+
+    Row ``i`` with ``lam[i] > 0`` gives its upper side ``up_side[i]``, any other non-zero
+    (negative, or NaN: ``NaN != 0`` and not ``> 0``) its lower side ``lo_side[i]``, as
+    the reference's comprehension does. ``ok`` is False when a side is absent (``-1``:
+    the reference returns None); ``sides`` is then empty.
+    """
+    out = np.empty(lam.size, dtype=np.intp)
+    n = 0
+    for i in range(lam.size):
+        v = lam[i]
+        if v != 0.0:
+            s = up_side[i] if v > 0 else lo_side[i]
+            if s < 0:
+                return False, out[:0]
+            out[n] = s
+            n += 1
+    return True, np.sort(out[:n])
+
+
+@numba.njit(cache=True)
+def agrees(
+    Y0: NDArray[np.float64],
+    Y1: NDArray[np.float64],
+    Y2: NDArray[np.float64],
+    y: NDArray[np.float64],
+    x0: float,
+    x1: float,
+    tol: float,
+) -> bool:
+    """Whether the law ``(Y0 x0 + Y1 x1) + Y2`` is within ``tol (1 + max |y|)`` of ``y``.
+
+    False if ``y`` holds a NaN or the lengths differ. Entry by entry the reference's
+    ``abs((a * x0 + b * x1) + c - v) <= bound`` (a NaN difference fails it).
+    """
+    n = y.size
+    if Y0.size != n:
+        return False
+    top = 0.0
+    for i in range(n):
+        v = y[i]
+        if math.isnan(v):
+            return False
+        a = abs(v)
+        if a > top:
+            top = a
+    bound = tol * (1.0 + top)
+    for i in range(n):  # noqa: SIM110 (a loop that Numba compiles, returning at the first)
+        if not abs((Y0[i] * x0 + Y1[i] * x1) + Y2[i] - y[i]) <= bound:
+            return False
+    return True

@@ -121,6 +121,7 @@ DOMAIN_STEPS = 1e3
 PRUNE_RTOL = 1e-9
 
 _INT = np.intp
+_FLOAT = np.dtype(np.float64)
 
 
 def _readonly(a: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -522,6 +523,12 @@ class LawCache:
     def active_sides(self, lam: NDArray[np.float64]) -> NDArray[np.intp] | None:
         """Sides active in a DAQP multiplier vector (``lam > 0`` upper, ``< 0`` lower)."""
         d = self._data
+        if kernels.enabled():
+            plain = type(lam) is np.ndarray and lam.dtype == _FLOAT
+            lam_arr = lam if plain else np.asarray(lam, dtype=float)
+            if lam_arr.ndim == 1 and lam_arr.size == d.up_side.size:
+                ok, found = kernels.load("laws").active_sides(lam_arr, d.up_side, d.lo_side)
+                return found if ok else None
         up, lo = d.up_list, d.lo_list
         # on floats (a few dozen multipliers): np.flatnonzero, np.where(lam > 0, up, lo)
         lam_list = np.asarray(lam, dtype=float).ravel().tolist()
@@ -561,22 +568,33 @@ class LawCache:
         # max |y_law - y| <= tol * (1 + max |y|) with y_law = evaluate(x), on floats: the
         # same elementwise operations as the arrays (a NaN in y rejects, as its NaN maximum
         # would; a NaN difference fails the test, as it fails against the NaN maximum)
-        y_list = np.asarray(y, dtype=float).ravel().tolist()
-        agree = not any(map(math.isnan, y_list))
+        if kernels.enabled():
+            yv = y if type(y) is np.ndarray and y.dtype == _FLOAT else np.asarray(y, float)
+            yv = yv if yv.ndim == 1 else yv.ravel()
+            agree = kernels.load("laws").agrees(law.Y0, law.Y1, law.Y2, yv, x0, x1, LAW_AGREE_TOL)
+        else:
+            y_list = np.asarray(y, dtype=float).ravel().tolist()
+            agree = not any(map(math.isnan, y_list))
+            if agree:
+                bound = LAW_AGREE_TOL * (1.0 + max(map(abs, y_list)))
+                for (a, b, c), v in zip(law.Y_rows, y_list, strict=True):
+                    if not abs((a * x0 + b * x1) + c - v) <= bound:
+                        agree = False
+                        break
         if agree:
-            bound = LAW_AGREE_TOL * (1.0 + max(map(abs, y_list)))
-            for (a, b, c), v in zip(law.Y_rows, y_list, strict=True):
-                if not abs((a * x0 + b * x1) + c - v) <= bound:
-                    agree = False
-                    break
-        # the methods of np.max / np.append / np.vstack (the same values, without their
-        # dispatch: this runs at every solver call)
-        if not (agree and float(law.C.dot(np.array((x0, x1, 1.0))).max()) <= 0.0):
+            # the certificate at x: max(C [x; 1]) <= 0, as locate computes it (the buffer
+            # [x0, x1, 1]; argmax + item is the maximum, NaN if there is one, which fails)
+            xa = self._xa
+            xa[0] = x0
+            xa[1] = x1
+            r_c = law.C.dot(xa)
+            agree = r_c.item(r_c.argmax()) <= 0.0
+        if not agree:
             self.rejected += 1
             return -1
         r = self.n_regions
         checked = law.C if law.P is None else law.P
-        self._starts = np.concatenate((self._starts, np.array((self._rows.shape[0],), _INT)))
+        self._starts = np.array([*self._starts.tolist(), self._rows.shape[0]], dtype=_INT)
         self._rows = np.concatenate((self._rows, checked))
         self._laws.append(law)
         self.heads.append(law.head)
