@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import inspect
 from collections.abc import Callable, Iterator, Mapping
+from functools import lru_cache
 from typing import Any, Generic, TypeVar
 
 from encircle.errors import RegistryError, ValidationError
@@ -119,8 +120,25 @@ def check_options(factory: Callable[..., Any], options: Mapping[str, Any], what:
         )
 
 
-def _accepted_options(factory: Callable[..., Any]) -> list[str] | None:
-    """The keyword parameters of ``factory`` (None: it takes ``**kwargs`` or has none known)."""
+def _accepted_options(factory: Callable[..., Any]) -> tuple[str, ...] | None:
+    """The keyword parameters of ``factory`` (None: it takes ``**kwargs`` or has none known).
+
+    Read once per (hashable) factory: :func:`inspect.signature` costs a few hundred
+    microseconds, at every episode whose scenario file gives options (the paper's
+    ``[tube]`` table).
+    """
+    try:
+        return _cached_options(factory)
+    except TypeError:  # an unhashable callable: read its signature every time
+        return _read_options(factory)
+
+
+@lru_cache(maxsize=256)
+def _cached_options(factory: Callable[..., Any]) -> tuple[str, ...] | None:
+    return _read_options(factory)
+
+
+def _read_options(factory: Callable[..., Any]) -> tuple[str, ...] | None:
     try:
         sig = inspect.signature(factory)
     except (TypeError, ValueError):  # pragma: no cover - builtins without a signature
@@ -128,8 +146,8 @@ def _accepted_options(factory: Callable[..., Any]) -> list[str] | None:
     params = sig.parameters.values()
     if any(p.kind is inspect.Parameter.VAR_KEYWORD for p in params):
         return None
-    return [
+    return tuple(
         p.name
         for p in params
         if p.kind in (inspect.Parameter.POSITIONAL_OR_KEYWORD, inspect.Parameter.KEYWORD_ONLY)
-    ]
+    )

@@ -79,32 +79,47 @@ def _shared(obj: Any) -> bool:
 
 
 class _SharingPickler(pickle.Pickler):
-    """A pickler that refers to the objects of :func:`_shared` by their index in ``shared``."""
+    """A pickler that refers to the objects of :func:`_shared` by their index in ``shared``.
+
+    The reference is a reduction, ``_shared_ref(index)`` (:meth:`reducer_override`, which
+    the pickler consults only for objects that are not atoms or built-in containers: a
+    stored strategy holds thousands of floats, tuples and lists, which a ``persistent_id``
+    would be asked about one by one, at half the cost of the whole pickling). The pickle
+    memoises the reduction's result, so an object referred to twice is one object in a copy.
+    """
 
     def __init__(self, file: io.BytesIO) -> None:
         super().__init__(file, protocol=5)
         self.shared: list[Any] = []
         self._index: dict[int, int] = {}
 
-    def persistent_id(self, obj: Any) -> int | None:
+    def reducer_override(self, obj: Any) -> Any:
         if not _shared(obj):
-            return None
+            return NotImplemented
         i = self._index.get(id(obj))
         if i is None:
             i = self._index[id(obj)] = len(self.shared)
             self.shared.append(obj)
-        return i
+        return _shared_ref, (i,)
 
 
-class _SharingUnpickler(pickle.Unpickler):
-    """The unpickler of :class:`_SharingPickler`: the references resolve to the objects."""
+#: The objects the pickle being loaded in this thread refers to (:func:`_load`).
+_LOADING = threading.local()
 
-    def __init__(self, blob: bytes, shared: tuple[Any, ...]) -> None:
-        super().__init__(io.BytesIO(blob))
-        self._shared = shared
 
-    def persistent_load(self, pid: Any) -> Any:
-        return self._shared[pid]
+def _shared_ref(index: int) -> Any:
+    """The object of index ``index`` of the pickle being loaded (see :class:`_SharingPickler`)."""
+    return _LOADING.shared[index]
+
+
+def _load(blob: bytes, shared: tuple[Any, ...]) -> Any:
+    """Unpickle a :class:`_SharingPickler` pickle whose references resolve to ``shared``."""
+    before = getattr(_LOADING, "shared", ())
+    _LOADING.shared = shared
+    try:
+        return pickle.loads(blob)
+    finally:
+        _LOADING.shared = before
 
 
 def _shared_bytes(shared: tuple[Any, ...]) -> int:
@@ -167,7 +182,7 @@ class ResetMemo:
                 return None
             self._blobs.move_to_end(key)
             self.hits += 1
-        return _SharingUnpickler(entry[0], entry[1]).load()
+        return _load(entry[0], entry[1])
 
     def offer(self, key: bytes, strategy: Any) -> None:
         """Record a reset ``strategy`` of ``key``: remembered, or pickled if met before.
