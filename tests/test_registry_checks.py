@@ -168,3 +168,28 @@ def test_a_team_evader_factory_must_build_a_team_evader() -> None:
     with pytest.raises(RegistryError, match=r"'test-not-a-team-evader'.*int 5, not a TeamEvader"):
         make_team_evader(name)
     assert isinstance(make_team_evader("split"), TeamEvader)
+
+
+class _UnhashableFactory:
+    """A callable factory with ``__eq__`` and so no hash (the signature cache cannot hold it)."""
+
+    def __eq__(self, other: object) -> bool:
+        return isinstance(other, _UnhashableFactory)
+
+    __hash__ = None  # type: ignore[assignment]
+
+    def __call__(self, *, gain: float = 1.0) -> DirectCharge:
+        return DirectCharge()
+
+
+def test_options_are_checked_for_cached_and_unhashable_factories() -> None:
+    from encircle.registry import check_options
+
+    def factory(*, gain: float = 1.0, lag: int = 0) -> DirectCharge:
+        return DirectCharge()
+
+    for f in (factory, _UnhashableFactory()):
+        for _ in range(2):  # the second time from the cache, for the hashable factory
+            check_options(f, {"gain": 2.0}, "strategy 'mine'")
+            with pytest.raises(ValidationError, match=r"unknown option 'gian'; it accepts gain"):
+                check_options(f, {"gian": 2.0}, "strategy 'mine'")
