@@ -168,3 +168,34 @@ def test_an_eager_memo_stores_at_the_first_sighting_in_its_thread_only() -> None
     assert memo.get(k2) is None and memo.get(k3) is None  # another thread; after the block
     memo.offer(k3, {"x": 3})
     assert memo.get(k3) == {"x": 3}
+
+
+def test_a_name_registered_again_to_another_factory_is_another_start() -> None:
+    from encircle.batch._memo import reset_key
+    from encircle.game import Game
+    from encircle.strategies import STRATEGIES, EGPTubeMPC
+
+    sc = encircle.Scenario.paper("inf")
+    game = Game(sc)
+    obs = game.observe(0, np.asarray(sc.evader, float), np.asarray(sc.pursuers, float))
+
+    def first(**options: object) -> EGPTubeMPC:
+        return EGPTubeMPC(**options)  # type: ignore[arg-type]
+
+    def second(**options: object) -> EGPTubeMPC:
+        return EGPTubeMPC(horizon=5, **options)  # type: ignore[arg-type]
+
+    name = "memo-test-strategy"
+    try:
+        STRATEGIES.register(name, first, summary="a test's strategy")
+        k1 = reset_key(name, {}, sc, obs, game.limits)
+        assert k1 is not None and k1 == reset_key(name, {}, sc, obs, game.limits)
+        STRATEGIES.register(name, second, summary="a test's strategy", replace=True)
+        k2 = reset_key(name, {}, sc, obs, game.limits)
+        assert k2 is not None and k2 != k1
+        # and a key is None, not an error, for a name no longer registered
+        STRATEGIES._entries.pop(name, None)
+        assert reset_key(name, {}, sc, obs, game.limits) is None
+    finally:
+        STRATEGIES._entries.pop(name, None)
+        STRATEGIES._docs.pop(name, None)

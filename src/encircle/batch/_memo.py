@@ -41,10 +41,19 @@ from typing import Any
 
 import numpy as np
 
+from encircle.errors import RegistryError
 from encircle.tube.explicit import _Law
 from encircle.tube.qp import ParametricQP
 
-__all__ = ["MEMO_BYTES", "MEMO_SIGHTINGS", "ResetMemo", "RESETS"]
+__all__ = [
+    "MEMO_BYTES",
+    "MEMO_SIGHTINGS",
+    "MEMO_STRATEGIES",
+    "ResetMemo",
+    "RESETS",
+    "reset_key",
+    "offer_reset",
+]
 
 #: Largest total size of what a memo keeps: the pickles and the objects they refer to.
 #: Measured for ``egp-tmpc`` on the paper family at ``K = 10``: 64 KB of pickle and 69 KB
@@ -247,3 +256,46 @@ class ResetMemo:
 
 #: The process's memo of reset ``egp-tmpc`` strategies (:class:`encircle.batch.strategies`).
 RESETS = ResetMemo()
+
+
+#: The registered strategies whose resets the memo keeps (the batched engine's egp-tmpc
+#: player): their reset reads the name, the options, the scenario, the first observation
+#: and the limits alone, and draws nothing from its generator (module docstring).
+MEMO_STRATEGIES: tuple[str, ...] = ("egp-tmpc", "egp-tmpc-paper")
+
+
+def reset_key(
+    name: str, options: dict[str, Any], scenario: Any, obs: Any, limits: Any
+) -> bytes | None:
+    """The :data:`RESETS` digest of a reset's inputs, or None: no memo for this reset.
+
+    The inputs are the strategy's registered name and the factory registered under it
+    (a name registered again, to another factory, is another strategy), its options, the
+    scenario, the observation (step, positions, velocities) and the limits. None when the
+    inputs do not pickle (an option holding a function, say).
+    """
+    from encircle.strategies import STRATEGIES
+
+    try:
+        factory = STRATEGIES.get(name)
+        return RESETS.key(
+            name,
+            f"{getattr(factory, '__module__', '')}.{getattr(factory, '__qualname__', '')}",
+            tuple(sorted(options.items())),
+            scenario,
+            obs.t,
+            obs.evader,
+            obs.pursuers,
+            obs.pursuer_velocities,
+            limits,
+        )
+    except (pickle.PicklingError, TypeError, AttributeError, ValueError, RegistryError):
+        return None
+
+
+def offer_reset(key: bytes, strategy: Any) -> None:
+    """Offer a just-reset strategy to :data:`RESETS` (skipped if it does not pickle)."""
+    try:
+        RESETS.offer(key, strategy)
+    except (pickle.PicklingError, TypeError, AttributeError, ValueError):
+        return

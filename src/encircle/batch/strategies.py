@@ -43,7 +43,6 @@ built-in name) runs per episode through its own scalar instance
 
 from __future__ import annotations
 
-import pickle
 import time
 from abc import ABC, abstractmethod
 from typing import Any
@@ -54,7 +53,7 @@ from numpy.typing import NDArray
 from encircle import kernels
 from encircle.batch import _sets
 from encircle.batch._common import EpisodeConstants, observation
-from encircle.batch._memo import RESETS
+from encircle.batch._memo import RESETS, offer_reset, reset_key
 from encircle.batch.cells import evader_cells
 from encircle.errors import ValidationError
 from encircle.game import numeric_array
@@ -297,36 +296,6 @@ def _plain_team_step(strategy: EGPTubeMPC) -> bool:
         return False
 
 
-def _reset_key(
-    name: str, options: dict[str, Any], scenario: Any, obs: Observation, limits: Limits
-) -> bytes | None:
-    """The :data:`~encircle.batch._memo.RESETS` digest of an egp-tmpc reset's inputs.
-
-    None when the inputs do not pickle (an option holding a function, say): no memo then.
-    """
-    try:
-        return RESETS.key(
-            name,
-            tuple(sorted(options.items())),
-            scenario,
-            obs.t,
-            obs.evader,
-            obs.pursuers,
-            obs.pursuer_velocities,
-            limits,
-        )
-    except (pickle.PicklingError, TypeError, AttributeError, ValueError):
-        return None
-
-
-def _offer(key: bytes, strategy: EGPTubeMPC) -> None:
-    """Offer a just-reset strategy to the memo (skipped if it does not pickle)."""
-    try:
-        RESETS.offer(key, strategy)
-    except (pickle.PicklingError, TypeError, AttributeError, ValueError):
-        return
-
-
 class _EGPTubeMPC(BatchStrategy):
     """``egp-tmpc`` / ``egp-tmpc-paper``: scalar resets, vectorised certified law hits.
 
@@ -366,7 +335,7 @@ class _EGPTubeMPC(BatchStrategy):
         scenario = self.c.scenarios[b]
         # the reset reads the name, options, scenario, observation and limits alone, and
         # draws nothing from rng: a start met before starts from a copy (batch._memo)
-        key = _reset_key(self.name, self._options, scenario, obs, limits)
+        key = reset_key(self.name, self._options, scenario, obs, limits)
         strat = None if key is None else RESETS.get(key)
         if strat is None:
             strat = make_strategy(self.name, scenario, **self._options)
@@ -374,7 +343,7 @@ class _EGPTubeMPC(BatchStrategy):
                 raise ValidationError(f"strategy {self.name!r} did not build an EGPTubeMPC")
             strat.reset(obs, limits, rng)
             if key is not None:
-                _offer(key, strat)
+                offer_reset(key, strat)
         self.strategies[b] = strat
         self._scalar[b] = not _plain_team_step(strat)
         n = obs.pursuers.shape[0]

@@ -76,6 +76,7 @@ from typing import Any, TextIO
 
 import numpy as np
 
+from encircle.batch._memo import MEMO_STRATEGIES
 from encircle.errors import (
     EncircleError,
     EpisodeError,
@@ -1303,7 +1304,7 @@ _SMALLEST_BATCH = 16
 #: it for the others (a reset about 10 ms, a copy about 1 ms). :func:`batch_chunks` cuts the
 #: groups of such a strategy that meet the same starts together. Only the chunks depend on
 #: it, never a result (a strategy listed here that does not memoise only gets other chunks).
-RESET_MEMO_STRATEGIES: tuple[str, ...] = ("egp-tmpc", "egp-tmpc-paper")
+RESET_MEMO_STRATEGIES: tuple[str, ...] = MEMO_STRATEGIES
 
 #: Most starts per batch in a chunk of merged groups (:func:`batch_chunks`): each group's
 #: piece is one batch, and the memo must still hold a start's reset when the chunk's last
