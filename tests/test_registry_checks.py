@@ -193,3 +193,45 @@ def test_options_are_checked_for_cached_and_unhashable_factories() -> None:
             check_options(f, {"gain": 2.0}, "strategy 'mine'")
             with pytest.raises(ValidationError, match=r"unknown option 'gian'; it accepts gain"):
                 check_options(f, {"gian": 2.0}, "strategy 'mine'")
+
+
+def test_options_are_read_per_factory_object_not_per_equal_factory() -> None:
+    """Two factories equal to each other (and one whose hash raises) keep their own options."""
+    from encircle.registry import check_options
+
+    class ByValue:
+        def __init__(self, tag: int) -> None:
+            self.tag = tag
+
+        def __eq__(self, other: object) -> bool:
+            return isinstance(other, ByValue)
+
+        def __hash__(self) -> int:
+            raise ValueError("no hash here")
+
+    class TakesA(ByValue):
+        def __call__(self, *, a: int = 0) -> DirectCharge:
+            return DirectCharge()
+
+    class TakesB(ByValue):
+        def __call__(self, *, b: int = 0) -> DirectCharge:
+            return DirectCharge()
+
+    first, second = TakesA(1), TakesB(2)
+    assert first == second
+    check_options(first, {"a": 1}, "strategy 'first'")
+    check_options(second, {"b": 1}, "strategy 'second'")
+    with pytest.raises(ValidationError, match=r"unknown option 'a'; it accepts b"):
+        check_options(second, {"a": 1}, "strategy 'second'")
+
+
+def test_a_registration_has_its_own_serial() -> None:
+    reg: Registry[object] = Registry("thing")
+    reg.register("x", DirectCharge)
+    s1 = reg.serial("x")
+    reg.register("x", DirectCharge, replace=True)  # the same factory, registered again
+    s2 = reg.serial("x")
+    reg.register("y", DirectCharge)
+    assert len({s1, s2, reg.serial("y")}) == 3
+    with pytest.raises(RegistryError, match=r"'z'"):
+        reg.serial("z")

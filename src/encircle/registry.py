@@ -3,8 +3,9 @@
 from __future__ import annotations
 
 import inspect
+import itertools
+import threading
 from collections.abc import Callable, Iterator, Mapping
-from functools import lru_cache
 from typing import Any, Generic, TypeVar
 
 from encircle.errors import RegistryError, ValidationError
@@ -12,6 +13,10 @@ from encircle.errors import RegistryError, ValidationError
 __all__ = ["Registry", "check_options"]
 
 T = TypeVar("T")
+
+
+#: Registration numbers (:meth:`Registry.serial`), one per registration in the process.
+_SERIALS = itertools.count()
 
 
 class Registry(Generic[T]):
@@ -27,6 +32,7 @@ class Registry(Generic[T]):
         self.kind = kind
         self._entries: dict[str, Callable[..., T]] = {}
         self._docs: dict[str, str] = {}
+        self._serials: dict[str, int] = {}
 
     def register(
         self, name: str, factory: Callable[..., T], *, summary: str = "", replace: bool = False
@@ -71,6 +77,7 @@ class Registry(Generic[T]):
             )
         self._entries[name] = factory
         self._docs[name] = summary
+        self._serials[name] = next(_SERIALS)
 
     def get(self, name: str) -> Callable[..., T]:
         """The factory registered under ``name``."""
@@ -80,6 +87,16 @@ class Registry(Generic[T]):
             raise RegistryError(
                 f"unknown {self.kind} {name!r}; registered: {', '.join(self.names())}"
             ) from None
+
+    def serial(self, name: str) -> int:
+        """A number that differs for every registration of ``name`` in this process.
+
+        What a cache of results built by a registered factory keys them by, so that a name
+        registered again (``replace=True``, a notebook cell run again) is not served the
+        results of the factory it replaced. Raises as :meth:`get` for an unknown name.
+        """
+        self.get(name)
+        return self._serials.get(name, -1)
 
     def names(self) -> list[str]:
         """Registered names, sorted."""
@@ -123,19 +140,27 @@ def check_options(factory: Callable[..., Any], options: Mapping[str, Any], what:
 def _accepted_options(factory: Callable[..., Any]) -> tuple[str, ...] | None:
     """The keyword parameters of ``factory`` (None: it takes ``**kwargs`` or has none known).
 
-    Read once per (hashable) factory: :func:`inspect.signature` costs a few hundred
-    microseconds, at every episode whose scenario file gives options (the paper's
-    ``[tube]`` table).
+    Read once per factory object (:func:`inspect.signature` costs a few hundred
+    microseconds, at every episode whose scenario file gives options, e.g. the paper's
+    ``[tube]`` table): the cache is keyed by identity, holds the factory itself (so its
+    id cannot be reused while it is cached) and keeps the :data:`_OPTIONS_KEPT` factories
+    read last. A factory whose signature is changed after its first check keeps the first.
     """
-    try:
-        return _cached_options(factory)
-    except TypeError:  # an unhashable callable: read its signature every time
-        return _read_options(factory)
+    entry = _OPTIONS.get(id(factory))
+    if entry is not None and entry[0] is factory:
+        return entry[1]
+    accepted = _read_options(factory)
+    with _OPTIONS_LOCK:
+        _OPTIONS[id(factory)] = (factory, accepted)
+        while len(_OPTIONS) > _OPTIONS_KEPT:
+            _OPTIONS.pop(next(iter(_OPTIONS)))
+    return accepted
 
 
-@lru_cache(maxsize=256)
-def _cached_options(factory: Callable[..., Any]) -> tuple[str, ...] | None:
-    return _read_options(factory)
+#: How many factories' accepted options :func:`_accepted_options` keeps.
+_OPTIONS_KEPT = 256
+_OPTIONS: dict[int, tuple[Callable[..., Any], tuple[str, ...] | None]] = {}
+_OPTIONS_LOCK = threading.Lock()
 
 
 def _read_options(factory: Callable[..., Any]) -> tuple[str, ...] | None:

@@ -171,6 +171,9 @@ def test_an_eager_memo_stores_at_the_first_sighting_in_its_thread_only() -> None
 
 
 def test_a_name_registered_again_to_another_factory_is_another_start() -> None:
+    """Factories alike in name (two partials, two lambdas) are told apart by registration."""
+    import functools
+
     from encircle.batch._memo import reset_key
     from encircle.game import Game
     from encircle.strategies import STRATEGIES, EGPTubeMPC
@@ -179,23 +182,70 @@ def test_a_name_registered_again_to_another_factory_is_another_start() -> None:
     game = Game(sc)
     obs = game.observe(0, np.asarray(sc.evader, float), np.asarray(sc.pursuers, float))
 
-    def first(**options: object) -> EGPTubeMPC:
-        return EGPTubeMPC(**options)  # type: ignore[arg-type]
-
-    def second(**options: object) -> EGPTubeMPC:
-        return EGPTubeMPC(horizon=5, **options)  # type: ignore[arg-type]
+    def build(sectors: int, **options: object) -> EGPTubeMPC:
+        return EGPTubeMPC(sectors=sectors, **options)  # type: ignore[arg-type]
 
     name = "memo-test-strategy"
     try:
-        STRATEGIES.register(name, first, summary="a test's strategy")
+        STRATEGIES.register(name, functools.partial(build, 4), summary="a test's strategy")
         k1 = reset_key(name, {}, sc, obs, game.limits)
         assert k1 is not None and k1 == reset_key(name, {}, sc, obs, game.limits)
-        STRATEGIES.register(name, second, summary="a test's strategy", replace=True)
+        # the same module and qualified name ("functools.partial"), another factory
+        STRATEGIES.register(name, functools.partial(build, 5), replace=True)
         k2 = reset_key(name, {}, sc, obs, game.limits)
         assert k2 is not None and k2 != k1
+        STRATEGIES.register(name, lambda **o: build(4, **o), replace=True)
+        k3 = reset_key(name, {}, sc, obs, game.limits)
+        STRATEGIES.register(name, lambda **o: build(5, **o), replace=True)
+        k4 = reset_key(name, {}, sc, obs, game.limits)
+        assert len({k1, k2, k3, k4}) == 4
         # and a key is None, not an error, for a name no longer registered
         STRATEGIES._entries.pop(name, None)
         assert reset_key(name, {}, sc, obs, game.limits) is None
     finally:
         STRATEGIES._entries.pop(name, None)
         STRATEGIES._docs.pop(name, None)
+
+
+def test_egp_tmpc_registered_again_is_not_served_the_replaced_resets() -> None:
+    """End to end: replace egp-tmpc (another sector count), play the same starts again."""
+    import functools
+
+    from encircle.batch import simulate_batch_table
+    from encircle.strategies import STRATEGIES, _egp_tmpc
+
+    sc = encircle.Scenario.paper("inf")
+    original = STRATEGIES.get("egp-tmpc")
+
+    def run(factory: object) -> tuple[list[int], list[float]]:
+        STRATEGIES.register("egp-tmpc", factory, replace=True)  # type: ignore[arg-type]
+        with RESETS.eager():
+            t = simulate_batch_table([sc, sc], "egp-tmpc", "straight", [1, 2], max_steps=30)
+        return list(t.steps), t.min_hull_margin.tolist()
+
+    five = functools.partial(_egp_tmpc, sectors=5)
+    try:
+        RESETS.clear()
+        fresh = run(five)
+        RESETS.clear()
+        other = run(functools.partial(_egp_tmpc, sectors=4))
+        again = run(functools.partial(_egp_tmpc, sectors=5))  # a new registration: fresh
+    finally:
+        STRATEGIES.register("egp-tmpc", original, replace=True)
+        RESETS.clear()
+    assert other != fresh  # (the two factories differ: the test could fail)
+    assert again == fresh
+
+
+def test_an_offer_whose_pickling_raises_anything_is_skipped() -> None:
+    from encircle.batch._memo import offer_reset
+
+    class Odd:
+        def __getstate__(self) -> dict[str, object]:
+            raise RuntimeError("not today")
+
+    memo_before = len(RESETS)
+    with RESETS.eager():
+        offer_reset(b"odd-key-for-a-test-0000", Odd())  # must not raise
+    assert len(RESETS) == memo_before
+    assert RESETS.get(b"odd-key-for-a-test-0000") is None

@@ -209,3 +209,32 @@ def test_a_sweep_of_merged_chunks_stores_the_same_rows(
     assert len(serial) == len(specs)
     assert rows_of(tmp_path / "processes.sqlite") == serial
     assert rows_of(tmp_path / "reference.sqlite") == serial
+
+
+def test_double_integrator_groups_are_not_merged() -> None:
+    """egp-tmpc on double-integrator pursuers (EGPTubeMPCDI) keeps no resets: cut as before."""
+    from encircle.experiments.families import MOVING_FAMILIES
+
+    base = Scenario.paper().with_(dynamics="double-integrator", accel_limit=0.3)
+    plan = Plan(
+        name="moving",
+        seeds=40,
+        base=base,
+        axes=Axes(
+            family=MOVING_FAMILIES[:1], strategy=("egp-tmpc",), evader=("straight", "random")
+        ),
+    )
+    specs = list(plan.episodes())
+    chunks = list(batch_chunks(specs, 1024, 1))
+    # one chunk per evader's group (40 episodes each), none holding both evaders
+    assert sorted(len(c) for c in chunks) == [40, 40]
+    assert all(len({s.evader for s in c}) == 1 for c in chunks)
+
+
+@pytest.mark.parametrize(("largest", "workers"), [(0, 1), (-1, 1), (8, 0), (2.5, 1), (True, 1)])
+def test_batch_chunks_refuses_sizes_below_one(largest: object, workers: object) -> None:
+    from encircle.errors import ValidationError
+
+    specs = list(_plan(seeds=1).episodes())
+    with pytest.raises(ValidationError, match=r"(largest|workers) must be an int >= 1"):
+        list(batch_chunks(specs, largest, workers))  # type: ignore[arg-type]

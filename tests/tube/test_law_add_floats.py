@@ -128,3 +128,18 @@ def test_active_sides_match_the_array_formulation(seed: int, backend: str) -> No
             assert got.tolist() == sorted(sides.tolist())
         outcomes.add(got is None)
     assert outcomes == {True, False}  # both answers met (sides absent, and usable sets)
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_an_answer_of_another_length_is_rejected_on_both_backends(backend: str) -> None:
+    tube = _tube("inf")
+    x = np.array(tube._plan_x, dtype=float)
+    res = tube._backend.solve(*tube._bounds(x))
+    assert res.optimal and res.y is not None and res.lam is not None
+    with kernels.use(backend):  # type: ignore[arg-type]
+        fresh = ex.LawCache(tube._qp, 4, tube.law_domain)
+        assert fresh.add(res.lam, x, res.y) == 0  # the solver's own answer: cached
+        for y in (res.y[:-1], np.append(res.y, 0.0), np.zeros(0)):
+            cache = ex.LawCache(tube._qp, 4, tube.law_domain)
+            assert cache.add(res.lam, x, y) == -1
+            assert cache.rejected == 1 and cache.n_regions == 0

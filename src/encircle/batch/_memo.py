@@ -41,7 +41,6 @@ from typing import Any
 
 import numpy as np
 
-from encircle.errors import RegistryError
 from encircle.tube.explicit import _Law
 from encircle.tube.qp import ParametricQP
 
@@ -269,18 +268,19 @@ def reset_key(
 ) -> bytes | None:
     """The :data:`RESETS` digest of a reset's inputs, or None: no memo for this reset.
 
-    The inputs are the strategy's registered name and the factory registered under it
-    (a name registered again, to another factory, is another strategy), its options, the
-    scenario, the observation (step, positions, velocities) and the limits. None when the
-    inputs do not pickle (an option holding a function, say).
+    The inputs are the strategy's registered name and its registration
+    (:meth:`~encircle.registry.Registry.serial`: a name registered again, to another
+    factory, is another strategy), its options, the scenario, the observation (step,
+    positions, velocities) and the limits. None when the inputs do not pickle (an option
+    holding a function, say) or the name is not registered: the memo is only ever a
+    shortcut, so nothing about it may stop a game.
     """
     from encircle.strategies import STRATEGIES
 
     try:
-        factory = STRATEGIES.get(name)
         return RESETS.key(
             name,
-            f"{getattr(factory, '__module__', '')}.{getattr(factory, '__qualname__', '')}",
+            STRATEGIES.serial(name),
             tuple(sorted(options.items())),
             scenario,
             obs.t,
@@ -289,13 +289,17 @@ def reset_key(
             obs.pursuer_velocities,
             limits,
         )
-    except (pickle.PicklingError, TypeError, AttributeError, ValueError, RegistryError):
+    except Exception:  # any failure only means: no memo for this reset
         return None
 
 
 def offer_reset(key: bytes, strategy: Any) -> None:
-    """Offer a just-reset strategy to :data:`RESETS` (skipped if it does not pickle)."""
+    """Offer a just-reset strategy to :data:`RESETS` (skipped if it does not pickle).
+
+    Whatever its pickling raises (a user's ``__getstate__`` may raise anything), the
+    strategy is simply not stored: the memo is only ever a shortcut.
+    """
     try:
         RESETS.offer(key, strategy)
-    except (pickle.PicklingError, TypeError, AttributeError, ValueError):
+    except Exception:  # not stored; the game goes on
         return

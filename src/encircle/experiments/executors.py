@@ -1354,6 +1354,8 @@ def _merged_groups(
     for key, queue in groups.items():
         if key is None or key[1] not in RESET_MEMO_STRATEGIES:
             continue
+        if any(s.base is not None and s.base.double_integrator for s in queue):
+            continue  # double-integrator pursuers: EGPTubeMPCDI, whose resets are not kept
         starts = tuple(
             (
                 _start_of(s),
@@ -1385,7 +1387,8 @@ def batch_chunks(
     of a 111 s sweep).
 
     Groups that differ only in the evader (and its options), of a strategy in
-    :data:`RESET_MEMO_STRATEGIES`, whose specs meet the same starts in the same order,
+    :data:`RESET_MEMO_STRATEGIES`, whose specs meet the same starts in the same order
+    (single-integrator pursuers: the double integrator's strategy keeps no resets),
     are *merged*: cut into the same pieces, piece ``r`` of each of them in one chunk (one
     batch per group), so that one worker meets every evader of a start and resets it once
     (the memo of :func:`run_chunk` with ``repeats``; in a 2-worker sweep the pieces of
@@ -1423,7 +1426,15 @@ def batch_chunks(
     ------
     list of EpisodeSpec
         Non-empty chunks that hold every spec once.
+
+    Raises
+    ------
+    ValidationError
+        ``largest`` or ``workers`` is not an int >= 1.
     """
+    for what, value in (("largest", largest), ("workers", workers)):
+        if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+            raise ValidationError(f"{what} must be an int >= 1, got {value!r}")
     groups: dict[tuple[Any, ...] | None, list[EpisodeSpec]] = {}
     for spec in specs:
         groups.setdefault(batch_key(spec), []).append(spec)

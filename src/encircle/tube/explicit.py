@@ -574,7 +574,9 @@ class LawCache:
             agree = kernels.load("laws").agrees(law.Y0, law.Y1, law.Y2, yv, x0, x1, LAW_AGREE_TOL)
         else:
             y_list = np.asarray(y, dtype=float).ravel().tolist()
-            agree = not any(map(math.isnan, y_list))
+            # (a y of another length than the law's is not its answer: rejected, as the
+            # kernel does)
+            agree = len(y_list) == len(law.Y_rows) and not any(map(math.isnan, y_list))
             if agree:
                 bound = LAW_AGREE_TOL * (1.0 + max(map(abs, y_list)))
                 for (a, b, c), v in zip(law.Y_rows, y_list, strict=True):
