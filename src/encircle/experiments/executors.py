@@ -1344,25 +1344,16 @@ def _merged_groups(
 
     Groups merge when their strategy is in :data:`RESET_MEMO_STRATEGIES`, their keys differ
     only in the evader and its options, and their specs meet the same starts in the same
-    order (position by position the same :func:`_start_of` and base scenario: what
+    order (position by position the same :meth:`EpisodeSpec.start_key`: what
     :meth:`EpisodeSpec.scenario` is drawn from).
     """
-    from encircle.experiments.plan import _base_key
-
-    bases: dict[bytes, int] = {}
     sets: dict[tuple[Any, ...], list[tuple[Any, ...]]] = {}
     for key, queue in groups.items():
         if key is None or key[1] not in RESET_MEMO_STRATEGIES:
             continue
         if any(s.base is not None and s.base.double_integrator for s in queue):
             continue  # double-integrator pursuers: EGPTubeMPCDI, whose resets are not kept
-        starts = tuple(
-            (
-                _start_of(s),
-                None if s.base is None else bases.setdefault(_base_key(s.base), len(bases)),
-            )
-            for s in queue
-        )
+        starts = tuple(_start_of(s) for s in queue)
         sets.setdefault((key[0], key[1], key[3], starts), []).append(key)
     return [members for members in sets.values() if len(members) > 1]
 
@@ -1553,15 +1544,8 @@ def estimated_cost(spec: EpisodeSpec) -> float:
 
 
 def _start_of(spec: EpisodeSpec) -> tuple[Any, ...]:
-    """What a spec's initial state is drawn from (its start)."""
-    return (
-        spec.family,
-        spec.n_pursuers,
-        spec.speed_ratio,
-        spec.norm,
-        spec.scenario_seed,
-        spec.velocity_scale,
-    )
+    """What a spec's initial state is drawn from (its start): :meth:`EpisodeSpec.start_key`."""
+    return spec.start_key()
 
 
 def _takes(method: Any, name: str) -> bool:
@@ -1596,7 +1580,7 @@ def _with_bounds(
     The driver of a sweep fills the bound rather than the workers: each start is then
     solved once (every worker would otherwise solve the starts of its chunks, and the
     chunks of one round share their starts). ``known`` holds the bounds of the starts
-    met so far (by :func:`_start_of`: one sweep, one base scenario).
+    met so far (by :func:`_start_of`).
     """
     from dataclasses import replace
 

@@ -336,6 +336,23 @@ class EpisodeSpec:
     evader_options: tuple[tuple[str, Any], ...] = ()
     velocity_scale: float = MOVING_VELOCITY_SCALE
 
+    def start_key(self) -> tuple[Any, ...]:
+        """What the spec's initial state is drawn from, as a hashable key.
+
+        Equal keys, equal starts (the episodes of every strategy and evader of a plan
+        share one). The fields' reprs (so ``-0.0`` and ``0.0`` are two starts, as they may sample
+        differently) and the base scenario's pickle (:func:`_base_key`).
+        """
+        return (
+            repr(self.family),
+            repr(self.scenario_seed),
+            repr(self.n_pursuers),
+            repr(self.speed_ratio),
+            repr(self.norm),
+            repr(self.velocity_scale),
+            None if self.base is None else _base_key(self.base),
+        )
+
     def scenario(self) -> Scenario:
         """The episode's initial state: the same for every call, in every process.
 
@@ -347,15 +364,7 @@ class EpisodeSpec:
         scenario is immutable (a frozen dataclass whose arrays are built on bytes, so no
         one can make them writable again), so sharing it changes nothing.
         """
-        key = (
-            repr(self.family),
-            repr(self.scenario_seed),
-            repr(self.n_pursuers),
-            repr(self.speed_ratio),
-            repr(self.norm),
-            repr(self.velocity_scale),
-            None if self.base is None else _base_key(self.base),
-        )
+        key = self.start_key()
         hit = _STARTS.get(key)
         if hit is not MISSING:
             return hit  # type: ignore[return-value]

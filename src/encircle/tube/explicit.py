@@ -124,6 +124,13 @@ _INT = np.intp
 _FLOAT = np.dtype(np.float64)
 
 
+def _floats(a: Any) -> NDArray[np.float64]:
+    """``np.asarray(a, dtype=float)``, without the call for a float64 array (a kernel's input)."""
+    if type(a) is np.ndarray and a.dtype == _FLOAT:
+        return a
+    return np.asarray(a, dtype=float)
+
+
 def _readonly(a: NDArray[np.float64]) -> NDArray[np.float64]:
     a.setflags(write=False)
     return a
@@ -524,8 +531,7 @@ class LawCache:
         """Sides active in a DAQP multiplier vector (``lam > 0`` upper, ``< 0`` lower)."""
         d = self._data
         if kernels.enabled():
-            plain = type(lam) is np.ndarray and lam.dtype == _FLOAT
-            lam_arr = lam if plain else np.asarray(lam, dtype=float)
+            lam_arr = _floats(lam)
             if lam_arr.ndim == 1 and lam_arr.size == d.up_side.size:
                 ok, found = kernels.load("laws").active_sides(lam_arr, d.up_side, d.lo_side)
                 return found if ok else None
@@ -569,8 +575,7 @@ class LawCache:
         # same elementwise operations as the arrays (a NaN in y rejects, as its NaN maximum
         # would; a NaN difference fails the test, as it fails against the NaN maximum)
         if kernels.enabled():
-            yv = y if type(y) is np.ndarray and y.dtype == _FLOAT else np.asarray(y, float)
-            yv = yv if yv.ndim == 1 else yv.ravel()
+            yv = _floats(y).ravel()
             agree = kernels.load("laws").agrees(law.Y0, law.Y1, law.Y2, yv, x0, x1, LAW_AGREE_TOL)
         else:
             y_list = np.asarray(y, dtype=float).ravel().tolist()
