@@ -313,7 +313,14 @@ def _failing_kernels(monkeypatch: pytest.MonkeyPatch, error: BaseException) -> N
     def fail(*args: object) -> object:
         raise error
 
-    for module, name in (("metrics", "hull_pass"), ("voronoi", "evader_cells")):
+    for module, name in (
+        ("metrics", "hull_pass"),
+        ("metrics", "fold_margins"),
+        ("voronoi", "evader_cells"),
+        ("voronoi", "voronoi_inputs"),
+        ("step", "pursuer_inputs_ok"),
+        ("step", "advance"),
+    ):
         monkeypatch.setattr(kernels.load(module), name, fail)
     # restored after the test, whatever disable() does to them
     monkeypatch.setattr(kernels, "_AVAILABLE", kernels._AVAILABLE)

@@ -114,6 +114,29 @@ class Registry(Generic[T]):
         return iter(self.names())
 
 
+def as_options(value: Any, field: str) -> dict[str, Any]:
+    """``value`` as a dict of keyword options (None: none), or a :class:`ValidationError`.
+
+    Options are passed as ``factory(**options)``, so they must be a mapping whose keys are
+    option names (strings); anything else would fail inside the call with Python's own
+    ``TypeError``. ``field`` names the argument in the message (e.g.
+    ``"strategy_options"``).
+    """
+    if value is None:
+        return {}
+    if not isinstance(value, Mapping):
+        raise ValidationError(
+            f"{field} must be a mapping of option names to values (a dict) or None, got "
+            f"{value!r:.80} ({type(value).__name__})"
+        )
+    bad = [k for k in value if not isinstance(k, str)]
+    if bad:
+        raise ValidationError(
+            f"{field}: option names must be strings, got {bad[0]!r} ({type(bad[0]).__name__})"
+        )
+    return dict(value)
+
+
 def check_options(factory: Callable[..., Any], options: Mapping[str, Any], what: str) -> None:
     """Raise :class:`~encircle.errors.ValidationError` if ``factory`` cannot take ``options``.
 

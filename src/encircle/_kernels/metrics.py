@@ -31,7 +31,113 @@ from typing import Any
 import numba
 import numpy as np
 
-__all__ = ["hull_pass"]
+__all__ = ["fold_margins", "hull_pass"]
+
+
+@numba.njit(cache=True)
+def _tables(n: int) -> Any:
+    """For every ordered triple ``(i, j, k)``: its sorted triple's flat index, and parity."""
+    sorted_at = np.zeros((n, n, n), dtype=np.int64)
+    odd_at = np.zeros((n, n, n), dtype=np.bool_)
+    for i in range(n):
+        for j in range(n):
+            for k in range(n):
+                a, b, c = i, j, k
+                odd = False
+                if a > b:
+                    a, b = b, a
+                    odd = not odd
+                if b > c:
+                    b, c = c, b
+                    odd = not odd
+                if a > b:
+                    a, b = b, a
+                    odd = not odd
+                sorted_at[i, j, k] = (a * n + b) * n + c
+                odd_at[i, j, k] = odd
+    return sorted_at, odd_at
+
+
+@numba.njit(cache=True, inline="always")
+def _state(
+    P: Any,
+    E: Any,
+    s: int,
+    orient_rtol: float,
+    cross: Any,
+    sorted_at: Any,
+    odd_at: Any,
+    on: Any,
+    succ: Any,
+) -> Any:
+    """The pass on state ``s``: ``(safe, inside, low)``, and its columns of ``on``, ``succ``.
+
+    ``cross`` is scratch of shape ``(n, n, n)`` (the cross products of the sorted triples).
+    """
+    n = P.shape[1]
+    flat = cross.reshape(n * n * n)
+    m = 0.0
+    for i in range(n):
+        m = max(m, max(abs(P[s, i, 0]), abs(P[s, i, 1])))
+    scale = max(m, 1.0)
+    thr = orient_rtol * scale * scale
+    ok = True
+    for a in range(n):
+        xa = P[s, a, 0]
+        ya = P[s, a, 1]
+        for b in range(a + 1, n):
+            d0 = P[s, b, 0] - xa
+            d2 = P[s, b, 1] - ya
+            for c in range(b + 1, n):
+                d1 = P[s, c, 1] - ya
+                d3 = P[s, c, 0] - xa
+                v = d0 * d1 - d2 * d3
+                cross[a, b, c] = v
+                if not abs(v) > thr:
+                    ok = False
+    if not ok:
+        return False, False, math.nan
+    qx = E[s, 0]
+    qy = E[s, 1]
+    low = math.inf
+    nan = False
+    for i in range(n):
+        sj = 0
+        has = False
+        for j in range(n):
+            if j == i:
+                continue
+            edge = True
+            for k in range(n):
+                if k == i or k == j:  # noqa: SIM109 (plain comparisons, compiled)
+                    continue
+                # left: the sorted triple's orientation, flipped if (i, j, k) is odd
+                if (flat[sorted_at[i, j, k]] > 0.0) == odd_at[i, j, k]:
+                    edge = False
+                    break
+            if edge:
+                has = True
+                sj += j
+        if not has:
+            continue
+        on[i, s] = True
+        jn = sj if sj < n - 1 else n - 1
+        succ[i, s] = jn
+        xi = P[s, i, 0]
+        yi = P[s, i, 1]
+        ex = P[s, jn, 0] - xi
+        ey = P[s, jn, 1] - yi
+        num = ex * (qy - yi) - ey * (qx - xi)
+        d = num / math.hypot(ex, ey)
+        if d != d:
+            nan = True
+        elif d < low:
+            low = d
+    if nan:
+        low = math.nan
+    if low != 0.0:
+        return True, low >= 0.0, low
+    return False, False, low
 
 
 @numba.njit(cache=True)
@@ -64,92 +170,59 @@ def hull_pass(P: Any, E: Any, orient_rtol: float, out: Any) -> Any:
     inside = np.zeros(S, dtype=np.bool_)
     on = np.zeros((n, S), dtype=np.bool_)
     succ = np.zeros((n, S), dtype=np.int64)
-    # cross[a, b, c] for a < b < c (the other entries unused); for every ordered triple
-    # (i, j, k) of distinct pursuers, its sorted triple's flat index in cross and whether
-    # the permutation is odd
     cross = np.empty((n, n, n))
-    flat = cross.reshape(n * n * n)
-    sorted_at = np.zeros((n, n, n), dtype=np.int64)
-    odd_at = np.zeros((n, n, n), dtype=np.bool_)
-    for i in range(n):
-        for j in range(n):
-            for k in range(n):
-                a, b, c = i, j, k
-                odd = False
-                if a > b:
-                    a, b = b, a
-                    odd = not odd
-                if b > c:
-                    b, c = c, b
-                    odd = not odd
-                if a > b:
-                    a, b = b, a
-                    odd = not odd
-                sorted_at[i, j, k] = (a * n + b) * n + c
-                odd_at[i, j, k] = odd
+    sorted_at, odd_at = _tables(n)
     for s in range(S):
-        m = 0.0
-        for i in range(n):
-            m = max(m, max(abs(P[s, i, 0]), abs(P[s, i, 1])))
-        scale = max(m, 1.0)
-        thr = orient_rtol * scale * scale
-        ok = True
-        for a in range(n):
-            xa = P[s, a, 0]
-            ya = P[s, a, 1]
-            for b in range(a + 1, n):
-                d0 = P[s, b, 0] - xa
-                d2 = P[s, b, 1] - ya
-                for c in range(b + 1, n):
-                    d1 = P[s, c, 1] - ya
-                    d3 = P[s, c, 0] - xa
-                    v = d0 * d1 - d2 * d3
-                    cross[a, b, c] = v
-                    if not abs(v) > thr:
-                        ok = False
-        if not ok:
-            continue
-        qx = E[s, 0]
-        qy = E[s, 1]
-        low = math.inf
-        nan = False
-        for i in range(n):
-            sj = 0
-            has = False
-            for j in range(n):
-                if j == i:
-                    continue
-                edge = True
-                for k in range(n):
-                    if k == i or k == j:  # noqa: SIM109 (plain comparisons, compiled)
-                        continue
-                    # left: the sorted triple's orientation, flipped if (i, j, k) is odd
-                    if (flat[sorted_at[i, j, k]] > 0.0) == odd_at[i, j, k]:
-                        edge = False
-                        break
-                if edge:
-                    has = True
-                    sj += j
-            if not has:
-                continue
-            on[i, s] = True
-            jn = sj if sj < n - 1 else n - 1
-            succ[i, s] = jn
-            xi = P[s, i, 0]
-            yi = P[s, i, 1]
-            ex = P[s, jn, 0] - xi
-            ey = P[s, jn, 1] - yi
-            num = ex * (qy - yi) - ey * (qx - xi)
-            d = num / math.hypot(ex, ey)
-            if d != d:
-                nan = True
-            elif d < low:
-                low = d
-        if nan:
-            low = math.nan
-        if low != 0.0:
+        ok, ins, low = _state(P, E, s, orient_rtol, cross, sorted_at, odd_at, on, succ)
+        if ok:
             safe[s] = True
-            if low >= 0.0:
+            if ins:
                 inside[s] = True
                 out[s] = low
     return safe, inside, on, succ
+
+
+@numba.njit(cache=True)
+def fold_margins(P: Any, E: Any, idx: Any, min_margin: Any, orient_rtol: float) -> Any:
+    """Fold the margins of the states inside their hull into ``min_margin``; the rest back.
+
+    For each state ``s`` whose margin :func:`hull_pass` writes (safe, ``low >= 0``: so no
+    encirclement violation), ``min_margin[idx[s]]`` becomes ``numpy.minimum`` of it and the
+    margin (a NaN already there stays). The other states' margins (outside the hull, or
+    not safe) are the caller's: their indices are returned, in order.
+
+    Parameters
+    ----------
+    P : ndarray, shape (S, n, 2)
+    E : ndarray, shape (S, 2)
+        Pursuers and evaders (finite, C-contiguous), ``n >= 3``.
+    idx : ndarray of int, shape (S,)
+        The episode of each state.
+    min_margin : ndarray, shape (B,)
+        The episodes' smallest margins so far, updated in place.
+    orient_rtol : float
+        :data:`~encircle.batch.metrics.ORIENT_RTOL`.
+
+    Returns
+    -------
+    ndarray of int64
+        The states left to the caller.
+    """
+    S = P.shape[0]
+    n = P.shape[1]
+    on = np.zeros((n, S), dtype=np.bool_)
+    succ = np.zeros((n, S), dtype=np.int64)
+    cross = np.empty((n, n, n))
+    sorted_at, odd_at = _tables(n)
+    rest = np.empty(S, dtype=np.int64)
+    k = 0
+    for s in range(S):
+        ok, ins, low = _state(P, E, s, orient_rtol, cross, sorted_at, odd_at, on, succ)
+        if ok and ins:
+            b = idx[s]
+            if low < min_margin[b]:
+                min_margin[b] = low
+        else:
+            rest[k] = s
+            k += 1
+    return rest[:k].copy()

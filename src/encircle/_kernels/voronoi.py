@@ -48,7 +48,7 @@ import numpy as np
 
 from encircle._kernels.common import hypot
 
-__all__ = ["cell_parts", "evader_cells"]
+__all__ = ["cell_parts", "evader_cells", "voronoi_inputs"]
 
 _BOUNDARY = -1  # encircle.voronoi_cells.BOUNDARY
 
@@ -62,7 +62,7 @@ _SUM_MARGIN = 1e-12
 _UNIT_MARGIN = 1e-12
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def _within(dx: float, dy: float, tol: float) -> bool:
     """``hypot(dx, dy) <= tol``, with :func:`hypot` only where the bounds do not decide.
 
@@ -81,7 +81,7 @@ def _within(dx: float, dy: float, tol: float) -> bool:
     return hypot(dx, dy) <= tol
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def _longer(dx: float, dy: float, tol: float) -> bool:
     """``hypot(dx, dy) > tol``, decided by the bounds of :func:`_within` where they can."""
     ax = abs(dx)
@@ -94,7 +94,7 @@ def _longer(dx: float, dy: float, tol: float) -> bool:
     return hypot(dx, dy) > tol
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def _clip(
     F: Any,
     OB: Any,
@@ -401,6 +401,101 @@ def evader_cells(
         shared,
         AC[:, :Kmax].copy(),
     )
+
+
+@numba.njit(cache=True, inline="always")
+def _toward(d0: float, d1: float, r: float, is_box: bool) -> Any:
+    """:func:`encircle.batch._sets.toward` of one vector: ``d`` if it fits, else full speed.
+
+    The same operations: the norm (``max(|d_0|, |d_1|)``, or the C library's ``hypot`` as
+    :func:`numpy.hypot`), then for full speed the division by the larger coordinate and
+    the product with ``r / norm`` of that unit vector.
+    """
+    a0 = abs(d0)
+    a1 = abs(d1)
+    m = a0 if a0 > a1 else a1
+    n = m if is_box else math.hypot(d0, d1)
+    if n <= r:
+        return d0, d1
+    if not m > 0.0:
+        return 0.0, 0.0
+    u0 = d0 / m
+    u1 = d1 / m
+    if is_box:
+        b0 = abs(u0)
+        b1 = abs(u1)
+        nu = b0 if b0 > b1 else b1
+    else:
+        nu = math.hypot(u0, u1)
+    k = r / nu
+    return u0 * k, u1 * k
+
+
+@numba.njit(cache=True)
+def voronoi_inputs(
+    E: Any,
+    P: Any,
+    b: Any,
+    ur: Any,
+    box: Any,
+    GEOM_RTOL: float,
+    ulps_eps: float,
+    ON_EVADER_TOLS: float,
+) -> Any:
+    """The Voronoi strategy's step on the cells of :func:`evader_cells`, for ``n`` states.
+
+    Each pursuer heads for the midpoint of its shared edge (``0.5 (a + b)`` of the edge's
+    absolute ends), or for the evader when it has none, at
+    :meth:`~encircle.sets.InputSet.toward` (:func:`_toward`): what
+    :meth:`encircle.batch.strategies._Voronoi.act` computes from the cells, the same
+    operations.
+
+    Parameters
+    ----------
+    E, P, b
+        As :func:`evader_cells`.
+    ur : ndarray, shape (n,)
+        The pursuers' speed bounds.
+    box : ndarray of bool, shape (n,)
+        The box norm (True) or the disk (False).
+    GEOM_RTOL, ulps_eps, ON_EVADER_TOLS : float
+        As :func:`evader_cells`.
+
+    Returns
+    -------
+    X, Y, owners, count, shared
+        :func:`evader_cells`'s (absolute shared edges).
+    U : ndarray, shape (n, N, 2)
+        The inputs.
+    clipped : ndarray of bool, shape (n,)
+        Whether an edge of the cell is owned by the box (after the relabelling).
+    """
+    X, Y, own, count, shared, _ = evader_cells(E, P, b, GEOM_RTOL, ulps_eps, ON_EVADER_TOLS, False)
+    n = E.shape[0]
+    N = P.shape[1]
+    U = np.empty((n, N, 2))
+    clipped = np.zeros(n, dtype=np.bool_)
+    for r in range(n):
+        for k in range(count[r]):
+            if own[r, k] == _BOUNDARY:
+                clipped[r] = True
+                break
+        ex = E[r, 0]
+        ey = E[r, 1]
+        rr = ur[r]
+        is_box = box[r]
+        for i in range(N):
+            x0 = shared[r, i, 0, 0]
+            if x0 != x0:  # not a neighbour: toward the evader
+                tx = ex
+                ty = ey
+            else:
+                tx = 0.5 * (x0 + shared[r, i, 1, 0])
+                ty = 0.5 * (shared[r, i, 0, 1] + shared[r, i, 1, 1])
+            u0, u1 = _toward(tx - P[r, i, 0], ty - P[r, i, 1], rr, is_box)
+            U[r, i, 0] = u0
+            U[r, i, 1] = u1
+    return X, Y, own, count, shared, U, clipped
 
 
 @numba.njit(cache=True)

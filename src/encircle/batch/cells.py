@@ -672,6 +672,51 @@ def evader_cells(E: F64, P: F64, box_half_size: F64) -> BatchCells:
     return cells
 
 
+def voronoi_step(
+    E: F64, P: F64, box_half_size: F64, ur: F64, box: NDArray[np.bool_]
+) -> tuple[BatchCells, F64, NDArray[np.bool_]]:
+    """The cells of :func:`evader_cells` and the Voronoi strategy's inputs, compiled.
+
+    For the kernels' backend only (:func:`encircle.kernels.enabled`): one pass computes
+    the cells, the inputs ``U.toward(midpoint - p)`` (the evader itself for a pursuer
+    without a shared edge) and whether the box cuts each cell, the values
+    :meth:`encircle.batch.strategies._Voronoi.act` computes from the cells. The cells are
+    remembered as :func:`evader_cells` remembers its own, so a Voronoi evader of the same
+    step finds them.
+
+    Parameters
+    ----------
+    E, P, box_half_size
+        As :func:`evader_cells` (C-contiguous floats).
+    ur : ndarray, shape (n,)
+        The pursuers' speed bounds.
+    box : ndarray of bool, shape (n,)
+        Their norms: the box (True) or the disk (False).
+
+    Returns
+    -------
+    cells : BatchCells
+    U : ndarray, shape (n, N, 2)
+    clipped : ndarray of bool, shape (n,)
+    """
+    b = np.asarray(box_half_size, dtype=float)
+    X, Y, own, cnt, shared, U, clipped = kernels.load("voronoi").voronoi_inputs(
+        E, P, b, ur, box, GEOM_RTOL, SUBTRACTION_ULPS * _EPS, ON_EVADER_TOLS
+    )
+    cells = BatchCells(
+        evader=E,
+        X=X,
+        Y=Y,
+        owners=own.astype(np.intp, copy=False),
+        count=cnt.astype(np.intp, copy=False),
+        shared=shared,
+    )
+    for a in (cells.X, cells.Y, cells.owners, cells.count, cells.shared):
+        a.setflags(write=False)
+    _LAST.call = (E, P, E.tobytes(), P.tobytes(), b.copy(), cells)
+    return cells, U, clipped
+
+
 def _evader_cells(E: F64, P: F64, b: F64) -> BatchCells:
     """:func:`evader_cells` computed (``b``: the box sizes as a float array)."""
     if kernels.enabled():

@@ -48,7 +48,7 @@ it, instead of an error.
 from __future__ import annotations
 
 import time
-from collections.abc import Callable, Iterator, Mapping, Sequence
+from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -61,7 +61,7 @@ from encircle.batch import _sets
 from encircle.batch._collector import SettledCollector
 from encircle.batch._common import EpisodeConstants, observation
 from encircle.batch.evaders import BatchEvader, make_batch_evader
-from encircle.batch.metrics import hull_margins, step_metrics
+from encircle.batch.metrics import fold_inside, hull_margins, step_metrics
 from encircle.batch.strategies import BatchStrategy, make_batch_strategy
 from encircle.episode import Episode
 from encircle.errors import (
@@ -72,13 +72,14 @@ from encircle.errors import (
     SolverError,
     ValidationError,
 )
-from encircle.evaders import make_evader
+from encircle.evaders import EVADERS, make_evader
 from encircle.game import _FAR_RTOL, Noise, check_single_evader_game, numeric_array
 from encircle.geometry import GEOM_RTOL
+from encircle.registry import as_options
 from encircle.scenario import Scenario
 from encircle.sets import CONTAINS_RTOL
 from encircle.simulate import simulate
-from encircle.strategies import make_strategy
+from encircle.strategies import STRATEGIES, make_strategy
 
 __all__ = [
     "BatchTable",
@@ -122,12 +123,20 @@ def _as_max_steps(value: Any) -> int | None:
 
 
 def _check_options(value: Any, field: str) -> None:
-    """Refuse ``strategy_options`` / ``evader_options`` that are not a mapping (or None)."""
-    if value is not None and not isinstance(value, Mapping):
-        raise ValidationError(
-            f"{field} must be a mapping of option names to values (a dict) or None, got "
-            f"{value!r:.80} ({type(value).__name__})"
-        )
+    """Refuse ``strategy_options`` / ``evader_options`` that are not a mapping of names."""
+    as_options(value, field)
+
+
+def _check_names(strategy: Any, evader: Any) -> None:
+    """An unknown strategy or evader name is a :class:`~encircle.errors.RegistryError`.
+
+    Checked before anything is played, so an empty batch refuses a misspelt name too.
+    (Anything but a name is refused with its own message where the policies are built.)
+    """
+    if isinstance(strategy, str):
+        STRATEGIES.get(strategy)
+    if isinstance(evader, str):
+        EVADERS.get(evader)
 
 
 def _check_seeds(seeds: Any) -> None:
@@ -158,6 +167,13 @@ def _prepare(
         if seeds is None:
             raise ValidationError("seeds are needed with a single scenario (one per episode)")
         scs = [scenarios] * len(seeds)
+    elif isinstance(scenarios, (Mapping, str, bytes, bytearray)) or not isinstance(
+        scenarios, Iterable
+    ):
+        raise ValidationError(
+            f"scenarios must be a Scenario or a sequence of Scenario (list, tuple), got "
+            f"{scenarios!r:.80} ({type(scenarios).__name__})"
+        )
     else:
         scs = list(scenarios)
     for k, sc in enumerate(scs):
@@ -200,18 +216,23 @@ def _scalar_episode(
     max_steps: int | None,
     strategy_options: Mapping[str, Any] | None,
     evader_options: Mapping[str, Any] | None,
+    *,
+    prefix: bool = True,
 ) -> Episode:
     """Episode ``k`` played by :func:`encircle.simulate` (the double-integrator fallback).
 
     The strategy and the evader are built as ``simulate`` builds them from the names (with
-    the options); an error at their start is re-raised with the episode's index and seed,
-    as the batched loop does.
+    the options); an error at their start is re-raised with the episode's index and seed
+    (``prefix``), as the batched loop raises it, or as it is (for a table row, whose
+    message is the error's own, as the batched loop records it).
     """
     try:
         strat = make_strategy(strategy, scenario, **dict(strategy_options or {}))
         pol = make_evader(evader, **dict(evader_options or {}))
         return simulate(scenario, strat, pol, seed, max_steps=max_steps)
     except EncircleError as exc:
+        if not prefix:
+            raise
         raise type(exc)(f"episode {k} (seed {seed}): {exc}") from exc
 
 
@@ -293,6 +314,16 @@ def nearest_within(d: F64, r: F64) -> NDArray[np.bool_]:
     rows = np.flatnonzero(~decided)
     inside[rows] = np.hypot(d0[rows], d1[rows]).min(axis=1) <= r[rows]
     return inside
+
+
+def _plain_float(a: Any, shape: tuple[int, ...]) -> bool:
+    """Whether ``a`` is a C-contiguous float64 array of ``shape`` (what the kernels take)."""
+    return (
+        type(a) is np.ndarray
+        and a.dtype == np.float64
+        and a.shape == shape
+        and a.flags.c_contiguous
+    )
 
 
 def check_pursuer_inputs(
@@ -519,6 +550,11 @@ class _Run:
         """Fold the margins of the states ``(P, E)`` at index ``t`` into the outcomes."""
         if idx.size == 0:
             return
+        rest = fold_inside(P, E, idx, self.min_margin)
+        if rest is not None:
+            if rest.size == 0:
+                return
+            idx, P, E = idx[rest], P[rest], E[rest]
         m = hull_margins(P, E)
         self.min_margin[idx] = np.minimum(self.min_margin[idx], m)
         # a violation is a margin below -GEOM_RTOL max(1, scale) < 0: only the states with
@@ -557,6 +593,7 @@ class _Run:
         # the running episodes and their states, kept compact: rows leave when their
         # episode ends (its last state, step count and capture written back then)
         idx = np.flatnonzero(running)
+        step = kernels.load("step") if kernels.enabled() else None
         Et, Pt = self.E[idx], self.P[idx]
         t_max, radius = self.T_max[idx], self.c.capture_radius[idx]
         for t in range(limit):
@@ -575,16 +612,34 @@ class _Run:
             t0 = clock()
             u, times = self.strategy.act(tt, idx, Es, Ps)
             dt = (clock() - t0) * 1e-9
-            up = check_pursuer_inputs(u, idx, self.c, self.N, self.strategy.name)
+            # the common case in compiled passes (the same values; anything else, and every
+            # error, by the reference code below)
+            fast = step is not None and not noisy and _plain_float(u, (idx.size, self.N, 2))
+            if fast:
+                assert step is not None
+                box = self.c.box[idx]
+                fast = step.pursuer_inputs_ok(u, self.c.u_radius[idx], box)
+            up = u if fast else check_pursuer_inputs(u, idx, self.c, self.N, self.strategy.name)
             if noisy:
                 up = up.copy()
                 for r, nz in noisy:
                     assert nz is not None
                     up[r] = nz.apply(up[r])
             ue_raw = self.evader.act(tt, idx, Et, Pt)
-            ue = check_evader_inputs(ue_raw, idx, self.c, self.evader.name)
-            Pn = Pt + up
-            En = Et + ue
+            caught = None
+            if fast and _plain_float(ue_raw, (idx.size, 2)):
+                assert step is not None
+                ok, Pn, En, caught = step.advance(
+                    Pt, Et, up, ue_raw, self.c.w_radius[idx], box, radius, _CAPTURE_BAND
+                )
+                if ok:
+                    ue = ue_raw
+                else:
+                    caught = None
+            if caught is None:
+                ue = check_evader_inputs(ue_raw, idx, self.c, self.evader.name)
+                Pn = Pt + up
+                En = Et + ue
             if hist is not None:
                 hist.ensure(t, limit)
                 hist.UP[idx, t] = up
@@ -594,8 +649,8 @@ class _Run:
                 hist.E[idx, t + 1] = En
             else:
                 self._margins(idx, Pn, En, t + 1)
-            d = Pn - En[:, None, :]
-            caught = nearest_within(d, radius)
+            if caught is None:
+                caught = nearest_within(Pn - En[:, None, :], radius)
             ended = caught | (t + 1 >= t_max)
             settle()
             if not ended.any():
@@ -873,6 +928,7 @@ def simulate_batch(
         prefixed with the episode's index and seed.
     """
     scs, seed_list = _prepare(scenarios, seeds, strategy_options, evader_options)
+    _check_names(strategy, evader)
     if not scs:
         return []
     T = _as_max_steps(max_steps)
@@ -929,6 +985,7 @@ def simulate_batch_table(
     """
     t0 = time.perf_counter()
     scs, seed_list = _prepare(scenarios, seeds, strategy_options, evader_options)
+    _check_names(strategy, evader)
     if not scs:
         raise ValidationError("simulate_batch_table needs at least one scenario")
     T = _as_max_steps(max_steps)
@@ -965,12 +1022,20 @@ def simulate_batch_table(
     for k in di:  # double integrators: simulate() itself, episode by episode
         try:
             ep = _scalar_episode(
-                k, scs[k], strategy, evader, seed_list[k], T, strategy_options, evader_options
+                k,
+                scs[k],
+                strategy,
+                evader,
+                seed_list[k],
+                T,
+                strategy_options,
+                evader_options,
+                prefix=False,
             )
         except EncircleError as exc:
             status = _status_of(exc)
             if status is None:
-                raise
+                raise type(exc)(f"episode {k} (seed {seed_list[k]}): {exc}") from exc
             rows[k] = _failed_row(status, exc)
             continue
         names = names or (ep.strategy, ep.evader_policy)

@@ -290,6 +290,40 @@ def hull_margins(pursuers: F64, evader: F64, *, per_state: bool = False) -> F64:
     return out
 
 
+def fold_inside(P: F64, E: F64, idx: NDArray[np.intp], min_margin: F64) -> NDArray[np.intp] | None:
+    """Fold the margins of the states inside their hull into ``min_margin``, compiled.
+
+    ``min_margin[idx[s]]`` becomes ``numpy.minimum(min_margin[idx[s]], m_s)`` for every
+    state ``s`` whose margin ``m_s`` (:func:`hull_margins`'s value) is that of an evader
+    inside a safe hull (``m_s > 0``: no violation); the states left (outside, or not safe)
+    are returned, for the caller to fold with :func:`hull_margins` of those states (each
+    state's margin does not depend on the others). None, and nothing folded, where the
+    kernels are off or the team size is not one of the vectorised pass's.
+
+    Parameters
+    ----------
+    P : ndarray, shape (S, N, 2)
+    E : ndarray, shape (S, 2)
+        The states (finite, C-contiguous floats).
+    idx : ndarray of int, shape (S,)
+        The episode of each state.
+    min_margin : ndarray, shape (B,)
+        Updated in place.
+    """
+    n = P.shape[1]
+    if (
+        not kernels.enabled()
+        or n < 3
+        or n > MAX_VECTOR_PURSUERS
+        or not (P.flags.c_contiguous and E.flags.c_contiguous)
+    ):
+        return None
+    rest: NDArray[np.intp] = kernels.load("metrics").fold_margins(
+        P, E, idx, min_margin, ORIENT_RTOL
+    )
+    return rest
+
+
 def step_metrics(pursuers: F64, evader: F64) -> tuple[F64, NDArray[np.bool_], F64]:
     """``(hull margin, encircled, nearest distance)`` of every state.
 

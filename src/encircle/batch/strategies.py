@@ -54,7 +54,7 @@ from encircle import kernels
 from encircle.batch import _sets
 from encircle.batch._common import EpisodeConstants, observation
 from encircle.batch._memo import RESETS, offer_reset, reset_key
-from encircle.batch.cells import evader_cells
+from encircle.batch.cells import evader_cells, voronoi_step
 from encircle.errors import ValidationError
 from encircle.game import numeric_array
 from encircle.observation import Observation
@@ -243,7 +243,14 @@ class _Voronoi(BatchStrategy):
 
     def act(self, t: I64, idx: I64, E: F64, P: F64) -> tuple[F64, F64 | None]:
         """``U.toward(target - p)`` with the targets of the batched cells."""
-        cells = evader_cells(E, P, np.full(idx.size, self.box_half_size))
+        b = np.full(idx.size, self.box_half_size)
+        if kernels.enabled() and E.flags.c_contiguous and P.flags.c_contiguous:
+            # the same values in one compiled pass (cells.voronoi_step)
+            _, u, clipped = voronoi_step(E, P, b, self.c.u_radius[idx], self.c.box[idx])
+            self._steps[idx] += 1
+            self._clipped[idx] += clipped
+            return u, None
+        cells = evader_cells(E, P, b)
         self._steps[idx] += 1
         self._clipped[idx] += cells.clipped
         targets = np.where(cells.neighbours[..., None], cells.midpoints, E[:, None, :])

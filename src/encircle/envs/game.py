@@ -38,6 +38,7 @@ from encircle.evaders import make_evader
 from encircle.game import Game
 from encircle.geometry import hull_margin, nearest_distance
 from encircle.observation import Observation
+from encircle.registry import as_options
 from encircle.scenario import Scenario, load_scenario
 from encircle.sets import InputSet
 from encircle.strategies import PursuitStrategy, make_strategy
@@ -447,14 +448,14 @@ class GameDriver:
             )
         self.scripted = tuple(sorted(set(scripted)))
         self.strategy_spec = strategy
-        self.strategy_options = dict(strategy_options or {})
+        self.strategy_options = as_options(strategy_options, "strategy_options")
         if strategy_options and not isinstance(strategy, str):
             raise ValidationError("strategy_options apply only to a registered strategy name")
         if isinstance(strategy, str):
             # unknown names and options fail now (names with the list of registered ones)
             make_strategy(strategy, self.base, **self.strategy_options)
         self.evader_spec = evader
-        self.evader_options = dict(evader_options or {})
+        self.evader_options = as_options(evader_options, "evader_options")
         if evader is not None:
             make_evader(evader, **self.evader_options)  # validate the name and options now
         self.rewards = rewards if rewards is not None else Rewards()
