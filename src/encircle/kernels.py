@@ -10,8 +10,18 @@ Each kernel (in ``encircle._kernels``) and the reference code it replaces:
 * ``voronoi.cell_parts``: the same code for one cell, the scalar
   :func:`encircle.voronoi_cells.evader_cell` that :func:`encircle.simulate`'s Voronoi
   strategy and Voronoi evaders call at every step;
+* ``voronoi.voronoi_inputs``: the batched Voronoi strategy's step, the cells and then
+  each pursuer's input toward the midpoint of its shared edge
+  (:meth:`encircle.batch.strategies._Voronoi.act`, :func:`encircle.batch.cells.voronoi_step`);
 * ``metrics.hull_pass``: the batched hull margins of the states inside the hull
-  (:mod:`encircle.batch.metrics`);
+  (:mod:`encircle.batch.metrics`), and ``metrics.fold_margins``, the same pass folding
+  those margins into the episodes' smallest margins (the batched loop's
+  ``_margins``, :func:`encircle.batch.metrics.fold_inside`);
+* ``step.pursuer_inputs_ok`` and ``step.advance``: the batched loop's input checks of the
+  common case (finite, inside their sets), the moves of eq. (1) and the capture test
+  (:mod:`encircle.batch.engine`: ``check_pursuer_inputs``, ``check_evader_inputs``,
+  ``nearest_within``); any input they do not accept goes to the reference code, which
+  projects or raises;
 * ``capture.solve``: :func:`encircle.capture_bound.capture_time_bound_at`, the
   dominance evader's search at every step;
 * ``laws.touching_rows`` and ``laws.certificate``: the pruning of a new explicit law's

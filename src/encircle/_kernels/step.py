@@ -1,8 +1,8 @@
-"""One step of the batched engine's rules in one pass (:meth:`encircle.batch.engine._Batch._play`).
+"""One step of the batched engine's rules in one pass (the loop of :mod:`encircle.batch.engine`).
 
-:func:`advance` does, for every running episode at once, what the engine's loop does
-between the policies' calls and the hull margins, with the same operations on the same
-numbers:
+:func:`pursuer_inputs_ok` (after the strategy's call) and :func:`advance` (after the
+evader's) do, for every running episode at once, what the engine's loop does between the
+policies' calls and the hull margins, with the same operations on the same numbers:
 
 * the input checks of the common case (:func:`encircle.batch.engine.check_pursuer_inputs`
   and :func:`~encircle.batch.engine.check_evader_inputs`): every value finite, every

@@ -90,7 +90,7 @@ def register(subparsers: Any) -> None:
         type=int,
         default=None,
         metavar="N",
-        help="worker processes (default: all cores)",
+        help="worker processes, 1 to 256 (default: all cores, at most 256)",
     )
     sweep.add_argument(
         "--timeout",

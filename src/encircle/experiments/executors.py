@@ -119,6 +119,7 @@ __all__ = [
     "DaskExecutor",
     "make_executor",
     "default_workers",
+    "MAX_WORKERS",
     "SweepSummary",
     "run_sweep",
 ]
@@ -686,6 +687,15 @@ class Executor(ABC):
         """Acquire workers (called by ``__enter__``); subclasses extend."""
         self.started = True
 
+    def expect_chunks(self, count: int) -> None:
+        """Say, before :meth:`start`, that the next sweep plays at most ``count`` chunks.
+
+        A local pool then starts at most ``count`` workers (no process without a chunk
+        to play; :attr:`workers` is unchanged); the default ignores it. Reset by
+        :meth:`close`.
+        """
+        del count  # nothing to limit here
+
     def close(self) -> None:
         """Release workers, cancelling chunks not started (called by ``__exit__``)."""
         self.started = False
@@ -723,11 +733,22 @@ class SerialExecutor(Executor):
             yield run_chunk(chunk, batch, bound, repeats)
 
 
+#: Most worker processes a local pool (``"processes"``, or a local Dask cluster) may start:
+#: each is a Python interpreter with numpy and the solvers loaded (some 100 MB), started
+#: before the first chunk, so an accidental ``--workers 100000`` would hang the machine.
+MAX_WORKERS = 256
+
+
 def _check_workers(workers: int | None) -> int:
     if workers is None:
-        return default_workers()
+        return min(default_workers(), MAX_WORKERS)
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
         raise ValidationError(f"workers must be an integer >= 1, got {workers!r}")
+    if workers > MAX_WORKERS:
+        raise ValidationError(
+            f"workers must be at most {MAX_WORKERS} (MAX_WORKERS: a local pool starts every "
+            f"worker process before the first chunk), got {workers!r}"
+        )
     return workers
 
 
@@ -744,7 +765,9 @@ class ProcessExecutor(Executor):
     Parameters
     ----------
     workers : int, optional
-        Number of processes (default: every core this process may use).
+        Number of processes, at most :data:`MAX_WORKERS` (default: every core this process
+        may use, up to that bound). A sweep that has fewer chunks starts only as many
+        processes as chunks (:meth:`expect_chunks`, :attr:`processes`).
     start_method : {"forkserver", "spawn"}, optional
         How workers start (default :func:`default_start_method`). Neither inherits the
         parent's threads or solver state. With ``"forkserver"`` a server process imports
@@ -771,6 +794,17 @@ class ProcessExecutor(Executor):
             )
         self.start_method = method
         self._pool: ProcessPoolExecutor | None = None
+        self._chunk_cap: int | None = None
+
+    def expect_chunks(self, count: int) -> None:
+        """Start at most ``count`` processes (at least one) at the next :meth:`start`."""
+        self._chunk_cap = max(1, int(count))
+
+    @property
+    def processes(self) -> int:
+        """The processes :meth:`start` starts: :attr:`workers`, or fewer chunks expected."""
+        cap = self._chunk_cap
+        return self.workers if cap is None else min(self.workers, cap)
 
     def start(self) -> None:
         """Start the worker processes (all of them, now)."""
@@ -780,19 +814,20 @@ class ProcessExecutor(Executor):
         if self.start_method == "forkserver":
             # affects only a fork server not started yet (one per process); harmless else
             ctx.set_forkserver_preload(list(WORKER_PRELOAD))
+        n = self.processes
         self._pool = ProcessPoolExecutor(
-            max_workers=self.workers,
+            max_workers=n,
             mp_context=ctx,
             initializer=_init_worker,
             initargs=(os.getpid(),),
         )
         # start every worker now, not one per submitted chunk: a trivial task each
         try:
-            for future in [self._pool.submit(os.getpid) for _ in range(self.workers)]:
+            for future in [self._pool.submit(os.getpid) for _ in range(n)]:
                 future.result()
         except Exception as exc:
             self.close()
-            raise ExecutorError(f"cannot start {self.workers} worker processes: {exc}") from exc
+            raise ExecutorError(f"cannot start {n} worker processes: {exc}") from exc
         super().start()
 
     def close(self) -> None:
@@ -800,6 +835,7 @@ class ProcessExecutor(Executor):
         if self._pool is not None:
             self._pool.shutdown(wait=True, cancel_futures=True)
             self._pool = None
+        self._chunk_cap = None
         super().close()
 
     def imap_unordered(
@@ -943,8 +979,8 @@ class DaskExecutor(Executor):
         worker processes on ``127.0.0.1``, no dashboard. Exactly one of ``scheduler`` and
         ``local_cluster`` must be given.
     workers : int, optional
-        Workers of the local cluster (default: every core); not allowed with
-        ``scheduler`` (the cluster has the workers it has).
+        Workers of the local cluster, at most :data:`MAX_WORKERS` (default: every core, up
+        to that bound); not allowed with ``scheduler`` (the cluster has the workers it has).
     timeout : float
         Seconds (> 0) to wait for the scheduler to answer, for a first worker to join it,
         and, during the sweep, for a cluster that has lost all its workers to get one
@@ -992,6 +1028,11 @@ class DaskExecutor(Executor):
         self.timeout = _check_timeout(timeout)
         self._client: Any = None
         self._cluster: Any = None
+        self._chunk_cap: int | None = None
+
+    def expect_chunks(self, count: int) -> None:
+        """A local cluster starts at most ``count`` workers (at least one) at :meth:`start`."""
+        self._chunk_cap = max(1, int(count))
         self._quiet: _QuietDask | None = None
 
     @property
@@ -1019,8 +1060,9 @@ class DaskExecutor(Executor):
                 self._client = Client(self.scheduler, timeout=self.timeout)
             else:
                 with _local_cluster_config():
+                    cap = self._chunk_cap
                     self._cluster = LocalCluster(
-                        n_workers=self.workers,
+                        n_workers=self.workers if cap is None else min(self.workers, cap),
                         threads_per_worker=1,
                         processes=True,
                         host="127.0.0.1",
@@ -1061,6 +1103,7 @@ class DaskExecutor(Executor):
             with contextlib.suppress(Exception):
                 self._cluster.close(timeout=min(self.timeout, _CLOSE_TIMEOUT))
             self._cluster = None
+        self._chunk_cap = None
         if self._quiet is not None:
             self._quiet.restore()
             self._quiet = None
@@ -1158,7 +1201,8 @@ def make_executor(
     name : {"serial", "processes", "dask"}
         Which executor.
     workers : int, optional
-        Processes (``"processes"``) or local-cluster workers (``"dask"``).
+        Processes (``"processes"``) or local-cluster workers (``"dask"``), at most
+        :data:`MAX_WORKERS` (a :class:`~encircle.errors.ValidationError` beyond).
     scheduler : str, optional
         ``"dask"`` only: the scheduler's address.
     local_cluster : bool
@@ -1718,12 +1762,15 @@ def run_sweep(
         if pending:
             if ex.workers > 1:
                 prefetch, stop = _prefetch_bounds(pending, bounds)
+            # cut as before (by ex.workers), before the pool starts: it starts no more
+            # processes than there are chunks
+            chunks = list(
+                batch_chunks(pending, chunk_size, ex.workers)
+                if batch
+                else _chunks(pending, chunk_size, ex.workers)
+            )
+            ex.expect_chunks(len(chunks))
             with ex:
-                chunks = (
-                    batch_chunks(pending, chunk_size, ex.workers)
-                    if batch
-                    else _chunks(pending, chunk_size, ex.workers)
-                )
                 by_id = {s.id: s for s in pending}
                 # (repeats only when it is True and the executor takes it: an Executor
                 # subclass of the earlier signature still runs the sweep)

@@ -104,6 +104,7 @@ else:  # pragma: no cover - exercised on Python 3.10 only
 __all__ = [
     "PLAN_SCHEMA",
     "SAMPLER_VERSION",
+    "MAX_PURSUERS",
     "PlanError",
     "Axes",
     "EpisodeSpec",
@@ -120,6 +121,14 @@ PLAN_SCHEMA = "encircle.plan/1"
 #: Version of the scenario samplers of :mod:`encircle.experiments.families`; bumped when a
 #: family draws differently, so that a results store refuses to mix the two.
 SAMPLER_VERSION = 1
+
+#: Largest team size of a plan's ``axes.n_pursuers``. Measured on a 2-core Xeon @ 2.0 GHz
+#: (ring starts, one step, reset included): every strategy (egp-tmpc in both norms,
+#: egp-tmpc-paper, voronoi, direct-charge) takes at most 0.06 s at N = 1000 (0.25 s at
+#: 3000), and every evader but ``lookahead`` at most 0.94 s (``dominance``; 44 s at
+#: N = 3000), so :meth:`Plan.check_episodes` stays within a few seconds per configuration.
+#: (``lookahead`` grows much faster: 0.45 s at N = 30, 11 s at N = 100.)
+MAX_PURSUERS = 1000
 
 _TOP_FIELDS = (
     "name",
@@ -227,7 +236,7 @@ class Axes:
         :data:`~encircle.experiments.families.MOVING_FAMILIES` for double-integrator
         pursuers with random initial velocities); default the single-evader ones.
     n_pursuers : tuple of int
-        Team sizes ``N`` (>= 3); default ``(5,)``, the paper's.
+        Team sizes ``N`` (3 to :data:`MAX_PURSUERS`, 1000); default ``(5,)``, the paper's.
     speed_ratio : tuple of float
         ``u_p / u_e`` (> 0); default ``(1.1,)``, the paper's.
     norm : tuple of str
@@ -259,6 +268,11 @@ class Axes:
         for n in ns:
             if isinstance(n, bool) or not isinstance(n, int) or n < 3:
                 raise PlanError(f"axes.n_pursuers: each must be an integer >= 3, got {n!r}")
+            if n > MAX_PURSUERS:
+                raise PlanError(
+                    f"axes.n_pursuers: each must be at most {MAX_PURSUERS} (MAX_PURSUERS), "
+                    f"got {n!r}"
+                )
         set_(self, "n_pursuers", ns)
         ratios = []
         for r in _as_tuple(self.speed_ratio, "axes.speed_ratio"):

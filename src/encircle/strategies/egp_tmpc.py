@@ -39,7 +39,10 @@ then holds at every step exactly as above. The laws (``guidance``):
     (:class:`~encircle.strategies.VoronoiPartition`, computed in the evader-centred frame in
     units of ``u_e``) and of parallel navigation on the evader's mean step over the last
     :data:`HEADING_WINDOW` steps (:func:`intercept_input`), at full speed: Voronoi closes
-    the evader's cell, parallel navigation closes on its heading;
+    the evader's cell, parallel navigation closes on its heading. Its length is the
+    shorter of the two inputs' lengths in ``U``'s own norm (Euclidean in the disk norm;
+    ``max |.|`` in the box norm, where a Euclidean length would put diagonal bisectors
+    outside the box), so every blend input lies in ``U`` (:func:`_blend`);
 ``"voronoi"``, ``"intercept"`` (the default at ``u_p = u_e``), ``"pursuit"``
     one of the two alone, or Direct Charge;
 ``"intercept-voronoi"``, ``"voronoi-intercept"``
@@ -140,8 +143,10 @@ With ``position_noise = nu_p`` and ``input_noise = nu_u`` the tubes use the enla
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 import math
+from collections.abc import Mapping
 from typing import Any, NoReturn
 
 import numpy as np
@@ -245,6 +250,37 @@ _ORIGIN2 = np.zeros(2)
 _ORIGIN2.setflags(write=False)
 
 
+def tube_settings(tube: Any) -> TubeSettings:
+    """The ``tube`` option of the tube strategies as :class:`~encircle.scenario.TubeSettings`.
+
+    ``None`` gives the defaults, a :class:`TubeSettings` is used as is and a table
+    (mapping) must name only fields of :class:`TubeSettings`, whose own checks then
+    validate the values (:class:`~encircle.errors.ScenarioError`, a ``ValidationError``,
+    e.g. ``tube.horizon must be an integer, got 'x'``). The messages are those of a
+    scenario file's ``[tube]`` table.
+
+    Raises
+    ------
+    ValidationError
+        ``tube`` is not None, a TubeSettings nor a mapping (``tube must be a TubeSettings
+        or a table, got 3``), or names unknown fields (``tube: unknown field(s) ['hz'];
+        known fields are [...]``), or a field value is invalid.
+    """
+    if tube is None:
+        return TubeSettings()
+    if isinstance(tube, TubeSettings):
+        return tube
+    if not isinstance(tube, Mapping):
+        raise ValidationError(
+            f"tube must be a TubeSettings or a table, got {tube!r} ({type(tube).__name__})"
+        )
+    known = [f.name for f in dataclasses.fields(TubeSettings)]
+    unknown = sorted((k for k in tube if k not in known), key=repr)
+    if unknown:
+        raise ValidationError(f"tube: unknown field(s) {unknown}; known fields are {known}")
+    return TubeSettings(**dict(tube))
+
+
 def _toward(U: InputSet, d0: float, d1: float) -> tuple[float, float]:
     """``U.toward((d0, d1))`` on floats: the same operations, so the same bits.
 
@@ -309,17 +345,29 @@ def intercept_input(
     return w0 - lam * h0, w1 - lam * h1
 
 
-def _blend(rows: list[tuple[float, float]], uv: NDArray[np.float64]) -> list[tuple[float, float]]:
+def _blend(
+    rows: list[tuple[float, float]], uv: NDArray[np.float64], box: bool = False
+) -> list[tuple[float, float]]:
     """``guidance="blend"``: the unit bisector of each ``u`` and ``uv``, at the shorter length.
 
     Row by row ``a = u / max(|u|, 1e-300)``, ``b = uv / max(|uv|, 1e-300)``, ``d = a + b``
-    and, where ``|d| > 1e-9``, ``d / |d| * min(|u|, |uv|)`` (else ``u`` itself). The norms
-    are ``numpy.hypot`` on arrays as in the array form (``np.hypot`` has no SIMD loop: the
-    same libm call per element whatever the array, while ``math.hypot`` can differ in the
-    last bit); every other operation is one IEEE operation per element on either side, in
-    the same order, so the floats here are those of the array form bit for bit. The inputs
-    are finite (``intercept_input`` and the Voronoi law), so ``max``/``min`` agree with
-    ``np.maximum``/``np.minimum``.
+    (the angle bisector: ``a`` and ``b`` are Euclidean unit vectors in both norms) and,
+    where ``|d| > 1e-9``, ``d`` scaled to the shorter of the two inputs' lengths *in U's
+    own norm* (else ``u`` itself):
+
+    * disk norm (``box=False``): ``d / |d| * min(|u|, |uv|)``;
+    * box norm (``box=True``): ``d / ||d||_inf * min(||u||_inf, ||uv||_inf)``, so the
+      result's box norm is the shorter box norm of the two and the result lies in ``U``
+      whenever both inputs do (a Euclidean length can put a diagonal bisector outside the
+      box). The coordinate of largest magnitude is ``+-1 * full`` exactly and the other
+      rounds to at most it, so no rounding takes the result out of ``U``.
+
+    The Euclidean norms are ``numpy.hypot`` on arrays as in the array form (``np.hypot``
+    has no SIMD loop: the same libm call per element whatever the array, while
+    ``math.hypot`` can differ in the last bit); every other operation is one IEEE
+    operation per element on either side, in the same order, so the floats here are those
+    of the array form bit for bit. The inputs are finite (``intercept_input`` and the
+    Voronoi law), so ``max``/``min`` agree with ``np.maximum``/``np.minimum``.
     """
     hu = np.hypot([a for a, _ in rows], [b for _, b in rows]).tolist()
     hv = np.hypot(uv[:, 0], uv[:, 1]).tolist()
@@ -329,6 +377,17 @@ def _blend(rows: list[tuple[float, float]], uv: NDArray[np.float64]) -> list[tup
         d.append((u0 / su + v0 / sv, u1 / su + v1 / sv))
     nd = np.hypot([a for a, _ in d], [b for _, b in d]).tolist()
     out = []
+    if box:
+        for row, (d0, d1), n, (v0, v1) in zip(rows, d, nd, uv.tolist(), strict=True):
+            if n > 1e-9:
+                bu = max(abs(row[0]), abs(row[1]))
+                bv = max(abs(v0), abs(v1))
+                full = bu if bu <= bv else bv
+                m = max(abs(d0), abs(d1))
+                out.append((d0 / m * full, d1 / m * full))
+            else:
+                out.append(row)
+        return out
     for row, (d0, d1), n, nu, nv in zip(rows, d, nd, hu, hv, strict=True):
         if n > 1e-9:
             full = nu if nu <= nv else nv
@@ -367,6 +426,9 @@ class EGPTubeMPC(PursuitStrategy):
     ----------
     tube : TubeSettings or dict, optional
         Horizon and weights of eq. (TMPCOp) (default: the paper's, K = 10).
+        A table names only fields of :class:`~encircle.scenario.TubeSettings`, else a
+        ``ValidationError`` names the unknown ones
+        (:func:`~encircle.strategies.egp_tmpc.tube_settings`).
     sectors : int
         Number of EGP sectors ``M`` (the paper uses 4, the minimum of Corollary 1).
     formulation : {"first-step", "paper"}
@@ -421,11 +483,7 @@ class EGPTubeMPC(PursuitStrategy):
         guidance: str | None = None,
         margin_budget: str | float | None = None,
     ) -> None:
-        if isinstance(tube, dict):
-            tube = TubeSettings(**tube)
-        if tube is not None and not isinstance(tube, TubeSettings):
-            raise ValidationError(f"tube must be a TubeSettings or a table, got {tube!r}")
-        self.tube_settings = tube if tube is not None else TubeSettings()
+        self.tube_settings = tube_settings(tube)
         self.sectors = as_int(sectors, "sectors", minimum=4)
         if formulation not in FORMULATIONS:
             raise ValidationError(f"formulation must be one of {FORMULATIONS}, got {formulation!r}")
@@ -1249,7 +1307,7 @@ class EGPTubeMPC(PursuitStrategy):
             rows = [intercept_input(p0 - e0, p1 - e1, w0, w1, r, box) for p0, p1 in p.tolist()]
             if law == "blend":
                 uv = self._voronoi.act(self._unit_frame(observation)) * L
-                rows = _blend(rows, uv)
+                rows = _blend(rows, uv, box)
             u = np.array(rows, dtype=float)
             if law in ("intercept-voronoi", "voronoi-intercept"):
                 uv = self._voronoi.act(self._unit_frame(observation)) * L

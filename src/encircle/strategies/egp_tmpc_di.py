@@ -111,6 +111,7 @@ from encircle.scenario import Limits, TubeSettings
 from encircle.sets import InputSet
 from encircle.strategies._di_tracking import di_velocities, track_velocity
 from encircle.strategies.base import PursuitStrategy
+from encircle.strategies.egp_tmpc import tube_settings
 from encircle.tube.double_integrator import DIStep, DITube
 from encircle.tube.rpi import FEEDBACK_SHARE
 
@@ -154,6 +155,9 @@ class EGPTubeMPCDI(PursuitStrategy):
     ----------
     tube : TubeSettings or dict, optional
         Its ``horizon`` and ``disk_sides`` are used (module docstring, Choices).
+        A table names only fields of :class:`~encircle.scenario.TubeSettings`, else a
+        ``ValidationError`` names the unknown ones
+        (:func:`~encircle.strategies.egp_tmpc.tube_settings`).
     sectors : int
         Number of EGP sectors ``M`` to try first (at least 4).
     chaser : {"intercept", "direct"}
@@ -185,11 +189,7 @@ class EGPTubeMPCDI(PursuitStrategy):
         solver: str = "daqp",
         hints: bool = True,
     ) -> None:
-        if isinstance(tube, dict):
-            tube = TubeSettings(**tube)
-        if tube is not None and not isinstance(tube, TubeSettings):
-            raise ValidationError(f"tube must be a TubeSettings or a table, got {tube!r}")
-        self.tube_settings = tube if tube is not None else TubeSettings()
+        self.tube_settings = tube_settings(tube)
         self.sectors = as_int(sectors, "sectors", minimum=4)
         if chaser not in CHASERS:
             raise ValidationError(f"chaser must be one of {CHASERS}, got {chaser!r}")
