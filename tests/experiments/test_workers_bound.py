@@ -123,3 +123,14 @@ def test_expect_chunks_caps_processes_and_close_resets() -> None:
     ex.close()
     assert ex.processes == 8
     SerialExecutor().expect_chunks(2)  # the default ignores it
+
+
+def test_a_dask_executor_closes_without_having_started() -> None:
+    pytest.importorskip("distributed")
+    from encircle.experiments.executors import DaskExecutor
+
+    ex = DaskExecutor(local_cluster=True, workers=1)
+    ex.expect_chunks(3)
+    ex.close()  # (nothing started: nothing to release, no error)
+    ex.close()
+    assert not ex.started

@@ -1029,11 +1029,11 @@ class DaskExecutor(Executor):
         self._client: Any = None
         self._cluster: Any = None
         self._chunk_cap: int | None = None
+        self._quiet: _QuietDask | None = None
 
     def expect_chunks(self, count: int) -> None:
         """A local cluster starts at most ``count`` workers (at least one) at :meth:`start`."""
         self._chunk_cap = max(1, int(count))
-        self._quiet: _QuietDask | None = None
 
     @property
     def where(self) -> str:
