@@ -87,3 +87,15 @@ def test_a_double_integrator_row_that_cannot_start_has_the_same_message_alone_or
         with pytest.raises(encircle.EncircleError) as info:
             encircle.simulate(scs[k], "egp-tmpc", "widest-gap", seed=k, max_steps=30)
         assert str(info.value) == batched.message[k]
+
+
+@pytest.mark.parametrize("strategy, evader", [(123, "straight"), ("voronoi", None)])
+def test_an_empty_batch_refuses_what_is_not_a_name(strategy: object, evader: object) -> None:
+    with pytest.raises(ValidationError, match=r"must be a registered .* name, got"):
+        simulate_batch([], strategy, evader, [])  # type: ignore[arg-type]
+
+
+def test_the_message_for_a_mapping_of_scenarios_is_one_line() -> None:
+    with pytest.raises(ValidationError) as info:
+        simulate_batch({"a": encircle.Scenario.paper()}, "voronoi", "straight", [0])  # type: ignore[arg-type]
+    assert "\n" not in str(info.value) and "(dict)" in str(info.value)

@@ -307,3 +307,14 @@ def test_inputs_past_u_take_the_reference_path(
     finally:
         STRATEGIES._entries.pop(name, None)
         STRATEGIES._docs.pop(name, None)
+
+
+def test_toward_of_non_finite_offsets_is_numpys() -> None:
+    """(Not reachable in a game: scenario coordinates are bounded.) NaN, not an error."""
+    toward = kernels.load("voronoi")._toward
+    for d in ((math.inf, 1.0), (1.0, -math.inf), (math.nan, 0.0), (math.inf, math.inf)):
+        for is_box in (True, False):
+            with np.errstate(all="ignore"):  # (numpy warns of its NaN)
+                want = _sets.toward(np.array([d]), np.array([1.5]), np.array([is_box]))[0]
+            got = np.array(toward(d[0], d[1], 1.5, is_box))
+            assert np.array_equal(got, want, equal_nan=True), (d, is_box, got, want)

@@ -409,11 +409,13 @@ def _toward(d0: float, d1: float, r: float, is_box: bool) -> Any:
 
     The same operations: the norm (``max(|d_0|, |d_1|)``, or the C library's ``hypot`` as
     :func:`numpy.hypot`), then for full speed the division by the larger coordinate and
-    the product with ``r / norm`` of that unit vector.
+    the product with ``r / norm`` of that unit vector; maxima as :func:`numpy.maximum`
+    (NaN propagates), so even a non-finite offset gives numpy's values (NaN), not an
+    error.
     """
     a0 = abs(d0)
     a1 = abs(d1)
-    m = a0 if a0 > a1 else a1
+    m = a0 if (a0 > a1 or a0 != a0) else a1  # numpy.maximum: a NaN wins
     n = m if is_box else math.hypot(d0, d1)
     if n <= r:
         return d0, d1
@@ -424,7 +426,7 @@ def _toward(d0: float, d1: float, r: float, is_box: bool) -> Any:
     if is_box:
         b0 = abs(u0)
         b1 = abs(u1)
-        nu = b0 if b0 > b1 else b1
+        nu = b0 if (b0 > b1 or b0 != b0) else b1
     else:
         nu = math.hypot(u0, u1)
     k = r / nu

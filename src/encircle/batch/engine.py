@@ -130,13 +130,15 @@ def _check_options(value: Any, field: str) -> None:
 def _check_names(strategy: Any, evader: Any) -> None:
     """An unknown strategy or evader name is a :class:`~encircle.errors.RegistryError`.
 
-    Checked before anything is played, so an empty batch refuses a misspelt name too.
-    (Anything but a name is refused with its own message where the policies are built.)
+    Checked before anything is played, so an empty batch refuses a misspelt name (or
+    anything but a name) too, with the messages the policies' builders give.
     """
-    if isinstance(strategy, str):
-        STRATEGIES.get(strategy)
-    if isinstance(evader, str):
-        EVADERS.get(evader)
+    if not isinstance(strategy, str):
+        raise ValidationError(f"strategy must be a registered strategy name, got {strategy!r:.80}")
+    if not isinstance(evader, str):
+        raise ValidationError(f"evader must be a registered evader name, got {evader!r:.80}")
+    STRATEGIES.get(strategy)
+    EVADERS.get(evader)
 
 
 def _check_seeds(seeds: Any) -> None:
@@ -170,9 +172,10 @@ def _prepare(
     elif isinstance(scenarios, (Mapping, str, bytes, bytearray)) or not isinstance(
         scenarios, Iterable
     ):
+        shown = " ".join(repr(scenarios).split())  # (one line: a Scenario's repr has several)
         raise ValidationError(
             f"scenarios must be a Scenario or a sequence of Scenario (list, tuple), got "
-            f"{scenarios!r:.80} ({type(scenarios).__name__})"
+            f"{shown:.80} ({type(scenarios).__name__})"
         )
     else:
         scs = list(scenarios)
