@@ -56,7 +56,7 @@ def _inputs(rng: np.random.Generator, S: int, N: int) -> tuple[np.ndarray, ...]:
     ang = rng.uniform(0, 2 * np.pi, (S, N))
     U = np.stack([np.cos(ang), np.sin(ang)], axis=-1) * rng.uniform(0, 1.0, (S, N, 1))
     U *= ur[:, None, None]
-    # on the bound exactly (both norms), and one ulp past it
+    # some exactly on the bound (both norms; one ulp past it: in the test)
     on = rng.random((S, N)) < 0.2
     unit = U / np.where(_norms(U, box) > 0, _norms(U, box), 1.0)[..., None]
     U = np.where(on[..., None], unit * ur[:, None, None], U)

@@ -616,6 +616,11 @@ def _kernel_cells(E: F64, P: F64, b: F64) -> BatchCells:
     X, Y, own, cnt, shared, _ = kernels.load("voronoi").evader_cells(
         Ec, Pc, bc, GEOM_RTOL, SUBTRACTION_ULPS * _EPS, ON_EVADER_TOLS, False
     )
+    return _of_kernel(E, X, Y, own, cnt, shared)
+
+
+def _of_kernel(E: F64, X: F64, Y: F64, own: Any, cnt: Any, shared: F64) -> BatchCells:
+    """The :class:`BatchCells` of a kernel's arrays (its integers as ``intp``)."""
     return BatchCells(
         evader=E,
         X=X,
@@ -624,6 +629,13 @@ def _kernel_cells(E: F64, P: F64, b: F64) -> BatchCells:
         count=cnt.astype(np.intp, copy=False),
         shared=shared,
     )
+
+
+def _remember(E: F64, P: F64, b: F64, cells: BatchCells) -> None:
+    """Make ``cells`` read-only and this thread's last call of :func:`evader_cells`."""
+    for a in (cells.X, cells.Y, cells.owners, cells.count, cells.shared):
+        a.setflags(write=False)
+    _LAST.call = (E, P, E.tobytes(), P.tobytes(), b.copy(), cells)
 
 
 #: Each thread's last call of :func:`evader_cells` (attribute ``call``: its ``E`` and ``P``
@@ -666,9 +678,7 @@ def evader_cells(E: F64, P: F64, box_half_size: F64) -> BatchCells:
         cells: BatchCells = last[5]
         return cells
     cells = _evader_cells(E, P, b)
-    for a in (cells.X, cells.Y, cells.owners, cells.count, cells.shared):
-        a.setflags(write=False)
-    _LAST.call = (E, P, E.tobytes(), P.tobytes(), b.copy(), cells)
+    _remember(E, P, b, cells)
     return cells
 
 
@@ -703,17 +713,8 @@ def voronoi_step(
     X, Y, own, cnt, shared, U, clipped = kernels.load("voronoi").voronoi_inputs(
         E, P, b, ur, box, GEOM_RTOL, SUBTRACTION_ULPS * _EPS, ON_EVADER_TOLS
     )
-    cells = BatchCells(
-        evader=E,
-        X=X,
-        Y=Y,
-        owners=own.astype(np.intp, copy=False),
-        count=cnt.astype(np.intp, copy=False),
-        shared=shared,
-    )
-    for a in (cells.X, cells.Y, cells.owners, cells.count, cells.shared):
-        a.setflags(write=False)
-    _LAST.call = (E, P, E.tobytes(), P.tobytes(), b.copy(), cells)
+    cells = _of_kernel(E, X, Y, own, cnt, shared)
+    _remember(E, P, b, cells)
     return cells, U, clipped
 
 
