@@ -187,6 +187,34 @@ def test_kernel_cells_of_evaders_at_the_box_edge_equal_the_reference() -> None:
     assert_same_cells(*_both(E, P, b))
 
 
+@pytest.mark.parametrize("N", [3, 5, 12])
+def test_kernel_cells_do_not_depend_on_the_buffers(N: int) -> None:
+    """Started with buffers too small for any cell, the pass restarts with larger ones.
+
+    ``_cells_in`` reports an overflow instead of growing its buffers; the cells of the
+    pass that fits are the same bits whatever sizes it started from, and the same as the
+    reference's.
+    """
+    vor = kernels.load("voronoi")
+    rng = np.random.default_rng(40 + N)
+    E, P, b = _random_states(rng, 600, N, 1.0)
+    args = (GEOM_RTOL, SUBTRACTION_ULPS * _EPS, voronoi_cells.ON_EVADER_TOLS, False)
+    ok, need, K, *_ = vor._cells_in(E, P, b, *args, 4, 3)
+    assert not ok and need > 4  # the first clip of a box (4 vertices) needs 8 slots
+    want = vor.evader_cells(E, P, b, *args)
+    for cap, W in ((8, 4), (2 * (4 + N) + 2, 4 + N + 1), (4096, 64)):
+        while True:
+            ok, need, K, AX, AY, AO, count, shared, AC = vor._cells_in(E, P, b, *args, cap, W)
+            if ok:
+                break
+            cap, W = max(need, 2 * cap), max(K, 2 * W)
+        got = (AX[:, :K], AY[:, :K], AO[:, :K], count, shared, AC[:, :K])
+        for a, g in zip(want, got, strict=True):
+            assert a.tobytes() == np.ascontiguousarray(g).tobytes()
+    ref, cells_got = _both(E, P, b)
+    assert_same_cells(ref, cells_got)
+
+
 def test_kernel_cells_of_no_states_and_of_one() -> None:
     rng = np.random.default_rng(3)
     E, P, b = _random_states(rng, 10, 4, 1.0)

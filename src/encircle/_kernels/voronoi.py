@@ -31,7 +31,9 @@ IEEE operations in the same order:
 
 The vertices of a state live in two scratch buffers of ``2 * (4 + N) + 2`` slots, the
 polygon and the clip's output, indexed by parity (a clip at most doubles the vertices it
-is given; the buffers grow if a state ever needs more); the
+is given; a state that would need more, or more output columns, makes the pass start
+again with larger buffers, :func:`_cells_in`: the buffers are never re-assigned inside
+the loop, which keeps their reference counts out of it); the
 results are padded arrays ``(n, K)`` with ``K`` the largest count (padding: zeros and
 :data:`~encircle.voronoi_cells.BOUNDARY`, as the scalar path's). Nothing here depends on
 the order of operations numba may choose: no ``fastmath``, so no reassociation and no
@@ -202,7 +204,7 @@ def _clip(
 
 
 @numba.njit(cache=True)
-def evader_cells(
+def _cells_in(
     E: Any,
     P: Any,
     b: Any,
@@ -210,38 +212,18 @@ def evader_cells(
     ulps_eps: float,
     ON_EVADER_TOLS: float,
     centred: bool,
+    cap: int,
+    W: int,
 ) -> Any:
-    """The arrays of :class:`~encircle.batch.cells.BatchCells` for ``n`` states.
+    """:func:`evader_cells` in buffers of ``cap`` slots and outputs ``W`` wide, or overflow.
 
-    Parameters
-    ----------
-    E : ndarray, shape (n, 2)
-    P : ndarray, shape (n, N, 2)
-    b : ndarray, shape (n,)
-        Evaders, pursuers and box half-sides (finite, ``b > 0``), C-contiguous floats.
-    GEOM_RTOL, ulps_eps, ON_EVADER_TOLS : float
-        :data:`~encircle.geometry.GEOM_RTOL`, ``SUBTRACTION_ULPS * eps`` (the scalar
-        code's product, evaluated first) and :data:`~encircle.voronoi_cells.ON_EVADER_TOLS`.
-    centred : bool
-        Leave the shared edges in the evader-centred frame (what the scalar cell's
-        ``_cell_parts`` returns) instead of moving them by the evader.
-
-    Returns
-    -------
-    X, Y : ndarray, shape (n, K)
-    owners : ndarray of int64, shape (n, K)
-    count : ndarray of int64, shape (n,)
-    shared : ndarray, shape (n, N, 2, 2)
-        As :func:`encircle.batch.cells.evader_cells` stores them (evader-centred if
-        ``centred``).
-    clip_owners : ndarray of int64, shape (n, K)
-        The owners before the shared-edge relabelling (the clipping's labels: the third
-        entry of each vertex of the scalar ``_cell_parts``).
+    Returns ``(ok, cap_needed, K, AX, AY, AO, count, shared, AC)``: with ``ok`` the
+    padded outputs (``K`` the widest cell); without, the room the state that overflowed
+    needed (the caller starts again with more: every state's numbers are the same
+    whatever the buffers' sizes, which are never re-assigned here).
     """
     n = E.shape[0]
     N = P.shape[1]
-    cap = 2 * (4 + N) + 2
-    W = 4 + N + 1
     AX = np.zeros((n, W))
     AY = np.zeros((n, W))
     AO = np.full((n, W), _BOUNDARY, dtype=np.int64)
@@ -301,16 +283,8 @@ def evader_cells(
             lax[i] = a0
             lay[i] = a1
             lc[i] = c
-            if F.shape[1] < 2 * K:  # room for the most a clip can emit
-                grow = 2 * F.shape[1]
-                F2 = np.empty((5, grow))
-                O2 = np.empty((2, grow), dtype=np.int64)
-                F2[2 * cur, :K] = F[2 * cur, :K]
-                F2[2 * cur + 1, :K] = F[2 * cur + 1, :K]
-                O2[cur, :K] = OB[cur, :K]
-                F = F2
-                OB = O2
-                edg = np.empty(grow, dtype=np.int64)
+            if cap < 2 * K:  # no room for the most a clip can emit: again, larger
+                return False, 2 * K, K, AX, AY, AO, count, shared, AC
             m = _clip(F, OB, cur, K, a0, a1, c, d < math.inf, i, tol)
             if m >= 0:
                 cur = 1 - cur
@@ -318,16 +292,7 @@ def evader_cells(
         xr = 2 * cur
         yr = xr + 1
         if K > W:
-            W2 = max(K, 2 * W)
-            NX = np.zeros((n, W2))
-            NY = np.zeros((n, W2))
-            NO = np.full((n, W2), _BOUNDARY, dtype=np.int64)
-            NC = np.full((n, W2), _BOUNDARY, dtype=np.int64)
-            NX[:, :W] = AX
-            NY[:, :W] = AY
-            NO[:, :W] = AO
-            NC[:, :W] = AC
-            AX, AY, AO, AC, W = NX, NY, NO, NC, W2
+            return False, cap, K, AX, AY, AO, count, shared, AC
         for k in range(K):
             AC[r, k] = OB[cur, k]
         # the shared edges, by the scalar general rule (see the module docstring)
@@ -393,14 +358,64 @@ def evader_cells(
             AO[r, k] = OB[cur, k]
         count[r] = K
         Kmax = max(Kmax, K)
-    return (
-        AX[:, :Kmax].copy(),
-        AY[:, :Kmax].copy(),
-        AO[:, :Kmax].copy(),
-        count,
-        shared,
-        AC[:, :Kmax].copy(),
-    )
+    return True, cap, Kmax, AX, AY, AO, count, shared, AC
+
+
+@numba.njit(cache=True)
+def evader_cells(
+    E: Any,
+    P: Any,
+    b: Any,
+    GEOM_RTOL: float,
+    ulps_eps: float,
+    ON_EVADER_TOLS: float,
+    centred: bool,
+) -> Any:
+    """The arrays of :class:`~encircle.batch.cells.BatchCells` for ``n`` states.
+
+    Parameters
+    ----------
+    E : ndarray, shape (n, 2)
+    P : ndarray, shape (n, N, 2)
+    b : ndarray, shape (n,)
+        Evaders, pursuers and box half-sides (finite, ``b > 0``), C-contiguous floats.
+    GEOM_RTOL, ulps_eps, ON_EVADER_TOLS : float
+        :data:`~encircle.geometry.GEOM_RTOL`, ``SUBTRACTION_ULPS * eps`` (the scalar
+        code's product, evaluated first) and :data:`~encircle.voronoi_cells.ON_EVADER_TOLS`.
+    centred : bool
+        Leave the shared edges in the evader-centred frame (what the scalar cell's
+        ``_cell_parts`` returns) instead of moving them by the evader.
+
+    Returns
+    -------
+    X, Y : ndarray, shape (n, K)
+    owners : ndarray of int64, shape (n, K)
+    count : ndarray of int64, shape (n,)
+    shared : ndarray, shape (n, N, 2, 2)
+        As :func:`encircle.batch.cells.evader_cells` stores them (evader-centred if
+        ``centred``).
+    clip_owners : ndarray of int64, shape (n, K)
+        The owners before the shared-edge relabelling (the clipping's labels: the third
+        entry of each vertex of the scalar ``_cell_parts``).
+    """
+    N = P.shape[1]
+    cap = 2 * (4 + N) + 2
+    W = 4 + N + 1
+    while True:
+        ok, need, K, AX, AY, AO, count, shared, AC = _cells_in(
+            E, P, b, GEOM_RTOL, ulps_eps, ON_EVADER_TOLS, centred, cap, W
+        )
+        if ok:
+            return (
+                AX[:, :K].copy(),
+                AY[:, :K].copy(),
+                AO[:, :K].copy(),
+                count,
+                shared,
+                AC[:, :K].copy(),
+            )
+        cap = max(need, 2 * cap)
+        W = max(K, 2 * W)
 
 
 @numba.njit(cache=True, inline="always")
