@@ -26,7 +26,7 @@ import pytest
 import encircle
 from encircle import kernels, voronoi_cells
 from encircle.batch import cells, simulate_batch
-from encircle.batch.metrics import hull_margins
+from encircle.batch.metrics import ORIENT_RTOL, hull_margins
 from encircle.experiments.families import FAMILIES, sample_scenario
 from encircle.geometry import GEOM_RTOL
 from encircle.voronoi_cells import SUBTRACTION_ULPS
@@ -291,6 +291,42 @@ def test_kernel_hull_margins_equal_the_reference(n: int, scale: float) -> None:
                 with kernels.use("numba"):
                     got = hull_margins(P[sl], E[sl], per_state=per_state)
                 assert got.tobytes() == want.tobytes()
+
+
+@pytest.mark.parametrize("n", [3, 4, 5, 8, 12])
+def test_the_hull_pass_finds_the_edges_of_every_pair(n: int) -> None:
+    """The pass's hull edges (one scan per pursuer) are those of testing every pair.
+
+    Brute force in Python: the edge ``i -> j`` when every other ``k`` is left of it by the
+    sign of the sorted triple's cross product (the pass's own products), flipped for an
+    odd permutation; ``on[i]`` if ``i`` has one, ``succ[i]`` the sum of their ``j``
+    (clipped at ``n - 1``), for every state the pass calls safe.
+    """
+    rng = np.random.default_rng(90 + n)
+    P, E = _margin_states(rng, 400, n, 1.0)
+    P, E = np.ascontiguousarray(P), np.ascontiguousarray(E)
+    out = np.empty(len(E))
+    safe, _, on, succ = kernels.load("metrics").hull_pass(P, E, ORIENT_RTOL, out)
+    assert safe.sum() > 50
+    for s in np.flatnonzero(safe).tolist():
+        x, y = P[s, :, 0].tolist(), P[s, :, 1].tolist()
+        for i in range(n):
+            js = [
+                j
+                for j in range(n)
+                if j != i and all(_left(x, y, i, j, k) for k in range(n) if k not in (i, j))
+            ]
+            assert bool(on[i, s]) == bool(js)
+            if js:
+                assert int(succ[i, s]) == min(sum(js), n - 1)
+
+
+def _left(x: list[float], y: list[float], i: int, j: int, k: int) -> bool:
+    """Whether ``k`` is left of ``i -> j``: the sorted triple's cross product, parity-flipped."""
+    a, b, c = sorted((i, j, k))
+    odd = sum(1 for u, v in ((i, j), (i, k), (j, k)) if u > v) % 2 == 1
+    cross = (x[b] - x[a]) * (y[c] - y[a]) - (y[b] - y[a]) * (x[c] - x[a])
+    return (cross > 0.0) != odd
 
 
 # -- the scalar cell (simulate()'s Voronoi strategy and evaders) with the kernel ---------

@@ -10,7 +10,9 @@ same operations on the same numbers:
   and the state *safe* when every ``|cross| > (ORIENT_RTOL * scale) * scale``;
 * the edge ``i -> j`` when every other ``k`` turns left (the sign of the sorted triple's
   cross product, flipped for an odd permutation), ``on[i]`` when ``i`` has an edge and
-  the state is safe, ``succ[i]`` the sum of the ``j`` of its edges, at most ``N - 1``;
+  the state is safe, ``succ[i]`` the sum of the ``j`` of its edges, at most ``N - 1``
+  (in a safe state, the one ``j``: the pass finds it by a scan and checks it, see
+  :func:`_state`);
 * the signed distance ``num / hypot(ex, ey)`` of each edge (``ex = x_succ - x_i``, ``num
   = ex (q_y - y_i) - ey (q_x - x_i)``; ``hypot`` is the C library's, as
   :func:`numpy.hypot`), their minimum ``low`` over the edges (NaN propagating, as
@@ -102,26 +104,30 @@ def _state(
     low = math.inf
     nan = False
     for i in range(n):
-        sj = 0
-        has = False
-        for j in range(n):
-            if j == i:
+        # the edge i -> j has every other k on its left (the sorted triple's orientation,
+        # flipped if (i, j, k) is odd). In a safe state these orientations are those of
+        # points in general position (every |cross| is far above its rounding), so a hull
+        # vertex has exactly one such j, the most clockwise of the others seen from i
+        # (they lie within an angle below pi there): found by one scan, then checked; a
+        # point inside the hull has none, and the check fails. The same edges as testing
+        # every pair, with a third of the look-ups.
+        j = 1 if i == 0 else 0
+        for k in range(n):
+            if k == i or k == j:  # noqa: SIM109 (plain comparisons, compiled)
                 continue
-            edge = True
-            for k in range(n):
-                if k == i or k == j:  # noqa: SIM109 (plain comparisons, compiled)
-                    continue
-                # left: the sorted triple's orientation, flipped if (i, j, k) is odd
-                if (flat[sorted_at[i, j, k]] > 0.0) == odd_at[i, j, k]:
-                    edge = False
-                    break
-            if edge:
-                has = True
-                sj += j
-        if not has:
+            if (flat[sorted_at[i, j, k]] > 0.0) == odd_at[i, j, k]:  # k right of i -> j
+                j = k
+        edge = True
+        for k in range(n):
+            if k == i or k == j:  # noqa: SIM109
+                continue
+            if (flat[sorted_at[i, j, k]] > 0.0) == odd_at[i, j, k]:
+                edge = False
+                break
+        if not edge:
             continue
         on[i, s] = True
-        jn = sj if sj < n - 1 else n - 1
+        jn = j
         succ[i, s] = jn
         xi = P[s, i, 0]
         yi = P[s, i, 1]
