@@ -325,7 +325,9 @@ def load(name: str) -> ModuleType:
     :func:`_fresh_cache`).
     """
     module = sys.modules.get(f"encircle._kernels.{name}")  # (the common case: loaded)
-    if module is None:
+    if module is None or getattr(getattr(module, "__spec__", None), "_initializing", False):
+        # not loaded, or another thread is still importing it (a partly initialised module
+        # is in sys.modules already): the import system's lock waits for it
         module = importlib.import_module(f"encircle._kernels.{name}")
     if not _CHECKED:  # (once per process; the lock only on that first load)
         with _LOCK:

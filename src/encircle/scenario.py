@@ -38,6 +38,7 @@ Optional fields (each omitted from a file when it has its default):
 from __future__ import annotations
 
 import sys
+from collections.abc import Mapping
 from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any
@@ -353,10 +354,13 @@ class Scenario:
         if self.noise not in NOISE_MODES:
             raise ScenarioError(f"noise must be one of {NOISE_MODES}, got {self.noise!r}")
         tube: Any = self.tube
-        if isinstance(tube, dict):
+        if isinstance(tube, Mapping):
             set_(self, "tube", _tube_from_dict(tube))
         elif not isinstance(tube, TubeSettings):
-            raise ScenarioError(f"tube must be a TubeSettings or a table, got {self.tube!r}")
+            raise ScenarioError(
+                f"tube must be a TubeSettings or a table, got {_one_line(tube)} "
+                f"({type(tube).__name__})"
+            )
         if not isinstance(self.name, str):
             raise ScenarioError(f"name must be a string, got {self.name!r}")
         self._check_ranges()
@@ -710,16 +714,22 @@ _DEFAULTS: dict[str, Any] = {
 }
 
 
+def _one_line(value: Any, width: int = 80) -> str:
+    """``repr(value)`` on one line, at most ``width`` characters (for error messages)."""
+    text = " ".join(repr(value).split())
+    return text if len(text) <= width else text[: width - 3] + "..."
+
+
 def _tube_from_dict(data: Any) -> TubeSettings:
     if isinstance(data, TubeSettings):
         return data
-    if not isinstance(data, dict):
-        raise ScenarioError(f"tube must be a table, got {data!r}")
+    if not isinstance(data, Mapping):
+        raise ScenarioError(f"tube must be a table, got {_one_line(data)} ({type(data).__name__})")
     known = [f.name for f in fields(TubeSettings)]
-    unknown = sorted(set(data) - set(known))
+    unknown = sorted((k for k in data if k not in known), key=repr)
     if unknown:
         raise ScenarioError(f"tube: unknown field(s) {unknown}; known fields are {known}")
-    return TubeSettings(**data)
+    return TubeSettings(**dict(data))
 
 
 def _toml_value(value: Any) -> str:

@@ -134,3 +134,61 @@ def test_a_dask_executor_closes_without_having_started() -> None:
     ex.close()  # (nothing started: nothing to release, no error)
     ex.close()
     assert not ex.started
+
+
+class _Counting(SerialExecutor):
+    """A serial executor of ``workers`` known before it starts; counts the chunks it gets."""
+
+    def __init__(self, workers: int) -> None:
+        super().__init__()
+        self.workers = workers
+        self.chunk_counts: list[int] = []
+
+    def imap_unordered(self, chunks: Any, **kwargs: Any) -> Any:
+        chunks = list(chunks)
+        self.chunk_counts.append(len(chunks))
+        return super().imap_unordered(chunks, **kwargs)
+
+
+class _Remote(_Counting):
+    """A stand-in for a remote cluster: its workers are counted when it starts."""
+
+    def __init__(self, on_start: int) -> None:
+        super().__init__(2)  # (what a remote DaskExecutor has before it connects)
+        self.on_start = on_start
+
+    @property
+    def workers_known_before_start(self) -> bool:
+        return False
+
+    def start(self) -> None:
+        super().start()
+        self.workers = self.on_start
+
+
+@pytest.mark.parametrize("batch", [True, False])
+def test_a_remote_cluster_is_cut_for_its_own_workers(
+    tmp_path: Path,
+    make_plan: Callable[..., Plan],
+    rows_of: Callable[[Path], list[dict[str, str]]],
+    batch: bool,
+) -> None:
+    """Chunks are cut once the remote cluster's workers are known, sweep after sweep."""
+    plan = make_plan(
+        seeds=64, family=("ring",), strategy=("direct-charge",), evader=("widest-gap", "random")
+    )
+    assert ProcessExecutor(workers=8).workers_known_before_start
+    assert not DaskExecutor(scheduler="tcp://127.0.0.1:1").workers_known_before_start
+    counts = {}
+    for w in (2, 8):
+        local = _Counting(w)
+        with ResultStore(tmp_path / f"local{w}.sqlite") as store:
+            run_sweep(plan, store, local, batch=batch)
+        counts[w] = local.chunk_counts[0]
+    assert counts[8] > counts[2]
+    ex = _Remote(on_start=8)
+    for k in range(2):  # the same executor again: the same cut
+        with ResultStore(tmp_path / f"remote{k}.sqlite") as store:
+            run_sweep(plan, store, ex, batch=batch)
+    assert ex.chunk_counts == [counts[8], counts[8]]
+    assert rows_of(tmp_path / "remote0.sqlite") == rows_of(tmp_path / "local2.sqlite")

@@ -687,6 +687,16 @@ class Executor(ABC):
         """Acquire workers (called by ``__enter__``); subclasses extend."""
         self.started = True
 
+    @property
+    def workers_known_before_start(self) -> bool:
+        """Whether :attr:`workers` is final before :meth:`start` (True but for a remote cluster).
+
+        A sweep cuts its chunks by the workers: before the start where this is True (so
+        that a local pool starts no more processes than chunks, :meth:`expect_chunks`),
+        else once started.
+        """
+        return True
+
     def expect_chunks(self, count: int) -> None:
         """Say, before :meth:`start`, that the next sweep plays at most ``count`` chunks.
 
@@ -1030,6 +1040,11 @@ class DaskExecutor(Executor):
         self._cluster: Any = None
         self._chunk_cap: int | None = None
         self._quiet: _QuietDask | None = None
+
+    @property
+    def workers_known_before_start(self) -> bool:
+        """False for a remote scheduler: its workers are counted when connected."""
+        return self.scheduler is None
 
     def expect_chunks(self, count: int) -> None:
         """A local cluster starts at most ``count`` workers (at least one) at :meth:`start`."""
@@ -1762,15 +1777,23 @@ def run_sweep(
         if pending:
             if ex.workers > 1:
                 prefetch, stop = _prefetch_bounds(pending, bounds)
-            # cut as before (by ex.workers), before the pool starts: it starts no more
-            # processes than there are chunks
-            chunks = list(
-                batch_chunks(pending, chunk_size, ex.workers)
-                if batch
-                else _chunks(pending, chunk_size, ex.workers)
-            )
-            ex.expect_chunks(len(chunks))
+
+            def cut() -> list[list[EpisodeSpec]]:
+                return list(
+                    batch_chunks(pending, chunk_size, ex.workers)
+                    if batch
+                    else _chunks(pending, chunk_size, ex.workers)
+                )
+
+            # cut by ex.workers; where those are known before the pool starts (every local
+            # pool), cut first, so that it starts no more processes than there are chunks;
+            # a remote cluster's workers are known once connected
+            chunks = cut() if ex.workers_known_before_start else None
+            if chunks is not None:
+                ex.expect_chunks(len(chunks))
             with ex:
+                if chunks is None:
+                    chunks = cut()
                 by_id = {s.id: s for s in pending}
                 # (repeats only when it is True and the executor takes it: an Executor
                 # subclass of the earlier signature still runs the sweep)

@@ -271,8 +271,10 @@ def tube_settings(tube: Any) -> TubeSettings:
     if isinstance(tube, TubeSettings):
         return tube
     if not isinstance(tube, Mapping):
+        shown = " ".join(repr(tube).split())
+        shown = shown if len(shown) <= 80 else shown[:77] + "..."
         raise ValidationError(
-            f"tube must be a TubeSettings or a table, got {tube!r} ({type(tube).__name__})"
+            f"tube must be a TubeSettings or a table, got {shown} ({type(tube).__name__})"
         )
     known = [f.name for f in dataclasses.fields(TubeSettings)]
     unknown = sorted((k for k in tube if k not in known), key=repr)
