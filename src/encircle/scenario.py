@@ -353,14 +353,7 @@ class Scenario:
             set_(self, key, as_nonnegative(getattr(self, key), key, error=err))
         if self.noise not in NOISE_MODES:
             raise ScenarioError(f"noise must be one of {NOISE_MODES}, got {self.noise!r}")
-        tube: Any = self.tube
-        if isinstance(tube, Mapping):
-            set_(self, "tube", _tube_from_dict(tube))
-        elif not isinstance(tube, TubeSettings):
-            raise ScenarioError(
-                f"tube must be a TubeSettings or a table, got {_one_line(tube)} "
-                f"({type(tube).__name__})"
-            )
+        set_(self, "tube", as_tube_settings(self.tube))
         if not isinstance(self.name, str):
             raise ScenarioError(f"name must be a string, got {self.name!r}")
         self._check_ranges()
@@ -662,7 +655,7 @@ class Scenario:
             raise ScenarioError(f"{source}: missing required field(s) {missing}")
         kwargs = dict(data)
         if "tube" in kwargs:
-            kwargs["tube"] = _tube_from_dict(kwargs["tube"])
+            kwargs["tube"] = as_tube_settings(kwargs["tube"])
         return cls(**kwargs)
 
     @classmethod
@@ -720,11 +713,24 @@ def _one_line(value: Any, width: int = 80) -> str:
     return text if len(text) <= width else text[: width - 3] + "..."
 
 
-def _tube_from_dict(data: Any) -> TubeSettings:
+def as_tube_settings(data: Any) -> TubeSettings:
+    """``data`` as :class:`TubeSettings`: one as it is, or a table (any mapping) of its fields.
+
+    The one check of a ``tube`` value, for scenario files and ``Scenario(tube=...)`` and for
+    the tube strategies' ``tube`` option (:func:`encircle.strategies.egp_tmpc.tube_settings`).
+
+    Raises
+    ------
+    ScenarioError
+        Not a TubeSettings nor a mapping, unknown fields (named, whatever their key
+        types), or a field value :class:`TubeSettings` refuses; one line each.
+    """
     if isinstance(data, TubeSettings):
         return data
     if not isinstance(data, Mapping):
-        raise ScenarioError(f"tube must be a table, got {_one_line(data)} ({type(data).__name__})")
+        raise ScenarioError(
+            f"tube must be a TubeSettings or a table, got {_one_line(data)} ({type(data).__name__})"
+        )
     known = [f.name for f in fields(TubeSettings)]
     unknown = sorted((k for k in data if k not in known), key=repr)
     if unknown:

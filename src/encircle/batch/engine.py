@@ -122,11 +122,6 @@ def _as_max_steps(value: Any) -> int | None:
     return int(value)
 
 
-def _check_options(value: Any, field: str) -> None:
-    """Refuse ``strategy_options`` / ``evader_options`` that are not a mapping of names."""
-    as_options(value, field)
-
-
 def _check_names(strategy: Any, evader: Any) -> None:
     """An unknown strategy or evader name is a :class:`~encircle.errors.RegistryError`.
 
@@ -162,8 +157,8 @@ def _prepare(
     strategy_options: Any = None,
     evader_options: Any = None,
 ) -> tuple[list[Scenario], list[int | None]]:
-    _check_options(strategy_options, "strategy_options")
-    _check_options(evader_options, "evader_options")
+    as_options(strategy_options, "strategy_options")  # (a mapping of names, or None)
+    as_options(evader_options, "evader_options")
     _check_seeds(seeds)
     if isinstance(scenarios, Scenario):
         if seeds is None:

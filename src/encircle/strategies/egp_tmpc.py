@@ -143,10 +143,8 @@ With ``position_noise = nu_p`` and ``input_noise = nu_u`` the tubes use the enla
 
 from __future__ import annotations
 
-import dataclasses
 import itertools
 import math
-from collections.abc import Mapping
 from typing import Any, NoReturn
 
 import numpy as np
@@ -170,7 +168,7 @@ from encircle.partition import (
     heading_partition,
     target_partition,
 )
-from encircle.scenario import Limits, TubeSettings
+from encircle.scenario import Limits, TubeSettings, as_tube_settings
 from encircle.sets import InputSet
 from encircle.strategies.base import PursuitStrategy
 from encircle.strategies.direct_charge import direct_charge_inputs
@@ -253,34 +251,18 @@ _ORIGIN2.setflags(write=False)
 def tube_settings(tube: Any) -> TubeSettings:
     """The ``tube`` option of the tube strategies as :class:`~encircle.scenario.TubeSettings`.
 
-    ``None`` gives the defaults, a :class:`TubeSettings` is used as is and a table
-    (mapping) must name only fields of :class:`TubeSettings`, whose own checks then
-    validate the values (:class:`~encircle.errors.ScenarioError`, a ``ValidationError``,
-    e.g. ``tube.horizon must be an integer, got 'x'``). The messages are those of a
-    scenario file's ``[tube]`` table.
+    ``None`` gives the defaults; anything else is checked as a scenario's ``[tube]`` table
+    is (:func:`encircle.scenario.as_tube_settings`, the same messages).
 
     Raises
     ------
     ValidationError
-        ``tube`` is not None, a TubeSettings nor a mapping (``tube must be a TubeSettings
-        or a table, got 3``), or names unknown fields (``tube: unknown field(s) ['hz'];
-        known fields are [...]``), or a field value is invalid.
+        (:class:`~encircle.errors.ScenarioError`) ``tube`` is not None, a TubeSettings nor
+        a mapping (``tube must be a TubeSettings or a table, got 3 (int)``), or names
+        unknown fields (``tube: unknown field(s) ['hz']; known fields are [...]``), or a
+        field value is invalid.
     """
-    if tube is None:
-        return TubeSettings()
-    if isinstance(tube, TubeSettings):
-        return tube
-    if not isinstance(tube, Mapping):
-        shown = " ".join(repr(tube).split())
-        shown = shown if len(shown) <= 80 else shown[:77] + "..."
-        raise ValidationError(
-            f"tube must be a TubeSettings or a table, got {shown} ({type(tube).__name__})"
-        )
-    known = [f.name for f in dataclasses.fields(TubeSettings)]
-    unknown = sorted((k for k in tube if k not in known), key=repr)
-    if unknown:
-        raise ValidationError(f"tube: unknown field(s) {unknown}; known fields are {known}")
-    return TubeSettings(**dict(tube))
+    return TubeSettings() if tube is None else as_tube_settings(tube)
 
 
 def _toward(U: InputSet, d0: float, d1: float) -> tuple[float, float]:
