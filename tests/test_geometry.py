@@ -136,7 +136,8 @@ def test_a_single_pursuer():
 
 def test_is_encircled_tolerance():
     tol = geom_tol(SQUARE, [2.0, -1e-12])
-    assert tol == GEOM_RTOL * 4.0
+    # size around the evader 4 + 1e-12 (a float), largest coordinate 4: closed form
+    assert tol == GEOM_RTOL * (4.0 + 1e-12) + 64.0 * float(np.finfo(float).eps) * 4.0
     assert is_encircled(SQUARE, [2.0, -1e-12])  # rounding-size excursion: still encircled
     assert not is_encircled(SQUARE, [2.0, -1e-12], tol=0.0)
     assert not is_encircled(SQUARE, [2.0, -1e-6])
@@ -144,9 +145,11 @@ def test_is_encircled_tolerance():
 
 
 def test_geom_tol_scale():
+    ulps = 64.0 * float(np.finfo(float).eps)
     assert geom_tol() == GEOM_RTOL
-    assert geom_tol([[0.1, -0.2]]) == GEOM_RTOL
-    assert geom_tol([[10.0, -300.0]], [5.0, 0.0]) == 300.0 * GEOM_RTOL
+    assert geom_tol([[0.1, -0.2]]) == GEOM_RTOL + ulps * 0.2
+    # size around the evader 300 (|-300 - 0|), largest coordinate 300
+    assert geom_tol([[10.0, -300.0]], [5.0, 0.0]) == 300.0 * GEOM_RTOL + ulps * 300.0
     assert geom_tol(np.zeros((0, 2))) == GEOM_RTOL
 
 

@@ -23,8 +23,10 @@ from encircle.errors import ValidationError
 
 __all__ = [
     "GEOM_RTOL",
+    "SUBTRACTION_ULPS",
     "TWO_PI",
     "geom_tol",
+    "geom_tols",
     "convex_hull",
     "hull_margin",
     "hull_margins",
@@ -43,6 +45,15 @@ TWO_PI = 2.0 * math.pi
 #: their magnitude (~1e-16 relative); 1e-9 relative to the configuration's scale is far above
 #: that and far below any distance that matters to pursuit.
 GEOM_RTOL = 1e-9
+
+#: Rounding allowance of the subtraction ``p^i - e``, in ulps of the largest absolute
+#: coordinate: a handful of ulps is the exact bound; 64 leaves room for the arithmetic that
+#: follows and is still ~1e-14 relative. The part of :func:`geom_tol` that grows with the
+#: distance from the origin (a game far from the origin has positions rounded to ulps of
+#: its coordinates, not of its size).
+SUBTRACTION_ULPS = 64.0
+
+_ABS_RTOL = SUBTRACTION_ULPS * float(np.finfo(float).eps)
 
 
 #: Largest coordinate magnitude the geometry accepts. Cross products of coordinates must
@@ -71,20 +82,62 @@ def _points(value: ArrayLike, field: str, *, single: bool = False) -> NDArray[np
     return arr
 
 
-def geom_tol(*arrays: ArrayLike) -> float:
-    """Absolute tolerance for a configuration: ``GEOM_RTOL * max(1, largest |coordinate|)``.
+def geom_tol(pursuers: ArrayLike = (), evader: ArrayLike | None = None) -> float:
+    """Absolute tolerance of a configuration's containment tests (Definition 1).
 
-    Relative to the configuration's scale above unit scale, absolute (``GEOM_RTOL``) below
-    it: for configurations whose size is near or below ``GEOM_RTOL`` it is not small
+    ``GEOM_RTOL * max(1, local) + SUBTRACTION_ULPS * eps * absolute``, with ``local`` the
+    largest ``|p^i - e|`` coordinate (the size of the configuration around the evader) and
+    ``absolute`` the largest ``|coordinate|`` of the pursuers and the evader. The first term
+    is relative to the configuration's size above unit scale, absolute (``GEOM_RTOL``)
+    below it: for configurations whose size is near or below ``GEOM_RTOL`` it is not small
     compared with the configuration, and callers should pass their own tolerance (e.g.
-    ``tol`` of :func:`is_encircled`).
+    ``tol`` of :func:`is_encircled`). The second is the rounding of the positions
+    themselves, a few ulps of their magnitude: a game moved far from the origin keeps the
+    tolerance of its size (the verdict does not change with the origin) plus ~1e-14 of its
+    distance from the origin.
+
+    Parameters
+    ----------
+    pursuers : array_like, shape (..., N, 2)
+        Pursuer positions (one configuration, or a stack of them).
+    evader : array_like, shape (..., 2), optional
+        The evader's position (of each configuration); without it ``local`` is the
+        largest ``|coordinate|`` of the pursuers.
+
+    Returns
+    -------
+    float
+        The largest tolerance over the configurations given.
     """
-    scale = 1.0
-    for a in arrays:
-        arr = np.asarray(a, dtype=float)
-        if arr.size:
-            scale = max(scale, float(np.max(np.abs(arr))))
-    return GEOM_RTOL * scale
+    P = np.asarray(pursuers, dtype=float)
+    absolute = float(np.max(np.abs(P))) if P.size else 0.0
+    if evader is None:
+        local = absolute
+    else:
+        E = np.asarray(evader, dtype=float)
+        if E.size:
+            absolute = max(absolute, float(np.max(np.abs(E))))
+        local = float(np.max(np.abs(P - E[..., None, :]))) if P.size and E.size else 0.0
+    return GEOM_RTOL * max(local, 1.0) + _ABS_RTOL * absolute
+
+
+def geom_tols(pursuers: NDArray[np.float64], evader: NDArray[np.float64]) -> NDArray[np.float64]:
+    """:func:`geom_tol` of each state of a stack, ``(T, N, 2)`` and ``(T, 2)``: shape ``(T,)``.
+
+    The same operations on each state as :func:`geom_tol` (maxima are exact in any
+    order), so the same bits.
+    """
+    P = np.asarray(pursuers, dtype=float)
+    E = np.asarray(evader, dtype=float)
+    T = E.shape[0]
+    if P.shape[1] == 0:
+        absolute = np.abs(E).max(axis=1)
+        flat: NDArray[np.float64] = GEOM_RTOL * np.ones(T) + _ABS_RTOL * absolute
+        return flat
+    absolute = np.maximum(np.abs(P).max(axis=(1, 2)), np.abs(E).max(axis=1))
+    local = np.abs(P - E[:, None, :]).max(axis=(1, 2))
+    out: NDArray[np.float64] = GEOM_RTOL * np.maximum(local, 1.0) + _ABS_RTOL * absolute
+    return out
 
 
 def wrap_angle(a: ArrayLike) -> NDArray[np.float64]:
@@ -313,11 +366,12 @@ def is_encircled(pursuers: ArrayLike, evader: ArrayLike, tol: float | None = Non
     tol : float or None, optional
         Absolute tolerance: the evader is encircled when :func:`hull_margin` ``>= -tol``.
         A finite real number ``>= 0`` (not a bool). ``None`` (the default) means
-        :func:`geom_tol` of the configuration, ``GEOM_RTOL * max(1, largest |coordinate|)``:
-        relative above unit scale but *absolute* (``1e-9``) below it, so for a configuration
-        whose size is near or below ``1e-9`` the default accepts points far outside the
-        hull relative to its size (e.g. every evader within ``1e-9`` of a hull of size
-        ``1e-100``); pass an explicit ``tol`` there. Below about ``1e-150`` the products
+        :func:`geom_tol` of the configuration, ``GEOM_RTOL * max(1, size)`` plus the
+        coordinates' rounding (see there): relative above unit scale but *absolute*
+        (``1e-9``) below it, so for a configuration whose size is near or below ``1e-9``
+        the default accepts points far outside the hull relative to its size (e.g. every
+        evader within ``1e-9`` of a hull of size ``1e-100``); pass an explicit ``tol``
+        there. Below about ``1e-150`` the products
         in :func:`hull_margin` underflow (the margin of a point outside can come out as
         ``0.0``), so rescale such configurations instead.
 

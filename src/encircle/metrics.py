@@ -24,9 +24,8 @@ from numpy.typing import ArrayLike, NDArray
 
 from encircle.errors import ValidationError
 from encircle.geometry import (
-    GEOM_RTOL,
     convex_hull,
-    geom_tol,
+    geom_tols,
     hull_margin,
     segment_distance,
 )
@@ -59,8 +58,7 @@ def step_metrics(
     from encircle.batch.metrics import hull_margins as vector_hull_margins
 
     margins = vector_hull_margins(np.asarray(P, dtype=float), np.asarray(E, dtype=float))
-    scale = np.maximum(np.abs(P).max(axis=(1, 2)), np.abs(E).max(axis=1))
-    tols = GEOM_RTOL * np.maximum(scale, 1.0)
+    tols = geom_tols(P, E)
     d = P - E[:, None, :]
     nearest = np.hypot(d[..., 0], d[..., 1]).min(axis=1)
     return margins, margins >= -tols, nearest
@@ -185,7 +183,7 @@ def bottom_boundary_escape(episode: Episode) -> int | None:
     b = bottom_boundary_distance(episode)
     P = np.asarray(episode.pursuers, dtype=float)
     E = np.asarray(episode.evader, dtype=float)
-    tols = np.array([geom_tol(P[t], E[t]) for t in range(E.shape[0])])
+    tols = geom_tols(P, E)
     below = np.flatnonzero(b < -tols)
     return int(below[0]) if below.size else None
 

@@ -709,6 +709,13 @@ def find_egp(
     return egp
 
 
+def _apart(a: float, b: float, digits: int = 6) -> tuple[str, str]:
+    """``a`` and ``b`` with ``digits`` significant digits, or more until they read apart."""
+    while digits < 17 and f"{a:.{digits}g}" == f"{b:.{digits}g}":
+        digits += 1
+    return f"{a:.{digits}g}", f"{b:.{digits}g}"
+
+
 def _find_egp(p: NDArray[np.float64], e: NDArray[np.float64], M: int, margin: float) -> EGP:
     """:func:`find_egp` on validated arguments, without the memo (Algorithm 1 itself)."""
     d = p - e
@@ -726,10 +733,13 @@ def _find_egp(p: NDArray[np.float64], e: NDArray[np.float64], M: int, margin: fl
         a = np.sort(alpha)
         gap = float(_cyclic_gaps(a).max()) if a.size else TWO_PI
         if gap > math.pi - 2 * margin:
+            limit = math.pi - 2 * margin
+            g_rad, l_rad = _apart(gap, limit)
+            g_deg, l_deg = _apart(math.degrees(gap), math.degrees(limit), 4)
             reason = (
                 f"the evader is not strictly encircled: largest angular gap between "
-                f"pursuers is {gap:.6g} rad = {math.degrees(gap):.4g}° (needs <= pi - 2*margin "
-                f"= {math.degrees(math.pi - 2 * margin):.4g}°)"
+                f"pursuers is {g_rad} rad = {g_deg}° (needs <= pi - 2*margin = {l_rad} rad "
+                f"= {l_deg}°)"
             )
         else:
             reason = f"no {M} pursuers at distinct directions (margin {margin}) encircle it"

@@ -91,7 +91,7 @@ MAX_WEIGHT_RATIO = 1e8
 MAX_LENGTH = 1e75
 
 #: Smallest *positive* ``pursuer_speed``, ``evader_speed`` and ``capture_radius``. The
-#: geometry's tolerance ``GEOM_RTOL * max(1, |coord|)`` (``GEOM_RTOL = 1e-9``) has an
+#: geometry's tolerance ``GEOM_RTOL * max(1, size)`` (``GEOM_RTOL = 1e-9``) has an
 #: absolute floor of ``1e-9``, so a game measured in a tiny unit of length plays
 #: differently from the same game in a larger one. Measured: the paper scenario scaled by
 #: ``s`` (positions, speeds, capture radius) plays exactly as at ``s = 1`` for

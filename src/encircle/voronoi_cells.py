@@ -33,9 +33,9 @@ Degenerate input (convention: never an error)
 * Tolerance: ``tol`` = :data:`~encircle.geometry.GEOM_RTOL` times the scale of the
   evader-centred picture (``max(1, box_half_size, max_i ||p^i - e||_inf)``), where the cell is
   computed, plus :data:`SUBTRACTION_ULPS` ulps of the absolute coordinates, the rounding of
-  ``p^i - e``. Unlike :func:`~encircle.geometry.geom_tol` it grows with the distance of the
-  game from the origin only by that rounding: a pursuer 1 away from an evader at ``1e12`` is
-  resolved.
+  ``p^i - e``. As :func:`~encircle.geometry.geom_tol` (whose local scale has no box), it
+  grows with the distance of the game from the origin only by that rounding: a pursuer 1
+  away from an evader at ``1e12`` is resolved.
 * A pursuer within ``4 * tol`` of the evader is *on the evader*: it has no bisector and owns
   no edge. (4 tolerances keep the evader at least ``2 * tol`` inside every bisector, so the
   cell always has a non-empty interior around it.)
@@ -115,7 +115,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from encircle import kernels
 from encircle._validate import as_point, as_points, as_positive
-from encircle.geometry import GEOM_RTOL, TWO_PI, angles
+from encircle.geometry import GEOM_RTOL, SUBTRACTION_ULPS, TWO_PI, angles
 
 __all__ = [
     "BOUNDARY",
@@ -136,10 +136,8 @@ BOUNDARY = -1
 #: it is of the order of the initial pursuer spread (pursuers within 128 of the evader).
 DEFAULT_BOX_HALF_SIZE = 150.0
 
-#: Rounding allowance of the subtraction ``p^i - e``, in ulps of the largest absolute
-#: coordinate: a handful of ulps is the exact bound; 64 leaves room for the clipping
-#: arithmetic that follows and is still ~1e-14 relative.
-SUBTRACTION_ULPS = 64.0
+# SUBTRACTION_ULPS (the rounding allowance of ``p^i - e`` in ulps of the largest absolute
+# coordinate) is the geometry's, the same in every containment test
 
 #: A pursuer closer to the evader than this many tolerances is "on the evader" (see the
 #: module docstring).

@@ -52,8 +52,9 @@ class _Tube:
             rows[:, :2] = rng.integers(-2, 3, (k, 2))
             rows[:, 2] = -(rows[:, 0] * x0 + rows[:, 1] * x1) if np.isfinite(x0 + x1) else -1
             rows[:, 2] -= rng.integers(0, 2, k)  # some rows exactly zero at the state
-            self._laws._laws.append(SimpleNamespace(rows=rows))
-            self._laws.heads.append(rng.normal(size=(int(rng.integers(2, 5)), 3)))
+            head = rng.normal(size=(int(rng.integers(2, 5)), 3))
+            self._laws._laws.append(SimpleNamespace(rows=rows, P=rows, head_rows=head))
+            self._laws.heads.append(head)
             self._laws._last = len(self._laws._laws) - 1
         else:
             self._laws._last = -1

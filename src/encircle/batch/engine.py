@@ -74,7 +74,7 @@ from encircle.errors import (
 )
 from encircle.evaders import EVADERS, make_evader
 from encircle.game import _FAR_RTOL, Noise, check_single_evader_game, numeric_array
-from encircle.geometry import GEOM_RTOL
+from encircle.geometry import geom_tols
 from encircle.registry import as_options
 from encircle.scenario import Scenario
 from encircle.sets import CONTAINS_RTOL
@@ -324,10 +324,23 @@ def _plain_float(a: Any, shape: tuple[int, ...]) -> bool:
     )
 
 
+def _label(labels: I64 | None, b: int) -> int:
+    """The number a message gives episode ``b`` of a batch (see :func:`check_pursuer_inputs`)."""
+    return b if labels is None else int(labels[b])
+
+
 def check_pursuer_inputs(
-    inputs: Any, idx: I64, c: EpisodeConstants, n_pursuers: int, who: str
+    inputs: Any,
+    idx: I64,
+    c: EpisodeConstants,
+    n_pursuers: int,
+    who: str,
+    labels: I64 | None = None,
 ) -> F64:
     """:func:`encircle.game.check_pursuer_inputs` for the episodes ``idx`` at once.
+
+    ``labels[b]`` is the number a message gives episode ``b`` (default ``b``: its index in
+    the batch; the caller's index when the batch is part of the caller's list).
 
     Raises
     ------
@@ -345,7 +358,8 @@ def check_pursuer_inputs(
     if not finite.all():
         r = int(np.flatnonzero(~finite)[0])
         raise ValidationError(
-            f"strategy {who!r} returned non-finite inputs {u[r].tolist()} in episode {int(idx[r])}"
+            f"strategy {who!r} returned non-finite inputs {u[r].tolist()} in episode "
+            f"{_label(labels, int(idx[r]))}"
         )
     ur, box = c.u_radius[idx], c.box[idx]
     norms = _sets.norm_of(u, box[:, None])
@@ -359,15 +373,20 @@ def check_pursuer_inputs(
             norm = "inf" if box[r] else "2"
             raise ValidationError(
                 f"strategy {who!r} returned input {u[r, bad].tolist()} for pursuer {bad} in "
-                f"episode {int(idx[r])}, outside U (speed bound {float(ur[r])}, norm {norm})"
+                f"episode {_label(labels, int(idx[r]))}, outside U (speed bound {float(ur[r])}, "
+                f"norm {norm})"
             )
     u = u.copy()
     u[outside] = _sets.project(u[outside], ur[outside][:, None], box[outside][:, None])
     return u
 
 
-def check_evader_inputs(inputs: Any, idx: I64, c: EpisodeConstants, who: str) -> F64:
+def check_evader_inputs(
+    inputs: Any, idx: I64, c: EpisodeConstants, who: str, labels: I64 | None = None
+) -> F64:
     """:func:`encircle.game.project_input` after the evader input checks, all at once.
+
+    ``labels`` as in :func:`check_pursuer_inputs`.
 
     Raises
     ------
@@ -382,7 +401,8 @@ def check_evader_inputs(inputs: Any, idx: I64, c: EpisodeConstants, who: str) ->
     if not finite.all():
         r = int(np.flatnonzero(~finite)[0])
         raise ValidationError(
-            f"evader {who!r} returned a non-finite input {ue[r].tolist()} in episode {int(idx[r])}"
+            f"evader {who!r} returned a non-finite input {ue[r].tolist()} in episode "
+            f"{_label(labels, int(idx[r]))}"
         )
     wr, box = c.w_radius[idx], c.box[idx]
     out = np.flatnonzero(~(_sets.norm_of(ue, box) <= wr))
@@ -444,10 +464,13 @@ class _Run:
         evader_options: Mapping[str, Any] | None,
         record: bool,
         record_errors: bool,
+        labels: Sequence[int] | None = None,
     ) -> None:
         self.scenarios = scenarios
         self.seeds = seeds
         self.B = B = len(scenarios)
+        #: each episode's number in the caller's list (its messages name it)
+        self.labels = np.asarray(range(B) if labels is None else labels, dtype=np.intp)
         self.N = N = scenarios[0].n_pursuers
         self.c = c = EpisodeConstants.of(scenarios)
         self._strategy_spec = strategy
@@ -532,7 +555,9 @@ class _Run:
                     self.noise[b] = None
                     status = _status_of(exc)
                     if not self.record_errors or status is None:
-                        raise type(exc)(f"episode {b} (seed {self.seeds[b]}): {exc}") from exc
+                        raise type(exc)(
+                            f"episode {int(self.labels[b])} (seed {self.seeds[b]}): {exc}"
+                        ) from exc
                     self.status[b], self.messages[b] = status, str(exc)
                     continue
             if not plain_e:
@@ -555,17 +580,12 @@ class _Run:
             idx, P, E = idx[rest], P[rest], E[rest]
         m = hull_margins(P, E)
         self.min_margin[idx] = np.minimum(self.min_margin[idx], m)
-        # a violation is a margin below -GEOM_RTOL max(1, scale) < 0: only the states with
-        # a negative margin can have one
+        # a violation is a margin below -geom_tol < 0: only the states with a negative
+        # margin can have one
         neg = (m < 0.0).nonzero()[0]
         if neg.size == 0:
             return
-        Pg, Eg = P[neg], E[neg]
-        # max |coordinate| of each state, column by column (maxima are exact in any order)
-        scale = np.maximum(np.abs(Eg[:, 0]), np.abs(Eg[:, 1]))
-        for col in np.abs(Pg.reshape(Pg.shape[0], -1)).T:
-            np.maximum(scale, col, out=scale)
-        bad = m[neg] < -(GEOM_RTOL * np.maximum(scale, 1.0))
+        bad = m[neg] < -geom_tols(P[neg], E[neg])
         rows = idx[neg[bad]]
         first = rows[self.first_violation[rows] < 0]
         self.first_violation[first] = t
@@ -617,7 +637,11 @@ class _Run:
                 assert step is not None
                 box = self.c.box[idx]
                 fast = step.pursuer_inputs_ok(u, self.c.u_radius[idx], box)
-            up = u if fast else check_pursuer_inputs(u, idx, self.c, self.N, self.strategy.name)
+            up = (
+                u
+                if fast
+                else check_pursuer_inputs(u, idx, self.c, self.N, self.strategy.name, self.labels)
+            )
             if noisy:
                 up = up.copy()
                 for r, nz in noisy:
@@ -635,7 +659,7 @@ class _Run:
                 else:
                     caught = None
             if caught is None:
-                ue = check_evader_inputs(ue_raw, idx, self.c, self.evader.name)
+                ue = check_evader_inputs(ue_raw, idx, self.c, self.evader.name, self.labels)
                 Pn = Pt + up
                 En = Et + ue
             if hist is not None:
@@ -830,12 +854,13 @@ def _played(
     evader_options: Mapping[str, Any] | None,
     *,
     record: bool,
+    labels: Sequence[int] | None = None,
 ) -> _Run:
     """These games as one batch, played (again on the reference code if a kernel fails).
 
     ``record``: keep every step (:func:`simulate_batch`; a strategy that cannot start is
     an error) or only the outcomes (:func:`simulate_batch_table`; it is a row with its
-    status).
+    status). ``labels``: the episodes' indices in the caller's list, for messages.
 
     A compiled kernel that cannot be compiled or run by the installed Numba (an error of
     Numba's own, e.g. a typing error at its first call under a newer Numba) must not stop
@@ -857,6 +882,7 @@ def _played(
             evader_options,
             record=record,
             record_errors=not record,
+            labels=labels,
         )
 
     with SettledCollector() as collector:
@@ -942,6 +968,7 @@ def simulate_batch(
             strategy_options,
             evader_options,
             record=True,
+            labels=si,
         )
         for k, ep in zip(si, run.episodes(), strict=True):
             out[k] = ep
@@ -1012,6 +1039,7 @@ def simulate_batch_table(
             strategy_options,
             evader_options,
             record=False,
+            labels=si,
         )
         part = run.table(0.0)
         names = (part.strategy, part.evader)

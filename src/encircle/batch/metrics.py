@@ -47,7 +47,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from encircle import kernels
-from encircle.geometry import GEOM_RTOL, hull_margin
+from encircle.geometry import geom_tols, hull_margin
 from encircle.geometry import hull_margins as geometry_hull_margins
 
 __all__ = ["ORIENT_RTOL", "MAX_VECTOR_PURSUERS", "hull_margins", "step_metrics"]
@@ -329,13 +329,12 @@ def step_metrics(pursuers: F64, evader: F64) -> tuple[F64, NDArray[np.bool_], F6
 
     The same values, bit for bit, as :func:`encircle.metrics.step_metrics` (which an
     :class:`~encircle.episode.Episode` records): the tolerance of the encirclement test is
-    ``GEOM_RTOL * max(1, largest |coordinate|)``.
+    :func:`~encircle.geometry.geom_tol` of each state (:func:`~encircle.geometry.geom_tols`).
     """
     P = np.asarray(pursuers, dtype=float)
     E = np.asarray(evader, dtype=float)
     margins = hull_margins(P, E)
-    scale = np.maximum(np.abs(P).max(axis=(1, 2)), np.abs(E).max(axis=1))
-    tols = GEOM_RTOL * np.maximum(scale, 1.0)
+    tols = geom_tols(P, E)
     d = P - E[:, None, :]
     nearest = np.hypot(d[..., 0], d[..., 1]).min(axis=1)
     return margins, margins >= -tols, nearest

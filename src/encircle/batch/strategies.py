@@ -66,6 +66,7 @@ from encircle.strategies import (
     VoronoiPartition,
     make_strategy,
 )
+from encircle.strategies.voronoi import box_unreached, warn_box_unreached
 
 __all__ = [
     "BatchStrategy",
@@ -226,14 +227,29 @@ class _Voronoi(BatchStrategy):
         self._clipped = np.zeros(self.B, dtype=np.int64)
 
     def reset(self, b: int, obs: Observation, limits: Limits, rng: np.random.Generator) -> None:
-        """Clear episode ``b``'s counters."""
+        """Clear episode ``b``'s counters (warning as the scalar reset does)."""
+        self._warn(obs.evader[None], obs.pursuers[None])
         self._steps[b] = 0
         self._clipped[b] = 0
 
     def reset_plain(self, rows: I64) -> None:
-        """Clear the counters of the episodes ``rows``."""
+        """Clear the counters of the episodes ``rows`` (warning as the scalar reset does)."""
+        scs = [self.c.scenarios[int(b)] for b in rows.tolist()]
+        if scs:
+            E = np.array([sc.evader for sc in scs], dtype=float)
+            P = np.array([sc.pursuers for sc in scs], dtype=float)
+            self._warn(E, P)
         self._steps[rows] = 0
         self._clipped[rows] = 0
+
+    def _warn(self, E: F64, P: F64) -> None:
+        """:meth:`encircle.strategies.VoronoiPartition.reset`'s warning, once per batch."""
+        far = box_unreached(E, P, self.box_half_size)
+        hit = np.flatnonzero(far.any(axis=1))
+        if hit.size:
+            s = int(hit[0])
+            spread = float(np.abs(P[s] - E[s]).max())
+            warn_box_unreached(int(far[s].sum()), far.shape[1], self.box_half_size, spread)
 
     def adopt(self, b: int, strategy: PursuitStrategy) -> None:
         """Start episode ``b``'s counters from the scalar strategy's (zero after reset)."""
@@ -430,10 +446,11 @@ class _EGPTubeMPC(BatchStrategy):
         last = int(laws._last)
         if last < 0:
             return
-        rows = laws._laws[last].rows
+        law = laws._laws[last]
+        rows = law.P
         if rows is None:
             return  # the unpruned certificate: the tube's own check (a BLAS product)
-        k = len(rows)
+        k = rows.shape[0]
         if k > self._R:
             extra = np.zeros((self._rows.shape[0], k - self._R, 3))
             extra[:, :, 2] = -1.0
@@ -441,10 +458,11 @@ class _EGPTubeMPC(BatchStrategy):
             self._R = k
         self._rows[g, :k] = rows
         self._rows[g, k:] = (0.0, 0.0, -1.0)  # always satisfied
-        head = laws.heads[last]
-        self._heads[g, : len(head)] = head
-        self._heads[g, len(head) :] = 0.0
-        self._hw[g] = len(head)
+        head = law.head_rows  # laws.heads[last] as an array, the same floats
+        hw = head.shape[0]
+        self._heads[g, :hw] = head
+        self._heads[g, hw:] = 0.0
+        self._hw[g] = hw
         self._domain[g] = float(laws.domain)
         self._cur[g] = last
         self._elig[g] = True

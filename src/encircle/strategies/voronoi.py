@@ -30,6 +30,7 @@ observation alone, whatever its number of pursuers.
 from __future__ import annotations
 
 import math
+import warnings
 from typing import Any
 
 import numpy as np
@@ -52,7 +53,41 @@ from encircle.voronoi_cells import (
     _Shared,
 )
 
-__all__ = ["DEFAULT_BOX_HALF_SIZE", "VoronoiPartition", "voronoi_targets"]
+__all__ = ["DEFAULT_BOX_HALF_SIZE", "VoronoiPartition", "voronoi_targets", "box_unreached"]
+
+
+def box_unreached(
+    evader: NDArray[np.float64], pursuers: NDArray[np.float64], box_half_size: float
+) -> NDArray[np.bool_]:
+    """Pursuers whose bisector with the evader misses the virtual box, shape ``(..., N)``.
+
+    The bisector of ``p - e = d`` is the line ``{x : d . (x - e) = |d|^2 / 2}``; the box of
+    half-side ``b`` centred on ``e`` reaches ``max d . (x - e) = b (|d_0| + |d_1|)`` along
+    ``d``, so the bisector misses it iff ``|d|^2 > 2 b (|d_0| + |d_1|)`` (a pursuer on the
+    evader, ``d = 0``, has no bisector and does not count). A pursuer whose
+    bisector misses the box is never a neighbour of the (box-clipped) cell: it charges
+    the evader. The box is in the scenario's length unit, so a game whose distances are
+    much larger than :data:`DEFAULT_BOX_HALF_SIZE` (say, in centimetres) plays Direct
+    Charge unless its box is scaled with it.
+    """
+    d = np.asarray(pursuers, dtype=float) - np.asarray(evader, dtype=float)[..., None, :]
+    ad = np.abs(d)
+    out: NDArray[np.bool_] = (d[..., 0] ** 2 + d[..., 1] ** 2) > 2.0 * box_half_size * (
+        ad[..., 0] + ad[..., 1]
+    )
+    return out
+
+
+def warn_box_unreached(unreached: int, n: int, box_half_size: float, spread: float) -> None:
+    """The warning of a start whose virtual box misses ``unreached`` of ``n`` bisectors."""
+    warnings.warn(
+        f"voronoi: the virtual box (box_half_size={box_half_size:g}) misses the bisectors of "
+        f"{unreached} of the {n} pursuers at the start, which then charge the evader (Direct "
+        f"Charge); the box is in the scenario's length unit: pass a box_half_size of the "
+        f"order of the pursuers' spread ({spread:.3g})",
+        UserWarning,
+        stacklevel=4,
+    )
 
 
 def voronoi_targets(cell: EvaderCell) -> NDArray[np.float64]:
@@ -136,7 +171,16 @@ class VoronoiPartition(PursuitStrategy):
         return self._cell
 
     def reset(self, observation: Observation, limits: Limits, rng: np.random.Generator) -> None:
-        """Store the pursuers' input set and clear the counters."""
+        """Store the pursuers' input set and clear the counters.
+
+        Warns (``UserWarning``) when the virtual box misses the bisector of a pursuer at
+        the start (:func:`box_unreached`: a box too small for the scenario's unit of
+        length).
+        """
+        far = box_unreached(observation.evader, observation.pursuers, self.box_half_size)
+        if far.any():
+            spread = float(np.abs(observation.pursuers - observation.evader).max())
+            warn_box_unreached(int(far.sum()), far.size, self.box_half_size, spread)
         self._U = limits.pursuer
         self._A = accel_set(limits)
         self._steps = 0

@@ -365,7 +365,15 @@ class DITube:
         self.norm: Norm = norm
         u_p = _positive(pursuer_speed, "pursuer_speed")
         a_max = _positive(accel_limit, "accel_limit")
-        u_e = _positive(evader_speed, "evader_speed")
+        try:
+            u_e = _positive(evader_speed, "evader_speed")
+        except ValidationError as exc:
+            # a scenario may have a still evader (u_e = 0); this tube may not
+            raise ValidationError(
+                f"{exc}: the double-integrator tube (egp-tmpc with dynamics="
+                f"'double-integrator') needs a moving evader, its disturbance set W is the "
+                f"evader's step"
+            ) from None
         if isinstance(horizon, bool) or not isinstance(horizon, (int, np.integer)) or horizon < 1:
             raise ValidationError(f"horizon must be an integer >= 1, got {horizon!r}")
         self.K = int(horizon)

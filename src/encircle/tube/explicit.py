@@ -233,7 +233,7 @@ def _touching_rows_reference(C: NDArray[np.float64], d: float) -> NDArray[np.int
 class _Law:
     """One cached active set: its affine optimum and its certificate."""
 
-    __slots__ = ("C", "P", "Y0", "Y1", "Y2", "Y_rows", "head", "rows")
+    __slots__ = ("C", "P", "Y0", "Y1", "Y2", "head", "head_rows", "rows")
 
     def __init__(
         self, C: NDArray[np.float64], Y: NDArray[np.float64], keep: NDArray[np.intp] | None
@@ -241,10 +241,10 @@ class _Law:
         self.C = _readonly(C)
         # the columns of Y, contiguous: rows of one read-only transposed copy
         self.Y0, self.Y1, self.Y2 = _readonly(Y.T.copy())
-        #: the rows of Y as float triples, for the agreement test of LawCache.add
-        self.Y_rows: list[tuple[float, float, float]] = [tuple(r) for r in Y.tolist()]
-        #: the first rows of Y as floats (the tube's z_0 and v_0), for the scalar path
-        self.head: list[tuple[float, float, float]] = self.Y_rows[:4]
+        #: the first rows of Y (the tube's z_0 and v_0), as an array (the batched path)
+        self.head_rows: NDArray[np.float64] = _readonly(Y[:4].copy())
+        #: the same rows as float triples, for the scalar path
+        self.head: list[tuple[float, float, float]] = [tuple(r) for r in self.head_rows.tolist()]
         #: the pruned certificate rows (None: check all rows)
         self.P: NDArray[np.float64] | None = (
             None if keep is None else _readonly(np.ascontiguousarray(C[keep]))
@@ -252,6 +252,11 @@ class _Law:
         self.rows: list[tuple[float, float, float]] | None = (
             None if self.P is None else [tuple(r) for r in self.P.tolist()]
         )
+
+    @property
+    def Y_rows(self) -> list[tuple[float, float, float]]:
+        """The rows of ``Y`` as float triples (the reference agreement test of LawCache.add)."""
+        return list(zip(self.Y0.tolist(), self.Y1.tolist(), self.Y2.tolist(), strict=True))
 
 
 #: ``(H bytes, f bytes) -> (Hinv, Hinv f)``: the inverse depends on the Hessian alone, which
