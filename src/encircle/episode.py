@@ -263,13 +263,40 @@ class Episode:
     def to_html(self, path: str | Path | None = None, *, title: str | None = None) -> str:
         """The interactive viewer of this episode (:mod:`encircle.viz.viewer`) as HTML text.
 
-        With ``path``, the page is also written there.
-        """
-        from encircle.viz.viewer import episode_html, write_viewer
+        Parameters
+        ----------
+        path : str or Path, optional
+            Also write the page to this file (UTF-8; conventionally ``*.html``). Its
+            folder must exist: like :meth:`save`, no missing folder is created.
+        title : str, optional
+            Page title; by default ``"<scenario>: <strategy> vs <evader>"``.
 
-        if path is not None:
-            write_viewer(self, Path(path), title=title)
-        return episode_html(self, title=title)
+        Returns
+        -------
+        str
+            The page (the same text that is written to ``path``).
+
+        Raises
+        ------
+        ValidationError
+            ``path`` is not a file path, is a directory, or cannot be written (a missing
+            folder, no permission); the message names the path. A bad ``title`` as
+            :func:`encircle.viz.viewer.episode_html`.
+        """
+        from encircle.viz.viewer import episode_html
+
+        # check the path before the (costlier) page is built: nothing is written on error
+        target = None if path is None else _html_path(path)
+        text = episode_html(self, title=title)
+        if target is not None:
+            try:
+                target.write_text(text, encoding="utf-8")
+            except OSError as exc:
+                why = exc.strerror or type(exc).__name__
+                raise ValidationError(
+                    f"cannot write the viewer page to {str(target)!r}: {why}"
+                ) from exc
+        return text
 
     @classmethod
     def load(cls, path: str | Path) -> Episode:
@@ -307,6 +334,35 @@ def _save_path(path: str | Path) -> Path:
             f"cannot save an episode to {str(p)!r}: suffix {p.suffix!r} is not one of "
             f"{', '.join(SAVE_SUFFIXES)} (no suffix: .npz)"
         )
+    return p
+
+
+def _html_path(path: str | Path) -> Path:
+    """The file :meth:`Episode.to_html` writes for ``path``, checked before writing.
+
+    Raises
+    ------
+    ValidationError
+        ``path`` is not a path, is a directory, or its folder does not exist (as
+        :meth:`Episode.save`, which creates no folder either).
+    """
+    if not isinstance(path, (str, Path)) or str(path) == "":
+        raise _fail("path", "a file path (conventionally ending in .html)", path)
+    p = Path(path)
+    if p.is_dir():
+        raise ValidationError(
+            f"cannot write the viewer page to {str(p)!r}: it is a directory (give a file "
+            f"name, conventionally ending in .html)"
+        )
+    if not p.parent.is_dir():
+        folder = str(p.parent)
+        why = (
+            f"Not a directory ({folder!r} is not a folder)"
+            if p.parent.exists()
+            else f"No such file or directory (the folder {folder!r} does not exist; "
+            f"create it first)"
+        )
+        raise ValidationError(f"cannot write the viewer page to {str(p)!r}: {why}")
     return p
 
 

@@ -258,8 +258,10 @@ def test_reset_option_replaces_the_scenario() -> None:
     assert e.scenario.name == "paper"
     with pytest.raises(ValidationError, match=r"options\['scenario'\] must have 5 pursuers"):
         e.reset(options={"scenario": PAPER.with_(pursuers=PAPER.pursuers[:4])})
-    with pytest.raises(UsageError, match="after the episode ended"):
-        e.step(np.zeros(2, dtype=np.float32))  # a failed reset leaves no episode running
+    # options refused for their arguments change nothing: the episode keeps running
+    assert e.scenario.name == "paper" and e.t == 0
+    e.step(np.zeros(2, dtype=np.float32))
+    assert e.t == 1
 
 
 @pytest.mark.parametrize(

@@ -16,8 +16,9 @@ in ``V``), and every step goes through :meth:`encircle.game.Game.pursuer_accels`
 
 from __future__ import annotations
 
+import inspect
 import numbers
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -53,6 +54,7 @@ __all__ = [
     "StartsCapturedError",
     "action_to_input",
     "check_action",
+    "check_keywords",
     "input_to_action",
     "resolve_scenario",
     "saturate_accels",
@@ -73,6 +75,44 @@ MAX_DRAWS = 100
 #: Errors of a strategy's ``reset`` that mean "this initial state does not suit me"
 #: (a family draw is then rejected and redrawn).
 _REJECTIONS: tuple[type[EncircleError], ...] = (NotEncircledError, NoEGPError, InfeasibleError)
+
+
+def check_keywords(owner: str, init: Callable[..., Any], unknown: Mapping[str, Any]) -> None:
+    """Refuse keywords that an environment's ``__init__`` does not take.
+
+    The environments collect stray keywords in ``**unknown`` (instead of Python's
+    ``TypeError``) so that a misspelt keyword, given directly or through
+    ``gymnasium.make`` / ``make_vec`` / ``parallel_env``, is an
+    :class:`~encircle.errors.ValidationError` like every other bad argument.
+
+    Parameters
+    ----------
+    owner : str
+        The environment's class name, for the message.
+    init : callable
+        Its ``__init__``: the accepted keywords are its named parameters.
+    unknown : mapping
+        The keywords ``__init__`` did not name.
+
+    Raises
+    ------
+    ValidationError
+        ``unknown`` is not empty; the message names the unknown keywords and lists the
+        accepted ones.
+    """
+    if not unknown:
+        return
+    accepted = [
+        name
+        for name, param in inspect.signature(init).parameters.items()
+        if name != "self"
+        and param.kind not in (inspect.Parameter.VAR_KEYWORD, inspect.Parameter.VAR_POSITIONAL)
+    ]
+    names = ", ".join(repr(k) for k in sorted(unknown))
+    plural = "s" if len(unknown) > 1 else ""
+    raise ValidationError(
+        f"unknown keyword{plural} {names} for {owner}; accepted keywords: {', '.join(accepted)}"
+    )
 
 
 def action_to_input(action: ArrayLike, input_set: InputSet) -> NDArray[np.float64]:
@@ -495,27 +535,62 @@ class GameDriver:
         self.last: Transition | None = None
 
     # -- episode --------------------------------------------------------------------------
+    def check_options(self, options: Mapping[str, Any] | None) -> Scenario | None:
+        """Validate a reset's ``options``; returns the scenario of ``options["scenario"]``.
+
+        Touches no state (and draws nothing): the environments call it, with the seed's
+        check, before anything of a reset happens, so that a reset refused for its
+        arguments leaves the environment exactly as it was (its episode still running).
+
+        Parameters
+        ----------
+        options : mapping or None
+            The reset's options; only ``"scenario"`` is read.
+
+        Returns
+        -------
+        Scenario or None
+            The scenario to play instead of the base one, or None.
+
+        Raises
+        ------
+        ValidationError
+            ``options`` is not a mapping, or ``options["scenario"]`` is not a scenario this
+            environment can play (its dynamics or number of pursuers differ, the evader
+            starts captured, or ``length_scale`` is too small for it).
+        """
+        if options is None:
+            return None
+        if not isinstance(options, Mapping):
+            raise ValidationError(f"options must be a dict or None, got {options!r}")
+        override = options.get("scenario")
+        if override is None:
+            return None
+        sc = resolve_scenario(override)
+        self._check_dynamics(sc, "options['scenario']")
+        if sc.n_pursuers != self.n_pursuers:
+            raise ValidationError(
+                f"options['scenario'] must have {self.n_pursuers} pursuers (the "
+                f"observation space is fixed), got {sc.n_pursuers}"
+            )
+        self._check_playable(sc)
+        return sc
+
     def reset(self, rng: np.random.Generator, options: Mapping[str, Any] | None) -> None:
         """Start an episode; ``options["scenario"]`` replaces the scenario for this one.
 
-        A reset that fails (an invalid scenario, a rejected family) leaves no episode in
-        progress: ``step`` then raises until a reset succeeds.
+        ``options`` is checked first (:meth:`check_options`): a refused one changes
+        nothing. A reset that fails later (the strategy rejects the scenario, no usable
+        family draw) leaves no episode in progress: ``step`` then raises until a reset
+        succeeds.
         """
+        self.restart(rng, self.check_options(options))
+
+    def restart(self, rng: np.random.Generator, override: Scenario | None) -> None:
+        """:meth:`reset` with options already checked: ``override`` from :meth:`check_options`."""
         self.done = True
-        override = None
-        if options is not None:
-            if not isinstance(options, Mapping):
-                raise ValidationError(f"options must be a dict or None, got {options!r}")
-            override = options.get("scenario")
         if override is not None:
-            sc = resolve_scenario(override)
-            self._check_dynamics(sc, "options['scenario']")
-            if sc.n_pursuers != self.n_pursuers:
-                raise ValidationError(
-                    f"options['scenario'] must have {self.n_pursuers} pursuers (the "
-                    f"observation space is fixed), got {sc.n_pursuers}"
-                )
-            self._start(sc, rng)
+            self._start(override, rng)
             return
         if self._sample is None:
             self._start(self.base, rng)
@@ -582,7 +657,8 @@ class GameDriver:
                 f"{self.length_scale!r}"
             )
 
-    def _start(self, sc: Scenario, rng: np.random.Generator) -> None:
+    def _check_playable(self, sc: Scenario) -> None:
+        """The checks of a scenario to start that need no generator and no strategy."""
         self._check_dynamics(sc, f"scenario {sc.name!r}")
         if sc.n_pursuers != self.n_pursuers:
             raise ValidationError(
@@ -596,6 +672,9 @@ class GameDriver:
                 f"{sc.capture_radius:g})"
             )
         self._check_length_scale(sc)
+
+    def _start(self, sc: Scenario, rng: np.random.Generator) -> None:
+        self._check_playable(sc)
         seeds = rng.integers(0, 2**63, size=2)
         velocities = self._initial_velocities(sc)
         obs = Game.observe(0, sc.evader, sc.pursuers, velocities)

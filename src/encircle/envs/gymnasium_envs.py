@@ -66,7 +66,7 @@ from gymnasium import spaces
 from numpy.typing import NDArray
 
 from encircle._validate import as_seed
-from encircle.envs.game import ACTION_BOUND, GameDriver, GameViews, Rewards
+from encircle.envs.game import ACTION_BOUND, GameDriver, GameViews, Rewards, check_keywords
 from encircle.envs.render import (
     RENDER_FPS,
     RENDER_MODES,
@@ -128,9 +128,19 @@ class _PursuitEnv(GameViews, gymnasium.Env[ObsT, ActT]):
         -------
         observation : ndarray, shape (2N,) (or (4N,) with double-integrator pursuers)
         info : dict
+
+        Raises
+        ------
+        ValidationError
+            A bad ``seed`` or ``options`` (an ``options["scenario"]`` that cannot be played
+            here), before anything changes: the environment is left as it was.
         """
-        super().reset(seed=as_seed(seed, "seed"))
-        self._driver.reset(self.np_random, options)
+        # the arguments are checked before anything changes: a refused reset leaves the
+        # environment as it was (see docs/environments.md for Gymnasium's env checker)
+        seed = as_seed(seed, "seed")
+        override = self._driver.check_options(options)
+        super().reset(seed=seed)
+        self._driver.restart(self.np_random, override)
         self._closed = False
         if self.render_mode is not None and self._renderer is None:
             self._renderer = Renderer(
@@ -222,7 +232,9 @@ class EvaderEnv(_PursuitEnv):
         terminate_on_escape: bool = False,
         length_scale: float | None = None,
         render_mode: str | None = None,
+        **unknown: Any,
     ) -> None:
+        check_keywords(type(self).__name__, EvaderEnv.__init__, unknown)
         driver = GameDriver(
             scenario,
             family=family,
@@ -280,7 +292,9 @@ class PursuerTeamEnv(_PursuitEnv):
         terminate_on_escape: bool = False,
         length_scale: float | None = None,
         render_mode: str | None = None,
+        **unknown: Any,
     ) -> None:
+        check_keywords(type(self).__name__, PursuerTeamEnv.__init__, unknown)
         driver = GameDriver(
             scenario,
             family=family,

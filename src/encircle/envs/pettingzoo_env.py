@@ -62,7 +62,14 @@ from pettingzoo import ParallelEnv
 from pettingzoo.utils import parallel_to_aec
 
 from encircle._validate import as_seed
-from encircle.envs.game import ACTION_BOUND, GameDriver, GameViews, Rewards, check_action
+from encircle.envs.game import (
+    ACTION_BOUND,
+    GameDriver,
+    GameViews,
+    Rewards,
+    check_action,
+    check_keywords,
+)
 from encircle.envs.gymnasium_envs import OBS_BOUND
 from encircle.envs.render import (
     RENDER_FPS,
@@ -141,7 +148,9 @@ class PursuitParallelEnv(GameViews, ParallelEnv):  # type: ignore[misc]
         terminate_on_escape: bool = False,
         length_scale: float | None = None,
         render_mode: str | None = None,
+        **unknown: Any,
     ) -> None:
+        check_keywords(type(self).__name__, PursuitParallelEnv.__init__, unknown)
         self.render_mode = check_render_mode(render_mode)
         self._render_window = opens_window(self.render_mode)  # False: headless fallback
         self._driver = GameDriver(
@@ -236,12 +245,17 @@ class PursuitParallelEnv(GameViews, ParallelEnv):  # type: ignore[misc]
         Raises
         ------
         ValidationError
-            If ``seed`` is not None or an integer ``>= 0`` (bools and floats included).
+            If ``seed`` is not None or an integer ``>= 0`` (bools and floats included), or
+            ``options`` is refused (as :meth:`encircle.envs.GameDriver.check_options`);
+            raised before anything changes: the environment is left as it was.
         """
+        # the arguments are checked before anything changes: a refused reset leaves the
+        # environment as it was
         seed = as_seed(seed, "seed")
+        override = self._driver.check_options(options)
         if seed is not None or self._rng is None:
             self._rng = np.random.default_rng(seed)
-        self._driver.reset(self._rng, options)
+        self._driver.restart(self._rng, override)
         self._closed = False
         self.agents = list(self.possible_agents)
         if self.render_mode is not None and self._renderer is None:

@@ -58,6 +58,7 @@ from encircle.envs.game import (
     Transition,
     action_to_input,
     check_action,
+    check_keywords,
 )
 from encircle.envs.gymnasium_envs import OBS_BOUND
 from encircle.errors import ValidationError
@@ -111,7 +112,9 @@ class EvaderVectorEnv(gymnasium.vector.VectorEnv):
         terminate_on_escape: bool = False,
         length_scale: float | None = None,
         render_mode: str | None = None,
+        **unknown: Any,
     ) -> None:
+        check_keywords(type(self).__name__, EvaderVectorEnv.__init__, unknown)
         if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)):
             raise ValidationError(f"num_envs must be an integer >= 1, got {num_envs!r}")
         if num_envs < 1:
@@ -170,8 +173,11 @@ class EvaderVectorEnv(gymnasium.vector.VectorEnv):
         """The sub-environments' games (read them; stepping them directly desynchronises)."""
         return tuple(self._drivers)
 
-    def _reset_one(self, i: int, seed: int | None, options: dict[str, Any] | None) -> dict:
-        """Sub-environment ``i``'s ``EvaderEnv.reset(seed=seed, options=options)``."""
+    def _reset_one(self, i: int, seed: int | None, override: Scenario | None) -> dict:
+        """Sub-environment ``i``'s ``EvaderEnv.reset(seed=seed, options=options)``.
+
+        ``override`` is ``options["scenario"]`` as checked by ``GameDriver.check_options``.
+        """
         if seed is not None:
             self._rngs[i] = seeding.np_random(seed)[0]
         elif self._rngs[i] is None:
@@ -179,7 +185,7 @@ class EvaderVectorEnv(gymnasium.vector.VectorEnv):
         rng = self._rngs[i]
         assert rng is not None
         driver = self._drivers[i]
-        driver.reset(rng, options)
+        driver.restart(rng, override)
         assert driver.strategy is not None  # every pursuer is scripted
         if self._batch is not None:
             self._constants.set(i, driver.scenario)
@@ -224,6 +230,8 @@ class EvaderVectorEnv(gymnasium.vector.VectorEnv):
             raise ValidationError(
                 f"seed must be an int, None or {self.num_envs} seeds, got {len(seeds)} seeds"
             )
+        if options is not None and not isinstance(options, Mapping):
+            raise ValidationError(f"options must be a dict or None, got {options!r:.80}")
         opts = dict(options) if options is not None else None
         mask = np.ones(self.num_envs, dtype=bool)
         if opts is not None and "reset_mask" in opts:
@@ -233,9 +241,12 @@ class EvaderVectorEnv(gymnasium.vector.VectorEnv):
                     f"options['reset_mask'] must be a boolean array of shape "
                     f"({self.num_envs},) with a True entry, got {mask!r}"
                 )
+        # every argument is checked before any sub-environment changes (the drivers share
+        # their settings, so the first one checks the scenario for all)
+        override = self._drivers[0].check_options(opts)
         infos: dict[str, Any] = {}
         for i in np.flatnonzero(mask).tolist():
-            info = self._reset_one(i, seeds[i], opts)
+            info = self._reset_one(i, seeds[i], override)
             infos = self._add_info(infos, info, i)
         return self._obs.copy(), infos
 
