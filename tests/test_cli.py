@@ -298,7 +298,7 @@ def test_run_prints_capture_over_the_lower_bound(
     low = capture_time_bound(Scenario.paper()).steps
     assert ep.captured and low >= 1
     expected = f"captured at step {ep.capture_step} ({ep.capture_step / low:.2f} x the "
-    assert expected + f"capture-time lower bound {low})" in out
+    assert expected + f"capture-time lower bound {low}, which holds against the best evader)" in out
     # not captured: the bound is printed beside the steps played
     assert main([*argv[:-1], "2", "--out", str(tmp_path), "--no-plot", "--quiet"]) == 0
     capsys.readouterr()

@@ -57,3 +57,17 @@ def test_the_paper_unit_does_not_warn_and_a_small_unit_does():
         ep = encircle.simulate(_scaled(100.0), strategy, "widest-gap", seed=0)
     ref = encircle.simulate(_scaled(1.0), "voronoi", "widest-gap", seed=0)
     assert ep.capture_step == ref.capture_step and ep.encirclement_kept == ref.encirclement_kept
+
+
+def test_egp_tmpc_voronoi_guidance_does_not_warn():
+    # a start 900 evader steps wide: its guidance's box (150 steps) misses every bisector,
+    # which is the guidance's design (the box bounds the guidance, not the encirclement)
+    base = encircle.Scenario.paper()
+    sc = base.with_(pursuers=np.array(base.pursuers) * 10.0)
+    with pytest.warns(UserWarning, match="misses the bisectors"):
+        encircle.simulate(sc, "voronoi", "widest-gap", seed=0, max_steps=1)
+    strategy = encircle.make_strategy("egp-tmpc", sc, guidance="voronoi")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        ep = encircle.simulate(sc, strategy, "widest-gap", seed=0, max_steps=5)
+    assert ep.steps == 5

@@ -230,16 +230,16 @@ def cmd_sweep(args: argparse.Namespace, out: TextIO) -> int:
     path = Path(args.out) if args.out else Path("runs") / f"{plan.name}.sqlite"
     plan.check_episodes()  # before the store exists: a plan that cannot play leaves nothing
     show_bar = not args.quiet and sys.stderr.isatty()
-    if not args.quiet:
-        where = args.scheduler or ("a local Dask cluster" if name == "dask" else name)
-        print(
-            f"sweep {plan.name!r}: {plan.size} episodes ({plan.axes.size} combinations x "
-            f"{plan.seeds} seeds) into {path} on {where}"
-            + (", in batches" if args.batch else ", one by one"),
-            file=out,
-        )
-        out.flush()
-    with ResultStore(path) as store:
+    with ResultStore(path) as store:  # first: a store that cannot be used prints nothing
+        if not args.quiet:
+            where = args.scheduler or ("a local Dask cluster" if name == "dask" else name)
+            print(
+                f"sweep {plan.name!r}: {plan.size} episodes ({plan.axes.size} combinations x "
+                f"{plan.seeds} seeds) into {path} on {where}"
+                + (", in batches" if args.batch else ", one by one"),
+                file=out,
+            )
+            out.flush()
         summary = run_sweep(
             plan,
             store,

@@ -73,7 +73,10 @@ def print_episode(ep: Episode, out: TextIO) -> None:
     if ep.captured:
         ratio = ""
         if low:
-            ratio = f" ({(ep.capture_step or 0) / low:.2f} x the capture-time lower bound {low})"
+            ratio = (
+                f" ({(ep.capture_step or 0) / low:.2f} x the capture-time lower bound {low}, "
+                f"which holds against the best evader)"
+            )
         print(f"  captured at step {ep.capture_step}{ratio}", file=out)
     else:
         bound = f" (capture-time lower bound {low})" if low is not None else ""

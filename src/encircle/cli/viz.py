@@ -64,7 +64,9 @@ def register(subparsers: Any) -> None:
         help=f"evader of the episodes ({_FIGURE_EVADER}; see `encircle list`)",
     )
     fig.add_argument("--seed", type=int, default=0, metavar="INT", help="random seed (0)")
-    fig.add_argument("--dpi", type=int, default=300, metavar="INT", help="raster resolution (300)")
+    fig.add_argument(
+        "--dpi", type=int, default=300, metavar="INT", help="raster resolution, >= 7 (300)"
+    )
     fig.set_defaults(handler=_cmd_figures)
 
     anim = subparsers.add_parser(
@@ -85,7 +87,7 @@ def register(subparsers: Any) -> None:
     )
     anim.add_argument("--fps", type=int, default=10, metavar="N", help="frames per second (10)")
     anim.add_argument("--stride", type=int, default=1, metavar="K", help="show every K-th step (1)")
-    anim.add_argument("--dpi", type=int, default=100, metavar="INT", help="resolution (100)")
+    anim.add_argument("--dpi", type=int, default=100, metavar="INT", help="resolution, >= 5 (100)")
     anim.add_argument(
         "--view",
         choices=("shared", "follow"),
@@ -133,6 +135,29 @@ def register(subparsers: Any) -> None:
     rep.set_defaults(handler=_cmd_reproduce)
 
 
+#: Smallest ``--dpi`` that can draw the text of each subcommand's images: below it the
+#: smallest font is under one pixel and FreeType refuses to render it.
+_MIN_DPI = {"figures": 7, "animate": 5}
+
+
+def _check_dpi(dpi: int, command: str) -> None:
+    """Refuse a ``--dpi`` too small to draw the text of ``command``'s images.
+
+    Raises
+    ------
+    ValidationError
+        ``dpi`` is below :data:`_MIN_DPI` of ``command``.
+    """
+    from encircle.errors import ValidationError
+
+    minimum = _MIN_DPI[command]
+    if dpi < minimum:
+        raise ValidationError(
+            f"--dpi must be >= {minimum} for `encircle {command}` (below that its text "
+            f"cannot be drawn), got {dpi}"
+        )
+
+
 def _split(text: str) -> list[str]:
     return [f.strip() for f in str(text).split(",") if f.strip()]
 
@@ -142,6 +167,7 @@ def _cmd_figures(args: argparse.Namespace, out: TextIO) -> int:
     from encircle.viz.figures import _check_formats, compute_figure_data, write_figures
 
     start = time.perf_counter()
+    _check_dpi(args.dpi, "figures")  # before simulating, as the formats
     fmts = _check_formats(_split(args.formats))  # before simulating: a typo fails fast
     with progress(2, desc="figures (simulate, draw)") as bar:
         data = compute_figure_data(evader=args.evader, seed=args.seed)
@@ -160,6 +186,7 @@ def _cmd_animate(args: argparse.Namespace, out: TextIO) -> int:
     from encircle.cli.view import is_team_episode_file
     from encircle.viz.animate import frame_count
 
+    _check_dpi(args.dpi, "animate")
     target = Path(args.out) if args.out is not None else Path(args.episode).with_suffix(".gif")
     if is_team_episode_file(args.episode):
         # several evaders (schema encircle.episode/2): the teams animation

@@ -98,7 +98,7 @@ import os
 import socket
 import sqlite3
 import sys
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass, fields
 from pathlib import Path
 from types import TracebackType
@@ -405,6 +405,7 @@ class ResultStore:
             row[0] for row in self._db.execute("SELECT name FROM sqlite_master WHERE type='table'")
         }
         if {"meta", "episodes"} <= tables:
+            self._check_integrity()
             schema = self.meta().get("schema")
             if schema not in READABLE_SCHEMAS:
                 raise StoreError(
@@ -426,6 +427,43 @@ class ResultStore:
         self._db.execute("INSERT OR IGNORE INTO meta VALUES ('schema', ?)", (STORE_SCHEMA,))
         self._db.execute("COMMIT")
         self._present = _NAMES
+
+    def _check_integrity(self) -> None:
+        """Raise :class:`StoreError` if SQLite's ``quick_check`` finds the file damaged.
+
+        ``PRAGMA quick_check(1)`` reads every page once (about 60 ms for 48,000 rows): a
+        damaged page that the queries of a report would not touch (e.g. an index) is
+        found before any result is read from, or written into, the file.
+        """
+        try:
+            found = [str(r[0]) for r in self._db.execute("PRAGMA quick_check(1)")]
+        except sqlite3.OperationalError:
+            raise
+        except sqlite3.DatabaseError as exc:
+            raise self._damaged(exc) from exc
+        if found != ["ok"]:
+            text = " ".join(" ".join(found).replace("*** in database main ***", "").split())
+            raise self._damaged(f"integrity check: {text or 'failed'}")
+
+    def _damaged(self, detail: object) -> StoreError:
+        """The error for a store that SQLite cannot read (``detail``: SQLite's reason)."""
+        return StoreError(f"{str(self.path)!r} is not a readable results store ({detail})")
+
+    @contextlib.contextmanager
+    def _guard(self) -> Iterator[None]:
+        """Turn an SQLite error of the file (damaged, locked, I/O) into :class:`StoreError`.
+
+        ``sqlite3.ProgrammingError`` (a misuse of the connection: a bug) passes through.
+        """
+        try:
+            yield
+        except sqlite3.ProgrammingError:
+            raise
+        except sqlite3.OperationalError as exc:  # locked, read-only, I/O error
+            verb = "read" if self.readonly else "use"
+            raise StoreError(f"cannot {verb} results store {str(self.path)!r}: {exc}") from exc
+        except sqlite3.DatabaseError as exc:  # damaged file
+            raise self._damaged(exc) from exc
 
     def _upgrade(self, schema: str) -> None:
         """Bring a store of an older schema to :data:`STORE_SCHEMA` (one transaction)."""
@@ -463,7 +501,7 @@ class ResultStore:
             try:  # needs exclusive access: do not wait for a reader to finish
                 self._db.execute(f"PRAGMA busy_timeout={_CLOSE_BUSY_MS}")
                 self._db.execute("PRAGMA journal_mode=DELETE")
-            except sqlite3.OperationalError:  # a reader holds it: stay in WAL mode
+            except sqlite3.DatabaseError:  # a reader holds it (or damaged): stay in WAL mode
                 pass
             self._db.close()
             self._lock.release()
@@ -478,7 +516,8 @@ class ResultStore:
     # -- metadata ----------------------------------------------------------------------
     def meta(self) -> dict[str, str]:
         """The ``meta`` table as a dict."""
-        return {str(k): str(v) for k, v in self._db.execute("SELECT key, value FROM meta")}
+        with self._guard():
+            return {str(k): str(v) for k, v in self._db.execute("SELECT key, value FROM meta")}
 
     def plan(self) -> Plan:
         """The last plan run into this store.
@@ -543,21 +582,31 @@ class ResultStore:
             "package_version": _package_version(),
             "updated": now,
         }
-        self._db.execute("BEGIN IMMEDIATE")
-        self._db.execute("INSERT OR IGNORE INTO meta VALUES ('created', ?)", (now,))
-        self._db.executemany("INSERT OR REPLACE INTO meta VALUES (?, ?)", sorted(values.items()))
-        self._db.execute("COMMIT")
+        with self._guard():
+            self._db.execute("BEGIN IMMEDIATE")
+            try:
+                self._db.execute("INSERT OR IGNORE INTO meta VALUES ('created', ?)", (now,))
+                self._db.executemany(
+                    "INSERT OR REPLACE INTO meta VALUES (?, ?)", sorted(values.items())
+                )
+            except BaseException:
+                with contextlib.suppress(sqlite3.Error):
+                    self._db.execute("ROLLBACK")
+                raise
+            self._db.execute("COMMIT")
         return stored
 
     # -- rows --------------------------------------------------------------------------
     def count(self) -> int:
         """Number of episodes stored."""
-        (n,) = self._db.execute("SELECT COUNT(*) FROM episodes").fetchone()
+        with self._guard():
+            (n,) = self._db.execute("SELECT COUNT(*) FROM episodes").fetchone()
         return int(n)
 
     def stored_ids(self) -> set[str]:
         """The ids of the stored episodes."""
-        return {str(r[0]) for r in self._db.execute("SELECT id FROM episodes")}
+        with self._guard():
+            return {str(r[0]) for r in self._db.execute("SELECT id FROM episodes")}
 
     def write(self, results: Iterable[EpisodeResult]) -> int:
         """Store a batch of results in one transaction; returns the rows added.
@@ -573,15 +622,17 @@ class ResultStore:
             return 0
         marks = ", ".join("?" for _ in _NAMES)
         before = self._db.total_changes
-        self._db.execute("BEGIN IMMEDIATE")
-        try:
-            self._db.executemany(
-                f"INSERT OR IGNORE INTO episodes ({', '.join(_NAMES)}) VALUES ({marks})", rows
-            )
-        except BaseException:
-            self._db.execute("ROLLBACK")
-            raise
-        self._db.execute("COMMIT")
+        with self._guard():
+            self._db.execute("BEGIN IMMEDIATE")
+            try:
+                self._db.executemany(
+                    f"INSERT OR IGNORE INTO episodes ({', '.join(_NAMES)}) VALUES ({marks})", rows
+                )
+            except BaseException:
+                with contextlib.suppress(sqlite3.Error):
+                    self._db.execute("ROLLBACK")
+                raise
+            self._db.execute("COMMIT")
         return int(self._db.total_changes - before)
 
     def rows(self, where: str = "", params: Sequence[Any] = ()) -> list[dict[str, Any]]:
@@ -600,20 +651,91 @@ class ResultStore:
         if where:
             sql += f" WHERE {where}"
         out = []
-        for values in self._db.execute(sql + " ORDER BY id", tuple(params)):
+        with self._guard():
+            fetched = self._db.execute(sql + " ORDER BY id", tuple(params)).fetchall()
+        for values in fetched:
             found = dict(zip(present, values, strict=True))
             row = {n: found[n] if n in found else missing[n] for n in _NAMES}
             for key in _BOOL_COLUMNS:
                 if row[key] is not None:
+                    if row[key] not in (0, 1):
+                        raise self._bad_value(row["id"], key, row[key], "0, 1")
                     row[key] = bool(row[key])
             out.append(row)
         return out
 
+    def _bad_value(self, episode: object, column: str, value: object, want: str) -> StoreError:
+        """The error for a stored value that does not have its column's type."""
+        return StoreError(
+            f"{str(self.path)!r}: episode {episode!r} has {column} = {value!r}, expected "
+            f"{want} or NULL; the store was edited or is damaged"
+        )
+
+    def _check_types(self, frame: pd.DataFrame) -> None:
+        """Raise :class:`StoreError` for the first value not of its column's SQL type.
+
+        A sweep writes integers into the ``INTEGER`` columns, numbers into the ``REAL``
+        ones and text into the ``TEXT`` ones; anything else means the file was edited or
+        damaged. Cheap when every column is clean (a dtype test per numeric column).
+        """
+        import numpy as np
+        import pandas as pd
+
+        allowed: dict[str, tuple[type, ...]] = {
+            "INTEGER": (int, np.integer),
+            "REAL": (int, float, np.integer, np.floating),
+            "TEXT": (str,),
+        }
+        wanted = {"INTEGER": "an integer", "REAL": "a number", "TEXT": "text"}
+        for name, sql in COLUMNS:
+            if name in _BOOL_COLUMNS or name not in self._present:
+                continue
+            column = frame[name]
+            kind = sql.split()[0]
+            dtype = column.dtype
+            if dtype.kind in "iu" and kind != "TEXT":
+                continue
+            if dtype.kind == "f" and kind == "REAL":
+                continue
+            if dtype.kind == "f" and kind == "INTEGER":  # clean unless a fraction or inf
+                values = column.to_numpy()
+                bad = np.flatnonzero(
+                    np.isinf(values) | (np.isfinite(values) & (values != np.round(values)))
+                )
+                first = int(bad[0]) if bad.size else None
+            elif (dtype.kind != "O" and kind == "TEXT" and pd.api.types.is_string_dtype(dtype)) or (
+                dtype.kind == "O" and bool(column.isna().all())
+            ):  # a string column, or all NULL
+                continue
+            else:
+                ok = allowed[kind]
+                first = next(
+                    (
+                        i
+                        for i, v in enumerate(column)
+                        if not (v is None or v is pd.NA or (isinstance(v, float) and v != v))
+                        and (isinstance(v, bool) or not isinstance(v, ok))
+                    ),
+                    None,
+                )
+            if first is not None:
+                value = column.iloc[first]
+                value = value.item() if isinstance(value, np.generic) else value
+                raise self._bad_value(frame["id"].iloc[first], name, value, wanted[kind])
+
     def to_frame(self) -> pd.DataFrame:
-        """All rows as a :class:`pandas.DataFrame` (see :func:`load_results`)."""
+        """All rows as a :class:`pandas.DataFrame` (see :func:`load_results`).
+
+        Raises
+        ------
+        StoreError
+            A stored value does not have its column's type (the file was edited or is
+            damaged); the message names the episode, the column and the value.
+        """
         import pandas as pd
 
         frame = pd.DataFrame(self.rows(), columns=list(_NAMES))
+        self._check_types(frame)
         for key in ("capture_step", "first_violation", "capture_bound"):
             frame[key] = frame[key].astype("Int64")
         for key in _BOOL_COLUMNS:
@@ -634,6 +756,12 @@ def load_results(path: str | Path) -> pd.DataFrame:
     pandas.DataFrame
         The columns of :data:`COLUMNS`, ordered by id; ``capture_step`` and
         ``first_violation`` as nullable integers, the flags as nullable booleans.
+
+    Raises
+    ------
+    StoreError
+        ``path`` is not a results store, is damaged (SQLite's ``quick_check`` fails, or a
+        value does not have its column's type) or cannot be read.
     """
     with ResultStore(path, readonly=True) as store:
         return store.to_frame()

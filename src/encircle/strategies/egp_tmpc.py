@@ -581,7 +581,8 @@ class EGPTubeMPC(PursuitStrategy):
             raise ValidationError(
                 "the paper's formulation keeps no encirclement margin and assumes no noise "
                 f"(encirclement_margin={delta!r}, position_noise={limits.position_noise!r}, "
-                f"input_noise={limits.input_noise!r}); use formulation='first-step'"
+                f"input_noise={limits.input_noise!r}); use formulation='first-step' "
+                "(on the command line: --strategy egp-tmpc)"
             )
         self._normalise(observation, limits)
         if noisy:
@@ -646,7 +647,7 @@ class EGPTubeMPC(PursuitStrategy):
 
             # in the tubes' frame (relative to the evader, units of u_e): the same game at
             # every scale and translation
-            self._voronoi = VoronoiPartition(DEFAULT_BOX_HALF_SIZE)
+            self._voronoi = VoronoiPartition(DEFAULT_BOX_HALF_SIZE, warn_box=False)
             assert self._tube_limits is not None
             self._voronoi.reset(self._unit_frame(observation), self._tube_limits, rng)
         # np.setdiff1d(np.arange(n), guardians) on ints: the sorted non-guardians
@@ -876,11 +877,17 @@ class EGPTubeMPC(PursuitStrategy):
         )
         margin = max(TUBE_MARGIN, 16.0 * math.ulp(scale) / L)
         if margin > MAX_RELATIVE_MARGIN:
+            # the positions are the observed ones: with position noise, noise may be the cause
+            seen = (
+                ""
+                if limits.position_noise == 0
+                else f" (as observed, position_noise {limits.position_noise:.3g})"
+            )
             raise ValidationError(
-                f"positions of magnitude {scale / 4:.3g} are too large for evader_speed {L:.3g}: "
-                f"double precision resolves {math.ulp(scale):.3g} there, so the tube would need "
-                f"a margin of {margin:.3g} evader steps (at most {MAX_RELATIVE_MARGIN:g}); move "
-                f"the origin near the game or use larger speeds"
+                f"positions of magnitude {scale / 4:.3g}{seen} are too large for evader_speed "
+                f"{L:.3g}: double precision resolves {math.ulp(scale):.3g} there, so the tube "
+                f"would need a margin of {margin:.3g} evader steps (at most "
+                f"{MAX_RELATIVE_MARGIN:g}); move the origin near the game or use larger speeds"
             )
         self._unit = L
         self._margin = margin

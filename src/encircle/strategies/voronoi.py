@@ -140,7 +140,12 @@ class VoronoiPartition(PursuitStrategy):
         its Voronoi cell (default
         :data:`~encircle.voronoi_cells.DEFAULT_BOX_HALF_SIZE` = 150, larger than the
         initial cell of the paper scenario). A larger box sends the neighbours of an
-        escaped evader to farther midpoints, i.e. more sideways.
+        escaped evader to farther midpoints, i.e. more sideways. It is a length in the
+        scenario's unit: :meth:`reset` warns when it misses a pursuer's bisector
+        (:func:`box_unreached`).
+    warn_box : bool, optional
+        Whether :meth:`reset` warns about such a box (default True; egp-tmpc's Voronoi
+        guidance, which plays in units of the evader's step, turns it off).
 
     Raises
     ------
@@ -150,8 +155,11 @@ class VoronoiPartition(PursuitStrategy):
 
     name = "voronoi"
 
-    def __init__(self, box_half_size: float = DEFAULT_BOX_HALF_SIZE) -> None:
+    def __init__(
+        self, box_half_size: float = DEFAULT_BOX_HALF_SIZE, *, warn_box: bool = True
+    ) -> None:
         self.box_half_size = as_positive(box_half_size, "box_half_size")
+        self.warn_box = bool(warn_box)
         self._U: InputSet | None = None
         self._A: InputSet | None = None
         self._steps = 0
@@ -178,7 +186,7 @@ class VoronoiPartition(PursuitStrategy):
         length).
         """
         far = box_unreached(observation.evader, observation.pursuers, self.box_half_size)
-        if far.any():
+        if self.warn_box and far.any():
             spread = float(np.abs(observation.pursuers - observation.evader).max())
             warn_box_unreached(int(far.sum()), far.size, self.box_half_size, spread)
         self._U = limits.pursuer

@@ -436,8 +436,20 @@ class FalsifierResult:
     replay_matches: bool
     tube_violations: int = 0
 
+    @property
+    def step_limit(self) -> int:
+        """The step limit of the rollouts: ``config.max_steps``, else the scenario's."""
+        if self.config.max_steps is not None:
+            return int(self.config.max_steps)
+        return int(self.scenario.max_steps)
+
     def summary(self) -> str:
-        """A few human-readable lines."""
+        """A few human-readable lines.
+
+        When some rollouts were cut off at :attr:`step_limit` uncaptured, the longest
+        survival is only a lower bound of the true one, and the survival / lower-bound
+        ratio is printed as "at least" (saying how many rollouts were cut off).
+        """
         sc = self.scenario
         lines = [
             f"falsifier: {self.strategy} on {sc.name} ({sc.norm} norm), seed {self.seed}: "
@@ -464,8 +476,7 @@ class FalsifierResult:
         lines.append(
             f"  longest survival {self.longest_survival} steps"
             + (
-                f" ({self.never_captured} rollouts not captured in "
-                f"{self.episode.scenario.max_steps} steps)"
+                f" ({self.never_captured} rollouts not captured in {self.step_limit} steps)"
                 if self.never_captured
                 else ""
             )
@@ -487,7 +498,7 @@ class FalsifierResult:
         else:
             lines.append(
                 f"  capture bound: none proven ({b.reason}); empirical worst case "
-                f"{self.longest_survival} steps"
+                f"{'at least ' if self.never_captured else ''}{self.longest_survival} steps"
             )
         from encircle.capture_bound import capture_time_bound
 
@@ -496,9 +507,22 @@ class FalsifierResult:
         applies = sc.n_evaders == 1 and not sc.double_integrator and sc.input_noise == 0
         low = capture_time_bound(sc).steps if applies else 0
         if low > 0:
+            ratio = f"{self.longest_survival / low:.2f}"
+            if self.never_captured:  # cut off uncaptured: the true survival is longer
+                who = (
+                    "every rollout was"
+                    if self.never_captured >= self.rollouts
+                    else f"{self.never_captured} rollouts were"
+                )
+                ratio = (
+                    f"at least {ratio} ({who} cut off uncaptured at the {self.step_limit}-step "
+                    "limit: no capture time measured)"
+                )
+            else:
+                ratio = f"= {ratio}"
             lines.append(
                 f"  capture-time lower bound (no strategy beats it): {low} steps; longest "
-                f"survival / lower bound = {self.longest_survival / low:.2f}"
+                f"survival / lower bound {ratio}"
             )
         return "\n".join(lines)
 
