@@ -62,7 +62,8 @@ def test_valid_scalars_keep_their_results() -> None:
     assert is_captured(P, E, 0) is False and is_captured(P, E, 0.0) is False
     assert is_captured(P, [1.0, 1.0], 0) is True  # radius 0: capture at coincidence only
     assert is_captured(P, E, np.int64(2)) is True and is_captured(P, E, 1) is False
-    # tol: explicit, zero, None (the default: GEOM_RTOL * max(1, largest |coordinate|))
+    # tol: explicit, zero, None (the default: GEOM_RTOL * max(1, size around the evader)
+    # plus 64 ulps of the largest coordinate)
     outside = np.array([0.0, -3.5])
     m = hull_margin(P, outside)
     assert m < 0
@@ -70,8 +71,10 @@ def test_valid_scalars_keep_their_results() -> None:
     assert is_encircled(P, outside, tol=np.float64(-m))
     assert is_encircled(P, E, tol=0) and is_encircled(P, E, tol=None) and is_encircled(P, E)
     square = np.array([[1.0, 1.0], [-1.0, 1.0], [-1.0, -1.0], [1.0, -1.0]])
-    tiny_out = np.array([0.0, -1.0 - 2.0 * GEOM_RTOL])  # outside by 2e-9 > the default 1e-9
-    assert hull_margin(square, tiny_out) == pytest.approx(-2.0 * GEOM_RTOL, rel=1e-6)
+    # outside by 3e-9 > the default, 2e-9 (the square is 2 wide around that evader)
+    tiny_out = np.array([0.0, -1.0 - 3.0 * GEOM_RTOL])
+    assert hull_margin(square, tiny_out) == pytest.approx(-3.0 * GEOM_RTOL, rel=1e-6)
+    assert is_encircled(square, np.array([0.0, -1.0 - 1.9 * GEOM_RTOL]))
     assert not is_encircled(square, tiny_out)
     assert is_encircled(square, tiny_out, tol=1e-8)
 
@@ -86,7 +89,7 @@ def test_the_default_tolerance_is_absolute_below_unit_scale() -> None:
     assert not is_encircled(small, far, tol=0.0)
     assert not is_encircled(small, far, tol=GEOM_RTOL * 3e-100)
     assert "absolute" in (is_encircled.__doc__ or "")
-    assert "GEOM_RTOL * max(1, largest |coordinate|)" in (is_encircled.__doc__ or "")
+    assert "GEOM_RTOL * max(1, size)" in (is_encircled.__doc__ or "")
 
 
 def test_coordinates_are_still_validated_first() -> None:

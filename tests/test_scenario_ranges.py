@@ -10,6 +10,7 @@ import pytest
 import encircle
 from encircle.errors import EncircleError, ScenarioError
 from encircle.scenario import MAX_LENGTH, MIN_LENGTH, Scenario
+from encircle.strategies.voronoi import VoronoiBoxWarning
 
 PAPER = Scenario.paper()
 
@@ -95,6 +96,9 @@ def test_every_strategy_plays_or_refuses_cleanly_at_the_extremes(case, evader):
         ):
             with warnings.catch_warnings():
                 warnings.simplefilter("error")
+                # a scaled game's Voronoi box (150 length units) misses every bisector: the
+                # baseline says so (not a floating-point warning)
+                warnings.simplefilter("ignore", VoronoiBoxWarning)
                 try:
                     play()
                     outcomes.append("ok")

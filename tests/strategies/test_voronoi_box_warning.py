@@ -13,7 +13,7 @@ import pytest
 
 import encircle
 from encircle.batch import simulate_batch_table
-from encircle.strategies.voronoi import box_unreached
+from encircle.strategies.voronoi import VoronoiBoxWarning, box_unreached
 
 
 def _scaled(s: float) -> encircle.Scenario:
@@ -46,9 +46,9 @@ def test_the_paper_unit_does_not_warn_and_a_small_unit_does():
         warnings.simplefilter("error")
         encircle.simulate(_scaled(1.0), "voronoi", "widest-gap", seed=0, max_steps=3)
         simulate_batch_table([_scaled(1.0)], "voronoi", "widest-gap", [0], max_steps=3)
-    with pytest.warns(UserWarning, match=r"box_half_size=150\) misses the bisectors of 5 of"):
+    with pytest.warns(VoronoiBoxWarning, match=r"box_half_size=150\) misses the bisectors of 5 of"):
         encircle.simulate(_scaled(100.0), "voronoi", "widest-gap", seed=0, max_steps=3)
-    with pytest.warns(UserWarning, match=r"misses the bisectors of 5 of the 5 pursuers"):
+    with pytest.warns(VoronoiBoxWarning, match=r"misses the bisectors of 5 of the 5 pursuers"):
         simulate_batch_table([_scaled(100.0)], "voronoi", "widest-gap", [0], max_steps=3)
     # a box of the game's size plays the paper's game again
     with warnings.catch_warnings():
@@ -64,7 +64,7 @@ def test_egp_tmpc_voronoi_guidance_does_not_warn():
     # which is the guidance's design (the box bounds the guidance, not the encirclement)
     base = encircle.Scenario.paper()
     sc = base.with_(pursuers=np.array(base.pursuers) * 10.0)
-    with pytest.warns(UserWarning, match="misses the bisectors"):
+    with pytest.warns(VoronoiBoxWarning, match="misses the bisectors"):
         encircle.simulate(sc, "voronoi", "widest-gap", seed=0, max_steps=1)
     strategy = encircle.make_strategy("egp-tmpc", sc, guidance="voronoi")
     with warnings.catch_warnings():

@@ -53,7 +53,17 @@ from encircle.voronoi_cells import (
     _Shared,
 )
 
-__all__ = ["DEFAULT_BOX_HALF_SIZE", "VoronoiPartition", "voronoi_targets", "box_unreached"]
+__all__ = [
+    "DEFAULT_BOX_HALF_SIZE",
+    "VoronoiBoxWarning",
+    "VoronoiPartition",
+    "voronoi_targets",
+    "box_unreached",
+]
+
+
+class VoronoiBoxWarning(UserWarning):
+    """The Voronoi baseline's virtual box misses a pursuer's bisector at the start."""
 
 
 def box_unreached(
@@ -85,7 +95,7 @@ def warn_box_unreached(unreached: int, n: int, box_half_size: float, spread: flo
         f"{unreached} of the {n} pursuers at the start, which then charge the evader (Direct "
         f"Charge); the box is in the scenario's length unit: pass a box_half_size of the "
         f"order of the pursuers' spread ({spread:.3g})",
-        UserWarning,
+        VoronoiBoxWarning,
         stacklevel=4,
     )
 
@@ -181,9 +191,9 @@ class VoronoiPartition(PursuitStrategy):
     def reset(self, observation: Observation, limits: Limits, rng: np.random.Generator) -> None:
         """Store the pursuers' input set and clear the counters.
 
-        Warns (``UserWarning``) when the virtual box misses the bisector of a pursuer at
-        the start (:func:`box_unreached`: a box too small for the scenario's unit of
-        length).
+        Warns (:class:`VoronoiBoxWarning`, a ``UserWarning``) when the virtual box misses
+        the bisector of a pursuer at the start (:func:`box_unreached`: a box too small for
+        the scenario's unit of length).
         """
         far = box_unreached(observation.evader, observation.pursuers, self.box_half_size)
         if self.warn_box and far.any():
