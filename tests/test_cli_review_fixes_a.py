@@ -104,3 +104,14 @@ def test_egp_without_partition_is_documented_as_an_answer() -> None:
     text = (Path(__file__).resolve().parents[1] / "docs" / "cli.md").read_text(encoding="utf-8")
     bullet = text.split("* **No EGP**", 1)[1].split("\n* ", 1)[0]
     assert "`encircle egp`" in bullet and "exits 0" in bullet and "exit 2" in bullet
+
+
+@pytest.mark.parametrize("names", [",", " , ,", ""])
+def test_verify_refuses_seed_evaders_that_name_nothing(
+    names: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    argv = ["verify", "--budget", "1", "--no-plot", "--out", str(tmp_path), "--seed-evaders"]
+    assert main([*argv, names]) == 2
+    err = capsys.readouterr().err
+    assert "--seed-evaders must be comma-separated evader names or 'none'" in err
+    assert len(err.strip().splitlines()) == 1

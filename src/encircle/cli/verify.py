@@ -115,13 +115,12 @@ def _cmd_verify(args: argparse.Namespace, out: TextIO) -> int:
     import re
     from pathlib import Path
 
+    from encircle.errors import ValidationError
     from encircle.scenario import load_scenario
     from encircle.strategies import STRATEGIES
     from encircle.verify import FalsifierConfig, falsify
 
     if args.max_steps is not None and args.max_steps < 1:
-        from encircle.errors import ValidationError
-
         raise ValidationError(f"--max-steps must be a positive integer, got {args.max_steps}")
     scenario = load_scenario(args.scenario)
     if args.norm is not None and args.norm != scenario.norm:
@@ -131,6 +130,11 @@ def _cmd_verify(args: argparse.Namespace, out: TextIO) -> int:
     if args.seed_evaders is not None:
         text = args.seed_evaders.strip()
         seeds = () if text == "none" else tuple(n.strip() for n in text.split(",") if n.strip())
+        if not seeds and text != "none":
+            raise ValidationError(
+                f"--seed-evaders must be comma-separated evader names or 'none', got "
+                f"{args.seed_evaders!r}"
+            )
     config = FalsifierConfig(
         seed_evaders=seeds,
         budget=args.budget,
