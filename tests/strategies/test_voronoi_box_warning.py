@@ -71,3 +71,22 @@ def test_egp_tmpc_voronoi_guidance_does_not_warn():
         warnings.simplefilter("error")
         ep = encircle.simulate(sc, strategy, "widest-gap", seed=0, max_steps=5)
     assert ep.steps == 5
+
+
+def test_warn_box_false_is_kept_by_the_batched_engine_and_must_be_a_bool():
+    base = encircle.Scenario.paper()
+    big = base.with_(pursuers=np.array(base.pursuers) * 10.0)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        simulate_batch_table(
+            [big] * 3,
+            "voronoi",
+            "straight",
+            [0, 1, 2],
+            max_steps=3,
+            strategy_options={"warn_box": False},
+        )
+    with pytest.warns(VoronoiBoxWarning):
+        simulate_batch_table([big] * 3, "voronoi", "straight", [0, 1, 2], max_steps=3)
+    with pytest.raises(encircle.ValidationError, match="warn_box must be True or False, got 'no'"):
+        encircle.strategies.VoronoiPartition(warn_box="no")  # type: ignore[arg-type]

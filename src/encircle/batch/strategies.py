@@ -220,9 +220,17 @@ class _Voronoi(BatchStrategy):
     uses_rng = False
     plain_reset = True
 
-    def __init__(self, name: str, constants: EpisodeConstants, box_half_size: float) -> None:
+    def __init__(
+        self,
+        name: str,
+        constants: EpisodeConstants,
+        box_half_size: float,
+        *,
+        warn_box: bool = True,
+    ) -> None:
         super().__init__(name, constants)
         self.box_half_size = float(box_half_size)
+        self.warn_box = warn_box
         self._steps = np.zeros(self.B, dtype=np.int64)
         self._clipped = np.zeros(self.B, dtype=np.int64)
 
@@ -244,6 +252,8 @@ class _Voronoi(BatchStrategy):
 
     def _warn(self, E: F64, P: F64) -> None:
         """:meth:`encircle.strategies.VoronoiPartition.reset`'s warning, once per batch."""
+        if not self.warn_box:
+            return
         far = box_unreached(E, P, self.box_half_size)
         hit = np.flatnonzero(far.any(axis=1))
         if hit.size:
@@ -646,7 +656,7 @@ def make_batch_strategy(
     ):
         return _EGPTubeMPC(name, constants, opts)
     if isinstance(proto, VoronoiPartition) and exact is VoronoiPartition and name == spec:
-        return _Voronoi(name, constants, proto.box_half_size)
+        return _Voronoi(name, constants, proto.box_half_size, warn_box=proto.warn_box)
     if spec == "direct-charge" and exact is DirectCharge and name == spec:
         return _DirectCharge(name, constants)
     return ScalarStrategies(name, constants, spec, opts)

@@ -431,7 +431,8 @@ class ResultStore:
     def _check_integrity(self) -> None:
         """Raise :class:`StoreError` if SQLite's ``quick_check`` finds the file damaged.
 
-        ``PRAGMA quick_check(1)`` reads every page once (about 60 ms for 48,000 rows): a
+        ``PRAGMA quick_check(1)`` reads every page once (measured: about 60 ms for 48,000
+        rows, 1.1 to 1.4 s for a million, some 4 ms per MB of file): a
         damaged page that the queries of a report would not touch (e.g. an index) is
         found before any result is read from, or written into, the file.
         """
@@ -457,8 +458,8 @@ class ResultStore:
         """
         try:
             yield
-        except sqlite3.ProgrammingError:
-            raise
+        except (sqlite3.ProgrammingError, sqlite3.IntegrityError, sqlite3.InterfaceError):
+            raise  # a misuse of the connection or a row the code built wrong: a bug
         except sqlite3.OperationalError as exc:  # locked, read-only, I/O error
             verb = "read" if self.readonly else "use"
             raise StoreError(f"cannot {verb} results store {str(self.path)!r}: {exc}") from exc
@@ -703,9 +704,9 @@ class ResultStore:
                     np.isinf(values) | (np.isfinite(values) & (values != np.round(values)))
                 )
                 first = int(bad[0]) if bad.size else None
-            elif (dtype.kind != "O" and kind == "TEXT" and pd.api.types.is_string_dtype(dtype)) or (
+            elif (kind == "TEXT" and isinstance(dtype, pd.StringDtype)) or (
                 dtype.kind == "O" and bool(column.isna().all())
-            ):  # a string column, or all NULL
+            ):  # a string column (pandas 3's default for text; only str or NA), or all NULL
                 continue
             else:
                 ok = allowed[kind]

@@ -37,7 +37,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from encircle._validate import as_positive
-from encircle.errors import UsageError
+from encircle.errors import UsageError, ValidationError
 from encircle.observation import Observation
 from encircle.scenario import Limits
 from encircle.sets import InputSet
@@ -160,7 +160,7 @@ class VoronoiPartition(PursuitStrategy):
     Raises
     ------
     ValidationError
-        If ``box_half_size`` is not a finite number > 0.
+        If ``box_half_size`` is not a finite number > 0, or ``warn_box`` not a bool.
     """
 
     name = "voronoi"
@@ -169,6 +169,8 @@ class VoronoiPartition(PursuitStrategy):
         self, box_half_size: float = DEFAULT_BOX_HALF_SIZE, *, warn_box: bool = True
     ) -> None:
         self.box_half_size = as_positive(box_half_size, "box_half_size")
+        if not isinstance(warn_box, (bool, np.bool_)):
+            raise ValidationError(f"warn_box must be True or False, got {warn_box!r}")
         self.warn_box = bool(warn_box)
         self._U: InputSet | None = None
         self._A: InputSet | None = None
