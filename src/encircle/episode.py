@@ -317,14 +317,12 @@ def _save_path(path: str | Path) -> Path:
         ``path`` is not a path, is a directory, or has a suffix other than ``.npz`` and
         ``.json``.
     """
-    if not isinstance(path, (str, Path)) or str(path) == "":
-        raise _fail("path", "a file path ending in .npz or .json", path)
-    p = Path(path)
-    if p.is_dir():
-        raise ValidationError(
-            f"cannot save an episode to {str(p)!r}: it is a directory (give a file name "
-            f"ending in {' or '.join(SAVE_SUFFIXES)})"
-        )
+    p = _file_path(
+        path,
+        "a file path ending in .npz or .json",
+        "save an episode to",
+        f"give a file name ending in {' or '.join(SAVE_SUFFIXES)}",
+    )
     if p.suffix == "":
         p = p.with_name(p.name + ".npz")
         if p.is_dir():
@@ -337,6 +335,23 @@ def _save_path(path: str | Path) -> Path:
     return p
 
 
+def _file_path(path: str | Path, want: str, doing: str, hint: str) -> Path:
+    """``path`` as a :class:`Path` that is not a directory (the checks both writers share).
+
+    Raises
+    ------
+    ValidationError
+        ``path`` is not a non-empty str or Path (``want`` says what is), or is a
+        directory ("cannot {doing} ...: it is a directory ({hint})").
+    """
+    if not isinstance(path, (str, Path)) or str(path) == "":
+        raise _fail("path", want, path)
+    p = Path(path)
+    if p.is_dir():
+        raise ValidationError(f"cannot {doing} {str(p)!r}: it is a directory ({hint})")
+    return p
+
+
 def _html_path(path: str | Path) -> Path:
     """The file :meth:`Episode.to_html` writes for ``path``, checked before writing.
 
@@ -346,14 +361,12 @@ def _html_path(path: str | Path) -> Path:
         ``path`` is not a path, is a directory, or its folder does not exist (as
         :meth:`Episode.save`, which creates no folder either).
     """
-    if not isinstance(path, (str, Path)) or str(path) == "":
-        raise _fail("path", "a file path (conventionally ending in .html)", path)
-    p = Path(path)
-    if p.is_dir():
-        raise ValidationError(
-            f"cannot write the viewer page to {str(p)!r}: it is a directory (give a file "
-            f"name, conventionally ending in .html)"
-        )
+    p = _file_path(
+        path,
+        "a file path (conventionally ending in .html)",
+        "write the viewer page to",
+        "give a file name, conventionally ending in .html",
+    )
     if not p.parent.is_dir():
         folder = str(p.parent)
         why = (

@@ -66,7 +66,7 @@ from encircle.strategies import (
     VoronoiPartition,
     make_strategy,
 )
-from encircle.strategies.voronoi import box_unreached, warn_box_unreached
+from encircle.strategies.voronoi import warn_box_unreached
 
 __all__ = [
     "BatchStrategy",
@@ -236,30 +236,20 @@ class _Voronoi(BatchStrategy):
 
     def reset(self, b: int, obs: Observation, limits: Limits, rng: np.random.Generator) -> None:
         """Clear episode ``b``'s counters (warning as the scalar reset does)."""
-        self._warn(obs.evader[None], obs.pursuers[None])
+        if self.warn_box:  # the scalar reset's warning
+            warn_box_unreached(obs.evader[None], obs.pursuers[None], self.box_half_size)
         self._steps[b] = 0
         self._clipped[b] = 0
 
     def reset_plain(self, rows: I64) -> None:
         """Clear the counters of the episodes ``rows`` (warning as the scalar reset does)."""
         scs = [self.c.scenarios[int(b)] for b in rows.tolist()]
-        if scs:
+        if scs and self.warn_box:  # the scalar reset's warning, once for the rows
             E = np.array([sc.evader for sc in scs], dtype=float)
             P = np.array([sc.pursuers for sc in scs], dtype=float)
-            self._warn(E, P)
+            warn_box_unreached(E, P, self.box_half_size)
         self._steps[rows] = 0
         self._clipped[rows] = 0
-
-    def _warn(self, E: F64, P: F64) -> None:
-        """:meth:`encircle.strategies.VoronoiPartition.reset`'s warning, once per batch."""
-        if not self.warn_box:
-            return
-        far = box_unreached(E, P, self.box_half_size)
-        hit = np.flatnonzero(far.any(axis=1))
-        if hit.size:
-            s = int(hit[0])
-            spread = float(np.abs(P[s] - E[s]).max())
-            warn_box_unreached(int(far[s].sum()), far.shape[1], self.box_half_size, spread)
 
     def adopt(self, b: int, strategy: PursuitStrategy) -> None:
         """Start episode ``b``'s counters from the scalar strategy's (zero after reset)."""

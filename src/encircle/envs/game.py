@@ -573,7 +573,7 @@ class GameDriver:
                 f"options['scenario'] must have {self.n_pursuers} pursuers (the "
                 f"observation space is fixed), got {sc.n_pursuers}"
             )
-        self._check_playable(sc)
+        self._check_start(sc)
         return sc
 
     def reset(self, rng: np.random.Generator, options: Mapping[str, Any] | None) -> None:
@@ -590,7 +590,7 @@ class GameDriver:
         """:meth:`reset` with options already checked: ``override`` from :meth:`check_options`."""
         self.done = True
         if override is not None:
-            self._start(override, rng)
+            self._start(override, rng, checked=True)
             return
         if self._sample is None:
             self._start(self.base, rng)
@@ -665,16 +665,22 @@ class GameDriver:
                 f"scenario {sc.name!r} has {sc.n_pursuers} pursuers, the environment "
                 f"{self.n_pursuers}"
             )
-        if nearest_distance(sc.pursuers, sc.evader) <= sc.capture_radius:
+        self._check_start(sc)
+
+    def _check_start(self, sc: Scenario) -> None:
+        """The start's checks once its dynamics and team size fit: not captured, in scale."""
+        nearest = nearest_distance(sc.pursuers, sc.evader)
+        if nearest <= sc.capture_radius:
             raise StartsCapturedError(
                 f"scenario {sc.name!r}: the evader starts captured (nearest pursuer at "
-                f"{nearest_distance(sc.pursuers, sc.evader):.6g} <= capture_radius "
-                f"{sc.capture_radius:g})"
+                f"{nearest:.6g} <= capture_radius {sc.capture_radius:g})"
             )
         self._check_length_scale(sc)
 
-    def _start(self, sc: Scenario, rng: np.random.Generator) -> None:
-        self._check_playable(sc)
+    def _start(self, sc: Scenario, rng: np.random.Generator, *, checked: bool = False) -> None:
+        """Start ``sc`` (``checked``: :meth:`check_options` has checked it already)."""
+        if not checked:
+            self._check_playable(sc)
         seeds = rng.integers(0, 2**63, size=2)
         velocities = self._initial_velocities(sc)
         obs = Game.observe(0, sc.evader, sc.pursuers, velocities)

@@ -88,8 +88,21 @@ def box_unreached(
     return out
 
 
-def warn_box_unreached(unreached: int, n: int, box_half_size: float, spread: float) -> None:
-    """The warning of a start whose virtual box misses ``unreached`` of ``n`` bisectors."""
+def warn_box_unreached(
+    evader: NDArray[np.float64], pursuers: NDArray[np.float64], box_half_size: float
+) -> None:
+    """Warn (:class:`VoronoiBoxWarning`) if the box misses a bisector in a stack of starts.
+
+    ``evader (T, 2)`` and ``pursuers (T, N, 2)``; the first start with a pursuer that
+    :func:`box_unreached` names is the one described (one warning per call).
+    """
+    far = box_unreached(evader, pursuers, box_half_size)
+    hit = np.flatnonzero(far.any(axis=1))
+    if hit.size == 0:
+        return
+    s = int(hit[0])
+    unreached, n = int(far[s].sum()), far.shape[1]
+    spread = float(np.abs(pursuers[s] - evader[s]).max())
     warnings.warn(
         f"voronoi: the virtual box (box_half_size={box_half_size:g}) misses the bisectors of "
         f"{unreached} of the {n} pursuers at the start, which then charge the evader (Direct "
@@ -197,10 +210,9 @@ class VoronoiPartition(PursuitStrategy):
         the bisector of a pursuer at the start (:func:`box_unreached`: a box too small for
         the scenario's unit of length).
         """
-        far = box_unreached(observation.evader, observation.pursuers, self.box_half_size)
-        if self.warn_box and far.any():
-            spread = float(np.abs(observation.pursuers - observation.evader).max())
-            warn_box_unreached(int(far.sum()), far.size, self.box_half_size, spread)
+        if self.warn_box:
+            E, P = observation.evader[None], observation.pursuers[None]
+            warn_box_unreached(E, P, self.box_half_size)
         self._U = limits.pursuer
         self._A = accel_set(limits)
         self._steps = 0

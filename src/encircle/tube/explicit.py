@@ -586,10 +586,11 @@ class LawCache:
             y_list = np.asarray(y, dtype=float).ravel().tolist()
             # (a y of another length than the law's is not its answer: rejected, as the
             # kernel does)
-            agree = len(y_list) == len(law.Y_rows) and not any(map(math.isnan, y_list))
+            y_rows = law.Y_rows
+            agree = len(y_list) == len(y_rows) and not any(map(math.isnan, y_list))
             if agree:
                 bound = LAW_AGREE_TOL * (1.0 + max(map(abs, y_list)))
-                for (a, b, c), v in zip(law.Y_rows, y_list, strict=True):
+                for (a, b, c), v in zip(y_rows, y_list, strict=True):
                     if not abs((a * x0 + b * x1) + c - v) <= bound:
                         agree = False
                         break
