@@ -116,8 +116,9 @@ def test_exact_against_branch_and_bound(norm, seed):
     rng = np.random.default_rng(100 + seed)
     sc = random_scenario(rng, norm, n=1 + seed % 4)
     b = capture_time_bound(sc)
-    if b.steps == 0:
-        pytest.skip("drew a start that is already captured")
+    # the fixed seeds draw starts that are not yet captured (a seed that did not would be a
+    # test that checks nothing: fail rather than skip)
+    assert b.steps > 0, "drew a start that is already captured: change the seed"
     check_exact(sc, b)
 
 
@@ -193,8 +194,8 @@ def test_one_pursuer_closed_form(norm, seed):
     angle = float(rng.uniform(0, 2 * math.pi)) if norm == "2" else math.pi * (seed % 4) / 2
     p = D * np.array([math.cos(angle), math.sin(angle)])
     value = (D - rc) / (up - ue)
-    if abs(value - round(value)) < 1e-6:
-        pytest.skip("integer critical time: ceil is ill-conditioned")
+    # fixed seeds: none draws an integer critical time, where ceil is ill-conditioned
+    assert abs(value - round(value)) >= 1e-6, "integer critical time: change the seed"
     sc = Scenario(
         pursuers=[p],
         evader=[0, 0],

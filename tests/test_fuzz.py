@@ -489,7 +489,9 @@ def test_sector_tube(
     sides: int,
     xs: list[tuple[float, float]],
 ) -> None:
-    limits = Limits(InputSet(up, nu), InputSet(ue, nw), 1.0)  # type: ignore[arg-type]
+    limits = only_documented(Limits, InputSet(up, nu), InputSet(ue, nw), 1.0)
+    if limits is None:  # (mixed norms are refused by Limits itself)
+        return
     tube = only_documented(SectorTube, A, limits, TubeSettings(horizon=horizon, disk_sides=sides))
     if tube is None:
         return

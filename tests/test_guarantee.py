@@ -87,7 +87,8 @@ def _check(report: GuaranteeReport, starts: int) -> None:
     assert report.starts == starts
     assert report.violations == 0, report.failures
     assert report.failures == ()
-    assert report.worst_margin >= -1e-9 * 200
+    # the closed hull of Definition 1, at its stated strength: no negative margin at all
+    assert report.worst_margin >= 0.0
     assert report.bound_exceeded == 0
     assert report.episodes >= starts * (len(report.evaders) + 1)
 
@@ -112,8 +113,7 @@ def test_guarantee_small_sample(norm: str) -> None:
 
 
 def test_lookahead_evader_on_paper_scenario() -> None:
-    if "lookahead" not in EVADERS:
-        pytest.skip("the lookahead evader is not registered")
+    assert "lookahead" in EVADERS  # a built-in evader: its absence is a regression
     for norm in ("inf", "2"):
         s = Scenario.paper(norm)  # type: ignore[arg-type]
         ep = simulate(s, "egp-tmpc", "lookahead", seed=0, max_steps=40)
@@ -311,7 +311,8 @@ def _assert_guardians_in_sectors(ep: Any) -> None:
     part = AnglePartition(egp["start"], np.array(egp["widths"]))
     for m, g in enumerate(ep.info["guardians"]):
         rel = ep.pursuers[:, g] - ep.evader
-        assert np.all(rel @ part.halfplanes(m).T <= 1e-9 * 200), (m, g)
+        # the guardian's closed sector, with no tolerance: the tube keeps it inside with room
+        assert np.all(rel @ part.halfplanes(m).T <= 0.0), (m, g)
 
 
 def _starts(norm: str, n: int, seed: int) -> list[Scenario]:

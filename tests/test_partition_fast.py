@@ -225,6 +225,6 @@ def test_choose_subset_rejects_non_finite_angles() -> None:
         choose_subset([0.0, 1.0, math.inf, 3.0, 4.5], 4)
 
 
-def test_solve_egp_qp_reports_non_finite_angles_infeasible() -> None:
-    res = solve_egp_qp([0.0, 1.5, math.nan, 4.5])
-    assert res.status == "infeasible" and res.partition is None
+def test_solve_egp_qp_refuses_non_finite_angles() -> None:
+    with pytest.raises(ValidationError, match="alphas must be finite"):
+        solve_egp_qp([0.0, 1.5, math.nan, 4.5])

@@ -162,9 +162,16 @@ def test_tightened_set_is_pontryagin_difference() -> None:
             z = rng.normal(size=2) * 10
             if np.all(A @ z <= b):
                 assert np.all((z + ext) @ A.T <= 1e-12)
-        # on the boundary of X_bar some w in W reaches the boundary of X
+        # the support function in closed form: h_W(a) = u_e ||a||_1 (box), u_e ||a||_2 (disk)
+        dual = np.abs(A).sum(axis=1) if norm == "inf" else np.hypot(A[:, 0], A[:, 1])
+        np.testing.assert_allclose(b, -1.0 * dual, rtol=1e-15, atol=0)
+        # on the boundary of X_bar the maximiser of a_0 . w in W (u_e sign(a_0) for the box,
+        # u_e a_0 / |a_0| for the disk) reaches the boundary of X, to rounding
         apex = np.linalg.solve(A, b)
-        assert max((apex + w) @ A[0] for w in ext) == pytest.approx(0.0, abs=1e-2)
+        a0 = A[0]
+        w_star = np.sign(a0) if norm == "inf" else a0 / np.hypot(a0[0], a0[1])
+        assert W.contains(w_star)
+        assert abs((apex + w_star) @ a0) <= 1e-13 * (1.0 + np.abs(apex).max())
 
 
 def test_injected_failures_fall_back_to_shifted_plan() -> None:

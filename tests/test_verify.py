@@ -166,9 +166,9 @@ def test_direct_charge_violation_found_and_reproducible(tmp_path: Path) -> None:
     assert "VIOLATION" in r.summary()
 
 
-@pytest.mark.skipif("voronoi" not in STRATEGIES, reason="the voronoi baseline is not registered")
 def test_voronoi_violation_found() -> None:
     """Two corners held for 15 steps each break the Voronoi baseline."""
+    assert "voronoi" in STRATEGIES  # a built-in baseline: its absence is a regression
     r = falsify(
         PAPER,
         "voronoi",
@@ -190,9 +190,9 @@ def test_egp_tmpc_no_violation_on_paper(norm: str) -> None:
     r = falsify(s, "egp-tmpc", budget=16, seed=1, seed_evaders=CHEAP, population=6)
     assert not r.violation_found, r.summary()
     assert r.violations == 0 and r.first_violation is None
-    tol = 1e-9 * 100
-    assert r.worst_margin >= -tol
-    assert np.all(r.margins >= -tol)
+    # the closed hull (margin 0) at its stated strength: no negative margin at all
+    assert r.worst_margin >= 0.0
+    assert np.all(r.margins >= 0.0)
     assert r.rollouts == 16 and sum(r.phase_rollouts.values()) == 16
     assert r.replay_matches and r.episode.encirclement_kept
     assert r.bound_exceeded == 0

@@ -107,10 +107,10 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from encircle import kernels
-from encircle._validate import as_int, as_point, as_points
+from encircle._validate import as_int, as_nonnegative, as_point, as_points, as_positive
 from encircle.errors import ValidationError
 from encircle.scenario import Limits, Scenario
-from encircle.sets import InputSet, Norm
+from encircle.sets import CONTAINS_RTOL, NORMS, InputSet, Norm
 
 __all__ = [
     "CaptureTimeBound",
@@ -298,11 +298,13 @@ def reach_times(
     Parameters
     ----------
     offsets : array_like, shape (N, 2)
-        ``d_i = p_i - e``, each farther than ``r_c`` from the origin.
+        ``d_i = p_i - e`` (``N >= 1``, finite, coordinates within
+        ``+-MAX_MAGNITUDE``), each farther than ``r_c`` from the origin (Euclidean).
     velocities : array_like, shape (M, 2)
-        Evader velocities ``w``, with ``||w|| <= u_p``.
+        Evader velocities ``w`` (``M >= 1``, finite), with ``||w|| <= u_p`` in ``norm``
+        (up to a relative ``1e-9``, :data:`~encircle.sets.CONTAINS_RTOL`, for rounding).
     pursuer_speed, capture_radius : float
-        ``u_p`` and ``r_c``.
+        ``u_p`` in ``(0, MAX_MAGNITUDE]`` and ``r_c`` in ``[0, MAX_MAGNITUDE]``.
     norm : {"inf", "2"}
         Norm of the input sets.
 
@@ -310,7 +312,76 @@ def reach_times(
     -------
     ndarray, shape (N, M)
         ``a_i(w_m)`` (``inf`` where that pursuer can never get within ``r_c``).
+
+    Raises
+    ------
+    ValidationError
+        Any argument outside the ranges above (the message names it and its value).
+
+    Examples
+    --------
+    >>> from encircle.capture_bound import reach_times
+    >>> reach_times([[10.0, 0.0]], [[0.0, 0.0]], 1.0, 2.0, "2")  # (10 - 2) / 1
+    array([[8.]])
     """
+    d, w, up, rc = _reach_args(offsets, velocities, pursuer_speed, capture_radius, norm)
+    return _reach_times(d, w, up, rc, norm)
+
+
+def _reach_args(
+    offsets: ArrayLike,
+    velocities: ArrayLike,
+    pursuer_speed: float,
+    capture_radius: float,
+    norm: object,
+) -> tuple[NDArray[np.float64], NDArray[np.float64], float, float]:
+    """The checked arguments of :func:`reach_times` (ValidationError naming the bad one)."""
+    if not (isinstance(norm, str) and norm in NORMS):
+        raise ValidationError(f"norm must be one of {NORMS}, got {norm!r:.80}")
+    up = as_positive(pursuer_speed, "pursuer_speed")
+    rc = as_nonnegative(capture_radius, "capture_radius")
+    for label, value in (("pursuer_speed", up), ("capture_radius", rc)):
+        if value > MAX_MAGNITUDE:
+            raise ValidationError(
+                f"{label} must be at most {MAX_MAGNITUDE:g} (beyond it the reach times "
+                f"overflow), got {value!r}"
+            )
+    d = as_points(offsets, "offsets")
+    w = as_points(velocities, "velocities")
+    big = np.abs(d)
+    if float(big.max()) > MAX_MAGNITUDE:
+        i = int(np.argmax(big.max(axis=1)))
+        raise ValidationError(
+            f"offsets coordinates must be within +-{MAX_MAGNITUDE:g} (beyond it the reach "
+            f"times overflow), got offsets[{i}] = {d[i].tolist()}"
+        )
+    dist = np.hypot(d[:, 0], d[:, 1])
+    near = np.flatnonzero(~(dist > rc))
+    if near.size:
+        i = int(near[0])
+        raise ValidationError(
+            f"offsets must each be farther than capture_radius {rc!r} from the origin "
+            f"(Euclidean), got offsets[{i}] = {d[i].tolist()} at distance {float(dist[i])!r}"
+        )
+    speed = np.max(np.abs(w), axis=1) if norm == "inf" else np.hypot(w[:, 0], w[:, 1])
+    fast = np.flatnonzero(speed > up * (1.0 + CONTAINS_RTOL))
+    if fast.size:
+        m = int(fast[0])
+        raise ValidationError(
+            f"velocities must each have {norm}-norm at most pursuer_speed {up!r}, got "
+            f"velocities[{m}] = {w[m].tolist()} of norm {float(speed[m])!r}"
+        )
+    return d, w, up, rc
+
+
+def _reach_times(
+    offsets: ArrayLike,
+    velocities: ArrayLike,
+    pursuer_speed: float,
+    capture_radius: float,
+    norm: Norm,
+) -> NDArray[np.float64]:
+    """:func:`reach_times` without the argument checks (the callers below pass valid ones)."""
     d = np.asarray(offsets, dtype=float)
     w = np.asarray(velocities, dtype=float)
     up, rc = float(pursuer_speed), float(capture_radius)
@@ -907,14 +978,14 @@ def _phi_box(
     np.add(up, pre.sg * w.T[:, None, :], out=B[0])  # v, as in reach_times
     v = B[0]
     if not positive and not v.min() > 0.0:
-        return np.asarray(reach_times(pre.offsets(), w, up, rc, "inf").min(axis=0))
+        return np.asarray(_reach_times(pre.offsets(), w, up, rc, "inf").min(axis=0))
     B[1] = pre.num[1]  # al
     S = B * v  # (v * v, al * v)
     V, P = S[:, 0] + S[:, 1]
     Q = pre.Q
     den = P + np.sqrt(np.maximum(P * P - V * Q, 0.0))
     if not den.min() > 0.0:
-        return np.asarray(reach_times(pre.offsets(), w, up, rc, "inf").min(axis=0))
+        return np.asarray(_reach_times(pre.offsets(), w, up, rc, "inf").min(axis=0))
     r1, z = pre.num / v  # r1 = (al - r_c) / v and z = al / v at once
     out = np.maximum(np.maximum(r1[0], r1[1]), np.minimum(Q / den, np.minimum(z[0], z[1])))
     return np.asarray(np.maximum(out, 0.0).min(axis=0))
@@ -930,7 +1001,7 @@ def _phi(
     """``phi(w) = min_i a_i(w)`` for rows ``w`` (``d`` may be its box-norm constants)."""
     if isinstance(d, _BoxOffsets):  # (rows of W', u'_e < u_p: see _solve)
         return _phi_box(d, w, up, rc, d.positive)
-    return np.asarray(reach_times(d, w, up, rc, norm).min(axis=0))
+    return np.asarray(_reach_times(d, w, up, rc, norm).min(axis=0))
 
 
 def _refine(

@@ -329,13 +329,67 @@ def _cyclic_gaps(sorted_angles: NDArray[np.float64]) -> NDArray[np.float64]:
     return np.diff(np.concatenate([sorted_angles, sorted_angles[:1] + TWO_PI]))
 
 
+def _as_alphas(alphas: ArrayLike) -> NDArray[np.float64]:
+    """``alphas`` as a 1-D float array of finite angles (else ValidationError).
+
+    The same values as ``np.asarray(alphas, dtype=float)``; any length is accepted (fewer
+    than 4 angles is an answer, not an error, for :func:`egp_feasible` and
+    :func:`solve_egp_qp`).
+    """
+    try:
+        raw = np.asarray(alphas)
+    except (TypeError, ValueError) as exc:
+        raise ValidationError(f"alphas must be a 1-D array of angles, got {alphas!r:.80}") from exc
+    if raw.dtype.kind not in "iuf":
+        raise ValidationError(f"alphas must be numbers (angles), got {alphas!r:.80}")
+    if raw.ndim != 1:
+        raise ValidationError(f"alphas must be a 1-D array (M,), got shape {raw.shape}")
+    try:
+        a = np.asarray(raw, dtype=float)
+    except OverflowError as exc:
+        raise ValidationError(f"alphas must be finite angles, got {alphas!r:.80}") from exc
+    if not np.isfinite(a).all():
+        raise ValidationError(f"alphas must be finite angles, got {a.tolist()!r:.80}")
+    return a
+
+
+def _check_margin(margin: Any) -> None:
+    """Refuse a ``margin`` that is not a finite real number ``>= 0`` (value left as given)."""
+    if isinstance(margin, (bool, np.bool_)) or not isinstance(
+        margin, (int, float, np.integer, np.floating)
+    ):
+        raise ValidationError(f"margin must be a finite number >= 0, got {margin!r:.80}")
+    if not (math.isfinite(margin) and margin >= 0):
+        raise ValidationError(f"margin must be a finite number >= 0, got {margin!r}")
+
+
 def egp_feasible(alphas: ArrayLike, margin: float = ANGLE_MARGIN) -> bool:
     """Whether eq. (ERPQP) is feasible for these pursuer angles (closed form, see module).
 
     True iff there are at least 4 angles and every cyclic gap between consecutive sorted
     angles is in ``[2*margin, pi - 2*margin]``.
+
+    Parameters
+    ----------
+    alphas : array_like, shape (M,)
+        Pursuer angles (radians, any order, any branch): finite numbers. Fewer than 4
+        give False.
+    margin : float
+        The angular margin ``>= 0`` (finite; 0 gives the non-strict closed form).
+
+    Returns
+    -------
+    bool
+        Whether eq. (ERPQP) is feasible.
+
+    Raises
+    ------
+    ValidationError
+        ``alphas`` not a 1-D array of finite numbers, or ``margin`` not a finite number
+        ``>= 0``.
     """
-    a = np.sort(wrap_angle(np.asarray(alphas, dtype=float).reshape(-1)))
+    _check_margin(margin)
+    a = np.sort(wrap_angle(_as_alphas(alphas)))
     if a.size < 4:
         return False
     g = _cyclic_gaps(a)
@@ -356,8 +410,28 @@ def solve_egp_qp(alphas: ArrayLike, margin: float = ANGLE_MARGIN) -> EGPQPResult
 
     Sector ``m`` of the returned partition holds the ``m``-th smallest angle in
     ``[0, 2*pi)``. Infeasibility is a result (``status="infeasible"``), not an exception.
+
+    Parameters
+    ----------
+    alphas : array_like, shape (M,)
+        Pursuer angles (radians): finite numbers. Fewer than 4 (or gaps outside
+        ``[2*margin, pi - 2*margin]``) give ``status="infeasible"``.
+    margin : float
+        The angular margin ``>= 0`` (finite) replacing the strict inequalities.
+
+    Returns
+    -------
+    EGPQPResult
+        ``"optimal"`` with the partition, ``"infeasible"`` or ``"solver-failure"``.
+
+    Raises
+    ------
+    ValidationError
+        ``alphas`` not a 1-D array of finite numbers, or ``margin`` not a finite number
+        ``>= 0``.
     """
-    a = np.sort(wrap_angle(np.asarray(alphas, dtype=float).reshape(-1)))
+    _check_margin(margin)
+    a = np.sort(wrap_angle(_as_alphas(alphas)))
     return _egp_qp(a, margin)
 
 

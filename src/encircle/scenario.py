@@ -37,6 +37,8 @@ Optional fields (each omitted from a file when it has its default):
 
 from __future__ import annotations
 
+import math
+import numbers
 import sys
 from collections.abc import Mapping
 from dataclasses import dataclass, field, fields, replace
@@ -53,7 +55,7 @@ from encircle._validate import (
     as_points,
     as_positive,
 )
-from encircle.errors import ScenarioError
+from encircle.errors import ScenarioError, ValidationError
 from encircle.sets import NORMS, InputSet, Norm
 
 if sys.version_info >= (3, 11):
@@ -184,6 +186,28 @@ class TubeSettings:
         return hash(repr(self.to_dict()))
 
 
+def _limit_length(key: str, value: object, *, positive: bool) -> None:
+    """Check one length of :class:`Limits` (a finite real number, > 0 or >= 0) in place.
+
+    The value is only read, never converted. A plain float (what :class:`Scenario` and
+    the strategies pass) takes the first test; other reals (ints, numpy scalars) the
+    second; booleans, strings and anything else are refused, as by the scenario's
+    validators.
+    """
+    if type(value) is float:
+        x = value
+    elif isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real):
+        raise ValidationError(f"{key} must be a real number, got {value!r:.80}")
+    else:
+        x = float(value)
+    if not math.isfinite(x):
+        raise ValidationError(f"{key} must be finite, got {value!r:.80}")
+    if positive and not x > 0.0:
+        raise ValidationError(f"{key} must be > 0, got {value!r:.80}")
+    if not x >= 0.0:
+        raise ValidationError(f"{key} must be >= 0, got {value!r:.80}")
+
+
 @dataclass(frozen=True)
 class Limits:
     """What every controller may know about the game besides the positions.
@@ -206,6 +230,16 @@ class Limits:
     accel_limit : float or None
         ``a_max`` of double-integrator pursuers (their input is an acceleration in the ball
         of this radius, the velocity stays in ``pursuer``); None for single integrators.
+
+    Raises
+    ------
+    ValidationError
+        ``pursuer`` or ``evader`` not an :class:`~encircle.sets.InputSet`, the two of
+        different norms, ``capture_radius`` not a finite real number > 0 (as
+        :class:`Scenario` requires), ``encirclement_margin``, ``position_noise`` or
+        ``input_noise`` not a finite real number >= 0, or ``accel_limit`` neither None nor
+        a finite real number > 0. Booleans are not numbers here. The values are stored as
+        given (no conversion).
     """
 
     pursuer: InputSet
@@ -215,6 +249,25 @@ class Limits:
     position_noise: float = 0.0
     input_noise: float = 0.0
     accel_limit: float | None = None
+
+    def __post_init__(self) -> None:
+        for key in ("pursuer", "evader"):
+            value = getattr(self, key)
+            if not isinstance(value, InputSet):
+                raise ValidationError(
+                    f"{key} must be an InputSet, got {type(value).__name__} {value!r:.60}"
+                )
+        if self.pursuer.norm != self.evader.norm:
+            raise ValidationError(
+                f"pursuer.norm and evader.norm must agree, got {self.pursuer.norm!r} and "
+                f"{self.evader.norm!r}"
+            )
+        _limit_length("capture_radius", self.capture_radius, positive=True)
+        _limit_length("encirclement_margin", self.encirclement_margin, positive=False)
+        _limit_length("position_noise", self.position_noise, positive=False)
+        _limit_length("input_noise", self.input_noise, positive=False)
+        if self.accel_limit is not None:
+            _limit_length("accel_limit", self.accel_limit, positive=True)
 
     @property
     def norm(self) -> Norm:

@@ -3,11 +3,11 @@
 from __future__ import annotations
 
 import re
-import time
 from pathlib import Path
 
 import pytest
 
+import encircle
 from encircle.errors import EncircleError
 from encircle.experiments import Axes, Plan
 from encircle.experiments.plan import MAX_PURSUERS, PlanError, load_plan
@@ -38,13 +38,23 @@ def test_bound_itself_is_accepted() -> None:
     assert Axes(n_pursuers=(3, MAX_PURSUERS)).n_pursuers == (3, 1000)
 
 
-def test_plan_file_with_100000_fails_at_once(tmp_path: Path) -> None:
+def test_plan_file_with_100000_fails_at_once(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
     path = tmp_path / "big.toml"
     path.write_text('name = "big"\nseeds = 1\n[axes]\nn_pursuers = [100000]\n', encoding="utf-8")
-    t0 = time.perf_counter()
+    played: list[object] = []
+
+    def record(*args: object, **kwargs: object) -> None:
+        played.append(args)
+        raise AssertionError("a check episode was played")
+
+    # refused while loading, before any check plays (Plan.check_episodes calls
+    # encircle.simulate): a play would be recorded here
+    monkeypatch.setattr(encircle, "simulate", record)
     with pytest.raises(PlanError, match=re.escape("at most 1000 (MAX_PURSUERS), got 100000")):
         load_plan(path)
-    assert time.perf_counter() - t0 < 5.0  # refused while loading, before any check plays
+    assert played == []
 
 
 def test_a_plan_at_the_bound_checks() -> None:

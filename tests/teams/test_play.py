@@ -81,6 +81,8 @@ def test_two_teams_hulls_against_scipy_and_lp() -> None:
             assert in_hull_lp(pts, q)
             m = hull_margin_scipy(pts, q)
             assert m is not None and abs(m - ep.hull_margin[t, j]) <= 1e-9 * max(1.0, m)
+            # and at the guarantee's strength (the closed hull): no negative margin at all
+            assert ep.hull_margin[t, j] >= 0.0
             checked += 1
     assert checked > 20
 
