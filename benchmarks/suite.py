@@ -1060,6 +1060,14 @@ def _rss() -> tuple[int, int]:
     return cur, peak
 
 
+#: Episodes of the memory sweep after which its bounded caches are full: the explicit
+#: laws' memo (:data:`encircle.tube.explicit.LAW_MEMO_SIZE` laws, with the QPs their keys
+#: keep alive) and the reset memo fill within about this many egp-tmpc episodes (the peak
+#: RSS grows by ~80 % from 100 to 1,000 episodes and by ~5 % from 1,000 to 10,000). Before
+#: it, growth is the caches filling, not a leak, so flatness is judged only from here on.
+MEMORY_WARM_EPISODES = 1000
+
+
 def _group_memory(cfg: BenchConfig, tag: str, log: TextIO | None) -> list[BenchRow]:
     import tempfile
 
@@ -1232,13 +1240,20 @@ def _targets(report_rows: Sequence[BenchRow]) -> list[Target]:
     mem = [r for r in report_rows if r.group == "memory"]
     if len(mem) >= 2 and mem[0].median and mem[-1].median:
         growth = (mem[-1].median - mem[0].median) / mem[0].median
+        warm = mem[0].n >= MEMORY_WARM_EPISODES
         out.append(
             Target(
                 "sweep memory flat in episodes",
                 f"peak RSS at {mem[-1].n} within 10% of {mem[0].n}",
                 f"{growth * 100:+.1f}%",
-                growth <= 0.10,
-                "",
+                (growth <= 0.10) if warm else None,
+                ""
+                if warm
+                else (
+                    f"not judged: the first checkpoint ({mem[0].n} episodes) comes before the "
+                    f"bounded caches fill (about {MEMORY_WARM_EPISODES:,} episodes: the law "
+                    "memo's 8,192 laws and their QPs); the full run compares 1,000 and 10,000"
+                ),
             )
         )
     else:
@@ -1396,7 +1411,10 @@ def format_report(report: BenchReport) -> str:
         for t in report.targets:
             if t.issue != issue:
                 continue
-            verdict = "MET" if t.met else ("not measured" if t.met is None else "MISSED")
+            if t.met is None:
+                verdict = "not measured" if t.measured == "not measured" else "not judged"
+            else:
+                verdict = "MET" if t.met else "MISSED"
             lines.append(
                 f"  {t.name:<42} goal {t.goal:<48} measured {t.measured:<12} {verdict}"
                 + (f" - {t.detail}" if t.detail else "")

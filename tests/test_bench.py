@@ -120,6 +120,10 @@ def test_report_prints_machine_table_and_targets(report) -> None:
         "batched vs serial, egp-tmpc vs widest-gap",
         "batched vs serial, voronoi vs straight",
     }
+    # the tiny sweep's first checkpoint (1 episode) comes before the bounded caches fill:
+    # its growth is printed but not judged
+    mem = next(t for t in report.targets if t.name == "sweep memory flat in episodes")
+    assert mem.met is None and mem.detail.startswith("not judged: the first checkpoint (1 ")
     for t in report.targets:  # a missed ratio says by what factor (not "missed by 98x")
         if t.name.startswith("batched vs serial") and t.met is False:
             pair = t.name.removeprefix("batched vs serial, ")

@@ -655,6 +655,16 @@ def _grid(n: int) -> tuple[Any, Any]:
     return fig, axes
 
 
+def _legend(fig: Any, ax: Any) -> None:
+    """Put the strategies' legend below the panels.
+
+    Above them it collides with the suptitle in constrained layout when a figure has one
+    panel.
+    """
+    handles, labels = ax.get_legend_handles_labels()
+    fig.legend(handles, labels, loc="outside lower center", fontsize=8, ncols=len(labels))
+
+
 _COLOURS = ("tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple", "tab:brown")
 
 
@@ -688,8 +698,7 @@ def _rate_figure(summary: Any, metric: str, ylabel: str, title: str) -> Any:
         ax.set_title(label, fontsize=10)
         ax.set_ylabel(ylabel)
         ax.grid(axis="y", alpha=0.3)
-    handles, labels = axes[0].get_legend_handles_labels()
-    fig.legend(handles, labels, loc="outside upper left", fontsize=8, ncols=len(labels))
+    _legend(fig, axes[0])
     fig.suptitle(title)
     return fig
 
@@ -731,8 +740,7 @@ def _time_figure(frame: Any, summary: Any) -> Any:
         ax.set_title(label, fontsize=10)
         ax.set_ylabel("capture step (captured episodes)")
         ax.grid(axis="y", alpha=0.3)
-    handles, labels = axes[0].get_legend_handles_labels()
-    fig.legend(handles, labels, loc="outside upper left", fontsize=8, ncols=len(labels))
+    _legend(fig, axes[0])
     fig.suptitle("Capture-time distributions")
     return fig
 
