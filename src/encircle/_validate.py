@@ -20,9 +20,10 @@ __all__ = [
 ]
 
 
-def _short(value: Any) -> str:
+def _short(value: Any, width: int = 80) -> str:
+    """``repr(value)`` in at most ``width`` characters, ending in ``...`` when cut."""
     text = repr(value)
-    return text if len(text) <= 80 else text[:77] + "..."
+    return text if len(text) <= width else text[: width - 3] + "..."
 
 
 def as_points(

@@ -19,8 +19,9 @@ files that differ only in ``compute_time`` (wall-clock timings); the simulated a
 the metadata are identical bit for bit.
 
 Checked: :func:`load_episode` refuses (:class:`~encircle.errors.EpisodeFormatError`, naming
-the field and the value) a file whose arrays do not fit ``T = evader.shape[0] - 1`` steps
-and the scenario's ``N`` pursuers, whose positions, inputs, velocities or timings are not
+the field and the value) a file that lacks one of these arrays or keys (``missing field
+'pursuers'``), a file whose arrays do not fit ``T = evader.shape[0] - 1`` steps and the
+scenario's ``N`` pursuers, whose positions, inputs, velocities or timings are not
 finite, whose ``capture_step`` is not in ``[0, T]`` exactly when ``captured``, or whose
 ``seed``, ``solver_failures``, ``captured`` or ``encircled`` are not of their types; the
 same checks run on every :class:`Episode` built (``dataclasses.replace`` included, as
@@ -32,6 +33,7 @@ from __future__ import annotations
 import io
 import json
 import zipfile
+from collections.abc import Collection, Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -56,6 +58,18 @@ _ARRAYS = (
     "hull_margin",
     "nearest_distance",
     "compute_time",
+)
+
+#: The metadata keys of a file (the ``meta`` string of ``.npz``, the object of ``.json``).
+_META = (
+    "scenario",
+    "strategy",
+    "evader_policy",
+    "seed",
+    "captured",
+    "capture_step",
+    "solver_failures",
+    "info",
 )
 
 
@@ -186,10 +200,18 @@ class Episode:
         return int(self.info.get("rescued", 0))
 
     def summary(self) -> str:
-        """A few human-readable lines."""
+        """A few human-readable lines.
+
+        The controller's time per step is given as its median and 99th percentile; an
+        episode of no step (captured at ``t = 0``, or played with ``max_steps=0``) says
+        ``controller time per step: no step played`` instead.
+        """
         ct = self.compute_time
-        med = float(np.median(ct)) * 1e6 if ct.size else float("nan")
-        p99 = float(np.percentile(ct, 99)) * 1e6 if ct.size else float("nan")
+        if ct.size:
+            med, p99 = float(np.median(ct)) * 1e6, float(np.percentile(ct, 99)) * 1e6
+            timing = f"controller time per step median {med:.1f} us, p99 {p99:.1f} us"
+        else:  # captured at step 0, or ``max_steps=0``: the controller never ran
+            timing = "controller time per step: no step played"
         cap = (
             f"captured at step {self.capture_step}"
             if self.captured
@@ -204,7 +226,7 @@ class Episode:
         return (
             f"{self.scenario.name}: {self.strategy} vs {self.evader_policy} (seed {self.seed}): "
             f"{cap}; {enc}; min hull margin {self.min_hull_margin:.4g}; "
-            f"controller time per step median {med:.1f} us, p99 {p99:.1f} us; "
+            f"{timing}; "
             f"solver: {self.solver_failures} fallbacks, {self.rescued} rescued by the "
             f"second backend, {self.holds} designed holds"
         )
@@ -527,7 +549,25 @@ def _check_fields(ep: Episode) -> None:
 
 
 def load_episode(path: str | Path) -> Episode:
-    """Read an episode file (``.npz`` or ``.json``, schema ``encircle.episode/1``)."""
+    """Read an episode file (``.npz`` or ``.json``, schema ``encircle.episode/1``).
+
+    Parameters
+    ----------
+    path : str or Path
+        The file; ``.json`` is read as JSON, any other suffix as an ``.npz`` archive.
+
+    Returns
+    -------
+    Episode
+
+    Raises
+    ------
+    EpisodeFormatError
+        A file that cannot be read or is not an episode, another schema, a missing field
+        (``cannot read episode 'ep.json': missing field 'pursuers'``; in ``.npz`` a
+        missing array or ``meta`` key), or a field of the wrong shape, type or value (one
+        line naming the file and the field).
+    """
     p = Path(path)
     try:
         if p.suffix == ".json":
@@ -536,13 +576,17 @@ def load_episode(path: str | Path) -> Episode:
                 raise EpisodeFormatError(f"{p}: expected a JSON object")
             meta = data
             _check_schema(meta, p)
+            require_fields(data, (*_ARRAYS, *_META), p)
             arrays = {k: np.asarray(data[k]) for k in _ARRAYS}
             if "pursuer_velocities" in data:
                 arrays["pursuer_velocities"] = np.asarray(data["pursuer_velocities"])
         else:
             with np.load(p, allow_pickle=False) as z:
+                require_fields(z.files, ("meta",), p)
                 meta = json.loads(str(z["meta"]))
                 _check_schema(meta, p)
+                require_fields(z.files, _ARRAYS, p)
+                require_fields(meta, _META, p)
                 arrays = {k: np.asarray(z[k]) for k in _ARRAYS}
                 if "pursuer_velocities" in z.files:
                     arrays["pursuer_velocities"] = np.asarray(z["pursuer_velocities"])
@@ -590,7 +634,7 @@ def load_episode(path: str | Path) -> Episode:
         raise
     except (KeyError, TypeError, ValueError, OverflowError) as exc:
         # ValidationError (a ValueError) included: the field's message, with the path
-        text = f"missing key {exc}" if isinstance(exc, KeyError) else str(exc)
+        text = f"missing field {exc}" if isinstance(exc, KeyError) else str(exc)
         raise EpisodeFormatError(f"{p}: malformed episode: {text}") from exc
 
 
@@ -618,6 +662,34 @@ def _loaded_bools(raw: NDArray[Any], name: str) -> NDArray[np.bool_]:
             f"{name} must hold booleans (true/false, or 0/1), got {_short(bad.flat[0].item())}"
         )
     raise ValidationError(f"{name} must be an array of booleans, got dtype {raw.dtype}")
+
+
+def require_fields(present: Collection[str], names: Iterable[str], p: Path) -> None:
+    """Refuse an episode file that lacks one of ``names``.
+
+    The names are keys of its JSON object or ``meta``, or arrays of its ``.npz`` archive.
+
+    Parameters
+    ----------
+    present : collection of str
+        The keys (or archive members) the file has.
+    names : iterable of str
+        The fields required, in the order they are reported.
+    p : Path
+        The file, named in the message.
+
+    Raises
+    ------
+    EpisodeFormatError
+        ``cannot read episode '<path>': missing field '<name>'``, the first missing
+        field named (and the count of the others).
+    """
+    missing = [name for name in names if name not in present]
+    if missing:
+        more = f" (and {len(missing) - 1} more)" if len(missing) > 1 else ""
+        raise EpisodeFormatError(
+            f"cannot read episode {str(p)!r}: missing field {missing[0]!r}{more}"
+        )
 
 
 def _check_schema(meta: Any, p: Path) -> None:

@@ -50,6 +50,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from encircle._validate import _short
 from encircle.dynamics import DOUBLE_INTEGRATOR, SINGLE_INTEGRATOR, Dynamics
 from encircle.errors import ScenarioError, UsageError, ValidationError
 from encircle.geometry import geom_tol, hull_margin
@@ -117,12 +118,12 @@ def numeric_array(u: Any, what: str) -> NDArray[np.float64]:
     try:
         raw = np.asarray(u)
         if raw.dtype.kind not in _NUMERIC_KINDS:
-            raise ValidationError(f"{what} non-numeric inputs {u!r:.200} (dtype {raw.dtype})")
+            raise ValidationError(f"{what} non-numeric inputs {_short(u, 200)} (dtype {raw.dtype})")
         arr = np.asarray(raw, dtype=float)
     except (TypeError, ValueError, OverflowError) as exc:
         if isinstance(exc, ValidationError):
             raise
-        raise ValidationError(f"{what} non-numeric inputs {u!r:.200}") from exc
+        raise ValidationError(f"{what} non-numeric inputs {_short(u, 200)}") from exc
     return arr
 
 
@@ -219,11 +220,13 @@ def project_input(W: InputSet, arr: NDArray[np.float64]) -> NDArray[np.float64]:
 def check_evader_input(u: Any, who: str) -> NDArray[np.float64]:
     """The evader's input as a finite ``(2,)`` array, or an error naming the evader."""
     if type(u) is np.ndarray and u.dtype.kind not in _NUMERIC_KINDS:
-        raise ValidationError(f"evader {who!r} returned a non-numeric input {u!r:.200}")
+        raise ValidationError(f"evader {who!r} returned a non-numeric input {_short(u, 200)}")
     try:
         arr = np.asarray(u, dtype=float)
     except (TypeError, ValueError, OverflowError) as exc:
-        raise ValidationError(f"evader {who!r} returned a non-numeric input {u!r:.200}") from exc
+        raise ValidationError(
+            f"evader {who!r} returned a non-numeric input {_short(u, 200)}"
+        ) from exc
     if arr.shape != (2,):
         raise ValidationError(f"evader {who!r} returned an input of shape {arr.shape}, need (2,)")
     if not (math.isfinite(arr.item(0)) and math.isfinite(arr.item(1))):
@@ -252,7 +255,8 @@ def check_single_evader_game(scenario: Scenario) -> None:
     if scenario.n_evaders != 1:
         raise ScenarioError(
             f"scenario {scenario.name!r} has {scenario.n_evaders} evaders; the single-evader "
-            f"game plays one (use encircle.simulate_teams for several)"
+            f"game plays one (use encircle.simulate_teams to play several, and "
+            f"encircle.verify.falsify_teams to search their inputs)"
         )
     speeds = scenario.evader_speeds
     if speeds is not None and speeds[0] != scenario.evader_speed:

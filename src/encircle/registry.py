@@ -5,8 +5,9 @@ from __future__ import annotations
 import inspect
 import itertools
 import threading
+import weakref
 from collections.abc import Callable, Iterator, Mapping
-from typing import Any, Generic, TypeVar
+from typing import Any, ClassVar, Generic, TypeVar
 
 from encircle.errors import RegistryError, ValidationError
 
@@ -26,13 +27,22 @@ class Registry(Generic[T]):
     ----------
     kind : str
         What is registered ("strategy", "evader"), used in error messages.
+    note : str
+        What the components are for (``"for several evaders: team games"``), told by the
+        unknown-name error of every other registry when the name is one of this
+        registry's: that error names the registries that have the name, with their notes.
     """
 
-    def __init__(self, kind: str) -> None:
+    #: Every registry of the process, for the unknown-name hint of :meth:`get`.
+    _ALL: ClassVar[weakref.WeakSet[Registry[Any]]] = weakref.WeakSet()
+
+    def __init__(self, kind: str, *, note: str = "") -> None:
         self.kind = kind
+        self.note = note
         self._entries: dict[str, Callable[..., T]] = {}
         self._docs: dict[str, str] = {}
         self._serials: dict[str, int] = {}
+        Registry._ALL.add(self)
 
     def register(
         self, name: str, factory: Callable[..., T], *, summary: str = "", replace: bool = False
@@ -80,13 +90,33 @@ class Registry(Generic[T]):
         self._serials[name] = next(_SERIALS)
 
     def get(self, name: str) -> Callable[..., T]:
-        """The factory registered under ``name``."""
+        """The factory registered under ``name``.
+
+        Raises
+        ------
+        RegistryError
+            ``name`` is not registered: the message lists the registered names and, when
+            another registry has ``name`` (``'split'``, a team evader, asked of the
+            evaders), says which, with its ``note``.
+        """
         try:
             return self._entries[name]
         except KeyError:
             raise RegistryError(
                 f"unknown {self.kind} {name!r}; registered: {', '.join(self.names())}"
+                f"{self._elsewhere(name)}"
             ) from None
+
+    def _elsewhere(self, name: Any) -> str:
+        """``"; 'split' is registered as a team evader (<note>)"``, or ``""``."""
+        if not isinstance(name, str):
+            return ""
+        others = sorted(
+            (r for r in list(Registry._ALL) if r is not self and name in r._entries),
+            key=lambda r: r.kind,
+        )
+        kinds = [f"a {r.kind}" + (f" ({r.note})" if r.note else "") for r in others]
+        return f"; {name!r} is registered as {' and as '.join(kinds)}" if kinds else ""
 
     def serial(self, name: str) -> int:
         """A number that differs for every registration of ``name`` in this process.

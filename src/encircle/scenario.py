@@ -63,6 +63,7 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover - exercised on Python 3.10 only
     import tomli as tomllib
 
+
 __all__ = [
     "TubeSettings",
     "Scenario",
@@ -71,6 +72,17 @@ __all__ = [
     "load_scenario",
     "builtin_scenarios",
 ]
+
+
+def _cut(value: Any, width: int) -> str:
+    """The repr of ``value`` in at most ``width`` characters, for an error message.
+
+    A longer repr is cut to ``width - 3`` characters and ends with ``...``, so a cut value
+    is never taken for a whole one (``[[0.1, 0.0], [0.0, ...``); a short one is unchanged.
+    """
+    text = repr(value)
+    return text if len(text) <= width else text[: width - 3] + "..."
+
 
 #: The horizon K of eq. (TMPCOp). The paper does not state it; K = 10 is long enough for
 #: the nominal trajectory to reach the tightened sector's apex region from a pursuer within
@@ -197,15 +209,15 @@ def _limit_length(key: str, value: object, *, positive: bool) -> None:
     if type(value) is float:
         x = value
     elif isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real):
-        raise ValidationError(f"{key} must be a real number, got {value!r:.80}")
+        raise ValidationError(f"{key} must be a real number, got {_cut(value, 80)}")
     else:
         x = float(value)
     if not math.isfinite(x):
-        raise ValidationError(f"{key} must be finite, got {value!r:.80}")
+        raise ValidationError(f"{key} must be finite, got {_cut(value, 80)}")
     if positive and not x > 0.0:
-        raise ValidationError(f"{key} must be > 0, got {value!r:.80}")
+        raise ValidationError(f"{key} must be > 0, got {_cut(value, 80)}")
     if not x >= 0.0:
-        raise ValidationError(f"{key} must be >= 0, got {value!r:.80}")
+        raise ValidationError(f"{key} must be >= 0, got {_cut(value, 80)}")
 
 
 @dataclass(frozen=True)
@@ -255,7 +267,7 @@ class Limits:
             value = getattr(self, key)
             if not isinstance(value, InputSet):
                 raise ValidationError(
-                    f"{key} must be an InputSet, got {type(value).__name__} {value!r:.60}"
+                    f"{key} must be an InputSet, got {type(value).__name__} {_cut(value, 60)}"
                 )
         if self.pursuer.norm != self.evader.norm:
             raise ValidationError(
@@ -480,12 +492,12 @@ class Scenario:
             raw = [float(v) for v in np.atleast_1d(np.asarray(self.evader_speeds, dtype=float))]
         except (TypeError, ValueError):
             raise ScenarioError(
-                f"evader_speeds must be a list of numbers, got {self.evader_speeds!r:.80}"
+                f"evader_speeds must be a list of numbers, got {_cut(self.evader_speeds, 80)}"
             ) from None
         if np.ndim(self.evader_speeds) != 1 or len(raw) != self.n_evaders:
             raise ScenarioError(
                 f"evader_speeds must list one speed per evader ({self.n_evaders}), got "
-                f"{self.evader_speeds!r:.80}"
+                f"{_cut(self.evader_speeds, 80)}"
             )
         speeds = tuple(
             as_nonnegative(v, f"evader_speeds[{j}]", error=err) for j, v in enumerate(raw)
@@ -511,7 +523,7 @@ class Scenario:
                 if getattr(self, key) is not None:
                     raise ScenarioError(
                         f"{key} is only used with dynamics = 'double-integrator' (got "
-                        f"{getattr(self, key)!r:.60} with single-integrator pursuers)"
+                        f"{_cut(getattr(self, key), 60)} with single-integrator pursuers)"
                     )
             return
         if self.accel_limit is None:

@@ -70,11 +70,24 @@ def simulate(
         spawned from one :class:`numpy.random.SeedSequence`). Same seed, same trajectories,
         bit for bit. ``None`` draws fresh entropy.
     max_steps : int, optional
-        Overrides ``scenario.max_steps``.
+        Overrides ``scenario.max_steps``: an integer in ``[0, 10_000_000]``. Unlike
+        ``Scenario.max_steps`` (>= 1), 0 is allowed here and plays no step: the episode
+        holds the initial state only (``steps == 0``; captured at step 0 if the start
+        already satisfies the capture condition), and the strategy and evader are built
+        and checked but never reset or asked for an input.
 
     Returns
     -------
     Episode
+
+    Raises
+    ------
+    ValidationError
+        ``scenario`` not a :class:`Scenario`, ``max_steps`` not an integer in
+        ``[0, 10_000_000]``, ``seed`` not None or an integer >= 0, or a strategy's input of
+        the wrong shape, not finite, or outside ``U``.
+    RegistryError
+        An unknown strategy or evader name.
     """
     if not isinstance(scenario, Scenario):
         raise ValidationError(f"scenario must be a Scenario, got {type(scenario).__name__}")
@@ -84,8 +97,6 @@ def simulate(
         T_max = as_int(max_steps, "max_steps", minimum=0, maximum=10_000_000)
     if seed is not None:
         seed = as_int(seed, "seed", minimum=0)
-    if T_max < 0:
-        raise ValidationError(f"max_steps must be >= 0, got {max_steps!r}")
     strat = make_strategy(strategy, scenario)
     pol = make_evader(evader)
     game = Game(scenario)

@@ -33,6 +33,10 @@ def register(sub: Any) -> None:
 def _cmd_egp(args: argparse.Namespace, out: TextIO) -> int:
     from encircle.partition import find_egp
 
+    if not args.no_plot:
+        from encircle.cli.output import check_out_dir
+
+        check_out_dir(args.out)  # before any work
     scenario = load_scenario(args.scenario)
     if scenario.n_evaders != 1:
         raise ScenarioError(

@@ -259,7 +259,10 @@ def cmd_report(args: argparse.Namespace, out: TextIO) -> int:
     from encircle.experiments.analysis import write_report
 
     results = Path(args.results)
+    from encircle.cli.output import check_out_dir
+
     target = Path(args.out) if args.out else results.with_name(f"{results.stem}-report")
+    check_out_dir(target, "--out" if args.out else "the report directory")  # before reading
     report = write_report(results, target, figures=not args.no_plot)
     if not args.quiet:
         print(report.headline_markdown, file=out)

@@ -8,10 +8,12 @@ from __future__ import annotations
 
 import math
 import re
+from pathlib import Path
 from typing import TYPE_CHECKING, Any, TextIO
 
 import numpy as np
 
+from encircle.errors import ValidationError
 from encircle.scenario import Scenario
 from encircle.viz.partitions import same_partition
 
@@ -26,6 +28,40 @@ SCENARIO_HELP = "a built-in scenario name (see `encircle list`) or a TOML file (
 def safe_name(text: str) -> str:
     """File-name-safe form of ``text`` (anything but letters, digits, ``.-_`` becomes ``_``)."""
     return re.sub(r"[^A-Za-z0-9._-]+", "_", text)
+
+
+def check_out_dir(path: str | Path, flag: str = "--out") -> Path:
+    """``path`` as an output directory, checked before a command does any work.
+
+    The directory need not exist (the command creates it), but neither it nor the nearest
+    of its ancestors that exists may be a file: otherwise the command would play its games
+    first and fail when it writes.
+
+    Parameters
+    ----------
+    path : str or Path
+        The option's value.
+    flag : str
+        The option's name, for the message.
+
+    Returns
+    -------
+    Path
+        ``Path(path)``.
+
+    Raises
+    ------
+    ValidationError
+        "{flag} '{path}' is a file, not a directory" (or "...: '{ancestor}' is a file, not
+        a directory" for a file further up).
+    """
+    p = Path(path)
+    existing = next((a for a in (p, *p.parents) if a.exists()), None)
+    if existing is not None and not existing.is_dir():
+        if existing == p:
+            raise ValidationError(f"{flag} {str(p)!r} is a file, not a directory")
+        raise ValidationError(f"{flag} {str(p)!r}: {str(existing)!r} is a file, not a directory")
+    return p
 
 
 def fmt_point(p: Any) -> str:

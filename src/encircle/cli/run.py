@@ -6,7 +6,7 @@ import argparse
 from pathlib import Path
 from typing import Any, TextIO
 
-from encircle.cli.output import SCENARIO_HELP, print_episode, safe_name
+from encircle.cli.output import SCENARIO_HELP, check_out_dir, print_episode, safe_name
 from encircle.errors import ValidationError
 from encircle.scenario import load_scenario
 
@@ -85,6 +85,7 @@ def _cmd_run(args: argparse.Namespace, out: TextIO) -> int:
     for flag, value in checks:
         if value < 1:
             raise ValidationError(f"{flag} must be a positive integer, got {value}")
+    check_out_dir(args.out)  # a file there is refused before the game, not after it
     scenario = load_scenario(args.scenario)
     if args.norm is not None and args.norm != scenario.norm:
         scenario = scenario.with_(norm=args.norm, name=f"{scenario.name}-norm{args.norm}")

@@ -14,7 +14,9 @@ It prints the falsifier's summary and writes, under ``--out``, the worst episode
 (``...-report.json``) and, unless ``--no-plot``, a figure of the episode (``.png``).
 
 Exit status: 0 when no violation was found, **1 when the falsifier found a loss of
-encirclement** (so scripts and CI can use it like a test), 2 on bad input.
+encirclement** (so scripts and CI can use it like a test), 2 on bad input. A scenario with
+several evaders is refused in one line that points to :func:`encircle.verify.falsify_teams`
+(the falsifier of the team game, which has no command-line form).
 
 This module only imports :mod:`argparse` at import time (the CLI builds every command's
 parser on each call); the handler imports the library.
@@ -115,14 +117,24 @@ def _cmd_verify(args: argparse.Namespace, out: TextIO) -> int:
     import re
     from pathlib import Path
 
-    from encircle.errors import ValidationError
+    from encircle.errors import ScenarioError, ValidationError
     from encircle.scenario import load_scenario
     from encircle.strategies import STRATEGIES
     from encircle.verify import FalsifierConfig, falsify
 
     if args.max_steps is not None and args.max_steps < 1:
         raise ValidationError(f"--max-steps must be a positive integer, got {args.max_steps}")
+    from encircle.cli.output import check_out_dir
+
+    check_out_dir(args.out)  # before the search, not after it
     scenario = load_scenario(args.scenario)
+    if scenario.n_evaders != 1:
+        raise ScenarioError(
+            f"--scenario {args.scenario!r} has {scenario.n_evaders} evaders; encircle verify "
+            f"searches the single-evader game: for several, use the Python falsifier "
+            f"encircle.verify.falsify_teams(scenario, strategy, budget=..., seed=...) "
+            f"(no command-line form; `encircle run --scenario {args.scenario}` plays one game)"
+        )
     if args.norm is not None and args.norm != scenario.norm:
         scenario = scenario.with_(norm=args.norm, name=f"{scenario.name}-norm{args.norm}")
     STRATEGIES.get(args.strategy)

@@ -64,9 +64,7 @@ def register(subparsers: Any) -> None:
         help=f"evader of the episodes ({_FIGURE_EVADER}; see `encircle list`)",
     )
     fig.add_argument("--seed", type=int, default=0, metavar="INT", help="random seed (0)")
-    fig.add_argument(
-        "--dpi", type=int, default=300, metavar="INT", help="raster resolution, >= 7 (300)"
-    )
+    fig.add_argument("--dpi", type=int, default=300, metavar="INT", help=_dpi_help("figures", 300))
     fig.set_defaults(handler=_cmd_figures)
 
     anim = subparsers.add_parser(
@@ -87,7 +85,7 @@ def register(subparsers: Any) -> None:
     )
     anim.add_argument("--fps", type=int, default=10, metavar="N", help="frames per second (10)")
     anim.add_argument("--stride", type=int, default=1, metavar="K", help="show every K-th step (1)")
-    anim.add_argument("--dpi", type=int, default=100, metavar="INT", help="resolution, >= 5 (100)")
+    anim.add_argument("--dpi", type=int, default=100, metavar="INT", help=_dpi_help("animate", 100))
     anim.add_argument(
         "--view",
         choices=("shared", "follow"),
@@ -139,22 +137,57 @@ def register(subparsers: Any) -> None:
 #: smallest font is under one pixel and FreeType refuses to render it.
 _MIN_DPI = {"figures": 7, "animate": 5}
 
+#: Must equal :data:`encircle.viz.animate.FRAME_INCHES` (a test checks it; the teams
+#: animation draws the same 6.4 in frames); spelled out so the parser imports no plotting.
+_FRAME_INCHES = 6.4
+
+#: Largest side of an animation frame, in pixels. Every frame is drawn, quantized (GIF) or
+#: piped (MP4) at full size: at 2048 px a frame is 16 MB of RGBA and a GIF takes ~0.3 GB of
+#: memory and ~0.3 s a frame; at 4096 px, ~0.9 GB and ~1 s a frame (measured), too much for
+#: a game of hundreds of steps.
+_MAX_FRAME_PIXELS = 2048
+
+#: Largest ``--dpi`` of each subcommand. ``figures``: 600, twice print resolution (the
+#: widest figure, about 10 in, is then ~6000 px); ``animate``: the frame's side,
+#: ``6.4 in * dpi``, at most :data:`_MAX_FRAME_PIXELS` (320 dpi). Above, matplotlib or the
+#: encoder runs out of memory (``--dpi 100000``: std::bad_alloc).
+_MAX_DPI = {"figures": 600, "animate": int(_MAX_FRAME_PIXELS / _FRAME_INCHES + 1e-9)}
+
+#: Why each subcommand's maximum is what it is (help text and error message).
+_MAX_WHY = {
+    "figures": "twice print resolution",
+    "animate": (
+        f"frames are {_FRAME_INCHES:g} in square, so at most {_MAX_FRAME_PIXELS} pixels a side"
+    ),
+}
+
+
+def _dpi_help(command: str, default: int) -> str:
+    """The ``--dpi`` help text of ``command``: its range, why, and its default."""
+    lo, hi = _MIN_DPI[command], _MAX_DPI[command]
+    return f"resolution, {lo} to {hi} ({_MAX_WHY[command]}) ({default})"
+
 
 def _check_dpi(dpi: int, command: str) -> None:
-    """Refuse a ``--dpi`` too small to draw the text of ``command``'s images.
+    """Refuse a ``--dpi`` too small to draw the text, or too large to draw at all.
 
     Raises
     ------
     ValidationError
-        ``dpi`` is below :data:`_MIN_DPI` of ``command``.
+        ``dpi`` is below :data:`_MIN_DPI` or above :data:`_MAX_DPI` of ``command``.
     """
     from encircle.errors import ValidationError
 
-    minimum = _MIN_DPI[command]
+    minimum, maximum = _MIN_DPI[command], _MAX_DPI[command]
     if dpi < minimum:
         raise ValidationError(
             f"--dpi must be >= {minimum} for `encircle {command}` (below that its text "
             f"cannot be drawn), got {dpi}"
+        )
+    if dpi > maximum:
+        raise ValidationError(
+            f"--dpi must be <= {maximum} for `encircle {command}` ({_MAX_WHY[command]}; "
+            f"allowed: {minimum} to {maximum}), got {dpi}"
         )
 
 
@@ -167,7 +200,10 @@ def _cmd_figures(args: argparse.Namespace, out: TextIO) -> int:
     from encircle.viz.figures import _check_formats, compute_figure_data, write_figures
 
     start = time.perf_counter()
+    from encircle.cli.output import check_out_dir
+
     _check_dpi(args.dpi, "figures")  # before simulating, as the formats
+    check_out_dir(args.out)
     fmts = _check_formats(_split(args.formats))  # before simulating: a typo fails fast
     with progress(2, desc="figures (simulate, draw)") as bar:
         data = compute_figure_data(evader=args.evader, seed=args.seed)
@@ -221,9 +257,11 @@ def _cmd_animate(args: argparse.Namespace, out: TextIO) -> int:
 
 
 def _cmd_reproduce(args: argparse.Namespace, out: TextIO) -> int:
+    from encircle.cli.output import check_out_dir
     from encircle.progress import progress
     from encircle.viz.reproduction import build_report
 
+    check_out_dir(args.out)  # before the study's games
     start = time.perf_counter()
     bar = progress(1, desc="reproduce (simulate, draw, write)")
     written = build_report(

@@ -405,7 +405,10 @@ class OneEvader:
 
 
 #: The built-in team policies by name.
-TEAM_EVADERS: Registry[TeamEvader] = Registry("team evader")
+TEAM_EVADERS: Registry[TeamEvader] = Registry(
+    "team evader",
+    note="a policy for several evaders: simulate_teams, or a scenario with `evaders`",
+)
 TEAM_EVADERS.register(Split.name, Split, summary="the evaders run apart (overload the split)")
 TEAM_EVADERS.register(
     SharedGap.name, SharedGap, summary="the evaders converge on one gap of the teams' hulls"

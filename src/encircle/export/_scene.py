@@ -10,8 +10,10 @@ reaches back into a controller.
 from __future__ import annotations
 
 import math
+import re
 from collections.abc import Mapping
 from dataclasses import dataclass
+from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -23,7 +25,17 @@ from encircle.geometry import convex_hull
 if TYPE_CHECKING:
     from encircle import Episode
 
-__all__ = ["DT", "CIRCLE_SIDES", "Scene", "scene_of", "hull_loop", "circle_loop", "yaw"]
+__all__ = [
+    "DT",
+    "CIRCLE_SIDES",
+    "Scene",
+    "scene_of",
+    "hull_loop",
+    "circle_loop",
+    "yaw",
+    "output_path",
+    "write_error",
+]
 
 #: Time between two steps, in seconds: the paper's dynamics, eq. (1), are in steps, and
 #: the exported logs put step ``t`` at ``t * DT`` seconds.
@@ -144,3 +156,67 @@ def yaw(u: NDArray[np.float64] | None) -> float:
     if u is None or not np.all(np.isfinite(u)) or not np.any(u):
         return 0.0
     return math.atan2(float(u[1]), float(u[0]))
+
+
+def output_path(path: Any, what: str, suffix: str) -> Path:
+    """``path`` checked as an exporter's output file, its missing parent folders created.
+
+    Called before anything is drawn or written, as :meth:`encircle.Episode.save` and
+    :meth:`encircle.Episode.to_html` check their paths (the same wording).
+
+    Parameters
+    ----------
+    path : str or Path
+        The output file.
+    what : str
+        What is written, for the message (``"the MCAP file"``).
+    suffix : str
+        The conventional suffix (``".mcap"``), for the message's hint.
+
+    Returns
+    -------
+    Path
+        ``Path(path)``.
+
+    Raises
+    ------
+    ValidationError
+        ``path`` is not a non-empty str or Path, is a directory, or its folder cannot be
+        created (a file in the way, a read-only or missing place): "cannot write {what}
+        to '{path}': ...".
+    """
+    from encircle.episode import _file_path
+
+    p = _file_path(
+        path,
+        f"a file path (conventionally ending in {suffix})",
+        f"write {what} to",
+        f"give a file name, conventionally ending in {suffix}",
+    )
+    # the nearest existing ancestor must be a folder (a file there: say so, not EEXIST)
+    folder = next((a for a in p.parents if a.exists()), None)
+    if folder is not None and not folder.is_dir():
+        raise ValidationError(
+            f"cannot write {what} to {str(p)!r}: Not a directory ({str(folder)!r} is not a folder)"
+        )
+    try:
+        p.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise write_error(p, what, exc) from exc
+    return p
+
+
+def write_error(path: Path, what: str, exc: BaseException) -> ValidationError:
+    """The :class:`ValidationError` for an error raised while writing ``what`` to ``path``.
+
+    An :class:`OSError` gives its ``strerror`` (``"Permission denied"``); anything else
+    its text.
+    """
+    if isinstance(exc, OSError) and exc.strerror:
+        why = exc.strerror
+        if exc.filename is not None and str(exc.filename) != str(path):
+            why += f" ({str(exc.filename)!r})"
+    else:  # rerun-sdk: "Failed to create file: Is a directory (os error 21), path: ..."
+        why = str(exc) or type(exc).__name__
+        why = re.sub(r", path: .*$", "", why.removeprefix("Failed to create file: "))
+    return ValidationError(f"cannot write {what} to {str(path)!r}: {why}")

@@ -55,7 +55,9 @@ from encircle.export._scene import (
     SECTOR_RGBA,
     circle_loop,
     hull_loop,
+    output_path,
     scene_of,
+    write_error,
     yaw,
 )
 
@@ -64,6 +66,7 @@ __all__ = ["to_mcap", "SCHEMAS", "TOPICS", "WORLD_FRAME", "EVADER_FRAME"]
 WORLD_FRAME = "world"
 EVADER_FRAME = "evader"
 _INSTALL = 'MCAP export needs the mcap package: pip install "encircle[mcap]"'
+_WHAT = "the MCAP file"
 
 #: Input arrows: a full-speed move is drawn this fraction of the arena's side long.
 _ARROW_FRACTION = 0.08
@@ -457,7 +460,10 @@ def to_mcap(episode: Any, path: str | Path) -> Path:
     EncoderUnavailableError
         If the ``mcap`` package is not installed.
     ValidationError
-        If ``episode`` is not an Episode.
+        If ``episode`` is not an Episode; if ``path`` is not a file path, is a directory,
+        or its folder cannot be created, checked before anything is written; or if writing
+        fails (no permission, a full disk: the partial file is removed). The message names
+        the path: ``cannot write the MCAP file to '...': ...``.
     """
     try:
         from mcap.writer import CompressionType, Writer
@@ -467,8 +473,7 @@ def to_mcap(episode: Any, path: str | Path) -> Path:
 
     scene = scene_of(episode)
     ep = episode
-    out = Path(path)
-    out.parent.mkdir(parents=True, exist_ok=True)
+    out = output_path(path, _WHAT, ".mcap")  # before any work: nothing written on error
     side = scene.ray_length
     vmax = max(float(ep.scenario.pursuer_speed), float(ep.scenario.evader_speed))
     arrow_scale = _ARROW_FRACTION * side / vmax
@@ -491,159 +496,167 @@ def to_mcap(episode: Any, path: str | Path) -> Path:
     u_p = np.asarray(ep.pursuer_inputs, dtype=float)
     u_e = np.asarray(ep.evader_inputs, dtype=float)
 
-    with out.open("wb") as fh:
-        writer = Writer(fh, compression=CompressionType.ZSTD)
-        writer.start(profile="", library=f"encircle {encircle.__version__}")
-        schema_ids = {
-            name: writer.register_schema(
-                name=name,
-                encoding="jsonschema",
-                data=json.dumps(SCHEMAS[name], sort_keys=True).encode("utf-8"),
-            )
-            for name in sorted({TOPICS[t] for t in topics})
-        }
-        channels = {
-            t: writer.register_channel(
-                topic=t, message_encoding="json", schema_id=schema_ids[TOPICS[t]]
-            )
-            for t in topics
-        }
-        writer.add_metadata(
-            "encircle.episode",
-            {
-                "scenario": str(ep.scenario.name),
-                "strategy": str(ep.strategy),
-                "evader_policy": str(ep.evader_policy),
-                "seed": str(ep.seed),
-                "steps": str(ep.steps),
-                "captured": str(bool(ep.captured)).lower(),
-                "capture_step": str(ep.capture_step),
-                "capture_radius": repr(scene.capture_radius),
-                "dt_seconds": repr(DT),
-                "roles": json.dumps(scene.roles),
-            },
-        )
-        for t in range(scene.steps + 1):
-            stamp = _stamp(t)
-            u = u_p[t] if t < scene.steps else None
-            w = u_e[t] if t < scene.steps else None
-            e = evader[t]
-            msgs: dict[str, dict[str, Any]] = {
-                "/pursuers": {
-                    "timestamp": stamp,
-                    "frame_id": WORLD_FRAME,
-                    "poses": [
-                        _pose_msg(p[0], p[1], yaw(None if u is None else u[i]))
-                        for i, p in enumerate(pursuers[t])
-                    ],
-                },
-                "/evader": {
-                    "timestamp": stamp,
-                    "frame_id": WORLD_FRAME,
-                    "pose": _pose_msg(e[0], e[1], yaw(w)),
-                },
-                "/tf": {
-                    "timestamp": stamp,
-                    "parent_frame_id": WORLD_FRAME,
-                    "child_frame_id": EVADER_FRAME,
-                    "translation": _vec(e[0], e[1]),
-                    "rotation": _quat_yaw(0.0),
-                },
-                "/metrics": {
-                    "timestamp": stamp,
-                    "step": t,
-                    "hull_margin": _f(ep.hull_margin[t]),
-                    "nearest_distance": _f(ep.nearest_distance[t]),
-                    "distance_to_capture": _f(ep.nearest_distance[t] - scene.capture_radius),
-                    "encircled": bool(ep.encircled[t]),
-                    "captured": ep.capture_step is not None and t >= ep.capture_step,
-                },
+    try:
+        fh = out.open("wb")
+    except OSError as exc:
+        raise write_error(out, _WHAT, exc) from exc
+    try:
+        with fh:
+            writer = Writer(fh, compression=CompressionType.ZSTD)
+            writer.start(profile="", library=f"encircle {encircle.__version__}")
+            schema_ids = {
+                name: writer.register_schema(
+                    name=name,
+                    encoding="jsonschema",
+                    data=json.dumps(SCHEMAS[name], sort_keys=True).encode("utf-8"),
+                )
+                for name in sorted({TOPICS[t] for t in topics})
             }
-            spheres, texts, arrows = [], [], []
-            for i, p in enumerate(pursuers[t]):
-                color = PURSUER_RGBA if (i in guardian_set or not guardian_set) else CHASER_RGBA
-                spheres.append(
-                    {
-                        "pose": _pose_msg(p[0], p[1]),
-                        "size": {"x": diameter, "y": diameter, "z": diameter},
-                        "color": _rgba(color),
-                    }
+            channels = {
+                t: writer.register_channel(
+                    topic=t, message_encoding="json", schema_id=schema_ids[TOPICS[t]]
                 )
-                texts.append(
-                    {
-                        "pose": _pose_msg(p[0] + diameter, p[1] + diameter),
-                        "billboard": True,
-                        "font_size": 14.0,
-                        "scale_invariant": True,
-                        "color": _rgba((0.1, 0.1, 0.1, 1.0)),
-                        "text": f"{i}: {scene.roles[i]}",
-                    }
-                )
-            spheres.append(
+                for t in topics
+            }
+            writer.add_metadata(
+                "encircle.episode",
                 {
-                    "pose": _pose_msg(e[0], e[1]),
-                    "size": {"x": diameter, "y": diameter, "z": diameter},
-                    "color": _rgba(EVADER_RGBA),
-                }
+                    "scenario": str(ep.scenario.name),
+                    "strategy": str(ep.strategy),
+                    "evader_policy": str(ep.evader_policy),
+                    "seed": str(ep.seed),
+                    "steps": str(ep.steps),
+                    "captured": str(bool(ep.captured)).lower(),
+                    "capture_step": str(ep.capture_step),
+                    "capture_radius": repr(scene.capture_radius),
+                    "dt_seconds": repr(DT),
+                    "roles": json.dumps(scene.roles),
+                },
             )
-            if u is not None and w is not None:
-                moves = [(pursuers[t][i], u[i], PURSUER_RGBA) for i in range(scene.n)]
-                moves.append((e, w, EVADER_RGBA))
-                for pos, vel, color in moves:
-                    length = float(np.hypot(vel[0], vel[1])) * arrow_scale
-                    if not (length > 0.0 and math.isfinite(length)):
-                        continue
-                    arrows.append(
+            for t in range(scene.steps + 1):
+                stamp = _stamp(t)
+                u = u_p[t] if t < scene.steps else None
+                w = u_e[t] if t < scene.steps else None
+                e = evader[t]
+                msgs: dict[str, dict[str, Any]] = {
+                    "/pursuers": {
+                        "timestamp": stamp,
+                        "frame_id": WORLD_FRAME,
+                        "poses": [
+                            _pose_msg(p[0], p[1], yaw(None if u is None else u[i]))
+                            for i, p in enumerate(pursuers[t])
+                        ],
+                    },
+                    "/evader": {
+                        "timestamp": stamp,
+                        "frame_id": WORLD_FRAME,
+                        "pose": _pose_msg(e[0], e[1], yaw(w)),
+                    },
+                    "/tf": {
+                        "timestamp": stamp,
+                        "parent_frame_id": WORLD_FRAME,
+                        "child_frame_id": EVADER_FRAME,
+                        "translation": _vec(e[0], e[1]),
+                        "rotation": _quat_yaw(0.0),
+                    },
+                    "/metrics": {
+                        "timestamp": stamp,
+                        "step": t,
+                        "hull_margin": _f(ep.hull_margin[t]),
+                        "nearest_distance": _f(ep.nearest_distance[t]),
+                        "distance_to_capture": _f(ep.nearest_distance[t] - scene.capture_radius),
+                        "encircled": bool(ep.encircled[t]),
+                        "captured": ep.capture_step is not None and t >= ep.capture_step,
+                    },
+                }
+                spheres, texts, arrows = [], [], []
+                for i, p in enumerate(pursuers[t]):
+                    color = PURSUER_RGBA if (i in guardian_set or not guardian_set) else CHASER_RGBA
+                    spheres.append(
                         {
-                            "pose": _pose_msg(pos[0], pos[1], yaw(vel)),
-                            "shaft_length": 0.75 * length,
-                            "shaft_diameter": 0.15 * diameter,
-                            "head_length": 0.25 * length,
-                            "head_diameter": 0.5 * diameter,
+                            "pose": _pose_msg(p[0], p[1]),
+                            "size": {"x": diameter, "y": diameter, "z": diameter},
                             "color": _rgba(color),
                         }
                     )
-            msgs["/markers/agents"] = _update(
-                _entity(stamp, WORLD_FRAME, "agents", spheres=spheres, texts=texts),
-                _entity(stamp, WORLD_FRAME, "inputs", arrows=arrows),
-            )
-            msgs["/markers/hull"] = _update(
-                _entity(
-                    stamp,
-                    WORLD_FRAME,
-                    "hull",
-                    lines=[_line(1, hull_loop(pursuers[t])[:-1], HULL_RGBA)],
+                    texts.append(
+                        {
+                            "pose": _pose_msg(p[0] + diameter, p[1] + diameter),
+                            "billboard": True,
+                            "font_size": 14.0,
+                            "scale_invariant": True,
+                            "color": _rgba((0.1, 0.1, 0.1, 1.0)),
+                            "text": f"{i}: {scene.roles[i]}",
+                        }
+                    )
+                spheres.append(
+                    {
+                        "pose": _pose_msg(e[0], e[1]),
+                        "size": {"x": diameter, "y": diameter, "z": diameter},
+                        "color": _rgba(EVADER_RGBA),
+                    }
                 )
-            )
-            msgs["/markers/capture"] = _update(
-                _entity(stamp, EVADER_FRAME, "capture", lines=[_line(1, circle, EVADER_RGBA)])
-            )
-            if "/markers/guardians" in channels:
-                msgs["/markers/guardians"] = _update(
+                if u is not None and w is not None:
+                    moves = [(pursuers[t][i], u[i], PURSUER_RGBA) for i in range(scene.n)]
+                    moves.append((e, w, EVADER_RGBA))
+                    for pos, vel, color in moves:
+                        length = float(np.hypot(vel[0], vel[1])) * arrow_scale
+                        if not (length > 0.0 and math.isfinite(length)):
+                            continue
+                        arrows.append(
+                            {
+                                "pose": _pose_msg(pos[0], pos[1], yaw(vel)),
+                                "shaft_length": 0.75 * length,
+                                "shaft_diameter": 0.15 * diameter,
+                                "head_length": 0.25 * length,
+                                "head_diameter": 0.5 * diameter,
+                                "color": _rgba(color),
+                            }
+                        )
+                msgs["/markers/agents"] = _update(
+                    _entity(stamp, WORLD_FRAME, "agents", spheres=spheres, texts=texts),
+                    _entity(stamp, WORLD_FRAME, "inputs", arrows=arrows),
+                )
+                msgs["/markers/hull"] = _update(
                     _entity(
                         stamp,
                         WORLD_FRAME,
-                        "guardians",
-                        lines=[_line(1, pursuers[t][scene.guardians], GUARDIANS_RGBA)],
+                        "hull",
+                        lines=[_line(1, hull_loop(pursuers[t])[:-1], HULL_RGBA)],
                     )
                 )
-            if "/markers/sectors" in channels:
-                colors = [SECTOR_RGBA[m % len(SECTOR_RGBA)] for m in range(len(rays) // 2)]
-                line = _line(2, rays, colors[0])
-                line["colors"] = [_rgba(c) for c in colors for _ in (0, 1)]
-                msgs["/markers/sectors"] = _update(
-                    _entity(stamp, EVADER_FRAME, "sectors", lines=[line])
+                msgs["/markers/capture"] = _update(
+                    _entity(stamp, EVADER_FRAME, "capture", lines=[_line(1, circle, EVADER_RGBA)])
                 )
-            ns = stamp["sec"] * 1_000_000_000 + stamp["nsec"]
-            for topic in topics:
-                data = json.dumps(msgs[topic], separators=(",", ":"), allow_nan=False)
-                writer.add_message(
-                    channel_id=channels[topic],
-                    log_time=ns,
-                    data=data.encode("utf-8"),
-                    publish_time=ns,
-                    sequence=t,
-                )
-        finish: Any = writer.finish  # the package leaves it unannotated
-        finish()
+                if "/markers/guardians" in channels:
+                    msgs["/markers/guardians"] = _update(
+                        _entity(
+                            stamp,
+                            WORLD_FRAME,
+                            "guardians",
+                            lines=[_line(1, pursuers[t][scene.guardians], GUARDIANS_RGBA)],
+                        )
+                    )
+                if "/markers/sectors" in channels:
+                    colors = [SECTOR_RGBA[m % len(SECTOR_RGBA)] for m in range(len(rays) // 2)]
+                    line = _line(2, rays, colors[0])
+                    line["colors"] = [_rgba(c) for c in colors for _ in (0, 1)]
+                    msgs["/markers/sectors"] = _update(
+                        _entity(stamp, EVADER_FRAME, "sectors", lines=[line])
+                    )
+                ns = stamp["sec"] * 1_000_000_000 + stamp["nsec"]
+                for topic in topics:
+                    data = json.dumps(msgs[topic], separators=(",", ":"), allow_nan=False)
+                    writer.add_message(
+                        channel_id=channels[topic],
+                        log_time=ns,
+                        data=data.encode("utf-8"),
+                        publish_time=ns,
+                        sequence=t,
+                    )
+            finish: Any = writer.finish  # the package leaves it unannotated
+            finish()
+    except OSError as exc:  # a full disk, a vanished folder: no half-written file is left
+        out.unlink(missing_ok=True)
+        raise write_error(out, _WHAT, exc) from exc
     return out

@@ -39,7 +39,9 @@ from encircle.export._scene import (
     SECTOR_RGBA,
     circle_loop,
     hull_loop,
+    output_path,
     scene_of,
+    write_error,
 )
 
 __all__ = ["to_rerun", "TIMELINE", "APPLICATION_ID"]
@@ -47,6 +49,7 @@ __all__ = ["to_rerun", "TIMELINE", "APPLICATION_ID"]
 TIMELINE = "step"
 APPLICATION_ID = "encircle"
 _INSTALL = 'Rerun export needs rerun-sdk: pip install "encircle[rerun]"'
+_WHAT = "the Rerun recording"
 _ARROW_FRACTION = 0.08
 
 
@@ -74,7 +77,10 @@ def to_rerun(episode: Any, path: str | Path) -> Path:
     EncoderUnavailableError
         If ``rerun-sdk`` is not installed.
     ValidationError
-        If ``episode`` is not an Episode.
+        If ``episode`` is not an Episode; if ``path`` is not a file path, is a directory,
+        or its folder cannot be created, checked before anything is written; or if the
+        file cannot be created or written (no permission, a full disk). The message names
+        the path: ``cannot write the Rerun recording to '...': ...``.
     """
     try:
         import rerun as rr
@@ -83,8 +89,7 @@ def to_rerun(episode: Any, path: str | Path) -> Path:
 
     scene = scene_of(episode)
     ep = episode
-    out = Path(path)
-    out.parent.mkdir(parents=True, exist_ok=True)
+    out = output_path(path, _WHAT, ".rrd")  # before any work: nothing written on error
     side = scene.ray_length
     vmax = max(float(ep.scenario.pursuer_speed), float(ep.scenario.evader_speed))
     arrow_scale = _ARROW_FRACTION * side / vmax
@@ -105,7 +110,11 @@ def to_rerun(episode: Any, path: str | Path) -> Path:
     rec = rr.RecordingStream(APPLICATION_ID, recording_id=rec_id, send_properties=False)
     rr.set_log_time_enabled(False, recording=rec)
     rr.set_log_tick_enabled(False, recording=rec)
-    rec.save(out)
+    try:
+        rec.save(out)
+    except (OSError, RuntimeError) as exc:  # rerun-sdk raises RuntimeError for its I/O
+        rec.disconnect()
+        raise write_error(out, _WHAT, exc) from exc
     try:
         cap = (
             f"captured at step {ep.capture_step}"
@@ -179,6 +188,8 @@ def to_rerun(episode: Any, path: str | Path) -> Path:
             rec.log("metrics/hull_margin", rr.Scalars(margin))
             rec.log("metrics/distance_to_capture", rr.Scalars(dist))
         rec.flush()
+    except OSError as exc:
+        raise write_error(out, _WHAT, exc) from exc
     finally:
         rec.disconnect()
     return out

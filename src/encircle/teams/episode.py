@@ -44,6 +44,7 @@ from encircle.episode import (
     _save_path,
     _write,
     load_episode,
+    require_fields,
 )
 from encircle.errors import EpisodeFormatError, ValidationError
 from encircle.scenario import Scenario
@@ -211,13 +212,33 @@ class TeamEpisode:
         return bool(np.all(self.hull_margin[owed] >= self.scenario.encirclement_margin))
 
     def summary(self) -> str:
-        """One line for the game, then one line per evader."""
+        """One line for the game, then one line per evader.
+
+        A game of a strategy that guarantees nothing (no guaranteed step, and a strategy
+        not in :data:`~encircle.teams.GUARANTEED_STRATEGIES`: voronoi, direct-charge) says
+        ``no guarantee (baseline)`` and counts the evaders, and the steps, at which an
+        active evader was outside its team's closed hull; egp-tmpc counts the guarantees
+        lost.
+        """
+        # encircle.teams.GUARANTEED_STRATEGIES, spelled out: play imports this module
+        guaranteed_strategies = ("egp-tmpc", "egp-tmpc-paper")
         last = self.last_capture_step
+        baseline = self.strategy not in guaranteed_strategies and not self.guaranteed.any()
+        # active with a team (a recorded margin) and outside its closed hull
+        out = self.active & np.isfinite(self.hull_margin) & ~self.encircled
+        if baseline:
+            n_out = int(out.any(axis=0).sum())
+            tail = (
+                f"; no guarantee (baseline): {n_out} of {self.n_evaders} evaders outside "
+                f"their team's hull, at {int(out.sum())} evader-steps"
+            )
+        else:
+            tail = f"; {len(self.losses)} guarantees lost"
         head = (
             f"{self.scenario.name}: {self.strategy} vs {self.evader_policy} (seed {self.seed}): "
             f"{self.n_captured}/{self.n_evaders} evaders captured"
             + (f", the last at step {last}" if last is not None else f" in {self.steps} steps")
-            + f"; {len(self.losses)} guarantees lost"
+            + tail
         )
         lines = [head]
         for j in range(self.n_evaders):
@@ -228,6 +249,15 @@ class TeamEpisode:
                 fv = self.first_violation(j)
                 enc = "encirclement kept" if fv is None else f"encirclement LOST at step {fv}"
                 enc += f" (min margin {self.margin_achieved(j):.4g})"
+            elif baseline:
+                enc = f"no guarantee (in its team's hull {self.encirclement_rate(j):.0%} of steps"
+                scored = self.active[:, j] & np.isfinite(self.hull_margin[:, j])
+                if scored.any():
+                    bad = np.flatnonzero(out[:, j])
+                    if bad.size:
+                        enc += f", outside it first at step {int(bad[0])}"
+                    enc += f", min margin {float(self.hull_margin[scored, j].min()):.4g}"
+                enc += ")"
             else:
                 enc = f"no guarantee (in its team's hull {self.encirclement_rate(j):.0%} of steps)"
             members = sorted(np.flatnonzero(self.team_of[0] == j).tolist())
@@ -399,8 +429,22 @@ def _schema_of(path: Path) -> Any:
         data = json.loads(path.read_text(encoding="utf-8"))
         return data.get("schema") if isinstance(data, dict) else None
     with np.load(path, allow_pickle=False) as z:
+        require_fields(z.files, ("meta",), path)
         meta = json.loads(str(z["meta"]))
     return meta.get("schema") if isinstance(meta, dict) else None
+
+
+#: The keys of a schema-2 file's JSON object (or ``.npz`` meta) besides its arrays.
+_META_KEYS = (
+    "scenario",
+    "strategy",
+    "evader_policy",
+    "seed",
+    "capture_steps",
+    "solver_failures",
+    "assignment",
+    "info",
+)
 
 
 def load_team_episode(path: str | Path) -> TeamEpisode:
@@ -422,6 +466,7 @@ def load_team_episode(path: str | Path) -> TeamEpisode:
             )
         if p.suffix == ".json":
             meta = json.loads(p.read_text(encoding="utf-8"))
+            require_fields(meta, (*_ARRAYS, *_META_KEYS), p)
             arrays = {
                 k: np.asarray(meta[k], dtype=float if k in ("hull_margin",) else None)
                 for k in _ARRAYS
@@ -429,6 +474,9 @@ def load_team_episode(path: str | Path) -> TeamEpisode:
         else:
             with np.load(p, allow_pickle=False) as z:
                 meta = json.loads(str(z["meta"]))
+                require_fields(z.files, _ARRAYS, p)
+                if isinstance(meta, dict):
+                    require_fields(meta, _META_KEYS, p)
                 arrays = {k: np.asarray(z[k]) for k in _ARRAYS}
     except EpisodeFormatError:
         raise
@@ -476,5 +524,5 @@ def load_team_episode(path: str | Path) -> TeamEpisode:
         raise
     except (KeyError, TypeError, ValueError, OverflowError) as exc:
         # ValidationError (a ValueError) included: the field's message, with the path
-        text = f"missing key {exc}" if isinstance(exc, KeyError) else str(exc)
+        text = f"missing field {exc}" if isinstance(exc, KeyError) else str(exc)
         raise EpisodeFormatError(f"{p}: malformed episode: {text}") from exc

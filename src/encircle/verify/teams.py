@@ -7,11 +7,25 @@ evaders' inputs) against candidate joint input sequences, played open loop by
 at full speed (on the boundary of its ``W_j``) along one heading per segment, the last
 heading kept after the sequence ends.
 
-Objective. A rollout's score is the smallest hull margin, w.r.t. its own team, of any
-evader over the steps its encirclement is owed (up to and including its capture, the
-window of :attr:`~encircle.teams.episode.TeamEpisode.losses`); ties go to longer survival
-(the last capture step, or the step limit when some evader is never captured). A rollout
-in which some guaranteed evader leaves its team's closed hull (``losses``) is a **loss**.
+Objective. Which steps are scored depends on what the strategy promises
+(:func:`scoring_rule`), as in the single-evader falsifier (:mod:`encircle.verify.falsifier`),
+which scores every strategy by its hull margin up to capture:
+
+* ``"guarantee"`` (egp-tmpc, ``egp-tmpc-paper``: the strategies of
+  :data:`~encircle.teams.GUARANTEED_STRATEGIES`): the steps at which an evader's
+  encirclement is owed (:meth:`~encircle.teams.episode.TeamEpisode.owed`: active, up to and
+  including its capture, and its team has guardians). A rollout in which some guaranteed
+  evader leaves its team's closed hull
+  (:attr:`~encircle.teams.episode.TeamEpisode.losses`) is a **loss**.
+* ``"hull"`` (the baselines voronoi and direct-charge, which guarantee nothing): every
+  active step of every evader that has a team (its hull margin is recorded, not NaN). A
+  rollout with such a step at which the evader is outside its team's closed hull
+  (``encircled`` False) is a **loss**.
+
+A rollout's score is the smallest hull margin, w.r.t. its own team, of any evader over
+its scored steps; ties go to longer survival (the last capture step, or the step limit
+when some evader is never captured). A rollout with no scored step at all scores
+``inf``; the summary then says so in words.
 
 Search, within ``budget`` rollouts: first the closed-loop seeds (``seed_evaders``: the
 coordinated team policies and single policies for every evader), then random shooting
@@ -36,18 +50,25 @@ from encircle.errors import EncircleError, ValidationError
 from encircle.evaders.coordinated import TeamEvader, TeamObservation
 from encircle.scenario import Scenario
 from encircle.teams.episode import TeamEpisode
-from encircle.teams.play import simulate_teams
+from encircle.teams.play import GUARANTEED_STRATEGIES, simulate_teams
 
 __all__ = [
     "TeamSequenceEvader",
     "TeamFalsifierResult",
     "falsify_teams",
     "score",
+    "scoring_rule",
+    "scored_steps",
+    "lost_evaders",
+    "RULES",
     "DEFAULT_SEEDS",
 ]
 
 #: Closed-loop evaders played first by :func:`falsify_teams`.
 DEFAULT_SEEDS: tuple[str, ...] = ("split", "shared-gap", "widest-gap", "straight")
+
+#: The scoring rules of :func:`score`: owed (guaranteed) steps, or every active step.
+RULES: tuple[str, ...] = ("guarantee", "hull")
 
 
 class TeamSequenceEvader(TeamEvader):
@@ -87,10 +108,74 @@ class TeamSequenceEvader(TeamEvader):
         return out
 
 
-def score(episode: TeamEpisode) -> tuple[float, int]:
-    """``(worst owed margin, -survival)``: smaller is a stronger attack."""
-    owed = episode.owed()
-    m = episode.hull_margin[owed]
+def scoring_rule(episode: TeamEpisode) -> str:
+    """The rule that scores ``episode``: ``"guarantee"`` or ``"hull"``.
+
+    ``"guarantee"`` when its strategy is one of
+    :data:`~encircle.teams.GUARANTEED_STRATEGIES` or some step of it is guaranteed (a
+    single-evader egp-tmpc episode read as ``E = 1``); ``"hull"`` otherwise (the baselines,
+    which guarantee nothing).
+    """
+    if episode.strategy in GUARANTEED_STRATEGIES or bool(episode.guaranteed.any()):
+        return "guarantee"
+    return "hull"
+
+
+def _rule(episode: TeamEpisode, rule: str | None) -> str:
+    if rule is None:
+        return scoring_rule(episode)
+    if rule not in RULES:
+        raise ValidationError(f"rule must be one of {RULES} or None, got {rule!r}")
+    return rule
+
+
+def scored_steps(episode: TeamEpisode, rule: str | None = None) -> NDArray[np.bool_]:
+    """``(T+1, E)``: the steps :func:`score` looks at under ``rule``.
+
+    Parameters
+    ----------
+    episode : TeamEpisode
+    rule : {"guarantee", "hull"}, optional
+        Default: :func:`scoring_rule` of the episode. ``"guarantee"``: the owed steps
+        (:meth:`~encircle.teams.episode.TeamEpisode.owed`); ``"hull"``: the active steps of
+        an evader that has a team (finite ``hull_margin``).
+
+    Returns
+    -------
+    ndarray of bool, shape (T+1, E)
+    """
+    if _rule(episode, rule) == "guarantee":
+        return episode.owed()
+    return np.asarray(episode.active & np.isfinite(episode.hull_margin))
+
+
+def lost_evaders(episode: TeamEpisode, rule: str | None = None) -> tuple[int, ...]:
+    """Evaders outside their team's closed hull at some scored step (see :func:`scored_steps`).
+
+    Under ``"guarantee"`` this is :attr:`~encircle.teams.episode.TeamEpisode.losses`.
+    """
+    if _rule(episode, rule) == "guarantee":
+        return episode.losses
+    bad = np.any(scored_steps(episode, "hull") & ~episode.encircled, axis=0)
+    return tuple(int(j) for j in np.flatnonzero(bad))
+
+
+def score(episode: TeamEpisode, rule: str | None = None) -> tuple[float, int]:
+    """``(worst margin over the scored steps, -survival)``: smaller is a stronger attack.
+
+    Parameters
+    ----------
+    episode : TeamEpisode
+    rule : {"guarantee", "hull"}, optional
+        Which steps are scored (:func:`scored_steps`); default :func:`scoring_rule`.
+
+    Returns
+    -------
+    tuple of (float, int)
+        The smallest hull margin over the scored steps (``inf`` when there is none), and
+        minus the last capture step (the step limit + 1 when some evader is not captured).
+    """
+    m = episode.hull_margin[scored_steps(episode, rule)]
     worst = float(m.min()) if m.size else math.inf
     last = episode.last_capture_step
     survival = episode.steps + 1 if last is None else last
@@ -106,9 +191,11 @@ class TeamFalsifierResult:
     scenario_name, strategy : str
     seed, rollouts : int
     losses : int
-        Rollouts in which some guaranteed evader left its team's hull.
+        Rollouts with a loss under :attr:`rule`: some guaranteed evader (``"guarantee"``),
+        or some active evader (``"hull"``), outside its team's closed hull.
     worst_margin : float
-        Smallest owed hull margin over all rollouts.
+        Smallest hull margin over the scored steps of all rollouts (``inf``: no step was
+        scored).
     worst_policy : str
         The candidate that reached it (a seed's name or ``"sequence"``).
     never_captured : int
@@ -118,6 +205,10 @@ class TeamFalsifierResult:
     seconds : float
     best : TeamEpisode
         The strongest rollout, replayed.
+    rule : str
+        ``"guarantee"`` (the owed steps are scored) or ``"hull"`` (a strategy that
+        guarantees nothing: every active step of an evader with a team); see
+        :func:`scored_steps`.
     """
 
     scenario_name: str
@@ -131,13 +222,31 @@ class TeamFalsifierResult:
     longest_survival: int
     seconds: float
     best: TeamEpisode = field(repr=False, compare=False)
+    rule: str = "guarantee"
 
     def summary(self) -> str:
-        """One line."""
+        """One line (under the ``"hull"`` rule, it says so)."""
+        hull = self.rule == "hull"
+        if math.isfinite(self.worst_margin):
+            worst = f"worst margin {self.worst_margin:.4g} ({self.worst_policy})"
+        elif hull:
+            worst = "no step scored (no active evader with a team)"
+        else:
+            worst = "no step scored (no guaranteed step)"
+        if hull:
+            head = (
+                f"{self.scenario_name}: {self.strategy} (no guarantee, baseline: scored by the "
+                f"hull margin over the active steps), {self.rollouts} rollouts: {self.losses} "
+                f"losses (rollouts with an evader outside its team's hull)"
+            )
+        else:
+            head = (
+                f"{self.scenario_name}: {self.strategy}, {self.rollouts} rollouts: "
+                f"{self.losses} losses"
+            )
         return (
-            f"{self.scenario_name}: {self.strategy}, {self.rollouts} rollouts: {self.losses} "
-            f"losses, worst margin {self.worst_margin:.4g} ({self.worst_policy}), "
-            f"{self.never_captured} not all captured, longest survival {self.longest_survival}"
+            f"{head}, {worst}, {self.never_captured} not all captured, longest survival "
+            f"{self.longest_survival}"
         )
 
 
@@ -155,6 +264,9 @@ def falsify_teams(
     **play: Any,
 ) -> TeamFalsifierResult:
     """Search joint evader input sequences for an escape from some team's hull.
+
+    Rollouts of a strategy of :data:`~encircle.teams.GUARANTEED_STRATEGIES` are scored on
+    the owed steps, those of a baseline on every active step (see :func:`scored_steps`).
 
     Parameters
     ----------
@@ -192,14 +304,15 @@ def falsify_teams(
     best: tuple[tuple[float, int], TeamEpisode, str, Any] | None = None
     rollouts = losses = never = 0
     longest = 0
+    rule = "guarantee" if strategy in GUARANTEED_STRATEGIES else "hull"
 
     def run(spec: Any, label: str, headings: Any = None) -> None:
         nonlocal best, rollouts, losses, never, longest
         ep = simulate_teams(scenario, strategy, spec, seed=seed, max_steps=max_steps, **play)
         rollouts += 1
-        losses += bool(ep.losses)
+        losses += bool(lost_evaders(ep, rule))
         never += not ep.captured
-        key = score(ep)
+        key = score(ep, rule)
         longest = max(longest, -key[1])
         if best is None or key < best[0]:
             best = (key, ep, label, headings)
@@ -234,4 +347,5 @@ def falsify_teams(
         longest_survival=longest,
         seconds=time.perf_counter() - t0,
         best=best[1],
+        rule=rule,
     )

@@ -29,6 +29,7 @@ from numpy.typing import NDArray
 from encircle.errors import EncoderUnavailableError, ValidationError
 from encircle.geometry import convex_hull
 from encircle.teams.episode import TeamEpisode
+from encircle.teams.play import GUARANTEED_STRATEGIES
 from encircle.viz.animate import find_ffmpeg, frame_times
 
 __all__ = ["plot_teams", "animate_teams", "TEAM_COLOURS"]
@@ -110,10 +111,14 @@ def plot_teams(episode: TeamEpisode, ax: Axes | None = None) -> Figure:
     ax.set_aspect("equal")
     ax.grid(True, alpha=0.4)
     ax.legend(loc="best", fontsize=8)
-    lost = len(ep.losses)
+    if ep.strategy not in GUARANTEED_STRATEGIES and not ep.guaranteed.any():
+        # a baseline owes nothing: count the evaders that left their team's closed hull
+        out = ep.active & np.isfinite(ep.hull_margin) & ~ep.encircled
+        tail = f"no guarantee, {int(out.any(axis=0).sum())} left their team's hull"
+    else:
+        tail = f"{len(ep.losses)} guarantees lost"
     ax.set_title(
-        f"{ep.strategy} vs {ep.evader_policy}: {ep.n_captured}/{ep.n_evaders} caught, "
-        f"{lost} guarantees lost",
+        f"{ep.strategy} vs {ep.evader_policy}: {ep.n_captured}/{ep.n_evaders} caught, {tail}",
         fontsize=10,
     )
     return fig
