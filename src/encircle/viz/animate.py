@@ -112,7 +112,7 @@ FRAME_INCHES = 6.4
 
 #: Axes placement in the figure, fixed: a layout engine would move the axes between frames
 #: as the ticks change.
-_LAYOUT = {"left": 0.11, "right": 0.97, "bottom": 0.08, "top": 0.94}
+_LAYOUT = {"left": 0.11, "right": 0.97, "bottom": 0.17, "top": 0.94}
 
 #: Status boxes kept as sprites (the status changes with the margin's first decimal; the
 #: cache is cleared when full, so memory stays bounded).
@@ -317,7 +317,16 @@ class _Frames:
             handles.append(Line2D([], [], color=HULL_COLOR, lw=1.8, label="guardians' polygon"))
         if self.rays.size:
             handles.append(Line2D([], [], color=SECTOR_COLORS[0], lw=1.3, label=self.rays_label))
-        self.legend = ax.legend(handles=handles, loc="lower left", fontsize=8, framealpha=0.85)
+        # below the axes: inside them it hid the agents that pass under it (a follow view
+        # moves them everywhere)
+        self.legend = ax.legend(
+            handles=handles,
+            loc="upper center",
+            bbox_to_anchor=(0.5, -0.085),
+            ncols=3,
+            fontsize=8,
+            framealpha=0.85,
+        )
         if view == "shared":
             self._set_view(self.whole)
 
