@@ -27,6 +27,7 @@ __all__ = [
     "StoreError",
     "EpisodeError",
     "ExecutorError",
+    "GuaranteeWarning",
 ]
 
 
@@ -103,3 +104,15 @@ class EpisodeError(EncircleError, RuntimeError):
 
 class ExecutorError(EncircleError, RuntimeError):
     """An executor could not start or lost its workers."""
+
+
+class GuaranteeWarning(UserWarning):
+    """The observations left the game's model, so a strategy's guarantee no longer holds.
+
+    Issued (once per episode) by egp-tmpc when the observed evader moved farther between
+    two consecutive steps than its speed bound allows (plus twice the position noise):
+    a teleport, a sensor glitch, or observations of another game. The strategy keeps
+    answering with valid inputs (its fallbacks are counted in ``solver_failures``), but
+    Theorem 1's encirclement is owed only to games that follow the model. A warning, not
+    an error: a controller on a robot must keep answering.
+    """

@@ -7,16 +7,111 @@ evader's input (the information structure of Problem 1).
 
 from __future__ import annotations
 
+import math
 from abc import ABC, abstractmethod
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
+from encircle._validate import _short
+from encircle.errors import ValidationError
 from encircle.observation import Observation
 from encircle.scenario import Limits
 
-__all__ = ["PursuitStrategy"]
+__all__ = ["PursuitStrategy", "check_observation"]
+
+
+def check_observation(observation: Observation, who: str) -> None:
+    """Refuse an observation a strategy cannot act on (shapes, non-finite values).
+
+    ``Observation(...)`` itself checks nothing (the game builds one per player per step
+    from state it has validated); :meth:`Observation.make` checks. A strategy used by hand
+    gets whatever its caller built, so the built-in strategies call this first: a NaN
+    never becomes a move. The common case costs one sum (finite values cannot sum to a
+    non-finite one below ``1e300``); anything else is looked at field by field.
+
+    Parameters
+    ----------
+    observation : Observation
+    who : str
+        The strategy's name, for the message.
+
+    Raises
+    ------
+    ValidationError
+        ``evader`` not a finite ``(2,)`` NumPy array of numbers, ``pursuers`` not a
+        finite ``(N, 2)`` one with ``N >= 1``, or ``pursuer_velocities`` neither None nor
+        a finite array of the shape of ``pursuers``.
+    """
+    e, p, v = observation.evader, observation.pursuers, observation.pursuer_velocities
+    if (
+        type(e) is np.ndarray
+        and type(p) is np.ndarray
+        and e.shape == (2,)
+        and p.ndim == 2
+        and p.shape[1] == 2
+        and p.shape[0] >= 1
+        and e.dtype.kind in "fiu"
+        and p.dtype.kind in "fiu"
+        and math.isfinite(float(np.add.reduce(p, axis=None)) + float(e[0]) + float(e[1]))
+        and (
+            v is None
+            or (
+                type(v) is np.ndarray
+                and v.shape == p.shape
+                and v.dtype.kind in "fiu"
+                and math.isfinite(float(np.add.reduce(v, axis=None)))
+            )
+        )
+    ):
+        return
+    _check_fields(observation, who)
+
+
+def _check_fields(observation: Observation, who: str) -> None:
+    """The slow path of :func:`check_observation`: the first bad field, named."""
+    p_shape: tuple[int, ...] | None = None
+    for field, shape in (("evader", (2,)), ("pursuers", None), ("pursuer_velocities", None)):
+        raw = getattr(observation, field)
+        if raw is None and field == "pursuer_velocities":
+            continue
+        if type(raw) is not np.ndarray:
+            raise ValidationError(
+                f"{who}: observation.{field} must be a NumPy array (build observations with "
+                f"Observation.make), got {type(raw).__name__} {_short(raw)}"
+            )
+        try:
+            a = np.asarray(raw)
+            ok_kind = a.dtype.kind in "fiu"
+        except (TypeError, ValueError):
+            ok_kind = False
+        if not ok_kind:
+            raise ValidationError(
+                f"{who}: observation.{field} must be an array of numbers (build observations "
+                f"with Observation.make), got {_short(raw)}"
+            )
+        want = shape if shape is not None else (p_shape if field != "pursuers" else None)
+        if field == "pursuers":
+            if a.ndim != 2 or a.shape[1] != 2 or a.shape[0] < 1:
+                raise ValidationError(
+                    f"{who}: observation.pursuers must have shape (N, 2) with N >= 1, got "
+                    f"shape {a.shape}"
+                )
+            p_shape = a.shape
+        elif want is not None and a.shape != want:
+            raise ValidationError(
+                f"{who}: observation.{field} must have shape {want}, got shape {a.shape}"
+            )
+        bad = ~np.isfinite(a)
+        if bad.any():
+            at = tuple(int(i) for i in np.argwhere(bad)[0])
+            index = at[0] if len(at) == 2 else ""
+            where = f"[{index}]" if len(at) == 2 else ""
+            value = a[at[0]].tolist() if len(at) == 2 else a.tolist()
+            raise ValidationError(
+                f"{who}: observation.{field}{where} must be finite, got {_short(value)}"
+            )
 
 
 class PursuitStrategy(ABC):

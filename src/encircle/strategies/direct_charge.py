@@ -15,7 +15,7 @@ from encircle.observation import Observation
 from encircle.scenario import Limits
 from encircle.sets import InputSet
 from encircle.strategies._di_tracking import accel_set, di_velocities, track_velocity
-from encircle.strategies.base import PursuitStrategy
+from encircle.strategies.base import PursuitStrategy, check_observation
 
 __all__ = ["DirectCharge", "direct_charge_inputs"]
 
@@ -52,6 +52,7 @@ class DirectCharge(PursuitStrategy):
         """Inputs (accelerations for double integrators) of all pursuers, shape ``(N, 2)``."""
         if self._U is None:
             raise UsageError("DirectCharge.act called before reset")
+        check_observation(observation, self.name)
         u = direct_charge_inputs(observation.pursuers, observation.evader, self._U)
         if self._A is None:
             return u

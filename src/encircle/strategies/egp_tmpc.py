@@ -145,6 +145,7 @@ from __future__ import annotations
 
 import itertools
 import math
+import warnings
 from typing import Any, NoReturn
 
 import numpy as np
@@ -152,6 +153,7 @@ from numpy.typing import NDArray
 
 from encircle._validate import as_int
 from encircle.errors import (
+    GuaranteeWarning,
     InfeasibleError,
     NoEGPError,
     NotEncircledError,
@@ -170,7 +172,7 @@ from encircle.partition import (
 )
 from encircle.scenario import Limits, TubeSettings, as_tube_settings
 from encircle.sets import InputSet
-from encircle.strategies.base import PursuitStrategy
+from encircle.strategies.base import PursuitStrategy, check_observation
 from encircle.strategies.direct_charge import direct_charge_inputs
 from encircle.tube import TUBE_MARGIN, SectorTube
 from encircle.tube.controller import FORMULATIONS, Formulation
@@ -536,6 +538,10 @@ class EGPTubeMPC(PursuitStrategy):
         self.partition_log: list[tuple[int, AnglePartition]] = []
         self._prev_evader: tuple[float, float] | None = None
         self._history: list[tuple[float, float]] = []
+        #: ``(t, e0, e1)`` of the last observation acted on, and whether this episode has
+        #: warned that the observations left the model (:meth:`_check_model`)
+        self._seen: tuple[int, float, float] | None = None
+        self._model_warned = False
         self.egp: EGP | None = None
         self.partition: AnglePartition | None = None
         self.guardians: NDArray[np.intp] = np.zeros(0, dtype=np.intp)
@@ -600,7 +606,7 @@ class EGPTubeMPC(PursuitStrategy):
             egp = find_egp(observation.pursuers, observation.evader, M)
             if not egp.exists:
                 if self.sectors == M:
-                    raise NotEncircledError(f"egp-tmpc cannot start: {egp.reason}")
+                    raise NotEncircledError(f"{self.name} cannot start: {egp.reason}")
                 continue
             picked = self._start_tubes(egp, rel, limits, reasons)
             if picked is not None:
@@ -618,6 +624,8 @@ class EGPTubeMPC(PursuitStrategy):
         self.partition_log = [(-1, self.partition)]
         self._prev_evader = (observation.evader.item(0), observation.evader.item(1))
         self._history = [self._prev_evader]
+        self._seen = (int(observation.t), *self._prev_evader)
+        self._model_warned = False
         self.guidance_used = self.guidance
         hold = any(t.mode == "hold" for t in self.tubes)
         if self.guidance == "auto":
@@ -762,8 +770,19 @@ class EGPTubeMPC(PursuitStrategy):
     def _refuse(self, observation: Observation, limits: Limits, reasons: list[str]) -> NoReturn:
         """Raise the one-line refusal; with a margin, name the largest margin that works."""
         delta = float(limits.encirclement_margin)
+        if self.formulation == "paper":
+            L = float(limits.evader.radius or limits.pursuer.radius)
+            if not 1e-3 <= L <= 1e3:
+                # the scenario's units: the solver's absolute tolerances (1e-10) are sized
+                # for speeds of order 1; the first-step formulation normalises them
+                reasons = [
+                    *reasons,
+                    f"the paper's formulation works in the scenario's units, and at an "
+                    f"evader speed of {L:.3g} its solver tolerances may not hold (egp-tmpc, "
+                    f"which works in units of the evader's step, plays this game at any scale)",
+                ]
         if delta <= 0:
-            raise InfeasibleError("egp-tmpc cannot start: " + "; ".join(reasons))
+            raise InfeasibleError(f"{self.name} cannot start: " + "; ".join(reasons))
         works = self._largest_margin(observation, limits)
         if works > 0:  # rounded down to 6 significant digits: the printed value does work
             exp = math.floor(math.log10(works)) - 5
@@ -1206,6 +1225,48 @@ class EGPTubeMPC(PursuitStrategy):
         if tubes is not None:
             self.tubes, self._delta_now = tubes, target
 
+    def _check_model(self, observation: Observation) -> None:
+        """Warn, once an episode, when the observed evader moved farther than the model allows.
+
+        Between the last observation acted on (step ``t0``) and this one (``t > t0``) the
+        evader can move at most ``(t - t0) u_e`` in the scenario's norm, and each observed
+        position is off by at most ``position_noise``, so the observed displacement is at
+        most ``(t - t0) u_e + 2 position_noise``, up to a relative 1e-9 and four ulps of the
+        positions for rounding. Anything more (a teleport, a sensor glitch, observations of
+        another game) voids the guarantee: a :class:`~encircle.errors.GuaranteeWarning`
+        says so, and the strategy goes on answering with valid inputs. Observations with
+        the same or an earlier ``t`` (asking again, or a look-ahead's branches) are not
+        compared.
+        """
+        e0, e1 = observation.evader.item(0), observation.evader.item(1)
+        seen = self._seen
+        t = observation.t
+        self._seen = (t, e0, e1)
+        if seen is None or self._model_warned:
+            return
+        steps = t - seen[0]
+        if steps < 1:
+            return
+        limits = self._limits
+        assert limits is not None
+        d0, d1 = e0 - seen[1], e1 - seen[2]
+        moved = max(abs(d0), abs(d1)) if limits.norm == "inf" else math.hypot(d0, d1)
+        allowed = steps * limits.evader.radius + 2.0 * limits.position_noise
+        scale = max(abs(e0), abs(e1), abs(seen[1]), abs(seen[2]))
+        if moved <= allowed * (1.0 + 1e-9) + 4.0 * math.ulp(scale):
+            return
+        self._model_warned = True
+        warnings.warn(
+            f"{self.name}: the observed evader moved {moved:.6g} in {steps} step(s) "
+            f"(from ({seen[1]:.6g}, {seen[2]:.6g}) at t={seen[0]} to ({e0:.6g}, {e1:.6g}) at "
+            f"t={t}), more than its speed bound allows ({allowed:.6g}, position noise "
+            "included): the observations left the game's model, so the encirclement "
+            "guarantee no longer holds for this episode (inputs stay valid; fallbacks are "
+            "counted in solver_failures)",
+            GuaranteeWarning,
+            stacklevel=3,
+        )
+
     def act(self, observation: Observation) -> NDArray[np.float64]:
         """Guardians: tube MPC on their own relative position; chasers: Direct Charge.
 
@@ -1220,11 +1281,13 @@ class EGPTubeMPC(PursuitStrategy):
         """
         if self._limits is None:
             raise UsageError("EGPTubeMPC.act called before reset")
+        check_observation(observation, self.name)
         p, e = observation.pursuers, observation.evader
         if p.shape[0] != self._n_pursuers:
             raise ValidationError(
                 f"observation has {p.shape[0]} pursuers; egp-tmpc was reset with {self._n_pursuers}"
             )
+        self._check_model(observation)
         if self.guidance_used != "none":
             return self._act_guided(observation)
         u = np.empty_like(p)

@@ -110,7 +110,7 @@ from encircle.partition import EGP, AnglePartition, centred_partition, find_egp
 from encircle.scenario import Limits, TubeSettings
 from encircle.sets import InputSet
 from encircle.strategies._di_tracking import di_velocities, track_velocity
-from encircle.strategies.base import PursuitStrategy
+from encircle.strategies.base import PursuitStrategy, check_observation
 from encircle.strategies.egp_tmpc import tube_settings
 from encircle.tube.double_integrator import DIStep, DITube
 from encircle.tube.rpi import FEEDBACK_SHARE
@@ -410,6 +410,7 @@ class EGPTubeMPCDI(PursuitStrategy):
         """
         if self._limits is None or self._A is None:
             raise UsageError("EGPTubeMPCDI.act called before reset")
+        check_observation(observation, self.name)
         P, e = observation.pursuers, observation.evader
         if P.shape[0] != self._n:
             raise ValidationError(

@@ -42,7 +42,7 @@ from encircle.observation import Observation
 from encircle.scenario import Limits
 from encircle.sets import InputSet
 from encircle.strategies._di_tracking import accel_set, di_velocities, track_velocity
-from encircle.strategies.base import PursuitStrategy
+from encircle.strategies.base import PursuitStrategy, check_observation
 from encircle.voronoi_cells import (
     BOUNDARY,
     DEFAULT_BOX_HALF_SIZE,
@@ -227,6 +227,7 @@ class VoronoiPartition(PursuitStrategy):
         """
         if self._U is None:
             raise UsageError("VoronoiPartition.act called before reset")
+        check_observation(observation, self.name)
         parts, flat = _cell_parts_flat(observation.evader, observation.pursuers, self.box_half_size)
         self._parts = parts
         self._cell = None
