@@ -13,7 +13,9 @@ a results store (default ``runs/<plan>.sqlite``), on local processes by default;
 progress bar with rate and ETA is shown on a terminal unless ``--quiet``. It ends with one
 line giving the episodes run and the episodes per second. ``--resume`` continues a store
 that a previous sweep of the same plan left unfinished (killed, interrupted, or a plan
-grown by seeds or axis values). ``--only`` restricts an axis to some of its values
+grown by seeds or axis values; a plan that lacks some of the stored episodes is refused).
+Interrupted (Ctrl-C), ``sweep`` says how many episodes are stored and the command that
+continues it, and exits with status 130. ``--only`` restricts an axis to some of its values
 without changing any id or seed (e.g. ``--only strategy=egp-tmpc``). Episodes of the same
 team size, strategy and evader are played together by the batched engine
 (:mod:`encircle.batch`) unless ``--no-batch``; both store the same rows, but only
@@ -191,9 +193,21 @@ def parse_only(items: Sequence[str]) -> dict[str, list[Any]]:
                 else:
                     values.append(v)
             except ValueError:
+                if axis == "n_pursuers" and _is_number(v):
+                    raise PlanError(
+                        f"--only {axis}: {v!r} is not an integer (team sizes are whole numbers)"
+                    ) from None
                 raise PlanError(f"--only {axis}: {v!r} is not a number") from None
         out.setdefault(axis, []).extend(values)
     return out
+
+
+def _is_number(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
 
 
 def cmd_sweep(args: argparse.Namespace, out: TextIO) -> int:
@@ -240,18 +254,44 @@ def cmd_sweep(args: argparse.Namespace, out: TextIO) -> int:
                 file=out,
             )
             out.flush()
-        summary = run_sweep(
-            plan,
-            store,
-            executor,
-            resume=args.resume,
-            chunk_size=chunk,
-            batch=args.batch,
-            progress=show_bar,
-            record_plan=whole,
-        )
+        try:
+            summary = run_sweep(
+                plan,
+                store,
+                executor,
+                resume=args.resume,
+                chunk_size=chunk,
+                batch=args.batch,
+                progress=show_bar,
+                record_plan=whole,
+            )
+        except KeyboardInterrupt:
+            from encircle.cli import EXIT_INTERRUPTED
+
+            _interrupted(store, whole, path, args)
+            return EXIT_INTERRUPTED
     print(summary.describe(), file=out)
     return 0
+
+
+def _interrupted(store: Any, whole: Any, path: Path, args: argparse.Namespace) -> None:
+    """Say on stderr how many episodes the interrupted sweep left stored and how to go on."""
+    import shlex
+
+    from encircle.cli import PROG
+    from encircle.errors import EncircleError
+
+    try:
+        stored = f"{store.count()} of the plan's {whole.size} episodes are stored"
+    except (EncircleError, KeyboardInterrupt):
+        stored = "the finished episodes are stored"
+    command = [PROG, "sweep", args.plan, "--out", str(path), "--resume"]
+    for item in args.only:
+        command += ["--only", item]
+    print(
+        f"{PROG}: interrupted: {stored} in {str(path)!r}; continue with `{shlex.join(command)}`",
+        file=sys.stderr,
+    )
 
 
 def cmd_report(args: argparse.Namespace, out: TextIO) -> int:

@@ -837,11 +837,19 @@ def _worst_episodes(frame: Any, plan: Plan, target: Path, limit: int) -> list[st
             break
         lost = rows[rows["encirclement_kept"] == False]  # noqa: E712 - a pandas mask
         if len(lost):
-            row, why = lost.loc[lost["min_hull_margin"].idxmin()], "lost encirclement"
+            row = lost.loc[lost["min_hull_margin"].idxmin()]
+            why = f"lost encirclement at step {_step(row['first_violation'])}"
+            why += (
+                f" (captured at step {_step(row['capture_step'])})"
+                if bool(row["captured"])
+                else f" (not captured in {_step(row['steps'])} steps)"
+            )
         elif (~rows["captured"].astype(bool)).any():
-            row, why = rows[~rows["captured"].astype(bool)].iloc[0], "not captured"
+            row = rows[~rows["captured"].astype(bool)].iloc[0]
+            why = f"not captured in {_step(row['steps'])} steps"
         else:
-            row, why = rows.loc[rows["capture_step"].idxmax()], "captured last"
+            row = rows.loc[rows["capture_step"].idxmax()]
+            why = f"captured last, at step {_step(row['capture_step'])}"
         spec = specs.get(str(row["id"]))
         if spec is None or spec.family in TEAM_FAMILIES:
             continue  # the viewer shows single-evader episodes (team games: viz.teams)
@@ -855,8 +863,16 @@ def _worst_episodes(frame: Any, plan: Plan, target: Path, limit: int) -> list[st
         name = safe_name(spec.id) + ".html"
         write_viewer(episode, target / "viewers" / name, title=spec.id)
         label = " / ".join(str(v) for v in (cell if isinstance(cell, tuple) else (cell,)))
-        items.append(f"[{label}](viewers/{name}): {why} (step {episode.steps})")
+        items.append(f"[{label}](viewers/{name}): {why}")
     return items
+
+
+def _step(value: Any) -> str:
+    """A stored step count as text (``?`` where the column is NULL)."""
+    try:
+        return str(int(value))
+    except (TypeError, ValueError):
+        return "?"
 
 
 def write_report(
@@ -954,8 +970,13 @@ def write_report(
     title = f"encircle experiment report: {meta.get('plan', results.stem)}"
     doc.h(1, title)
     doc.p(
-        f"Results store `{results.name}`: {len(frame)} episodes of plan "
-        f"`{meta.get('plan', '?')}` (encircle {versions}). "
+        f"Results store `{results.name}`: "
+        + (
+            f"{len(frame)} of the plan's {plan.size} episodes"
+            if plan is not None and len(frame) < plan.size
+            else f"{len(frame)} episodes"
+        )
+        + f" of plan `{meta.get('plan', '?')}` (encircle {versions}). "
         + (plan.description if plan is not None and plan.description else "")
     )
     doc.p(

@@ -105,6 +105,8 @@ __all__ = [
     "PLAN_SCHEMA",
     "SAMPLER_VERSION",
     "MAX_PURSUERS",
+    "MAX_SEEDS",
+    "MAX_EPISODES",
     "PlanError",
     "Axes",
     "EpisodeSpec",
@@ -129,6 +131,19 @@ SAMPLER_VERSION = 1
 #: N = 3000), so :meth:`Plan.check_episodes` stays within a few seconds per configuration.
 #: (``lookahead`` grows much faster: 0.45 s at N = 30, 11 s at N = 100.)
 MAX_PURSUERS = 1000
+
+#: Largest ``seeds`` of a plan. A million replicates of a cell give a Wilson 95% interval
+#: of a rate at most +-0.1 points wide (the built-in ``paper-claim`` has 400); a larger
+#: count is a typo, and is refused before any store is created.
+MAX_SEEDS = 10**6
+
+#: Largest number of episodes of a plan (:attr:`Plan.size`, ``seeds`` times the axes'
+#: combinations). A sweep builds the spec of every episode of its plan before it runs the
+#: first (about 350 bytes each, measured: some 3.5 GB at this size), and at a few hundred
+#: episodes a second (the batched engine on a few cores) ten million episodes take hours
+#: to days; the largest built-in plan, ``paper-claim``, has 52,800. Checked when the plan
+#: is built, so such a plan fails in one line and leaves no store.
+MAX_EPISODES = 10**7
 
 _TOP_FIELDS = (
     "name",
@@ -481,7 +496,8 @@ class Plan:
     name : str
         Identifies the plan in stores and reports (letters, digits, ``.-_``).
     seeds : int
-        Replicates per combination of the axes (>= 1).
+        Replicates per combination of the axes (1 to :data:`MAX_SEEDS`, a million); with
+        the axes at most :data:`MAX_EPISODES` (ten million) episodes in all.
     axes : Axes
         The axes (see :class:`Axes` for the defaults).
     seed : int
@@ -527,8 +543,16 @@ class Plan:
             lo = 1 if key == "seeds" else 0
             if isinstance(v, bool) or not isinstance(v, int) or v < lo:
                 raise PlanError(f"{key} must be an integer >= {lo}, got {_short(v)}")
+        if self.seeds > MAX_SEEDS:
+            raise PlanError(f"seeds must be at most {MAX_SEEDS} (MAX_SEEDS), got {self.seeds!r}")
         if not isinstance(self.axes, Axes):
             raise PlanError(f"axes must be an Axes, got {type(self.axes).__name__}")
+        if self.seeds * self.axes.size > MAX_EPISODES:
+            raise PlanError(
+                f"seeds x axes: {self.seeds} seeds x {self.axes.size} combinations of the axes "
+                f"= {self.seeds * self.axes.size} episodes, more than {MAX_EPISODES} "
+                "(MAX_EPISODES); use fewer seeds or axis values, or split the plan"
+            )
         if not isinstance(self.description, str):
             raise PlanError(f"description must be a string, got {_short(self.description)}")
         if not isinstance(self.base, Scenario):

@@ -551,17 +551,25 @@ class ResultStore:
             The store holds episodes and ``resume`` is False, or it holds episodes of a
             plan of another name (its rows carry that name), or of a plan with another
             :attr:`~encircle.experiments.plan.Plan.fingerprint` (another seed, base scenario
-            or options: its rows would not be the rows of ``plan``).
+            or options: its rows would not be the rows of ``plan``), or it holds episodes
+            that ``plan`` does not have (a resume with a plan shrunk by seeds or axis
+            values: recording it would make the store's plan disagree with its rows; a
+            grown plan is accepted).
         """
         self._check_writable()
         stored = self.count()
         meta = self.meta()
         if stored:
             if not resume:
+                same = meta.get("plan") is None or meta.get("plan") == plan.name
                 raise StoreError(
                     f"{str(self.path)!r} already holds {stored} episodes (plan "
-                    f"{meta.get('plan')!r}); pass --resume (resume=True) to continue it, or "
-                    "choose another output"
+                    f"{meta.get('plan')!r}); "
+                    + (
+                        "pass --resume (resume=True) to continue it, or choose another output"
+                        if same
+                        else f"choose another output (--out) for plan {plan.name!r}"
+                    )
                 )
             if meta.get("plan") is not None and meta.get("plan") != plan.name:
                 raise StoreError(
@@ -574,6 +582,13 @@ class ResultStore:
                     f"{str(self.path)!r} holds episodes of plan {meta.get('plan')!r} with "
                     f"other settings (seed, [scenario] or options) than plan {plan.name!r}; "
                     "resume only with the same settings, or choose another output"
+                )
+            lacking, example = self._not_in(plan)
+            if lacking:
+                raise StoreError(
+                    f"{str(self.path)!r} holds {lacking} episodes the plan no longer has "
+                    f"({example}): resume with the plan that wrote it (use --only to run "
+                    "part of it) or sweep into a new store"
                 )
         now = datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")
         values = {
@@ -596,6 +611,36 @@ class ResultStore:
                 raise
             self._db.execute("COMMIT")
         return stored
+
+    def _not_in(self, plan: Plan) -> tuple[int, str]:
+        """How many stored episodes ``plan`` does not have, and one axis value they have.
+
+        An episode is the plan's when each of its axis values is on the plan's axis and
+        its replicate is below ``plan.seeds`` (its id and seeds then follow from those,
+        the fingerprint being equal). Returns ``(0, "")`` when every stored episode is.
+        """
+        axes = plan.axes.to_dict()
+        names = list(axes)
+        allowed = {k: set(v) for k, v in axes.items()}
+        sql = (
+            f"SELECT {', '.join(names)}, replicate, COUNT(*) FROM episodes "
+            f"GROUP BY {', '.join(names)}, replicate"
+        )
+        lacking = 0
+        example = ""
+        with self._guard():
+            groups = self._db.execute(sql).fetchall()
+        for *values, replicate, n in groups:
+            why = next(
+                (f"{k} {v!r}" for k, v in zip(names, values, strict=True) if v not in allowed[k]),
+                None,
+            )
+            if why is None and not (isinstance(replicate, int) and replicate < plan.seeds):
+                why = f"replicate {replicate!r}, the plan has seeds = {plan.seeds}"
+            if why is not None:
+                lacking += int(n)
+                example = example or why
+        return lacking, example
 
     # -- rows --------------------------------------------------------------------------
     def count(self) -> int:
