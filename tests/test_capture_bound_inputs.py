@@ -9,6 +9,7 @@ import pytest
 
 from encircle.capture_bound import MAX_MAGNITUDE, _reach_times, reach_times
 from encircle.errors import ValidationError
+from encircle.scenario import Limits
 from encircle.sets import InputSet
 
 NORMS = ("inf", "2")
@@ -109,3 +110,37 @@ def test_integer_and_numpy_scalars_are_accepted():
     a = reach_times([[10, 0]], [[0, 0]], np.float64(2.0), np.int64(1), "2")
     assert a.tolist() == [[4.5]]
     assert MAX_MAGNITUDE == 1e150
+
+
+def test_overflowing_reach_times_are_inf_without_a_warning() -> None:
+    """A found case (hypothesis): offsets of 1e-300 next to ones of 1e3 and u_p = u_e make a
+    closing speed or denominator tiny but positive; the quotient is inf, not a warning."""
+    import warnings
+
+    from encircle import Observation
+    from encircle.evaders import make_evader
+
+    P = np.array(
+        [
+            [3.04752327e3, 3.90282760e3],
+            [1e-300, -5.24361401e3],
+            [9.79910373e-138, 5.51473995e3],
+            [-1e-9, 1e-300],
+            [0.0, 1e2],
+            [-8.42028622e3, -1e-9],
+        ]
+    )
+    e = np.array([-4627.02042019, 0.0])
+    limits = Limits(InputSet(0.5, "inf"), InputSet(0.5, "inf"), capture_radius=1e-6)
+    ev = make_evader("dominance")
+    obs = Observation.make(0, e, P)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        ev.reset(obs, limits, np.random.default_rng(0))
+        u = ev(obs)
+    assert np.all(np.isfinite(u)) and limits.evader.contains(u)
+    w = np.array([[0.5, 0.0], [0.0, -0.5], [-0.5, 0.5]])
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        a = reach_times(P - e, w, 0.5, 1e-6, "inf")
+    assert a.shape == (6, 3) and not np.isnan(a).any()

@@ -54,7 +54,7 @@ from encircle._validate import _short
 from encircle.dynamics import DOUBLE_INTEGRATOR, SINGLE_INTEGRATOR, Dynamics
 from encircle.errors import ScenarioError, UsageError, ValidationError
 from encircle.geometry import geom_tol, hull_margin
-from encircle.observation import Observation
+from encircle.observation import Observation, checked_observation
 from encircle.scenario import Scenario
 from encircle.sets import CONTAINS_RTOL, InputSet
 
@@ -326,8 +326,8 @@ class Game:
         With double-integrator pursuers, ``velocities`` (N, 2) are passed on too.
         """
         if velocities is None:
-            return Observation(t, read_only_copy(evader), read_only_copy(pursuers))
-        return Observation(
+            return checked_observation(t, read_only_copy(evader), read_only_copy(pursuers))
+        return checked_observation(
             t, read_only_copy(evader), read_only_copy(pursuers), read_only_copy(velocities)
         )
 

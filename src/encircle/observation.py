@@ -10,7 +10,7 @@ from numpy.typing import ArrayLike, NDArray
 from encircle._validate import as_point, as_points
 from encircle.errors import ValidationError
 
-__all__ = ["Observation"]
+__all__ = ["Observation", "checked_observation"]
 
 
 @dataclass(frozen=True, eq=False, init=False)
@@ -69,15 +69,34 @@ class Observation:
         """
         p = as_points(pursuers, "pursuers")
         if pursuer_velocities is None:
-            return cls(int(t), as_point(evader, "evader"), p)
+            return checked_observation(int(t), as_point(evader, "evader"), p)
         v = as_points(pursuer_velocities, "pursuer_velocities")
         if v.shape != p.shape:
             raise ValidationError(
                 f"pursuer_velocities must have the shape of pursuers {p.shape}, got {v.shape}"
             )
-        return cls(int(t), as_point(evader, "evader"), p, v)
+        return checked_observation(int(t), as_point(evader, "evader"), p, v)
 
     @property
     def relative(self) -> NDArray[np.float64]:
         """Pursuer positions in the evader-centred frame, ``x^i = p^i - e`` (eq. rt_system)."""
         return self.pursuers - self.evader
+
+
+def checked_observation(
+    t: int,
+    evader: NDArray[np.float64],
+    pursuers: NDArray[np.float64],
+    pursuer_velocities: NDArray[np.float64] | None = None,
+) -> Observation:
+    """An observation of values known to be valid, marked so: strategies skip their check.
+
+    For the library's own loops (the game, the batched engine, team games), which build
+    observations of state they have validated: read-only finite float arrays of shapes
+    ``(2,)`` and ``(N, 2)``. :meth:`Observation.make` marks what it has checked the same
+    way; a bare ``Observation(...)`` is unmarked, and the built-in strategies check it
+    (:func:`encircle.strategies.base.check_observation`).
+    """
+    obs = Observation(t, evader, pursuers, pursuer_velocities)
+    obs.__dict__["_checked"] = True
+    return obs

@@ -8,7 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from encircle.observation import Observation
+from encircle.observation import Observation, checked_observation
 from encircle.scenario import Scenario
 
 __all__ = ["EpisodeConstants", "observation", "unit_headings", "TWO_PI", "HEADING_SNAP"]
@@ -72,7 +72,7 @@ def _readonly_copy(a: F64) -> F64:
 
 def observation(t: int, evader: F64, pursuers: F64) -> Observation:
     """What a scalar policy sees: read-only copies, as :meth:`encircle.game.Game.observe`."""
-    return Observation(t, _readonly_copy(evader), _readonly_copy(pursuers))
+    return checked_observation(t, _readonly_copy(evader), _readonly_copy(pursuers))
 
 
 def unit_headings(heading: F64) -> F64:

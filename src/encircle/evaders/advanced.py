@@ -32,7 +32,7 @@ from encircle._validate import as_int, as_nonnegative, as_positive
 from encircle.errors import EncircleError, ValidationError
 from encircle.evaders.base import Evader
 from encircle.geometry import TWO_PI, angles
-from encircle.observation import Observation
+from encircle.observation import Observation, checked_observation
 from encircle.scenario import Limits, Scenario
 from encircle.sets import InputSet
 from encircle.strategies import STRATEGIES, PursuitStrategy, make_strategy
@@ -577,7 +577,7 @@ class LookAhead(Evader):
         def act(t: int, e: NDArray[np.float64], P: NDArray[np.float64]) -> NDArray[np.float64]:
             for a in (e, P):
                 a.setflags(write=False)
-            u = np.asarray(model.act(Observation(t, e, P)), dtype=float)
+            u = np.asarray(model.act(checked_observation(t, e, P)), dtype=float)
             out: NDArray[np.float64] = U.project(u)
             return out
 

@@ -25,11 +25,13 @@ __all__ = ["PursuitStrategy", "check_observation"]
 def check_observation(observation: Observation, who: str) -> None:
     """Refuse an observation a strategy cannot act on (shapes, non-finite values).
 
-    ``Observation(...)`` itself checks nothing (the game builds one per player per step
-    from state it has validated); :meth:`Observation.make` checks. A strategy used by hand
-    gets whatever its caller built, so the built-in strategies call this first: a NaN
-    never becomes a move. The common case costs one sum (finite values cannot sum to a
-    non-finite one below ``1e300``); anything else is looked at field by field.
+    ``Observation(...)`` itself checks nothing; :meth:`Observation.make` checks, and the
+    library's own loops build observations of state they have validated
+    (:func:`encircle.observation.checked_observation`): both are marked, and pass at once.
+    A strategy used by hand gets whatever its caller built, so the built-in strategies
+    call this first: a NaN never becomes a move. An unmarked observation costs one sum in
+    the common case (finite values cannot sum to a non-finite one below ``1e300``);
+    anything else is looked at field by field.
 
     Parameters
     ----------
@@ -44,6 +46,8 @@ def check_observation(observation: Observation, who: str) -> None:
         finite ``(N, 2)`` one with ``N >= 1``, or ``pursuer_velocities`` neither None nor
         a finite array of the shape of ``pursuers``.
     """
+    if observation.__dict__.get("_checked", False):
+        return  # built by Observation.make or the library's own loops (checked_observation)
     e, p, v = observation.evader, observation.pursuers, observation.pursuer_velocities
     if (
         type(e) is np.ndarray

@@ -161,7 +161,7 @@ from encircle.errors import (
     ValidationError,
 )
 from encircle.geometry import angles, hull_margin
-from encircle.observation import Observation
+from encircle.observation import Observation, checked_observation
 from encircle.partition import (
     EGP,
     AnglePartition,
@@ -542,6 +542,7 @@ class EGPTubeMPC(PursuitStrategy):
         #: warned that the observations left the model (:meth:`_check_model`)
         self._seen: tuple[int, float, float] | None = None
         self._model_warned = False
+        self._box = True
         self.egp: EGP | None = None
         self.partition: AnglePartition | None = None
         self.guardians: NDArray[np.intp] = np.zeros(0, dtype=np.intp)
@@ -626,6 +627,7 @@ class EGPTubeMPC(PursuitStrategy):
         self._history = [self._prev_evader]
         self._seen = (int(observation.t), *self._prev_evader)
         self._model_warned = False
+        self._box = limits.norm == "inf"
         self.guidance_used = self.guidance
         hold = any(t.mode == "hold" for t in self.tubes)
         if self.guidance == "auto":
@@ -1249,9 +1251,11 @@ class EGPTubeMPC(PursuitStrategy):
             return
         limits = self._limits
         assert limits is not None
-        d0, d1 = e0 - seen[1], e1 - seen[2]
-        moved = max(abs(d0), abs(d1)) if limits.norm == "inf" else math.hypot(d0, d1)
+        d0, d1 = abs(e0 - seen[1]), abs(e1 - seen[2])
+        moved = (d0 if d0 > d1 else d1) if self._box else math.hypot(d0, d1)
         allowed = steps * limits.evader.radius + 2.0 * limits.position_noise
+        if moved <= allowed:
+            return
         scale = max(abs(e0), abs(e1), abs(seen[1]), abs(seen[2]))
         if moved <= allowed * (1.0 + 1e-9) + 4.0 * math.ulp(scale):
             return
@@ -1330,7 +1334,7 @@ class EGPTubeMPC(PursuitStrategy):
         """
         rel = (observation.pursuers - observation.evader) / self._unit
         rel.setflags(write=False)
-        return Observation(int(observation.t), _ORIGIN2, rel)
+        return checked_observation(int(observation.t), _ORIGIN2, rel)
 
     def _act_guided(self, observation: Observation) -> NDArray[np.float64]:
         """``guidance="intercept"``: parallel navigation, through the tubes for guardians."""

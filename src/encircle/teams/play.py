@@ -91,7 +91,7 @@ from encircle.game import (
 )
 from encircle.geometry import geom_tol, hull_margin
 from encircle.multi import MultiState, Team, release
-from encircle.observation import Observation
+from encircle.observation import checked_observation
 from encircle.scenario import Limits, Scenario
 from encircle.sets import InputSet
 from encircle.strategies import PursuitStrategy, make_strategy
@@ -248,9 +248,9 @@ def _start(
     )
     strat = make_strategy(strategy, sub, **opts)
     if seen is None:
-        obs = Observation(t, read_only_copy(e), read_only_copy(P[members]))
+        obs = checked_observation(t, read_only_copy(e), read_only_copy(P[members]))
     else:
-        obs = Observation(t, read_only_copy(seen[0]), read_only_copy(seen[1][members]))
+        obs = checked_observation(t, read_only_copy(seen[0]), read_only_copy(seen[1][members]))
     strat.reset(obs, sub.limits, rng)
     return strat
 
@@ -544,7 +544,7 @@ def simulate_teams(
             for j in range(E_n):
                 if active[j]:
                     pol = per[j]
-                    obs = Observation(t, read_only_copy(ev[j]), read_only_copy(pos))
+                    obs = checked_observation(t, read_only_copy(ev[j]), read_only_copy(pos))
                     UE[t, j] = project_input(W[j], check_evader_input(pol(obs), _name(pol)))
         else:
             tobs = TeamObservation(
@@ -572,9 +572,11 @@ def simulate_teams(
             if not active[j]:
                 continue
             if noisy:
-                sobs = Observation(t, read_only_copy(seen_e), read_only_copy(seen_p[ctl.base]))
+                sobs = checked_observation(
+                    t, read_only_copy(seen_e), read_only_copy(seen_p[ctl.base])
+                )
             else:
-                sobs = Observation(t, read_only_copy(ev[j]), read_only_copy(pos[ctl.base]))
+                sobs = checked_observation(t, read_only_copy(ev[j]), read_only_copy(pos[ctl.base]))
             u = ctl.strategy.act(sobs)
             UP[t, ctl.base] = check_pursuer_inputs(u, U, len(ctl.base), ctl.strategy.name)
             extra = [i for i in members_of(j) if i not in ctl.base]
