@@ -133,7 +133,12 @@ def test_observe_is_the_dataclass() -> None:
         got = Game.observe(7, E, P) if vel is None else Game.observe(7, E, P, vel)
         want = Observation(7, E, P, vel)
         assert type(got) is Observation
-        assert [f.name for f in dataclasses.fields(got)] == list(vars(got))
+        # the fields, plus the mark of an observation of validated state (strategies then
+        # skip their check of it: encircle.observation.checked_observation)
+        assert [f.name for f in dataclasses.fields(got)] == [
+            k for k in vars(got) if k != "_checked"
+        ]
+        assert vars(got)["_checked"] is True and "_checked" not in vars(want)
         assert got.t == 7 and got.evader.tobytes() == E.tobytes()
         assert got.pursuers.tobytes() == P.tobytes()
         assert (got.pursuer_velocities is None) == (vel is None)
