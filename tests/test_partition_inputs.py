@@ -14,24 +14,24 @@ from encircle.partition import ANGLE_MARGIN, _egp_qp, egp_feasible, solve_egp_qp
 SQUARE = np.radians([0.0, 90.0, 180.0, 270.0])
 
 BAD_ALPHAS = [
-    ("abc", "alphas must be numbers", "'abc'"),
-    (np.zeros((2, 2)), "alphas must be a 1-D array", "(2, 2)"),
-    (SQUARE[:, None], "alphas must be a 1-D array", "(4, 1)"),
-    (1.0, "alphas must be a 1-D array", "()"),
+    ("abc", "alphas must be a 1-D array of numbers", "'abc'"),
+    (np.zeros((2, 2)), "alphas must be a 1-D array (M,)", "(2, 2)"),
+    (SQUARE[:, None], "alphas must be a 1-D array (M,)", "(4, 1)"),
+    (1.0, "alphas must be a 1-D array (M,)", "()"),
     ([0.0, 1.5, math.nan, 4.5], "alphas must be finite", "nan"),
     ([0.0, 1.5, math.inf, 4.5], "alphas must be finite", "inf"),
-    ([True, False, True, False], "alphas must be numbers", "True"),
-    ([[0.0, 1.0], [2.0]], "alphas must be a 1-D array", "[[0.0, 1.0], [2.0]]"),
-    (None, "alphas must be numbers", "None"),
+    ([True, False, True, False], "alphas must be a 1-D array of numbers", "True"),
+    ([[0.0, 1.0], [2.0]], "alphas must be a 1-D array of numbers", "[[0.0, 1.0], [2.0]]"),
+    (None, "alphas must be a 1-D array of numbers", "None"),
 ]
 BAD_MARGINS = [
-    (-1.0, "margin must be a finite number >= 0", "-1.0"),
-    (-1e-12, "margin must be a finite number >= 0", "-1e-12"),
-    (math.nan, "margin must be a finite number >= 0", "nan"),
-    (math.inf, "margin must be a finite number >= 0", "inf"),
-    (True, "margin must be a finite number >= 0", "True"),
-    ("0.1", "margin must be a finite number >= 0", "'0.1'"),
-    (None, "margin must be a finite number >= 0", "None"),
+    (-1.0, "margin must be >= 0", "-1.0"),
+    (-1e-12, "margin must be >= 0", "-1e-12"),
+    (math.nan, "margin must be finite", "nan"),
+    (math.inf, "margin must be finite", "inf"),
+    (True, "margin must be a number", "True"),
+    ("0.1", "margin must be a number", "'0.1'"),
+    (None, "margin must be a number", "None"),
 ]
 FUNCTIONS = (egp_feasible, solve_egp_qp)
 

@@ -159,14 +159,9 @@ def test_cli_verify_points_to_falsify_teams(capsys: pytest.CaptureFixture[str]) 
     assert "encircle.verify.falsify_teams" in err and "simulate_teams for several" not in err
 
 
-def test_episode_summary_knows_the_guaranteed_strategies() -> None:
-    # TeamEpisode.summary spells GUARANTEED_STRATEGIES out (no import cycle): keep in step
-    import ast
-    import inspect
-    import re
+def test_one_list_of_guaranteed_strategies() -> None:
+    # the episode's rule (summary, falsifier, figures) and the team game read one constant
+    from encircle.teams import GUARANTEED_STRATEGIES, episode, play
 
-    from encircle.teams import GUARANTEED_STRATEGIES
-
-    found = re.search(r"guaranteed_strategies = (\(.*?\))", inspect.getsource(TeamEpisode.summary))
-    assert found is not None
-    assert ast.literal_eval(found.group(1)) == GUARANTEED_STRATEGIES
+    assert play.GUARANTEED_STRATEGIES is episode.GUARANTEED_STRATEGIES is GUARANTEED_STRATEGIES
+    assert GUARANTEED_STRATEGIES == ("egp-tmpc", "egp-tmpc-paper")

@@ -374,6 +374,7 @@ def _reach_args(
     return d, w, up, rc
 
 
+@np.errstate(over="ignore")
 def _reach_times(
     offsets: ArrayLike,
     velocities: ArrayLike,
@@ -387,17 +388,6 @@ def _reach_times(
     tiny but positive: offsets of 1e-300 next to ones of 1e3) is ``inf``, the right limit
     (that pursuer cannot arrive within any horizon), so overflow is not warned about.
     """
-    with np.errstate(over="ignore"):
-        return _reach_times_of(offsets, velocities, pursuer_speed, capture_radius, norm)
-
-
-def _reach_times_of(
-    offsets: ArrayLike,
-    velocities: ArrayLike,
-    pursuer_speed: float,
-    capture_radius: float,
-    norm: Norm,
-) -> NDArray[np.float64]:
     d = np.asarray(offsets, dtype=float)
     w = np.asarray(velocities, dtype=float)
     up, rc = float(pursuer_speed), float(capture_radius)
@@ -979,6 +969,7 @@ class _BoxOffsets:
         return self.d
 
 
+@np.errstate(over="ignore")
 def _phi_box(
     pre: _BoxOffsets, w: NDArray[np.float64], up: float, rc: float, positive: bool
 ) -> NDArray[np.float64]:
@@ -991,13 +982,6 @@ def _phi_box(
     speed ``u_p + sign(d_k) w_k >= fl(u_p - u'_e) > 0`` and that test is skipped.
     Overflowing quotients are ``inf``, unwarned, as in :func:`reach_times`.
     """
-    with np.errstate(over="ignore"):
-        return _phi_box_of(pre, w, up, rc, positive)
-
-
-def _phi_box_of(
-    pre: _BoxOffsets, w: NDArray[np.float64], up: float, rc: float, positive: bool
-) -> NDArray[np.float64]:
     B = np.empty((2, 2, pre.n, len(w)))
     np.add(up, pre.sg * w.T[:, None, :], out=B[0])  # v, as in reach_times
     v = B[0]

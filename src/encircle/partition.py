@@ -71,7 +71,7 @@ import daqp
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from encircle._validate import as_int, as_point, as_points
+from encircle._validate import _numeric_array, _short, as_int, as_nonnegative, as_point, as_points
 from encircle.errors import NoEGPError, ValidationError
 from encircle.geometry import TWO_PI, angles, geom_tol, wrap_angle
 
@@ -336,31 +336,12 @@ def _as_alphas(alphas: ArrayLike) -> NDArray[np.float64]:
     than 4 angles is an answer, not an error, for :func:`egp_feasible` and
     :func:`solve_egp_qp`).
     """
-    try:
-        raw = np.asarray(alphas)
-    except (TypeError, ValueError) as exc:
-        raise ValidationError(f"alphas must be a 1-D array of angles, got {alphas!r:.80}") from exc
-    if raw.dtype.kind not in "iuf":
-        raise ValidationError(f"alphas must be numbers (angles), got {alphas!r:.80}")
-    if raw.ndim != 1:
-        raise ValidationError(f"alphas must be a 1-D array (M,), got shape {raw.shape}")
-    try:
-        a = np.asarray(raw, dtype=float)
-    except OverflowError as exc:
-        raise ValidationError(f"alphas must be finite angles, got {alphas!r:.80}") from exc
+    a = _numeric_array(alphas, "alphas", "a 1-D array of numbers (angles)", ValidationError)
+    if a.ndim != 1:
+        raise ValidationError(f"alphas must be a 1-D array (M,), got shape {a.shape}")
     if not np.isfinite(a).all():
-        raise ValidationError(f"alphas must be finite angles, got {a.tolist()!r:.80}")
+        raise ValidationError(f"alphas must be finite angles, got {_short(a.tolist())}")
     return a
-
-
-def _check_margin(margin: Any) -> None:
-    """Refuse a ``margin`` that is not a finite real number ``>= 0`` (value left as given)."""
-    if isinstance(margin, (bool, np.bool_)) or not isinstance(
-        margin, (int, float, np.integer, np.floating)
-    ):
-        raise ValidationError(f"margin must be a finite number >= 0, got {margin!r:.80}")
-    if not (math.isfinite(margin) and margin >= 0):
-        raise ValidationError(f"margin must be a finite number >= 0, got {margin!r}")
 
 
 def egp_feasible(alphas: ArrayLike, margin: float = ANGLE_MARGIN) -> bool:
@@ -388,7 +369,7 @@ def egp_feasible(alphas: ArrayLike, margin: float = ANGLE_MARGIN) -> bool:
         ``alphas`` not a 1-D array of finite numbers, or ``margin`` not a finite number
         ``>= 0``.
     """
-    _check_margin(margin)
+    as_nonnegative(margin, "margin")  # checked; the value is used as given
     a = np.sort(wrap_angle(_as_alphas(alphas)))
     if a.size < 4:
         return False
@@ -430,7 +411,7 @@ def solve_egp_qp(alphas: ArrayLike, margin: float = ANGLE_MARGIN) -> EGPQPResult
         ``alphas`` not a 1-D array of finite numbers, or ``margin`` not a finite number
         ``>= 0``.
     """
-    _check_margin(margin)
+    as_nonnegative(margin, "margin")  # checked; the value is used as given
     a = np.sort(wrap_angle(_as_alphas(alphas)))
     return _egp_qp(a, margin)
 

@@ -75,44 +75,36 @@ def check_observation(observation: Observation, who: str) -> None:
 
 def _check_fields(observation: Observation, who: str) -> None:
     """The slow path of :func:`check_observation`: the first bad field, named."""
-    p_shape: tuple[int, ...] | None = None
-    for field, shape in (("evader", (2,)), ("pursuers", None), ("pursuer_velocities", None)):
-        raw = getattr(observation, field)
-        if raw is None and field == "pursuer_velocities":
+    shapes = {"evader": "(2,)", "pursuers": "(N, 2) with N >= 1", "pursuer_velocities": ""}
+    p = observation.pursuers
+    for field, want in shapes.items():
+        a = getattr(observation, field)
+        if a is None and field == "pursuer_velocities":
             continue
-        if type(raw) is not np.ndarray:
+        if type(a) is not np.ndarray:
             raise ValidationError(
                 f"{who}: observation.{field} must be a NumPy array (build observations with "
-                f"Observation.make), got {type(raw).__name__} {_short(raw)}"
+                f"Observation.make), got {type(a).__name__} {_short(a)}"
             )
-        try:
-            a = np.asarray(raw)
-            ok_kind = a.dtype.kind in "fiu"
-        except (TypeError, ValueError):
-            ok_kind = False
-        if not ok_kind:
+        if a.dtype.kind not in "fiu":
             raise ValidationError(
                 f"{who}: observation.{field} must be an array of numbers (build observations "
-                f"with Observation.make), got {_short(raw)}"
+                f"with Observation.make), got {_short(a)}"
             )
-        want = shape if shape is not None else (p_shape if field != "pursuers" else None)
-        if field == "pursuers":
-            if a.ndim != 2 or a.shape[1] != 2 or a.shape[0] < 1:
-                raise ValidationError(
-                    f"{who}: observation.pursuers must have shape (N, 2) with N >= 1, got "
-                    f"shape {a.shape}"
-                )
-            p_shape = a.shape
-        elif want is not None and a.shape != want:
+        if field == "evader":
+            ok = a.shape == (2,)
+        elif field == "pursuers":
+            ok = a.ndim == 2 and a.shape[1] == 2 and a.shape[0] >= 1
+        else:  # velocities: the pursuers' shape (checked just before)
+            ok, want = a.shape == p.shape, str(p.shape)
+        if not ok:
             raise ValidationError(
                 f"{who}: observation.{field} must have shape {want}, got shape {a.shape}"
             )
-        bad = ~np.isfinite(a)
-        if bad.any():
-            at = tuple(int(i) for i in np.argwhere(bad)[0])
-            index = at[0] if len(at) == 2 else ""
-            where = f"[{index}]" if len(at) == 2 else ""
-            value = a[at[0]].tolist() if len(at) == 2 else a.tolist()
+        bad = np.argwhere(~np.isfinite(a))
+        if bad.size:
+            row = int(bad[0][0])
+            where, value = ("", a.tolist()) if a.ndim == 1 else (f"[{row}]", a[row].tolist())
             raise ValidationError(
                 f"{who}: observation.{field}{where} must be finite, got {_short(value)}"
             )

@@ -69,6 +69,10 @@ _ARRAYS = (
 )
 
 
+#: The strategies that carry the per-evader guarantee (played through the assignment).
+GUARANTEED_STRATEGIES: tuple[str, ...] = ("egp-tmpc", "egp-tmpc-paper")
+
+
 @dataclass(frozen=True, eq=False)
 class TeamEpisode:
     """One game with ``E >= 1`` evaders, each played against its own team.
@@ -180,6 +184,23 @@ class TeamEpisode:
             return None
         return max(int(c) for c in self.capture_steps if c is not None)
 
+    @property
+    def guarantees(self) -> bool:
+        """Whether the episode's strategy owes encirclement (not a baseline).
+
+        True for a strategy of :data:`GUARANTEED_STRATEGIES`, or when some step is
+        guaranteed (a single-evader egp-tmpc episode read as ``E = 1``).
+        """
+        return self.strategy in GUARANTEED_STRATEGIES or bool(self.guaranteed.any())
+
+    def in_team(self) -> NDArray[np.bool_]:
+        """``(T+1, E)``: steps at which evader ``j`` is active and has a team (a margin)."""
+        return np.asarray(self.active & np.isfinite(self.hull_margin))
+
+    def outside_hull(self) -> NDArray[np.bool_]:
+        """``(T+1, E)``: steps of :meth:`in_team` with the evader outside its team's hull."""
+        return np.asarray(self.in_team() & ~self.encircled)
+
     def owed(self) -> NDArray[np.bool_]:
         """``(T+1, E)``: steps at which evader ``j``'s encirclement is guaranteed."""
         return np.asarray(self.active & self.guaranteed)
@@ -214,18 +235,14 @@ class TeamEpisode:
     def summary(self) -> str:
         """One line for the game, then one line per evader.
 
-        A game of a strategy that guarantees nothing (no guaranteed step, and a strategy
-        not in :data:`~encircle.teams.GUARANTEED_STRATEGIES`: voronoi, direct-charge) says
-        ``no guarantee (baseline)`` and counts the evaders, and the steps, at which an
-        active evader was outside its team's closed hull; egp-tmpc counts the guarantees
-        lost.
+        A game of a strategy that guarantees nothing (not :attr:`guarantees`: voronoi,
+        direct-charge) says ``no guarantee (baseline)`` and counts the evaders, and the
+        steps, at which an active evader was outside its team's closed hull
+        (:meth:`outside_hull`); egp-tmpc counts the guarantees lost.
         """
-        # encircle.teams.GUARANTEED_STRATEGIES, spelled out: play imports this module
-        guaranteed_strategies = ("egp-tmpc", "egp-tmpc-paper")
         last = self.last_capture_step
-        baseline = self.strategy not in guaranteed_strategies and not self.guaranteed.any()
-        # active with a team (a recorded margin) and outside its closed hull
-        out = self.active & np.isfinite(self.hull_margin) & ~self.encircled
+        baseline = not self.guarantees
+        out = self.outside_hull()
         if baseline:
             n_out = int(out.any(axis=0).sum())
             tail = (
@@ -251,7 +268,7 @@ class TeamEpisode:
                 enc += f" (min margin {self.margin_achieved(j):.4g})"
             elif baseline:
                 enc = f"no guarantee (in its team's hull {self.encirclement_rate(j):.0%} of steps"
-                scored = self.active[:, j] & np.isfinite(self.hull_margin[:, j])
+                scored = self.in_team()[:, j]
                 if scored.any():
                     bad = np.flatnonzero(out[:, j])
                     if bad.size:

@@ -96,7 +96,7 @@ from encircle.scenario import Limits, Scenario
 from encircle.sets import InputSet
 from encircle.strategies import PursuitStrategy, make_strategy
 from encircle.strategies.direct_charge import direct_charge_inputs
-from encircle.teams.episode import TeamEpisode
+from encircle.teams.episode import GUARANTEED_STRATEGIES, TeamEpisode
 
 __all__ = [
     "simulate_teams",
@@ -111,8 +111,6 @@ __all__ = [
 #: Strategies :func:`simulate_teams` plays.
 TEAM_STRATEGIES: tuple[str, ...] = ("egp-tmpc", "egp-tmpc-paper", "voronoi", "direct-charge")
 
-#: The strategies that carry the per-evader guarantee (played through the assignment).
-GUARANTEED_STRATEGIES: tuple[str, ...] = ("egp-tmpc", "egp-tmpc-paper")
 
 #: Assignment methods: the MILP, the heuristic, or the MILP when ``N * E`` is small.
 ASSIGNMENTS: tuple[str, ...] = ("exact", "greedy", "auto")

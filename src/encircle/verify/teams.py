@@ -116,9 +116,7 @@ def scoring_rule(episode: TeamEpisode) -> str:
     single-evader egp-tmpc episode read as ``E = 1``); ``"hull"`` otherwise (the baselines,
     which guarantee nothing).
     """
-    if episode.strategy in GUARANTEED_STRATEGIES or bool(episode.guaranteed.any()):
-        return "guarantee"
-    return "hull"
+    return "guarantee" if episode.guarantees else "hull"
 
 
 def _rule(episode: TeamEpisode, rule: str | None) -> str:
@@ -146,7 +144,7 @@ def scored_steps(episode: TeamEpisode, rule: str | None = None) -> NDArray[np.bo
     """
     if _rule(episode, rule) == "guarantee":
         return episode.owed()
-    return np.asarray(episode.active & np.isfinite(episode.hull_margin))
+    return episode.in_team()
 
 
 def lost_evaders(episode: TeamEpisode, rule: str | None = None) -> tuple[int, ...]:
@@ -156,7 +154,7 @@ def lost_evaders(episode: TeamEpisode, rule: str | None = None) -> tuple[int, ..
     """
     if _rule(episode, rule) == "guarantee":
         return episode.losses
-    bad = np.any(scored_steps(episode, "hull") & ~episode.encircled, axis=0)
+    bad = np.any(episode.outside_hull(), axis=0)
     return tuple(int(j) for j in np.flatnonzero(bad))
 
 

@@ -29,7 +29,6 @@ from numpy.typing import NDArray
 from encircle.errors import EncoderUnavailableError, ValidationError
 from encircle.geometry import convex_hull
 from encircle.teams.episode import TeamEpisode
-from encircle.teams.play import GUARANTEED_STRATEGIES
 from encircle.viz.animate import find_ffmpeg, frame_times
 
 __all__ = ["plot_teams", "animate_teams", "TEAM_COLOURS"]
@@ -111,10 +110,9 @@ def plot_teams(episode: TeamEpisode, ax: Axes | None = None) -> Figure:
     ax.set_aspect("equal")
     ax.grid(True, alpha=0.4)
     ax.legend(loc="best", fontsize=8)
-    if ep.strategy not in GUARANTEED_STRATEGIES and not ep.guaranteed.any():
+    if not ep.guarantees:
         # a baseline owes nothing: count the evaders that left their team's closed hull
-        out = ep.active & np.isfinite(ep.hull_margin) & ~ep.encircled
-        tail = f"no guarantee, {int(out.any(axis=0).sum())} left their team's hull"
+        tail = f"no guarantee, {int(ep.outside_hull().any(axis=0).sum())} left their team's hull"
     else:
         tail = f"{len(ep.losses)} guarantees lost"
     ax.set_title(
