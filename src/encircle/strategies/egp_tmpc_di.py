@@ -11,7 +11,9 @@ pursuers whose state is ``(p, v)`` and whose input is an acceleration
 2. Each guardian runs the double-integrator tube MPC of its sector
    (:class:`encircle.tube.double_integrator.DITube`: RPI error set ``F``, ancillary gain
    ``K``, tightened sector, velocity and input sets, terminal constraint at rest) on its
-   own relative state ``x = (p - e, v)``.
+   own relative state ``x = (p - e, v)``, in the tube's units: the game's own when
+   ``2**-10 <= u_e <= 2**10``, else lengths times the power of two :func:`tube_scale`
+   (exact; the tube's tolerances are absolute, so it needs ``u_e`` near 1).
 3. Every other pursuer is a **chaser**: it tracks full speed toward an intercept point of
    the evader under the acceleration bound (:func:`intercept_velocity`,
    :func:`~encircle.strategies._di_tracking.track_velocity`).
@@ -115,7 +117,14 @@ from encircle.strategies.egp_tmpc import tube_settings
 from encircle.tube.double_integrator import DIStep, DITube
 from encircle.tube.rpi import FEEDBACK_SHARE
 
-__all__ = ["EGPTubeMPCDI", "CHASERS", "CERT_TOL", "intercept_velocity"]
+__all__ = [
+    "EGPTubeMPCDI",
+    "CHASERS",
+    "CERT_TOL",
+    "TUBE_SCALE_BAND",
+    "intercept_velocity",
+    "tube_scale",
+]
 
 #: Chaser rules: lead pursuit of the evader's last velocity, or Direct Charge.
 CHASERS: tuple[str, ...] = ("intercept", "direct")
@@ -124,6 +133,31 @@ CHASERS: tuple[str, ...] = ("intercept", "direct")
 #: error in ``(1 - 1e-8) F``, so a solved plan certifies with room ~1e-8; this is
 #: :meth:`~encircle.tube.rpi.ErrorSet.contains`'s default tolerance).
 CERT_TOL = 1e-9
+
+#: The tubes work in the game's own units while ``2**-TUBE_SCALE_BAND <= u_e <=
+#: 2**TUBE_SCALE_BAND`` (every game with ``1e-3 <= u_e <= 1e3`` plays exactly as before);
+#: outside it they work in units scaled by the power of two ``2**k`` that brings ``u_e``
+#: nearest 1 (:func:`tube_scale`). The tube's tolerances (the QP backends' primal
+#: tolerance 1e-10, the margin ``eps = 1e-7 u_e``) are absolute, so a game at ``u_e =
+#: 1e-6`` would otherwise have DAQP's answers rejected and every step rescued, and one at
+#: ``u_e = 1e6`` refused at the start. Scaling by a power of two is exact: the scaled game
+#: is the same game, in another unit of length.
+TUBE_SCALE_BAND = 10
+
+
+def tube_scale(evader_speed: float) -> float:
+    """The power of two the tubes scale lengths by for this ``u_e`` (see :data:`TUBE_SCALE_BAND`).
+
+    1 when ``u_e`` is 0, not finite or within ``2**-TUBE_SCALE_BAND .. 2**TUBE_SCALE_BAND``;
+    otherwise ``2**-round(log2(u_e))``.
+    """
+    u = float(evader_speed)
+    if not (math.isfinite(u) and u > 0.0):
+        return 1.0
+    k = math.log2(u)
+    if -TUBE_SCALE_BAND <= k <= TUBE_SCALE_BAND:
+        return 1.0
+    return math.ldexp(1.0, -round(k))
 
 
 def intercept_velocity(
@@ -206,6 +240,8 @@ class EGPTubeMPCDI(PursuitStrategy):
         self._limits: Limits | None = None
         self._A: InputSet | None = None
         self._n = 0
+        #: Lengths in the tubes are the world's times this power of two (:func:`tube_scale`).
+        self._scale = 1.0
         self.replacements: list[str] = []
         self._reset_counters()
 
@@ -224,12 +260,14 @@ class EGPTubeMPCDI(PursuitStrategy):
 
     # -- construction of the tubes -------------------------------------------------------------
     def _make_tube(self, A_sec: NDArray[np.float64], limits: Limits, a_max: float) -> DITube:
+        """The tube of one sector, in the tubes' units (world lengths times ``_scale``)."""
         ts = self.tube_settings
+        c = self._scale
         return DITube(
             A_sec,
-            pursuer_speed=limits.pursuer.radius,
-            accel_limit=a_max,
-            evader_speed=limits.evader.radius,
+            pursuer_speed=limits.pursuer.radius * c,
+            accel_limit=a_max * c,
+            evader_speed=limits.evader.radius * c,
             norm=limits.norm,
             horizon=ts.horizon,
             disk_sides=ts.disk_sides,
@@ -277,6 +315,7 @@ class EGPTubeMPCDI(PursuitStrategy):
                 f"got {n}"
             )
         self._limits = limits
+        self._scale = tube_scale(limits.evader.radius)
         self._A = InputSet(float(limits.accel_limit), limits.norm)
         self._n = n
         self._reset_counters()
@@ -296,6 +335,11 @@ class EGPTubeMPCDI(PursuitStrategy):
                 self.egp = egp
                 break
         if picked is None:
+            if self._scale != 1.0:
+                reasons.append(
+                    f"(lengths and speeds above are in the tube's units: the world's times "
+                    f"{self._scale:g})"
+                )
             self._refuse(reasons, hints)
         self.partition, self.guardians, self.tubes, steps = picked
         self._chasers = [i for i in range(n) if i not in set(self.guardians.tolist())]
@@ -330,6 +374,7 @@ class EGPTubeMPCDI(PursuitStrategy):
         M = part.n_sectors
         owner = part.sector_of(rel)
         a_max = float(limits.accel_limit)  # type: ignore[arg-type]
+        c = self._scale
         guardians: list[int] = []
         tubes: list[DITube] = []
         steps: list[DIStep] = []
@@ -343,13 +388,14 @@ class EGPTubeMPCDI(PursuitStrategy):
             candidates = [first, *sorted(others, key=lambda j: (-clearance[j], j))]
             started = None
             for j in candidates:
-                check = tube.can_start(rel[j], V[j])
+                q, v = rel[j] * c, V[j] * c
+                check = tube.can_start(q, v)
                 if not check.ok:
                     reasons.append(f"M={M} sector {m} guardian {j}: {check.reason}")
                     if self.hints:
-                        hints.extend(self._hints(tube, rel[j], V[j], limits, a_max, j))
+                        hints.extend(self._hints(tube, q, v, limits, a_max, j))
                     continue
-                x0 = np.concatenate([rel[j], V[j]])
+                x0 = np.concatenate([q, v])
                 try:
                     step = tube.reset(x0)
                 except InfeasibleError as exc:  # can_start said yes: only rounding
@@ -376,7 +422,10 @@ class EGPTubeMPCDI(PursuitStrategy):
         a_max: float,
         j: int,
     ) -> list[str]:
-        """What would let pursuer ``j`` start in ``tube``'s sector, each verified by can_start."""
+        """What would let pursuer ``j`` start in ``tube``'s sector, each verified by can_start.
+
+        ``q`` and ``v`` are in the tube's units; ``a_max`` in the world's.
+        """
         out: list[str] = []
         if np.any(tube.A_sec @ q > 0):
             return out
@@ -422,12 +471,22 @@ class EGPTubeMPCDI(PursuitStrategy):
         first = self._steps == 0
         w_seen = None if first or self._prev_evader is None else e - self._prev_evader
         nominal: dict[int, list[float]] = {}
+        c = self._scale
+        w_tube = None if w_seen is None or c == 1.0 else w_seen * c
         for g, (tube, i) in enumerate(zip(self.tubes, self.guardians.tolist(), strict=True)):
-            x = np.concatenate([P[i] - e, V[i]])
+            if c == 1.0:
+                x = np.concatenate([P[i] - e, V[i]])
+                step = self._first[g] if first else tube.control(x)
+                out[i] = step.a
+                self._check(tube, g, x, step, w_seen)
+                nominal[i] = (e + step.z0[0:2]).tolist()  # z_0's position, world frame
+                continue
+            # the tube's units (a power of two times the world's: exact both ways)
+            x = np.concatenate([P[i] - e, V[i]]) * c
             step = self._first[g] if first else tube.control(x)
-            out[i] = step.a
-            self._check(tube, g, x, step, w_seen)
-            nominal[i] = (e + step.z0[0:2]).tolist()  # z_0's position, in the world frame
+            out[i] = step.a / c
+            self._check(tube, g, x, step, w_tube)
+            nominal[i] = (e + step.z0[0:2] / c).tolist()
         self._nominal.append([nominal[i] for i in sorted(nominal)])
         w = np.zeros(2) if w_seen is None else np.asarray(self._limits.evader.project(w_seen))
         for i in self._chasers:
@@ -451,7 +510,8 @@ class EGPTubeMPCDI(PursuitStrategy):
     ) -> None:
         """The per-step checks of the module docstring (counted, never raised).
 
-        ``w`` is the evader's last input, ``e(t) - e(t-1)`` (None at ``t = 0``).
+        ``w`` is the evader's last input, ``e(t) - e(t-1)`` (None at ``t = 0``); it, ``x``
+        and ``step`` are in the tube's units.
         """
         F = tube.error_set
         prev = self._prev_plan[g]
@@ -476,7 +536,7 @@ class EGPTubeMPCDI(PursuitStrategy):
         lim = self._limits
         assert lim is not None  # act checked
         if np.any(tube.A_sec @ x[0:2] > 0.0) or not bool(
-            lim.pursuer.norm_of(x[2:4]) <= lim.pursuer.radius
+            lim.pursuer.norm_of(x[2:4]) <= lim.pursuer.radius * self._scale
         ):
             self.state_violations += 1
 
@@ -498,6 +558,7 @@ class EGPTubeMPCDI(PursuitStrategy):
             return {}
         F = self.tubes[0].error_set
         t0 = self.tubes[0]
+        c = self._scale  # the tube's sizes below are given in the world's units
         return {
             "dynamics": "double-integrator",
             "egp": self.egp.to_dict(),
@@ -511,13 +572,13 @@ class EGPTubeMPCDI(PursuitStrategy):
                 "poles": list(F.poles),
                 "gain": F.k.tolist(),
                 "terms": int(F.terms),
-                "hausdorff_bound": float(F.hausdorff_bound),
-                "position_extent": float(F.position_extent),
-                "velocity_extent": float(F.velocity_extent),
-                "feedback_accel": float(F.feedback_accel),
-                "velocity_room": float(t0.velocity_room),
-                "input_room": float(t0.input_room),
-                "sector_tightening": [(-t.sector_bounds).tolist() for t in self.tubes],
+                "hausdorff_bound": float(F.hausdorff_bound) / c,
+                "position_extent": float(F.position_extent) / c,
+                "velocity_extent": float(F.velocity_extent) / c,
+                "feedback_accel": float(F.feedback_accel) / c,
+                "velocity_room": float(t0.velocity_room) / c,
+                "input_room": float(t0.input_room) / c,
+                "sector_tightening": [(-t.sector_bounds / c).tolist() for t in self.tubes],
                 # the nominal position z_0 of each guardian (columns in increasing pursuer
                 # index) at every step played, world frame: the tube is z_0 + F
                 "nominal": [list(row) for row in self._nominal],

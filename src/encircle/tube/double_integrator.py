@@ -322,6 +322,15 @@ class DITube:
     solver : str, optional
         Registered QP backend, default ``"daqp"``.
 
+    Notes
+    -----
+    The QP backends' tolerances (:data:`PRIMAL_TOL`, :data:`RESCUE_TOLS`) are absolute
+    while the room of the rows (``eps = margin u_e``) scales with ``u_e``: far from
+    ``u_e = 1`` (below ~1e-4 or above ~1e3) answers get rejected and rescued, or the start
+    check refuses. Give the tube its game in units with ``u_e`` near 1: the
+    double-integrator egp-tmpc does so by a power of two
+    (:func:`encircle.strategies.egp_tmpc_di.tube_scale`), which is exact.
+
     Raises
     ------
     ValidationError
