@@ -85,7 +85,14 @@ from encircle.errors import EncircleError, EncoderUnavailableError, ValidationEr
 from encircle.geometry import convex_hull
 from encircle.progress import progress as progress_bar
 from encircle.viz.partitions import held_partitions
-from encircle.viz.plots import CHASER_COLOR, EVADER_COLOR, HULL_COLOR, PURSUER_COLOR, SECTOR_COLORS
+from encircle.viz.plots import (
+    CHASER_COLOR,
+    EVADER_COLOR,
+    HULL_COLOR,
+    PURSUER_COLOR,
+    SECTOR_COLORS,
+    displayable,
+)
 
 if TYPE_CHECKING:
     from encircle import Episode
@@ -225,8 +232,10 @@ class _Frames:
         ax.set_xlabel("x")
         ax.set_ylabel("y")
         ax.set_title(
-            f"{episode.scenario.name}: {episode.strategy} vs {episode.evader_policy} "
-            f"(seed {episode.seed})",
+            displayable(
+                f"{episode.scenario.name}: {episode.strategy} vs {episode.evader_policy} "
+                f"(seed {episode.seed})"
+            ),
             fontsize=10,
         )
         self.ray_lines = [

@@ -79,6 +79,7 @@ from encircle.viz.plots import (
     SAVE_FORMATS,
     PlotArtists,
     _figure_of,
+    displayable,
     plot_partition,
     save_figure,
 )
@@ -476,7 +477,9 @@ def fig_snapshots(
     (:func:`polygon_indices`) in brown, and the moves made from this state as arrows
     (pursuers green, evader blue; none at the final state). Arrows are scaled so the
     fastest possible move, ``u_p`` along a box diagonal, is ``arrow_length`` of the
-    panel's width; each panel states its scale in its corner.
+    panel's width; each panel states its scale in its corner. Panels have ``x`` and ``y``
+    axis labels; the figure's legend names every mark, the trails ("pursuer trail",
+    "evader trail") included when drawn.
 
     Parameters
     ----------
@@ -634,6 +637,8 @@ def fig_snapshots(
         ax.set_ylim(y0, y1)
         ax.set_aspect("equal", adjustable="box")
         ax.tick_params(labelsize=7)
+        ax.set_xlabel("x", fontsize=8, labelpad=1)
+        ax.set_ylabel("y", fontsize=8, labelpad=1)
         ax.grid(True, lw=0.3, alpha=0.5)
     handles: list[Artist] = [
         Line2D([], [], ls="none", marker="s", color=PURSUER_COLOR, ms=6),
@@ -650,7 +655,14 @@ def fig_snapshots(
     if chasers:
         handles.insert(1, Line2D([], [], ls="none", marker="s", color=CHASER_COLOR, ms=6))
         labels.insert(1, "chaser (Direct Charge)")
-    legend = fig.legend(handles, labels, loc="outside lower center", ncol=len(labels), fontsize=8)
+    if out["trails"]:  # the faint paths travelled so far (the same style as drawn)
+        handles += [
+            Line2D([], [], color=PURSUER_COLOR, lw=1.2, alpha=0.35),
+            Line2D([], [], color=EVADER_COLOR, lw=1.2, alpha=0.5),
+        ]
+        labels += ["pursuer trail", "evader trail"]
+    ncol = len(labels) if len(labels) <= 4 else (len(labels) + 1) // 2
+    legend = fig.legend(handles, labels, loc="outside lower center", ncol=ncol, fontsize=8)
     fig.suptitle(_snapshot_title(episode), fontsize=10)
     return PlotArtists(fig, tuple(panels), out, legend)
 
@@ -703,6 +715,10 @@ def _episodes_list(episodes: Sequence[Episode] | Mapping[str, Episode]) -> list[
     return eps
 
 
+#: Line styles of the methods in Fig. "comparison", in drawing order.
+_METHOD_DASHES = ("-", "--", "-.", ":")
+
+
 def fig_comparison(
     episodes: Sequence[Episode] | Mapping[str, Episode],
     axes: Sequence[Axes] | None = None,
@@ -711,9 +727,13 @@ def fig_comparison(
 
     (a) :func:`bottom_boundary_distance` over time, one line per episode (method), the
     zero line black dashed; where a line first goes below zero (:func:`bottom_boundary_escape`)
-    it is marked with a circle.
+    it is marked with a circle (legend: "first below zero (escape)").
     (b) The distance from the evader to the nearest pursuer over time, the capture radius
-    ``r_c`` black dashed; capture is marked with a cross.
+    ``r_c`` black dashed; capture is marked with a cross (legend: "capture").
+
+    Methods are drawn in order, each later one thinner, in the next dash pattern of
+    ``-``, ``--``, ``-.``, ``:``, and above the ones before, so curves that coincide (two
+    methods capturing at the same step) both stay visible.
 
     Parameters
     ----------
@@ -742,23 +762,35 @@ def fig_comparison(
         k: [] for k in ("bottom_distance", "nearest_distance", "references", "events")
     }
     radii = set()
+    escaped = captured = False
     for k, ep in enumerate(eps):
         color = _method_color(ep.strategy, k)
         label = _method_label(ep.strategy)
+        # curves that coincide (e.g. two methods capturing at the same step) stay visible:
+        # each later method thinner, in another dash pattern, and drawn on top
+        style: dict[str, Any] = {
+            "ls": _METHOD_DASHES[k % len(_METHOD_DASHES)],
+            "lw": max(2.6 - 0.5 * k, 1.1),
+            "zorder": 2.0 + 0.1 * k,
+        }
         t = np.arange(ep.steps + 1)
         b = bottom_boundary_distance(ep)
-        (line,) = ax_a.plot(t, b, color=color, lw=1.6, label=label)
+        (line,) = ax_a.plot(t, b, color=color, label=label, **style)
         out["bottom_distance"].append(line)
         escape = bottom_boundary_escape(ep)
         if escape is not None:
-            (mark,) = ax_a.plot(t[escape], b[escape], "o", mfc="white", mec=color, mew=1.5, ms=6)
+            (mark,) = ax_a.plot(
+                t[escape], b[escape], "o", mfc="white", mec=color, mew=1.5, ms=6, zorder=3
+            )
             out["events"].append(mark)
-        (near,) = ax_b.plot(t, ep.nearest_distance, color=color, lw=1.6, label=label)
+            escaped = True
+        (near,) = ax_b.plot(t, ep.nearest_distance, color=color, label=label, **style)
         out["nearest_distance"].append(near)
         if ep.captured and ep.capture_step is not None:
             c = int(ep.capture_step)
-            (cap,) = ax_b.plot(c, ep.nearest_distance[c], "x", color=color, ms=7, mew=2)
+            (cap,) = ax_b.plot(c, ep.nearest_distance[c], "x", color=color, ms=7, mew=2, zorder=3)
             out["events"].append(cap)
+            captured = True
         radii.add(float(ep.scenario.capture_radius))
     out["references"].append(ax_a.axhline(0.0, color="black", ls="--", lw=1.0, label="zero"))
     for r in sorted(radii):
@@ -771,13 +803,35 @@ def fig_comparison(
     ax_a.set_ylabel("signed distance")
     ax_b.set_title("(b) evader to the nearest pursuer\n(x: capture)", fontsize=9)
     ax_b.set_ylabel("distance")
+    # the event markers in the legends (proxies, black: the curve's colour tells the method)
+    extra: dict[Axes, list[Artist]] = {ax_a: [], ax_b: []}
+    if escaped:
+        extra[ax_a].append(
+            Line2D(
+                [],
+                [],
+                ls="none",
+                marker="o",
+                mfc="white",
+                mec="black",
+                mew=1.5,
+                ms=6,
+                label="first below zero (escape)",
+            )
+        )
+    if captured:
+        extra[ax_b].append(
+            Line2D([], [], ls="none", marker="x", color="black", ms=7, mew=2, label="capture")
+        )
     for ax in (ax_a, ax_b):
         ax.set_xlabel("time step t")
         ax.grid(True, lw=0.4, alpha=0.5)
-        ax.legend(fontsize=7.5, loc="best")
+        handles, _ = ax.get_legend_handles_labels()
+        ax.legend(handles=handles + extra[ax], fontsize=7.5, loc="best")
     evaders = sorted({ep.evader_policy for ep in eps})
+    name = displayable(eps[0].scenario.name)
     fig.suptitle(
-        f"Fig. comparison: {eps[0].scenario.name} scenario, evader {', '.join(evaders)}",
+        f"Fig. comparison: {name} scenario, evader {', '.join(evaders)}",
         fontsize=10,
     )
     return PlotArtists(fig, (ax_a, ax_b), out, ax_a.get_legend())

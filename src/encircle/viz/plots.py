@@ -28,6 +28,7 @@ guardian), else around the guardian's real position, which the legend then says.
 
 from __future__ import annotations
 
+import functools
 import math
 import textwrap
 from collections.abc import Iterator, Mapping, Sequence
@@ -36,9 +37,13 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
+from matplotlib import font_manager
 from matplotlib.artist import Artist
 from matplotlib.axes import Axes
+from matplotlib.collections import LineCollection
 from matplotlib.figure import Figure
+from matplotlib.font_manager import FontProperties
+from matplotlib.ft2font import FT2Font
 from matplotlib.legend import Legend
 from matplotlib.lines import Line2D
 from matplotlib.patches import Circle, Patch, Polygon, Rectangle, Wedge
@@ -82,6 +87,12 @@ SECTOR_COLORS = (
 #: Formats :func:`save_figure` writes (vector or raster, all through non-interactive
 #: canvases).
 SAVE_FORMATS = ("png", "pdf", "svg")
+
+#: Up to this many pursuers, :func:`plot_trajectories` draws one line per pursuer and
+#: labels each ``P<i>``; above it, one :class:`~matplotlib.collections.LineCollection` per
+#: role (legend ``"pursuers (N)"``) and no per-pursuer labels, so 1e5 pursuers plot in
+#: seconds.
+LABEL_LIMIT = 30
 
 
 @dataclass(frozen=True, eq=False)
@@ -336,6 +347,60 @@ def _in_legend(artist: Artist) -> bool:
     return bool(label) and not label.startswith("_")
 
 
+def _pursuer_style(
+    i: int, roles: set[int], guardians: set[int], chasers: set[int]
+) -> tuple[str, str, str]:
+    """Legend group, colour and line style of pursuer ``i``'s path."""
+    if roles and i in chasers:
+        return "chasers", CHASER_COLOR, "--"
+    if roles and i in guardians:
+        return "guardians", PURSUER_COLOR, "-"
+    return "pursuers", PURSUER_COLOR, "-"
+
+
+@functools.lru_cache(maxsize=8)
+def _font_charmap(paths: tuple[str, ...]) -> frozenset[int]:
+    """The code points that at least one of the font files ``paths`` has a glyph for."""
+    points: set[int] = set()
+    for path in paths:
+        try:
+            points.update(FT2Font(path).get_charmap())
+        except (OSError, RuntimeError):  # pragma: no cover - an unreadable font file
+            continue
+    return frozenset(points)
+
+
+def displayable(text: str, replacement: str = "?") -> str:
+    """Replace the characters the default font cannot draw (e.g. emoji) by ``replacement``.
+
+    Matplotlib warns (``UserWarning: Glyph ... missing from font(s)``) for every such
+    character it draws; titles built from free text (a scenario's name) pass through
+    here so a figure of a scenario named ``"snö☃ 🐍"`` draws ``"snö☃ ?"`` and warns not.
+
+    Parameters
+    ----------
+    text : str
+        The text to draw.
+    replacement : str
+        What a missing glyph becomes.
+
+    Returns
+    -------
+    str
+        ``text`` with every character that none of the fonts matplotlib would use for the
+        default font properties has, except whitespace, replaced.
+    """
+    prop = FontProperties()
+    finder = getattr(font_manager.fontManager, "_find_fonts_by_props", None)
+    paths = (
+        tuple(str(p) for p in finder(prop))
+        if finder is not None
+        else (font_manager.findfont(prop),)
+    )
+    have = _font_charmap(paths)
+    return "".join(c if c.isspace() or ord(c) in have else replacement for c in text)
+
+
 def _hull_patch(points: NDArray[np.float64], **style: Any) -> Polygon | None:
     hull = convex_hull(points)
     if hull.shape[0] < 2:
@@ -368,6 +433,13 @@ def plot_trajectories(
     EGP's), else the EGP's own (labelled "EGP sector boundaries (t = 0)"). Guardians
     (solid) are told apart from chasers (dashed) in the legend.
 
+    Up to :data:`LABEL_LIMIT` (30) pursuers, each path is its own line and each start is
+    labelled ``P<i>``. Above it the paths of each role are one
+    :class:`~matplotlib.collections.LineCollection` (thinner lines, smaller markers, no
+    ``P<i>`` labels), in the legend as ``"pursuers (N)"`` (or ``"guardians (G)"`` and
+    ``"chasers (C)"``), so 100,000 pursuers plot in seconds. Title text the font cannot
+    draw (e.g. an emoji in the scenario's name) is replaced by ``?`` (:func:`displayable`).
+
     Parameters
     ----------
     episode : Episode
@@ -391,8 +463,10 @@ def plot_trajectories(
     Returns
     -------
     PlotArtists
-        Roles ``"pursuers"``, ``"evader"``, ``"hull"``, ``"hull_history"``, ``"capture"``,
-        ``"sectors"``, ``"labels"``; a double-integrator episode adds ``"velocities"``
+        Roles ``"pursuers"`` (one line per pursuer, or one collection per role above
+        :data:`LABEL_LIMIT`, then the start and final markers), ``"evader"``, ``"hull"``,
+        ``"hull_history"``, ``"capture"``, ``"sectors"``, ``"labels"`` (empty above
+        :data:`LABEL_LIMIT` pursuers); a double-integrator episode adds ``"velocities"``
         (the quivers) and ``"tube"`` (the extent patches, empty without tube facts).
     """
     if show_hull_every is not None and (
@@ -458,36 +532,60 @@ def plot_trajectories(
         ax.add_patch(final)
         out["hull"].append(final)
 
-    labelled: set[str] = set()
-    for i in range(N):
-        if roles and i in chasers:
-            name, color, ls = "chasers", CHASER_COLOR, "--"
-        elif roles and i in guardians:
-            name, color, ls = "guardians", PURSUER_COLOR, "-"
-        else:
-            name, color, ls = "pursuers", PURSUER_COLOR, "-"
-        label = name if name not in labelled else "_nolegend_"
-        labelled.add(name)
-        (path,) = ax.plot(P[:, i, 0], P[:, i, 1], color=color, ls=ls, lw=1.4, zorder=3, label=label)
-        out["pursuers"].append(path)
-        out["labels"].append(
-            ax.annotate(
-                f"P{i}",
-                (float(P[0, i, 0]), float(P[0, i, 1])),
-                **_outward(P[0, i] - E[0]),
-                fontsize=9,
-                color=PURSUER_COLOR,
-                zorder=5,
+    if N <= LABEL_LIMIT:
+        labelled: set[str] = set()
+        for i in range(N):
+            name, color, ls = _pursuer_style(i, roles, guardians, chasers)
+            label = name if name not in labelled else "_nolegend_"
+            labelled.add(name)
+            (path,) = ax.plot(
+                P[:, i, 0], P[:, i, 1], color=color, ls=ls, lw=1.4, zorder=3, label=label
             )
-        )
+            out["pursuers"].append(path)
+            out["labels"].append(
+                ax.annotate(
+                    f"P{i}",
+                    (float(P[0, i, 0]), float(P[0, i, 1])),
+                    **_outward(P[0, i] - E[0]),
+                    fontsize=9,
+                    color=PURSUER_COLOR,
+                    zorder=5,
+                )
+            )
+    else:
+        # many pursuers: one collection per role, no per-pursuer labels (scales to 1e5+)
+        groups: dict[str, list[int]] = {}
+        for i in range(N):
+            groups.setdefault(_pursuer_style(i, roles, guardians, chasers)[0], []).append(i)
+        for name in ("guardians", "chasers", "pursuers"):
+            idx = groups.get(name)
+            if not idx:
+                continue
+            _, color, ls = _pursuer_style(idx[0], roles, guardians, chasers)
+            # one path, the pursuers' paths separated by NaN rows (a break in the line):
+            # one Path object instead of one per pursuer
+            T1 = P.shape[0]
+            joined = np.full((len(idx), T1 + 1, 2), np.nan)
+            joined[:, :T1] = np.transpose(P[:, idx, :], (1, 0, 2))
+            coll = LineCollection(
+                [joined.reshape(-1, 2)[:-1]],
+                colors=color,
+                linestyles=ls,
+                linewidths=0.8,
+                zorder=3.2 if name == "guardians" else 3,  # the few guardians on top
+                label=f"{name} ({len(idx)})",
+            )
+            ax.add_collection(coll, autolim=True)
+            out["pursuers"].append(coll)
+    marker_size = 7.0 if N <= LABEL_LIMIT else 3.0
     (p_start,) = ax.plot(
         P[0, :, 0],
         P[0, :, 1],
         "s",
         mfc="white",
         mec=PURSUER_COLOR,
-        mew=1.5,
-        ms=7,
+        mew=1.5 if N <= LABEL_LIMIT else 0.8,
+        ms=marker_size,
         zorder=4,
         ls="none",
         label="pursuer start",
@@ -497,7 +595,7 @@ def plot_trajectories(
         P[-1, :, 1],
         "s",
         color=PURSUER_COLOR,
-        ms=7,
+        ms=marker_size,
         zorder=4,
         ls="none",
         label="pursuer final",
@@ -685,7 +783,7 @@ def _episode_title(episode: Episode) -> str:
         else f"encirclement lost at step {episode.first_violation}"
     )
     return (
-        f"{episode.scenario.name}: {episode.strategy} vs {episode.evader_policy} "
+        f"{displayable(episode.scenario.name)}: {episode.strategy} vs {episode.evader_policy} "
         f"(seed {episode.seed})\n{cap}; {enc}"
     )
 
@@ -700,7 +798,8 @@ def plot_partition(
 
     Pursuers are red circles (the chosen one of each sector filled and ringed in its
     sector's colour), the evader a blue star, and each sector's start ray and a faint wedge
-    are drawn in the sector's colour with its width. When ``egp.exists`` is False the
+    are drawn in the sector's colour with its width. Each pursuer is labelled ``P<i>`` up to
+    :data:`LABEL_LIMIT` pursuers, only the chosen ones above it. When ``egp.exists`` is False the
     configuration is shown with the largest angular gap between pursuers shaded, and the
     (shortened) reason is the title.
 
@@ -803,7 +902,9 @@ def plot_partition(
             label="chosen pursuer of a sector" if m == 0 else "_nolegend_",
         )
         out["chosen"].append(ring)
-    for i in range(P.shape[0]):
+    # every pursuer labelled up to LABEL_LIMIT; above it only the chosen ones
+    named = range(P.shape[0]) if P.shape[0] <= LABEL_LIMIT else sorted(chosen)
+    for i in named:
         out["labels"].append(
             ax.annotate(
                 f"P{i}",

@@ -751,7 +751,8 @@ def render_report(
     )
     add(
         "* The paper tests 8 scenarios in 4 columns (so two per column); the grid here has "
-        f"{len(grid.columns[0]) if grid is not None else 0} per column, as the issue asks."
+        f"{len(grid.columns[0]) if grid is not None else 0} per column, to show more starts "
+        "of each kind."
     )
     add(
         "* The EGP QP's strict inequalities are replaced by an explicit angular margin "

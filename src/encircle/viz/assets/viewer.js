@@ -56,6 +56,8 @@
     if (parent) { parent.appendChild(node); }
     return node;
   }
+  // an axis end value, short: at most 4 significant digits
+  function tick(v) { return String(Number(v.toPrecision(4))); }
   function fmt(v, dec) { return v === null || v === undefined ? "n/a" : v.toFixed(dec); }
   function pt(x, y) { return x + "," + (-y); }
   function pursuer(e, f, i) { var k = (f * N + i) * 2; return [e.pursuers[k], e.pursuers[k + 1]]; }
@@ -122,8 +124,21 @@
       "aria-label": "Episode " + (idx + 1) + ": " + e.strategy + " vs " + e.evader_policy }, parent);
     html("h2", null, sec, e.strategy + " vs " + e.evader_policy + (e.seed === null ? "" : " (seed " + e.seed + ")"));
     html("p", { "class": "outcome" }, sec, outcome(e));
+    // arena (square, sized to the viewport) with its axis labels; beside it (below it on a
+    // narrow screen) the hover status and the chart
+    var body = html("div", { "class": "panel-body" }, sec);
+    var box = html("div", { "class": "arena-box" }, body);
+    var yAxis = html("div", { "class": "axis-y", "aria-hidden": "true" }, box);
+    html("span", null, yAxis, tick(B[3]));
+    html("span", { "class": "axis-name" }, yAxis, "y");
+    html("span", null, yAxis, tick(B[1]));
     var svg = el("svg", { "class": "arena", viewBox: [B[0], -B[3], SIDE, B[3] - B[1]].join(" "),
-      role: "img", "aria-label": "Arena of " + e.strategy + ": pursuers in red, evader in blue" }, sec);
+      role: "img", "aria-label": "Arena of " + e.strategy + ": pursuers in red, evader in blue" }, box);
+    var xAxis = html("div", { "class": "axis-x", "aria-hidden": "true" }, box);
+    html("span", null, xAxis, tick(B[0]));
+    html("span", { "class": "axis-name" }, xAxis, "x");
+    html("span", null, xAxis, tick(B[2]));
+    var side = html("div", { "class": "panel-side" }, body);
     el("rect", { x: B[0], y: -B[3], width: SIDE, height: B[3] - B[1], fill: "#ffffff" }, svg);
     // axes through the origin, faint
     el("path", { d: "M" + B[0] + ",0H" + B[2] + "M0," + (-B[3]) + "V" + (-B[1]),
@@ -228,14 +243,14 @@
       P.labels[i].textContent = isP ? String(i) : "e";
       attachTooltip(c, P, i);
     }
-    P.status = html("div", { "class": "status", "aria-live": "off" }, sec, "");
-    buildChart(P, sec);
+    P.status = html("div", { "class": "status", "aria-live": "off" }, side, "");
+    buildChart(P, side);
     panels.push(P);
     return P;
   }
 
   // -- chart: hull margin and distance to capture -----------------------------------------
-  var CW = 400, CH = 126, CL = 38, CR = 8, CT = 20, CB = 18;
+  var CW = 400, CH = 150, CL = 50, CR = 8, CT = 20, CB = 32;
   function buildChart(P, parent) {
     var e = P.e;
     var svg = el("svg", { "class": "chart", viewBox: "0 0 " + CW + " " + CH, role: "img",
@@ -271,8 +286,11 @@
     txt(CL - 3, CT + 8, hi.toFixed(1), "end");
     txt(CL - 3, CH - CB, lo.toFixed(1), "end");
     if (Y(0) - CT > 14 && CH - CB - Y(0) > 14) { txt(CL - 3, Y(0) + 3, "0", "end"); }
-    txt(CL, CH - 4, "0");
-    txt(CW - CR, CH - 4, "step " + maxStep, "end");
+    txt(CL, CH - CB + 12, "0", "middle");
+    txt(CW - CR, CH - CB + 12, String(maxStep), "end");
+    txt(CL + (CW - CL - CR) / 2, CH - 4, "step t", "middle", "#333");
+    var yName = txt(12, CT + (CH - CT - CB) / 2, "margin / distance", "middle", "#333");
+    yName.setAttribute("transform", "rotate(-90 12 " + (CT + (CH - CT - CB) / 2) + ")");
     el("line", { x1: CL, x2: CL + 14, y1: 9, y2: 9, stroke: HULL, "stroke-width": 1.6 }, svg);
     P.marginText = txt(CL + 18, 13, "", "start", "#333");
     el("line", { x1: CL + 190, x2: CL + 204, y1: 9, y2: 9, stroke: EVADER, "stroke-width": 1.6,
