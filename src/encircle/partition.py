@@ -6,7 +6,8 @@ Everything is in the evader-centred frame. A partition (Definition 3) is the sta
 ``theta_bar`` and the widths ``theta_0 .. theta_{M-1}`` (positive, summing to ``2*pi``).
 Sector ``m`` spans the angles ``[phi_m, phi_{m+1})`` with ``phi_m = theta_bar + sum_{l<m}
 theta_l``: **a boundary ray belongs to the sector that starts there** (half-open sectors, so
-the sectors are disjoint as Definition 3 requires). The evader's own position (the origin)
+the sectors are disjoint, as the paper's definition of a partition, just before
+Definition 3, requires). The evader's own position (the origin)
 has no direction and belongs to no sector.
 
 Theorem 1 holds for the closed sectors too: if ``theta_m + theta_{m+1} <= pi`` for all
@@ -46,8 +47,9 @@ exception from inside a solver.
 Subset choice (Algorithm 1, step 2 and its Remark)
 --------------------------------------------------
 Pick ``M`` of the ``N`` pursuers whose directions strictly encircle the evader (the
-requirement of the Remark, equivalent to feasibility above) and are as evenly spaced as
-possible (the preference of the Remark), scored by ``sum (gap_m - 2*pi/M)**2``. Without
+requirement of the Remark, equivalent to feasibility above) and are close to evenly
+spaced (the preference of the Remark; a heuristic, not the optimum), scored by
+``sum (gap_m - 2*pi/M)**2``. Without
 enumerating the ``C(N, M)`` subsets: for every pursuer as an anchor, the pursuers nearest
 to the ``M - 1`` ideal directions ``anchor + 2*pi*m/M`` are taken (one vectorised
 ``searchsorted``, ``O(N M log N)``); the best valid candidate wins. If no anchored
@@ -578,9 +580,11 @@ def _valid(sorted_sel: NDArray[np.float64], margin: float) -> NDArray[np.bool_]:
 def choose_subset(
     alphas: ArrayLike, sectors: int, margin: float = ANGLE_MARGIN
 ) -> NDArray[np.intp] | None:
-    """Indices of ``sectors`` pursuers admitting an EGP, as evenly spaced as possible.
+    """Indices of ``sectors`` pursuers admitting an EGP, chosen to be close to evenly spaced.
 
-    Returns ``None`` when no such subset exists. Never enumerates all subsets: cost is
+    Returns ``None`` exactly when no such subset exists. The spacing is a heuristic (the
+    module docstring): a subset found is always valid, but another valid subset may be
+    more evenly spaced. Never enumerates all subsets: cost is
     ``O(N * sectors * log N)`` (see the module docstring).
     """
     raw = np.asarray(alphas, dtype=float).reshape(-1)

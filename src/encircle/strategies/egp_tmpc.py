@@ -19,8 +19,8 @@ feasibility is about. Here **the guardians chosen at t = 0 keep their sectors fo
 game**: each guardian's tube is recursively feasible, so the guarantee holds at every step
 without any further communication. Chasers never take over a sector.
 
-Guided inputs (``guidance``, issue 13)
---------------------------------------
+Guided inputs (``guidance``)
+----------------------------
 The tube QP's cost ``||z||_Q`` makes a guardian pursue the evader's *current* position:
 its bearing turns until it rides a ray of its sector, where it must match the evader's
 speed along the ray (closing at ``sqrt(u_p^2 - u_e^2)`` in the disk norm, not at all at
@@ -886,11 +886,31 @@ class EGPTubeMPC(PursuitStrategy):
         ``eps >= 16 ulp(4 max(|p|, |e|, L)) / L`` (in units of ``L``); a game whose positions
         are so far from the origin that this exceeds ``1e-3`` (a thousandth of the evader's
         step) cannot be guaranteed in double precision and is refused, naming the field.
+        The paper's formulation keeps its margin ``TUBE_MARGIN`` in the scenario's units,
+        so it refuses a game once ``16 ulp(4 max(|p|, |e|, u_e))`` exceeds that margin
+        (positions beyond about ``7e6``).
         """
         self._unit = 1.0
         self._margin = TUBE_MARGIN
         self._tube_limits = limits
         if self.formulation == "paper":
+            # the paper's units and margin: the same rounding rule, with eps = TUBE_MARGIN
+            # in the scenario's units (a guarantee below the rounding of the positions is
+            # none: the evader could leave the hull by rounding alone)
+            far = 4.0 * max(
+                float(np.abs(observation.pursuers).max()),
+                float(np.abs(observation.evader).max()),
+                float(limits.evader.radius),
+            )
+            if 16.0 * math.ulp(far) > TUBE_MARGIN:
+                raise ValidationError(
+                    f"positions of magnitude {far / 4:.3g} are too large for the paper's "
+                    f"formulation: double precision resolves {math.ulp(far):.3g} there, more "
+                    f"than a sixteenth of its tube margin {TUBE_MARGIN:g} (in the scenario's "
+                    f"units, which it does not rescale); choose a length unit of the game's "
+                    f"size and an origin near it, or use egp-tmpc, whose margin scales with "
+                    f"the game"
+                )
             return
         L = float(limits.evader.radius or limits.pursuer.radius)
         scale = 4.0 * max(

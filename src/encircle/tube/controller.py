@@ -716,7 +716,8 @@ class SectorTube:
         ------
         InfeasibleError
             If ``x0`` is not in ``X_bar (+) S`` (the guardian is too close to its
-            sector's apex, i.e. to the evader, for the guarantee to start).
+            sector's sides or apex, the evader, for the guarantee to start; the message
+            gives its distances to them and the clearance the tightening takes).
         ValidationError
             If ``x0`` is not two finite numbers.
         """
@@ -732,10 +733,27 @@ class SectorTube:
         x = _as_state(x0, "x0")
         if not self._solve(x):
             raise InfeasibleError(
-                f"tube QP infeasible at x0={x.tolist()}: the guardian is too "
-                f"close to the apex of its sector (the evader) for the tube to start"
+                f"tube QP infeasible at x0={x.tolist()}: the guardian is too close to its "
+                f"sector's sides or apex for the tube to start ({self._clearance(x)})"
             )
         return self._step(x, "qp", False)
+
+    def _clearance(self, x: NDArray[np.float64]) -> str:
+        """Where ``x`` lies in its sector, for the message of a start that cannot be kept.
+
+        The distances of ``x`` to the sector's sides (the halfplanes ``A x <= offsets``)
+        and to the apex (the evader), and the clearance the tightening ``X_bar`` takes
+        from each side (``offsets - b_x``): a start closer to a side than about that
+        clearance plus the error set cannot start.
+        """
+        lengths = np.hypot(self.A[:, 0], self.A[:, 1])
+        sides = (self.offsets - self.A @ x) / lengths
+        taken = (self.offsets - np.asarray(self._b_x, dtype=float).reshape(-1)) / lengths
+        return (
+            f"distance to the apex {float(np.hypot(x[0], x[1])):.3g}, to the sides "
+            f"{', '.join(f'{d:.3g}' for d in sides.tolist())}; the tightened set keeps "
+            f"{', '.join(f'{d:.3g}' for d in taken.tolist())} from them"
+        )
 
     def inject_failures(self, count: int) -> None:
         """Make the next ``count`` solves report failure (for testing the fallback)."""
