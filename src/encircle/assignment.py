@@ -1,4 +1,4 @@
-"""Several evaders: split the pursuers into one encircling team per evader (issue 16).
+"""Several evaders: split the pursuers into one encircling team per evader.
 
 The problem
 -----------

@@ -1,4 +1,4 @@
-"""The rules of the game with several evaders (issue 16), as pure functions of the state.
+"""The rules of the game with several evaders, as pure functions of the state.
 
 Independent of any pursuit strategy: a strategy decides how the pursuers move, these rules
 decide who belongs to which team, when an evader is captured, and whether each evader is

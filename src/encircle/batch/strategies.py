@@ -32,7 +32,7 @@ and writes private attributes of :class:`~encircle.tube.SectorTube` and
 exist, and a tube that lacks any of them is answered by ``control_xy`` every step.
 
 An ``egp-tmpc`` episode whose strategy, once reset, does not play that plain team step
-(a guidance law in force, as ``guidance="auto"`` gives in the disk norm since issue 13:
+(a guidance law in force, as ``guidance="auto"`` gives in the disk norm:
 the guided safety projection of :meth:`~encircle.tube.SectorTube.guided_xy` has no
 vectorised replica; an online re-partition; or ``u_e != 1``, where the tubes work in
 units of ``u_e``) is played by its own ``act``, the batch's other episodes still on

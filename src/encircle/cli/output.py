@@ -170,6 +170,30 @@ def print_episode(ep: Episode, out: TextIO) -> None:
         )
 
 
+def _guardian_angle(alpha: float, lo: float, width: float) -> str:
+    """``angle A°`` of a guardian in the sector ``[lo, lo + width)``, visibly inside it.
+
+    Angles are printed with one decimal; a guardian within that rounding of a ray (the EGP
+    keeps it only ``ANGLE_MARGIN = 1e-6 rad`` inside) would print as on the ray or outside
+    it, so its angle and that ray's are then printed with as many decimals as tell them
+    apart, with its distance from the ray.
+    """
+    into = (alpha - lo) % (2 * math.pi)  # from the start ray, counter-clockwise
+    gaps = {"start": (into, lo), "end": (width - into, lo + width)}
+    ray, (gap, at) = min(gaps.items(), key=lambda kv: kv[1][0])
+    if math.degrees(gap) >= 0.05:
+        return f"angle {deg(alpha)}"
+    a_deg, r_deg = math.degrees(alpha) % 360.0, math.degrees(at) % 360.0
+    decimals = 1
+    while decimals < 12 and round(a_deg, decimals) == round(r_deg, decimals):
+        decimals += 1
+    side = "inside" if gap > 0 else "outside"
+    return (
+        f"angle {a_deg:.{decimals}f}°, {abs(math.degrees(gap)):.1e}° {side} "
+        f"its {ray} ray at {r_deg:.{decimals}f}°"
+    )
+
+
 def print_partition(egp: EGP, sc: Scenario, sectors: int, out: TextIO) -> None:
     """Print an EGP sector by sector (angles in degrees), or why none exists."""
     if not egp.exists or egp.partition is None:
@@ -183,12 +207,13 @@ def print_partition(egp: EGP, sc: Scenario, sectors: int, out: TextIO) -> None:
     for m in range(M):
         i = int(egp.pursuers[m])
         lo = float(bounds[m]) % (2 * math.pi)
-        hi = lo + float(part.widths[m])
+        width = float(part.widths[m])
+        hi = (lo + width) % (2 * math.pi)
         d = sc.pursuers[i] - sc.evader
         alpha = math.atan2(float(d[1]), float(d[0])) % (2 * math.pi)
         print(
-            f"  sector {m}: [{deg(lo)}, {deg(hi)})  width {deg(float(part.widths[m]))}  "
-            f"pursuer P{i} at {fmt_point(sc.pursuers[i])} (angle {deg(alpha)})",
+            f"  sector {m}: [{deg(lo)}, {deg(hi)})  width {deg(width)}  "
+            f"pursuer P{i} at {fmt_point(sc.pursuers[i])} ({_guardian_angle(alpha, lo, width)})",
             file=out,
         )
     print(f"  widths sum to {deg(float(np.sum(part.widths)))}", file=out)

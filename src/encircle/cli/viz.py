@@ -105,7 +105,12 @@ def register(subparsers: Any) -> None:
             "recompute the figures and write DIR/reproduction.md with them in DIR/figures."
         ),
     )
-    rep.add_argument("--out", default="docs", metavar="DIR", help="output directory (docs/)")
+    rep.add_argument(
+        "--out",
+        default="docs",
+        metavar="DIR",
+        help="output directory (docs/ of the current directory: the clone's report)",
+    )
     rep.add_argument(
         "--seeds", type=int, default=5, metavar="N", help="seeds 0..N-1 of the evader study (5)"
     )
@@ -278,5 +283,6 @@ def _cmd_reproduce(args: argparse.Namespace, out: TextIO) -> int:
     bar.close()
     for path in written:
         print(f"wrote {path}", file=out)
-    print(f"{len(written)} files in {time.perf_counter() - start:.1f} s", file=out)
+    where = Path(args.out).resolve()
+    print(f"{len(written)} files in {time.perf_counter() - start:.1f} s, under {where}", file=out)
     return 0

@@ -1,4 +1,4 @@
-"""Evaders that cooperate: one policy moves all ``E`` evaders (issue 16).
+"""Evaders that cooperate: one policy moves all ``E`` evaders.
 
 A **team policy** maps a :class:`TeamObservation` (every evader, every pursuer, which
 evaders are still free and who is in which team) to one input per evader, an ``(E, 2)``

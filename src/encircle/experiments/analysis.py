@@ -21,7 +21,7 @@ several values of them) of ``n`` episodes:
 * **controller time**: the median over played episodes of each episode's median (and of
   its 99th percentile) time per step of the strategy's ``act`` (recorded by sweeps run
   with ``--no-batch`` only; the batched engine has no per-step times).
-* **capture time vs the lower bound** (issue 13): the median and the worst (largest)
+* **capture time vs the lower bound**: the median and the worst (largest)
   capture step over captured episodes, and over the captured episodes whose start has a
   lower bound ``T*`` (``capture_bound``, :func:`encircle.capture_time_bound`; ``T* >= 1``)
   the median and the largest of the per-episode ratios ``capture_step / T*``. ``T*`` is the

@@ -85,9 +85,10 @@ scenario's ``max_steps`` the value is ``max_steps + 1``.
 
 Versions
 --------
-``encircle.results/1`` (encircle before issue 13) is the same without ``capture_bound``.
-Such a store is read as is (its rows have ``capture_bound = None``); a writer opening it
-(``--resume``) adds the column (NULL in the old rows) and records schema 2.
+``encircle.results/1`` (stores written before the capture bound was recorded) is the same
+without ``capture_bound``. Such a store is read as is (its rows have
+``capture_bound = None``); a writer opening it (``--resume``) adds the column (NULL in the
+old rows) and records schema 2.
 """
 
 from __future__ import annotations

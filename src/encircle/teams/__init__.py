@@ -1,4 +1,4 @@
-"""Several evaders, each kept encircled by its own team (issue 16).
+"""Several evaders, each kept encircled by its own team.
 
 :func:`simulate_teams` plays a game with ``E >= 1`` evaders (:mod:`encircle.teams.play`)
 and returns a :class:`TeamEpisode` (:mod:`encircle.teams.episode`, file schema

@@ -13,9 +13,10 @@ Safe-side choices made here (each keeps the guarantee, at a stated cost):
 * **Margin** ``eps = TUBE_MARGIN * u_e``: the error set is enlarged by ``eps`` and the state
   and input sets are tightened by ``eps`` (see :mod:`encircle.tube.controller` for why this
   makes the shifted plan *strictly* feasible in floating point).
-* **Mode.** With ``room = u_p - R_S > eps`` (``R_S`` the circumradius of the enlarged ``S``)
-  the nominal input has room ("slack" mode); otherwise ``v == 0`` ("hold" mode, the Remark
-  of Sec. IV-B with ``u_p = u_e``) and the exact error set is used.
+* **Mode.** With ``room = u_p - R_S > eps`` (``R_S`` the radius of the enlarged ``S`` in
+  the game's norm: ``u_e + eps`` in the box norm, the circumradius of its polygon in the
+  disk norm) the nominal input has room ("slack" mode); otherwise ``v == 0`` ("hold" mode,
+  the Remark of Sec. IV-B with ``u_p = u_e``) and the exact error set is used.
 * **Euclidean norm.** Disks are replaced by regular polygons with ``sides`` sides on the
   safe side: ``S (+) eps*B`` by the polygon *circumscribed* about its disk (so the true set
   is inside), ``U_bar`` by the polygon *inscribed* in the disk of radius ``room``, and in
@@ -64,8 +65,9 @@ class TubeSets:
     eps : float
         The absolute margin ``TUBE_MARGIN * u_e`` (see the module docstring).
     error_radius : float
-        Circumradius ``R_S`` of the enlarged error set ``S (+) eps*B`` (its polygon in the
-        disk norm).
+        Radius ``R_S`` of the enlarged error set ``S (+) eps*B`` in the game's norm: the
+        half-width ``u_e + eps`` of the box in the box norm, the circumradius
+        ``(u_e + eps) / cos(pi / sides)`` of its polygon in the disk norm.
     room : float
         ``u_p - R_S``: radius of the room left for the nominal input ``v``.
     mode : {"slack", "hold"}

@@ -144,11 +144,6 @@ def _nearest_point(A: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np
     return best
 
 
-def _dist_to_polyhedron(A: NDArray[np.float64], b: NDArray[np.float64]) -> float:
-    """Euclidean distance from the origin to ``{z : A z <= b}`` (two rows, non-empty)."""
-    return float(np.hypot(*_nearest_point(A, b)))
-
-
 @dataclass(frozen=True)
 class _TubeGeometry:
     """The sets of one guardian's QP, as Euclidean numbers (docs/verification.md)."""

@@ -7,8 +7,8 @@ infinity or 2 norm; :class:`ScaledBackend` wraps any backend with it, so that it
 and multipliers are in the original scaling (``lam = lam_s / d``). The simple bounds are not
 scaled (they are rows of the identity already, and must stay so to remain simple bounds).
 
-Why DAQP calls feasible tube QPs infeasible (issue 11), and what fixes it
--------------------------------------------------------------------------
+Why DAQP calls feasible tube QPs infeasible, and what fixes it
+--------------------------------------------------------------
 On the cross configuration (pursuers at (+-100, 0), (0, +-100), evader at the origin, box
 norm) the EGP puts a sector boundary ``delta = 1e-6`` rad from the x axis, so the sector's
 face ``a . z_0 <= b`` and the face ``z_0[1] <= x[1] + r`` of the error box are 1e-6 rad
