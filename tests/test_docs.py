@@ -4,8 +4,8 @@ Fast tests: the import-cycle check of ``docs/check_imports.py`` on the real sour
 small packages written here (against a brute-force reachability check), that every public
 module of ``encircle`` has an API block on some page, and the reST-to-Markdown rewrite of
 ``docs/griffe_sphinx_roles.py`` (these need Griffe, from the ``docs`` extra, and are
-skipped without it). The full ``mkdocs build --strict`` and the Python of
-``docs/extending.md`` carry the ``slow`` marker.
+skipped without it). The full ``mkdocs build --strict`` carries the ``slow`` marker; the
+Python of ``docs/extending.md`` runs in ``tests/test_docs_extending.py``.
 """
 
 from __future__ import annotations
@@ -527,23 +527,3 @@ def test_the_site_builds_strictly(tmp_path: Path) -> None:
     assert len(re.findall(r'<a class="autorefs autorefs-internal"[^>]*><code>', html)) > 300
     assert (site / "figures" / "architecture.svg").is_file()
     assert (site / "js" / "katex" / "katex.min.js").is_file()
-
-
-@pytest.mark.slow
-def test_the_python_of_extending_md_runs(tmp_path: Path) -> None:
-    text = (DOCS / "extending.md").read_text(encoding="utf-8")
-    blocks = [
-        b for b in re.findall(r"```python\n(.*?)```", text, re.DOTALL) if not b.startswith(">>>")
-    ]
-    assert len(blocks) >= 4
-    script = tmp_path / "extending.py"
-    script.write_text("\n".join(blocks), encoding="utf-8")
-    result = subprocess.run(
-        [sys.executable, str(script)],
-        cwd=tmp_path,
-        capture_output=True,
-        text=True,
-        timeout=300,
-        check=False,
-    )
-    assert result.returncode == 0, result.stderr[-4000:]

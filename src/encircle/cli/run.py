@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 from typing import Any, TextIO
 
@@ -28,6 +29,21 @@ def register(sub: Any) -> None:
         metavar="NAME",
         help="evader (widest-gap); with several evaders also a team policy (split, shared-gap, "
         "team-look-ahead)",
+    )
+    run.add_argument(
+        "--strategy-option",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="an option of the strategy, e.g. sectors=5, partition=paper, guidance=none "
+        "(repeatable; VALUE read as a TOML value, else as text)",
+    )
+    run.add_argument(
+        "--evader-option",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="an option of the evader, e.g. depth=1 for lookahead (repeatable)",
     )
     run.add_argument(
         "--assignment",
@@ -94,12 +110,22 @@ def _cmd_run(args: argparse.Namespace, out: TextIO) -> int:
     # resolve the names before doing any work: a typo is reported with the list of names
     STRATEGIES.get(args.strategy)
     EVADERS.get(args.evader)
+    strategy: Any = args.strategy
+    evader: Any = args.evader
+    s_opts = parse_options(args.strategy_option, "--strategy-option")
+    e_opts = parse_options(args.evader_option, "--evader-option")
+    if s_opts:  # built here, checked against the strategy's signature (a typo is named)
+        from encircle.strategies import make_strategy
+
+        strategy = make_strategy(args.strategy, scenario, **s_opts)
+    if e_opts:
+        from encircle.evaders import make_evader
+
+        evader = make_evader(args.evader, **e_opts)
     out_dir = Path(args.out)
     out_dir.mkdir(parents=True, exist_ok=True)
     stem = out_dir / safe_name(f"{scenario.name}-{args.strategy}-{args.evader}-seed{args.seed}")
-    episode = simulate(
-        scenario, args.strategy, args.evader, seed=args.seed, max_steps=args.max_steps
-    )
+    episode = simulate(scenario, strategy, evader, seed=args.seed, max_steps=args.max_steps)
     if not args.quiet:
         print_episode(episode, out)
     written = [episode.save(stem.with_name(f"{stem.name}.{args.format}"))]
@@ -122,12 +148,45 @@ def _cmd_run(args: argparse.Namespace, out: TextIO) -> int:
     return 0
 
 
+def parse_options(items: list[str], flag: str) -> dict[str, Any]:
+    """``KEY=VALUE`` items as keyword options: each VALUE a TOML value, else the text itself.
+
+    ``sectors=5`` gives the int 5, ``margin_budget=0.5`` a float, ``exact=true`` a bool,
+    ``partition=paper`` (not a TOML value) the string ``"paper"``; a key given twice, an
+    item without ``=`` or with an empty key is refused, naming the flag and the item.
+    """
+    if sys.version_info >= (3, 11):
+        import tomllib
+    else:  # pragma: no cover - exercised on Python 3.10 only
+        import tomli as tomllib
+
+    out: dict[str, Any] = {}
+    for item in items:
+        key, sep, text = item.partition("=")
+        key = key.strip()
+        if not sep or not key.isidentifier():
+            raise ValidationError(f"{flag} must be KEY=VALUE with a name as KEY, got {item!r}")
+        if key in out:
+            raise ValidationError(f"{flag} gives {key!r} twice")
+        try:
+            value = tomllib.loads(f"v = {text.strip()}")["v"]
+        except tomllib.TOMLDecodeError:
+            value = text.strip()
+        out[key] = value
+    return out
+
+
 def _run_teams(args: argparse.Namespace, scenario: Any, out: TextIO) -> int:
     """``run`` with ``E >= 2`` evaders: :func:`encircle.teams.simulate_teams`."""
     from encircle.errors import UsageError
     from encircle.evaders import EVADERS, TEAM_EVADERS
     from encircle.teams import TEAM_STRATEGIES, simulate_teams
 
+    if args.strategy_option or args.evader_option:
+        raise UsageError(
+            "--strategy-option and --evader-option apply to single-evader scenarios; this "
+            f"scenario has {scenario.n_evaders} evaders"
+        )
     if args.strategy not in TEAM_STRATEGIES:
         raise ValidationError(
             f"--strategy {args.strategy!r} cannot play {scenario.n_evaders} evaders; use one of "
