@@ -94,3 +94,58 @@ def test_the_angle_text_of_a_guardian_far_from_its_rays_is_one_decimal() -> None
     )
     text = _guardian_angle(math.radians(20.0) - 1e-6, math.radians(350.0), math.radians(30.0))
     assert "inside its end ray at 20.0000°" in text and "19.9999°" in text
+
+
+def test_bearings_round_then_wrap() -> None:
+    from encircle.cli.output import bearing
+
+    # a hair below 360 degrees is 0.0, never 360.0; negative directions wrap too
+    assert bearing(2 * math.pi - 1e-5) == "0.0°"
+    assert bearing(math.radians(359.94)) == "359.9°"
+    assert bearing(-math.radians(90.0)) == "270.0°"
+    assert bearing(math.radians(12.34)) == "12.3°"
+
+
+def test_a_guardian_near_the_ray_at_zero_is_printed_beside_that_ray() -> None:
+    from encircle.cli.output import _guardian_angle
+
+    # the sector [270, 360): a guardian 1e-6 rad before its end ray at 360 = 0 degrees
+    text = _guardian_angle(2 * math.pi - 1e-6, 1.5 * math.pi, 0.5 * math.pi)
+    m = re.fullmatch(r"angle ([\d.]+)°, ([\d.e+-]+)° inside its end ray at ([\d.]+)°", text)
+    assert m is not None, text
+    a, gap, at = float(m[1]), float(m[2]), float(m[3])
+    assert a < at  # the ray printed next to the guardian, not wrapped to 0
+    assert gap == pytest.approx(math.degrees(1e-6), rel=0.05)
+
+
+def test_a_partition_starting_just_below_360_prints_in_range(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    # the paper's pursuers rotated so that the EGP's first ray lies at about 359.97 degrees
+    toml = tmp_path / "rot.toml"
+    toml.write_text(
+        'name = "rot"\n'
+        "pursuers = [[90.55383892098904, -0.04750443738132404], [72.92071516954779, "
+        "68.42930146627015], [-99.346648578019, 79.56282684970158], [-0.047504437381323816, "
+        "-90.55383892098902], [19.92633504046139, 92.75204133524652]]\n"
+        "evader = [0.0, 0.0]\npursuer_speed = 1.2\nevader_speed = 1.0\ncapture_radius = 5.0\n"
+        'norm = "2"\n',
+        encoding="utf-8",
+    )
+    for sectors in (4, 5):
+        code = main(
+            ["egp", "--scenario", str(toml), "--sectors", str(sectors), "--out", str(tmp_path)]
+        )
+        assert code == 0
+        out = capsys.readouterr().out
+        shown = [ln for ln in out.splitlines() if "sum to" not in ln]  # the widths' sum is 360
+        assert not any("360.0°" in ln.replace("ray at 360.0", "") for ln in shown)
+        starts = re.findall(r"start ([\d.]+)°", out)
+        assert starts and all(0.0 <= float(s) < 360.0 for s in starts)
+        for line in out.splitlines():
+            hit = LINE.search(line)
+            if hit is None:
+                continue
+            lo, hi, a = float(hit["lo"]), float(hit["hi"]), float(hit["a"])
+            assert 0.0 <= lo < 360.0 and 0.0 <= hi < 360.0
+            assert _inside(a, lo, hi) or hit["ray"] is not None

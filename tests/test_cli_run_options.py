@@ -59,6 +59,8 @@ def test_run_with_options_writes_the_library_s_episode(tmp_path: Path) -> None:
     opts = ["--strategy-option", "sectors=5", "--strategy-option", "partition=paper"]
     assert main([*args, *opts, "--evader", "lookahead", "--evader-option", "depth=1"]) == 0
     (path,) = tmp_path.glob("*.npz")
+    # the options name the file: a run without them does not overwrite it
+    assert path.name == "paper-egp-tmpc-lookahead-partition_paper_sectors_5-depth_1-seed0.npz"
     ep = load_episode(path)
     sc = encircle.Scenario.paper()
     strat = make_strategy("egp-tmpc", sc, sectors=5, partition="paper")

@@ -12,7 +12,7 @@ import pytest
 
 import encircle
 from encircle import Observation, Scenario
-from encircle.errors import GuaranteeWarning, ValidationError
+from encircle.errors import GuaranteeWarning, InfeasibleError, ValidationError
 from encircle.strategies import make_strategy
 
 STRATEGIES = ("egp-tmpc", "egp-tmpc-paper", "voronoi", "direct-charge")
@@ -137,8 +137,6 @@ def test_paper_formulation_far_from_unit_speeds_says_why() -> None:
         evader_speed=sc.evader_speed * k,
         capture_radius=sc.capture_radius * k,
     )
-    # the paper's formulation keeps its tube margin (1e-7) in the scenario's units: at this
-    # scale the positions' rounding is far above it, so the start is refused up front
-    with pytest.raises(ValidationError, match=r"too large for the paper.s formulation"):
+    with pytest.raises(InfeasibleError, match=r"^egp-tmpc-paper cannot start: .*scenario's units"):
         encircle.simulate(big, "egp-tmpc-paper", "straight", seed=0, max_steps=3)
     assert encircle.simulate(big, "egp-tmpc", "straight", seed=0, max_steps=3).encirclement_kept

@@ -1,8 +1,8 @@
 """egp-tmpc-paper far from the origin, and the message of a start too close to a ray.
 
-The paper's formulation keeps its tube margin (1e-7) in the scenario's units, so once the
-positions' rounding exceeds a sixteenth of it the guarantee is none and the start is
-refused (an independent reviewer found the evader leaving the hull by rounding at 1e11
+The paper's formulation keeps its tube margin ``1e-7 u_e`` without rescaling its rounding
+rule, so once the positions' rounding exceeds a sixteenth of it the guarantee is none and
+the start is refused (an independent reviewer found the evader leaving the hull by rounding at 1e11
 with ``encirclement_kept`` still True). Below that it plays, and the hull margin, computed
 here with SciPy's hull, never goes negative.
 """
@@ -57,6 +57,27 @@ def test_paper_formulation_plays_and_keeps_the_hull_below_the_limit(norm: str) -
     margins = [_margin(ep.pursuers[t], ep.evader[t]) for t in range(ep.pursuers.shape[0])]
     assert min(margins) >= 0.0
     assert ep.encirclement_kept
+
+
+def test_the_rule_scales_with_the_evader_s_speed() -> None:
+    # the paper tube's margin is 1e-7 u_e: the paper scenario with every length and speed
+    # times 1e6 is the same game (it plays), a slow evader far out is refused
+    sc = PAPER
+    k = 1e6
+    big = sc.with_(
+        pursuers=np.asarray(sc.pursuers) * k,
+        evader=np.asarray(sc.evader) * k,
+        pursuer_speed=sc.pursuer_speed * k,
+        evader_speed=sc.evader_speed * k,
+        capture_radius=sc.capture_radius * k,
+    )
+    ep = encircle.simulate(big, "egp-tmpc-paper", "widest-gap", seed=0, max_steps=30)
+    assert min(_margin(ep.pursuers[t], ep.evader[t]) for t in range(ep.pursuers.shape[0])) >= 0
+    slow = _shifted(1e5).with_(pursuer_speed=1.1e-3, evader_speed=1e-3, capture_radius=5.0)
+    far = 4.0 * float(np.abs(np.asarray(slow.pursuers)).max())
+    assert 16.0 * math.ulp(far) > TUBE_MARGIN * 1e-3  # above the slow tube's margin
+    with pytest.raises(ValidationError, match="too large for the paper's formulation"):
+        encircle.simulate(slow, "egp-tmpc-paper", "widest-gap", seed=0, max_steps=3)
 
 
 def test_a_start_near_a_ray_is_refused_with_its_distances() -> None:

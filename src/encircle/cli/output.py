@@ -74,6 +74,15 @@ def deg(rad: float) -> str:
     return f"{math.degrees(rad):.1f}°"
 
 
+def bearing(rad: float) -> str:
+    """A direction given in radians, printed in degrees in ``[0°, 360°)`` with its unit.
+
+    Rounded first, then wrapped: a direction a hair below 360° prints as ``0.0°``, never
+    as ``360.0°``.
+    """
+    return f"{round(math.degrees(rad) % 360.0, 1) % 360.0:.1f}°"
+
+
 def describe_scenario(sc: Scenario) -> str:
     """One line: N, the evader's start, speeds, capture radius, norm."""
     return (
@@ -179,11 +188,13 @@ def _guardian_angle(alpha: float, lo: float, width: float) -> str:
     apart, with its distance from the ray.
     """
     into = (alpha - lo) % (2 * math.pi)  # from the start ray, counter-clockwise
-    gaps = {"start": (into, lo), "end": (width - into, lo + width)}
-    ray, (gap, at) = min(gaps.items(), key=lambda kv: kv[1][0])
+    gaps = {"start": into, "end": width - into}
+    ray, gap = min(gaps.items(), key=lambda kv: kv[1])
     if math.degrees(gap) >= 0.05:
-        return f"angle {deg(alpha)}"
-    a_deg, r_deg = math.degrees(alpha) % 360.0, math.degrees(at) % 360.0
+        return f"angle {bearing(alpha)}"
+    # the ray's angle next to the guardian's (not wrapped apart from it at 0° / 360°)
+    a_deg = math.degrees(alpha) % 360.0
+    r_deg = a_deg - math.degrees(gap) if ray == "start" else a_deg + math.degrees(gap)
     decimals = 1
     while decimals < 12 and round(a_deg, decimals) == round(r_deg, decimals):
         decimals += 1
@@ -202,7 +213,7 @@ def print_partition(egp: EGP, sc: Scenario, sectors: int, out: TextIO) -> None:
         return
     part = egp.partition
     M = part.n_sectors
-    print(f"EGP with {M} sectors, start {deg(part.start % (2 * math.pi))}:", file=out)
+    print(f"EGP with {M} sectors, start {bearing(part.start)}:", file=out)
     bounds = part.boundaries
     for m in range(M):
         i = int(egp.pursuers[m])
@@ -212,7 +223,7 @@ def print_partition(egp: EGP, sc: Scenario, sectors: int, out: TextIO) -> None:
         d = sc.pursuers[i] - sc.evader
         alpha = math.atan2(float(d[1]), float(d[0])) % (2 * math.pi)
         print(
-            f"  sector {m}: [{deg(lo)}, {deg(hi)})  width {deg(width)}  "
+            f"  sector {m}: [{bearing(lo)}, {bearing(hi)})  width {deg(width)}  "
             f"pursuer P{i} at {fmt_point(sc.pursuers[i])} ({_guardian_angle(alpha, lo, width)})",
             file=out,
         )

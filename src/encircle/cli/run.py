@@ -124,7 +124,11 @@ def _cmd_run(args: argparse.Namespace, out: TextIO) -> int:
         evader = make_evader(args.evader, **e_opts)
     out_dir = Path(args.out)
     out_dir.mkdir(parents=True, exist_ok=True)
-    stem = out_dir / safe_name(f"{scenario.name}-{args.strategy}-{args.evader}-seed{args.seed}")
+    # the options name the files too: a run with options does not overwrite one without
+    tag = _options_tag(s_opts) + _options_tag(e_opts)
+    stem = out_dir / safe_name(
+        f"{scenario.name}-{args.strategy}-{args.evader}{tag}-seed{args.seed}"
+    )
     episode = simulate(scenario, strategy, evader, seed=args.seed, max_steps=args.max_steps)
     if not args.quiet:
         print_episode(episode, out)
@@ -174,6 +178,18 @@ def parse_options(items: list[str], flag: str) -> dict[str, Any]:
             value = text.strip()
         out[key] = value
     return out
+
+
+def _options_tag(options: dict[str, Any]) -> str:
+    """``-key=value,...`` of some options for a file name ("" for none; a digest if long)."""
+    if not options:
+        return ""
+    text = ",".join(f"{k}={options[k]!r}" for k in sorted(options)).replace("'", "")
+    if len(text) > 40:
+        import hashlib
+
+        text = "options-" + hashlib.blake2b(text.encode(), digest_size=4).hexdigest()
+    return f"-{text}"
 
 
 def _run_teams(args: argparse.Namespace, scenario: Any, out: TextIO) -> int:

@@ -176,6 +176,7 @@ from encircle.strategies.base import PursuitStrategy, check_observation
 from encircle.strategies.direct_charge import direct_charge_inputs
 from encircle.tube import TUBE_MARGIN, SectorTube
 from encircle.tube.controller import FORMULATIONS, Formulation
+from encircle.tube.sets import tube_sets
 
 __all__ = [
     "EGPTubeMPC",
@@ -886,30 +887,33 @@ class EGPTubeMPC(PursuitStrategy):
         ``eps >= 16 ulp(4 max(|p|, |e|, L)) / L`` (in units of ``L``); a game whose positions
         are so far from the origin that this exceeds ``1e-3`` (a thousandth of the evader's
         step) cannot be guaranteed in double precision and is refused, naming the field.
-        The paper's formulation keeps its margin ``TUBE_MARGIN`` in the scenario's units,
-        so it refuses a game once ``16 ulp(4 max(|p|, |e|, u_e))`` exceeds that margin
-        (positions beyond about ``7e6``).
+        The paper's formulation keeps its margin ``eps = TUBE_MARGIN u_e``
+        (:func:`~encircle.tube.sets.tube_sets`), so it refuses a game once
+        ``16 ulp(4 max(|p|, |e|, u_e))`` exceeds that margin (at ``u_e = 1``, positions
+        beyond ``2**23``, about ``8.4e6``).
         """
         self._unit = 1.0
         self._margin = TUBE_MARGIN
         self._tube_limits = limits
         if self.formulation == "paper":
-            # the paper's units and margin: the same rounding rule, with eps = TUBE_MARGIN
-            # in the scenario's units (a guarantee below the rounding of the positions is
-            # none: the evader could leave the hull by rounding alone)
+            # the paper's units and margin: the same rounding rule, with the paper tube's
+            # eps (a guarantee below the rounding of the positions is none: the evader
+            # could leave the hull by rounding alone)
             far = 4.0 * max(
                 float(np.abs(observation.pursuers).max()),
                 float(np.abs(observation.evader).max()),
                 float(limits.evader.radius),
             )
-            if 16.0 * math.ulp(far) > TUBE_MARGIN:
+            # the paper tube's margin, as tube_sets computes it (an evader that cannot move
+            # pushes no guardian toward a ray: no check then, as before)
+            sets = tube_sets(limits.pursuer, limits.evader, self.tube_settings.disk_sides)
+            if limits.evader.radius > 0 and 16.0 * math.ulp(far) > sets.eps:
                 raise ValidationError(
                     f"positions of magnitude {far / 4:.3g} are too large for the paper's "
-                    f"formulation: double precision resolves {math.ulp(far):.3g} there, more "
-                    f"than a sixteenth of its tube margin {TUBE_MARGIN:g} (in the scenario's "
-                    f"units, which it does not rescale); choose a length unit of the game's "
-                    f"size and an origin near it, or use egp-tmpc, whose margin scales with "
-                    f"the game"
+                    f"formulation at evader_speed {float(limits.evader.radius):.3g}: double "
+                    f"precision resolves {math.ulp(far):.3g} there, more than a sixteenth of "
+                    f"its tube margin {sets.eps:.3g}; move the origin near the game, or use "
+                    f"egp-tmpc, whose margin grows with the rounding"
                 )
             return
         L = float(limits.evader.radius or limits.pursuer.radius)

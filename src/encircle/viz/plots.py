@@ -375,7 +375,8 @@ def displayable(text: str, replacement: str = "?") -> str:
 
     Matplotlib warns (``UserWarning: Glyph ... missing from font(s)``) for every such
     character it draws; titles built from free text (a scenario's name) pass through
-    here so a figure of a scenario named ``"snö☃ 🐍"`` draws ``"snö☃ ?"`` and warns not.
+    here so a figure of a scenario named ``"snö☃ 🐍"`` draws ``"snö☃ ?"`` (with DejaVu Sans,
+    matplotlib's own font; which glyphs exist depends on the font) and warns not.
 
     Parameters
     ----------

@@ -56,8 +56,8 @@
     if (parent) { parent.appendChild(node); }
     return node;
   }
-  // an axis end value, short: at most 4 significant digits
-  function tick(v) { return String(Number(v.toPrecision(4))); }
+  // an axis end value, at the page's rounding of lengths (exact far from the origin too)
+  function tick(v) { return v.toFixed(LDEC); }
   function fmt(v, dec) { return v === null || v === undefined ? "n/a" : v.toFixed(dec); }
   function pt(x, y) { return x + "," + (-y); }
   function pursuer(e, f, i) { var k = (f * N + i) * 2; return [e.pursuers[k], e.pursuers[k + 1]]; }
