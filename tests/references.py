@@ -8,11 +8,15 @@ reference, not near-copies of it.
   the Hessian by matrix products), for :func:`encircle.tube.qp.build_condensed_qp`.
 * :func:`clip` -- Sutherland-Hodgman clipping of a convex polygon emitting every vertex,
   then a separate pass removing edges not longer than ``tol``, for the Voronoi cells.
+* :func:`scaled` -- a scenario with every length and speed multiplied by ``k`` (the same
+  game in another unit), for the tests of scale invariance.
+* :func:`one_error_line` -- the command line's error output is one line, no traceback.
 """
 
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 
@@ -127,3 +131,23 @@ def clip(
             t = sc / (sc - sn)
             out.append((x0 + t * (x1 - x0), y0 + t * (y1 - y0), owner))
     return _dedupe(out, tol)
+
+
+def scaled(scenario: Any, k: float) -> Any:
+    """``scenario`` with every position, speed and the capture radius multiplied by ``k``."""
+    return scenario.with_(
+        pursuers=np.asarray(scenario.pursuers) * k,
+        evader=np.asarray(scenario.evader) * k,
+        pursuer_speed=scenario.pursuer_speed * k,
+        evader_speed=scenario.evader_speed * k,
+        capture_radius=scenario.capture_radius * k,
+    )
+
+
+def one_error_line(err: str, prefix: str = "encircle: error: ") -> str:
+    """The one line of a command's error output (standard error), which starts with
+    ``prefix`` and holds no traceback; fails the test otherwise."""
+    lines = err.strip().splitlines()
+    assert len(lines) == 1, err
+    assert lines[0].startswith(prefix) and "Traceback" not in err
+    return lines[0]

@@ -10,20 +10,13 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from tests.references import one_error_line
 
 import encircle
 from encircle.cli import main
 from encircle.simulate import load_episode
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
-
-
-def _one_error_line(err: str) -> str:
-    lines = err.strip().splitlines()
-    assert len(lines) == 1, err
-    assert lines[0].startswith("encircle: error: ")
-    assert "Traceback" not in err
-    return lines[0]
 
 
 def test_run_paper_writes_episode_and_png(
@@ -108,7 +101,7 @@ def test_egp_no_partition_is_an_answer(tmp_path: Path, capsys: pytest.CaptureFix
 
 def test_egp_refuses_several_evaders(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["egp", "--scenario", str(EXAMPLE_TEAMS), "--no-plot"]) == 2
-    assert "has 2 evaders" in _one_error_line(capsys.readouterr().err)
+    assert "has 2 evaders" in one_error_line(capsys.readouterr().err)
 
 
 @pytest.mark.parametrize(("flag", "value"), [("--fps", "0"), ("--stride", "-1")])
@@ -116,7 +109,7 @@ def test_run_checks_the_animation_numbers_before_playing(
     tmp_path: Path, capsys: pytest.CaptureFixture[str], flag: str, value: str
 ) -> None:
     assert main(["run", "--animate", flag, value, "--out", str(tmp_path / "o")]) == 2
-    assert f"{flag} must be a positive integer, got {value}" in _one_error_line(
+    assert f"{flag} must be a positive integer, got {value}" in one_error_line(
         capsys.readouterr().err
     )
     assert not (tmp_path / "o").exists()  # nothing played, nothing written
@@ -124,13 +117,13 @@ def test_run_checks_the_animation_numbers_before_playing(
 
 def test_egp_too_many_sectors(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["egp", "--sectors", "7", "--no-plot"]) == 2
-    err = _one_error_line(capsys.readouterr().err)
+    err = one_error_line(capsys.readouterr().err)
     assert "sectors=7" in err and "5" in err
 
 
 def test_unknown_strategy_lists_names(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["run", "--strategy", "nope", "--out", str(tmp_path)]) == 2
-    err = _one_error_line(capsys.readouterr().err)
+    err = one_error_line(capsys.readouterr().err)
     assert "'nope'" in err and "egp-tmpc" in err and "direct-charge" in err
     assert not list(tmp_path.iterdir())
 
@@ -139,13 +132,13 @@ def test_malformed_toml_names_file(tmp_path: Path, capsys: pytest.CaptureFixture
     bad = tmp_path / "bad.toml"
     bad.write_text('name = "bad"\npursuers = [[1, 2],\n', encoding="utf-8")
     assert main(["run", "--scenario", str(bad), "--no-plot", "--out", str(tmp_path)]) == 2
-    err = _one_error_line(capsys.readouterr().err)
+    err = one_error_line(capsys.readouterr().err)
     assert str(bad) in err and "TOML" in err
 
 
 def test_missing_scenario_file(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["run", "--scenario", "missing.toml", "--no-plot"]) == 2
-    assert "missing.toml" in _one_error_line(capsys.readouterr().err)
+    assert "missing.toml" in one_error_line(capsys.readouterr().err)
 
 
 def test_unwritable_output(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
@@ -153,7 +146,7 @@ def test_unwritable_output(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -
     blocker.write_text("", encoding="utf-8")
     argv = ["run", "--out", str(blocker / "sub"), "--no-plot", "--max-steps", "5"]
     assert main(argv) == 2
-    assert str(blocker) in _one_error_line(capsys.readouterr().err)
+    assert str(blocker) in one_error_line(capsys.readouterr().err)
 
 
 def test_usage_errors_exit_2(capsys: pytest.CaptureFixture[str]) -> None:
@@ -273,16 +266,16 @@ def test_run_teams_prints_per_evader_summary(
 def test_run_teams_one_line_errors(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     base = ["run", "--scenario", str(EXAMPLE_TEAMS), "--out", str(tmp_path)]
     assert main([*base, "--strategy", "egp-tmpc-x"]) == 2
-    assert "cannot play 2 evaders" in _one_error_line(capsys.readouterr().err)
+    assert "cannot play 2 evaders" in one_error_line(capsys.readouterr().err)
     assert main([*base, "--evader", "no-such-evader"]) == 2
-    _one_error_line(capsys.readouterr().err)
+    one_error_line(capsys.readouterr().err)
     few = tmp_path / "few.toml"
     few.write_text(
         "pursuers = [[30, 0], [0, 30], [-30, 0], [0, -30], [20, 20], [-20, -20]]\n"
         "evaders = [[0, 0], [3, 1]]\n"
     )
     assert main(["run", "--scenario", str(few), "--out", str(tmp_path)]) == 2
-    assert "cannot be covered" in _one_error_line(capsys.readouterr().err)
+    assert "cannot be covered" in one_error_line(capsys.readouterr().err)
 
 
 def test_run_prints_capture_over_the_lower_bound(

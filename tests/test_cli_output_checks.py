@@ -7,16 +7,10 @@ from pathlib import Path
 from typing import Any
 
 import pytest
+from tests.references import one_error_line
 
 from encircle.cli import main
 from encircle.cli.viz import _FRAME_INCHES, _MAX_DPI, _MAX_FRAME_PIXELS
-
-
-def _one_line(err: str) -> str:
-    lines = err.strip().splitlines()
-    assert len(lines) == 1, err
-    assert lines[0].startswith("encircle: error: ") and "Traceback" not in err
-    return lines[0]
 
 
 @pytest.fixture(scope="module")
@@ -43,7 +37,7 @@ def test_animate_refuses_too_large_dpi(
 ) -> None:
     target = tmp_path / "a.gif"
     assert main(["animate", str(episode_file), "--dpi", dpi, "--out", str(target)]) == 2
-    line = _one_line(capsys.readouterr().err)
+    line = one_error_line(capsys.readouterr().err)
     assert "--dpi must be <= 320 for `encircle animate`" in line
     assert "allowed: 5 to 320" in line and line.endswith(f"got {dpi}")
     assert not target.exists()
@@ -66,7 +60,7 @@ def test_figures_refuses_too_large_dpi(
     calls = _record(monkeypatch, "encircle.viz.figures", "compute_figure_data")
     out = tmp_path / "fig"
     assert main(["figures", "--out", str(out), "--formats", "png", "--dpi", dpi]) == 2
-    line = _one_line(capsys.readouterr().err)
+    line = one_error_line(capsys.readouterr().err)
     assert "--dpi must be <= 600 for `encircle figures`" in line
     assert "allowed: 7 to 600" in line and line.endswith(f"got {dpi}")
     assert calls == [] and not out.exists()
@@ -118,7 +112,7 @@ def test_out_file_is_refused_before_any_game(
     calls = _record(monkeypatch, module, name)
     blocker = _blocker(tmp_path)
     assert main([*argv, "--out", str(blocker)]) == 2
-    line = _one_line(capsys.readouterr().err)
+    line = one_error_line(capsys.readouterr().err)
     assert line == f"encircle: error: --out {str(blocker)!r} is a file, not a directory"
     assert calls == []
     assert blocker.read_text() == "keep me" and sorted(tmp_path.iterdir()) == [blocker]
@@ -131,7 +125,7 @@ def test_out_under_a_file_is_refused(
     blocker = _blocker(tmp_path)
     out = blocker / "sub"
     assert main(["run", "--no-plot", "--out", str(out)]) == 2
-    line = _one_line(capsys.readouterr().err)
+    line = one_error_line(capsys.readouterr().err)
     assert line == (
         f"encircle: error: --out {str(out)!r}: {str(blocker)!r} is a file, not a directory"
     )
@@ -146,13 +140,13 @@ def test_report_out_file_is_refused_before_reading(
     store = tmp_path / "r.sqlite"
     store.write_bytes(b"")
     assert main(["report", str(store), "--out", str(blocker)]) == 2
-    line = _one_line(capsys.readouterr().err)
+    line = one_error_line(capsys.readouterr().err)
     assert line == f"encircle: error: --out {str(blocker)!r} is a file, not a directory"
     # the default directory, RESULTS without suffix + "-report", is checked as well
     default = tmp_path / "r-report"
     default.write_text("")
     assert main(["report", str(store)]) == 2
-    line = _one_line(capsys.readouterr().err)
+    line = one_error_line(capsys.readouterr().err)
     assert line == (
         f"encircle: error: the report directory {str(default)!r} is a file, not a directory"
     )

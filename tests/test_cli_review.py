@@ -11,6 +11,7 @@ from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
+from tests.references import one_error_line
 
 import encircle
 from encircle.cli import EXIT_INTERNAL, EXIT_USAGE, main
@@ -28,13 +29,6 @@ def _env(unbuffered: bool) -> dict[str, str]:
         env["PYTHONUNBUFFERED"] = "1"
     env.pop("ENCIRCLE_DEBUG", None)
     return env
-
-
-def _one_line(err: str, prefix: str = "encircle: error: ") -> str:
-    lines = err.strip().splitlines()
-    assert len(lines) == 1, err
-    assert lines[0].startswith(prefix) and "Traceback" not in err
-    return lines[0]
 
 
 @pytest.mark.parametrize("unbuffered", [True, False])
@@ -76,7 +70,7 @@ def test_a_closed_stdout_keeps_the_exit_status_of_bad_input(tmp_path: Path) -> N
     proc.stdout.close()
     err = proc.stderr.read().decode()
     assert proc.wait(timeout=300) == EXIT_USAGE
-    assert "--max-steps" in _one_line(err)
+    assert "--max-steps" in one_error_line(err)
 
 
 class _ClosedPipe(io.StringIO):
@@ -120,7 +114,7 @@ def test_an_internal_error_is_one_line_and_exit_3(
     monkeypatch.delenv("ENCIRCLE_DEBUG", raising=False)
     status = main(["run", "--strategy", boom, "--max-steps", "5", "--out", str(tmp_path)])
     assert status == EXIT_INTERNAL == 3 and EXIT_INTERNAL != EXIT_USAGE
-    line = _one_line(capsys.readouterr().err, "encircle: internal error: ")
+    line = one_error_line(capsys.readouterr().err, "encircle: internal error: ")
     assert line.startswith("encircle: internal error: RuntimeError: the strategy broke on two")
     assert "please report it" in line and "ENCIRCLE_DEBUG=1" in line
 
@@ -143,7 +137,7 @@ def test_an_overflow_error_from_inside_is_an_internal_error(
 
     monkeypatch.setattr(importlib.import_module("encircle.simulate"), "simulate", overflow)
     assert main(["run", "--max-steps", "5", "--out", str(tmp_path)]) == 3
-    line = _one_line(capsys.readouterr().err, "encircle: internal error: ")
+    line = one_error_line(capsys.readouterr().err, "encircle: internal error: ")
     assert "OverflowError: int too large to convert to float" in line
 
 
@@ -165,7 +159,7 @@ def test_max_steps_must_be_positive(
 ) -> None:
     out = tmp_path / "o"
     assert main([command, "--max-steps", value, "--out", str(out)]) == EXIT_USAGE
-    line = _one_line(capsys.readouterr().err)
+    line = one_error_line(capsys.readouterr().err)
     assert f"--max-steps must be a positive integer, got {value}" in line
     assert not out.exists()  # refused before any game or file
 
@@ -181,11 +175,11 @@ def test_report_and_sweep_name_a_directory(
     folder = tmp_path / "st"
     folder.mkdir()
     assert main(["report", str(folder)]) == EXIT_USAGE
-    line = _one_line(capsys.readouterr().err)
+    line = one_error_line(capsys.readouterr().err)
     assert f"results store {str(folder)!r} is a directory" in line
     argv = ["sweep", "smoke", "--out", str(folder), "--executor", "serial", "--quiet"]
     assert main([*argv, "--only", "strategy=direct-charge", "--only", "family=ring"]) == 2
-    line = _one_line(capsys.readouterr().err)
+    line = one_error_line(capsys.readouterr().err)
     assert f"results store {str(folder)!r} is a directory" in line
     assert "unable to open database file" not in line
     assert list(folder.iterdir()) == [] and not (tmp_path / "st.lock").exists()
@@ -201,5 +195,5 @@ def test_strategy_options_message_spells_strategies(
         encoding="utf-8",
     )
     assert main(["sweep", str(plan), "--out", str(tmp_path / "s.sqlite")]) == EXIT_USAGE
-    line = _one_line(capsys.readouterr().err)
+    line = one_error_line(capsys.readouterr().err)
     assert "options apply to the strategies the plan plays" in line and "strategys" not in line

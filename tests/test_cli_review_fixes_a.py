@@ -6,6 +6,7 @@ import re
 from pathlib import Path
 
 import pytest
+from tests.references import one_error_line
 
 from encircle.cli import main
 from encircle.errors import ValidationError
@@ -14,13 +15,6 @@ from encircle.strategies import STRATEGIES
 from encircle.verify import FalsifierConfig, falsify
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
-
-
-def _one_line(err: str) -> str:
-    lines = err.strip().splitlines()
-    assert len(lines) == 1, err
-    assert lines[0].startswith("encircle: error: ") and "Traceback" not in err
-    return lines[0]
 
 
 @pytest.fixture(scope="module")
@@ -37,7 +31,7 @@ def test_animate_refuses_too_small_dpi(
 ) -> None:
     target = tmp_path / "a.gif"
     assert main(["animate", str(episode_file), "--dpi", dpi, "--out", str(target)]) == 2
-    line = _one_line(capsys.readouterr().err)
+    line = one_error_line(capsys.readouterr().err)
     assert "--dpi must be >= 5" in line and f"got {dpi}" in line
     assert not target.exists()
 
@@ -54,7 +48,7 @@ def test_figures_refuses_too_small_dpi(
 ) -> None:
     argv = ["figures", "--out", str(tmp_path / "fig"), "--formats", "png", "--dpi", dpi]
     assert main(argv) == 2  # refused before simulating: fast
-    line = _one_line(capsys.readouterr().err)
+    line = one_error_line(capsys.readouterr().err)
     assert "--dpi must be >= 7" in line and f"got {dpi}" in line
     assert not (tmp_path / "fig").exists()
 
@@ -90,7 +84,7 @@ def test_paper_formulation_refusal_names_the_cli_way(
     toml.write_text(robust.to_toml(), encoding="utf-8")
     argv = ["verify", "--scenario", str(toml), "--strategy", "egp-tmpc-paper", "--budget", "2"]
     assert main([*argv, "--max-steps", "5", "--no-plot", "--out", str(tmp_path)]) == 2
-    line = _one_line(capsys.readouterr().err)
+    line = one_error_line(capsys.readouterr().err)
     assert "formulation='first-step'" in line and "--strategy egp-tmpc)" in line
     strategy = STRATEGIES.get("egp-tmpc-paper")()
     with pytest.raises(ValidationError, match="formulation='first-step'"):

@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from tests.references import one_error_line
 
 import encircle
 from encircle.cli import main
@@ -20,13 +21,6 @@ from encircle.cli.run import parse_options
 from encircle.evaders import make_evader
 from encircle.simulate import load_episode
 from encircle.strategies import make_strategy
-
-
-def _one_line(err: str) -> str:
-    lines = err.strip().splitlines()
-    assert len(lines) == 1, err
-    assert lines[0].startswith("encircle: error: ") and "Traceback" not in err
-    return lines[0]
 
 
 def test_values_are_toml_values_else_text() -> None:
@@ -77,7 +71,7 @@ def test_run_with_options_writes_the_library_s_episode(tmp_path: Path) -> None:
 def test_an_unknown_option_is_one_line(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     code = main(["run", "--strategy-option", "sector=5", "--out", str(tmp_path)])
     assert code == 2
-    line = _one_line(capsys.readouterr().err)
+    line = one_error_line(capsys.readouterr().err)
     assert "unknown option 'sector'" in line and "sectors" in line
     assert not list(tmp_path.glob("*.npz"))  # refused before any game
 
@@ -90,4 +84,4 @@ def test_options_on_a_several_evader_scenario_are_refused(
         ["run", "--scenario", str(teams), "--strategy-option", "sectors=5", "--out", str(tmp_path)]
     )
     assert code == 2
-    assert "single-evader" in _one_line(capsys.readouterr().err)
+    assert "single-evader" in one_error_line(capsys.readouterr().err)

@@ -8,6 +8,7 @@ from typing import Any
 
 import numpy as np
 import pytest
+from tests.references import one_error_line
 
 import encircle
 import encircle.cli
@@ -38,13 +39,6 @@ def _plan(**kwargs: object) -> Plan:
         base=Scenario.paper().with_(max_steps=50),
         **kwargs,  # type: ignore[arg-type]
     )
-
-
-def _one_line(err: str) -> str:
-    lines = err.strip().splitlines()
-    assert len(lines) == 1, err
-    assert lines[0].startswith("encircle: error: ") and "Traceback" not in err
-    return lines[0]
 
 
 class _Picky(PursuitStrategy):
@@ -84,7 +78,7 @@ def test_sweep_of_options_that_cannot_work_with_n_creates_no_store(
     toml.write_text(plan.to_toml(), encoding="utf-8")
     out = tmp_path / "runs" / "r.sqlite"
     assert cli(["sweep", str(toml), "--out", str(out), "--executor", "serial"]) == 2
-    line = _one_line(capsys.readouterr().err)
+    line = one_error_line(capsys.readouterr().err)
     assert "strategy_options.picky cannot play with axes.n_pursuers = 5" in line
     assert "leads at most 4 pursuers, got 5" in line
     assert not out.parent.exists()  # no store, no directory

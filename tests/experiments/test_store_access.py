@@ -11,6 +11,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 import pytest
+from tests.references import one_error_line
 
 import encircle.cli
 from encircle.experiments import EpisodeResult, Plan, ResultStore, StoreError, load_results, play
@@ -39,13 +40,6 @@ def _snapshot(directory: Path) -> dict[str, tuple[str, int]]:
     }
 
 
-def _one_line(err: str) -> str:
-    lines = err.strip().splitlines()
-    assert len(lines) == 1, err
-    assert "Traceback" not in err
-    return lines[0]
-
-
 def _store(directory: Path, results: list[EpisodeResult], plan: Plan) -> Path:
     directory.mkdir(parents=True, exist_ok=True)
     path = directory / "r.sqlite"
@@ -65,7 +59,7 @@ def test_report_of_an_empty_file_leaves_it_empty(
     zero.parent.mkdir()
     zero.touch()
     assert cli(["report", str(zero), "--out", str(tmp_path / "report")]) == 2
-    assert "not an encircle results store" in _one_line(capsys.readouterr().err)
+    assert "not an encircle results store" in one_error_line(capsys.readouterr().err)
     assert zero.stat().st_size == 0  # was 4096 bytes: the WAL pragma wrote a header
     assert [p.name for p in zero.parent.iterdir()] == ["zero.sqlite"]
     assert not (tmp_path / "report").exists()
@@ -222,7 +216,7 @@ def test_a_second_sweep_is_refused_while_another_process_writes(
         sweep += ["--out", str(path), "--executor", "serial", "--quiet", "--resume"]
         second = subprocess.run(sweep, capture_output=True, text=True, timeout=120)
         assert second.returncode == 2
-        line = _one_line(second.stderr)
+        line = one_error_line(second.stderr)
         assert line.startswith("encircle: error: ")
         assert "another sweep" in line and f"pid {holder.pid}" in line
     finally:
@@ -254,6 +248,6 @@ def test_two_sweeps_started_at_once_run_each_episode_once(
     ok = next(o for p, o in zip(procs, outs, strict=True) if p.returncode == 0)
     refused = next(o for p, o in zip(procs, outs, strict=True) if p.returncode == 2)
     assert f"ran {plan.size} in" in ok[0]
-    assert "another sweep" in _one_line(refused[1])
+    assert "another sweep" in one_error_line(refused[1])
     with ResultStore(path, readonly=True) as store:
         assert store.count() == plan.size

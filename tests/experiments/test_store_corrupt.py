@@ -6,6 +6,7 @@ import sqlite3
 from pathlib import Path
 
 import pytest
+from tests.references import one_error_line
 
 from encircle.cli import main
 from encircle.errors import EncircleError, StoreError
@@ -68,13 +69,6 @@ def _corrupt(path: Path) -> Path:
     return path
 
 
-def _one_line(err: str) -> str:
-    lines = err.strip().splitlines()
-    assert len(lines) == 1, err
-    assert lines[0].startswith("encircle: error: ") and "Traceback" not in err
-    return lines[0]
-
-
 def test_clean_store_loads(tmp_path: Path) -> None:
     frame = load_results(_store(tmp_path / "ok.sqlite"))
     assert len(frame) == 300
@@ -124,12 +118,12 @@ def test_cli_report_and_resume_refuse_corrupt_store(
 ) -> None:
     path = _corrupt(_store(tmp_path / "cor.sqlite"))
     assert main(["report", str(path), "--no-plot"]) == 2
-    assert "is not a readable results store" in _one_line(capsys.readouterr().err)
+    assert "is not a readable results store" in one_error_line(capsys.readouterr().err)
     assert not (tmp_path / "cor-report").exists()
     status = main(["sweep", "smoke", "--executor", "serial", "--out", str(path), "--resume"])
     captured = capsys.readouterr()
     assert status == 2
-    assert "cor.sqlite' is not a readable results store" in _one_line(captured.err)
+    assert "cor.sqlite' is not a readable results store" in one_error_line(captured.err)
     assert captured.out == ""  # nothing printed before the refusal
 
 
@@ -157,7 +151,7 @@ def test_wrongly_typed_value_is_named(
     message = str(info.value)
     assert f"has {column} = {value}," in message and "drop.sqlite" in message
     assert main(["report", str(path), "--no-plot"]) == 2
-    line = _one_line(capsys.readouterr().err)
+    line = one_error_line(capsys.readouterr().err)
     assert column in line and value in line
 
 

@@ -9,6 +9,7 @@ import warnings
 
 import numpy as np
 import pytest
+from tests.references import scaled
 
 import encircle
 from encircle import Observation, Scenario
@@ -130,13 +131,7 @@ def test_the_bound_counts_skipped_steps_and_the_noise() -> None:
 def test_paper_formulation_far_from_unit_speeds_says_why() -> None:
     k = 1e20
     sc = Scenario.paper()
-    big = sc.with_(
-        pursuers=np.asarray(sc.pursuers) * k,
-        evader=np.asarray(sc.evader) * k,
-        pursuer_speed=sc.pursuer_speed * k,
-        evader_speed=sc.evader_speed * k,
-        capture_radius=sc.capture_radius * k,
-    )
+    big = scaled(sc, k)
     with pytest.raises(InfeasibleError, match=r"^egp-tmpc-paper cannot start: .*scenario's units"):
         encircle.simulate(big, "egp-tmpc-paper", "straight", seed=0, max_steps=3)
     assert encircle.simulate(big, "egp-tmpc", "straight", seed=0, max_steps=3).encirclement_kept

@@ -14,6 +14,7 @@ import math
 import numpy as np
 import pytest
 from scipy.spatial import ConvexHull
+from tests.references import scaled
 
 import encircle
 from encircle.errors import InfeasibleError, ValidationError
@@ -64,13 +65,7 @@ def test_the_rule_scales_with_the_evader_s_speed() -> None:
     # times 1e6 is the same game (it plays), a slow evader far out is refused
     sc = PAPER
     k = 1e6
-    big = sc.with_(
-        pursuers=np.asarray(sc.pursuers) * k,
-        evader=np.asarray(sc.evader) * k,
-        pursuer_speed=sc.pursuer_speed * k,
-        evader_speed=sc.evader_speed * k,
-        capture_radius=sc.capture_radius * k,
-    )
+    big = scaled(sc, k)
     ep = encircle.simulate(big, "egp-tmpc-paper", "widest-gap", seed=0, max_steps=30)
     assert min(_margin(ep.pursuers[t], ep.evader[t]) for t in range(ep.pursuers.shape[0])) >= 0
     slow = _shifted(1e5).with_(pursuer_speed=1.1e-3, evader_speed=1e-3, capture_radius=5.0)

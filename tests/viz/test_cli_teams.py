@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import pytest
+from tests.references import one_error_line
 
 from encircle.cli import main
 from encircle.teams.episode import load_team_episode
@@ -19,13 +20,6 @@ def teams_file(tmp_path_factory: pytest.TempPathFactory) -> Path:
     assert main(["run", "--scenario", str(TEAMS_TOML), "--out", str(out), "--quiet"]) == 0
     (path,) = sorted(out.glob("*.npz"))
     return path
-
-
-def _one_error_line(err: str) -> str:
-    lines = [ln for ln in err.splitlines() if ln.strip()]
-    assert len(lines) == 1, err
-    assert "Traceback" not in err
-    return lines[0]
 
 
 def test_teams_file_is_schema_2(teams_file: Path) -> None:
@@ -61,7 +55,7 @@ def test_animate_teams_refuses_follow_view(
 ) -> None:
     target = tmp_path / "no.gif"
     assert main(["animate", str(teams_file), "--out", str(target), "--view", "follow"]) == 2
-    line = _one_error_line(capsys.readouterr().err)
+    line = one_error_line(capsys.readouterr().err)
     assert line.startswith("encircle: error: --view follow is for one-evader episodes")
     assert not target.exists()
 
@@ -71,7 +65,7 @@ def test_view_refuses_a_teams_file_in_one_line(
 ) -> None:
     target = tmp_path / "no.html"
     assert main(["view", str(teams_file), "--out", str(target)]) == 2
-    line = _one_error_line(capsys.readouterr().err)
+    line = one_error_line(capsys.readouterr().err)
     assert line.startswith("encircle: error: ")
     assert "multi-evader episode" in line and f"encircle animate {teams_file}" in line
     assert "expected 'encircle.episode/1'" not in line
@@ -84,6 +78,6 @@ def test_view_and_animate_still_report_a_non_episode_file(
     bad = tmp_path / "bad.npz"
     bad.write_bytes(b"not a zip")
     assert main(["view", str(bad)]) == 2
-    assert _one_error_line(capsys.readouterr().err).startswith("encircle: error: ")
+    assert one_error_line(capsys.readouterr().err).startswith("encircle: error: ")
     assert main(["animate", str(bad)]) == 2
-    assert _one_error_line(capsys.readouterr().err).startswith("encircle: error: ")
+    assert one_error_line(capsys.readouterr().err).startswith("encircle: error: ")

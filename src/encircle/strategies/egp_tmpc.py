@@ -906,7 +906,9 @@ class EGPTubeMPC(PursuitStrategy):
             )
             # the paper tube's margin, as tube_sets computes it (an evader that cannot move
             # pushes no guardian toward a ray: no check then, as before)
-            sets = tube_sets(limits.pursuer, limits.evader, self.tube_settings.disk_sides)
+            sets = tube_sets(
+                limits.pursuer, limits.evader, self.tube_settings.disk_sides, self._margin
+            )
             if limits.evader.radius > 0 and 16.0 * math.ulp(far) > sets.eps:
                 raise ValidationError(
                     f"positions of magnitude {far / 4:.3g} are too large for the paper's "

@@ -471,22 +471,16 @@ class EGPTubeMPCDI(PursuitStrategy):
         first = self._steps == 0
         w_seen = None if first or self._prev_evader is None else e - self._prev_evader
         nominal: dict[int, list[float]] = {}
+        # the tube's units: a power of two times the world's, exact both ways (at c = 1 the
+        # products and quotients below return their operands, bit for bit)
         c = self._scale
-        w_tube = None if w_seen is None or c == 1.0 else w_seen * c
+        w_tube = None if w_seen is None else w_seen * c
         for g, (tube, i) in enumerate(zip(self.tubes, self.guardians.tolist(), strict=True)):
-            if c == 1.0:
-                x = np.concatenate([P[i] - e, V[i]])
-                step = self._first[g] if first else tube.control(x)
-                out[i] = step.a
-                self._check(tube, g, x, step, w_seen)
-                nominal[i] = (e + step.z0[0:2]).tolist()  # z_0's position, world frame
-                continue
-            # the tube's units (a power of two times the world's: exact both ways)
             x = np.concatenate([P[i] - e, V[i]]) * c
             step = self._first[g] if first else tube.control(x)
             out[i] = step.a / c
             self._check(tube, g, x, step, w_tube)
-            nominal[i] = (e + step.z0[0:2] / c).tolist()
+            nominal[i] = (e + step.z0[0:2] / c).tolist()  # z_0's position, world frame
         self._nominal.append([nominal[i] for i in sorted(nominal)])
         w = np.zeros(2) if w_seen is None else np.asarray(self._limits.evader.project(w_seen))
         for i in self._chasers:
