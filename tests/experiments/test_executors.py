@@ -396,42 +396,19 @@ def test_the_lower_bound_is_stored_once_per_start(
     assert len(starts) == 2 and len(executors._BOUNDS) == 2  # computed once per start
     for spec, row in zip(specs, rows, strict=True):
         assert row.capture_bound == capture_time_bound(starts[spec.scenario_seed]).steps >= 1
-    # a sweep: the workers leave it out, the driver fills it in (the same values)
     assert {r.capture_bound for r in run_chunk(specs[:2], bound=False)} == {None}
-    with ResultStore(tmp_path / "bounds.sqlite") as store:
-        run_sweep(plan, store, SerialExecutor())
-        stored = {r["id"]: r["capture_bound"] for r in store.rows()}
-    assert stored == {r.id: r.capture_bound for r in rows}
+    # a sweep stores the same values, serial or with worker processes (which compute them
+    # themselves, each for the starts it plays)
+    for name, ex in (("serial", SerialExecutor()), ("processes", ProcessExecutor(2))):
+        with ResultStore(tmp_path / f"bounds-{name}.sqlite") as store:
+            run_sweep(plan, store, ex)
+            stored = {r["id"]: r["capture_bound"] for r in store.rows()}
+        assert stored == {r.id: r.capture_bound for r in rows}, name
     # where the theorem does not apply: None
     paper = Scenario.paper()
     assert start_bound(paper.with_(input_noise=0.1)) is None
     assert start_bound(paper.with_(dynamics="double-integrator", accel_limit=0.5)) is None
     assert start_bound(paper) == capture_time_bound(paper).steps
-
-
-def test_the_driver_prefetches_the_bounds_of_a_parallel_sweep(
-    monkeypatch: pytest.MonkeyPatch, make_plan: Callable[..., Plan]
-) -> None:
-    from encircle.experiments import executors
-    from encircle.experiments.executors import _prefetch_bounds, _start_of, start_bound
-
-    specs = list(make_plan(seeds=2).episodes())
-    known: dict[tuple[object, ...], int | None] = {}
-    thread, _ = _prefetch_bounds(specs, known)
-    thread.join(timeout=60)
-    starts = {_start_of(s): s for s in specs}
-    assert len(starts) == 4  # 2 families x 2 replicates, shared by strategies and evaders
-    assert known == {key: start_bound(s.scenario()) for key, s in starts.items()}
-    # an error ends the thread quietly (the driver recomputes the bound and raises)
-
-    def boom(scenario: Scenario) -> int | None:
-        raise RuntimeError("boom")
-
-    monkeypatch.setattr(executors, "start_bound", boom)
-    known = {}
-    thread, stop = _prefetch_bounds(specs, known)
-    thread.join(timeout=60)
-    assert not thread.is_alive() and known == {} and not stop.is_set()
 
 
 def test_a_sweep_that_meets_its_starts_again_keeps_them_from_the_first_episode(

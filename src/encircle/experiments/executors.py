@@ -18,7 +18,7 @@ and ``time_p99_us`` are None, and ``wall_time_s`` is its share of the batch's wa
 batch; the team families, and any group the engine raises on (the per-episode path then
 names the episode), are played by :func:`play`. Every result also carries the start's
 capture-time lower bound (:func:`start_bound`): :func:`play` computes it once per start
-and process; in a sweep the driver fills it in, once per start, as the chunks come back.
+and process (in a sweep, each worker for the starts it plays: the driver only writes).
 
 Executors run chunks of specs and yield the chunks' results as they finish:
 
@@ -47,8 +47,7 @@ once and copies it for the other evaders; ``--chunk-size`` then bounds each batc
 a chunk (at most 256 starts), and they are cut finer on several workers for balance
 (about four chunks per worker, pieces of at least 64 starts). Played one by one
 (``--no-batch``), chunks shrink towards the end of a sweep
-(:func:`chunk_sizes`) so that the workers finish together. A parallel sweep's driver
-computes the starts' lower bounds in a thread while its workers start.
+(:func:`chunk_sizes`) so that the workers finish together.
 
 Why the parallel executors were slower than serial on 2 cores, and what changed: see
 ``docs/experiments.md`` (Performance) and ``benchmarks/bench_executors.py``.
@@ -65,7 +64,6 @@ import math
 import os
 import re
 import sys
-import threading
 import time
 from abc import ABC, abstractmethod
 from collections.abc import Iterable, Iterator, Sequence
@@ -76,6 +74,7 @@ from typing import Any, TextIO
 
 import numpy as np
 
+from encircle import kernels
 from encircle.batch._memo import MEMO_STRATEGIES
 from encircle.errors import (
     EncircleError,
@@ -259,7 +258,10 @@ def start_bound(scenario: Scenario) -> int | None:
     if key not in _BOUNDS:
         if len(_BOUNDS) >= _BOUNDS_LIMIT:
             _BOUNDS.clear()
-        _BOUNDS[key] = int(capture_time_bound(scenario).steps)
+        # a sweep's computation: under the "auto" kernel backend it runs compiled (a tenth
+        # of a millisecond a start instead of two or three; the same integer either way)
+        with kernels.batch():
+            _BOUNDS[key] = int(capture_time_bound(scenario).steps)
     return _BOUNDS[key]
 
 
@@ -276,8 +278,7 @@ def play(
         The initial state; default :meth:`EpisodeSpec.scenario` (pass one only to study
         a variation: the row then no longer matches the id's seeds).
     bound : bool
-        Fill ``capture_bound`` (:func:`start_bound`); False leaves it None (the sweep's
-        driver fills it, once per start).
+        Fill ``capture_bound`` (:func:`start_bound`); False leaves it None.
 
     Returns
     -------
@@ -1629,64 +1630,6 @@ def _starts_repeat(specs: Sequence[EpisodeSpec]) -> bool:
     return False
 
 
-def _with_bounds(
-    results: list[EpisodeResult],
-    specs: dict[str, EpisodeSpec],
-    known: dict[tuple[Any, ...], int | None],
-) -> list[EpisodeResult]:
-    """The results with their start's ``capture_bound`` (computed here, once per start).
-
-    The driver of a sweep fills the bound rather than the workers: each start is then
-    solved once (every worker would otherwise solve the starts of its chunks, and the
-    chunks of one round share their starts). ``known`` holds the bounds of the starts
-    met so far (by :func:`_start_of`).
-    """
-    from dataclasses import replace
-
-    out = []
-    for r in results:
-        spec = specs[r.id]
-        if spec.family in TEAM_FAMILIES:
-            out.append(r)
-            continue
-        key = _start_of(spec)
-        if key not in known:
-            known[key] = start_bound(spec.scenario())
-        out.append(replace(r, capture_bound=known[key]))
-    return out
-
-
-def _prefetch_bounds(
-    specs: Sequence[EpisodeSpec], known: dict[tuple[Any, ...], int | None]
-) -> tuple[threading.Thread, threading.Event]:
-    """Fill ``known`` with the bounds of the starts of ``specs``, in a thread; (thread, stop).
-
-    A parallel sweep's driver starts this before its workers: the bounds (milliseconds per
-    start, seconds for a plan's starts) are then computed on a core the workers' start-up
-    leaves free (a fork server importing encircle, a Dask cluster starting), not on the cores
-    the workers play on. Setting ``stop`` ends the thread at the next start; an error ends
-    it too (the driver then computes the bound itself, and raises).
-    """
-    stop = threading.Event()
-
-    def run() -> None:
-        for spec in specs:
-            if stop.is_set():
-                return
-            if spec.family in TEAM_FAMILIES:
-                continue
-            key = _start_of(spec)
-            if key not in known:
-                try:
-                    known[key] = start_bound(spec.scenario())
-                except Exception:  # the driver recomputes it, and raises
-                    return
-
-    thread = threading.Thread(target=run, name="encircle-bounds", daemon=True)
-    thread.start()
-    return thread, stop
-
-
 def run_sweep(
     plan: Plan,
     store: ResultStore,
@@ -1769,14 +1712,9 @@ def run_sweep(
             smoothing=0.1,
         )
     ran = 0
-    bounds: dict[tuple[Any, ...], int | None] = {}  # by start, this sweep's only
     t0 = time.perf_counter()
-    prefetch: threading.Thread | None = None
-    stop = threading.Event()
     try:
         if pending:
-            if ex.workers > 1:
-                prefetch, stop = _prefetch_bounds(pending, bounds)
 
             def cut() -> list[list[EpisodeSpec]]:
                 return list(
@@ -1794,7 +1732,6 @@ def run_sweep(
             with ex:
                 if chunks is None:
                     chunks = cut()
-                by_id = {s.id: s for s in pending}
                 # (repeats only when it is True and the executor takes it: an Executor
                 # subclass of the earlier signature still runs the sweep)
                 extra = (
@@ -1802,18 +1739,16 @@ def run_sweep(
                     if _starts_repeat(pending) and _takes(ex.imap_unordered, "repeats")
                     else {}
                 )
-                for results in ex.imap_unordered(chunks, batch=batch, bound=False, **extra):
-                    if prefetch is not None:
-                        prefetch.join()  # done long before a first chunk, as a rule
-                        prefetch = None
-                    store.write(_with_bounds(results, by_id, bounds))
+                # the workers fill each result's capture_bound (start_bound: once per
+                # start and worker, compiled, a tenth of a millisecond against the
+                # milliseconds of sampling the start, which the worker did to play it);
+                # the driver only writes
+                for results in ex.imap_unordered(chunks, batch=batch, **extra):
+                    store.write(results)
                     ran += len(results)
                     if bar is not None:
                         bar.update(len(results))
     finally:
-        if prefetch is not None:
-            stop.set()
-            prefetch.join()
         if bar is not None:
             bar.close()
     seconds = time.perf_counter() - t0

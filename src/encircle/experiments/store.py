@@ -95,6 +95,7 @@ from __future__ import annotations
 
 import contextlib
 import datetime
+import operator
 import os
 import socket
 import sqlite3
@@ -212,6 +213,8 @@ def _column_types() -> tuple[tuple[str, str], ...]:
 #: ``(name, SQL type)`` of every column of the ``episodes`` table, in order.
 COLUMNS: tuple[tuple[str, str], ...] = _column_types()
 _NAMES = tuple(name for name, _ in COLUMNS)
+#: A result's row: the tuple of its columns in :data:`COLUMNS` order.
+_ROW = operator.attrgetter(*_NAMES)
 
 
 def _package_version() -> str:
@@ -663,8 +666,8 @@ class ResultStore:
         """
         self._check_writable()
         # by column name, shallow (the fields are plain values: astuple's deep copy costs
-        # a tenth of a millisecond a row)
-        rows = [tuple(getattr(r, n) for n in _NAMES) for r in results]
+        # a tenth of a millisecond a row), one C-level getter for all columns
+        rows = [_ROW(r) for r in results]
         if not rows:
             return 0
         marks = ", ".join("?" for _ in _NAMES)
