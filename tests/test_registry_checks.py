@@ -235,3 +235,68 @@ def test_a_registration_has_its_own_serial() -> None:
     assert len({s1, s2, reg.serial("y")}) == 3
     with pytest.raises(RegistryError, match=r"'z'"):
         reg.serial("z")
+
+
+# -- names that episode ids, plan files and --only lists can carry -----------------------
+@pytest.mark.parametrize("name", ["a/b", "a,b", "a=b", "a b", "-lead", ".lead", "tab\t", "x\n"])
+def test_a_name_that_ids_and_option_lists_cannot_carry_is_refused(name: str) -> None:
+    from encircle.registry import Registry
+
+    reg: Registry[object] = Registry("evader")
+    with pytest.raises(RegistryError) as err:
+        reg.register(name, dict)
+    assert f"got {name!r}" in str(err.value) and "letters, digits" in str(err.value)
+    assert name not in reg
+
+
+@pytest.mark.parametrize("name", ["mine", "Mine_2", "v1.0-beta", "9lives"])
+def test_plain_names_register(name: str) -> None:
+    from encircle.registry import Registry
+
+    reg: Registry[object] = Registry("evader")
+    reg.register(name, dict)
+    assert name in reg
+
+
+def test_every_built_in_name_fits_the_rule() -> None:
+    import re
+
+    from encircle import EVADERS, STRATEGIES
+    from encircle.registry import NAME_PATTERN
+
+    for reg in (EVADERS, STRATEGIES):
+        for name in reg.names():
+            assert re.fullmatch(NAME_PATTERN, name), name
+
+
+# -- make_strategy checks a registered class's options like make_evader -------------------
+def test_make_strategy_names_an_unknown_option_of_a_registered_class(
+    scratch: list[tuple[Registry[object], str]],
+) -> None:
+    from encircle.strategies import PursuitStrategy
+
+    class Squeeze(PursuitStrategy):
+        name = "squeeze-test"
+
+        def __init__(self, gain: float = 0.5) -> None:
+            self.gain = gain
+
+        def reset(self, observation: object, limits: object, rng: object) -> None:
+            pass
+
+        def act(self, observation: encircle.Observation) -> np.ndarray:
+            return np.zeros_like(observation.pursuers)
+
+    class NoOptions(Squeeze):
+        def __init__(self) -> None:
+            super().__init__()
+
+    for name, cls in (("squeeze-test", Squeeze), ("no-options-test", NoOptions)):
+        STRATEGIES.register(name, cls)
+        scratch.append((STRATEGIES, name))  # type: ignore[arg-type]
+    with pytest.raises(ValidationError) as err:
+        make_strategy("squeeze-test", gian=0.8)
+    assert str(err.value) == "strategy 'squeeze-test': unknown option 'gian'; it accepts gain"
+    with pytest.raises(ValidationError, match="it accepts no options"):
+        make_strategy("no-options-test", foo=1)
+    assert make_strategy("squeeze-test", gain=0.8).gain == 0.8  # type: ignore[attr-defined]

@@ -33,6 +33,7 @@ from __future__ import annotations
 import io
 import json
 import zipfile
+import zlib
 from collections.abc import Collection, Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -592,7 +593,15 @@ def load_episode(path: str | Path) -> Episode:
                     arrays["pursuer_velocities"] = np.asarray(z["pursuer_velocities"])
     except EpisodeFormatError:
         raise
-    except (OSError, ValueError, KeyError, EOFError, OverflowError, zipfile.BadZipFile) as exc:
+    except (
+        OSError,
+        ValueError,
+        KeyError,
+        EOFError,
+        OverflowError,
+        zipfile.BadZipFile,
+        zlib.error,
+    ) as exc:
         text = str(exc)
         if "pickle" in text:  # NumPy's advice to load it unsafely is not ours to pass on
             text = "not an episode file (no .npz archive of arrays); it is never unpickled"

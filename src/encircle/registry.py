@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import inspect
 import itertools
+import re
 import threading
 import weakref
 from collections.abc import Callable, Iterator, Mapping
@@ -11,9 +12,14 @@ from typing import Any, ClassVar, Generic, TypeVar
 
 from encircle.errors import RegistryError, ValidationError
 
-__all__ = ["Registry", "check_options"]
+__all__ = ["Registry", "check_options", "NAME_PATTERN"]
 
 T = TypeVar("T")
+
+#: What a registered name must match (``re.fullmatch``): the names of plan files and
+#: episode ids (:mod:`encircle.experiments.plan`).
+NAME_PATTERN = r"[A-Za-z0-9][A-Za-z0-9._-]*"
+_NAME_RE = re.compile(NAME_PATTERN)
 
 
 #: Registration numbers (:meth:`Registry.serial`), one per registration in the process.
@@ -52,7 +58,10 @@ class Registry(Generic[T]):
         Parameters
         ----------
         name : str
-            A non-empty name (what ``encircle list`` and the error messages show).
+            What ``encircle list``, the error messages, plan files and episode ids show:
+            letters, digits, ``.``, ``_`` and ``-``, starting with a letter or digit
+            (:data:`NAME_PATTERN`; a ``/`` would make an episode id ambiguous, and a ``,``,
+            ``=`` or space could not be written on the command line's ``--only AXIS=A,B``).
         factory : callable
             Called with keyword options only, ``factory(**options)``: a class or a function.
         summary : str
@@ -65,12 +74,18 @@ class Registry(Generic[T]):
         Raises
         ------
         RegistryError
-            ``name`` is not a non-empty string, ``factory`` is not callable, or ``name`` is
-            already registered and ``replace`` is False.
+            ``name`` is not a string of :data:`NAME_PATTERN`, ``factory`` is not callable,
+            or ``name`` is already registered and ``replace`` is False.
         """
         if not isinstance(name, str) or not name.strip():
             raise RegistryError(
                 f"{self.kind} name must be a non-empty string, got {name!r} ({type(name).__name__})"
+            )
+        if not _NAME_RE.fullmatch(name):
+            raise RegistryError(
+                f"{self.kind} name must be letters, digits, '.', '_' and '-', starting with a "
+                f"letter or digit (it appears in episode ids, plan files and --only lists), "
+                f"got {name!r}"
             )
         if not callable(factory):
             raise RegistryError(

@@ -40,6 +40,7 @@ import io
 import os
 import sys
 from collections.abc import Sequence
+from pathlib import Path
 from typing import NoReturn, TextIO, cast
 
 from encircle import __version__
@@ -260,6 +261,14 @@ def one_line(exc: BaseException) -> str:
     text = " ".join(str(exc).split())
     if isinstance(exc, OSError) and exc.filename is not None and exc.strerror:
         text = f"cannot write {str(exc.filename)!r}: {exc.strerror}"
+        if isinstance(exc, (FileExistsError, NotADirectoryError)):
+            # a folder to create (or go through) is a file: say so, as check_out_dir does
+            blocked = Path(str(exc.filename))
+            found = next((a for a in (blocked, *blocked.parents) if a.is_file()), None)
+            if found is not None:
+                text = (
+                    f"cannot write {str(exc.filename)!r}: {str(found)!r} is a file, not a directory"
+                )
     return text or type(exc).__name__
 
 

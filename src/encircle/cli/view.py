@@ -45,12 +45,13 @@ def is_team_episode_file(path: str | Path) -> bool:
         then reports what is wrong with it, in one line.
     """
     import zipfile
+    import zlib
 
     from encircle.teams.episode import SCHEMA, _schema_of
 
     try:
         return bool(_schema_of(Path(path)) == SCHEMA)
-    except (OSError, ValueError, KeyError, TypeError, EOFError, zipfile.BadZipFile):
+    except (OSError, ValueError, KeyError, TypeError, EOFError, zipfile.BadZipFile, zlib.error):
         return False
 
 

@@ -18,6 +18,8 @@ from __future__ import annotations
 
 import inspect
 import numbers
+import threading
+import weakref
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -75,6 +77,12 @@ MAX_DRAWS = 100
 #: Errors of a strategy's ``reset`` that mean "this initial state does not suit me"
 #: (a family draw is then rejected and redrawn).
 _REJECTIONS: tuple[type[EncircleError], ...] = (NotEncircledError, NoEGPError, InfeasibleError)
+
+#: The policy objects each open environment plays (:meth:`GameDriver.claim`), by id: the
+#: driver that claimed one. The driver holds the object, so while it lives the id is that
+#: object's; a driver that is gone, or released (its environment closed), holds nothing.
+_CLAIMS: dict[int, weakref.ref[GameDriver]] = {}
+_CLAIMS_LOCK = threading.Lock()
 
 
 def check_keywords(owner: str, init: Callable[..., Any], unknown: Mapping[str, Any]) -> None:
@@ -516,6 +524,8 @@ class GameDriver:
         if family is None:
             self._check_length_scale(self.base)
         self.n_pursuers = n
+        self._released = False
+        self.claim()
         self.scenario: Scenario = self.base
         self.game = Game(self.base)
         self.strategy: PursuitStrategy | None = None
@@ -535,6 +545,71 @@ class GameDriver:
         self.last: Transition | None = None
 
     # -- episode --------------------------------------------------------------------------
+    def _stateful(self) -> list[tuple[str, Any]]:
+        """The policy objects given as instances that keep an episode's state.
+
+        A strategy instance (its reset builds the episode's guardians and tubes), and an
+        evader object with a ``reset``; names are built afresh per episode, and a plain
+        function keeps nothing.
+        """
+        out: list[tuple[str, Any]] = []
+        if isinstance(self.strategy_spec, PursuitStrategy):
+            out.append(("strategy", self.strategy_spec))
+        ev = self.evader_spec
+        if (
+            ev is not None
+            and not isinstance(ev, (str, type))
+            and callable(getattr(ev, "reset", None))
+        ):
+            out.append(("evader", ev))
+        return out
+
+    def claim(self) -> None:
+        """Mark this driver's policy instances as in use; refuse one another open driver plays.
+
+        An instance holds one episode's state and is reset at every episode, so two
+        environments that share one would reset each other's game (the guardians and
+        tubes of one scenario steering the pursuers of another, breaking the encirclement
+        for no fault of the method). Called at construction and before every reset
+        (:meth:`check_options`); :meth:`release` (the environment's ``close``) frees them.
+
+        Raises
+        ------
+        ValidationError
+            A strategy or evader instance is already claimed by another driver that is
+            neither closed nor gone.
+        """
+        mine = weakref.ref(self)
+        with _CLAIMS_LOCK:
+            for field, obj in self._stateful():
+                owner_ref = _CLAIMS.get(id(obj))
+                owner = None if owner_ref is None else owner_ref()
+                if owner is not None and owner is not self and not owner._released:
+                    name = getattr(obj, "name", None)
+                    hint = (
+                        f"the registered name ({field}={name!r}) with {field}_options"
+                        if isinstance(name, str) and name
+                        else "a registered name"
+                    )
+                    raise ValidationError(
+                        f"{field}: this {type(obj).__name__} instance already plays in another "
+                        "open environment, and an instance keeps one episode's state (each "
+                        "environment's reset would reset the other's game); give every "
+                        f"environment its own instance, or {hint}"
+                    )
+            for _, obj in self._stateful():
+                _CLAIMS[id(obj)] = mine
+            self._released = False
+
+    def release(self) -> None:
+        """Free this driver's policy instances for another environment (idempotent)."""
+        with _CLAIMS_LOCK:
+            for _, obj in self._stateful():
+                owner_ref = _CLAIMS.get(id(obj))
+                if owner_ref is not None and owner_ref() is self:
+                    del _CLAIMS[id(obj)]
+            self._released = True
+
     def check_options(self, options: Mapping[str, Any] | None) -> Scenario | None:
         """Validate a reset's ``options``; returns the scenario of ``options["scenario"]``.
 
@@ -557,8 +632,10 @@ class GameDriver:
         ValidationError
             ``options`` is not a mapping, or ``options["scenario"]`` is not a scenario this
             environment can play (its dynamics or number of pursuers differ, the evader
-            starts captured, or ``length_scale`` is too small for it).
+            starts captured, or ``length_scale`` is too small for it), or a policy
+            instance of this environment plays in another open one (:meth:`claim`).
         """
+        self.claim()
         if options is None:
             return None
         if not isinstance(options, Mapping):

@@ -93,6 +93,7 @@ from encircle.experiments.families import (
     TEAM_FAMILIES,
     sample_scenario,
 )
+from encircle.registry import NAME_PATTERN
 from encircle.scenario import Scenario
 from encircle.sets import NORMS
 
@@ -164,7 +165,7 @@ _SCENARIO_FIELDS = (
     "dynamics",
     "accel_limit",
 )
-_NAME_RE = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._-]*$")
+_NAME_RE = re.compile(NAME_PATTERN)  # the registered names' rule (fullmatch)
 
 
 def derive_seed(*parts: object) -> int:
@@ -533,7 +534,7 @@ class Plan:
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
-        if not isinstance(self.name, str) or not _NAME_RE.match(self.name):
+        if not isinstance(self.name, str) or not _NAME_RE.fullmatch(self.name):
             raise PlanError(
                 f"name must be letters, digits and '.-_' (not starting with '.-_'), "
                 f"got {self.name!r}"

@@ -422,7 +422,13 @@ class ResultStore:
             have = {str(r[1]) for r in self._db.execute("PRAGMA table_info(episodes)")}
             self._present = tuple(n for n in _NAMES if n in have)
             return
-        if tables - {"meta", "episodes"} or not create:
+        if tables == {"meta"} and self._schema_of_meta() in READABLE_SCHEMAS:
+            # a store's meta without its episodes (both tables are made in one transaction)
+            raise StoreError(
+                f"{str(self.path)!r} has the meta table of an encircle results store but no "
+                "episodes table; the store was edited or is damaged"
+            )
+        if tables or not create:
             raise StoreError(f"{str(self.path)!r} is not an encircle results store")
         cols = ", ".join(f"{name} {sql}" for name, sql in COLUMNS)
         self._db.execute("BEGIN IMMEDIATE")
@@ -431,6 +437,14 @@ class ResultStore:
         self._db.execute("INSERT OR IGNORE INTO meta VALUES ('schema', ?)", (STORE_SCHEMA,))
         self._db.execute("COMMIT")
         self._present = _NAMES
+
+    def _schema_of_meta(self) -> str | None:
+        """The ``schema`` entry of a ``meta`` table, or None if it has none or another shape."""
+        try:
+            row = self._db.execute("SELECT value FROM meta WHERE key = 'schema'").fetchone()
+        except sqlite3.Error:
+            return None
+        return None if row is None else str(row[0])
 
     def _check_integrity(self) -> None:
         """Raise :class:`StoreError` if SQLite's ``quick_check`` finds the file damaged.
@@ -558,7 +572,8 @@ class ResultStore:
             or options: its rows would not be the rows of ``plan``), or it holds episodes
             that ``plan`` does not have (a resume with a plan shrunk by seeds or axis
             values: recording it would make the store's plan disagree with its rows; a
-            grown plan is accepted).
+            grown plan is accepted), or a stored value does not have its column's type (the
+            message of :meth:`to_frame`).
         """
         self._check_writable()
         stored = self.count()
@@ -587,6 +602,7 @@ class ResultStore:
                     f"other settings (seed, [scenario] or options) than plan {plan.name!r}; "
                     "resume only with the same settings, or choose another output"
                 )
+            self._check_types_sql()
             lacking, example = self._not_in(plan)
             if lacking:
                 raise StoreError(
@@ -720,6 +736,34 @@ class ResultStore:
             f"{str(self.path)!r}: episode {episode!r} has {column} = {value!r}, expected "
             f"{want} or NULL; the store was edited or is damaged"
         )
+
+    def _check_types_sql(self) -> None:
+        """:meth:`_check_types` in SQL, without loading the rows (before a resume adds rows).
+
+        Raises :class:`StoreError` for the first column (in :data:`COLUMNS` order) holding
+        a value of another type than a sweep writes (its first such episode by id), with
+        the message :meth:`to_frame` gives: a resumed sweep must not grow a store that the
+        report would then refuse.
+        """
+        wanted = {"INTEGER": "an integer", "REAL": "a number", "TEXT": "text"}
+        types = {"INTEGER": "'integer'", "REAL": "'integer', 'real'", "TEXT": "'text'"}
+        for name, sql in COLUMNS:
+            if name not in self._present:
+                continue
+            if name in _BOOL_COLUMNS:
+                bad = f"NOT (typeof({name}) = 'integer' AND {name} IN (0, 1))"
+                want = "0, 1"
+            else:
+                kind = sql.split()[0]
+                bad = f"typeof({name}) NOT IN ({types[kind]})"
+                want = wanted[kind]
+            with self._guard():
+                row = self._db.execute(
+                    f"SELECT id, {name} FROM episodes WHERE {name} IS NOT NULL AND {bad} "
+                    "ORDER BY id LIMIT 1"
+                ).fetchone()
+            if row is not None:
+                raise self._bad_value(row[0], name, row[1], want)
 
     def _check_types(self, frame: pd.DataFrame) -> None:
         """Raise :class:`StoreError` for the first value not of its column's SQL type.

@@ -142,6 +142,7 @@ def make_strategy(
             factory = STRATEGIES.get(spec)
         merged = dict(scenario.strategy_options(spec)) if scenario is not None else {}
         merged.update(options)
+        check_options(factory, merged, f"strategy {spec!r}")
         built: object = factory(**merged)
         if not isinstance(built, PursuitStrategy):
             raise RegistryError(

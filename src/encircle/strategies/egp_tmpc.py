@@ -784,6 +784,16 @@ class EGPTubeMPC(PursuitStrategy):
                     f"evader speed of {L:.3g} its solver tolerances may not hold (egp-tmpc, "
                     f"which works in units of the evader's step, plays this game at any scale)",
                 ]
+            if any("for the tube to start" in r for r in reasons):
+                # the paper's tube starts only where x0 - z0 in S leaves room: its first
+                # input is tightened too; the first-step formulation's is not
+                reasons = [
+                    *reasons,
+                    "the paper's formulation tightens the first input as well (x0 - z_0 in "
+                    "S), so it needs this clearance at the start; egp-tmpc (the first-step "
+                    "formulation) does not (nor, often, this formulation at a larger "
+                    "pursuer_speed, whose tube keeps a different clearance)",
+                ]
         if delta <= 0:
             raise InfeasibleError(f"{self.name} cannot start: " + "; ".join(reasons))
         works = self._largest_margin(observation, limits)

@@ -27,6 +27,7 @@ import io
 import json
 import math
 import zipfile
+import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -497,7 +498,15 @@ def load_team_episode(path: str | Path) -> TeamEpisode:
                 arrays = {k: np.asarray(z[k]) for k in _ARRAYS}
     except EpisodeFormatError:
         raise
-    except (OSError, ValueError, KeyError, EOFError, OverflowError, zipfile.BadZipFile) as exc:
+    except (
+        OSError,
+        ValueError,
+        KeyError,
+        EOFError,
+        OverflowError,
+        zipfile.BadZipFile,
+        zlib.error,
+    ) as exc:
         text = str(exc)
         if "pickle" in text:
             text = "not an episode file (no .npz archive of arrays); it is never unpickled"

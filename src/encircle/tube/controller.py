@@ -434,6 +434,20 @@ class SectorTube:
         step with the QP backend (the warm-started solver path alone).
     solver : str, optional
         Registered QP backend (:data:`encircle.tube.solvers.SOLVERS`), default ``"daqp"``.
+    formulation : {"paper", "first-step"}, optional
+        ``"paper"`` (default): eq. (TMPCOp) as written, ``y = (z_0, v_0, ...)`` with
+        ``x - z_0 in S``. ``"first-step"``: the state is measured, so the first input is
+        not tightened (``u = z_1 - x in U``; module docstring, "The first-step
+        formulation").
+    offsets : array_like, shape (k,), optional
+        With ``formulation="first-step"`` only: the right-hand sides of ``A x <=
+        offsets``, finite numbers ``<= 0`` (default zeros: the cone through the evader).
+    position_noise, input_noise : float, optional
+        With ``formulation="first-step"`` only: bounds (in the scenario's norm, ``>= 0``,
+        default 0) of the sensing error of the guardian's relative position and of the
+        actuation error added to its input, which the tube's sets absorb
+        (:class:`~encircle.tube.sets.FirstStepSets`). They need ``pursuer_speed >=
+        evader_speed + input_noise + 4 * position_noise``.
 
     Raises
     ------
@@ -891,7 +905,9 @@ class SectorTube:
         ):
             raise ValidationError(f"state and guidance must be finite, got {(x0, x1, g0, g1)!r}")
         z: tuple[float, float] | None = None
-        if not self._inject_failures:
+        injected = self._inject_failures > 0
+        self._guided_error = False
+        if not injected:
             z = self._guided_z(x0, x1, g0, g1, held=True)
         else:
             self._inject_failures -= 1
@@ -915,9 +931,18 @@ class SectorTube:
             self.failures += 1
             u0, u1 = self._input(self._head, x0, x1)
             return u0, u1, "shifted", True
-        self.holds += 1
         u0, u1 = self._input(self._head, x0, x1)
+        if injected or self._guided_error:
+            # the projection did not answer (an injected failure, or the solver erred or
+            # gave no finite answer): the held plan is the fallback, counted as a failure
+            self.failures += 1
+            return u0, u1, "held", True
+        # no input found because F(x) is (numerically) empty: the designed hold of u_p = u_e
+        self.holds += 1
         return u0, u1, "held", False
+
+    #: Whether the last guided projection's solver failed (not a certified empty ``F(x)``).
+    _guided_error = False
 
     def _set_guided_rows(
         self, b_x: NDArray[np.float64], A_bytes: bytes | None = None, b_bytes: bytes | None = None
@@ -1045,11 +1070,15 @@ class SectorTube:
                 primal_tol=_PRIMAL_TOL,
             )
         except Exception:  # any solver error is a miss: the candidate answers
+            self._guided_error = True
             return None
         if flag < 1 or u is None:
+            # DAQP's -1 certifies F(x) empty (the designed hold); any other flag is an error
+            self._guided_error = int(flag) != -1
             return None
         u0, u1 = float(u[0]), float(u[1])
         if not (math.isfinite(u0) and math.isfinite(u1)):
+            self._guided_error = True
             return None
         return x0 + u0, x1 + u1
 

@@ -846,11 +846,17 @@ class DITube:
                 f"{np.round(reach, 6).tolist()} beyond its nominal position",
                 "boundary",
             )
+        moving = bool(np.any(v != 0.0))
         return StartCheck(
             False,
-            f"too fast toward the boundary: with velocity {v.tolist()} the nominal "
-            f"cannot stop inside the tightened sector within the horizon K={self.K} "
-            f"(distances to the boundary lines {np.round(dist, 6).tolist()})",
+            (
+                f"too fast toward the boundary: with velocity {v.tolist()} the nominal "
+                f"cannot stop inside the tightened sector within the horizon K={self.K}"
+                if moving
+                else f"at rest, the nominal cannot reach the tightened sector and stop there "
+                f"within the horizon K={self.K} (too little acceleration for the distance)"
+            )
+            + f" (distances to the boundary lines {np.round(dist, 6).tolist()})",
             "braking",
         )
 

@@ -319,15 +319,20 @@ def capture_bound(
         if strategy == "egp-tmpc":
             guided = _guidance_in_force(scenario, M)
             if guided is not None:
+                who = (
+                    f"egp-tmpc's chasers follow its guidance law ({guided!r}), not Direct "
+                    "Charge, and its partition follows the guidance targets"
+                    if scenario.n_pursuers > M
+                    else f"egp-tmpc's guardians follow its guidance law ({guided!r}) and its "
+                    "partition follows the guidance targets"
+                )
                 return CaptureBound(
                     None,
                     False,
                     "none",
                     reason=(
-                        f"egp-tmpc's chasers follow its guidance law ({guided!r}), not Direct "
-                        "Charge, and its partition follows the guidance targets: Lemmas 1 and 2 "
-                        "do not apply (they do to egp-tmpc-paper, and to egp-tmpc in the box "
-                        "norm at u_p > u_e, where no guidance is in force)"
+                        f"{who}: Lemmas 1 and 2 do not apply (they do to egp-tmpc-paper, and to "
+                        "egp-tmpc in the box norm at u_p > u_e, where no guidance is in force)"
                     ),
                 )
         guardians = egp.pursuers
