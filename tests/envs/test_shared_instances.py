@@ -1,11 +1,14 @@
-"""A strategy or evader instance plays in one open environment at a time.
+"""A strategy or evader instance shared by two environments: the one not reset last is refused.
 
 An instance keeps one episode's state and every environment resets it, so two environments
-sharing one would steer each other's pursuers with guardians built for another scenario.
+sharing one would steer each other's pursuers with guardians built for another scenario
+(found by a review: one instance given to ``make_vec(..., "sync")`` broke the encirclement
+377 times in 300 steps of 3 sub-environments, with no error).
 """
 
 from __future__ import annotations
 
+import gc
 import warnings
 
 import gymnasium
@@ -19,23 +22,25 @@ from encircle.errors import ValidationError
 from encircle.evaders import make_evader
 
 
-def test_a_vector_of_environments_refuses_one_shared_strategy_instance() -> None:
+def test_a_vector_of_environments_sharing_one_strategy_instance_refuses_to_step() -> None:
     shared = encircle.make_strategy("egp-tmpc")
+    ve = gymnasium.make_vec(
+        "encircle/Evader-v0",
+        num_envs=3,
+        vectorization_mode="sync",
+        strategy=shared,
+        family="uniform",
+    )
+    ve.reset(seed=3)
     with pytest.raises(ValidationError) as err:
-        gymnasium.make_vec(
-            "encircle/Evader-v0",
-            num_envs=3,
-            vectorization_mode="sync",
-            strategy=shared,
-            family="uniform",
-        )
+        ve.step(np.tile([1.0, -1.0], (3, 1)))
     text = str(err.value)
-    assert text.startswith("strategy: this EGPTubeMPC instance already plays in another")
+    assert text.startswith("strategy: this EGPTubeMPC instance was reset by another environment")
     assert "strategy='egp-tmpc'" in text and "\n" not in text
 
 
 def test_by_name_every_environment_keeps_the_encirclement() -> None:
-    """The same game as the refused one, by name: the guarantee holds in each sub-environment."""
+    """The same game, by name: every sub-environment has its own strategy; no escape."""
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         ve = gymnasium.make_vec(
@@ -53,36 +58,52 @@ def test_by_name_every_environment_keeps_the_encirclement() -> None:
     assert escapes == 0
 
 
-def test_a_closed_or_deleted_environment_frees_its_instance() -> None:
+def test_the_environment_reset_last_plays_and_the_other_is_refused_unchanged() -> None:
     shared = encircle.make_strategy("voronoi")
-    a = EvaderEnv(strategy=shared)
-    with pytest.raises(ValidationError, match="already plays in another open environment"):
-        EvaderEnv(strategy=shared)
-    a.close()
-    b = EvaderEnv(strategy=shared)  # a is closed: b may play it
-    b.reset(seed=0)
-    # a reset of the closed environment claims it again, and b holds it now: refused,
-    # and a's state is unchanged by the refusal
-    with pytest.raises(ValidationError, match="already plays in another open environment"):
-        a.reset(seed=1)
-    del a, b
-    c = EvaderEnv(strategy=shared)  # both gone
-    obs, _ = c.reset(seed=0)
-    assert obs.shape == c.observation_space.shape
-    # one environment resetting its own instance again and again is the intended use
-    for seed in range(3):
-        c.reset(seed=seed)
+    a, b = EvaderEnv(strategy=shared), EvaderEnv(strategy=shared)
+    a.reset(seed=0)
+    a.step(np.array([1.0, 0.0]))
+    b.reset(seed=1)  # b's game is the instance's now
+    before = a.unwrapped._driver.pursuers.copy()  # type: ignore[attr-defined]
+    with pytest.raises(ValidationError, match="was reset by another environment"):
+        a.step(np.array([1.0, 0.0]))
+    np.testing.assert_array_equal(a.unwrapped._driver.pursuers, before)  # type: ignore[attr-defined]
+    b.step(np.array([1.0, 0.0]))  # b plays on
+    a.reset(seed=2)  # a takes it back; now b is refused
+    a.step(np.array([1.0, 0.0]))
+    with pytest.raises(ValidationError, match="was reset by another environment"):
+        b.step(np.array([1.0, 0.0]))
+
+
+def test_making_environments_in_a_loop_with_one_instance_works() -> None:
+    """``env = make(...)`` builds the next environment while ``env`` holds the last."""
+    shared = encircle.make_strategy("voronoi")
+    runner = make_evader("zigzag")
+    gc.disable()  # the old environments may linger in reference cycles: no matter
+    try:
+        for seed in range(3):
+            env = gymnasium.make("encircle/Evader-v0", strategy=shared)
+            env.reset(seed=seed)
+            env.step(env.action_space.sample())
+        for seed in range(3):
+            team = PursuerTeamEnv(evader=runner)
+            team.reset(seed=seed)
+            team.step(np.zeros((team.unwrapped._driver.n_pursuers, 2)))  # type: ignore[attr-defined]
+        for seed in range(3):
+            par = parallel_env(evader=runner)
+            par.reset(seed=seed)
+            par.step({agent: np.zeros(2) for agent in par.agents})
+    finally:
+        gc.enable()
 
 
 def test_evader_instances_with_state_are_claimed_and_plain_functions_are_not() -> None:
     runner = make_evader("zigzag")
-    team = PursuerTeamEnv(evader=runner)
-    with pytest.raises(ValidationError, match=r"^evader: this .* instance already plays"):
-        PursuerTeamEnv(evader=runner)
-    with pytest.raises(ValidationError, match=r"^evader: this .* instance already plays"):
-        parallel_env(evader=runner)
-    team.close()
-    parallel_env(evader=runner).reset(seed=0)
+    a, b = PursuerTeamEnv(evader=runner), PursuerTeamEnv(evader=runner)
+    a.reset(seed=0)
+    b.reset(seed=0)
+    with pytest.raises(ValidationError, match=r"^evader: this Zigzag instance was reset by"):
+        a.step(np.zeros((5, 2)))
 
     def still(obs: encircle.Observation) -> np.ndarray:
         return np.zeros(2)
@@ -90,6 +111,8 @@ def test_evader_instances_with_state_are_claimed_and_plain_functions_are_not() -
     envs = [PursuerTeamEnv(evader=still) for _ in range(2)]  # stateless: shared freely
     for env in envs:
         env.reset(seed=0)
+    for env in envs:
+        env.step(np.zeros((5, 2)))
 
 
 def test_a_deep_copy_plays_its_own_copy() -> None:
@@ -101,5 +124,5 @@ def test_a_deep_copy_plays_its_own_copy() -> None:
     a = env.step(np.array([1.0, 0.0]))
     b = twin.step(np.array([1.0, 0.0]))
     np.testing.assert_array_equal(a[0], b[0])
-    twin.reset(seed=5)  # its own instance: no conflict with env's
-    env.reset(seed=5)
+    twin.reset(seed=5)  # its own instance: env keeps playing
+    env.step(np.array([1.0, 0.0]))

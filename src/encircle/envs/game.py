@@ -78,8 +78,8 @@ MAX_DRAWS = 100
 #: (a family draw is then rejected and redrawn).
 _REJECTIONS: tuple[type[EncircleError], ...] = (NotEncircledError, NoEGPError, InfeasibleError)
 
-#: The policy objects each open environment plays (:meth:`GameDriver.claim`), by id: the
-#: driver that claimed one. The driver holds the object, so while it lives the id is that
+#: The policy instances of the environments, by id: the driver that reset one last
+#: (:meth:`GameDriver.claim`). The driver holds the object, so while it lives the id is that
 #: object's; a driver that is gone, or released (its environment closed), holds nothing.
 _CLAIMS: dict[int, weakref.ref[GameDriver]] = {}
 _CLAIMS_LOCK = threading.Lock()
@@ -524,8 +524,6 @@ class GameDriver:
         if family is None:
             self._check_length_scale(self.base)
         self.n_pursuers = n
-        self._released = False
-        self.claim()
         self.scenario: Scenario = self.base
         self.game = Game(self.base)
         self.strategy: PursuitStrategy | None = None
@@ -565,50 +563,57 @@ class GameDriver:
         return out
 
     def claim(self) -> None:
-        """Mark this driver's policy instances as in use; refuse one another open driver plays.
+        """Make this driver the owner of its policy instances (at each reset).
 
-        An instance holds one episode's state and is reset at every episode, so two
-        environments that share one would reset each other's game (the guardians and
-        tubes of one scenario steering the pursuers of another, breaking the encirclement
-        for no fault of the method). Called at construction and before every reset
-        (:meth:`check_options`); :meth:`release` (the environment's ``close``) frees them.
+        An instance holds one episode's state and is reset at every episode, so the
+        environment that reset it last is the one whose game it now holds. :meth:`step`
+        checks that this driver is still that owner (:meth:`check_owner`).
+        """
+        mine = weakref.ref(self)
+        with _CLAIMS_LOCK:
+            for _, obj in self._stateful():
+                _CLAIMS[id(obj)] = mine
+
+    def check_owner(self) -> None:
+        """Refuse a step when another environment has reset one of this one's instances.
+
+        Two environments sharing one instance (the same strategy object passed to each,
+        e.g. to every sub-environment of ``gymnasium.make_vec(..., vectorization_mode=
+        "sync")``) reset each other's game: the guardians and tubes of one scenario would
+        steer the pursuers of another, and the encirclement would break for no fault of
+        the method. So the step of an environment whose instance another one reset since
+        is refused, before anything moves.
 
         Raises
         ------
         ValidationError
-            A strategy or evader instance is already claimed by another driver that is
-            neither closed nor gone.
+            A strategy or evader instance of this environment was reset by another one
+            after this environment's reset.
         """
-        mine = weakref.ref(self)
-        with _CLAIMS_LOCK:
-            for field, obj in self._stateful():
-                owner_ref = _CLAIMS.get(id(obj))
-                owner = None if owner_ref is None else owner_ref()
-                if owner is not None and owner is not self and not owner._released:
-                    name = getattr(obj, "name", None)
-                    hint = (
-                        f"the registered name ({field}={name!r}) with {field}_options"
-                        if isinstance(name, str) and name
-                        else "a registered name"
-                    )
-                    raise ValidationError(
-                        f"{field}: this {type(obj).__name__} instance already plays in another "
-                        "open environment, and an instance keeps one episode's state (each "
-                        "environment's reset would reset the other's game); give every "
-                        f"environment its own instance, or {hint}"
-                    )
-            for _, obj in self._stateful():
-                _CLAIMS[id(obj)] = mine
-            self._released = False
+        for field, obj in self._stateful():
+            owner_ref = _CLAIMS.get(id(obj))
+            if owner_ref is None or owner_ref() is self:
+                continue
+            name = getattr(obj, "name", None)
+            hint = (
+                f"the registered name ({field}={name!r}) with {field}_options"
+                if isinstance(name, str) and name
+                else "a registered name"
+            )
+            raise ValidationError(
+                f"{field}: this {type(obj).__name__} instance was reset by another "
+                "environment after this one's reset, so it now plays that game (an instance "
+                "keeps one episode's state); give every environment its own instance, or "
+                f"{hint}"
+            )
 
     def release(self) -> None:
-        """Free this driver's policy instances for another environment (idempotent)."""
+        """Give up this driver's claims (its environment closed; idempotent)."""
         with _CLAIMS_LOCK:
             for _, obj in self._stateful():
                 owner_ref = _CLAIMS.get(id(obj))
                 if owner_ref is not None and owner_ref() is self:
                     del _CLAIMS[id(obj)]
-            self._released = True
 
     def check_options(self, options: Mapping[str, Any] | None) -> Scenario | None:
         """Validate a reset's ``options``; returns the scenario of ``options["scenario"]``.
@@ -632,10 +637,8 @@ class GameDriver:
         ValidationError
             ``options`` is not a mapping, or ``options["scenario"]`` is not a scenario this
             environment can play (its dynamics or number of pursuers differ, the evader
-            starts captured, or ``length_scale`` is too small for it), or a policy
-            instance of this environment plays in another open one (:meth:`claim`).
+            starts captured, or ``length_scale`` is too small for it).
         """
-        self.claim()
         if options is None:
             return None
         if not isinstance(options, Mapping):
@@ -762,6 +765,9 @@ class GameDriver:
         velocities = self._initial_velocities(sc)
         obs = Game.observe(0, sc.evader, sc.pursuers, velocities)
         strategy: PursuitStrategy | None = None
+        # from here the instances hold this environment's game (even if their reset fails
+        # half-way, they no longer hold another environment's): claimed before they reset
+        self.claim()
         if self.strategy_spec is not None:
             strategy = make_strategy(self.strategy_spec, sc, **self.strategy_options)
             strategy.reset(obs, sc.limits, np.random.default_rng(int(seeds[0])))
@@ -874,6 +880,7 @@ class GameDriver:
             The evader's box action; ``None`` when the evader is scripted.
         """
         self.check_running()
+        self.check_owner()
         game = self.game
         limits = game.limits
         # every action is checked before anything of the game (the built-in policies

@@ -184,10 +184,7 @@ class _PursuitEnv(GameViews, gymnasium.Env[ObsT, ActT]):
         return self._renderer.render(self._driver.status())
 
     def close(self) -> None:
-        """Release the renderer and the policy instances (idempotent).
-
-        A later :meth:`reset` opens a new renderer and claims the instances again.
-        """
+        """Release the renderer (idempotent); a later :meth:`reset` opens a new one."""
         self._closed = True
         self._driver.release()
         if self._renderer is not None:
@@ -204,7 +201,9 @@ class EvaderEnv(_PursuitEnv):
         The game (default: the paper's scenario), or the base of ``family``.
     strategy : str or PursuitStrategy
         The pursuers' strategy: a registered name (``encircle.STRATEGIES.names()``) or an
-        instance (reset at every episode). Default ``"egp-tmpc"``.
+        instance (reset at every episode; shared with another environment, only the one
+        reset last may step: :meth:`encircle.envs.GameDriver.check_owner`). Default
+        ``"egp-tmpc"``.
     strategy_options : mapping, optional
         Keyword options of a registered strategy (e.g. ``{"sectors": 5}``).
     family : str, optional

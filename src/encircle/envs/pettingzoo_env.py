@@ -338,10 +338,7 @@ class PursuitParallelEnv(GameViews, ParallelEnv):  # type: ignore[misc]
         return self._renderer.render(self._driver.status())
 
     def close(self) -> None:
-        """Release the renderer and the policy instances (idempotent).
-
-        A later :meth:`reset` opens a new renderer and claims the instances again.
-        """
+        """Release the renderer (idempotent); a later :meth:`reset` opens a new one."""
         self._closed = True
         self._driver.release()
         if self._renderer is not None:
