@@ -396,3 +396,14 @@ def test_sectors_follow_the_partitions_in_force(page: Loaded, tmp_path: Path) ->
         assert shown[0][0] == int(want["t"])
         assert abs(math.remainder(shown[0][1] - want["start"], 2 * math.pi)) < 1e-5
     assert page.errors == []
+
+
+def test_a_63_bit_seed_is_shown_exactly(page: Loaded, tmp_path: Path) -> None:
+    """A sweep's seeds exceed 2**53, where a JavaScript number would round them."""
+    seed = 6376686342124826943
+    sc = encircle.Scenario.paper().with_(max_steps=3)
+    ep = encircle.simulate(sc, "direct-charge", "random", seed=seed)
+    show(page, write_viewer([ep], tmp_path / "seed.html"))
+    title = page.page.evaluate("document.querySelector('section.panel h2').textContent")
+    assert title == f"direct-charge vs random (seed {seed})"
+    assert page.errors == []

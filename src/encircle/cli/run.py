@@ -211,7 +211,9 @@ def _run_teams(args: argparse.Namespace, scenario: Any, out: TextIO) -> int:
     if args.evader not in TEAM_EVADERS:
         EVADERS.get(args.evader)  # a typo is reported with the list of names
     if args.view:
-        raise UsageError("--view shows single-evader episodes; drop it for a scenario with evaders")
+        raise UsageError(
+            "--view shows single-evader episodes; drop it for a scenario with several evaders"
+        )
     out_dir = Path(args.out)
     out_dir.mkdir(parents=True, exist_ok=True)
     stem = out_dir / safe_name(f"{scenario.name}-{args.strategy}-{args.evader}-seed{args.seed}")

@@ -3,8 +3,9 @@
 :func:`plot_teams` draws every evader's path in its own colour, its team's pursuers' paths
 in a lighter shade of the same colour, the team's hull at ``t = 0`` (dashed) and at the
 evader's capture (solid; at the last step when not captured), the guardians as filled
-squares and the chasers as open ones, and a cross where each evader was caught. Pursuers
-that changed team keep the colour of their team at ``t = 0``.
+squares and the chasers as open ones, and a cross where each evader was caught, with a
+legend of these marks below the axes. Pursuers that changed team keep the colour of their
+team at ``t = 0``.
 
 :func:`animate_teams` writes one frame per shown step (:func:`encircle.viz.animate.
 frame_times`): positions, trails, each free evader's team hull in its colour and the
@@ -71,8 +72,13 @@ def plot_teams(episode: TeamEpisode, ax: Axes | None = None) -> Figure:
     Write it with :func:`encircle.viz.save_figure` (PNG, PDF or SVG).
     """
     ep = _check(episode)
+    own = ax is None
     if ax is None:
-        fig = Figure(figsize=(7.0, 7.0), layout="constrained")
+        # the axes are equal-aspect: a figure of the data's shape, not a square with bands
+        pts = np.concatenate([ep.pursuers.reshape(-1, 2), ep.evaders.reshape(-1, 2)])
+        span = np.ptp(pts, axis=0) if pts.size else np.ones(2)
+        ratio = float(span[1] / span[0]) if span[0] > 0 and span[1] > 0 else 1.0
+        fig = Figure(figsize=(7.0, min(10.0, max(4.5, 6.2 * ratio + 1.5))), layout="constrained")
         ax = fig.add_subplot()
     else:
         fig = ax.figure  # type: ignore[assignment]
@@ -109,7 +115,29 @@ def plot_teams(episode: TeamEpisode, ax: Axes | None = None) -> Figure:
             ax.add_patch(patch)
     ax.set_aspect("equal")
     ax.grid(True, alpha=0.4)
-    ax.legend(loc="best", fontsize=8)
+    ax.set_xlabel("x")
+    ax.set_ylabel("y")
+    # what the marks mean (grey: their colour is the team's)
+    grey = "#555555"
+    ax.plot([], [], marker="s", ms=6, color=grey, ls="none", label="guardian at t = 0")
+    ax.plot([], [], marker="s", ms=6, color=grey, mfc="none", ls="none", label="chaser at t = 0")
+    ax.plot([], [], color=grey, alpha=0.35, lw=1, label="pursuer path (colour: team at t = 0)")
+    ax.plot([], [], color=grey, ls="--", lw=1, label="team hull at t = 0")
+    ax.add_patch(
+        Polygon(
+            np.zeros((3, 2)),
+            closed=True,
+            fc=grey,
+            alpha=0.12,
+            ec=grey,
+            lw=1.5,
+            label="team hull at its evader's capture (or the end)",
+        )
+    )
+    if own:  # below the axes, where it covers no path
+        fig.legend(loc="outside lower center", ncol=2, fontsize=7)
+    else:  # a caller's axes: inside them
+        ax.legend(loc="best", fontsize=7)
     if not ep.guarantees:
         # a baseline owes nothing: count the evaders that left their team's closed hull
         tail = f"no guarantee, {int(ep.outside_hull().any(axis=0).sum())} left their team's hull"

@@ -450,7 +450,9 @@ def _episode_payload(ep: Episode, length_dec: int, input_dec: int, half: float) 
     return {
         "strategy": str(ep.strategy),
         "evader_policy": str(ep.evader_policy),
-        "seed": ep.seed,
+        # as text: JavaScript numbers hold integers exactly only up to 2**53, and a sweep's
+        # seeds are 63-bit (a number would show another seed than the one to replay)
+        "seed": None if ep.seed is None else str(ep.seed),
         "steps": ep.steps,
         "capture_radius": r_c,
         "captured": bool(ep.captured),
