@@ -8,7 +8,7 @@ from pathlib import Path
 from typing import Any, TextIO
 
 from encircle.cli.output import SCENARIO_HELP, check_out_dir, print_episode, safe_name
-from encircle.errors import ValidationError
+from encircle.errors import RegistryError, UsageError, ValidationError
 from encircle.scenario import load_scenario
 
 
@@ -50,6 +50,12 @@ def register(sub: Any) -> None:
         choices=("auto", "exact", "greedy"),
         default="auto",
         help="with several evaders: how the pursuers are split into teams (auto)",
+    )
+    run.add_argument(
+        "--partial",
+        action="store_true",
+        help="with several evaders: when no split covers every evader, guarantee as many as "
+        "possible (the others are chased by Direct Charge) instead of refusing",
     )
     run.add_argument("--seed", type=int, default=0, metavar="INT", help="random seed (0)")
     run.add_argument(
@@ -107,6 +113,10 @@ def _cmd_run(args: argparse.Namespace, out: TextIO) -> int:
         scenario = scenario.with_(norm=args.norm, name=f"{scenario.name}-norm{args.norm}")
     if scenario.n_evaders >= 2:
         return _run_teams(args, scenario, out)
+    if args.partial:
+        raise UsageError(
+            "--partial applies to scenarios with several evaders; this scenario has one"
+        )
     # resolve the names before doing any work: a typo is reported with the list of names
     STRATEGIES.get(args.strategy)
     EVADERS.get(args.evader)
@@ -194,7 +204,6 @@ def _options_tag(options: dict[str, Any]) -> str:
 
 def _run_teams(args: argparse.Namespace, scenario: Any, out: TextIO) -> int:
     """``run`` with ``E >= 2`` evaders: :func:`encircle.teams.simulate_teams`."""
-    from encircle.errors import UsageError
     from encircle.evaders import EVADERS, TEAM_EVADERS
     from encircle.teams import TEAM_STRATEGIES, simulate_teams
 
@@ -208,8 +217,12 @@ def _run_teams(args: argparse.Namespace, scenario: Any, out: TextIO) -> int:
             f"--strategy {args.strategy!r} cannot play {scenario.n_evaders} evaders; use one of "
             f"{', '.join(TEAM_STRATEGIES)}"
         )
-    if args.evader not in TEAM_EVADERS:
-        EVADERS.get(args.evader)  # a typo is reported with the list of names
+    if args.evader not in TEAM_EVADERS and args.evader not in EVADERS:
+        raise RegistryError(
+            f"unknown evader {args.evader!r}; with several evaders, a team policy "
+            f"({', '.join(TEAM_EVADERS.names())}) or a single evader played by each "
+            f"({', '.join(EVADERS.names())})"
+        )
     if args.view:
         raise UsageError(
             "--view shows single-evader episodes; drop it for a scenario with several evaders"
@@ -224,6 +237,7 @@ def _run_teams(args: argparse.Namespace, scenario: Any, out: TextIO) -> int:
         seed=args.seed,
         max_steps=args.max_steps,
         assignment=args.assignment,
+        partial=args.partial,
     )
     if not args.quiet:
         print(episode.summary(), file=out)

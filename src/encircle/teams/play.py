@@ -338,7 +338,8 @@ def simulate_teams(
     if E_n >= 2 and scenario.double_integrator:
         raise ScenarioError(
             f"scenario {scenario.name!r}: double-integrator pursuers with {E_n} evaders are not "
-            f"supported by simulate_teams; use dynamics = 'single-integrator' or one evader"
+            f"supported by simulate_teams; use dynamics = 'single-integrator', or one evader "
+            f"(played by encircle.simulate)"
         )
     if E_n >= 2 and (scenario.position_noise > 0 or scenario.input_noise > 0):
         raise ScenarioError(
@@ -406,6 +407,17 @@ def simulate_teams(
                     f"{max(used, default=-1)}; the game has {E_n} evaders (all free at t = 0 "
                     f"needed) and {N} pursuers"
                 )
+            listed = sorted([*used, *assignment.unassigned])
+            if listed != list(range(N)):
+                missing = sorted(set(range(N)) - set(listed))
+                twice = sorted({i for i in listed if listed.count(i) > 1})
+                raise ValidationError(
+                    f"the given assignment does not split this game's {N} pursuers: "
+                    + (f"pursuers {missing} are in no team and not unassigned" if missing else "")
+                    + ("; " if missing and twice else "")
+                    + (f"pursuers {twice} are listed twice" if twice else "")
+                    + " (compute it from this scenario's positions: split_pursuers)"
+                )
             split = assignment
         else:
             split = split_pursuers(
@@ -423,7 +435,7 @@ def simulate_teams(
             raise InfeasibleError(
                 f"no split of the {N} pursuers covers every evader: evaders "
                 f"{[live0[k] for k in split.uncovered]} cannot be covered ({why}); add pursuers "
-                f"or pass partial=True to guarantee as many as possible"
+                f"or pass partial=True (encircle run --partial) to guarantee as many as possible"
             )
         assign_info = split.to_dict()
         teams = [Team(j) for j in range(E_n)]
@@ -580,6 +592,13 @@ def simulate_teams(
             extra = [i for i in members_of(j) if i not in ctl.base]
             if extra:
                 UP[t, extra] = direct_charge_inputs(pos[extra], ev[j], U)
+        for j in range(E_n):
+            # an evader without a team controller (uncovered at the start, partial=True) that
+            # gained pursuers released by a capture: they chase it by Direct Charge too
+            if active[j] and j not in ctls:
+                members = list(members_of(j))
+                if members:
+                    UP[t, members] = direct_charge_inputs(pos[members], ev[j], U)
         ct[t] = (clock() - t0) * 1e-9
         if noisy:
             UP[t] = noise.apply(UP[t])
