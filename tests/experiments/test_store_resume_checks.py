@@ -88,3 +88,24 @@ def test_a_store_without_its_episodes_table_is_refused(
     _edit(other, "CREATE TABLE meta (k TEXT)")
     with pytest.raises(StoreError, match="is not an encircle results store"):
         ResultStore(other)
+
+
+def test_load_results_gives_the_real_columns_one_dtype_however_the_store_was_written(
+    tmp_path: Path, make_plan: Callable[..., Plan]
+) -> None:
+    import numpy as np
+
+    small = make_plan(seeds=1, family=("ring",), strategy=("direct-charge",), evader=("random",))
+    frames = []
+    for batch in (True, False):  # the timing columns may be NULL in one and not the other
+        path = tmp_path / f"batch-{batch}.sqlite"
+        with ResultStore(path) as store:
+            run_sweep(small, store, SerialExecutor(), batch=batch)
+        if batch:  # as a batched sweep of a strategy that records no controller times
+            _edit(path, "UPDATE episodes SET time_median_us = NULL, time_p99_us = NULL")
+        frames.append(load_results(path))
+    batched, single = frames
+    assert bool(batched["time_median_us"].isna().all())
+    for name in ("time_median_us", "time_p99_us", "wall_time_s", "min_hull_margin"):
+        assert batched[name].dtype == single[name].dtype == np.float64, name
+    assert bool(single["time_median_us"].notna().all())

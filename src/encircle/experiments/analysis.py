@@ -693,6 +693,9 @@ def _rate_figure(summary: Any, metric: str, ylabel: str, title: str) -> Any:
                 label=s,
                 color=_COLOURS[j % len(_COLOURS)],
             )
+        if not np.isfinite(g[f"{metric}_rate"].to_numpy(dtype=float)).any():
+            # every rate undefined (no episode it counts: none played, for violations)
+            _empty_note(ax, "no episodes to count")
         ax.set_xticks(x, evaders, rotation=30, ha="right", fontsize=8)
         ax.set_ylim(0, 105)
         ax.set_title(label, fontsize=10)
@@ -701,6 +704,13 @@ def _rate_figure(summary: Any, metric: str, ylabel: str, title: str) -> Any:
     _legend(fig, axes[0])
     fig.suptitle(title)
     return fig
+
+
+def _empty_note(ax: Any, text: str) -> None:
+    """Say in the middle of ``ax`` why it shows nothing (instead of a blank plot)."""
+    ax.text(
+        0.5, 0.5, text, transform=ax.transAxes, ha="center", va="center", color="0.4", fontsize=11
+    )
 
 
 def _time_figure(frame: Any, summary: Any) -> Any:
@@ -736,6 +746,8 @@ def _time_figure(frame: Any, summary: Any) -> Any:
                     manage_ticks=False,
                 )
             ax.plot([], [], color=_COLOURS[j % len(_COLOURS)], lw=6, alpha=0.6, label=s)
+        if not len(sub):
+            _empty_note(ax, "no captured episodes")
         ax.set_xticks(np.arange(len(evaders)), evaders, rotation=30, ha="right", fontsize=8)
         ax.set_title(label, fontsize=10)
         ax.set_ylabel("capture step (captured episodes)")

@@ -466,13 +466,28 @@ def _limit_blas_threads() -> None:
 
 
 def _pid_alive(pid: int) -> bool:
+    """Whether process ``pid`` runs: it exists and is not a zombie.
+
+    A sweep killed by ``SIGKILL`` stays a zombie until its own parent reaps it, and a
+    parent that first reads the sweep's output to its end (``subprocess.run(...,
+    capture_output=True)``, ``communicate()``) reaps it only when every holder of those
+    pipes has exited, the workers included: so a zombie counts as gone (Linux's
+    ``/proc/PID/stat`` state ``Z`` or ``X``), else the workers and the caller would wait
+    for each other for ever.
+    """
     try:
         os.kill(pid, 0)
     except ProcessLookupError:
         return False
     except PermissionError:  # pragma: no cover - someone else's process now
         return True
-    return True
+    try:
+        with open(f"/proc/{pid}/stat", "rb") as f:
+            stat = f.read()
+    except OSError:  # no /proc (not Linux), or it just went: kill(pid, 0) answered
+        return True
+    state = stat[stat.rfind(b")") + 2 : stat.rfind(b")") + 3]
+    return state not in (b"Z", b"X")
 
 
 def _init_worker(parent_pid: int) -> None:

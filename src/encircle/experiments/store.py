@@ -832,6 +832,9 @@ class ResultStore:
         self._check_types(frame)
         for key in ("capture_step", "first_violation", "capture_bound"):
             frame[key] = frame[key].astype("Int64")
+        for name, sql in COLUMNS:  # numbers, NaN where NULL (an all-NULL column included)
+            if sql == "REAL":
+                frame[name] = frame[name].astype("float64")
         for key in _BOOL_COLUMNS:
             frame[key] = frame[key].astype("boolean")
         return frame
@@ -848,8 +851,10 @@ def load_results(path: str | Path) -> pd.DataFrame:
     Returns
     -------
     pandas.DataFrame
-        The columns of :data:`COLUMNS`, ordered by id; ``capture_step`` and
-        ``first_violation`` as nullable integers, the flags as nullable booleans.
+        The columns of :data:`COLUMNS`, ordered by id; ``capture_step``,
+        ``first_violation`` and ``capture_bound`` as nullable integers, the flags as
+        nullable booleans, the ``REAL`` columns as ``float64`` with NaN for NULL (the
+        timing columns of a batched sweep, which records no controller times, are all NaN).
 
     Raises
     ------
