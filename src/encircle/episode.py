@@ -593,19 +593,8 @@ def load_episode(path: str | Path) -> Episode:
                     arrays["pursuer_velocities"] = np.asarray(z["pursuer_velocities"])
     except EpisodeFormatError:
         raise
-    except (
-        OSError,
-        ValueError,
-        KeyError,
-        EOFError,
-        OverflowError,
-        zipfile.BadZipFile,
-        zlib.error,
-    ) as exc:
-        text = str(exc)
-        if "pickle" in text:  # NumPy's advice to load it unsafely is not ours to pass on
-            text = "not an episode file (no .npz archive of arrays); it is never unpickled"
-        raise EpisodeFormatError(f"cannot read episode {str(p)!r}: {text}") from exc
+    except READ_ERRORS as exc:
+        raise unreadable(p, exc) from exc
     try:
         scenario = Scenario.from_dict(meta["scenario"], source=f"{p}:scenario")
         N = scenario.n_pursuers
@@ -671,6 +660,27 @@ def _loaded_bools(raw: NDArray[Any], name: str) -> NDArray[np.bool_]:
             f"{name} must hold booleans (true/false, or 0/1), got {_short(bad.flat[0].item())}"
         )
     raise ValidationError(f"{name} must be an array of booleans, got dtype {raw.dtype}")
+
+
+#: What reading an ``.npz`` archive raises on a file that is not one, or a damaged one (a
+#: truncated or bit-flipped archive: zip errors, a bad CRC, a broken deflate stream).
+READ_ERRORS: tuple[type[BaseException], ...] = (
+    OSError,
+    ValueError,
+    KeyError,
+    EOFError,
+    OverflowError,
+    zipfile.BadZipFile,
+    zlib.error,
+)
+
+
+def unreadable(path: Path, exc: BaseException) -> EpisodeFormatError:
+    """The one-line error for an episode file that :data:`READ_ERRORS` refused to read."""
+    text = str(exc)
+    if "pickle" in text:  # NumPy's advice to load it unsafely is not ours to pass on
+        text = "not an episode file (no .npz archive of arrays); it is never unpickled"
+    return EpisodeFormatError(f"cannot read episode {str(path)!r}: {text}")
 
 
 def require_fields(present: Collection[str], names: Iterable[str], p: Path) -> None:

@@ -26,8 +26,6 @@ from __future__ import annotations
 import io
 import json
 import math
-import zipfile
-import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -36,8 +34,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from encircle._validate import _short, as_int, as_seed
-from encircle.episode import SCHEMA as SCHEMA_V1
 from encircle.episode import (
+    READ_ERRORS,
     Episode,
     _checked_array,
     _loaded_bools,
@@ -46,7 +44,9 @@ from encircle.episode import (
     _write,
     load_episode,
     require_fields,
+    unreadable,
 )
+from encircle.episode import SCHEMA as SCHEMA_V1
 from encircle.errors import EpisodeFormatError, ValidationError
 from encircle.scenario import Scenario
 
@@ -498,19 +498,8 @@ def load_team_episode(path: str | Path) -> TeamEpisode:
                 arrays = {k: np.asarray(z[k]) for k in _ARRAYS}
     except EpisodeFormatError:
         raise
-    except (
-        OSError,
-        ValueError,
-        KeyError,
-        EOFError,
-        OverflowError,
-        zipfile.BadZipFile,
-        zlib.error,
-    ) as exc:
-        text = str(exc)
-        if "pickle" in text:
-            text = "not an episode file (no .npz archive of arrays); it is never unpickled"
-        raise EpisodeFormatError(f"cannot read episode {str(p)!r}: {text}") from exc
+    except READ_ERRORS as exc:
+        raise unreadable(p, exc) from exc
     try:
         scenario = Scenario.from_dict(meta["scenario"], source=f"{p}:scenario")
         N, E = scenario.n_pursuers, scenario.n_evaders
