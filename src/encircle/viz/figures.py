@@ -111,9 +111,13 @@ __all__ = [
 #: The three methods the paper compares, by registry name, in the paper's order.
 METHODS: tuple[str, ...] = ("egp-tmpc", "voronoi", "direct-charge")
 
-#: Display names of the methods (unknown names are shown as they are).
+#: Display names of the methods (unknown names are shown as they are). ``egp-tmpc`` is
+#: this library's form of Algorithm 2 (the first-step tube and the centred partition of
+#: :class:`~encircle.strategies.EGPTubeMPC`); the paper's formulation as written is
+#: ``egp-tmpc-paper``.
 METHOD_LABELS: dict[str, str] = {
-    "egp-tmpc": "EGP + tube MPC (ours, Alg. 2)",
+    "egp-tmpc": "EGP + tube MPC (Alg. 2, egp-tmpc)",
+    "egp-tmpc-paper": "EGP + tube MPC (Alg. 2 as written)",
     "voronoi": "Voronoi partition",
     "direct-charge": "Direct Charge",
 }

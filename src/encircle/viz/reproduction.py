@@ -669,7 +669,10 @@ def render_report(
 
     every = sorted(study.evaders) == sorted(EVADERS.names())
     add(
-        f"Methods: {_names(list(study.methods))} (registry names). Evaders: "
+        f"Methods: {_names(list(study.methods))} (registry names; `egp-tmpc` is this "
+        "library's form of Algorithm 2, with the first-step tube and the centred partition, "
+        "and `egp-tmpc-paper` the paper's formulation as written, not run here: see "
+        "[Concepts](concepts.md)). Evaders: "
         f"{'every registered one, ' if every else ''}{_names(list(study.evaders))}, with "
         f"default options. Seeds: "
         f"{_seeds_text(study.seeds)}. The figures use the evader `{ev}` and seed "
