@@ -126,3 +126,20 @@ def test_a_deep_copy_plays_its_own_copy() -> None:
     np.testing.assert_array_equal(a[0], b[0])
     twin.reset(seed=5)  # its own instance: env keeps playing
     env.step(np.array([1.0, 0.0]))
+
+
+def test_closing_or_dropping_the_last_resetter_does_not_free_the_other() -> None:
+    """The instance still holds the closed (or deleted) environment's game."""
+    shared = encircle.make_strategy("voronoi")
+    a, b = EvaderEnv(strategy=shared), EvaderEnv(strategy=shared)
+    a.reset(seed=0)
+    b.reset(seed=1)
+    b.close()
+    with pytest.raises(ValidationError, match="was reset by another environment"):
+        a.step(np.array([1.0, 0.0]))
+    del b
+    gc.collect()
+    with pytest.raises(ValidationError, match="was reset by another environment"):
+        a.step(np.array([1.0, 0.0]))
+    a.reset(seed=2)  # a's own reset: it plays again
+    a.step(np.array([1.0, 0.0]))

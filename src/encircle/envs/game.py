@@ -17,9 +17,9 @@ in ``V``), and every step goes through :meth:`encircle.game.Game.pursuer_accels`
 from __future__ import annotations
 
 import inspect
+import itertools
 import numbers
 import threading
-import weakref
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -78,11 +78,13 @@ MAX_DRAWS = 100
 #: (a family draw is then rejected and redrawn).
 _REJECTIONS: tuple[type[EncircleError], ...] = (NotEncircledError, NoEGPError, InfeasibleError)
 
-#: The policy instances of the environments, by id: the driver that reset one last
-#: (:meth:`GameDriver.claim`). The driver holds the object, so while it lives the id is that
-#: object's; a driver that is gone, or released (its environment closed), holds nothing.
-_CLAIMS: dict[int, weakref.ref[GameDriver]] = {}
+#: The policy instances of the environments, by id: the token of the driver that reset one
+#: last (:meth:`GameDriver.claim`). A driver steps only after its own reset, which claims
+#: its instances, and holds them while it lives, so their ids are theirs; the token stays
+#: after the driver is gone or closed, since the instance still holds that driver's game.
+_CLAIMS: dict[int, int] = {}
 _CLAIMS_LOCK = threading.Lock()
+_TOKENS = itertools.count()
 
 
 def check_keywords(owner: str, init: Callable[..., Any], unknown: Mapping[str, Any]) -> None:
@@ -524,6 +526,8 @@ class GameDriver:
         if family is None:
             self._check_length_scale(self.base)
         self.n_pursuers = n
+        #: This driver's mark on the policy instances it resets (:meth:`claim`).
+        self._token = next(_TOKENS)
         self.scenario: Scenario = self.base
         self.game = Game(self.base)
         self.strategy: PursuitStrategy | None = None
@@ -569,10 +573,9 @@ class GameDriver:
         environment that reset it last is the one whose game it now holds. :meth:`step`
         checks that this driver is still that owner (:meth:`check_owner`).
         """
-        mine = weakref.ref(self)
         with _CLAIMS_LOCK:
             for _, obj in self._stateful():
-                _CLAIMS[id(obj)] = mine
+                _CLAIMS[id(obj)] = self._token
 
     def check_owner(self) -> None:
         """Refuse a step when another environment has reset one of this one's instances.
@@ -591,8 +594,8 @@ class GameDriver:
             after this environment's reset.
         """
         for field, obj in self._stateful():
-            owner_ref = _CLAIMS.get(id(obj))
-            if owner_ref is None or owner_ref() is self:
+            owner = _CLAIMS.get(id(obj))
+            if owner is None or owner == self._token:
                 continue
             name = getattr(obj, "name", None)
             hint = (
@@ -606,14 +609,6 @@ class GameDriver:
                 "keeps one episode's state); give every environment its own instance, or "
                 f"{hint}"
             )
-
-    def release(self) -> None:
-        """Give up this driver's claims (its environment closed; idempotent)."""
-        with _CLAIMS_LOCK:
-            for _, obj in self._stateful():
-                owner_ref = _CLAIMS.get(id(obj))
-                if owner_ref is not None and owner_ref() is self:
-                    del _CLAIMS[id(obj)]
 
     def check_options(self, options: Mapping[str, Any] | None) -> Scenario | None:
         """Validate a reset's ``options``; returns the scenario of ``options["scenario"]``.

@@ -186,7 +186,6 @@ class _PursuitEnv(GameViews, gymnasium.Env[ObsT, ActT]):
     def close(self) -> None:
         """Release the renderer (idempotent); a later :meth:`reset` opens a new one."""
         self._closed = True
-        self._driver.release()
         if self._renderer is not None:
             self._renderer.close()
             self._renderer = None

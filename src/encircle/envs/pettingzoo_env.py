@@ -340,7 +340,6 @@ class PursuitParallelEnv(GameViews, ParallelEnv):  # type: ignore[misc]
     def close(self) -> None:
         """Release the renderer (idempotent); a later :meth:`reset` opens a new one."""
         self._closed = True
-        self._driver.release()
         if self._renderer is not None:
             self._renderer.close()
             self._renderer = None
