@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import gc
 import warnings
+from pathlib import Path
 
 import gymnasium
 import numpy as np
@@ -143,3 +144,59 @@ def test_closing_or_dropping_the_last_resetter_does_not_free_the_other() -> None
         a.step(np.array([1.0, 0.0]))
     a.reset(seed=2)  # a's own reset: it plays again
     a.step(np.array([1.0, 0.0]))
+
+
+def test_a_strategy_built_from_a_name_and_handed_on_is_claimed_too() -> None:
+    a = EvaderEnv(strategy="egp-tmpc", family="clustered")
+    a.reset(seed=0)
+    b = EvaderEnv(strategy=a.unwrapped._driver.strategy, family="clustered")  # type: ignore[attr-defined]
+    b.reset(seed=1)
+    with pytest.raises(ValidationError, match=r"^strategy: this EGPTubeMPC instance was reset"):
+        a.step(np.array([1.0, 0.0]))
+    b.step(np.array([1.0, 0.0]))
+    a.reset(seed=0)  # a builds a new strategy from its name: it plays again, b's is untouched
+    a.step(np.array([1.0, 0.0]))
+    b.step(np.array([1.0, 0.0]))
+
+
+def test_a_deep_copy_of_the_refused_environment_is_refused_too() -> None:
+    import copy
+
+    shared = encircle.make_strategy("egp-tmpc")
+    a = EvaderEnv(strategy=shared, family="clustered")
+    b = EvaderEnv(strategy=shared, family="clustered")
+    a.reset(seed=0)
+    b.reset(seed=1)
+    twin = copy.deepcopy(a)  # its copy of the instance holds b's game
+    with pytest.raises(ValidationError, match="was reset by another environment"):
+        twin.step(np.array([1.0, 0.0]))
+    ok = copy.deepcopy(b)  # b's own game: its copy plays
+    ok.step(np.array([1.0, 0.0]))
+
+
+def test_pickled_environments_keep_their_own_claims_in_another_process(tmp_path: Path) -> None:
+    """Tokens are random: a driver unpickled in a fresh process never shares one by chance."""
+    import pickle
+    import subprocess
+    import sys
+
+    env = EvaderEnv(strategy=encircle.make_strategy("voronoi"))
+    env.reset(seed=0)
+    blob = tmp_path / "env.pkl"
+    blob.write_bytes(pickle.dumps(env))
+    script = f"""
+import pickle, numpy as np
+import encircle.envs
+from encircle.envs import EvaderEnv
+from encircle.errors import ValidationError
+a = pickle.loads(open({str(blob)!r}, "rb").read())
+d = EvaderEnv(strategy=a.unwrapped._driver.strategy_spec)
+a.reset(seed=0)
+d.reset(seed=1)
+try:
+    a.step(np.array([1.0, 0.0]))
+except ValidationError:
+    print("refused")
+"""
+    out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True)
+    assert out.stdout.strip() == "refused", out.stderr

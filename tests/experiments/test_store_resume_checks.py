@@ -109,3 +109,17 @@ def test_load_results_gives_the_real_columns_one_dtype_however_the_store_was_wri
     for name in ("time_median_us", "time_p99_us", "wall_time_s", "min_hull_margin"):
         assert batched[name].dtype == single[name].dtype == np.float64, name
     assert bool(single["time_median_us"].notna().all())
+
+
+def test_resume_and_report_name_the_same_bad_value(
+    tmp_path: Path, make_plan: Callable[..., Plan]
+) -> None:
+    """Flags first, row by row, as the report reads them; then column by column."""
+    path, small = _swept(tmp_path, make_plan)
+    _edit(path, "UPDATE episodes SET captured = 2 WHERE evader = 'random'")
+    _edit(path, "UPDATE episodes SET speed_ratio = 'x' WHERE evader = 'widest-gap'")
+    with pytest.raises(StoreError) as report:
+        load_results(path)
+    with ResultStore(path) as store, pytest.raises(StoreError) as resume:
+        run_sweep(small, store, SerialExecutor(), resume=True)
+    assert str(resume.value) == str(report.value)

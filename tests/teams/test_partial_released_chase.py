@@ -84,3 +84,18 @@ def test_the_command_line_plays_a_partial_split_and_names_team_policies(
     assert main(["run", "--scenario", teams, "--evader", "nosuch", "--out", out]) == 2
     line = one_error_line(capsys.readouterr().err)
     assert "a team policy (shared-gap, split, team-look-ahead)" in line and "widest-gap" in line
+
+
+def test_an_assignment_naming_no_pursuer_of_the_game_says_so() -> None:
+    import dataclasses
+
+    import pytest
+
+    from encircle.assignment import assign_exact
+    from encircle.errors import ValidationError
+
+    sc = encircle.load_scenario(EXAMPLES / "teams.toml").with_(max_steps=60)
+    whole = assign_exact(sc.pursuers, sc.evader_positions)
+    bad = dataclasses.replace(whole, unassigned=(-1,))
+    with pytest.raises(ValidationError, match=r"indices \[-1\] are not pursuers 0\.\.9"):
+        simulate_teams(sc, "egp-tmpc", "split", seed=0, assignment=bad)

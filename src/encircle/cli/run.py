@@ -55,7 +55,8 @@ def register(sub: Any) -> None:
         "--partial",
         action="store_true",
         help="with several evaders: when no split covers every evader, guarantee as many as "
-        "possible (the others are chased by Direct Charge) instead of refusing",
+        "possible instead of refusing (an evader without a team is chased by the pursuers "
+        "that captures release to it)",
     )
     run.add_argument("--seed", type=int, default=0, metavar="INT", help="random seed (0)")
     run.add_argument(

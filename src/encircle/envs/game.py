@@ -17,9 +17,9 @@ in ``V``), and every step goes through :meth:`encircle.game.Game.pursuer_accels`
 from __future__ import annotations
 
 import inspect
-import itertools
 import numbers
 import threading
+import uuid
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -78,13 +78,31 @@ MAX_DRAWS = 100
 #: (a family draw is then rejected and redrawn).
 _REJECTIONS: tuple[type[EncircleError], ...] = (NotEncircledError, NoEGPError, InfeasibleError)
 
-#: The policy instances of the environments, by id: the token of the driver that reset one
-#: last (:meth:`GameDriver.claim`). A driver steps only after its own reset, which claims
-#: its instances, and holds them while it lives, so their ids are theirs; the token stays
-#: after the driver is gone or closed, since the instance still holds that driver's game.
-_CLAIMS: dict[int, int] = {}
+#: The attribute in which a policy object records the token of the environment that reset
+#: it last (:meth:`GameDriver.claim`): on the object itself, so that a deep copy or a pickle
+#: of it carries the claim with the game state it holds. Objects without a ``__dict__``
+#: are recorded in :data:`_CLAIMS` by id instead (the driver holds them, so the id is
+#: theirs while it steps).
+_OWNER_ATTR = "_encircle_env_owner"
+_CLAIMS: dict[int, str] = {}
 _CLAIMS_LOCK = threading.Lock()
-_TOKENS = itertools.count()
+
+
+def _owner_of(obj: Any) -> str | None:
+    state = getattr(obj, "__dict__", None)
+    if isinstance(state, dict):
+        owner = state.get(_OWNER_ATTR)
+        return owner if isinstance(owner, str) else None
+    return _CLAIMS.get(id(obj))
+
+
+def _set_owner(obj: Any, token: str) -> None:
+    state = getattr(obj, "__dict__", None)
+    if isinstance(state, dict):
+        state[_OWNER_ATTR] = token
+    else:
+        with _CLAIMS_LOCK:
+            _CLAIMS[id(obj)] = token
 
 
 def check_keywords(owner: str, init: Callable[..., Any], unknown: Mapping[str, Any]) -> None:
@@ -526,8 +544,9 @@ class GameDriver:
         if family is None:
             self._check_length_scale(self.base)
         self.n_pursuers = n
-        #: This driver's mark on the policy instances it resets (:meth:`claim`).
-        self._token = next(_TOKENS)
+        #: This driver's mark on the policy objects it resets (:meth:`claim`): random, so
+        #: that drivers of different processes (a pickled environment) never share one.
+        self._token = uuid.uuid4().hex
         self.scenario: Scenario = self.base
         self.game = Game(self.base)
         self.strategy: PursuitStrategy | None = None
@@ -547,35 +566,44 @@ class GameDriver:
         self.last: Transition | None = None
 
     # -- episode --------------------------------------------------------------------------
-    def _stateful(self) -> list[tuple[str, Any]]:
-        """The policy objects given as instances that keep an episode's state.
+    @staticmethod
+    def _keeps_state(field: str, obj: Any) -> bool:
+        """Whether ``obj`` holds an episode's state: a strategy, or an evader with a ``reset``."""
+        if obj is None or isinstance(obj, (str, type)):
+            return False
+        return field == "strategy" or callable(getattr(obj, "reset", None))
 
-        A strategy instance (its reset builds the episode's guardians and tubes), and an
-        evader object with a ``reset``; names are built afresh per episode, and a plain
-        function keeps nothing.
+    def _stateful(self) -> list[tuple[str, Any]]:
+        """The policy objects that play this environment's episode and keep its state.
+
+        The objects given as instances, and those built from a name for the episode in
+        progress (public as :attr:`strategy` and :attr:`evader_policy`, so they can be
+        handed to another environment too); a plain function keeps nothing.
         """
         out: list[tuple[str, Any]] = []
-        if isinstance(self.strategy_spec, PursuitStrategy):
-            out.append(("strategy", self.strategy_spec))
-        ev = self.evader_spec
-        if (
-            ev is not None
-            and not isinstance(ev, (str, type))
-            and callable(getattr(ev, "reset", None))
+        for field, obj in (
+            ("strategy", self.strategy_spec),
+            ("strategy", self.strategy),
+            ("evader", self.evader_spec),
+            ("evader", self.evader_policy),
         ):
-            out.append(("evader", ev))
+            if self._keeps_state(field, obj) and all(o is not obj for _, o in out):
+                out.append((field, obj))
         return out
 
-    def claim(self) -> None:
-        """Make this driver the owner of its policy instances (at each reset).
+    def claim(self, *objects: tuple[str, Any]) -> None:
+        """Make this driver the owner of its policy objects (at each reset, before theirs).
 
-        An instance holds one episode's state and is reset at every episode, so the
+        An object holds one episode's state and is reset at every episode, so the
         environment that reset it last is the one whose game it now holds. :meth:`step`
-        checks that this driver is still that owner (:meth:`check_owner`).
+        checks that this driver is still that owner (:meth:`check_owner`). It claims the
+        objects given as instances, and ``objects``: ``(field, object)`` pairs, the ones
+        just built from a name for the episode that starts.
         """
-        with _CLAIMS_LOCK:
-            for _, obj in self._stateful():
-                _CLAIMS[id(obj)] = self._token
+        given = (("strategy", self.strategy_spec), ("evader", self.evader_spec))
+        for field, obj in (*given, *objects):
+            if self._keeps_state(field, obj):
+                _set_owner(obj, self._token)
 
     def check_owner(self) -> None:
         """Refuse a step when another environment has reset one of this one's instances.
@@ -594,7 +622,7 @@ class GameDriver:
             after this environment's reset.
         """
         for field, obj in self._stateful():
-            owner = _CLAIMS.get(id(obj))
+            owner = _owner_of(obj)
             if owner is None or owner == self._token:
                 continue
             name = getattr(obj, "name", None)
@@ -765,10 +793,12 @@ class GameDriver:
         self.claim()
         if self.strategy_spec is not None:
             strategy = make_strategy(self.strategy_spec, sc, **self.strategy_options)
+            self.claim(("strategy", strategy))
             strategy.reset(obs, sc.limits, np.random.default_rng(int(seeds[0])))
         policy: Any = None
         if self.evader_spec is not None:
             policy = make_evader(self.evader_spec, **self.evader_options)
+            self.claim(("evader", policy))
             reset = getattr(policy, "reset", None)
             if callable(reset):
                 reset(obs, sc.limits, np.random.default_rng(int(seeds[1])))

@@ -645,7 +645,7 @@ def run_chunk(
         team families and a group of one spec go through :func:`play`. False: every spec
         through :func:`play` (the reference path; it records controller times).
     bound : bool
-        Fill ``capture_bound`` (False: None, for :func:`run_sweep` to fill).
+        Fill ``capture_bound`` (False: None; :func:`run_sweep` passes True, the workers fill it).
     repeats : bool
         The sweep plays each start of these specs more than once (against several
         evaders, say): the batched engine then keeps a start's reset strategy from its

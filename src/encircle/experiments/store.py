@@ -747,16 +747,28 @@ class ResultStore:
         """
         wanted = {"INTEGER": "an integer", "REAL": "a number", "TEXT": "text"}
         types = {"INTEGER": "'integer'", "REAL": "'integer', 'real'", "TEXT": "'text'"}
+        # the flags first, row by row in id order (as rows() reads them), then by column
+        flags = [n for n in _BOOL_COLUMNS if n in self._present]
+        if flags:
+            bad_flag = " OR ".join(
+                f"({n} IS NOT NULL AND NOT (typeof({n}) = 'integer' AND {n} IN (0, 1)))"
+                for n in flags
+            )
+            with self._guard():
+                row = self._db.execute(
+                    f"SELECT id, {', '.join(flags)} FROM episodes WHERE {bad_flag} "
+                    "ORDER BY id LIMIT 1"
+                ).fetchone()
+            if row is not None:
+                for name, value in zip(flags, row[1:], strict=True):
+                    if value is not None and not (type(value) is int and value in (0, 1)):
+                        raise self._bad_value(row[0], name, value, "0, 1")
         for name, sql in COLUMNS:
-            if name not in self._present:
+            if name not in self._present or name in _BOOL_COLUMNS:
                 continue
-            if name in _BOOL_COLUMNS:
-                bad = f"NOT (typeof({name}) = 'integer' AND {name} IN (0, 1))"
-                want = "0, 1"
-            else:
-                kind = sql.split()[0]
-                bad = f"typeof({name}) NOT IN ({types[kind]})"
-                want = wanted[kind]
+            kind = sql.split()[0]
+            bad = f"typeof({name}) NOT IN ({types[kind]})"
+            want = wanted[kind]
             with self._guard():
                 row = self._db.execute(
                     f"SELECT id, {name} FROM episodes WHERE {name} IS NOT NULL AND {bad} "

@@ -411,11 +411,15 @@ def simulate_teams(
             if listed != list(range(N)):
                 missing = sorted(set(range(N)) - set(listed))
                 twice = sorted({i for i in listed if listed.count(i) > 1})
+                outside = sorted({i for i in listed if not 0 <= i < N})
+                problems = [
+                    *([f"pursuers {missing} are in no team and not unassigned"] if missing else []),
+                    *([f"pursuers {twice} are listed twice"] if twice else []),
+                    *([f"indices {outside} are not pursuers 0..{N - 1}"] if outside else []),
+                ]
                 raise ValidationError(
                     f"the given assignment does not split this game's {N} pursuers: "
-                    + (f"pursuers {missing} are in no team and not unassigned" if missing else "")
-                    + ("; " if missing and twice else "")
-                    + (f"pursuers {twice} are listed twice" if twice else "")
+                    + "; ".join(problems)
                     + " (compute it from this scenario's positions: split_pursuers)"
                 )
             split = assignment

@@ -76,7 +76,9 @@ the key; missing data only disables the toggle.
 Embedded JSON (``<script type="application/json" id="encircle-data">``, schema
 ``encircle.viewer/1``): ``decimals`` (``length``, ``input``), ``bounds`` ``[xmin, ymin,
 xmax, ymax]``, ``scenario`` (``name``, ``n_pursuers``, ``capture_radius``, speeds, ``norm``),
-and ``episodes``, each with its own ``capture_radius`` (the circle and the distance to
+and ``episodes``, each with its ``strategy``, ``evader_policy``, ``seed`` (a decimal
+string, or ``null``: JavaScript numbers hold integers exactly only up to ``2**53``, and a
+sweep's seeds are 63-bit), its own ``capture_radius`` (the circle and the distance to
 capture use it) and flat row-major arrays ``pursuers`` (``(T+1)*N*2``), ``evader``
 (``(T+1)*2``), ``pursuer_inputs`` (``T*N*2``), ``evader_inputs`` (``T*2``),
 ``hull_margin`` and ``distance_to_capture`` (``T+1``), ``encircled`` (0/1), plus ``egp``,
