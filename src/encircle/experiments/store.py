@@ -141,6 +141,9 @@ TIMING_COLUMNS: tuple[str, ...] = ("time_median_us", "time_p99_us", "wall_time_s
 
 _BOOL_COLUMNS = ("no_egp", "captured", "encirclement_kept")
 
+#: What a value of each SQL type is called in the message of a wrongly typed one.
+_WANTED = {"INTEGER": "an integer", "REAL": "a number", "TEXT": "text"}
+
 #: Milliseconds a closing writer waits for readers before it leaves the store in WAL mode.
 _CLOSE_BUSY_MS = 200
 
@@ -745,20 +748,17 @@ class ResultStore:
         the message :meth:`to_frame` gives: a resumed sweep must not grow a store that the
         report would then refuse.
         """
-        wanted = {"INTEGER": "an integer", "REAL": "a number", "TEXT": "text"}
         types = {"INTEGER": "'integer'", "REAL": "'integer', 'real'", "TEXT": "'text'"}
         # the flags first, row by row in id order (as rows() reads them), then by column
         flags = [n for n in _BOOL_COLUMNS if n in self._present]
         if flags:
-            bad_flag = " OR ".join(
-                f"({n} IS NOT NULL AND NOT (typeof({n}) = 'integer' AND {n} IN (0, 1)))"
-                for n in flags
+            row = self._first_row(
+                flags,
+                " OR ".join(
+                    f"({n} IS NOT NULL AND NOT (typeof({n}) = 'integer' AND {n} IN (0, 1)))"
+                    for n in flags
+                ),
             )
-            with self._guard():
-                row = self._db.execute(
-                    f"SELECT id, {', '.join(flags)} FROM episodes WHERE {bad_flag} "
-                    "ORDER BY id LIMIT 1"
-                ).fetchone()
             if row is not None:
                 for name, value in zip(flags, row[1:], strict=True):
                     if value is not None and not (type(value) is int and value in (0, 1)):
@@ -767,15 +767,19 @@ class ResultStore:
             if name not in self._present or name in _BOOL_COLUMNS:
                 continue
             kind = sql.split()[0]
-            bad = f"typeof({name}) NOT IN ({types[kind]})"
-            want = wanted[kind]
-            with self._guard():
-                row = self._db.execute(
-                    f"SELECT id, {name} FROM episodes WHERE {name} IS NOT NULL AND {bad} "
-                    "ORDER BY id LIMIT 1"
-                ).fetchone()
+            row = self._first_row(
+                [name], f"{name} IS NOT NULL AND typeof({name}) NOT IN ({types[kind]})"
+            )
             if row is not None:
-                raise self._bad_value(row[0], name, row[1], want)
+                raise self._bad_value(row[0], name, row[1], _WANTED[kind])
+
+    def _first_row(self, names: list[str], condition: str) -> tuple[Any, ...] | None:
+        """``(id, *names)`` of the first episode by id where ``condition`` holds, or None."""
+        with self._guard():
+            row = self._db.execute(
+                f"SELECT id, {', '.join(names)} FROM episodes WHERE {condition} ORDER BY id LIMIT 1"
+            ).fetchone()
+        return None if row is None else tuple(row)
 
     def _check_types(self, frame: pd.DataFrame) -> None:
         """Raise :class:`StoreError` for the first value not of its column's SQL type.
@@ -792,7 +796,6 @@ class ResultStore:
             "REAL": (int, float, np.integer, np.floating),
             "TEXT": (str,),
         }
-        wanted = {"INTEGER": "an integer", "REAL": "a number", "TEXT": "text"}
         for name, sql in COLUMNS:
             if name in _BOOL_COLUMNS or name not in self._present:
                 continue
@@ -827,7 +830,7 @@ class ResultStore:
             if first is not None:
                 value = column.iloc[first]
                 value = value.item() if isinstance(value, np.generic) else value
-                raise self._bad_value(frame["id"].iloc[first], name, value, wanted[kind])
+                raise self._bad_value(frame["id"].iloc[first], name, value, _WANTED[kind])
 
     def to_frame(self) -> pd.DataFrame:
         """All rows as a :class:`pandas.DataFrame` (see :func:`load_results`).
