@@ -306,13 +306,14 @@ def _plain_team_step(strategy: EGPTubeMPC) -> bool:
 
     That is: the tube's own input for the guardians and Direct Charge for the chasers, in
     the tubes' frame without a change of units (no guidance law in force, no online
-    re-partition, ``u_e = 1``). Anything else (or an attribute missing) is played by the
-    episode's own ``act``.
+    re-partition, the guardians of ``t = 0`` kept, ``u_e = 1``). Anything else (or an
+    attribute missing) is played by the episode's own ``act``.
     """
     try:
         return bool(
             strategy.guidance_used == "none"
             and strategy.repartition_used == "none"
+            and strategy.guardian_rule == "fixed"
             and float(strategy._unit) == 1.0
         )
     except AttributeError:

@@ -167,11 +167,27 @@ def print_episode(ep: Episode, out: TextIO) -> None:
             file=out,
         )
         guardians: list[int] = list(ep.info.get("guardians") or egp.get("pursuers") or [])
+        moved = ep.info.get("handovers")
         print(
-            "  guardians (sector: pursuer): "
+            (
+                "  guardians at the end (sector: pursuer): "
+                if moved
+                else "  guardians (sector: pursuer): "
+            )
             + ", ".join(f"{m}: P{i}" for m, i in enumerate(guardians)),
             file=out,
         )
+        if ep.info.get("guardian_rule") == "farthest":
+            refused = int(ep.info.get("handovers_refused") or 0)
+            print(
+                f"  guardian rule farthest (Algorithm 2): {len(moved or [])} handovers"
+                + (
+                    f", {refused} refused (the farther pursuer's tube could not start)"
+                    if refused
+                    else ""
+                ),
+                file=out,
+            )
         chasers: list[int] = list(ep.info.get("chasers") or [])
         print(
             "  chasers: " + (", ".join(f"P{i}" for i in chasers) if chasers else "none"),

@@ -1,7 +1,8 @@
 """Pursuit strategies and their registry.
 
 Registered names: ``"egp-tmpc"`` (Algorithm 2 with the first-step tube and a centred
-EGP), ``"egp-tmpc-paper"`` (Algorithm 2 exactly as written), ``"voronoi"`` (the Voronoi
+EGP), ``"egp-tmpc-paper"`` (the paper's eq. (ERPQP) and eq. (TMPCOp) as written; Algorithm 2's
+guardian rule with ``guardian_rule="farthest"``), ``"voronoi"`` (the Voronoi
 partition baseline) and ``"direct-charge"``. Every factory takes keyword options only,
 ``factory(**options)`` (the contract of the evaders' registry too).
 
@@ -72,7 +73,7 @@ STRATEGIES.register(
 STRATEGIES.register(
     "egp-tmpc-paper",
     _egp_tmpc_paper,
-    summary="Algorithm 2 exactly as the paper writes it: eq. (ERPQP) + eq. (TMPCOp)",
+    summary="Algorithm 2 with the paper's eq. (ERPQP) + eq. (TMPCOp) as written",
 )
 STRATEGIES.register("direct-charge", _direct_charge, summary="full speed at the evader")
 STRATEGIES.register(

@@ -9,15 +9,36 @@ other pursuer is a **chaser** and uses Direct Charge. Since each guardian stays 
 closed sector for every evader input, Theorem 1 keeps the evader in the closed hull of the
 guardians, hence of all pursuers, at every step.
 
-Assignment rule (a choice the paper leaves open)
--------------------------------------------------
-Algorithm 2 re-picks, every step, "the pursuer farthest from the origin" of each sector.
-A switch can hand the sector to a pursuer whose tube QP is infeasible (a chaser that has
-drifted next to a boundary ray near the evader, or one that sits in the sector only by the
-half-open convention), and the new guardian's plan is not the shifted plan that recursive
-feasibility is about. Here **the guardians chosen at t = 0 keep their sectors for the whole
-game**: each guardian's tube is recursively feasible, so the guarantee holds at every step
-without any further communication. Chasers never take over a sector.
+Guardian rule (``guardian_rule``)
+---------------------------------
+Algorithm 2 picks, inside its loop (every step), "the pursuer farthest from the origin"
+(the evader) of each sector ``P_i`` as the one that solves the sector's QP. Taken
+literally, a switch can hand a sector to a pursuer whose tube QP is infeasible (a chaser
+that has drifted next to a boundary ray near the evader, or one that sits in the sector
+only by the half-open convention), and the new guardian's plan is not the shifted plan that
+recursive feasibility is about. Two rules:
+
+``"fixed"`` (the default of ``egp-tmpc`` and ``egp-tmpc-paper``)
+    **The guardians of t = 0 keep their sectors for the whole game**: each sector's
+    pursuer of Algorithm 1's subset (eq. (ERPQP) separates exactly those), or, when its
+    tube cannot start, another pursuer of the sector (first-step formulation only). Each
+    guardian's tube is recursively feasible, so the guarantee holds at every step without
+    any further communication (the decentralised implementation of Sec. IV-C), and chasers
+    never take over a sector.
+``"farthest"`` (Algorithm 2 as written)
+    At ``t = 0`` (the next farthest when a tube cannot start there, for both formulations)
+    and at every step, each sector goes to the pursuer of that sector (by the
+    partition's half-open convention, :meth:`~encircle.partition.AnglePartition.sector_of`)
+    farthest from the evader, other sectors' guardians excluded, ties to the current
+    guardian and then the lower index. A switch is **verified**: the new guardian's tube
+    is built for the sector and must start from the new guardian's current state
+    (:meth:`~encircle.tube.SectorTube.reset`), else the current guardian keeps the sector
+    (counted in ``info()["handovers_refused"]``). An adopted tube is recursively feasible
+    from its start, so every sector has, at every step, a guardian whose tube keeps it in
+    its closed sector for every evader input: Theorem 1 holds as with ``"fixed"``. The old
+    guardian becomes a chaser. Not combined with an online re-partition or a margin budget
+    (both hand sectors over in their own way: ``"auto"`` resolves to none of them), and
+    not with several evaders (:mod:`encircle.teams`).
 
 Guided inputs (``guidance``)
 ----------------------------
@@ -28,8 +49,10 @@ speed along the ray (closing at ``sqrt(u_p^2 - u_e^2)`` in the disk norm, not at
 one-step set ``F(x) = {u in U_in : A (x + u) <= b_bar}`` is the first input of a feasible
 plan ``(x + u, 0, ..., 0)``, keeps ``x(t+1)`` in the closed sector for every evader input,
 and leaves ``F(x(t+1))`` non-empty (it contains ``-w``): proof in
-:meth:`encircle.tube.SectorTube.guided_xy` (Lemma 1; it holds with the true disk ``U`` in
-place of its inscribed polygon ``U_in``, which the disk norm's guided steps use,
+:meth:`encircle.tube.SectorTube.guided_xy` (Lemma 1 of ``docs/capture.md``: the paper has
+no lemmas, and the Lemmas 1 and 2 cited in this module are that page's; it holds with the
+true disk ``U`` in place of its inscribed polygon ``U_in``, which the disk norm's guided
+steps use,
 :attr:`~encircle.tube.SectorTube.exact_guided_disk`). So the guardians play the input of
 ``F(x)`` nearest to a guidance input, and the chasers the guidance input itself. Theorem 1
 then holds at every step exactly as above. The laws (``guidance``):
@@ -59,9 +82,9 @@ The partition of ``t = 0`` may be replaced during the game, for the same guardia
 after verifying Theorem 1 and that every guardian's tube starts from its current state for
 its new sector (:meth:`EGPTubeMPC._handover`): each guardian is then in its closed sector of
 the new partition at the next step for every evader input, and recursively feasible from
-there (Lemma 2), so Theorem 1 keeps encirclement exactly as with the partition of
-``t = 0``; when the check fails the partition in force continues (recursively feasible).
-The rules:
+there (Lemma 2 of ``docs/capture.md``), so Theorem 1 keeps encirclement exactly as with the
+partition of ``t = 0``; when the check fails the partition in force continues (recursively
+feasible). The rules:
 
 ``"guidance"`` (the default wherever a guidance law is in force, :meth:`_repartition_to`)
     each step, the partition whose tightened sectors hold the guardians' guidance targets
@@ -179,6 +202,7 @@ from encircle.tube.controller import FORMULATIONS, Formulation
 from encircle.tube.sets import tube_sets
 
 __all__ = [
+    "GUARDIAN_RULES",
     "EGPTubeMPC",
     "GUIDANCES",
     "MARGIN_BUDGETS",
@@ -197,6 +221,10 @@ MAX_RELATIVE_MARGIN = 1e-3
 
 #: Boundary rules of the EGP: the paper's QP, or the same guardians centred (max clearance).
 PARTITIONS: tuple[str, ...] = ("centred", "paper")
+
+#: Guardian rules (see the module docstring): the guardians of ``t = 0`` for the whole game,
+#: or Algorithm 2's farthest pursuer of each sector, re-picked every step (verified).
+GUARDIAN_RULES: tuple[str, ...] = ("fixed", "farthest")
 
 #: Steps over which the evader's mean velocity is its predicted step (guidance).
 HEADING_WINDOW = 5
@@ -407,7 +435,11 @@ class EGPTubeMPC(PursuitStrategy):
 
     ``"egp-tmpc"`` (the defaults): first-step tubes, centred EGP, guided inputs
     (``guidance="auto"``); ``"egp-tmpc-paper"``: ``formulation="paper"``,
-    ``partition="paper"``, no guidance, no re-partition (bit for bit the paper's).
+    ``partition="paper"``, no guidance, no re-partition: the paper's eq. (ERPQP), eq.
+    (TMPCOp) and control law (rtmpc_ctrl_law), with the tube's margin of
+    :data:`~encircle.tube.controller.TUBE_MARGIN` (``1e-7 u_e``, against rounding) and
+    Algorithm 1's guardians kept for the game (``guardian_rule="fixed"``);
+    ``guardian_rule="farthest"`` re-picks them as Algorithm 2's loop does.
 
     Parameters
     ----------
@@ -456,6 +488,11 @@ class EGPTubeMPC(PursuitStrategy):
         :data:`MARGIN_BUDGET_CAP` ``u_e`` of it, at ``u_p = u_e`` in the disk norm under a
         guidance law; none elsewhere. Resolved at :meth:`reset` into
         :attr:`margin_budget_used` ``(share, beta_0, tau)``.
+    guardian_rule : {"fixed", "farthest"}, optional
+        Who guards each sector (see the module docstring): the guardians of ``t = 0`` for
+        the whole game (``"fixed"``, default), or Algorithm 2's pursuer of each sector
+        farthest from the evader, re-picked every step with a verified handover
+        (``"farthest"``; no re-partition or margin budget with it).
     """
 
     name = "egp-tmpc"
@@ -469,8 +506,16 @@ class EGPTubeMPC(PursuitStrategy):
         repartition: str | None = None,
         guidance: str | None = None,
         margin_budget: str | float | None = None,
+        guardian_rule: str = "fixed",
     ) -> None:
         self.tube_settings = tube_settings(tube)
+        if not isinstance(guardian_rule, str) or guardian_rule not in GUARDIAN_RULES:
+            raise ValidationError(
+                f"guardian_rule must be one of {GUARDIAN_RULES}, got {guardian_rule!r}"
+            )
+        #: the guardian rule (module docstring, "Guardian rule")
+        self.guardian_rule = guardian_rule
+        farthest = guardian_rule == "farthest"
         self.sectors = as_int(sectors, "sectors", minimum=4)
         if formulation not in FORMULATIONS:
             raise ValidationError(f"formulation must be one of {FORMULATIONS}, got {formulation!r}")
@@ -486,6 +531,11 @@ class EGPTubeMPC(PursuitStrategy):
             raise ValidationError(
                 f"repartition={repartition!r} needs formulation='first-step' (the paper's "
                 "Algorithm 2 keeps the t = 0 partition)"
+            )
+        if farthest and repartition not in ("none", "auto"):
+            raise ValidationError(
+                f"guardian_rule='farthest' hands sectors to other pursuers; it cannot be combined "
+                f"with repartition={repartition!r} (use repartition='none')"
             )
         self.repartition: str = repartition
         #: the re-partition rule in force after :meth:`reset` (``"auto"`` resolved)
@@ -520,6 +570,11 @@ class EGPTubeMPC(PursuitStrategy):
             raise ValidationError(
                 f"margin_budget must be a share of the start's hull margin in (0, 1], "
                 f"got {margin_budget!r}"
+            )
+        if farthest and margin_budget not in ("none", "auto"):
+            raise ValidationError(
+                f"guardian_rule='farthest' hands sectors to other pursuers; it cannot be combined "
+                f"with margin_budget={margin_budget!r} (use margin_budget='none')"
             )
         if margin_budget not in ("none", "auto") and formulation != "first-step":
             raise ValidationError(
@@ -560,6 +615,16 @@ class EGPTubeMPC(PursuitStrategy):
         #: the tubes' tightening from their rays, ``max(s, 0)`` (units of ``u_e``), for the
         #: list of tubes it was computed for (:meth:`_repartition_to`)
         self._tightening: tuple[list[SectorTube] | None, NDArray[np.float64]] = (None, _EMPTY)
+        self._reset_handovers()
+
+    def _reset_handovers(self) -> None:
+        """Forget the handovers of ``guardian_rule="farthest"`` (at construction and reset)."""
+        #: ``(t, sector, old, new)`` of every adopted handover (``guardian_rule="farthest"``)
+        self.handovers: list[tuple[int, int, int, int]] = []
+        #: handovers to a farther pursuer whose tube could not start (the guardian kept it)
+        self.handovers_refused = 0
+        #: the counters of the tubes handed over: failures, holds, rescued, guided
+        self._retired = [0, 0, 0, 0]
 
     def reset(self, observation: Observation, limits: Limits, rng: np.random.Generator) -> None:
         """Algorithm 1 (the EGP) and one tube QP per sector, built once.
@@ -583,6 +648,7 @@ class EGPTubeMPC(PursuitStrategy):
             margin that would).
         """
         self._limits = limits
+        self._reset_handovers()
         delta = float(limits.encirclement_margin)
         noisy = limits.position_noise > 0 or limits.input_noise > 0
         if self.formulation == "paper" and (delta > 0 or noisy):
@@ -642,8 +708,10 @@ class EGPTubeMPC(PursuitStrategy):
         self.repartition_used = self.repartition
         if self.repartition == "auto":
             # measured choice (docs/capture.md): partitions that follow the guidance targets
-            # wherever there is guidance (the disk norm), none in the box norm
-            self.repartition_used = "none" if self.guidance_used == "none" else "guidance"
+            # wherever there is guidance (the disk norm), none in the box norm; none when
+            # the guardians are re-picked (guardian_rule="farthest" hands sectors over itself)
+            guided = self.guidance_used != "none" and self.guardian_rule == "fixed"
+            self.repartition_used = "guidance" if guided else "none"
         if self.repartition_used == "guidance" and self.guidance_used == "none":
             raise ValidationError(
                 "repartition='guidance' follows the guidance targets, but guidance is 'none' "
@@ -698,7 +766,7 @@ class EGPTubeMPC(PursuitStrategy):
         """
         self.margin_budget_used = (0.0, 0.0, 1.0)
         share = self.margin_budget
-        if share == "none" or (share == "auto" and not hold):
+        if share == "none" or (share == "auto" and (not hold or self.guardian_rule == "farthest")):
             return
         if self.guidance_used == "none":
             if share == "auto":
@@ -983,9 +1051,40 @@ class EGPTubeMPC(PursuitStrategy):
         tubes: list[SectorTube] = []
         self.replacements = []
         L = self._unit
+        farthest = self.guardian_rule == "farthest"
+        dist: list[float] = []
+        if farthest:
+            owner = part.sector_of(rel)
+            dist = np.hypot(rel[:, 0], rel[:, 1]).tolist()
         for m in range(M):
             A, offsets = self._sector_rows(part, m, delta)
             first = int(egp.pursuers[m])
+            if farthest and owner is not None:
+                # Algorithm 2: the sector's pursuer farthest from the evader (ties: lower
+                # index), then the next farthest when its tube cannot start
+                members = [int(j) for j in np.flatnonzero(owner == m)]
+                if first not in members:  # (Algorithm 1's pursuer is inside its sector)
+                    members.append(first)
+                order = sorted(members, key=lambda j: (-dist[j], j))
+                started = None
+                for j in order:
+                    if j in guardians:
+                        continue
+                    tube = self._tube(A, offsets)
+                    try:
+                        tube.reset(rel[j] / L)
+                    except InfeasibleError as exc:
+                        reasons.append(f"M={M} sector {m} pursuer {j}: {exc}")
+                        continue
+                    started = (j, tube)
+                    if j != order[0]:
+                        self.replacements.append(f"sector {m}: pursuer {j} replaces {order[0]}")
+                    break
+                if started is None:
+                    return None
+                guardians.append(started[0])
+                tubes.append(started[1])
+                continue
             started = None
             tube = self._tube(A, offsets)
             try:
@@ -1328,6 +1427,8 @@ class EGPTubeMPC(PursuitStrategy):
                 f"observation has {p.shape[0]} pursuers; egp-tmpc was reset with {self._n_pursuers}"
             )
         self._check_model(observation)
+        if self.guardian_rule == "farthest":
+            self._reassign(observation)
         if self.guidance_used != "none":
             return self._act_guided(observation)
         u = np.empty_like(p)
@@ -1359,6 +1460,61 @@ class EGPTubeMPC(PursuitStrategy):
                 u[i, 0] = u0 * L
                 u[i, 1] = u1 * L
         return u
+
+    def _reassign(self, observation: Observation) -> None:
+        """``guardian_rule="farthest"``: hand each sector to its farthest pursuer, verified.
+
+        Algorithm 2's rule (module docstring): for each sector of the partition in force,
+        the pursuer in it (:meth:`~encircle.partition.AnglePartition.sector_of`, the other
+        sectors' guardians excluded) farthest from the evader, if strictly farther than the
+        sector's guardian (ties: the guardian, then the lower index). It takes the sector
+        only if a tube of the sector starts from its current state
+        (:meth:`~encircle.tube.SectorTube.reset`: then it is in its closed sector at the
+        next step for every evader input, and recursively feasible from there); otherwise
+        the guardian keeps the sector and the attempt is counted in
+        :attr:`handovers_refused`. The old guardian becomes a chaser.
+        """
+        part, limits = self.partition, self._limits
+        assert part is not None and limits is not None  # set by reset
+        rel = observation.pursuers - observation.evader
+        owner = part.sector_of(rel).tolist()
+        dist = np.hypot(rel[:, 0], rel[:, 1]).tolist()
+        guardians = list(self._guardian_list)
+        taken = set(guardians)
+        tubes: list[SectorTube] | None = None
+        delta = float(limits.encirclement_margin)
+        for m, g in enumerate(guardians):
+            best, best_d = g, dist[g]
+            for j, (o, d) in enumerate(zip(owner, dist, strict=True)):
+                if o == m and d > best_d and j not in taken:
+                    best, best_d = j, d
+            if best == g:
+                continue
+            A, offsets = self._sector_rows(part, m, delta)
+            tube = self._tube(A, offsets)
+            try:
+                tube.reset(rel[best] / self._unit)
+            except InfeasibleError:
+                self.handovers_refused += 1
+                continue
+            if tubes is None:
+                tubes = list(self.tubes)  # a new list: the caches keyed by it start again
+            old = tubes[m]
+            for k, count in enumerate((old.failures, old.holds, old.rescued, old.guided)):
+                self._retired[k] += int(count)
+            tubes[m] = tube
+            guardians[m] = best
+            taken.discard(g)
+            taken.add(best)
+            self.handovers.append((int(observation.t), m, g, best))
+        if tubes is None:
+            return
+        self.tubes = tubes
+        self.guardians = np.array(guardians, dtype=np.intp)
+        self._guardian_list = guardians
+        n = self._n_pursuers
+        self._chasers = np.array([i for i in range(n) if i not in taken], dtype=np.intp)
+        self._chaser_list = [int(i) for i in self._chasers]
 
     def _unit_frame(self, observation: Observation) -> Observation:
         """The observation relative to the evader, in the tubes' units (of ``u_e``).
@@ -1437,10 +1593,16 @@ class EGPTubeMPC(PursuitStrategy):
             "chasers": [int(i) for i in self._chasers],
             "tube_mode": self.tubes[0].mode if self.tubes else None,
             "horizon": self.tube_settings.horizon,
-            "holds": int(sum(t.holds for t in self.tubes)),
-            "rescued": int(sum(t.rescued for t in self.tubes)),
+            "holds": int(sum(t.holds for t in self.tubes)) + self._retired[1],
+            "rescued": int(sum(t.rescued for t in self.tubes)) + self._retired[2],
             "fallbacks": self.solver_failures,
         }
+        if self.guardian_rule == "farthest":
+            out["guardian_rule"] = self.guardian_rule
+            out["handovers"] = [
+                {"t": t, "sector": m, "from": a, "to": b} for t, m, a, b in self.handovers
+            ]
+            out["handovers_refused"] = self.handovers_refused
         if self.formulation != "paper" or self.partition_rule != "paper":
             assert self.partition is not None
             out["formulation"] = self.formulation
@@ -1448,7 +1610,7 @@ class EGPTubeMPC(PursuitStrategy):
             out["replacements"] = list(self.replacements)
             out["repartition"] = self.repartition_used
             out["guidance"] = self.guidance_used
-            out["guided"] = int(sum(t.guided for t in self.tubes))
+            out["guided"] = int(sum(t.guided for t in self.tubes)) + self._retired[3]
             frac, beta0, tau = self.margin_budget_used
             out["margin_budget"] = {"share": frac, "start": beta0, "tau": tau}
             out["partitions"] = [{"t": t, **q.to_dict()} for t, q in self.partition_log]
@@ -1462,5 +1624,8 @@ class EGPTubeMPC(PursuitStrategy):
 
     @property
     def solver_failures(self) -> int:
-        """True fallbacks (shifted or held plan after a failed solve), over the guardians."""
-        return int(sum(t.failures for t in self.tubes))
+        """True fallbacks (shifted or held plan after a failed solve), over the guardians.
+
+        (With ``guardian_rule="farthest"``, the tubes handed over count too.)
+        """
+        return int(sum(t.failures for t in self.tubes)) + self._retired[0]

@@ -2,7 +2,8 @@
 
 Capture-time bound (:func:`capture_bound`)
 ------------------------------------------
-See ``docs/verification.md`` for the statements and proofs. Lemma 1: a Direct-Charge
+See ``docs/verification.md`` for the statements and proofs; its Lemmas 1 to 3 are cited here
+(the paper has no lemmas, and ``docs/capture.md`` numbers other ones). Lemma 1: a Direct-Charge
 pursuer (a chaser of egp-tmpc-paper, or of egp-tmpc where no guidance law is in force, or
 any pursuer of direct-charge) closes in by
 ``Delta = u_p - u_e`` (Euclidean norm) or ``Delta = u_p - sqrt(2) u_e`` (box norm) per step,
@@ -269,6 +270,10 @@ def capture_bound(
         ``"egp-tmpc"`` or ``"direct-charge"``; for any other name no bound is derived.
     sectors : int
         The EGP's number of sectors (egp-tmpc's ``sectors`` option).
+
+    The bound is for the strategy's other options at their defaults (for egp-tmpc: the
+    guardians of ``t = 0`` kept, ``guardian_rule="fixed"``; with ``"farthest"`` a chaser
+    may take over a sector, which Lemma 1's argument does not cover).
 
     Returns
     -------

@@ -113,11 +113,11 @@ METHODS: tuple[str, ...] = ("egp-tmpc", "voronoi", "direct-charge")
 
 #: Display names of the methods (unknown names are shown as they are). ``egp-tmpc`` is
 #: this library's form of Algorithm 2 (the first-step tube and the centred partition of
-#: :class:`~encircle.strategies.EGPTubeMPC`); the paper's formulation as written is
+#: :class:`~encircle.strategies.EGPTubeMPC`); the paper's formulation (its QPs as written) is
 #: ``egp-tmpc-paper``.
 METHOD_LABELS: dict[str, str] = {
     "egp-tmpc": "EGP + tube MPC (Alg. 2, egp-tmpc)",
-    "egp-tmpc-paper": "EGP + tube MPC (Alg. 2 as written)",
+    "egp-tmpc-paper": "EGP + tube MPC (Alg. 2, egp-tmpc-paper)",
     "voronoi": "Voronoi partition",
     "direct-charge": "Direct Charge",
 }
