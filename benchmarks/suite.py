@@ -795,6 +795,12 @@ def _group_episode(cfg: BenchConfig, tag: str, log: TextIO | None) -> list[Bench
 BATCH_PAIRS: tuple[tuple[str, str], ...] = (("egp-tmpc", "widest-gap"), ("voronoi", "straight"))
 
 
+#: Starts of the batched rows' warm-up (:func:`_batch_vs_serial`) and their seed (not the
+#: timed starts' 2021).
+WARM_STARTS = 64
+WARM_SEED = 7
+
+
 def _family_starts(count: int, seed: int = 2021) -> list[Any]:
     """``count`` paper-family starts (``N = 5``), the families in turn, from one generator."""
     from encircle.experiments.families import FAMILIES, sample_scenario
@@ -808,6 +814,13 @@ def _batch_vs_serial(cfg: BenchConfig, tag: str) -> list[BenchRow]:
 
     ``B = cfg.batch_episodes`` starts; serial plays the first ``cfg.batch_serial`` of them
     (a rate, failed starts included as the table records them), in the same run.
+
+    Both sides are warmed up first on other starts of the families (:data:`WARM_STARTS`
+    of them, from another seed, so no memo holds a timed start): the first call of a
+    compiled kernel with new argument types loads its machine code (tens of ms a kernel),
+    and a few starts do not reach every kernel (four left the hull kernel of the margins
+    to the timed run, 12 % of a Voronoi batch of 1,000). A throughput is then measured
+    without one-time costs.
     """
     from encircle.batch import simulate_batch_table
     from encircle.errors import InfeasibleError, NoEGPError
@@ -816,9 +829,12 @@ def _batch_vs_serial(cfg: BenchConfig, tag: str) -> list[BenchRow]:
     rows: list[BenchRow] = []
     B, S = cfg.batch_episodes, min(cfg.batch_serial, cfg.batch_episodes)
     starts = _family_starts(B)
+    warm = _family_starts(min(B, WARM_STARTS), seed=WARM_SEED)
     for strategy, evader in BATCH_PAIRS:
-        warm = min(B, 4)
-        simulate_batch_table(starts[:warm], strategy, evader, list(range(warm)))
+        simulate_batch_table(warm, strategy, evader, list(range(len(warm))))
+        for k, sc in enumerate(warm[: min(S, 4)]):
+            with contextlib.suppress(NoEGPError, InfeasibleError):
+                simulate(sc, strategy, evader, seed=k)
         t0 = time.perf_counter_ns()
         table = simulate_batch_table(starts, strategy, evader, list(range(B)))
         t_batch = (time.perf_counter_ns() - t0) * 1e-9

@@ -126,9 +126,9 @@ def test_config_rejects_unknown_names() -> None:
         FalsifierConfig(tail="nope")
     with pytest.raises(KeyError, match="registered"):
         FalsifierConfig(seed_evaders=("widest-gap", "nope"))
-    with pytest.raises(TypeError, match="unknown falsifier setting"):
+    with pytest.raises(ValidationError, match="unknown falsifier setting"):
         falsify(PAPER, "egp-tmpc", budgett=3)
-    with pytest.raises(TypeError, match="not both"):
+    with pytest.raises(ValidationError, match="not both"):
         falsify(PAPER, "egp-tmpc", config=FalsifierConfig(), budget=3)
     with pytest.raises(ValidationError, match="seed"):
         falsify(PAPER, "egp-tmpc", seed=-1, budget=1)
@@ -253,7 +253,7 @@ def test_strategy_instances_and_factories() -> None:
     assert inst.strategy == fac.strategy == "egp-tmpc"
     with pytest.raises(ValidationError, match="factory"):
         falsify(PAPER, lambda: 3, budget=1, seed_evaders=())  # type: ignore[arg-type,return-value]
-    with pytest.raises(TypeError, match="strategy_options"):
+    with pytest.raises(ValidationError, match="strategy_options"):
         falsify(PAPER, EGPTubeMPC(), strategy_options={"sectors": 5}, budget=1)
 
 

@@ -74,11 +74,13 @@ def as_matrix2(
         raise error(f"{field} must be a 2x2 matrix or a scalar, got shape {arr.shape}")
     if not np.all(np.isfinite(arr)):
         raise error(f"{field} must be finite, got {_short(arr.tolist())}")
-    if not np.allclose(arr, arr.T, rtol=0, atol=1e-12 * max(1.0, float(np.abs(arr).max()))):
+    # tolerances relative to the matrix's own size (a weight's scale is free: only the
+    # weights' ratios matter, so 1e-20 * I is as positive definite as I)
+    scale = float(np.abs(arr).max())
+    if not np.allclose(arr, arr.T, rtol=0, atol=1e-12 * scale):
         raise error(f"{field} must be symmetric, got {_short(arr.tolist())}")
     arr = 0.5 * (arr + arr.T)
     lo = float(np.linalg.eigvalsh(arr)[0])
-    scale = max(1.0, float(np.abs(arr).max()))
     if definite and lo <= 1e-12 * scale:
         raise error(f"{field} must be positive definite, got {_short(arr.tolist())}")
     if not definite and lo < -1e-12 * scale:

@@ -611,7 +611,19 @@ def load_episode(path: str | Path) -> Episode:
             )
         }
         velocities = arrays.get("pursuer_velocities")
-        return Episode(
+        frames = {k: v.shape[0] for k, v in floats.items() if v.ndim >= 1}
+        frames["encircled"] = arrays["encircled"].shape[0] if arrays["encircled"].ndim else 0
+        per_frame = {k: n for k, n in frames.items() if k not in _PER_STEP}
+        counts = sorted(per_frame.values(), key=list(per_frame.values()).count)
+        if counts and per_frame.get("evader") != counts[-1]:
+            # T is read from the evader: when the evader disagrees with most of the other
+            # arrays (it is the truncated one), say which arrays disagree rather than the
+            # shape the others would need for its T
+            listed = ", ".join(f"{k} {n}" for k, n in per_frame.items())
+            raise ValidationError(
+                f"the per-frame arrays disagree on the number of frames T + 1 ({listed})"
+            )
+        episode = Episode(
             scenario=scenario,
             strategy=meta["strategy"],
             evader_policy=meta["evader_policy"],
@@ -628,12 +640,43 @@ def load_episode(path: str | Path) -> Episode:
             ),
             **floats,
         )
+        _check_capture(episode)
+        return episode
     except EpisodeFormatError:
         raise
     except (KeyError, TypeError, ValueError, OverflowError) as exc:
         # ValidationError (a ValueError) included: the field's message, with the path
         text = f"missing field {exc}" if isinstance(exc, KeyError) else str(exc)
         raise EpisodeFormatError(f"{p}: malformed episode: {text}") from exc
+
+
+#: The arrays of an episode file with one row per step (``T``), not per frame (``T + 1``).
+_PER_STEP = ("pursuer_inputs", "evader_inputs", "compute_time")
+
+
+def _check_capture(ep: Episode) -> None:
+    """A file's capture record agrees with its distances (where they are finite).
+
+    ``captured`` at ``capture_step`` means the nearest pursuer is within ``r_c`` there and
+    at no earlier frame (the simulator's test, ``min ||p^i - e|| <= r_c``); not captured
+    means no frame within ``r_c``. Non-finite distances (gaps a viewer shows) are not judged.
+    """
+    d = ep.nearest_distance
+    r = ep.scenario.capture_radius
+    end = ep.capture_step if ep.captured else d.shape[0]
+    assert end is not None
+    early = np.flatnonzero(np.isfinite(d[:end]) & (d[:end] <= r))
+    if early.size:
+        t = int(early[0])
+        raise ValidationError(
+            f"capture_step {ep.capture_step!r} (captured={ep.captured}) contradicts "
+            f"nearest_distance: {float(d[t])!r} <= r_c = {r!r} already at frame {t}"
+        )
+    if ep.captured and np.isfinite(d[end]) and not float(d[end]) <= r:
+        raise ValidationError(
+            f"capture_step {end} contradicts nearest_distance: {float(d[end])!r} > r_c = "
+            f"{r!r} at that frame"
+        )
 
 
 def _loaded_floats(raw: NDArray[Any], name: str, tail: tuple[int, ...]) -> NDArray[np.float64]:

@@ -146,7 +146,11 @@ class TubeSettings:
         Stage state weight (positive definite), stage input weight (positive
         semidefinite) and terminal weight (positive definite); a scalar ``c`` is ``c * I``.
         ``||z||_Q`` of eq. (TMPCOp) is read as the quadratic form ``z' Q z``.
-        Defaults are the paper's ``Q = I, R = 0, P = 3I``.
+        Defaults are the paper's ``Q = I, R = 0, P = 3I``. Only their ratios matter (the
+        tube scales all three by one power of two when their largest entry is outside
+        ``[2^-20, 2^20]``, which changes no optimum). In the first-step formulation (the
+        default of ``egp-tmpc``) ``R`` weights the later nominal inputs ``v_1 .. v_{K-1}``,
+        not the applied first input (:mod:`encircle.tube.controller`, "The cost").
     disk_sides : int
         For the Euclidean norm only: the disk sets are replaced, on the safe side, by
         regular polygons with this many sides (circumscribed for the disturbance set,

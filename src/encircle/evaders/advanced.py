@@ -332,6 +332,16 @@ class Zigzag(Evader):
         return f"Zigzag(period={self.period!r}, amplitude={self.amplitude!r})"
 
 
+#: Largest number of (pursuer pair, state) values :func:`_hull_margins` holds at once (about
+#: 32 MB per array): its pairs are taken in blocks beyond it.
+PAIR_BLOCK = 1 << 22
+
+#: Largest work of one :class:`LookAhead` step, ``N (N - 1) / 2 * N * states`` products
+#: (every pair's normal against every pursuer, in every rolled-out state): about 10 to 30 s
+#: of CPU. With the default search (1,152 states) that is 256 pursuers.
+LOOKAHEAD_MAX_WORK = 1e10
+
+
 def _hull_margins(P: NDArray[np.float64], q: NDArray[np.float64]) -> NDArray[np.float64]:
     """:func:`~encircle.geometry.hull_margin` for many states at once.
 
@@ -388,16 +398,21 @@ def _hull_margins(P: NDArray[np.float64], q: NDArray[np.float64]) -> NDArray[np.
     hi, _ = extremes(ux, uy)
     best = np.where(ok, hi - (ux * qx + uy * qy), np.inf).min(axis=0)
     if N > 1:  # normals of every pair of pursuers, both orientations
-        first, second = np.triu_indices(N, 1)
-        ex, ey = X[second] - X[first], Y[second] - Y[first]  # (M, S)
-        length = np.sqrt(ex * ex + ey * ey)
-        ok = length > 0.0
-        safe = np.where(ok, length, 1.0)
-        nx, ny = -ey / safe, ex / safe
-        hi, lo = extremes(nx, ny)
-        nq = nx * qx + ny * qy
-        best = np.minimum(best, np.where(ok, hi - nq, np.inf).min(axis=0))
-        best = np.minimum(best, np.where(ok, nq - lo, np.inf).min(axis=0))
+        first_all, second_all = np.triu_indices(N, 1)
+        # in blocks of pairs, so that the (pairs, states) arrays stay within PAIR_BLOCK
+        # values (a minimum is exact in any grouping: the same result as one block)
+        step = max(1, PAIR_BLOCK // max(1, X.shape[1]))
+        for lo_k in range(0, first_all.size, step):
+            first, second = first_all[lo_k : lo_k + step], second_all[lo_k : lo_k + step]
+            ex, ey = X[second] - X[first], Y[second] - Y[first]  # (M, S)
+            length = np.sqrt(ex * ex + ey * ey)
+            ok = length > 0.0
+            safe = np.where(ok, length, 1.0)
+            nx, ny = -ey / safe, ex / safe
+            hi, lo = extremes(nx, ny)
+            nq = nx * qx + ny * qy
+            best = np.minimum(best, np.where(ok, hi - nq, np.inf).min(axis=0))
+            best = np.minimum(best, np.where(ok, nq - lo, np.inf).min(axis=0))
     out: NDArray[np.float64] = np.where(np.isfinite(best), best, 0.0)
     return out
 
@@ -459,6 +474,12 @@ class LookAhead(Evader):
     (e.g. ``egp-tmpc`` once the evader is outside the hull: no EGP exists), Direct Charge is
     used for that step (or, with ``"once"``, for the game) and counted in
     :attr:`model_fallbacks`.
+
+    *Cost in the team size.* Each rolled-out state's hull margin tests the normal of every
+    pair of pursuers against every pursuer: ``N (N - 1) / 2 * N`` products a state, in
+    blocks of bounded memory (:data:`PAIR_BLOCK`). A search whose step would cost more than
+    :data:`LOOKAHEAD_MAX_WORK` products is refused at :meth:`reset` with the numbers (with
+    the defaults, beyond 256 pursuers).
     """
 
     name = "lookahead"
@@ -520,7 +541,25 @@ class LookAhead(Evader):
         return True
 
     def reset(self, observation: Observation, limits: Limits, rng: np.random.Generator) -> None:
-        """Store the limits and generator; with ``model_reset="once"`` start the model."""
+        """Store the limits and generator; with ``model_reset="once"`` start the model.
+
+        Raises
+        ------
+        ValidationError
+            The search would cost more than :data:`LOOKAHEAD_MAX_WORK` products a step at
+            this team size (the message gives the numbers).
+        """
+        n = int(observation.pursuers.shape[0])
+        B = 4 + self.headings
+        states = B**self.depth * self.horizon
+        work = n * (n - 1) / 2 * n * states
+        if work > LOOKAHEAD_MAX_WORK:
+            raise ValidationError(
+                f"lookahead with {n} pursuers would test every pair of pursuers against every "
+                f"pursuer in each of its {states} rolled-out states: {work:.3g} products a step "
+                f"(at most {LOOKAHEAD_MAX_WORK:.0e}, some 10 to 30 s); use fewer pursuers, a "
+                "smaller depth, horizon or headings, or another evader"
+            )
         super().reset(observation, limits, rng)
         self.model_resets = 0
         self.model_fallbacks = 0

@@ -68,6 +68,15 @@ Compared with the paper's formulation, the first input is not tightened: a guard
 flanking an evader that runs along its ray can use all of ``U`` (in the disk norm it closes
 in at ``sqrt(u_p^2 - u_e^2)`` instead of ``u_p - u_e``).
 
+*The cost.* The condensed QP over ``y = (z_1, v_1, ..., v_{K-1})`` has the cost
+``sum_{k=1}^{K-1} (z_k' Q z_k + v_k' R v_k) + z_K' P z_K``: eq. (TMPCOp)'s terms from
+``k = 1`` on. Its ``k = 0`` terms are dropped: ``z_0' Q z_0`` is the measured state's,
+a constant, but ``v_0' R v_0`` would weight the applied input ``u = z_1 - x``, and this
+formulation leaves the applied input **unweighted** (only the later nominal inputs carry
+``R``). With the paper's ``R = 0`` nothing differs; with ``R > 0`` the first input is
+chosen as if ``R`` were 0 for it (weighting it would make the QP's linear term depend on
+``x``, which the explicit laws, affine in ``x`` through the bounds only, do not allow).
+
 Euclidean norm
 --------------
 For the disk the sets are replaced on the safe side by regular polygons with
@@ -350,13 +359,28 @@ def _polygon_spec(offset_set: bool, r: float, sides: int) -> ErrorSpec:
     return _polygon_spec_of(offset_set, struct.pack("<d", r), sides)
 
 
+#: The tube weights' largest entry is kept within ``[2^-WEIGHT_BAND, 2^WEIGHT_BAND]``
+#: (:func:`_weights_bytes`): only the weights' ratios matter, but a QP whose Hessian is of
+#: order ``1e14`` or ``1e-20`` meets the solver's absolute tolerances as a different problem
+#: (a feasible start was reported infeasible at ``Q = 1e14 I``).
+WEIGHT_BAND = 20
+
+
 def _weights_bytes(settings: TubeSettings) -> bytes:
     """``np.stack([Q, R, P]).tobytes()`` of the tube weights (float64, C order).
 
     ``tobytes`` is C order for any layout, so the three 2x2 blocks joined are the stacked
-    array's bytes; other shapes go through ``np.stack`` itself (and its errors).
+    array's bytes; other shapes go through ``np.stack`` itself (and its errors). Weights
+    whose largest entry ``m`` lies outside ``[2^-WEIGHT_BAND, 2^WEIGHT_BAND]`` are all
+    multiplied by the power of two that brings ``m`` into ``[1, 2)``: exact in floating
+    point, and the same minimiser (the cost scaled by a positive constant); weights inside
+    the band (the paper's ``Q = I, R = 0, P = 3I`` among them) are used as they are.
     """
     ms = [np.asarray(m, dtype=float) for m in (settings.Q, settings.R, settings.P)]
+    top = max(abs(v) for m in ms for v in m.ravel().tolist())
+    if top > 0.0 and not (2.0**-WEIGHT_BAND <= top <= 2.0**WEIGHT_BAND):
+        shift = 1 - math.frexp(top)[1]  # top * 2**shift in [1, 2)
+        ms = [np.ldexp(m, shift) for m in ms]
     if all(m.shape == (2, 2) for m in ms):
         return b"".join([m.tobytes() for m in ms])
     return np.stack(ms).tobytes()
@@ -665,9 +689,10 @@ class SectorTube:
         self.guided = 0
         #: Guided steps (:meth:`guided_xy`) in the disk norm project onto the true disk
         #: ``|u|_2 <= u_p`` instead of its inscribed polygon ``U_in`` (exact, by enumeration of
-        #: the KKT points as in hold mode). Lemma 1 holds for any ``u`` of ``U``: the sector
-        #: step uses only ``x + u in X_bar``, and the next step's set contains ``-w``, which is
-        #: in ``U`` because ``u_e <= u_p``. Off by default (the polygon is the QP's own set).
+        #: the KKT points as in hold mode). Lemma 1 (``docs/capture.md``) holds for any ``u`` of
+        #: ``U``: the sector step uses only ``x + u in X_bar``, and the next step's set contains
+        #: ``-w``, which is in ``U`` because ``u_e <= u_p``. Off by default (the polygon is the
+        #: QP's own set).
         self.exact_guided_disk = False
         self._guided_only = False
         if first and not self._exact_hold:
@@ -988,11 +1013,11 @@ class SectorTube:
         The online re-partition of :class:`~encircle.strategies.EGPTubeMPC` hands a guardian
         a new sector every few steps; building a full tube (condensed QP, explicit laws,
         solver workspaces) for each would cost milliseconds. The guided step needs only the
-        one-step set ``F(x) = {u in U : A (x + u) <= b_bar}`` of the new rows (Lemma 1), so
-        the copy keeps this tube's sets, mode and counters and replaces the rows and their
-        tightening ``b_bar = offsets - h_{S (+) eps B}(A)`` (the same support function as
-        the constructor's). Use it through :meth:`guided_start` and :meth:`guided_xy` only:
-        :meth:`reset`, :meth:`control` and :meth:`control_xy` raise
+        one-step set ``F(x) = {u in U : A (x + u) <= b_bar}`` of the new rows (Lemma 1 of
+        ``docs/capture.md``), so the copy keeps this tube's sets, mode and counters and
+        replaces the rows and their tightening ``b_bar = offsets - h_{S (+) eps B}(A)`` (the
+        same support function as the constructor's). Use it through :meth:`guided_start`
+        and :meth:`guided_xy` only: :meth:`reset`, :meth:`control` and :meth:`control_xy` raise
         :class:`~encircle.errors.UsageError` (the QP data are this tube's).
 
         Raises
@@ -1038,10 +1063,10 @@ class SectorTube:
         """Start a :meth:`retargeted` tube at state ``x`` if ``F(x)`` is not empty.
 
         Computes the guided step toward ``g`` (as :meth:`guided_xy`) and, if it exists, makes
-        its nominal ``z_1 = x + u`` the plan ``(z_1, 0, ..., 0)``: the handover of Lemma 2
-        needs exactly ``F(x)`` non-empty (then ``x(t+1)`` is in the closed sector for every
-        evader input, and ``F(x(t+1))`` contains ``-w``). Returns False (the tube unchanged)
-        when no input is found.
+        its nominal ``z_1 = x + u`` the plan ``(z_1, 0, ..., 0)``: the handover of Lemma 2 of
+        ``docs/capture.md`` needs exactly ``F(x)`` non-empty (then ``x(t+1)`` is in the closed
+        sector for every evader input, and ``F(x(t+1))`` contains ``-w``). Returns False (the
+        tube unchanged) when no input is found.
         """
         if not all(math.isfinite(v) for v in (x0, x1, g0, g1)):
             raise ValidationError(f"state and guidance must be finite, got {(x0, x1, g0, g1)!r}")

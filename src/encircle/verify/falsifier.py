@@ -731,20 +731,20 @@ def falsify(
 
     Raises
     ------
-    TypeError
-        An unknown setting, or both ``config`` and settings.
     ValidationError
-        A bad setting (the message names it) or a bad scenario/strategy.
+        A bad or unknown setting (the message names it), both ``config`` and settings,
+        ``strategy_options`` with a strategy that is not a name, or a bad
+        scenario/strategy.
     NotEncircledError, InfeasibleError
         The strategy cannot start from the scenario (egp-tmpc without an EGP, ...).
     """
     if config is not None and settings:
-        raise TypeError("give either config or keyword settings, not both")
+        raise ValidationError("give either config or keyword settings, not both")
     if config is None:
         known = set(FalsifierConfig.__dataclass_fields__)
         unknown = sorted(set(settings) - known)
         if unknown:
-            raise TypeError(f"unknown falsifier setting(s) {unknown}; known: {sorted(known)}")
+            raise ValidationError(f"unknown falsifier setting(s) {unknown}; known: {sorted(known)}")
         config = FalsifierConfig(**settings)
     elif not isinstance(config, FalsifierConfig):
         raise ValidationError(f"config must be a FalsifierConfig, got {type(config).__name__}")
@@ -753,20 +753,30 @@ def falsify(
     seed = as_int(seed, "seed", minimum=0)
     options = dict(strategy_options or {})
     if options and not isinstance(strategy, str):
-        raise TypeError("strategy_options apply only to a registered strategy name")
+        raise ValidationError("strategy_options apply only to a registered strategy name")
     if not (isinstance(strategy, (str, PursuitStrategy)) or callable(strategy)):
         raise ValidationError(
             f"strategy must be a registered name, a PursuitStrategy or a factory, got {strategy!r}"
         )
     max_steps = config.max_steps if config.max_steps is not None else scenario.max_steps
     sectors: Any = options.get("sectors", 4)
+    rule: Any = options.get("guardian_rule", "fixed")
     if isinstance(strategy, str):
         name = strategy
     elif isinstance(strategy, PursuitStrategy):
         name, sectors = strategy.name, getattr(strategy, "sectors", 4)
+        rule = getattr(strategy, "guardian_rule", "fixed")
     else:
         name = ""  # a factory: nothing is known before it is called
-    if scenario.double_integrator:
+    if rule == "farthest":
+        bound = CaptureBound(
+            steps=None,
+            proven=False,
+            method="none",
+            reason="guardian_rule='farthest' hands sectors to chasers during the game; the "
+            "lemmas of docs/verification.md are for the guardians of t = 0 kept",
+        )
+    elif scenario.double_integrator:
         bound = CaptureBound(
             steps=None,
             proven=False,
