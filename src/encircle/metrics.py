@@ -8,7 +8,9 @@ The polygon and its bottom boundary
 -----------------------------------
 *The polygon* of the paper's snapshots is the hull of the guardians for an egp-tmpc
 episode (the paper connects "only these 4 pursuers") and of all pursuers otherwise
-(:func:`polygon_indices`). Its *bottom boundary* is the lower chain of that hull
+(:func:`polygon_indices`); with ``guardian_rule="farthest"`` the guardians of each frame
+(:func:`guardians_by_frame`: those of ``t = 0`` and the handovers). Its *bottom boundary*
+is the lower chain of that hull
 (:func:`lower_chain`); :func:`bottom_boundary_distance` is the evader's signed distance to
 it (negative below), and :func:`bottom_boundary_escape` the first step below it by more
 than the encirclement test's tolerance.
@@ -35,6 +37,7 @@ if TYPE_CHECKING:
 
 __all__ = [
     "step_metrics",
+    "guardians_by_frame",
     "polygon_indices",
     "polygon_margins",
     "lower_chain",
@@ -64,36 +67,75 @@ def step_metrics(
     return margins, margins >= -tols, nearest
 
 
-def polygon_indices(episode: Episode) -> NDArray[np.intp]:
-    """Pursuers whose convex hull is *the polygon* of the paper's snapshots.
+def guardians_by_frame(episode: Episode) -> NDArray[np.intp] | None:
+    """The guardian of each sector at each frame, shape ``(T+1, M)``, or None (no roles).
+
+    ``episode.info["guardians"]`` (the guardians of ``t = 0``, in sector order) with
+    ``info["handovers"]`` applied (``guardian_rule="farthest"``: ``{"t", "sector", "from",
+    "to"}``, the new guardian plays from step ``t`` on, so it is the sector's guardian from
+    frame ``t``). Without handovers every row is ``info["guardians"]``.
+
+    Raises
+    ------
+    ValidationError
+        The recorded guardians or handovers are not valid pursuer and sector indices.
+    """
+    info = episode.info or {}
+    guardians = info.get("guardians")
+    if not guardians:
+        return None
+    n = int(episode.pursuers.shape[1])
+    idx = np.asarray(list(guardians), dtype=np.intp).reshape(-1)
+    if np.any(idx < 0) or np.any(idx >= n):
+        raise ValidationError(
+            f"episode.info['guardians'] = {list(guardians)} is not a set of indices of "
+            f"the {n} pursuers"
+        )
+    frames = np.tile(idx, (int(episode.pursuers.shape[0]), 1))
+    for h in info.get("handovers") or []:
+        try:
+            t, m, new = int(h["t"]), int(h["sector"]), int(h["to"])
+        except (KeyError, TypeError, ValueError) as exc:
+            raise ValidationError(
+                f"episode.info['handovers'] has a malformed entry {h!r:.80}"
+            ) from exc
+        if not (0 <= m < idx.size and 0 <= new < n and t >= 0):
+            raise ValidationError(
+                f"episode.info['handovers'] entry {h!r:.80} is not a step, a sector of the "
+                f"{idx.size} and a pursuer of the {n}"
+            )
+        frames[t:, m] = new
+    return frames
+
+
+def polygon_indices(episode: Episode, t: int = 0) -> NDArray[np.intp]:
+    """Pursuers whose convex hull is *the polygon* of the paper's snapshots, at frame ``t``.
 
     Parameters
     ----------
     episode : Episode
         A simulated or loaded episode.
+    t : int, optional
+        The frame (default 0). Only ``guardian_rule="farthest"`` changes the guardians
+        during a game (:func:`guardians_by_frame`).
 
     Returns
     -------
     ndarray of int
-        ``episode.info["guardians"]`` when present and non-empty (an egp-tmpc episode: the
-        paper connects "only these 4 pursuers"), else all pursuers.
+        The guardians at frame ``t`` when ``episode.info["guardians"]`` is present and
+        non-empty (an egp-tmpc episode: the paper connects "only these 4 pursuers"), else
+        all pursuers.
 
     Raises
     ------
     ValidationError
         The recorded guardians are not valid pursuer indices.
     """
-    n = int(episode.pursuers.shape[1])
-    guardians = (episode.info or {}).get("guardians")
-    if guardians:
-        idx = np.asarray(list(guardians), dtype=np.intp).reshape(-1)
-        if np.any(idx < 0) or np.any(idx >= n):
-            raise ValidationError(
-                f"episode.info['guardians'] = {list(guardians)} is not a set of indices of "
-                f"the {n} pursuers"
-            )
-        return idx
-    return np.arange(n, dtype=np.intp)
+    frames = guardians_by_frame(episode)
+    if frames is not None:
+        row: NDArray[np.intp] = frames[t]
+        return row
+    return np.arange(int(episode.pursuers.shape[1]), dtype=np.intp)
 
 
 def lower_chain(points: ArrayLike) -> NDArray[np.float64]:
@@ -157,10 +199,12 @@ def bottom_boundary_distance(episode: Episode) -> NDArray[np.float64]:
         Positive while the evader is on or above the bottom boundary, negative once it is
         below (escaped through it); NaN where the polygon has no non-vertical edge.
     """
-    idx = polygon_indices(episode)
-    P = np.asarray(episode.pursuers, dtype=float)[:, idx, :]
+    P = np.asarray(episode.pursuers, dtype=float)
     E = np.asarray(episode.evader, dtype=float)
-    return np.array([_signed_bottom_distance(P[t], E[t]) for t in range(E.shape[0])])
+    frames = guardians_by_frame(episode)
+    if frames is None:
+        frames = np.tile(np.arange(P.shape[1]), (E.shape[0], 1))
+    return np.array([_signed_bottom_distance(P[t, frames[t]], E[t]) for t in range(E.shape[0])])
 
 
 def bottom_boundary_escape(episode: Episode) -> int | None:
@@ -189,8 +233,13 @@ def bottom_boundary_escape(episode: Episode) -> int | None:
 
 
 def polygon_margins(episode: Episode) -> NDArray[np.float64]:
-    """Signed distance from the evader to the boundary of the polygon, per step."""
-    idx = polygon_indices(episode)
+    """Signed distance from the evader to the boundary of the polygon, per step.
+
+    The polygon of each frame: :func:`polygon_indices` at that frame.
+    """
     P = np.asarray(episode.pursuers, dtype=float)
     E = np.asarray(episode.evader, dtype=float)
-    return np.array([hull_margin(P[t, idx], E[t]) for t in range(E.shape[0])])
+    frames = guardians_by_frame(episode)
+    if frames is None:
+        frames = np.tile(np.arange(P.shape[1]), (E.shape[0], 1))
+    return np.array([hull_margin(P[t, frames[t]], E[t]) for t in range(E.shape[0])])

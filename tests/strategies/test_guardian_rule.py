@@ -18,6 +18,8 @@ from scipy.spatial import ConvexHull
 from encircle import Scenario, simulate, simulate_batch
 from encircle.errors import ValidationError
 from encircle.experiments.families import FAMILIES, sample_scenario
+from encircle.export._scene import scene_of
+from encircle.metrics import guardians_by_frame, polygon_margins
 from encircle.observation import Observation
 from encircle.strategies import make_strategy
 
@@ -87,11 +89,8 @@ def test_every_step_follows_the_rule_and_keeps_the_hull(norm: str) -> None:
         # the guardians in force at each step, from t = 0 and the log of handovers
         log = {(h["t"], h["sector"]): (h["from"], h["to"]) for h in ep.info["handovers"]}
         handovers += len(log)
-        # rebuild the guardians of t = 0 by undoing the handovers from the end
-        g = list(ep.info["guardians"])
-        for h in reversed(ep.info["handovers"]):
-            assert g[h["sector"]] == h["to"]
-            g[h["sector"]] = h["from"]
+        g = list(ep.info["guardians"])  # the guardians of t = 0
+        assert g == list(strat.start_guardians)
         T = ep.pursuer_inputs.shape[0]
         for t in range(T):
             rel = ep.pursuers[t] - ep.evader[t]
@@ -123,7 +122,13 @@ def test_every_step_follows_the_rule_and_keeps_the_hull(norm: str) -> None:
                 else:
                     want = d if np.hypot(*d) <= r else d / np.hypot(*d) * r
                 np.testing.assert_allclose(u, want, rtol=0, atol=1e-12 * max(1.0, r))
-        assert g == ep.info["guardians"]
+        assert g == strat.guardians.tolist()  # the guardians in force at the end
+        by_frame = guardians_by_frame(ep)
+        assert by_frame is not None
+        assert by_frame[-1].tolist() == g and by_frame[0].tolist() == ep.info["guardians"]
+        for h in ep.info["handovers"]:
+            assert by_frame[h["t"], h["sector"]] == h["to"]
+            assert h["t"] == 0 or by_frame[h["t"] - 1, h["sector"]] == h["from"]
     assert handovers > 0  # the rule was exercised
 
 
@@ -149,7 +154,7 @@ def test_a_handover_keeps_the_counters_of_the_tube_handed_over() -> None:
     assert info["fallbacks"] == 1 and info["handovers"] == [
         {"t": 2, "sector": 1, "from": 1, "to": 4}
     ]
-    assert info["chasers"] == [1]
+    assert info["guardians"] == [0, 1, 2, 3] and info["chasers"] == [4]  # the roles of t = 0
 
 
 def test_a_handover_whose_tube_cannot_start_is_refused() -> None:
@@ -208,3 +213,30 @@ def test_auto_resolves_to_no_repartition_and_no_budget_under_the_rule() -> None:
     assert strat.repartition_used == "none"
     assert strat.margin_budget_used[0] == 0.0
     assert ep.encirclement_kept
+
+
+def test_polygon_metrics_follow_the_handovers() -> None:
+    """The polygon of each frame is that of the guardians in force there (SciPy's hull)."""
+    rng = np.random.default_rng(11)
+    found = 0
+    for k in range(40):
+        sc = sample_scenario(FAMILIES[k % len(FAMILIES)], rng, n_pursuers=8)
+        ep = simulate(
+            sc, make_strategy("egp-tmpc", sc, guardian_rule="farthest"), "dominance", seed=k
+        )
+        if not ep.info["handovers"]:
+            continue
+        found += 1
+        frames = guardians_by_frame(ep)
+        assert frames is not None
+        got = polygon_margins(ep)
+        scene = scene_of(ep)  # what the MCAP and Rerun exporters draw
+        for t in range(ep.pursuers.shape[0]):
+            assert scene.guardians_at(t) == frames[t].tolist()
+            assert got[t] >= 0.0
+            assert got[t] == pytest.approx(
+                _hull_margin(ep.pursuers[t, frames[t]], ep.evader[t]), abs=1e-9
+            )
+        if found >= 3:
+            break
+    assert found >= 1

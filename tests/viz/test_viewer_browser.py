@@ -407,3 +407,44 @@ def test_a_63_bit_seed_is_shown_exactly(page: Loaded, tmp_path: Path) -> None:
     title = page.page.evaluate("document.querySelector('section.panel h2').textContent")
     assert title == f"direct-charge vs random (seed {seed})"
     assert page.errors == []
+
+
+#: The guardians' polygon of the first panel, as the points its SVG element holds.
+GUARD_POINTS = """() => document.querySelector('section.panel polygon[stroke="#2b6e2b"]')
+  .getAttribute("points").trim().split(/\\s+/).map((s) => s.split(",").map(Number))"""
+
+
+def test_polygon_and_roles_follow_the_handovers(page: Loaded, tmp_path: Path) -> None:
+    # guardian_rule="farthest" hands a sector over during the game: the guardians' polygon
+    # and the pursuers' roles of each frame are those in force there
+    from encircle.experiments.families import FAMILIES, sample_scenario
+    from encircle.strategies import make_strategy
+
+    rng = np.random.default_rng(11)
+    ep = None
+    for k in range(40):
+        sc = sample_scenario(FAMILIES[k % len(FAMILIES)], rng, n_pursuers=8)
+        run = encircle.simulate(
+            sc, make_strategy("egp-tmpc", sc, guardian_rule="farthest"), "dominance", seed=k
+        )
+        if run.info["handovers"] and run.info["handovers"][0]["t"] > 0:
+            ep = run
+            break
+    assert ep is not None
+    h = ep.info["handovers"][0]
+    path = write_viewer([ep], tmp_path / "handovers.html")
+    show(page, path)
+    slider = page.page.locator("#step")
+    q = length_quantum([ep])
+    for k, holder in ((h["t"] - 1, h["from"]), (h["t"], h["to"])):
+        slider.fill(str(k))
+        pts = page.page.evaluate(GUARD_POINTS)
+        # the sector's vertex of the polygon is its guardian at that frame (y drawn negated)
+        got = pts[h["sector"]]
+        want = ep.pursuers[k, holder]
+        assert abs(got[0] - want[0]) <= q and abs(-got[1] - want[1]) <= q
+        page.page.locator(f'section[data-episode="0"] [data-agent="p{holder}"]').hover()
+        text = page.page.locator("#tooltip").text_content() or ""
+        assert f"pursuer {holder}: guardian of sector {h['sector']}" in text
+    page.page.mouse.move(1, 1)
+    assert page.errors == []

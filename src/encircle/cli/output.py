@@ -167,27 +167,23 @@ def print_episode(ep: Episode, out: TextIO) -> None:
             file=out,
         )
         guardians: list[int] = list(ep.info.get("guardians") or egp.get("pursuers") or [])
-        moved = ep.info.get("handovers")
         print(
-            (
-                "  guardians at the end (sector: pursuer): "
-                if moved
-                else "  guardians (sector: pursuer): "
-            )
+            "  guardians (sector: pursuer): "
             + ", ".join(f"{m}: P{i}" for m, i in enumerate(guardians)),
             file=out,
         )
         if ep.info.get("guardian_rule") == "farthest":
+            moved = list(ep.info.get("handovers") or [])
             refused = int(ep.info.get("handovers_refused") or 0)
-            print(
-                f"  guardian rule farthest (Algorithm 2): {len(moved or [])} handovers"
-                + (
-                    f", {refused} refused (the farther pursuer's tube could not start)"
-                    if refused
-                    else ""
-                ),
-                file=out,
-            )
+            final = list(guardians)
+            for h in moved:
+                final[int(h["sector"])] = int(h["to"])
+            line = f"  guardian rule farthest (Algorithm 2): {len(moved)} handovers"
+            if moved:
+                line += ", at the end " + ", ".join(f"{m}: P{i}" for m, i in enumerate(final))
+            if refused:
+                line += f"; {refused} refused (the farther pursuer's tube could not start)"
+            print(line, file=out)
         chasers: list[int] = list(ep.info.get("chasers") or [])
         print(
             "  chasers: " + (", ".join(f"P{i}" for i in chasers) if chasers else "none"),

@@ -338,7 +338,7 @@ PAIR_BLOCK = 1 << 22
 
 #: Largest work of one :class:`LookAhead` step, ``N (N - 1) / 2 * N * states`` products
 #: (every pair's normal against every pursuer, in every rolled-out state): about 10 to 30 s
-#: of CPU. With the default search (1,152 states) that is 256 pursuers.
+#: of CPU. With the default search (1,152 states) that is up to 259 pursuers.
 LOOKAHEAD_MAX_WORK = 1e10
 
 
@@ -479,7 +479,7 @@ class LookAhead(Evader):
     pair of pursuers against every pursuer: ``N (N - 1) / 2 * N`` products a state, in
     blocks of bounded memory (:data:`PAIR_BLOCK`). A search whose step would cost more than
     :data:`LOOKAHEAD_MAX_WORK` products is refused at :meth:`reset` with the numbers (with
-    the defaults, beyond 256 pursuers).
+    the defaults, from 260 pursuers on).
     """
 
     name = "lookahead"

@@ -634,7 +634,7 @@ def to_mcap(episode: Any, path: str | Path) -> Path:
                             stamp,
                             WORLD_FRAME,
                             "guardians",
-                            lines=[_line(1, pursuers[t][scene.guardians], GUARDIANS_RGBA)],
+                            lines=[_line(1, pursuers[t][scene.guardians_at(t)], GUARDIANS_RGBA)],
                         )
                     )
                 if "/markers/sectors" in channels:

@@ -163,7 +163,7 @@ def to_rerun(episode: Any, path: str | Path) -> Path:
                 "world/hull", rr.LineStrips2D([hull_loop(pursuers[t])], colors=[_rgba8(HULL_RGBA)])
             )
             if len(scene.guardians) >= 3:
-                g = pursuers[t][scene.guardians]
+                g = pursuers[t][scene.guardians_at(t)]
                 rec.log(
                     "world/guardians",
                     rr.LineStrips2D([np.vstack([g, g[:1]])], colors=[_rgba8(GUARDIANS_RGBA)]),

@@ -605,6 +605,7 @@ class EGPTubeMPC(PursuitStrategy):
         self.tubes: list[SectorTube] = []
         self._chasers: NDArray[np.intp] = np.zeros(0, dtype=np.intp)
         self._guardian_list: list[int] = []
+        self.start_guardians: list[int] = []
         self._chaser_list: list[int] = []
         self._n_pursuers = 0
         self._limits: Limits | None = None
@@ -688,6 +689,9 @@ class EGPTubeMPC(PursuitStrategy):
         if not self.tubes:
             self._refuse(observation, limits, reasons)
         self._guardian_list = [int(i) for i in self.guardians]
+        #: the guardians of t = 0 (``info()["guardians"]``; :attr:`guardians` are those in
+        #: force, which only ``guardian_rule="farthest"`` changes, see :attr:`handovers`)
+        self.start_guardians = list(self._guardian_list)
         assert self.partition is not None
         self.partition_log = [(-1, self.partition)]
         self._prev_evader = (observation.evader.item(0), observation.evader.item(1))
@@ -1587,10 +1591,14 @@ class EGPTubeMPC(PursuitStrategy):
         """
         if self.egp is None:
             return {}
+        start = getattr(self, "start_guardians", None) or [int(i) for i in self.guardians]
+        taken = set(start)
         out: dict[str, Any] = {
             "egp": self.egp.to_dict(),
-            "guardians": [int(i) for i in self.guardians],
-            "chasers": [int(i) for i in self._chasers],
+            # the roles of t = 0 (with guardian_rule="farthest", "handovers" below changes
+            # them: encircle.metrics.guardians_by_frame)
+            "guardians": [int(i) for i in start],
+            "chasers": [i for i in range(self._n_pursuers) if i not in taken],
             "tube_mode": self.tubes[0].mode if self.tubes else None,
             "horizon": self.tube_settings.horizon,
             "holds": int(sum(t.holds for t in self.tubes)) + self._retired[1],

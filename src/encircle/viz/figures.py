@@ -30,8 +30,9 @@ The polygon and its bottom boundary
 -----------------------------------
 The paper connects "the pursuers ... to form a polygon", and for its own method "only
 these 4 pursuers" that keep the encirclement. Here **the polygon** at step ``t`` is the
-convex hull of the guardians (``episode.info["guardians"]``, the EGP's pursuer of each
-sector) for an egp-tmpc episode, and of all pursuers otherwise (:func:`polygon_indices`).
+convex hull of the guardians in force at ``t`` (``episode.info["guardians"]``, the EGP's
+pursuer of each sector, changed only by the handovers of ``guardian_rule="farthest"``) for
+an egp-tmpc episode, and of all pursuers otherwise (:func:`polygon_indices`).
 
 The paper does not define "the polygon's bottom boundary". Here it is the polygon's
 **lower chain**: the edges whose outward normal points downward (negative ``y``
@@ -529,10 +530,9 @@ def fig_snapshots(
     E = np.asarray(episode.evader, dtype=float)
     UP = np.asarray(episode.pursuer_inputs, dtype=float)
     UE = np.asarray(episode.evader_inputs, dtype=float)
-    poly_idx = polygon_indices(episode)
     info = episode.info or {}
     guardians = {int(i) for i in info.get("guardians", [])}
-    chasers = [int(i) for i in info.get("chasers", [])]
+    chasers: list[int] = []
     sc = episode.scenario
     fastest = sc.pursuer_speed * (math.sqrt(2.0) if sc.norm == "inf" else 1.0)
     min_span = 6.0 * float(sc.capture_radius)
@@ -555,11 +555,13 @@ def fig_snapshots(
                 out["trails"].append(line)
             (line,) = ax.plot(E[: t + 1, 0], E[: t + 1, 1], color=EVADER_COLOR, lw=0.9, alpha=0.5)
             out["trails"].append(line)
+        poly_idx = polygon_indices(episode, t)  # the guardians in force at frame t
         hull = convex_hull(P[t, poly_idx])
         if hull.shape[0] >= 2:
             patch = Polygon(hull, closed=True, fill=False, edgecolor=HULL_COLOR, lw=1.6, zorder=2)
             ax.add_patch(patch)
             out["polygon"].append(patch)
+        chasers = sorted(set(range(P.shape[1])) - set(poly_idx.tolist())) if guardians else []
         lead = [i for i in range(P.shape[1]) if i not in chasers]
         (sq,) = ax.plot(
             P[t, lead, 0], P[t, lead, 1], "s", color=PURSUER_COLOR, ms=5.5, ls="none", zorder=4

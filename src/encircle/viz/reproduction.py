@@ -117,17 +117,14 @@ class Outcome:
     @classmethod
     def of(cls, episode: Episode) -> Outcome:
         """Measure an episode."""
-        from encircle.geometry import hull_margin
         from encircle.metrics import (
             bottom_boundary_distance,
             bottom_boundary_escape,
-            polygon_indices,
+            polygon_margins,
         )
 
-        idx = polygon_indices(episode)
-        P = np.asarray(episode.pursuers, dtype=float)
-        E = np.asarray(episode.evader, dtype=float)
-        poly = min(hull_margin(P[t, idx], E[t]) for t in range(E.shape[0]))
+        # the polygon of each frame (the guardians in force there)
+        poly = float(np.min(polygon_margins(episode)))
         b = bottom_boundary_distance(episode)
         return cls(
             method=episode.strategy,

@@ -472,7 +472,23 @@ def _episode_payload(ep: Episode, length_dec: int, input_dec: int, half: float) 
         "guardians": guardians,
         "chasers": _index_list(info.get("chasers")),
         "tube": _tube_payload(ep, sectors, guardians, length_dec, half) if sectors else None,
+        **_handovers_payload(info),
     }
+
+
+def _handovers_payload(info: Mapping[str, Any]) -> dict[str, Any]:
+    """``{"handovers": [[t, sector, from, to], ...]}`` of ``guardian_rule="farthest"``, or {}.
+
+    The viewer draws the guardians' polygon and the roles of each frame from
+    ``guardians`` (those of ``t = 0``) and these (:func:`encircle.metrics.guardians_by_frame`).
+    """
+    rows = []
+    for h in info.get("handovers") or []:
+        try:
+            rows.append([int(h["t"]), int(h["sector"]), int(h["from"]), int(h["to"])])
+        except (KeyError, TypeError, ValueError):
+            return {}  # not the strategy's log: no roles that change
+    return {"handovers": rows} if rows else {}
 
 
 def viewer_data(episodes: Episode | Sequence[Episode]) -> dict[str, Any]:

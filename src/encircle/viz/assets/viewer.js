@@ -101,10 +101,20 @@
     return "M" + pt(x, y) + "L" + pt(tx, ty) + "M" + pt(lx, ly) + "L" + pt(tx, ty) + "L" + pt(rx, ry);
   }
 
-  function roleOf(e, i) {
+  // the guardians in force at frame f: those of t = 0 and the handovers of
+  // guardian_rule="farthest" ([t, sector, from, to]: the new guardian plays from step t)
+  function guardiansAt(e, f) {
+    if (!e.handovers || !e.handovers.length) { return e.guardians; }
+    var g = e.guardians.slice();
+    e.handovers.forEach(function (h) { if (h[0] <= f) { g[h[1]] = h[3]; } });
+    return g;
+  }
+
+  function roleOf(e, i, f) {
     if (e.guardians) {
-      var m = e.egp ? e.egp.pursuers.indexOf(i) : e.guardians.indexOf(i);
-      if (m < 0 && e.egp) { m = e.guardians.indexOf(i); }
+      var moved = !!(e.handovers && e.handovers.length), g = guardiansAt(e, f || 0);
+      var m = e.egp && !moved ? e.egp.pursuers.indexOf(i) : g.indexOf(i);
+      if (m < 0 && e.egp) { m = g.indexOf(i); }
       if (m >= 0) { return { text: "guardian of sector " + m, sector: m }; }
       return { text: "chaser", sector: -1 };
     }
@@ -309,7 +319,7 @@
       return "evader (" + e.evader_policy + ")\nposition (" + fmt(q[0], LDEC) + ", " + fmt(q[1], LDEC) + ")\n" +
         "input " + (w ? "(" + fmt(w[0], IDEC) + ", " + fmt(w[1], IDEC) + ")" : "none (game over)");
     }
-    var role = roleOf(e, i), u = pInput(e, f, i), p = pursuer(e, f, i);
+    var role = roleOf(e, i, f), u = pInput(e, f, i), p = pursuer(e, f, i);
     var tube = "no tube (not a guardian)";
     if (role.sector >= 0) {
       tube = "tube status not recorded";
@@ -369,7 +379,15 @@
     }
     P.hull.setAttribute("points", hull(pts).map(function (p) { return pt(p[0], p[1]); }).join(" "));
     if (e.guardians && e.guardians.length > 2) {
-      P.guard.setAttribute("points", e.guardians.map(function (g) { var p = pursuer(e, f, g); return pt(p[0], p[1]); }).join(" "));
+      P.guard.setAttribute("points", guardiansAt(e, f).map(function (g) { var p = pursuer(e, f, g); return pt(p[0], p[1]); }).join(" "));
+    }
+    if (e.handovers && e.handovers.length) {  // roles that change: the markers of frame f
+      for (i = 0; i < N; i++) {
+        var r = roleOf(e, i, f);
+        P.agents[i].setAttribute("fill", r.sector >= 0 ? PURSUER : CHASER);
+        P.agents[i].setAttribute("stroke", r.sector >= 0 ? SECTOR[r.sector % SECTOR.length] : "#ffffff");
+        P.agents[i].setAttribute("aria-label", "pursuer " + i + ", " + r.text);
+      }
     }
     if (P.plans.length) {
       var K1 = e.tube.plan_points, M = P.plans.length, fp = Math.min(f, e.steps - 1);
