@@ -167,12 +167,17 @@ def print_episode(ep: Episode, out: TextIO) -> None:
             file=out,
         )
         guardians: list[int] = list(ep.info.get("guardians") or egp.get("pursuers") or [])
+        moving = ep.info.get("guardian_rule") == "farthest"
         print(
-            "  guardians (sector: pursuer): "
+            (
+                "  guardians at t = 0 (sector: pursuer): "
+                if moving
+                else "  guardians (sector: pursuer): "
+            )
             + ", ".join(f"{m}: P{i}" for m, i in enumerate(guardians)),
             file=out,
         )
-        if ep.info.get("guardian_rule") == "farthest":
+        if moving:
             moved = list(ep.info.get("handovers") or [])
             refused = int(ep.info.get("handovers_refused") or 0)
             final = list(guardians)
@@ -186,7 +191,8 @@ def print_episode(ep: Episode, out: TextIO) -> None:
             print(line, file=out)
         chasers: list[int] = list(ep.info.get("chasers") or [])
         print(
-            "  chasers: " + (", ".join(f"P{i}" for i in chasers) if chasers else "none"),
+            ("  chasers at t = 0: " if moving else "  chasers: ")
+            + (", ".join(f"P{i}" for i in chasers) if chasers else "none"),
             file=out,
         )
 
