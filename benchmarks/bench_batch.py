@@ -46,6 +46,7 @@ from typing import Any
 import numpy as np
 
 import encircle
+from benchmarks.suite import WARM_SEED, clear_memos
 from encircle import kernels
 from encircle.batch import simulate_batch, simulate_batch_table
 from encircle.experiments.families import FAMILIES, sample_scenario
@@ -183,16 +184,20 @@ def main(argv: list[str] | None = None) -> int:
         f"before: {load()}"
     )
     starts = family_starts(B)
+    warm = family_starts(64, seed=WARM_SEED)  # other starts: every kernel loaded, no memo
     rows: list[tuple[str, str, str]] = []
     for strategy, evader in PAIRS:
-        simulate_batch_table(starts[:8], strategy, evader, list(range(8)))  # warm
+        simulate_batch_table(warm, strategy, evader, list(range(len(warm))))
+        clear_memos()
         t0, c0 = time.perf_counter(), time.process_time()
         table = simulate_batch_table(starts, strategy, evader, list(range(B)))
         t_table, c_table = time.perf_counter() - t0, time.process_time() - c0
         played = [sc for sc, st in zip(starts, table.status, strict=True) if st == "played"]
+        clear_memos()  # the same starts again: not from the table's memos
         t0, c0 = time.perf_counter(), time.process_time()
         simulate_batch(played, strategy, evader, list(range(len(played))))
         t_eps, c_eps = time.perf_counter() - t0, time.process_time() - c0
+        clear_memos()
         serial = serial_rate(starts[:S], strategy, evader)
         pair = f"{strategy} vs {evader}"
         counts = {s: table.status.count(s) for s in sorted(set(table.status))}

@@ -86,11 +86,15 @@ def _sweep(
     plan: Any, name: str, workers: int, directory: Path, chunk: int | None
 ) -> dict[str, Any]:
     from benchmarks.bench_sweep import _cold_fork_server, _CPUMeter
+    from benchmarks.suite import clear_memos
     from encircle.experiments import ResultStore, run_sweep
 
     path = directory / f"{name}-{time.monotonic_ns()}.sqlite"
     plan.check_episodes()  # once, outside the timed part (it is cached on the plan)
     _cold_fork_server()  # each sweep starts its workers as a fresh `encircle sweep` does
+    # and the serial sweep, which runs in this process, without the memos of the earlier
+    # rounds (each round plays the same starts), as the pools' fresh workers are
+    clear_memos()
     executor = _executor(name, workers)
     with ResultStore(path) as store:
         t0 = time.perf_counter()

@@ -1,10 +1,12 @@
 """The benchmark suite: ``python -m benchmarks [--quick] [--json PATH]`` or ``encircle bench``.
 
 Every figure is measured in one run on the machine at hand and printed side by side with
-its median and 99th percentile; each row names the machine (cores, CPU model) and the
-load average it ran under. Nothing here is a test: there are no assertions, the targets
-of the performance issue are *reported* (met, or missed by how much), and results are
-saved as JSON with ``--json``.
+its median and 99th percentile; each row names the machine (cores, CPU model), and the
+header the load average at the start and the end of the run. Nothing here is a test:
+there are no assertions, the targets of the performance issue are *reported* (met, or
+missed by how much), and results are saved as JSON with ``--json``. Timed runs do not
+profit from the package's process-wide memos of an earlier identical run
+(:func:`clear_memos`; see the ``episode`` and ``memory`` rows).
 
 Rows
 ----
@@ -32,7 +34,13 @@ Rows
     measured under the same load (issue 14). Each episode is timed with the reference
     code and, when Numba works, again with the compiled kernels (rows named ``numba
     kernels``: ``ENCIRCLE_KERNELS=numba``, a loop over ``simulate()`` that has paid
-    Numba's load), the two backends in turn episode by episode.
+    Numba's load), the two backends in turn episode by episode. Each timed episode is a
+    **new start in a process that has played before**: the package's memos are emptied
+    (:func:`clear_memos`) and another start of the same game (a paper-family start, seed
+    :data:`EPISODE_OTHER_SEED`) is played untimed first, so the paper episode pays its own
+    EGP, tubes and explicit laws, as a user's single episode does, instead of finding them
+    in the memos of the previous repetition (measured: the warm repeat of the same start
+    costs about half). Imports and Numba's load are not counted.
 ``batch``
     :class:`~encircle.tube.batch.TubeBatch` on 10,000 states of one sector: cold (empty
     cache), warm (the same states again), and the next step of all 10,000 with the
@@ -51,6 +59,8 @@ Rows
     :func:`~encircle.experiments.run_sweep` with a serial executor when importable, else a
     loop of :func:`~encircle.simulate.simulate`), at checkpoints: flat means it does not
     grow with the number of episodes.
+    The group starts with the memos emptied and the process's peak resident size reset
+    (``/proc/self/clear_refs``), so its peaks are the sweep's, not the earlier groups'.
 
 Timing: ``time.perf_counter_ns`` around each call, garbage collector paused in the
 micro-benchmarks (as :mod:`timeit` does) and running in the episode and sweep rows.
@@ -60,6 +70,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import functools
 import gc
 import importlib
 import json
@@ -68,6 +79,7 @@ import os
 import platform
 import sys
 import time
+from collections import OrderedDict
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
@@ -76,7 +88,7 @@ from typing import Any, TextIO
 import numpy as np
 from numpy.typing import NDArray
 
-from encircle.errors import ValidationError
+from encircle.errors import EncircleError, ValidationError
 
 __all__ = [
     "BenchConfig",
@@ -507,6 +519,65 @@ def _cvxpy_path(
     return times * 1e-9, us, solver or "cvxpy default"
 
 
+# -- memos -----------------------------------------------------------------------------------
+# encircle keeps pure-function memos across episodes (the explicit laws of a tube QP, the EGP
+# of a start, the condensed QPs and tightened rows of a sector, the batched engine's reset
+# memo, ...): a later episode of the *same* start in one process finds its set-up done. A
+# benchmark that repeats one start would time that warm repeat instead of the episode a
+# user plays once, so the groups empty them (changing no result: each is a pure function of
+# its key). Compiled kernels stay loaded (machine code, not a memo).
+
+
+def _memos() -> list[Any]:
+    from encircle._lru import LRUMemo
+
+    found: list[Any] = []
+    seen: set[int] = set()
+    for name, module in list(sys.modules.items()):
+        if module is None or not (name == "encircle" or name.startswith("encircle.")):
+            continue
+        for attr, value in list(vars(module).items()):
+            if id(value) in seen:
+                continue
+            memo = isinstance(value, functools._lru_cache_wrapper | LRUMemo) or (
+                isinstance(value, OrderedDict) and attr.endswith("_MEMO")
+            )
+            if memo:
+                seen.add(id(value))
+                found.append(value)
+    return found
+
+
+def clear_memos() -> int:
+    """Empty every memo of the loaded encircle modules; returns how many were emptied."""
+    from encircle.batch._memo import RESETS
+    from encircle.tube.explicit import clear_law_memo
+
+    clear_law_memo()
+    RESETS.clear()
+    memos = _memos()
+    for memo in memos:
+        if isinstance(memo, functools._lru_cache_wrapper):
+            memo.cache_clear()
+        else:
+            memo.clear()
+    return len(memos)
+
+
+def reset_peak_rss() -> bool:
+    """Reset the process's peak resident set size to its current one (Linux), if possible.
+
+    Writing ``5`` to ``/proc/self/clear_refs`` resets ``VmHWM``; a memory measurement after
+    other groups then reads its own peak, not theirs. Returns False where it is not possible.
+    """
+    try:
+        with open("/proc/self/clear_refs", "w", encoding="ascii") as fh:
+            fh.write("5")
+    except OSError:
+        return False
+    return True
+
+
 # -- groups ----------------------------------------------------------------------------------
 
 
@@ -515,6 +586,9 @@ def _group_tube_qp(cfg: BenchConfig, tag: str, log: TextIO | None) -> list[Bench
     K = 10
     traj = _trajectory(K, cfg.solves, cfg.seed)
     rand = _random_states(cfg.solves, cfg.seed + 1, K)
+    # the trajectory's own tube built this QP's laws in the process-wide memo: empty it, so
+    # that the timed tube builds the laws it counts (its misses as a new start pays them)
+    clear_memos()
     tube = _tube_path(K, traj)
     t_enc = _time_calls(tube.control, list(traj))
     u_enc = np.array([tube.control(x).u for x in traj])  # answers, for the cvxpy check
@@ -710,6 +784,10 @@ def _bare_loop(up: NDArray[np.float64], ue: NDArray[np.float64], P0: Any, E0: An
     return (time.perf_counter_ns() - t0) * 1e-9
 
 
+#: Seed of the family start the ``episode`` group plays (untimed) before each timed paper
+#: episode, after emptying the memos (:func:`clear_memos`).
+EPISODE_OTHER_SEED = 11
+
 #: The paper episodes of the ``episode`` group: (norm, strategy, evader).
 EPISODES: tuple[tuple[str, str, str], ...] = (
     ("inf", "egp-tmpc", "widest-gap"),
@@ -734,6 +812,11 @@ def _group_episode(cfg: BenchConfig, tag: str, log: TextIO | None) -> list[Bench
     backends = _episode_backends()
     for norm, strategy, evader in EPISODES:
         sc = Scenario.paper(norm)
+        # another start of the same game (N, speeds, norm, weights), played before each
+        # timed episode once the memos are emptied: the paper episode is then a new start
+        # in a process that has played before, as a user's single episode is
+        (other,) = _family_starts(1, seed=EPISODE_OTHER_SEED)
+        other = other.with_(norm=norm)
         times: dict[str, list[float]] = {b: [] for b in backends}
         cpu: dict[str, list[float]] = {b: [] for b in backends}
         steps: dict[str, list[int]] = {b: [] for b in backends}
@@ -746,6 +829,9 @@ def _group_episode(cfg: BenchConfig, tag: str, log: TextIO | None) -> list[Bench
         for i in range(cfg.episodes):
             for backend in backends:
                 with kernels.use(backend):  # type: ignore[arg-type]
+                    clear_memos()
+                    with contextlib.suppress(EncircleError):
+                        simulate(other, strategy, evader, seed=i)
                     c0, t0 = time.thread_time_ns(), time.perf_counter_ns()
                     ep = simulate(sc, strategy, evader, seed=i)
                     times[backend].append((time.perf_counter_ns() - t0) * 1e-9)
@@ -820,7 +906,8 @@ def _batch_vs_serial(cfg: BenchConfig, tag: str) -> list[BenchRow]:
     compiled kernel with new argument types loads its machine code (tens of ms a kernel),
     and a few starts do not reach every kernel (four left the hull kernel of the margins
     to the timed run, 12 % of a Voronoi batch of 1,000). A throughput is then measured
-    without one-time costs.
+    without one-time costs. The package's memos are emptied before each side
+    (:func:`clear_memos`): the serial side replays starts the batch has just played.
     """
     from encircle.batch import simulate_batch_table
     from encircle.errors import InfeasibleError, NoEGPError
@@ -835,9 +922,11 @@ def _batch_vs_serial(cfg: BenchConfig, tag: str) -> list[BenchRow]:
         for k, sc in enumerate(warm[: min(S, 4)]):
             with contextlib.suppress(NoEGPError, InfeasibleError):
                 simulate(sc, strategy, evader, seed=k)
+        clear_memos()
         t0 = time.perf_counter_ns()
         table = simulate_batch_table(starts, strategy, evader, list(range(B)))
         t_batch = (time.perf_counter_ns() - t0) * 1e-9
+        clear_memos()  # the serial side plays starts the batch just played: not its memos
         t0 = time.perf_counter_ns()
         for k, sc in enumerate(starts[:S]):
             with contextlib.suppress(NoEGPError, InfeasibleError):
@@ -881,6 +970,7 @@ def _group_batch(cfg: BenchConfig, tag: str, log: TextIO | None) -> list[BenchRo
     B = cfg.batch
     X = _random_states(B, cfg.seed + 2)
     lim = _limits()
+    clear_memos()  # "cold": no law of this QP built yet (the tube-qp group built them)
     tube = SectorTube(_sector(), lim, TubeSettings())
     tube.reset(X[0])
     batch = TubeBatch(tube)
@@ -1009,6 +1099,7 @@ def _group_horizon(cfg: BenchConfig, tag: str, log: TextIO | None) -> list[Bench
     n = cfg.solves
     for K in cfg.horizons:
         traj = _trajectory(K, n, cfg.seed + K)
+        clear_memos()  # as in the tube-qp group: the timed tube builds its own laws
         tube = _tube_path(K, traj)
         t_enc = _time_calls(tube.control, list(traj))
         tube_xy = _tube_path(K, traj)
@@ -1090,6 +1181,11 @@ def _group_memory(cfg: BenchConfig, tag: str, log: TextIO | None) -> list[BenchR
     total = cfg.sweep
     checkpoints = sorted({max(1, total // 10), total})
     marks: list[tuple[int, int, int, float]] = []
+    # the sweep's own memory: the memos the earlier groups filled emptied, and the peak
+    # resident size they set forgotten (Linux), so the checkpoints read this sweep's
+    clear_memos()
+    gc.collect()
+    peak_reset = reset_peak_rss()
     t_start = time.perf_counter()
     method = "simulate loop"
     try:
@@ -1141,6 +1237,7 @@ def _group_memory(cfg: BenchConfig, tag: str, log: TextIO | None) -> list[BenchR
                 "B",
                 c,
                 f"current RSS {cur / 2**20:.1f} MiB; {c / secs:.0f} episodes/s; {method}"
+                + ("" if peak_reset else "; peak since the process started (not resettable)")
                 + (
                     ""
                     if c == first[0]
@@ -1234,7 +1331,7 @@ def _targets(report_rows: Sequence[BenchRow]) -> list[Target]:
         lo, hi = steps[0], steps[-1]
         n_lo, n_hi = lo.extra["N"], hi.extra["N"]
         growth = (hi.median or 0.0) / (lo.median or 1.0)
-        linear = growth <= 1.2 * n_hi / n_lo
+        linear = growth <= n_hi / n_lo
         out.append(
             Target(
                 "egp-tmpc team step grows linearly in N",
