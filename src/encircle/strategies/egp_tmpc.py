@@ -1054,7 +1054,6 @@ class EGPTubeMPC(PursuitStrategy):
         guardians: list[int] = []
         tubes: list[SectorTube] = []
         self.replacements = []
-        L = self._unit
         farthest = self.guardian_rule == "farthest"
         dist: list[float] = []
         if farthest:
@@ -1063,6 +1062,7 @@ class EGPTubeMPC(PursuitStrategy):
         for m in range(M):
             A, offsets = self._sector_rows(part, m, delta)
             first = int(egp.pursuers[m])
+            label = f"M={M} sector {m}"
             if farthest and owner is not None:
                 # Algorithm 2: the sector's pursuer farthest from the evader (ties: lower
                 # index), then the next farthest when its tube cannot start
@@ -1070,55 +1070,55 @@ class EGPTubeMPC(PursuitStrategy):
                 if first not in members:  # (Algorithm 1's pursuer is inside its sector)
                     members.append(first)
                 order = sorted(members, key=lambda j: (-dist[j], j))
-                started = None
-                for j in order:
-                    if j in guardians:
-                        continue
-                    tube = self._tube(A, offsets)
-                    try:
-                        tube.reset(rel[j] / L)
-                    except InfeasibleError as exc:
-                        reasons.append(f"M={M} sector {m} pursuer {j}: {exc}")
-                        continue
-                    started = (j, tube)
-                    if j != order[0]:
-                        self.replacements.append(f"sector {m}: pursuer {j} replaces {order[0]}")
-                    break
-                if started is None:
-                    return None
-                guardians.append(started[0])
-                tubes.append(started[1])
-                continue
-            started = None
-            tube = self._tube(A, offsets)
-            try:
-                tube.reset(rel[first] / L)
-            except InfeasibleError as exc:
-                reasons.append(f"M={M} sector {m} pursuer {first}: {exc}")
+                free = [j for j in order if j not in guardians]
+                started = self._first_start(A, offsets, free, rel, label, reasons)
+                if started is not None and started[0] != order[0]:
+                    self.replacements.append(
+                        f"sector {m}: pursuer {started[0]} replaces {order[0]}"
+                    )
             else:
-                started = (first, tube)
-            if started is None and self.formulation != "paper":
-                # the other pursuers of the sector, farthest from its rays first (only
-                # needed when the EGP's own guardian cannot start)
-                if owner is None:
-                    owner = part.sector_of(rel)
-                others = [int(j) for j in np.flatnonzero(owner == m) if int(j) != first]
-                clearance = {j: -float(np.max(part.halfplanes(m) @ rel[j])) for j in others}
-                for j in sorted(others, key=lambda j: (-clearance[j], j)):
-                    tube = self._tube(A, offsets)
-                    try:
-                        tube.reset(rel[j] / L)
-                    except InfeasibleError as exc:
-                        reasons.append(f"M={M} sector {m} pursuer {j}: {exc}")
-                        continue
-                    started = (j, tube)
-                    self.replacements.append(f"sector {m}: pursuer {j} replaces {first}")
-                    break
+                started = self._first_start(A, offsets, [first], rel, label, reasons)
+                if started is None and self.formulation != "paper":
+                    # the other pursuers of the sector, farthest from its rays first (only
+                    # needed when the EGP's own guardian cannot start)
+                    if owner is None:
+                        owner = part.sector_of(rel)
+                    others = [int(j) for j in np.flatnonzero(owner == m) if int(j) != first]
+                    clearance = {j: -float(np.max(part.halfplanes(m) @ rel[j])) for j in others}
+                    ranked = sorted(others, key=lambda j: (-clearance[j], j))
+                    started = self._first_start(A, offsets, ranked, rel, label, reasons)
+                    if started is not None:
+                        self.replacements.append(
+                            f"sector {m}: pursuer {started[0]} replaces {first}"
+                        )
             if started is None:
                 return None
             guardians.append(started[0])
             tubes.append(started[1])
         return part, np.array(guardians, dtype=np.intp), tubes
+
+    def _first_start(
+        self,
+        A: NDArray[np.float64],
+        offsets: NDArray[np.float64] | None,
+        candidates: list[int],
+        rel: NDArray[np.float64],
+        label: str,
+        reasons: list[str],
+    ) -> tuple[int, SectorTube] | None:
+        """The first of ``candidates`` whose tube for ``A x <= offsets`` starts, or None.
+
+        Each refusal is appended to ``reasons`` (``"<label> pursuer <j>: <why>"``).
+        """
+        for j in candidates:
+            tube = self._tube(A, offsets)
+            try:
+                tube.reset(rel[j] / self._unit)
+            except InfeasibleError as exc:
+                reasons.append(f"{label} pursuer {j}: {exc}")
+                continue
+            return j, tube
+        return None
 
     def _sector_rows(
         self, part: AnglePartition, m: int, delta: float
