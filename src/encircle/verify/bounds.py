@@ -262,6 +262,10 @@ def capture_bound(
 ) -> CaptureBound:
     """A proven upper bound on the capture step, or the reason there is none.
 
+    The bound is for the strategy's other options at their defaults (for egp-tmpc: the
+    guardians of ``t = 0`` kept, ``guardian_rule="fixed"``; with ``"farthest"`` a chaser
+    may take over a sector, which Lemma 1's argument does not cover).
+
     Parameters
     ----------
     scenario : Scenario
@@ -270,10 +274,6 @@ def capture_bound(
         ``"egp-tmpc"`` or ``"direct-charge"``; for any other name no bound is derived.
     sectors : int
         The EGP's number of sectors (egp-tmpc's ``sectors`` option).
-
-    The bound is for the strategy's other options at their defaults (for egp-tmpc: the
-    guardians of ``t = 0`` kept, ``guardian_rule="fixed"``; with ``"farthest"`` a chaser
-    may take over a sector, which Lemma 1's argument does not cover).
 
     Returns
     -------
