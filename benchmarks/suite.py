@@ -39,8 +39,9 @@ Rows
     (:func:`clear_memos`) and another start of the same game (a paper-family start, seed
     :data:`EPISODE_OTHER_SEED`) is played untimed first, so the paper episode pays its own
     EGP, tubes and explicit laws, as a user's single episode does, instead of finding them
-    in the memos of the previous repetition (measured: the warm repeat of the same start
-    costs about half). Imports and Numba's load are not counted.
+    in the memos of the previous repetition (measured: the warm repeat of the box-norm
+    egp-tmpc episode costs about half; the disk-norm and Voronoi episodes hardly differ).
+    Imports and Numba's load are not counted.
 ``batch``
     :class:`~encircle.tube.batch.TubeBatch` on 10,000 states of one sector: cold (empty
     cache), warm (the same states again), and the next step of all 10,000 with the
@@ -528,6 +529,15 @@ def _cvxpy_path(
 # its key). Compiled kernels stay loaded (machine code, not a memo).
 
 
+#: Plain ``dict`` memos of the package, ``(module, name)``: what :func:`_memos` cannot tell
+#: apart from other module-level dictionaries by type (a start's capture-time bound in a
+#: sweep; the EGP QP's fixed data per number of sectors).
+DICT_MEMOS: tuple[tuple[str, str], ...] = (
+    ("encircle.experiments.executors", "_BOUNDS"),
+    ("encircle.partition", "_EGP_QP_DATA"),
+)
+
+
 def _memos() -> list[Any]:
     from encircle._lru import LRUMemo
 
@@ -545,11 +555,21 @@ def _memos() -> list[Any]:
             if memo:
                 seen.add(id(value))
                 found.append(value)
+    for module_name, attr in DICT_MEMOS:
+        value = getattr(sys.modules.get(module_name), attr, None)
+        if isinstance(value, dict) and id(value) not in seen:
+            seen.add(id(value))
+            found.append(value)
     return found
 
 
 def clear_memos() -> int:
-    """Empty every memo of the loaded encircle modules; returns how many were emptied."""
+    """Empty the memos of the loaded encircle modules; returns how many were emptied.
+
+    Every ``functools.lru_cache`` function, :class:`encircle._lru.LRUMemo`, ``OrderedDict``
+    named ``*_MEMO`` and the dictionaries of :data:`DICT_MEMOS`, the law memo and the
+    batched engine's reset memo.
+    """
     from encircle.batch._memo import RESETS
     from encircle.tube.explicit import clear_law_memo
 
@@ -610,6 +630,7 @@ def _group_tube_qp(cfg: BenchConfig, tag: str, log: TextIO | None) -> list[Bench
             {"law_stats": stats, "ratio_to_bare": med_enc / med_bare},
         )
     )
+    clear_memos()  # each timed tube builds its own laws (not the previous tube's)
     tube_xy = _tube_path(K, traj)
     pairs = traj.tolist()
     t_xy = _time_calls(_xy_caller(tube_xy), pairs)
@@ -627,6 +648,7 @@ def _group_tube_qp(cfg: BenchConfig, tag: str, log: TextIO | None) -> list[Bench
             {"ratio_to_bare": med_xy / med_bare},
         )
     )
+    clear_memos()
     tube_r = _tube_path(K, rand)
     t_rand = _time_calls(tube_r.control, list(rand))
     st_r = tube_r.law_stats
@@ -1102,6 +1124,7 @@ def _group_horizon(cfg: BenchConfig, tag: str, log: TextIO | None) -> list[Bench
         clear_memos()  # as in the tube-qp group: the timed tube builds its own laws
         tube = _tube_path(K, traj)
         t_enc = _time_calls(tube.control, list(traj))
+        clear_memos()
         tube_xy = _tube_path(K, traj)
         t_xy = _time_calls(_xy_caller(tube_xy), traj.tolist())
         bare = _bare_solver(K, traj)
