@@ -34,6 +34,7 @@ import io
 import json
 import zipfile
 import zlib
+from collections import Counter
 from collections.abc import Collection, Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -614,8 +615,8 @@ def load_episode(path: str | Path) -> Episode:
         frames = {k: v.shape[0] for k, v in floats.items() if v.ndim >= 1}
         frames["encircled"] = arrays["encircled"].shape[0] if arrays["encircled"].ndim else 0
         per_frame = {k: n for k, n in frames.items() if k not in _PER_STEP}
-        counts = sorted(per_frame.values(), key=list(per_frame.values()).count)
-        if counts and per_frame.get("evader") != counts[-1]:
+        usual = Counter(per_frame.values()).most_common(1)
+        if usual and per_frame.get("evader") != usual[0][0]:
             # T is read from the evader: when the evader disagrees with most of the other
             # arrays (it is the truncated one), say which arrays disagree rather than the
             # shape the others would need for its T

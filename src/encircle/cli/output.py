@@ -14,6 +14,7 @@ from typing import TYPE_CHECKING, Any, TextIO
 import numpy as np
 
 from encircle.errors import ValidationError
+from encircle.metrics import guardians_by_frame
 from encircle.scenario import Scenario
 from encircle.viz.partitions import same_partition
 
@@ -180,9 +181,8 @@ def print_episode(ep: Episode, out: TextIO) -> None:
         if moving:
             moved = list(ep.info.get("handovers") or [])
             refused = int(ep.info.get("handovers_refused") or 0)
-            final = list(guardians)
-            for h in moved:
-                final[int(h["sector"])] = int(h["to"])
+            by_frame = guardians_by_frame(ep)
+            final = by_frame[-1].tolist() if by_frame is not None else list(guardians)
             line = f"  guardian rule farthest (Algorithm 2): {len(moved)} handovers"
             if moved:
                 line += ", at the end " + ", ".join(f"{m}: P{i}" for m, i in enumerate(final))

@@ -84,9 +84,9 @@ class Scene:
     roles : list of str
         Per pursuer: ``"guardian of sector m"``, ``"chaser"`` or ``"pursuer"`` (the roles of
         ``t = 0``).
-    handovers : list of (int, int, int)
-        ``(t, sector, new guardian)`` of ``guardian_rule="farthest"`` (empty otherwise):
-        :meth:`guardians_at` applies them.
+    frames : list of list of int
+        The guardians in sector order at each frame (:func:`encircle.metrics.
+        guardians_by_frame`; empty for strategies without roles): :meth:`guardians_at`.
     """
 
     steps: int
@@ -96,15 +96,11 @@ class Scene:
     ray_length: float
     capture_radius: float
     roles: list[str]
-    handovers: list[tuple[int, int, int]] = field(default_factory=list)
+    frames: list[list[int]] = field(default_factory=list)
 
     def guardians_at(self, t: int) -> list[int]:
-        """The guardians in sector order at frame ``t`` (those of ``t = 0`` and the handovers)."""
-        g = list(self.guardians)
-        for step, m, new in self.handovers:
-            if step <= t:
-                g[m] = new
-        return g
+        """The guardians in sector order at frame ``t`` (handovers included)."""
+        return self.frames[t] if self.frames else list(self.guardians)
 
 
 def _check(episode: Any) -> Episode:
@@ -141,14 +137,13 @@ def scene_of(episode: Any) -> Scene:
     pts = np.vstack([np.asarray(ep.pursuers).reshape(-1, 2), ep.evader])
     pts = pts[np.all(np.isfinite(pts), axis=1)]
     side = float(max(pts.max(axis=0) - pts.min(axis=0))) if pts.size else 1.0
-    handovers: list[tuple[int, int, int]] = []
+    frames: list[list[int]] = []
     if guardians:
         from encircle.metrics import guardians_by_frame
 
-        frames = guardians_by_frame(ep)  # (validates the log against the guardians)
-        for h in info.get("handovers") or []:
-            handovers.append((int(h["t"]), int(h["sector"]), int(h["to"])))
-        assert frames is not None
+        by_frame = guardians_by_frame(ep)
+        assert by_frame is not None
+        frames = by_frame.tolist()
     return Scene(
         steps=ep.steps,
         n=n,
@@ -157,7 +152,7 @@ def scene_of(episode: Any) -> Scene:
         ray_length=max(side, 1.0),
         capture_radius=float(ep.scenario.capture_radius),
         roles=roles,
-        handovers=handovers,
+        frames=frames,
     )
 
 

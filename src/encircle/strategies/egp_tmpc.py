@@ -1495,12 +1495,11 @@ class EGPTubeMPC(PursuitStrategy):
             if best == g:
                 continue
             A, offsets = self._sector_rows(part, m, delta)
-            tube = self._tube(A, offsets)
-            try:
-                tube.reset(rel[best] / self._unit)
-            except InfeasibleError:
+            started = self._first_start(A, offsets, [best], rel, f"sector {m}", [])
+            if started is None:
                 self.handovers_refused += 1
                 continue
+            tube = started[1]
             if tubes is None:
                 tubes = list(self.tubes)  # a new list: the caches keyed by it start again
             old = tubes[m]
