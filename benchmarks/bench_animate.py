@@ -29,6 +29,7 @@ import argparse
 import tempfile
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -54,7 +55,7 @@ def _legacy(ep: encircle.Episode, path: Path, stride: int, view: str, dpi: int) 
 
     painter = _FramePainter(ep, view, dpi, blit=False)  # nothing animated: full draws
     writer: AbstractMovieWriter
-    rc = {}
+    rc: Any = {}  # matplotlib's stubs type the keys as a Literal of every rcParam
     if path.suffix == ".mp4":
         rc["animation.ffmpeg_path"] = find_ffmpeg()
         writer = FFMpegWriter(fps=10, codec="h264")

@@ -95,7 +95,7 @@ def main(argv: list[str] | None = None) -> int:
     for (strategy, evader), specs in cells.items():
         scenarios = [spec.scenario() for spec in specs]
         seeds = [spec.seed for spec in specs]
-        opts = {
+        opts: dict[str, Any] = {
             "strategy_options": dict(specs[0].strategy_options),
             "evader_options": dict(specs[0].evader_options),
         }

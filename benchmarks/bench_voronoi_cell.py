@@ -116,7 +116,8 @@ def qhull_voronoi(e: Array, P: Array, b: float) -> Array:
     region = vor.regions[vor.point_region[0]]
     if not region or -1 in region:
         raise RuntimeError("unbounded region")
-    return vor.vertices[region]
+    vertices: Array = vor.vertices[region]
+    return vertices
 
 
 def shapely_voronoi(e: Array, P: Array, b: float) -> Array:
@@ -164,7 +165,9 @@ def exact_cell(e: Array, P: Array, b: float) -> list[tuple[Fraction, Fraction]]:
 def _exact_hull(points: list[tuple[Fraction, Fraction]]) -> list[tuple[Fraction, Fraction]]:
     """Counter-clockwise hull, collinear points dropped (monotone chain, exact)."""
 
-    def cross(o, a, q):  # type: ignore[no-untyped-def]
+    def cross(
+        o: tuple[Fraction, Fraction], a: tuple[Fraction, Fraction], q: tuple[Fraction, Fraction]
+    ) -> Fraction:
         return (a[0] - o[0]) * (q[1] - o[1]) - (a[1] - o[1]) * (q[0] - o[0])
 
     lower: list = []
@@ -337,12 +340,15 @@ def main() -> None:
             )
 
     print("\nspeed: CPU microseconds per call (best of repeats), one call per strategy step")
-    timed = {"encircle (EvaderCell)": ours, "encircle (clipping only)": ours_clipping}
+    timed: dict[str, Method] = {
+        "encircle (EvaderCell)": ours,
+        "encircle (clipping only)": ours_clipping,
+    }
     timed.update({k: v for k, v in methods.items() if k != "encircle"})
     print("  " + "".join(f"{name:>26}" for name in ["N", *timed]))
     for n in (5, 10, 20):
-        scenes = random_scenes(np.random.default_rng(n), n, 200)
-        best = timing(timed, scenes, b, repeat)
+        timed_scenes = random_scenes(np.random.default_rng(n), n, 200)
+        best = timing(timed, timed_scenes, b, repeat)
         print("  " + f"{n:>26}" + "".join(f"{1e6 * best[name]:>26.1f}" for name in timed))
 
 

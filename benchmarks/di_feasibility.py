@@ -19,6 +19,7 @@ extents and the tightened sets, then where :meth:`DITube.can_start` stops holdin
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 
 import numpy as np
 
@@ -29,7 +30,7 @@ U_P, A_MAX, U_E = 1.2, 0.3, 1.0
 SECTOR = np.array([[1.0, -1.0], [-1.0, -1.0]]) / math.sqrt(2.0)
 
 
-def largest(ok, lo: float, hi: float, tol: float = 1e-4) -> float:
+def largest(ok: Callable[[float], bool], lo: float, hi: float, tol: float = 1e-4) -> float:
     """The largest x in [lo, hi] with ok(x), assuming ok is monotone (True then False)."""
     if not ok(lo):
         return float("nan")
@@ -61,7 +62,11 @@ def main() -> None:
             f"{tube.input_room:.6f}"
         )
         bis = np.array([0.0, 1.0])
-        d_min = -largest(lambda d, t=tube, b=bis: t.can_start(-d * b).ok, -200.0, 0.0, 1e-4)
+
+        def at_rest(d: float, t: DITube = tube, b: np.ndarray = bis) -> bool:
+            return bool(t.can_start(-d * b).ok)
+
+        d_min = -largest(at_rest, -200.0, 0.0, 1e-4)
         print(f"  at rest: can start from distance {d_min:.3f} along the bisector (nan: none)")
         dirs = {
             "toward a ray": SECTOR[0],  # a . v > 0: moving toward the boundary of row 0
@@ -74,9 +79,13 @@ def main() -> None:
             parts = []
             for name, u in dirs.items():
                 unit = u / (np.abs(u).max() if norm == "inf" else np.linalg.norm(u))
-                s = largest(
-                    lambda sp, q=q, unit=unit, t=tube: t.can_start(q, sp * unit).ok, 0.0, U_P
-                )
+
+                def moving(
+                    sp: float, q: np.ndarray = q, unit: np.ndarray = unit, t: DITube = tube
+                ) -> bool:
+                    return bool(t.can_start(q, sp * unit).ok)
+
+                s = largest(moving, 0.0, U_P)
                 parts.append(f"{name} {s:.4f}")
             print(f"  d = {d:>4.0f}: largest start speed " + ", ".join(parts))
 

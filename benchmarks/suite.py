@@ -84,7 +84,7 @@ from collections import OrderedDict
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
-from typing import Any, TextIO
+from typing import Any, Literal, TextIO
 
 import numpy as np
 from numpy.typing import NDArray
@@ -811,7 +811,7 @@ def _bare_loop(up: NDArray[np.float64], ue: NDArray[np.float64], P0: Any, E0: An
 EPISODE_OTHER_SEED = 11
 
 #: The paper episodes of the ``episode`` group: (norm, strategy, evader).
-EPISODES: tuple[tuple[str, str, str], ...] = (
+EPISODES: tuple[tuple[Literal["inf", "2"], str, str], ...] = (
     ("inf", "egp-tmpc", "widest-gap"),
     ("2", "egp-tmpc", "widest-gap"),
     ("inf", "voronoi", "straight"),
