@@ -109,6 +109,9 @@ def test_with_a_display_and_an_interactive_backend_a_window_is_planned(
     monkeypatch.delenv("MPLBACKEND", raising=False)
     monkeypatch.setattr(sys, "platform", "linux")
     monkeypatch.setattr(matplotlib, "get_backend", lambda: "TkAgg")
+    # the backend loads (this machine has no display: loading it is the subprocess test of
+    # test_noise_and_checks)
+    monkeypatch.setattr(render, "_load_backend", lambda name: None)
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         assert render.opens_window("human") is True

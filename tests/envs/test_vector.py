@@ -43,6 +43,12 @@ CASES: list[dict[str, Any]] = [
     {"strategy": "direct-charge", "scenario": "paper-norm2", "max_steps": 12},
     {"family": "ring", "terminate_on_escape": True, "max_steps": 15},
     {"strategy": "egp-tmpc-paper", "family": "clustered", "max_steps": 12},
+    # sensing and actuation noise: not batched, each sub-environment steps by itself
+    {
+        "scenario": Scenario.paper().with_(position_noise=0.01, input_noise=0.02),
+        "strategy": "voronoi",
+        "max_steps": 15,
+    },
     # double-integrator pursuers: not batched, each sub-environment steps by itself
     {
         "scenario": Scenario.paper().with_(

@@ -212,13 +212,16 @@ def test_repartition_keeps_every_guarantee() -> None:
     assert accepted >= 1
 
 
-def test_one_evader_with_noise_equals_simulate() -> None:
+@pytest.mark.parametrize("strategy", ["egp-tmpc", "voronoi", "direct-charge"])
+def test_one_evader_with_noise_equals_simulate(strategy: str) -> None:
+    """Every strategy: the reset's sensing is drawn too (the baselines once missed it)."""
     sc = Scenario.paper().with_(position_noise=0.02, input_noise=0.01, pursuer_speed=1.3)
-    a = simulate(sc, "egp-tmpc", "random", seed=4, max_steps=10)
-    b = simulate_teams(sc, "egp-tmpc", "random", seed=4, max_steps=10)
-    assert np.array_equal(a.pursuers, b.pursuers)
-    assert np.array_equal(a.pursuer_inputs, b.pursuer_inputs)
-    assert np.array_equal(a.evader, b.evaders[:, 0])
+    a = simulate(sc, strategy, "random", seed=4, max_steps=40)
+    b = simulate_teams(sc, strategy, "random", seed=4, max_steps=40)
+    assert a.pursuers.tobytes() == b.pursuers.tobytes()
+    assert a.pursuer_inputs.tobytes() == b.pursuer_inputs.tobytes()
+    assert a.evader.tobytes() == np.ascontiguousarray(b.evaders[:, 0]).tobytes()
+    assert a.hull_margin.tobytes() == np.ascontiguousarray(b.hull_margin[:, 0]).tobytes()
 
 
 def test_an_unknown_evader_name_lists_the_team_evaders_too() -> None:
@@ -228,3 +231,13 @@ def test_an_unknown_evader_name_lists_the_team_evaders_too() -> None:
         simulate_teams(SC2, "egp-tmpc", "bogus", seed=0)
     with pytest.raises(RegistryError, match=r"unknown evader 'bogus'"):
         simulate_teams(SC2, "egp-tmpc", ["straight", "bogus"], seed=0)
+
+
+def test_one_evader_captured_at_the_start_has_simulates_margin() -> None:
+    """Captured at t = 0 (no team is formed): judged against every pursuer, as simulate does."""
+    sc = Scenario.paper().with_(evader=[10.0, 87.0])  # pursuer 0 at (10, 90), r_c = 5
+    a = simulate(sc, "egp-tmpc", "straight", seed=0)
+    b = simulate_teams(sc, "egp-tmpc", "straight", seed=0)
+    assert a.capture_step == 0 and b.capture_steps == (0,)
+    assert a.hull_margin.tobytes() == np.ascontiguousarray(b.hull_margin[:, 0]).tobytes()
+    assert a.encircled.tolist() == b.encircled[:, 0].tolist() == [True]

@@ -12,6 +12,15 @@ their velocities (:attr:`GameDriver.velocities`), the built-in side sees them in
 :func:`action_to_input`, then saturated by :func:`saturate_accels` so that ``v + a`` stays
 in ``V``), and every step goes through :meth:`encircle.game.Game.pursuer_accels` and
 :meth:`encircle.game.Game.move_di`, the step of :func:`encircle.simulate`.
+
+Sensing and actuation noise (``position_noise``, ``input_noise``, ``noise``) is the noise
+of :func:`encircle.simulate` (:class:`encircle.game.Noise`): the pursuers sense the
+positions with position noise (the built-in strategy, and the observations of pursuer
+agents), the evader senses them exactly, and every pursuer's applied input carries the
+input noise, the agents' included. The noise has its own stream, seeded from the
+environment's generator at each reset of a noisy scenario, and draws in the order
+``simulate`` draws (the strategy's reset observation, then each step's observation and
+inputs), so an adversarial-noise episode replays ``simulate``'s bit for bit.
 """
 
 from __future__ import annotations
@@ -38,7 +47,7 @@ from encircle.errors import (
     ValidationError,
 )
 from encircle.evaders import make_evader
-from encircle.game import Game
+from encircle.game import Game, Noise
 from encircle.geometry import hull_margin, nearest_distance
 from encircle.observation import Observation
 from encircle.registry import as_options
@@ -56,6 +65,7 @@ __all__ = [
     "StartsCapturedError",
     "action_to_input",
     "check_action",
+    "real_array",
     "check_keywords",
     "input_to_action",
     "resolve_scenario",
@@ -298,6 +308,16 @@ def _real_array(value: Any, field: str) -> NDArray[np.float64]:
         return np.asarray(raw, dtype=float)
     except (TypeError, ValueError, OverflowError) as exc:
         raise ValidationError(f"{field} must be numeric, got {_short(value)}") from exc
+
+
+def real_array(value: Any, field: str) -> NDArray[np.float64]:
+    """``value`` as a float array of real numbers, or a ValidationError naming ``field``.
+
+    The environments' first check of an action batch (before its shape): ragged nesting,
+    text, booleans, complex numbers and ``None`` are refused, as :func:`check_action` does
+    for one action.
+    """
+    return _real_array(value, field)
 
 
 def _finite_vectors(value: ArrayLike, field: str) -> NDArray[np.float64]:
@@ -564,6 +584,11 @@ class GameDriver:
         self.done = True
         self.started = False
         self.last: Transition | None = None
+        #: The sensing and actuation noise of the current episode's scenario.
+        self.noise = Noise(self.base)
+        #: ``(evader, pursuers)`` as the pursuers sense them at the current step (None: the
+        #: true positions, a scenario without position noise).
+        self.sensed: tuple[NDArray[np.float64], NDArray[np.float64]] | None = None
 
     # -- episode --------------------------------------------------------------------------
     @staticmethod
@@ -784,9 +809,15 @@ class GameDriver:
         """Start ``sc`` (``checked``: :meth:`check_options` has checked it already)."""
         if not checked:
             self._check_playable(sc)
-        seeds = rng.integers(0, 2**63, size=2)
+        noise = Noise(sc)
+        # a third seed, the noise stream's, only for a noisy scenario (as simulate spawns one)
+        seeds = rng.integers(0, 2**63, size=3 if noise.active else 2)
+        if noise.active:
+            noise.rng = np.random.default_rng(int(seeds[2]))
         velocities = self._initial_velocities(sc)
         obs = Game.observe(0, sc.evader, sc.pursuers, velocities)
+        # the strategy's reset sees the sensed start (simulate's first noise draw)
+        seen = Game.observe(0, *noise.observe(obs.evader, obs.pursuers)) if noise.active else obs
         strategy: PursuitStrategy | None = None
         # from here the instances hold this environment's game (even if their reset fails
         # half-way, they no longer hold another environment's): claimed before they reset
@@ -794,7 +825,7 @@ class GameDriver:
         if self.strategy_spec is not None:
             strategy = make_strategy(self.strategy_spec, sc, **self.strategy_options)
             self.claim(("strategy", strategy))
-            strategy.reset(obs, sc.limits, np.random.default_rng(int(seeds[0])))
+            strategy.reset(seen, sc.limits, np.random.default_rng(int(seeds[0])))
         policy: Any = None
         if self.evader_spec is not None:
             policy = make_evader(self.evader_spec, **self.evader_options)
@@ -810,7 +841,9 @@ class GameDriver:
         self.pursuers = np.array(sc.pursuers, dtype=float)
         self.evader = np.array(sc.evader, dtype=float)
         self.velocities = velocities
+        self.noise = noise
         self.t = 0
+        self._sense()
         self.encircled = self._encircled()
         self.escaped = False
         self.done = False
@@ -818,6 +851,18 @@ class GameDriver:
         self.last = None
 
     # -- observations ---------------------------------------------------------------------
+    def _sense(self) -> None:
+        """Draw the pursuers' sensing of the current step (:attr:`sensed`)."""
+        self.sensed = (
+            self.noise.observe(self.evader, self.pursuers) if self.noise.position > 0 else None
+        )
+
+    def sensed_observation(self) -> Observation:
+        """The state at the current step as the pursuers sense it (with position noise)."""
+        if self.sensed is None:
+            return self.observation()
+        return Game.observe(self.t, *self.sensed)
+
     def observation(self) -> Observation:
         """The state at the current step, as the built-in policies see it (read-only copies).
 
@@ -830,8 +875,11 @@ class GameDriver:
         """Length of :meth:`relative`: ``2N``, or ``4N`` with double-integrator pursuers."""
         return (4 if self.double_integrator else 2) * self.n_pursuers
 
-    def relative(self, first: int = 0) -> NDArray[np.float32]:
+    def relative(self, first: int = 0, *, sensed: bool = False) -> NDArray[np.float32]:
         """The observation vector, shape ``(2N,)`` (``(4N,)`` for double integrators), float32.
+
+        ``sensed``: the positions as the pursuers sense them (:attr:`sensed`, with position
+        noise), for a pursuer agent's observation; the evader's is exact.
 
         ``(x_j, y_j) = (p^j - e) / length_scale`` for ``j = first, first+1, ..., N-1, 0, ...,
         first-1``, flattened as ``[x_j0, y_j0, x_j1, y_j1, ...]``. With double-integrator
@@ -839,7 +887,10 @@ class GameDriver:
         ``(vx_j, vy_j) = v^j / length_scale``: the first ``2N`` entries are the
         single-integrator observation, the last ``2N`` the velocities.
         """
-        rel = (self.pursuers - self.evader) / self.length_scale
+        evader, pursuers = self.evader, self.pursuers
+        if sensed and self.sensed is not None:
+            evader, pursuers = self.sensed
+        rel = (pursuers - evader) / self.length_scale
         if self.velocities is not None:
             rel = np.concatenate([rel, self.velocities / self.length_scale])
             if first:
@@ -916,6 +967,7 @@ class GameDriver:
                 raise ValidationError("the evader's action is missing")
             ue_agent = action_to_input(check_action(evader_action, "evader action"), limits.evader)
         obs = self.observation()
+        seen = self.sensed_observation()
         n = self.n_pursuers
         up = np.zeros((n, 2))
         if pursuer_actions is not None:
@@ -933,7 +985,7 @@ class GameDriver:
             if self.velocities is not None:
                 # only the scripted rows are the strategy's commands: the legality of an
                 # acceleration depends on the velocity, which an agent drives for the others
-                a = np.asarray(self.strategy.act(obs), dtype=float)
+                a = np.asarray(self.strategy.act(seen), dtype=float)
                 if a.shape != (n, 2):
                     raise ValidationError(
                         f"strategy {self.strategy.name!r} returned accelerations of shape "
@@ -941,7 +993,7 @@ class GameDriver:
                     )
                 up[idx] = game.pursuer_accels(a[idx], self.velocities[idx], self.strategy.name)
             else:
-                u = game.pursuer_inputs(self.strategy.act(obs), self.strategy.name)
+                u = game.pursuer_inputs(self.strategy.act(seen), self.strategy.name)
                 up[idx] = u[idx]
         if ue_agent is None:
             ue = game.evader_input(self.evader_policy(obs), _policy_name(self.evader_policy))
@@ -956,6 +1008,9 @@ class GameDriver:
             self.pursuers = np.ascontiguousarray(new[:, 0:2])
             self.velocities = np.ascontiguousarray(new[:, 2:4])
         else:
+            # every pursuer's applied input carries the input noise (simulate's order: the
+            # commands are checked, then perturbed)
+            up = self.noise.apply(up)
             self.pursuers, self.evader = game.move(self.pursuers, self.evader, up, ue)
         self.t += 1
         near = game.nearest(self.pursuers, self.evader)
@@ -968,6 +1023,8 @@ class GameDriver:
         terminated = bool(captured or (escaped_now and self.terminate_on_escape))
         truncated = (not terminated) and self.t >= self.limit
         self.done = terminated or truncated
+        if not self.done:
+            self._sense()  # the next step's sensing (simulate draws it at that step's start)
         tr = Transition(
             t=self.t,
             captured=bool(captured),

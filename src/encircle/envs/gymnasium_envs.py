@@ -66,7 +66,14 @@ from gymnasium import spaces
 from numpy.typing import NDArray
 
 from encircle._validate import as_seed
-from encircle.envs.game import ACTION_BOUND, GameDriver, GameViews, Rewards, check_keywords
+from encircle.envs.game import (
+    ACTION_BOUND,
+    GameDriver,
+    GameViews,
+    Rewards,
+    check_keywords,
+    real_array,
+)
 from encircle.envs.render import (
     RENDER_FPS,
     RENDER_MODES,
@@ -316,6 +323,10 @@ class PursuerTeamEnv(_PursuitEnv):
             -ACTION_BOUND, ACTION_BOUND, shape=(2 * n,), dtype=np.float32
         )
 
+    def _observe(self) -> ObsT:
+        # the pursuers' view: the positions as they sense them (position noise)
+        return self._driver.relative(sensed=True)
+
     def step(self, action: ActT) -> tuple[ObsT, SupportsFloat, bool, bool, dict[str, Any]]:
         """Move the pursuers by ``action`` (entries ``2i, 2i+1`` for pursuer ``i``).
 
@@ -324,7 +335,7 @@ class PursuerTeamEnv(_PursuitEnv):
         observation, reward, terminated, truncated, info
             ``reward`` is the team's: minus the evader's (see :class:`~encircle.envs.Rewards`).
         """
-        a = np.asarray(action)
+        a = real_array(action, "action")
         n = self._driver.n_pursuers
         if a.shape not in ((2 * n,), (n, 2)):
             raise ValidationError(

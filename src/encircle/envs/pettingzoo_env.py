@@ -59,7 +59,8 @@ import numpy as np
 from gymnasium import logger, spaces
 from numpy.typing import NDArray
 from pettingzoo import ParallelEnv
-from pettingzoo.utils import parallel_to_aec
+from pettingzoo.utils.conversions import parallel_to_aec_wrapper
+from pettingzoo.utils.wrappers import OrderEnforcingWrapper
 
 from encircle._validate import as_seed
 from encircle.envs.game import (
@@ -221,7 +222,12 @@ class PursuitParallelEnv(GameViews, ParallelEnv):  # type: ignore[misc]
     # -- parallel API -----------------------------------------------------------------------
     def _observations(self, agents: Sequence[str]) -> dict[str, NDArray[np.float32]]:
         d = self._driver
-        return {a: d.relative(self._index[a]) if a != EVADER else d.relative() for a in agents}
+        # a pursuer sees the positions as the pursuers sense them (position noise); the
+        # evader sees them exactly
+        return {
+            a: d.relative(self._index[a], sensed=True) if a != EVADER else d.relative()
+            for a in agents
+        }
 
     def reset(
         self, seed: int | None = None, options: dict[str, Any] | None = None
@@ -354,6 +360,28 @@ def parallel_env(**kwargs: Any) -> PursuitParallelEnv:
     return PursuitParallelEnv(**kwargs)
 
 
+class _CheckedAEC(parallel_to_aec_wrapper):  # type: ignore[misc]
+    """PettingZoo's ``parallel_to_aec`` conversion, each action checked when it is given.
+
+    The conversion buffers the agents' actions and steps the parallel environment at the
+    last one; an invalid action would be refused only then, naming an agent that can no
+    longer act again, so every later step would fail until a reset. Here an action (None
+    included) of a live agent is checked first (:func:`check_action`): a refused one is a
+    :class:`~encircle.errors.ValidationError` naming the agent, nothing is buffered, and
+    the same agent acts again.
+    """
+
+    def step(self, action: Any) -> None:
+        agent = self.agent_selection
+        if not (self.terminations[agent] or self.truncations[agent]):
+            _action(action, agent)
+        super().step(action)
+
+
 def env(**kwargs: Any) -> Any:
-    """The same game through PettingZoo's AEC API (``parallel_to_aec`` of :func:`parallel_env`)."""
-    return parallel_to_aec(PursuitParallelEnv(**kwargs))
+    """The same game through PettingZoo's AEC API (``parallel_to_aec`` of :func:`parallel_env`).
+
+    PettingZoo's conversion (its order-enforcing wrapper included), except that each
+    agent's action is checked as it is given (see ``_CheckedAEC``).
+    """
+    return OrderEnforcingWrapper(_CheckedAEC(PursuitParallelEnv(**kwargs)))

@@ -140,9 +140,13 @@ def opens_window(render_mode: str | None) -> bool:
         import matplotlib
 
         backend = str(matplotlib.get_backend())
-        if _backend_is_interactive(backend):
-            return True
-        reason = f"matplotlib's backend {backend!r} is not interactive"
+        if not _backend_is_interactive(backend):
+            reason = f"matplotlib's backend {backend!r} is not interactive"
+        else:
+            failed = _load_backend(backend)
+            if failed is None:
+                return True
+            reason = failed
     warnings.warn(
         f"render_mode 'human': {reason}; no window will open and render() returns None "
         "(use render_mode 'rgb_array' for frames)",
@@ -150,6 +154,27 @@ def opens_window(render_mode: str | None) -> bool:
         stacklevel=3,
     )
     return False
+
+
+def _load_backend(name: str) -> str | None:
+    """Load matplotlib's backend ``name`` now; None if it loaded and is interactive.
+
+    ``matplotlib.get_backend()`` names the backend asked for (``MPLBACKEND``, the
+    rcParams), which may not load (its toolkit missing: ``TkAgg`` without tkinter); pyplot
+    would then fall back to a non-interactive one later, at the first figure. Loading it
+    here decides the fallback at construction. Returns the reason otherwise.
+    """
+    import matplotlib
+    import matplotlib.pyplot as plt
+
+    try:
+        plt.switch_backend(name)
+    except (ImportError, RuntimeError, ValueError) as exc:
+        return f"matplotlib's backend {name!r} cannot be loaded ({exc})"
+    now = str(matplotlib.get_backend())
+    if not _backend_is_interactive(now):
+        return f"matplotlib's backend {name!r} fell back to {now!r}"
+    return None
 
 
 class Renderer:

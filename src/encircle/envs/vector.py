@@ -26,6 +26,10 @@ Each sub-environment's scalar strategy is reset by its driver (so the start rule
 redraws and errors are the scalar environment's) and then stepped by the batch.
 ``render_mode`` must be None (render a single :class:`~encircle.envs.EvaderEnv` to watch).
 
+Episodes of a scenario with sensing or actuation noise (``position_noise``,
+``input_noise``) are not batched either: each steps by its own driver, whose noise draws
+in :func:`encircle.simulate`'s order (see :mod:`encircle.envs.game`).
+
 Double-integrator scenarios (``Scenario(dynamics="double-integrator")``) are not batched:
 each sub-environment is stepped by its own driver (:meth:`~encircle.envs.GameDriver.step`,
 the scalar environment's step through :meth:`encircle.game.Game.move_di`), so the vector
@@ -62,7 +66,7 @@ from encircle.envs.game import (
 )
 from encircle.envs.gymnasium_envs import OBS_BOUND
 from encircle.errors import ValidationError
-from encircle.geometry import GEOM_RTOL
+from encircle.geometry import geom_tols
 from encircle.scenario import Scenario
 
 __all__ = ["EvaderVectorEnv", "VECTOR_ENTRY_POINT"]
@@ -187,7 +191,7 @@ class EvaderVectorEnv(gymnasium.vector.VectorEnv):
         driver = self._drivers[i]
         driver.restart(rng, override)
         assert driver.strategy is not None  # every pursuer is scripted
-        if self._batch is not None:
+        if self._batch is not None and not driver.noise.active:
             self._constants.set(i, driver.scenario)
             self._batch.adopt(i, driver.strategy)
         self._obs[i] = driver.relative()
@@ -265,7 +269,13 @@ class EvaderVectorEnv(gymnasium.vector.VectorEnv):
         -------
         observations, rewards, terminations, truncations, infos
         """
-        a = np.asarray(actions)
+        try:
+            a = np.asarray(actions)
+        except (TypeError, ValueError) as exc:  # ragged nesting
+            raise ValidationError(
+                f"actions must be numeric (real numbers) of shape ({self.num_envs}, 2), got "
+                f"{actions!r:.80}"
+            ) from exc
         if a.dtype.kind not in "iufO":
             raise ValidationError(
                 f"actions must be numeric (real numbers), got dtype {a.dtype}: {a.tolist()!r:.80}"
@@ -307,6 +317,13 @@ class EvaderVectorEnv(gymnasium.vector.VectorEnv):
             d.check_running()
         if self._batch is None:
             return self._step_each(idx, actions, rewards, terminated, truncated)
+        noisy = np.array([d.noise.active for d in drivers], dtype=bool)
+        if noisy.any():
+            # a noisy episode steps by its own driver (the noise's draws, in simulate's order)
+            each = self._step_each(idx[noisy], actions, rewards, terminated, truncated)
+            if not noisy.all():
+                each.update(self._step_batch(idx[~noisy], actions, rewards, terminated, truncated))
+            return each
         E = np.array([d.evader for d in drivers], dtype=float)
         P = np.array([d.pursuers for d in drivers], dtype=float)
         t = np.array([d.t for d in drivers], dtype=np.intp)
@@ -323,8 +340,8 @@ class EvaderVectorEnv(gymnasium.vector.VectorEnv):
         diff = Pn - En[:, None, :]
         near = np.hypot(diff[..., 0], diff[..., 1]).min(axis=1)
         margins = hull_margins(Pn, En, per_state=True)
-        scale = np.maximum(np.abs(Pn).max(axis=(1, 2)), np.abs(En).max(axis=1))
-        encircled = margins >= -(GEOM_RTOL * np.maximum(scale, 1.0))
+        # Game.encirclement's test, state by state (geom_tols: geom_tol's bits)
+        encircled = margins >= -geom_tols(Pn, En)
         out: dict[int, dict[str, Any]] = {}
         for r, d in enumerate(drivers):
             i = int(idx[r])

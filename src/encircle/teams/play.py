@@ -490,6 +490,8 @@ def simulate_teams(
                         speeds[j],
                         sectors,
                         rng_strat[j],
+                        # the reset's sensing, as simulate draws it for every strategy
+                        seen=noise.observe(EV[0][j], P[0]) if noisy else None,
                     ),
                     rng_strat[j],
                 )
@@ -513,6 +515,10 @@ def simulate_teams(
                 for i in state.teams[j].guardians:
                     GRD[t, i] = True
                 GUA[t, j] = judged[j] and state.teams[j].guaranteed
+            if judged[j] and not mem and t == 0 and capture[j] == 0:
+                # captured at the start, before any team: judged against every pursuer, as
+                # simulate judges its one evader
+                mem = list(range(N))
             if judged[j] and mem:
                 m = hull_margin(pos[mem], ev[j])
                 MAR[t, j] = m
