@@ -1,7 +1,7 @@
 """The double-integrator egp-tmpc at extreme scales of length (1e-6 and 1e6).
 
 The paper's scenario with every length and speed times ``s`` is the same game in another
-unit; the tubes work in units scaled by a power of two outside ``2**-10 .. 2**10``
+unit; the tubes work in units scaled by a power of two outside ``1/8 .. 8``
 (:func:`encircle.strategies.egp_tmpc_di.tube_scale`), so it plays to capture, keeping the
 encirclement, where absolute tolerances once made it hang (1e-6) or refuse (1e6).
 """
@@ -65,9 +65,10 @@ def _hull_margin(P: np.ndarray, e: np.ndarray) -> float:
 
 
 def test_tube_scale_is_one_inside_the_band_and_a_power_of_two_outside() -> None:
-    for u in (1e-3, 0.5, 1.0, 10.0, 1e3, 2.0**TUBE_SCALE_BAND, 2.0**-TUBE_SCALE_BAND, 0.0):
+    assert TUBE_SCALE_BAND == 3
+    for u in (0.125, 0.5, 1.0, 3.0, 8.0, 2.0**TUBE_SCALE_BAND, 2.0**-TUBE_SCALE_BAND, 0.0):
         assert tube_scale(u) == 1.0
-    for u in (1e-6, 3e-5, 1e5, 1e6, 1e12):
+    for u in (1e-6, 3e-5, 1e-3, 0.1, 10.0, 700.0, 1e3, 1e5, 1e6, 1e12):
         c = tube_scale(u)
         assert c != 1.0
         assert np.frexp(c)[0] == 0.5  # an exact power of two
@@ -108,3 +109,25 @@ def test_extreme_scale_plays_to_capture_with_the_guarantee(s: float, norm: str) 
     assert info["tube"]["velocity_extent"] == pytest.approx(
         ref.info["tube"]["velocity_extent"] * s, rel=1e-6
     )
+
+
+@pytest.mark.parametrize("k", [-6, 4, 9, 10])
+def test_a_power_of_two_scale_is_the_unit_game_times_that_power_bit_for_bit(k: int) -> None:
+    """Disk norm, where the unscaled tubes needed rescues from u_e = 16 and refused ~650."""
+    s = 2.0**k
+    ep = encircle.simulate(_scenario(s, "2"), "egp-tmpc", "widest-gap", seed=0, max_steps=120)
+    ref = encircle.simulate(_scenario(1.0, "2"), "egp-tmpc", "widest-gap", seed=0, max_steps=120)
+    assert ep.steps == ref.steps
+    assert ep.pursuers.tobytes() == (ref.pursuers * s).tobytes()
+    assert ep.evader.tobytes() == (ref.evader * s).tobytes()
+    assert ep.info["rescued"] == ref.info["rescued"] == 0
+
+
+@pytest.mark.parametrize("s", [700.0, 1000.0])
+def test_disk_norm_starts_that_were_refused_play_to_capture(s: float) -> None:
+    ep = encircle.simulate(_scenario(s, "2"), "egp-tmpc", "widest-gap", seed=0)
+    ref = _reference("2")
+    assert ep.captured and abs(ep.capture_step - ref.capture_step) <= 1
+    assert ep.solver_failures == 0 and ep.info["rescued"] == 0
+    P, E = np.asarray(ep.pursuers), np.asarray(ep.evader)
+    assert min(_hull_margin(P[t], E[t]) for t in range(P.shape[0])) >= 0.0

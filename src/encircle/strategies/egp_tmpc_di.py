@@ -135,14 +135,17 @@ CHASERS: tuple[str, ...] = ("intercept", "direct")
 CERT_TOL = 1e-9
 
 #: The tubes work in the game's own units while ``2**-TUBE_SCALE_BAND <= u_e <=
-#: 2**TUBE_SCALE_BAND`` (every game with ``1e-3 <= u_e <= 1e3`` plays exactly as before);
-#: outside it they work in units scaled by the power of two ``2**k`` that brings ``u_e``
-#: nearest 1 (:func:`tube_scale`). The tube's tolerances (the QP backends' primal
-#: tolerance 1e-10, the margin ``eps = 1e-7 u_e``) are absolute, so a game at ``u_e =
-#: 1e-6`` would otherwise have DAQP's answers rejected and every step rescued, and one at
-#: ``u_e = 1e6`` refused at the start. Scaling by a power of two is exact: the scaled game
-#: is the same game, in another unit of length.
-TUBE_SCALE_BAND = 10
+#: 2**TUBE_SCALE_BAND`` (``1/8 .. 8``); outside it they work in units scaled by the power
+#: of two ``2**k`` that brings ``u_e`` nearest 1 (:func:`tube_scale`). The tube's
+#: tolerances (the QP backends' primal tolerance 1e-10, the margin ``eps = 1e-7 u_e``)
+#: are absolute, so a game at ``u_e = 1e-6`` would otherwise have DAQP's answers rejected
+#: and every step rescued, and one at ``u_e = 1e6`` refused at the start. In the disk norm
+#: the rescues start already at ``u_e = 16`` (37 in the paper's episode at 100, a thousand
+#: at 500) and from about 650 the start is refused: the band was ``2**±10`` and is ``2**±3``
+#: since. Scaling by a power of two is exact: the scaled game is the same game, in another
+#: unit of length (a game at ``u_e = 2**k`` is the ``u_e = 1`` game times ``2**k``, bit for
+#: bit).
+TUBE_SCALE_BAND = 3
 
 
 def tube_scale(evader_speed: float) -> float:
