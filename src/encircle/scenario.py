@@ -39,7 +39,6 @@ from __future__ import annotations
 
 import math
 import numbers
-import sys
 from collections.abc import Mapping
 from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
@@ -47,6 +46,7 @@ from typing import Any
 
 import numpy as np
 
+from encircle import _toml
 from encircle._validate import (
     as_int,
     as_matrix2,
@@ -57,12 +57,6 @@ from encircle._validate import (
 )
 from encircle.errors import ScenarioError, ValidationError
 from encircle.sets import NORMS, InputSet, Norm
-
-if sys.version_info >= (3, 11):
-    import tomllib
-else:  # pragma: no cover - exercised on Python 3.10 only
-    import tomli as tomllib
-
 
 __all__ = [
     "TubeSettings",
@@ -740,9 +734,9 @@ class Scenario:
         except ValueError as exc:  # e.g. a NUL byte in the path
             raise ScenarioError(f"cannot read scenario file {str(p)!r}: {exc}") from exc
         try:
-            data = tomllib.loads(text)
-        except tomllib.TOMLDecodeError as exc:
-            raise ScenarioError(f"{p}: not valid TOML: {exc}") from exc
+            data = _toml.loads(text)
+        except _toml.TOMLDecodeError as exc:
+            raise ScenarioError(f"{p}: not valid TOML: {_toml.error_text(text, exc)}") from exc
         return cls.from_dict(data, source=str(p))
 
     def to_toml(self) -> str:

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import sys
 from pathlib import Path
 from typing import Any, TextIO
 
@@ -170,10 +169,7 @@ def parse_options(items: list[str], flag: str) -> dict[str, Any]:
     ``partition=paper`` (not a TOML value) the string ``"paper"``; a key given twice, an
     item without ``=`` or with an empty key is refused, naming the flag and the item.
     """
-    if sys.version_info >= (3, 11):
-        import tomllib
-    else:  # pragma: no cover - exercised on Python 3.10 only
-        import tomli as tomllib
+    from encircle import _toml
 
     out: dict[str, Any] = {}
     for item in items:
@@ -184,8 +180,8 @@ def parse_options(items: list[str], flag: str) -> dict[str, Any]:
         if key in out:
             raise ValidationError(f"{flag} gives {key!r} twice")
         try:
-            value = tomllib.loads(f"v = {text.strip()}")["v"]
-        except tomllib.TOMLDecodeError:
+            value = _toml.loads(f"v = {text.strip()}")["v"]
+        except _toml.TOMLDecodeError:
             value = text.strip()
         out[key] = value
     return out

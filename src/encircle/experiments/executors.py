@@ -1295,6 +1295,11 @@ class SweepSummary:
         Episodes run by this sweep.
     seconds : float
         Wall time of this sweep, worker start-up included.
+    plan_total, plan_stored : int, optional
+        When the sweep ran a selection (:meth:`~encircle.experiments.plan.Plan.select`,
+        ``--only``) of the plan the store records: that plan's episodes, and how many of
+        them the store holds after the sweep (``total`` and ``skipped`` then count the
+        selection's). None otherwise.
     """
 
     plan: str
@@ -1305,6 +1310,8 @@ class SweepSummary:
     skipped: int
     ran: int
     seconds: float
+    plan_total: int | None = None
+    plan_stored: int | None = None
 
     @property
     def episodes_per_second(self) -> float:
@@ -1312,8 +1319,15 @@ class SweepSummary:
         return self.ran / self.seconds if self.ran and self.seconds > 0 else math.nan
 
     def describe(self) -> str:
-        """One line: counts, time and episodes per second."""
-        head = f"plan {self.plan!r}: {self.skipped + self.ran}/{self.total} episodes stored"
+        """One line: counts (the whole plan's first), time and episodes per second."""
+        done = self.skipped + self.ran
+        if self.plan_total is not None and self.plan_stored is not None:
+            head = (
+                f"plan {self.plan!r}: {self.plan_stored}/{self.plan_total} episodes stored; "
+                f"the selection's {done}/{self.total}"
+            )
+        else:
+            head = f"plan {self.plan!r}: {done}/{self.total} episodes stored"
         if self.skipped:
             head += f" ({self.skipped} from before)"
         if not self.ran:
@@ -1767,6 +1781,7 @@ def run_sweep(
         if bar is not None:
             bar.close()
     seconds = time.perf_counter() - t0
+    whole = record_plan if record_plan is not None and record_plan.size != len(specs) else None
     return SweepSummary(
         plan=plan.name,
         store=str(store.path),
@@ -1776,4 +1791,6 @@ def run_sweep(
         skipped=skipped,
         ran=ran,
         seconds=seconds,
+        plan_total=None if whole is None else whole.size,
+        plan_stored=None if whole is None else store.count(),
     )

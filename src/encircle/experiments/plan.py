@@ -74,7 +74,6 @@ import json
 import math
 import pickle
 import re
-import sys
 import threading
 import weakref
 from collections.abc import Iterator, Mapping
@@ -84,6 +83,7 @@ from pathlib import Path
 from types import MappingProxyType
 from typing import Any
 
+from encircle import _toml as toml_io
 from encircle._lru import MISSING, LRUMemo
 from encircle.errors import EncircleError, PlanError, ScenarioError
 from encircle.experiments.families import (
@@ -96,11 +96,6 @@ from encircle.experiments.families import (
 from encircle.registry import NAME_PATTERN
 from encircle.scenario import Scenario
 from encircle.sets import NORMS
-
-if sys.version_info >= (3, 11):
-    import tomllib
-else:  # pragma: no cover - exercised on Python 3.10 only
-    import tomli as tomllib
 
 __all__ = [
     "PLAN_SCHEMA",
@@ -795,7 +790,12 @@ class Plan:
         That is the seed, the base scenario, the options and the format versions; not the
         name, the number of seeds or the axes (which only say *which* ids exist).
         """
-        data = {
+        text = json.dumps(self._settings(), sort_keys=True, separators=(",", ":"))
+        return hashlib.sha256(text.encode("utf-8")).hexdigest()
+
+    def _settings(self) -> dict[str, Any]:
+        """What :attr:`fingerprint` hashes: the seed, base scenario, options and versions."""
+        data: dict[str, Any] = {
             "schema": PLAN_SCHEMA,
             "sampler": SAMPLER_VERSION,
             "seed": self.seed,
@@ -805,8 +805,30 @@ class Plan:
         }
         if self.velocity_scale != MOVING_VELOCITY_SCALE:
             data["velocity_scale"] = self.velocity_scale
-        text = json.dumps(data, sort_keys=True, separators=(",", ":"))
-        return hashlib.sha256(text.encode("utf-8")).hexdigest()
+        return data
+
+    def settings_difference(self, other: Plan) -> list[str]:
+        """The settings of :attr:`fingerprint` that differ from ``other``'s, one text each.
+
+        Each reads ``"FIELD: VALUE here, VALUE in other"`` with dotted field names
+        (``"scenario.capture_radius: 5.0 here, 4.0 in other"``); empty when the
+        fingerprints agree.
+        """
+        out: list[str] = []
+
+        def walk(a: Any, b: Any, path: str) -> None:
+            if isinstance(a, dict) and isinstance(b, dict):
+                for key in sorted(set(a) | set(b), key=str):
+                    walk(
+                        a.get(key, "(unset)"),
+                        b.get(key, "(unset)"),
+                        f"{path}.{key}" if path else str(key),
+                    )
+            elif a != b:
+                out.append(f"{path}: {a!r} here, {b!r} in other")
+
+        walk(self._settings(), other._settings(), "")
+        return out
 
     # -- (de)serialisation ---------------------------------------------------------------
     def _scenario_dict(self) -> dict[str, Any]:
@@ -903,9 +925,9 @@ class Plan:
     def from_toml_text(cls, text: str, *, source: str = "plan") -> Plan:
         """Load a plan from TOML text."""
         try:
-            data = tomllib.loads(text)
-        except tomllib.TOMLDecodeError as exc:
-            raise PlanError(f"{source}: not valid TOML: {exc}") from exc
+            data = toml_io.loads(text)
+        except toml_io.TOMLDecodeError as exc:
+            raise PlanError(f"{source}: not valid TOML: {toml_io.error_text(text, exc)}") from exc
         return cls.from_dict(data, source=source)
 
 

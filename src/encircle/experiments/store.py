@@ -106,7 +106,7 @@ from pathlib import Path
 from types import TracebackType
 from typing import TYPE_CHECKING, Any
 
-from encircle.errors import StoreError
+from encircle.errors import EncircleError, StoreError
 
 if TYPE_CHECKING:
     import pandas as pd
@@ -301,6 +301,27 @@ def _read_only_location(path: Path) -> bool:
     except (AttributeError, OSError):  # pragma: no cover - no statvfs (Windows)
         pass
     return not (os.access(path, os.W_OK) and os.access(path.parent, os.W_OK))
+
+
+def _differences(stored_toml: str | None, plan: Plan) -> str:
+    """The settings in which the store's recorded plan differs from ``plan``, as text."""
+    from encircle.experiments.plan import Plan as _Plan
+
+    generic = "seed, [scenario] or options"
+    if not stored_toml:
+        return generic
+    try:
+        stored = _Plan.from_toml_text(stored_toml, source="the store's plan")
+    except EncircleError:
+        return generic
+    diff = plan.settings_difference(stored)
+    if not diff:
+        return generic
+    shown = [
+        d.replace(" here, ", " in the plan, ").replace(" in other", " in the store") for d in diff
+    ]
+    more = f"; and {len(shown) - 3} more" if len(shown) > 3 else ""
+    return "; ".join(shown[:3]) + more
 
 
 class ResultStore:
@@ -602,7 +623,8 @@ class ResultStore:
             if meta.get("plan_fingerprint") != plan.fingerprint:
                 raise StoreError(
                     f"{str(self.path)!r} holds episodes of plan {meta.get('plan')!r} with "
-                    f"other settings (seed, [scenario] or options) than plan {plan.name!r}; "
+                    f"other settings than plan {plan.name!r} "
+                    f"({_differences(meta.get('plan_toml'), plan)}); "
                     "resume only with the same settings, or choose another output"
                 )
             self._check_types_sql()
