@@ -241,3 +241,9 @@ def test_one_evader_captured_at_the_start_has_simulates_margin() -> None:
     assert a.capture_step == 0 and b.capture_steps == (0,)
     assert a.hull_margin.tobytes() == np.ascontiguousarray(b.hull_margin[:, 0]).tobytes()
     assert a.encircled.tolist() == b.encircled[:, 0].tolist() == [True]
+
+
+@pytest.mark.parametrize("value", ["yes", 1, None])
+def test_repartition_must_be_a_bool(value: object) -> None:
+    with pytest.raises(ValidationError, match=f"repartition must be True or False, got {value!r}"):
+        simulate_teams(Scenario.paper(), "egp-tmpc", "straight", seed=0, repartition=value)  # type: ignore[arg-type]

@@ -315,6 +315,8 @@ def simulate_teams(
         raise ValidationError(f"scenario must be a Scenario, got {type(scenario).__name__}")
     if not isinstance(partial, (bool, np.bool_)):
         raise ValidationError(f"partial must be True or False, got {partial!r:.80}")
+    if not isinstance(repartition, (bool, np.bool_)):
+        raise ValidationError(f"repartition must be True or False, got {repartition!r:.80}")
     name = strategy if isinstance(strategy, str) else getattr(strategy, "name", "")
     if not isinstance(strategy, str) or strategy not in TEAM_STRATEGIES:
         raise ValidationError(
