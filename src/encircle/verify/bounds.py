@@ -33,8 +33,7 @@ from numpy.typing import NDArray
 from encircle._validate import as_int
 from encircle.episode import Episode
 from encircle.errors import EncircleError, InfeasibleError, ValidationError
-from encircle.geometry import angles
-from encircle.partition import centred_partition, find_egp
+from encircle.partition import find_egp
 from encircle.scenario import Limits, Scenario, TubeSettings
 from encircle.tube import SectorTube
 
@@ -298,6 +297,27 @@ def capture_bound(
             capture_possible=True,
             reason="a pursuer is within the capture radius at t = 0",
         )
+    if scenario.double_integrator:
+        return CaptureBound(
+            None,
+            False,
+            "none",
+            reason="no capture bound is proven for double-integrator pursuers (the lemmas "
+            "of docs/verification.md are for single integrators)",
+        )
+    if scenario.position_noise > 0 or scenario.input_noise > 0:
+        return CaptureBound(
+            None,
+            False,
+            "none",
+            reason=(
+                f"no capture bound is proven under sensing or actuation noise "
+                f"(position_noise={scenario.position_noise:g}, input_noise="
+                f"{scenario.input_noise:g}): the lemmas of docs/verification.md are for "
+                "exact positions and inputs (a Direct-Charge chaser aiming at a sensed "
+                "evader, or moving by a perturbed input, closes in by less than their rate)"
+            ),
+        )
     limits = scenario.limits
     floors: tuple[float, ...] = ()
     g_steps: tuple[int | None, ...] = ()
@@ -321,8 +341,17 @@ def capture_bound(
             )
         if limits.pursuer.radius < limits.evader.radius:
             return CaptureBound(None, False, "unavailable", reason="egp-tmpc needs u_p >= u_e")
+        # the strategy's own start: its guardians and sectors (a guardian whose tube cannot
+        # start is replaced by another pursuer of its sector, or more sectors are taken,
+        # so they need not be the EGP's), or why it cannot start
+        try:
+            started = _started(scenario, strategy, M)
+        except EncircleError as exc:
+            return CaptureBound(
+                None, False, "unavailable", reason=f"{strategy} cannot start: {exc}"
+            )
         if strategy == "egp-tmpc":
-            guided = _guidance_in_force(scenario, M)
+            guided = None if started.guidance_used == "none" else str(started.guidance_used)
             if guided is not None:
                 who = (
                     f"egp-tmpc's chasers follow its guidance law ({guided!r}), not Direct "
@@ -340,14 +369,15 @@ def capture_bound(
                         "egp-tmpc in the box norm at u_p > u_e, where no guidance is in force)"
                     ),
                 )
-        guardians = egp.pursuers
+        guardians = np.asarray(started.guardians, dtype=np.intp)
         chasers = np.setdiff1d(np.arange(scenario.n_pursuers), guardians)
         scale = max(1.0, float(np.max(np.abs(P0))), float(np.max(np.abs(e0))))
-        part = egp.partition
-        if strategy == "egp-tmpc":  # the sectors it holds: the centred boundaries
-            alpha = angles(P0[guardians] - e0)
-            part = centred_partition(alpha[0] + np.mod(alpha - alpha[0], 2.0 * math.pi))
-        geos = [_tube_geometry(part.halfplanes(m), limits, scenario.tube) for m in range(M)]
+        part = started.partition
+        assert part is not None
+        geos = [
+            _tube_geometry(part.halfplanes(m), limits, scenario.tube)
+            for m in range(guardians.size)
+        ]
         # Lemma 2 holds for both formulations (x(t+1) = z + w with z in X_bar either way)
         floors = tuple(_guardian_floor(g, scale) for g in geos)
         if strategy == "egp-tmpc-paper":
@@ -434,18 +464,19 @@ def capture_bound(
     return replace(base, reason="; ".join(n for n in notes if n))
 
 
-def _guidance_in_force(scenario: Scenario, sectors: int) -> str | None:
-    """The guidance law default egp-tmpc plays from this start (None: ``"none"``)."""
-    from encircle.observation import Observation
-    from encircle.strategies.egp_tmpc import EGPTubeMPC
+def _started(scenario: Scenario, strategy: str, sectors: int) -> Any:
+    """The strategy (egp-tmpc or egp-tmpc-paper) reset on the start, as a game resets it.
 
-    strategy = EGPTubeMPC(sectors=sectors)
+    Its :attr:`guardians`, :attr:`partition` and :attr:`guidance_used` are those of
+    ``t = 0``. Raises the strategy's error when it cannot start.
+    """
+    from encircle.observation import Observation
+    from encircle.strategies import make_strategy
+
+    started = make_strategy(strategy, scenario, sectors=sectors)
     obs = Observation.make(0, scenario.evader, scenario.pursuers)
-    try:
-        strategy.reset(obs, scenario.limits, np.random.default_rng(0))
-    except EncircleError:
-        return None  # it does not start; the lemmas' own checks report why
-    return None if strategy.guidance_used == "none" else strategy.guidance_used
+    started.reset(obs, scenario.limits, np.random.default_rng(0))
+    return started
 
 
 # -- results -------------------------------------------------------------------------------

@@ -776,15 +776,7 @@ def falsify(
             reason="guardian_rule='farthest' hands sectors to chasers during the game; the "
             "lemmas of docs/verification.md are for the guardians of t = 0 kept",
         )
-    elif scenario.double_integrator:
-        bound = CaptureBound(
-            steps=None,
-            proven=False,
-            method="none",
-            reason="no capture bound is proven for double-integrator pursuers (the lemmas "
-            "of docs/verification.md are for single integrators)",
-        )
-    else:
+    else:  # (double integrators and noise: no bound, capture_bound says why)
         bound = capture_bound(scenario, name, sectors=sectors)
     search = _Search(scenario, strategy, options, config, seed, max_steps, bound)
     from encircle.progress import progress as _progress
