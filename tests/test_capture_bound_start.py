@@ -110,3 +110,22 @@ def test_adversarial_input_noise_does_slow_a_charging_pursuer_past_the_noiseless
     ep = encircle.simulate(noisy, "direct-charge", "flee-nearest", seed=0)
     assert ep.captured and ep.capture_step is not None and ep.capture_step > bound.steps
     assert np.isfinite(ep.hull_margin).all()
+
+
+def test_verify_exits_1_when_a_game_outlives_a_proven_bound(
+    tmp_path: object, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """A broken proven bound is a broken claim: the command fails like on a violation.
+
+    (No bound of the package is known to break, so a too small one is planted.)"""
+    import encircle.verify.falsifier as falsifier
+    from encircle.cli import main
+    from encircle.verify import CaptureBound
+
+    planted = CaptureBound(1, True, "chaser", chaser_steps=1, pursuer=0, capture_possible=True)
+    monkeypatch.setattr(falsifier, "capture_bound", lambda *a, **k: planted)
+    args = ["verify", "--scenario", "paper", "--strategy", "egp-tmpc-paper", "--budget", "2"]
+    code = main([*args, "--seed", "0", "--out", str(tmp_path), "--no-plot"])
+    out = capsys.readouterr().out
+    assert "exceeded in 2 rollouts" in out
+    assert code == 1

@@ -14,7 +14,8 @@ It prints the falsifier's summary and writes, under ``--out``, the worst episode
 (``...-report.json``) and, unless ``--no-plot``, a figure of the episode (``.png``).
 
 Exit status: 0 when no violation was found, **1 when the falsifier found a loss of
-encirclement** (so scripts and CI can use it like a test), 2 on bad input. A scenario with
+encirclement, or a game captured later than its proven capture bound** (so scripts and CI
+can use it like a test), 2 on bad input. A scenario with
 several evaders is refused in one line that points to :func:`encircle.verify.falsify_teams`
 (the falsifier of the team game, which has no command-line form).
 
@@ -48,7 +49,7 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
             "Search the evader's input sequences for a loss of encirclement before capture "
             "(seeds from the registered evaders, exhaustive over the extreme points of W, "
             "then cross-entropy or random shooting), report the worst case and save its "
-            "episode. Exit 1 if a violation was found."
+            "episode. Exit 1 if a violation (or a game past its proven capture bound) was found."
         ),
     )
     p.add_argument(
@@ -180,4 +181,5 @@ def _cmd_verify(args: argparse.Namespace, out: TextIO) -> int:
         written += save_figure(figure, stem, formats=("png",))
     for path in written:
         print(path if args.quiet else f"wrote {path}", file=out)
-    return EXIT_VIOLATION if result.violation_found else 0
+    # a broken proven bound is a broken claim too
+    return EXIT_VIOLATION if result.violation_found or result.bound_exceeded > 0 else 0
