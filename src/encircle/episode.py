@@ -642,6 +642,9 @@ def load_episode(path: str | Path) -> Episode:
             **floats,
         )
         _check_capture(episode)
+        from encircle.metrics import check_roles
+
+        check_roles(episode)  # what the figures, viewer and exporters index pursuers by
         return episode
     except EpisodeFormatError:
         raise

@@ -19,7 +19,7 @@ than the encirclement test's tolerance.
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -38,6 +38,8 @@ if TYPE_CHECKING:
 __all__ = [
     "step_metrics",
     "guardians_by_frame",
+    "check_roles",
+    "role_indices",
     "polygon_indices",
     "polygon_margins",
     "lower_chain",
@@ -85,12 +87,7 @@ def guardians_by_frame(episode: Episode) -> NDArray[np.intp] | None:
     if not guardians:
         return None
     n = int(episode.pursuers.shape[1])
-    idx = np.asarray(list(guardians), dtype=np.intp).reshape(-1)
-    if np.any(idx < 0) or np.any(idx >= n):
-        raise ValidationError(
-            f"episode.info['guardians'] = {list(guardians)} is not a set of indices of "
-            f"the {n} pursuers"
-        )
+    idx = role_indices(guardians, n, "guardians")
     frames = np.tile(idx, (int(episode.pursuers.shape[0]), 1))
     for h in info.get("handovers") or []:
         try:
@@ -106,6 +103,47 @@ def guardians_by_frame(episode: Episode) -> NDArray[np.intp] | None:
             )
         frames[t:, m] = new
     return frames
+
+
+def role_indices(value: Any, n: int, field: str) -> NDArray[np.intp]:
+    """``info[field]`` of an episode as distinct pursuer indices of the ``n``, or an error.
+
+    Raises
+    ------
+    ValidationError
+        Not a list of distinct integers (not bools) in ``[0, n)``; the message names
+        ``info[field]`` and the value.
+    """
+    items = list(value) if isinstance(value, (list, tuple, np.ndarray)) else None
+    ok = items is not None and all(
+        isinstance(i, (int, np.integer)) and not isinstance(i, (bool, np.bool_)) and 0 <= i < n
+        for i in items
+    )
+    if not ok or items is None or len(set(int(i) for i in items)) != len(items):
+        raise ValidationError(
+            f"episode.info[{field!r}] = {value!r:.80} is not a set of indices of the {n} pursuers"
+        )
+    return np.array([int(i) for i in items], dtype=np.intp)
+
+
+def check_roles(episode: Episode) -> None:
+    """Raise unless the roles an episode's ``info`` records are valid for its pursuers.
+
+    ``info["guardians"]`` and ``info["chasers"]`` (distinct pursuer indices) and
+    ``info["handovers"]`` (:func:`guardians_by_frame`), where present: what the figures,
+    the viewer, the animation and the exporters read.
+
+    Raises
+    ------
+    ValidationError
+        A role that is not a valid index (the message names the field and the value).
+    """
+    info = episode.info or {}
+    n = int(episode.pursuers.shape[1])
+    for field in ("guardians", "chasers"):
+        if info.get(field) is not None:
+            role_indices(info[field], n, field)
+    guardians_by_frame(episode)
 
 
 def polygon_indices(episode: Episode, t: int = 0) -> NDArray[np.intp]:

@@ -375,8 +375,7 @@ def capture_bound(
         part = started.partition
         assert part is not None
         geos = [
-            _tube_geometry(part.halfplanes(m), limits, scenario.tube)
-            for m in range(guardians.size)
+            _tube_geometry(part.halfplanes(m), limits, scenario.tube) for m in range(guardians.size)
         ]
         # Lemma 2 holds for both formulations (x(t+1) = z + w with z in X_bar either way)
         floors = tuple(_guardian_floor(g, scale) for g in geos)

@@ -968,7 +968,11 @@ def plot_metrics(episode: Episode, axes: Sequence[Axes] | None = None) -> PlotAr
         k: [] for k in ("hull_margin", "nearest_distance", "references", "events")
     }
 
-    (margin,) = top.plot(t, episode.hull_margin, color=HULL_COLOR, lw=1.6, label="hull margin")
+    # a one-frame episode (captured at step 0) has a point, not a line: mark it
+    single: dict[str, Any] = {"marker": "o", "ms": 5} if t.size == 1 else {}
+    (margin,) = top.plot(
+        t, episode.hull_margin, color=HULL_COLOR, lw=1.6, label="hull margin", **single
+    )
     out["hull_margin"].append(margin)
     outside = np.asarray(episode.hull_margin) < 0
     if np.any(outside):
@@ -996,7 +1000,7 @@ def plot_metrics(episode: Episode, axes: Sequence[Axes] | None = None) -> PlotAr
     top.set_title("encirclement: distance from evader to hull boundary (< 0: outside)", fontsize=9)
 
     (near,) = bottom.plot(
-        t, episode.nearest_distance, color=EVADER_COLOR, lw=1.6, label="nearest pursuer"
+        t, episode.nearest_distance, color=EVADER_COLOR, lw=1.6, label="nearest pursuer", **single
     )
     out["nearest_distance"].append(near)
     r_c = float(episode.scenario.capture_radius)
@@ -1018,6 +1022,9 @@ def plot_metrics(episode: Episode, axes: Sequence[Axes] | None = None) -> PlotAr
         out["events"].append(cap)
     bottom.set_ylabel("distance")
     bottom.set_xlabel("step t")
+    if t.size == 1:  # whole steps around the only frame, not fractional ticks
+        bottom.set_xlim(-1.0, 1.0)
+        bottom.set_xticks([-1, 0, 1])
     bottom.set_title("capture: distance from evader to nearest pursuer", fontsize=9)
     for a in (top, bottom):
         a.grid(True, lw=0.4, alpha=0.5)
@@ -1119,10 +1126,15 @@ def save_figure(
     written: list[Path] = []
     for fmt in fmts:
         path = stem.parent / f"{stem.name}.{fmt}"
-        # No creation dates in vector output, so the same episode gives the same bytes.
+        # No creation dates in vector output and a fixed salt for the SVG's element ids
+        # (matplotlib draws them at random otherwise), so the same episode gives the same
+        # bytes.
         metadata: dict[str, Any] = {"pdf": {"CreationDate": None}, "svg": {"Date": None}}.get(
             fmt, {}
         )
-        fig.savefig(path, format=fmt, dpi=int(dpi), metadata=metadata)
+        import matplotlib as mpl
+
+        with mpl.rc_context({"svg.hashsalt": "encircle"}):
+            fig.savefig(path, format=fmt, dpi=int(dpi), metadata=metadata)
         written.append(path)
     return written
