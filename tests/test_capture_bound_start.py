@@ -129,3 +129,14 @@ def test_verify_exits_1_when_a_game_outlives_a_proven_bound(
     out = capsys.readouterr().out
     assert "exceeded in 2 rollouts" in out
     assert code == 1
+
+
+@pytest.mark.parametrize("changes", [{"input_noise": 0.01}, {"position_noise": 0.01}, {}])
+def test_sectors_and_the_strategy_are_checked_before_anything_else(
+    changes: dict[str, object],
+) -> None:
+    sc = Scenario.paper().with_(**changes)
+    with pytest.raises(encircle.errors.ValidationError, match="sectors must be >= 4, got 2"):
+        capture_bound(sc, "egp-tmpc", sectors=2)
+    b = capture_bound(sc, "voronoi")
+    assert b.method == "none" and b.reason == "no capture bound is derived for strategy 'voronoi'"

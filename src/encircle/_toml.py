@@ -60,8 +60,13 @@ def _set_twice(text: str) -> str | None:
         header = _HEADER.match(s)
         if header:
             name = re.sub(r"\s*\.\s*", ".", header.group(2))
-            if header.group(1):  # [[array of tables]]: a new table each time
+            if header.group(1):  # [[array of tables]]: a new element, with new sub-tables
                 table = None
+                inner = name + "."
+                for old in [h for h in headers if h.startswith(inner)]:
+                    del headers[old]
+                for pair in [k for k in keys if k[0].startswith(inner)]:
+                    del keys[pair]
                 continue
             if name in headers:
                 return f"table [{name}] is declared twice (lines {headers[name]} and {n})"

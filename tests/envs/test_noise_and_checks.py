@@ -222,3 +222,20 @@ def test_human_mode_with_a_backend_that_cannot_load_falls_back_at_construction()
     )
     assert out.returncode == 0, out.stderr
     assert out.stdout.split() == ["1", "None"], out.stdout
+
+
+@pytest.mark.parametrize("action", [[True, 0.5], [1.0, False]])
+def test_booleans_mixed_with_numbers_are_refused(action: list[object]) -> None:
+    env = EvaderEnv(strategy="voronoi")
+    env.reset(seed=0)
+    with pytest.raises(ValidationError, match="booleans"):
+        env.step(action)
+    team = PursuerTeamEnv()
+    team.reset(seed=0)
+    with pytest.raises(ValidationError, match="booleans"):
+        team.step(action * 5)
+    assert env.unwrapped.t == 0 and team.unwrapped.t == 0
+    vec = gymnasium.make_vec(TEST_ID, num_envs=2, vectorization_mode="vector_entry_point")
+    vec.reset(seed=0)
+    with pytest.raises(ValidationError, match="booleans"):
+        vec.step([action, [0.0, 0.0]])

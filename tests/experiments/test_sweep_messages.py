@@ -76,3 +76,13 @@ def test_a_file_with_a_byte_order_mark_loads(tmp_path: Path) -> None:
     text = Scenario.paper().with_(max_steps=7).to_toml()
     f.write_bytes(b"\xef\xbb\xbf" + text.encode("utf-8"))
     assert Scenario.from_toml(f) == Scenario.paper().with_(max_steps=7)
+
+
+def test_sub_tables_of_an_array_of_tables_are_not_taken_for_a_duplicate() -> None:
+    from encircle import _toml
+
+    text = "[[x]]\n[x.y]\nk = 1\n[[x]]\n[x.y]\nk = 2\n[z]\nq = 1\nq = 2\n"
+    with pytest.raises(_toml.TOMLDecodeError) as err:
+        _toml.loads(text)
+    assert _toml.error_text(text, err.value).endswith("key q in [z] is set twice (lines 8 and 9)")
+    assert _toml.loads("[[x]]\n[x.y]\nk = 1\n[[x]]\n[x.y]\nk = 2\n")["x"][1]["y"]["k"] == 2

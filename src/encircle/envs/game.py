@@ -293,6 +293,11 @@ def _real_array(value: Any, field: str) -> NDArray[np.float64]:
         raw = np.asarray(value)
     except (TypeError, ValueError) as exc:
         raise ValidationError(f"{field} must be numeric, got {_short(value)}") from exc
+    if not isinstance(value, np.ndarray) and raw.dtype.kind in "iuf" and _holds_bool(value):
+        # a list mixing booleans with numbers: numpy has promoted them to numbers
+        raise ValidationError(
+            f"{field} must be numeric (real numbers), got {_short(value)} (booleans)"
+        )
     kind = raw.dtype.kind
     if kind == "O":
         ok = all(
@@ -308,6 +313,15 @@ def _real_array(value: Any, field: str) -> NDArray[np.float64]:
         return np.asarray(raw, dtype=float)
     except (TypeError, ValueError, OverflowError) as exc:
         raise ValidationError(f"{field} must be numeric, got {_short(value)}") from exc
+
+
+def _holds_bool(value: Any) -> bool:
+    """Whether nested lists or tuples ``value`` hold a bool anywhere."""
+    if isinstance(value, (bool, np.bool_)):
+        return True
+    if isinstance(value, (list, tuple)):
+        return any(_holds_bool(v) for v in value)
+    return False
 
 
 def real_array(value: Any, field: str) -> NDArray[np.float64]:

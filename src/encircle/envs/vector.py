@@ -60,6 +60,7 @@ from encircle.envs.game import (
     GameDriver,
     Rewards,
     Transition,
+    _holds_bool,
     action_to_input,
     check_action,
     check_keywords,
@@ -279,6 +280,10 @@ class EvaderVectorEnv(gymnasium.vector.VectorEnv):
         if a.dtype.kind not in "iufO":
             raise ValidationError(
                 f"actions must be numeric (real numbers), got dtype {a.dtype}: {a.tolist()!r:.80}"
+            )
+        if a.dtype.kind in "iuf" and _holds_bool(actions):
+            raise ValidationError(
+                f"actions must be numeric (real numbers), got {actions!r:.80} (booleans)"
             )
         if a.shape != (self.num_envs, 2):
             raise ValidationError(

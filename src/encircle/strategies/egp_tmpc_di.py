@@ -143,8 +143,9 @@ CERT_TOL = 1e-9
 #: the rescues start already at ``u_e = 16`` (37 in the paper's episode at 100, a thousand
 #: at 500) and from about 650 the start is refused: the band was ``2**±10`` and is ``2**±3``
 #: since. Scaling by a power of two is exact: the scaled game is the same game, in another
-#: unit of length (a game at ``u_e = 2**k`` is the ``u_e = 1`` game times ``2**k``, bit for
-#: bit).
+#: unit of length (outside the band, ``|k| > TUBE_SCALE_BAND``, a game at ``u_e = 2**k`` is
+#: the ``u_e = 1`` game times ``2**k``, bit for bit; inside it the tubes' absolute
+#: tolerances act in the game's own units, and the trajectories differ at their level).
 TUBE_SCALE_BAND = 3
 
 

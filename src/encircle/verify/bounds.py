@@ -297,6 +297,12 @@ def capture_bound(
             capture_possible=True,
             reason="a pursuer is within the capture radius at t = 0",
         )
+    if strategy in ("egp-tmpc", "egp-tmpc-paper"):
+        as_int(sectors, "sectors", minimum=4)  # checked whatever follows
+    elif strategy != "direct-charge":
+        return CaptureBound(
+            None, False, "none", reason=f"no capture bound is derived for strategy {strategy!r}"
+        )
     if scenario.double_integrator:
         return CaptureBound(
             None,
