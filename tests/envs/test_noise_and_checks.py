@@ -239,3 +239,18 @@ def test_booleans_mixed_with_numbers_are_refused(action: list[object]) -> None:
     vec.reset(seed=0)
     with pytest.raises(ValidationError, match="booleans"):
         vec.step([action, [0.0, 0.0]])
+
+
+def test_a_pursuer_agents_last_observation_is_sensed_at_the_last_state() -> None:
+    """Also when the episode ends: its observation is of the state it ends in."""
+    sc = NOISY.with_(position_noise=0.3, input_noise=0.0, max_steps=3)
+    team = PursuerTeamEnv(sc, evader="straight")
+    team.reset(seed=2)
+    zero = np.zeros(2 * sc.n_pursuers, dtype=np.float32)
+    for _ in range(3):
+        obs, _, terminated, truncated, _ = team.step(zero)
+    assert truncated and not terminated
+    scale = team.unwrapped.length_scale
+    true = (team.unwrapped.pursuers - team.unwrapped.evader) / scale
+    off = np.abs(obs.astype(float) - true.ravel()).max() * scale
+    assert 0.0 < off <= 0.6 + 1e-5 * scale

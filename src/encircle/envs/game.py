@@ -1037,8 +1037,10 @@ class GameDriver:
         terminated = bool(captured or (escaped_now and self.terminate_on_escape))
         truncated = (not terminated) and self.t >= self.limit
         self.done = terminated or truncated
-        if not self.done:
-            self._sense()  # the next step's sensing (simulate draws it at that step's start)
+        # the next step's sensing (simulate draws it at that step's start), and the sensing
+        # of the last observation when the episode ends (a draw simulate has no use for,
+        # after every draw of the game: the noise stream is reseeded at each reset)
+        self._sense()
         tr = Transition(
             t=self.t,
             captured=bool(captured),
