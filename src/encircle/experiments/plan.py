@@ -159,6 +159,12 @@ _SCENARIO_FIELDS = (
     "tube",
     "dynamics",
     "accel_limit",
+    # robustness (written, and so fingerprinted, only when set: a plan without them keeps
+    # its fingerprint and its stores)
+    "position_noise",
+    "input_noise",
+    "noise",
+    "encirclement_margin",
 )
 _NAME_RE = re.compile(NAME_PATTERN)  # the registered names' rule (fullmatch)
 
