@@ -116,9 +116,10 @@ def test_run_checks_the_animation_numbers_before_playing(
 
 
 def test_egp_too_many_sectors(capsys: pytest.CaptureFixture[str]) -> None:
-    assert main(["egp", "--sectors", "7", "--no-plot"]) == 2
-    err = one_error_line(capsys.readouterr().err)
-    assert "sectors=7" in err and "5" in err
+    """More sectors than pursuers: "no EGP" is the answer, exit 0 (as the docs say)."""
+    assert main(["egp", "--sectors", "7", "--no-plot"]) == 0
+    out = capsys.readouterr().out
+    assert "no EGP with 7 sectors exists" in out and "only 5 pursuers" in out
 
 
 def test_unknown_strategy_lists_names(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:

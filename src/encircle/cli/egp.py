@@ -7,7 +7,7 @@ from pathlib import Path
 from typing import Any, TextIO
 
 from encircle.cli.output import SCENARIO_HELP, print_partition, print_scenario, safe_name
-from encircle.errors import ScenarioError
+from encircle.errors import ScenarioError, ValidationError
 from encircle.scenario import load_scenario
 
 
@@ -43,7 +43,27 @@ def _cmd_egp(args: argparse.Namespace, out: TextIO) -> int:
             f"scenario {scenario.name!r} has {scenario.n_evaders} evaders; `encircle egp` "
             f"partitions around one (`encircle run` plays several: each team finds its own)"
         )
-    egp = find_egp(scenario.pursuers, scenario.evader, args.sectors)
+    if args.sectors < 4:
+        raise ValidationError(f"--sectors must be >= 4, got {args.sectors}")
+    if scenario.n_pursuers < args.sectors:
+        # as certain a "no EGP" as any other: each sector needs a pursuer of its own
+        import math
+
+        import numpy as np
+
+        from encircle.partition import EGP
+
+        egp = EGP(
+            exists=False,
+            start=math.nan,
+            widths=np.zeros(0),
+            pursuers=np.zeros(0, dtype=np.intp),
+            evader=np.asarray(scenario.evader, dtype=float),
+            reason=f"only {scenario.n_pursuers} pursuers, fewer than the {args.sectors} "
+            "sectors (each sector holds a pursuer of its own)",
+        )
+    else:
+        egp = find_egp(scenario.pursuers, scenario.evader, args.sectors)
     print_scenario(scenario, out)
     print_partition(egp, scenario, args.sectors, out)
     if not args.no_plot:

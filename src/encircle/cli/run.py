@@ -47,7 +47,7 @@ def register(sub: Any) -> None:
     run.add_argument(
         "--assignment",
         choices=("auto", "exact", "greedy"),
-        default="auto",
+        default=None,
         help="with several evaders: how the pursuers are split into teams (auto)",
     )
     run.add_argument(
@@ -116,6 +116,11 @@ def _cmd_run(args: argparse.Namespace, out: TextIO) -> int:
     if args.partial:
         raise UsageError(
             "--partial applies to scenarios with several evaders; this scenario has one"
+        )
+    if args.assignment is not None:
+        raise UsageError(
+            f"--assignment applies to scenarios with several evaders; this scenario has one "
+            f"(got --assignment {args.assignment})"
         )
     # resolve the names before doing any work: a typo is reported with the list of names
     STRATEGIES.get(args.strategy)
@@ -233,7 +238,7 @@ def _run_teams(args: argparse.Namespace, scenario: Any, out: TextIO) -> int:
         args.evader,
         seed=args.seed,
         max_steps=args.max_steps,
-        assignment=args.assignment,
+        assignment=args.assignment or "auto",
         partial=args.partial,
     )
     if not args.quiet:
