@@ -539,6 +539,19 @@ class EGP:
             view.setflags(write=False)
             object.__setattr__(self, name, view)
 
+    @classmethod
+    def none(cls, evader: ArrayLike, reason: str) -> EGP:
+        """The answer "no EGP exists", for the evader at ``evader``, with its ``reason``."""
+        return cls(
+            False,
+            math.nan,
+            np.zeros(0),
+            np.zeros(0, dtype=np.intp),
+            np.asarray(evader, float),
+            reason,
+            None,
+        )
+
     @property
     def n_sectors(self) -> int:
         """Number of sectors (0 when no EGP exists)."""
@@ -563,7 +576,7 @@ class EGP:
 
 
 def _no_egp(evader: NDArray[np.float64], reason: str) -> EGP:
-    return EGP(False, math.nan, np.zeros(0), np.zeros(0, dtype=np.intp), evader, reason, None)
+    return EGP.none(evader, reason)
 
 
 def _score(sorted_sel: NDArray[np.float64], M: int) -> NDArray[np.float64]:

@@ -47,20 +47,12 @@ def _cmd_egp(args: argparse.Namespace, out: TextIO) -> int:
         raise ValidationError(f"--sectors must be >= 4, got {args.sectors}")
     if scenario.n_pursuers < args.sectors:
         # as certain a "no EGP" as any other: each sector needs a pursuer of its own
-        import math
-
-        import numpy as np
-
         from encircle.partition import EGP
 
-        egp = EGP(
-            exists=False,
-            start=math.nan,
-            widths=np.zeros(0),
-            pursuers=np.zeros(0, dtype=np.intp),
-            evader=np.asarray(scenario.evader, dtype=float),
-            reason=f"only {scenario.n_pursuers} pursuers, fewer than the {args.sectors} "
-            "sectors (each sector holds a pursuer of its own)",
+        egp = EGP.none(
+            scenario.evader,
+            f"only {scenario.n_pursuers} pursuers, fewer than the {args.sectors} sectors "
+            "(each sector holds a pursuer of its own)",
         )
     else:
         egp = find_egp(scenario.pursuers, scenario.evader, args.sectors)

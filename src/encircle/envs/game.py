@@ -65,6 +65,7 @@ __all__ = [
     "StartsCapturedError",
     "action_to_input",
     "check_action",
+    "holds_bool",
     "real_array",
     "check_keywords",
     "input_to_action",
@@ -282,7 +283,7 @@ def _short(value: Any) -> str:
     return text if len(text) <= 80 else text[:77] + "..."
 
 
-def _real_array(value: Any, field: str) -> NDArray[np.float64]:
+def real_array(value: Any, field: str) -> NDArray[np.float64]:
     """``value`` as a float array if every entry is a real number (no bool, complex, text).
 
     Ragged input, strings, bytes, booleans, complex numbers and objects that are not real
@@ -293,7 +294,7 @@ def _real_array(value: Any, field: str) -> NDArray[np.float64]:
         raw = np.asarray(value)
     except (TypeError, ValueError) as exc:
         raise ValidationError(f"{field} must be numeric, got {_short(value)}") from exc
-    if not isinstance(value, np.ndarray) and raw.dtype.kind in "iuf" and _holds_bool(value):
+    if not isinstance(value, np.ndarray) and raw.dtype.kind in "iuf" and holds_bool(value):
         # a list mixing booleans with numbers: numpy has promoted them to numbers
         raise ValidationError(
             f"{field} must be numeric (real numbers), got {_short(value)} (booleans)"
@@ -315,27 +316,17 @@ def _real_array(value: Any, field: str) -> NDArray[np.float64]:
         raise ValidationError(f"{field} must be numeric, got {_short(value)}") from exc
 
 
-def _holds_bool(value: Any) -> bool:
+def holds_bool(value: Any) -> bool:
     """Whether nested lists or tuples ``value`` hold a bool anywhere."""
     if isinstance(value, (bool, np.bool_)):
         return True
     if isinstance(value, (list, tuple)):
-        return any(_holds_bool(v) for v in value)
+        return any(holds_bool(v) for v in value)
     return False
 
 
-def real_array(value: Any, field: str) -> NDArray[np.float64]:
-    """``value`` as a float array of real numbers, or a ValidationError naming ``field``.
-
-    The environments' first check of an action batch (before its shape): ragged nesting,
-    text, booleans, complex numbers and ``None`` are refused, as :func:`check_action` does
-    for one action.
-    """
-    return _real_array(value, field)
-
-
 def _finite_vectors(value: ArrayLike, field: str) -> NDArray[np.float64]:
-    arr = _real_array(value, field)
+    arr = real_array(value, field)
     if arr.ndim == 0 or arr.shape[-1] != 2:
         raise ValidationError(f"{field} must have shape (..., 2), got shape {arr.shape}")
     if not np.all(np.isfinite(arr)):
@@ -350,7 +341,7 @@ def check_action(value: Any, field: str) -> NDArray[np.float64]:
     outside ``[-1, 1]`` are accepted (:func:`action_to_input` clips them). The environments
     check every action with it before anything of the game is changed.
     """
-    a = _real_array(value, field)
+    a = real_array(value, field)
     if a.shape != (2,):
         raise ValidationError(f"{field} must have shape (2,), got shape {a.shape}")
     if not np.all(np.isfinite(a)):

@@ -60,10 +60,10 @@ from encircle.envs.game import (
     GameDriver,
     Rewards,
     Transition,
-    _holds_bool,
     action_to_input,
     check_action,
     check_keywords,
+    holds_bool,
 )
 from encircle.envs.gymnasium_envs import OBS_BOUND
 from encircle.errors import ValidationError
@@ -281,7 +281,7 @@ class EvaderVectorEnv(gymnasium.vector.VectorEnv):
             raise ValidationError(
                 f"actions must be numeric (real numbers), got dtype {a.dtype}: {a.tolist()!r:.80}"
             )
-        if a.dtype.kind in "iuf" and _holds_bool(actions):
+        if a.dtype.kind in "iuf" and holds_bool(actions):
             raise ValidationError(
                 f"actions must be numeric (real numbers), got {actions!r:.80} (booleans)"
             )
