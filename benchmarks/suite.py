@@ -50,7 +50,10 @@ Rows
     run: :func:`~encircle.batch.simulate_batch_table` on ``B`` paper-family starts
     (1,000; 200 with ``--quick``) and serial ``simulate()`` on the first 200 (40) of them,
     for egp-tmpc vs widest-gap and Voronoi vs straight, with the ratio of episodes per
-    second (issue 14).
+    second (issue 14). The same serial episodes are then batched once more with the
+    native solvers timed (:func:`_solver_clock`: the time inside DAQP and HiGHS, which
+    every engine whose games equal ``simulate()``'s spends, as it makes the same solves):
+    serial time over that floor is the most the ratio could be if all else were free.
 ``egp``
     :func:`~encircle.partition.find_egp` for ``N = 7, 100, 1000`` random pursuers.
 ``horizon``
@@ -81,7 +84,7 @@ import platform
 import sys
 import time
 from collections import OrderedDict
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any, Literal, TextIO
@@ -909,6 +912,108 @@ WARM_STARTS = 64
 WARM_SEED = 7
 
 
+class _SolverClock:
+    """Seconds spent inside the native solvers while :func:`_solver_clock` is active.
+
+    ``daqp``: DAQP's ``Model.setup``, ``Model.update``, ``Model.solve`` and ``daqp.solve``
+    (the tube QPs, the EGP's QP); ``highs``: HiGHS's ``run`` (Algorithm 1's LP); with the
+    number of calls of each.
+    """
+
+    def __init__(self) -> None:
+        self.daqp = 0.0
+        self.highs = 0.0
+        self.daqp_calls = 0
+        self.highs_calls = 0
+
+    @property
+    def total(self) -> float:
+        return self.daqp + self.highs
+
+
+@contextlib.contextmanager
+def _solver_clock() -> Iterator[_SolverClock]:
+    """Time every call into DAQP and HiGHS that the package makes, for the block.
+
+    The modules that call DAQP (:mod:`encircle.tube.solvers.daqp_`, the tube controller's
+    first-step solve, the partition's EGP QP) see, for the block, a ``daqp`` whose
+    ``Model`` is a subclass timing its native methods and whose ``solve`` is timed; the
+    partition's HiGHS instance is handed out behind a proxy timing ``run``. The solvers'
+    answers are untouched (the results are the same games: ``tests/test_bench.py``); the
+    timers add about a microsecond a call.
+    """
+    import types
+
+    import daqp
+
+    import encircle.partition as partition
+    import encircle.tube.controller as controller
+    import encircle.tube.solvers.daqp_ as daqp_backend
+
+    clock = _SolverClock()
+    clk = time.perf_counter
+
+    class TimedModel(daqp.Model):  # type: ignore[misc]
+        def setup(self, *args: Any, **kwargs: Any) -> Any:
+            t = clk()
+            try:
+                return super().setup(*args, **kwargs)
+            finally:
+                clock.daqp += clk() - t
+
+        def update(self, *args: Any, **kwargs: Any) -> Any:
+            t = clk()
+            try:
+                return super().update(*args, **kwargs)
+            finally:
+                clock.daqp += clk() - t
+
+        def solve(self, *args: Any, **kwargs: Any) -> Any:
+            t = clk()
+            try:
+                return super().solve(*args, **kwargs)
+            finally:
+                clock.daqp += clk() - t
+                clock.daqp_calls += 1
+
+    def timed_solve(*args: Any, **kwargs: Any) -> Any:
+        t = clk()
+        try:
+            return daqp.solve(*args, **kwargs)
+        finally:
+            clock.daqp += clk() - t
+            clock.daqp_calls += 1
+
+    class TimedHighs:
+        def __init__(self, highs: Any) -> None:
+            self._highs = highs
+
+        def __getattr__(self, name: str) -> Any:
+            return getattr(self._highs, name)
+
+        def run(self) -> Any:
+            t = clk()
+            try:
+                return self._highs.run()
+            finally:
+                clock.highs += clk() - t
+                clock.highs_calls += 1
+
+    timed = types.SimpleNamespace(Model=TimedModel, solve=timed_solve)
+    modules = (daqp_backend, controller, partition)
+    saved = [m.daqp for m in modules]
+    highs_solver = partition._highs_solver
+    for m in modules:
+        setattr(m, "daqp", timed)  # noqa: B010 (mypy: module attributes)
+    setattr(partition, "_highs_solver", lambda hc: TimedHighs(highs_solver(hc)))  # noqa: B010
+    try:
+        yield clock
+    finally:
+        for m, d in zip(modules, saved, strict=True):
+            setattr(m, "daqp", d)  # noqa: B010
+        setattr(partition, "_highs_solver", highs_solver)  # noqa: B010
+
+
 def _family_starts(count: int, seed: int = 2021) -> list[Any]:
     """``count`` paper-family starts (``N = 5``), the families in turn, from one generator."""
     from encircle.experiments.families import FAMILIES, sample_scenario
@@ -956,6 +1061,21 @@ def _batch_vs_serial(cfg: BenchConfig, tag: str) -> list[BenchRow]:
         t_serial = (time.perf_counter_ns() - t0) * 1e-9
         batched, serial = B / t_batch, S / t_serial
         ratio = batched / serial
+        # the native solver calls of the same S episodes, batched again with the solvers
+        # timed: what any engine whose games equal simulate()'s spends in DAQP and HiGHS
+        # (the same solves), so the ratio can be at most the serial time over it
+        clear_memos()
+        with _solver_clock() as clock:
+            simulate_batch_table(starts[:S], strategy, evader, list(range(S)))
+        floor = clock.total / S
+        bound = (1.0 / serial) / floor if floor > 0 else math.inf
+        floor_note = (
+            f"; inside DAQP and HiGHS {_fmt(floor, 's')} an episode "
+            f"({clock.daqp_calls / S:.1f} DAQP and {clock.highs_calls / S:.1f} HiGHS calls): "
+            f"at most x{bound:.0f} with all else free"
+            if floor > 0
+            else "; no native solver calls"
+        )
         rows.append(
             BenchRow(
                 "batch",
@@ -966,7 +1086,7 @@ def _batch_vs_serial(cfg: BenchConfig, tag: str) -> list[BenchRow]:
                 "s",
                 1,
                 f"batched {batched:.1f} ep/s, serial {serial:.1f} ep/s (on {S}): x{ratio:.1f}; "
-                f"captured {int(table.captured.sum())} of {B}",
+                f"captured {int(table.captured.sum())} of {B}{floor_note}",
                 tag,
                 {
                     "B": B,
@@ -976,6 +1096,10 @@ def _batch_vs_serial(cfg: BenchConfig, tag: str) -> list[BenchRow]:
                     "ratio": ratio,
                     "strategy": strategy,
                     "evader": evader,
+                    "solver_time_per_episode": floor,
+                    "daqp_calls_per_episode": clock.daqp_calls / S,
+                    "highs_calls_per_episode": clock.highs_calls / S,
+                    "ratio_bound": bound,
                 },
             )
         )
@@ -1446,6 +1570,12 @@ def _issue14_targets(report_rows: Sequence[BenchRow], out: list[Target]) -> None
         ratio = float(r.extra["ratio"])
         goal = f">= 100x serial simulate() (B={r.extra['B']}; issue: B=1000)"
         detail = "" if ratio >= 100 else f"short by a factor {100 / ratio:.1f}"
+        bound = float(r.extra.get("ratio_bound", math.inf))
+        if ratio < 100 and bound < 100:
+            detail += (
+                f"; the native solver calls alone cap it at x{bound:.0f} "
+                "(games equal to simulate()'s make the same calls)"
+            )
         out.append(Target(name, goal, f"x{ratio:.1f}", ratio >= 100, detail, issue=14))
 
 

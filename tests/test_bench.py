@@ -4,12 +4,23 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
-from benchmarks.suite import EPISODES, GROUPS, BenchConfig, format_report, run_suite
+from benchmarks.suite import (
+    EPISODES,
+    GROUPS,
+    BenchConfig,
+    _family_starts,
+    _solver_clock,
+    clear_memos,
+    format_report,
+    run_suite,
+)
 
 import encircle.cli
 import encircle.kernels
@@ -128,7 +139,9 @@ def test_report_prints_machine_table_and_targets(report) -> None:
         if t.name.startswith("batched vs serial") and t.met is False:
             pair = t.name.removeprefix("batched vs serial, ")
             row = next(r for r in report.rows if r.group == "batch" and pair in r.name)
-            assert t.detail == f"short by a factor {100 / float(row.extra['ratio']):.1f}"
+            assert t.detail.startswith(f"short by a factor {100 / float(row.extra['ratio']):.1f}")
+            capped = float(row.extra["ratio_bound"]) < 100
+            assert ("the native solver calls alone cap it at" in t.detail) == capped
     if encircle.kernels.available():
         assert {t.name for t in report.targets} >= {
             "paper episode, egp-tmpc vs widest-gap, numba kernels",
@@ -139,6 +152,52 @@ def test_report_prints_machine_table_and_targets(report) -> None:
     assert data["schema"] == "encircle.bench/1"
     assert len(data["rows"]) == len(report.rows)
     assert all(row["machine_info"]["cpu"] == report.machine["cpu"] for row in data["rows"])
+
+
+def test_batch_rows_carry_the_solver_floor(report) -> None:
+    egp = next(r for r in report.rows if r.group == "batch" and "egp-tmpc vs" in r.name)
+    assert egp.extra["solver_time_per_episode"] > 0
+    assert egp.extra["daqp_calls_per_episode"] > 0 and egp.extra["highs_calls_per_episode"] >= 1
+    assert 0 < egp.extra["ratio_bound"] < math.inf and "inside DAQP and HiGHS" in egp.note
+    vor = next(r for r in report.rows if r.group == "batch" and "voronoi vs" in r.name)
+    assert vor.extra["solver_time_per_episode"] == 0 and "no native solver calls" in vor.note
+
+
+def test_solver_clock_times_the_same_games() -> None:
+    import daqp
+
+    import encircle.partition
+    import encircle.tube.controller
+    import encircle.tube.solvers.daqp_
+    from encircle.batch import simulate_batch_table
+
+    starts = _family_starts(6, seed=5)
+    seeds = list(range(len(starts)))
+    fields = ("status", "captured", "capture_step", "steps", "min_hull_margin", "solver_failures")
+    clear_memos()
+    plain = simulate_batch_table(starts, "egp-tmpc", "widest-gap", seeds)
+    clear_memos()
+    with _solver_clock() as clock:
+        timed = simulate_batch_table(starts, "egp-tmpc", "widest-gap", seeds)
+    for name in fields:  # the timers change no answer
+        a, b = np.asarray(getattr(plain, name)), np.asarray(getattr(timed, name))
+        assert a.tobytes() == b.tobytes() and a.dtype == b.dtype, name
+    played = int(np.sum(np.asarray(plain.status) == "played"))
+    assert played > 0
+    # every start solves Algorithm 1's LP, and its tubes' QPs, inside the timed solvers
+    assert clock.highs_calls >= played and clock.highs > 0
+    assert clock.daqp_calls >= played and clock.daqp > 0
+    assert clock.total == clock.daqp + clock.highs
+    for module in (
+        encircle.tube.solvers.daqp_,
+        encircle.tube.controller,
+        encircle.partition,
+    ):
+        assert module.daqp is daqp  # restored after the block
+    assert encircle.partition._highs_solver.__name__ == "_highs_solver"
+    with _solver_clock() as clock:  # a strategy without solvers makes no call
+        simulate_batch_table(starts, "voronoi", "straight", seeds)
+    assert clock.daqp_calls == clock.highs_calls == 0 and clock.total == 0.0
 
 
 def test_cli_subcommand_writes_json(tmp_path, monkeypatch) -> None:
