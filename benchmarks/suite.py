@@ -1071,8 +1071,8 @@ def _batch_vs_serial(cfg: BenchConfig, tag: str) -> list[BenchRow]:
         bound = (1.0 / serial) / floor if floor > 0 else math.inf
         floor_note = (
             f"; inside DAQP and HiGHS {_fmt(floor, 's')} an episode "
-            f"({clock.daqp_calls / S:.1f} DAQP and {clock.highs_calls / S:.1f} HiGHS calls): "
-            f"at most x{bound:.0f} with all else free"
+            f"({clock.daqp_calls / S:.1f} DAQP and {clock.highs_calls / S:.1f} HiGHS calls, "
+            f"HiGHS {_fmt(clock.highs / S, 's')}): at most x{bound:.0f} with all else free"
             if floor > 0
             else "; no native solver calls"
         )
@@ -1099,6 +1099,7 @@ def _batch_vs_serial(cfg: BenchConfig, tag: str) -> list[BenchRow]:
                     "solver_time_per_episode": floor,
                     "daqp_calls_per_episode": clock.daqp_calls / S,
                     "highs_calls_per_episode": clock.highs_calls / S,
+                    "highs_time_per_episode": clock.highs / S,
                     "ratio_bound": bound,
                 },
             )

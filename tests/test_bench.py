@@ -158,6 +158,7 @@ def test_batch_rows_carry_the_solver_floor(report) -> None:
     egp = next(r for r in report.rows if r.group == "batch" and "egp-tmpc vs" in r.name)
     assert egp.extra["solver_time_per_episode"] > 0
     assert egp.extra["daqp_calls_per_episode"] > 0 and egp.extra["highs_calls_per_episode"] >= 1
+    assert 0 < egp.extra["highs_time_per_episode"] < egp.extra["solver_time_per_episode"]
     assert 0 < egp.extra["ratio_bound"] < math.inf and "inside DAQP and HiGHS" in egp.note
     vor = next(r for r in report.rows if r.group == "batch" and "voronoi vs" in r.name)
     assert vor.extra["solver_time_per_episode"] == 0 and "no native solver calls" in vor.note
