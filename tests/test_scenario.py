@@ -8,7 +8,7 @@ import re
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from encircle.errors import EncircleError, ScenarioError, ValidationError
@@ -152,6 +152,10 @@ positive = st.floats(1e-6, 1e6, allow_nan=False, allow_infinity=False)
 def test_round_trip_property(
     tmp_path_factory, pursuers, evader, speeds, norm, max_steps, horizon, name
 ):
+    # a game whose moves double precision resolves where it can reach (else refused:
+    # tests/test_scenario_resolution.py): one ulp there at most 1/1024 of the slower speed
+    far = max(abs(c) for point in [*pursuers, evader] for c in point)
+    assume(math.ulp(far + max_steps * speeds[1]) <= min(speeds[0], speeds[1]) / 1024)
     s = Scenario(
         pursuers=pursuers,
         evader=evader,

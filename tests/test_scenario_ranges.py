@@ -76,7 +76,11 @@ EXTREMES = {
     "position_noise": PAPER.with_(position_noise=MAX_LENGTH, noise="adversarial"),
     "input_noise": PAPER.with_(input_noise=MAX_LENGTH),
     "speeds": PAPER.with_(pursuer_speed=MAX_LENGTH, evader_speed=MAX_LENGTH / 10),
-    "evader": PAPER.with_(evader=[MAX_LENGTH, -MAX_LENGTH]),
+    # the evader at the largest coordinate, with speeds whose moves resolve there
+    # (tests/test_scenario_resolution.py)
+    "evader": PAPER.with_(
+        evader=[MAX_LENGTH, -MAX_LENGTH], pursuer_speed=1.1e63, evader_speed=1e63
+    ),
     "di": PAPER.with_(
         dynamics="double-integrator", accel_limit=MAX_LENGTH, pursuer_speed=MAX_LENGTH
     ),

@@ -568,7 +568,9 @@ def load_episode(path: str | Path) -> Episode:
         A file that cannot be read or is not an episode, another schema, a missing field
         (``cannot read episode 'ep.json': missing field 'pursuers'``; in ``.npz`` a
         missing array or ``meta`` key), or a field of the wrong shape, type or value (one
-        line naming the file and the field).
+        line naming the file and the field); also a capture record, distances, hull
+        margins or encirclement flags that contradict the file's own positions (recomputed
+        as the simulator computes them).
     """
     p = Path(path)
     try:
@@ -642,6 +644,7 @@ def load_episode(path: str | Path) -> Episode:
             **floats,
         )
         _check_capture(episode)
+        _check_metrics(episode)
         from encircle.metrics import check_roles
 
         check_roles(episode)  # what the figures, viewer and exporters index pursuers by
@@ -680,6 +683,56 @@ def _check_capture(ep: Episode) -> None:
         raise ValidationError(
             f"capture_step {end} contradicts nearest_distance: {float(d[end])!r} > r_c = "
             f"{r!r} at that frame"
+        )
+
+
+def _check_metrics(ep: Episode) -> None:
+    """A file's per-frame metrics agree with its positions (where both are finite).
+
+    ``nearest_distance``, ``hull_margin`` and ``encircled`` are recomputed from the stored
+    positions as the simulator computes them (:func:`encircle.metrics.step_metrics`) and
+    compared frame by frame: a distance within ``1e-9`` of its size, a margin within the
+    geometry's tolerance of the frame (:func:`encircle.geometry.geom_tols`, about
+    ``1e-9`` of the game's size), and the encirclement flag wherever the recomputed margin
+    is clear of the test's threshold by that tolerance (a file of an older version, which
+    rounded differently, still loads). A file whose guarantee flag contradicts its own
+    positions is refused, naming the first frame. Frames with a non-finite position or
+    value (gaps a viewer shows) are not judged.
+    """
+    from encircle.geometry import geom_tols
+    from encircle.metrics import step_metrics
+
+    P, E = ep.pursuers, ep.evader
+    frames = np.flatnonzero(np.isfinite(P).all(axis=(1, 2)) & np.isfinite(E).all(axis=1))
+    if frames.size == 0 or P.shape[1] == 0:
+        return
+    with np.errstate(all="ignore"):
+        margins, _, nearest = step_metrics(P[frames], E[frames])
+        tols = geom_tols(P[frames], E[frames])
+    d = ep.nearest_distance[frames]
+    bad = np.flatnonzero(np.isfinite(d) & ~(np.abs(d - nearest) <= 1e-9 * np.maximum(1.0, nearest)))
+    if bad.size:
+        k = int(bad[0])
+        raise ValidationError(
+            f"nearest_distance[{int(frames[k])}] = {float(d[k])!r} contradicts the positions, "
+            f"which give {float(nearest[k])!r}"
+        )
+    h = ep.hull_margin[frames]
+    bad = np.flatnonzero(np.isfinite(h) & ~(np.abs(h - margins) <= tols))
+    if bad.size:
+        k = int(bad[0])
+        raise ValidationError(
+            f"hull_margin[{int(frames[k])}] = {float(h[k])!r} contradicts the positions, "
+            f"which give {float(margins[k])!r}"
+        )
+    flag = ep.encircled[frames]
+    clear_in, clear_out = margins >= 0.0, margins < -2.0 * tols
+    bad = np.flatnonzero((clear_in & ~flag) | (clear_out & flag))
+    if bad.size:
+        k = int(bad[0])
+        raise ValidationError(
+            f"encircled[{int(frames[k])}] = {bool(flag[k])} contradicts the positions, whose "
+            f"hull margin there is {float(margins[k])!r}"
         )
 
 

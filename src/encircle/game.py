@@ -228,7 +228,9 @@ def check_evader_input(u: Any, who: str) -> NDArray[np.float64]:
             f"evader {who!r} returned a non-numeric input {_short(u, 200)}"
         ) from exc
     if arr.shape != (2,):
-        raise ValidationError(f"evader {who!r} returned an input of shape {arr.shape}, need (2,)")
+        raise ValidationError(
+            f"evader {who!r} returned an input of shape {arr.shape}, need (2,): {_short(u, 200)}"
+        )
     if not (math.isfinite(arr.item(0)) and math.isfinite(arr.item(1))):
         raise ValidationError(f"evader {who!r} returned a non-finite input {arr.tolist()}")
     return arr

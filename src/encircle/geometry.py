@@ -78,7 +78,11 @@ def _points(value: ArrayLike, field: str, *, single: bool = False) -> NDArray[np
     if not np.all(np.isfinite(arr)):
         raise ValidationError(f"{field} must be finite, got {arr.tolist()!r:.80}")
     if np.any(np.abs(arr) > MAX_COORD):
-        raise ValidationError(f"{field} coordinates must be within +-{MAX_COORD:g}")
+        worst = float(arr.flat[int(np.argmax(np.abs(arr)))])
+        raise ValidationError(
+            f"{field} coordinates must be within +-{MAX_COORD:g} (beyond it their squares "
+            f"overflow), got {worst!r}"
+        )
     return arr
 
 

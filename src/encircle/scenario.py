@@ -63,6 +63,7 @@ __all__ = [
     "Scenario",
     "Limits",
     "NOISE_MODES",
+    "check_limits",
     "load_scenario",
     "builtin_scenarios",
 ]
@@ -77,6 +78,14 @@ def _cut(value: Any, width: int) -> str:
     text = repr(value)
     return text if len(text) <= width else text[: width - 3] + "..."
 
+
+#: Coarsest rounding of a move that a scenario allows: one ulp of the farthest position
+#: the game can reach, as a fraction of its slowest positive speed (or ``accel_limit``).
+#: Beyond it ``p + u`` loses more than a thousandth of a move, and far enough out (``1e16``
+#: with unit speeds) every move is rounded away while the inputs are still recorded. At
+#: the paper's speeds this allows coordinates up to about ``4e12``; egp-tmpc refuses
+#: earlier (about ``7e10``), as its tube margin must cover the rounding.
+MAX_MOVE_ROUNDING = 2.0**-10
 
 #: The horizon K of eq. (TMPCOp). The paper does not state it; K = 10 is long enough for
 #: the nominal trajectory to reach the tightened sector's apex region from a pursuer within
@@ -285,6 +294,21 @@ class Limits:
         return self.pursuer.norm
 
 
+def check_limits(limits: Any, who: str) -> None:
+    """Refuse ``limits`` that are not a :class:`Limits` (what a ``reset`` is given by hand).
+
+    Raises
+    ------
+    ValidationError
+        Naming ``who`` (a strategy's or an evader's name) and the value given.
+    """
+    if not isinstance(limits, Limits):
+        raise ValidationError(
+            f"{who}: limits must be an encircle.scenario.Limits (Scenario.limits), got "
+            f"{type(limits).__name__} {_cut(limits, 60)}"
+        )
+
+
 _TOP_FIELDS = (
     "name",
     "pursuers",
@@ -376,7 +400,10 @@ class Scenario:
     A positive ``pursuer_speed``, ``evader_speed`` or ``capture_radius`` below
     :data:`MIN_LENGTH` (``1e-6``) is refused: the geometry's absolute tolerance is
     ``1e-9``, and below the floor results would depend on the unit of length
-    (``evader_speed = 0`` is allowed).
+    (``evader_speed = 0`` is allowed). A game too far from the origin for its speeds is
+    refused too: where the positions can reach (the start plus ``max_steps`` moves of the
+    evader), one ulp must be at most :data:`MAX_MOVE_ROUNDING` (``2**-10``) of the
+    slowest positive speed, or moves would be rounded away.
     """
 
     pursuers: Any
@@ -460,6 +487,40 @@ class Scenario:
             value = float(getattr(self, key))
             if 0.0 < value < MIN_LENGTH:
                 raise _below_floor(key, value, zero_ok=key == "evader_speed")
+        self._check_resolution(arrays)
+
+    def _check_resolution(self, arrays: list[tuple[str, Any]]) -> None:
+        """Refuse a game so far from the origin that double precision cannot resolve a move.
+
+        The positions can reach the largest start coordinate plus ``max_steps`` moves of
+        the evader (whom the pursuers follow); there, one ulp must be at most
+        :data:`MAX_MOVE_ROUNDING` of the slowest positive speed (or ``accel_limit``), or
+        ``p + u`` rounds a move away (at ``1e16`` with unit speeds nothing moves at all).
+        """
+        far_key, far = "", 0.0
+        for key, arr in arrays:
+            if key == "pursuer_velocities":
+                continue
+            big = float(np.abs(np.asarray(arr, dtype=float)).max(initial=0.0))
+            if big > far:
+                far_key, far = key, big
+        rates = [("pursuer_speed", float(self.pursuer_speed))]
+        rates.append(("evader_speed", float(self.evader_speed)))
+        if self.evader_speeds is not None:
+            rates += [(f"evader_speeds[{j}]", float(v)) for j, v in enumerate(self.evader_speeds)]
+        if self.accel_limit is not None:
+            rates.append(("accel_limit", float(self.accel_limit)))
+        slow_key, slow = min(((k, v) for k, v in rates if v > 0.0), key=lambda kv: kv[1])
+        reach = far + float(self.max_steps) * float(self.evader_speed)
+        ulp = math.ulp(reach)
+        if ulp > MAX_MOVE_ROUNDING * slow:
+            raise ScenarioError(
+                f"{far_key} coordinates of magnitude {far:.3g} are too far from the origin for "
+                f"{slow_key} {slow:.3g}: double precision resolves {ulp:.3g} there (with "
+                f"max_steps={self.max_steps} moves of the evader), more than "
+                f"1/{1 / MAX_MOVE_ROUNDING:.0f} of that move, so moves would be rounded away; "
+                "move the origin near the game, or measure in a larger unit of length"
+            )
 
     def _init_evaders(self) -> None:
         set_ = object.__setattr__

@@ -190,7 +190,10 @@ def test_smallest_allowed_length_scale_keeps_observations_finite() -> None:
 
 
 def test_tiny_length_scale_is_refused_at_reset_for_other_scenarios() -> None:
-    far = PAPER.with_(pursuers=PAPER.pursuers * 1e30, capture_radius=5.0)
+    # far from the origin, with speeds whose moves double precision resolves there
+    far = PAPER.with_(
+        pursuers=PAPER.pursuers * 1e30, pursuer_speed=1.1e28, evader_speed=1e28, capture_radius=5.0
+    )
     need = _need(PAPER)
     e = EvaderEnv(strategy="direct-charge", length_scale=need * 2)  # fine for the paper
     e.reset(seed=0)

@@ -3,13 +3,13 @@
 The blend is the angle bisector of the intercept input and the Voronoi input at the shorter
 of their lengths *in U's own norm*: under the box norm a Euclidean length put diagonal
 bisectors outside the box (``ValidationError`` from :func:`encircle.simulate`). The disk
-norm's blend is unchanged, bit for bit: its trajectories are checked against hashes
-recorded with the code before the fix.
+norm's blend is unchanged: its form is checked against the closed form, and its episodes
+keep the lengths recorded with the code before the fix.
 """
 
 from __future__ import annotations
 
-import hashlib
+import math
 
 import numpy as np
 import pytest
@@ -85,29 +85,44 @@ def test_box_blend_of_diagonal_inputs_stays_in_the_box() -> None:
     assert g2[0] == pytest.approx(r * np.sqrt(2.0))
 
 
-# Hashes (sha256 of ``Episode.pursuers.tobytes()`` and ``Episode.evader.tobytes()``, first 16
-# hex digits) of disk-norm blend episodes recorded with the ORIGINAL code, before the box
-# norm fix (commit 103ff59, both from a clean checkout and from /work/main/src): the disk
-# norm's blend must play exactly as before.
+def test_disk_blend_is_the_bisector_at_the_shorter_euclidean_length() -> None:
+    """Independent check of the disk form: ``d / |d| * min(|u|, |uv|)``, else ``u``."""
+    rng = np.random.default_rng(8)
+    for _ in range(200):
+        n = int(rng.integers(4, 9))
+        u = rng.uniform(-1.0, 1.0, size=(n, 2)) * rng.uniform(0.1, 1.5)
+        uv = rng.uniform(-1.0, 1.0, size=(n, 2)) * rng.uniform(0.1, 1.5)
+        got = np.array(_blend([tuple(x) for x in u.tolist()], uv))
+        for g, a, b in zip(got, u, uv, strict=True):
+            d = a / math.hypot(*a) + b / math.hypot(*b)
+            if math.hypot(*d) <= 1e-9:
+                assert np.array_equal(g, a)
+                continue
+            want = d / math.hypot(*d) * min(math.hypot(*a), math.hypot(*b))
+            assert np.allclose(g, want, rtol=1e-14, atol=1e-15)
+
+
+# Disk-norm blend episodes recorded with the code before the box-norm fix (commit 103ff59):
+# their lengths (the frames of the episode), which the fix must not change. Their
+# trajectories' bits were recorded too, but those depend on the CPU (OpenBLAS picks its
+# kernels by CPU, and the disk tubes' products round differently on another): an Intel
+# machine's hashes do not hold on an AMD one with the same code, so the lengths and the
+# disk form itself (above) are what is checked.
 _DISK_BEFORE = [
-    ("uniform", 21, 6, 1.15, "e2b7f68470d2fb1e", "76da237f91b5d2d0", 20),
-    ("uniform", 3, 4, 1.3, "66a51c1cc0fac736", "f9de37d67caa505d", 61),
-    ("uniform", 7, 8, 1.05, "5890d01ef3a4eb21", "e4c685348434facc", 31),
-    ("uniform", 11, 5, 1.5, "aeb9a664bd37f85c", "b8771c8f0f452595", 51),
-    ("ring", 2, 6, 1.1, "2d966dcf463fb0c1", "49d054d1302d02db", 37),
-    ("clustered", 4, 5, 1.25, "6d6e1e6b85add404", "3d4c7f5bbb2227d6", 46),
-    ("near-degenerate", 8, 7, 1.4, "78e7004d1235d02e", "7f002a0da1fcc4be", 36),
-    ("ring", 9, 8, 1.5, "d59bc55da44cc899", "bac2c316d7e916cc", 33),
+    ("uniform", 21, 6, 1.15, 20),
+    ("uniform", 3, 4, 1.3, 61),
+    ("uniform", 7, 8, 1.05, 31),
+    ("uniform", 11, 5, 1.5, 51),
+    ("ring", 2, 6, 1.1, 37),
+    ("clustered", 4, 5, 1.25, 46),
+    ("near-degenerate", 8, 7, 1.4, 36),
+    ("ring", 9, 8, 1.5, 33),
 ]
 
 
-def _h(a: np.ndarray) -> str:
-    return hashlib.sha256(np.ascontiguousarray(a).tobytes()).hexdigest()[:16]
-
-
-@pytest.mark.parametrize(("family", "seed", "n", "ratio", "hp", "he", "rows"), _DISK_BEFORE)
-def test_disk_blend_plays_exactly_as_before(
-    family: str, seed: int, n: int, ratio: float, hp: str, he: str, rows: int
+@pytest.mark.parametrize(("family", "seed", "n", "ratio", "rows"), _DISK_BEFORE)
+def test_disk_blend_plays_as_before(
+    family: str, seed: int, n: int, ratio: float, rows: int
 ) -> None:
     sc = sample_scenario(
         family, np.random.default_rng(seed), n_pursuers=n, norm="2", speed_ratio=ratio
@@ -120,5 +135,6 @@ def test_disk_blend_plays_exactly_as_before(
         max_steps=60,
     )
     assert ep.pursuers.shape == (rows, n, 2)
-    assert _h(ep.pursuers) == hp
-    assert _h(ep.evader) == he
+    assert ep.encirclement_kept and bool(np.all(ep.encircled))
+    r = sc.limits.pursuer.radius
+    assert float(np.hypot(ep.pursuer_inputs[..., 0], ep.pursuer_inputs[..., 1]).max()) <= r

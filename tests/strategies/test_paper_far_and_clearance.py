@@ -40,7 +40,7 @@ def _margin(P: np.ndarray, e: np.ndarray) -> float:
     return float(np.min(-hull.equations[:, 2]))
 
 
-@pytest.mark.parametrize("offset", [1e8, 1e11, -3e13])
+@pytest.mark.parametrize("offset", [1e8, 1e11, -3e12])
 def test_paper_formulation_refuses_positions_its_margin_cannot_resolve(offset: float) -> None:
     sc = _shifted(offset)
     far = 4.0 * float(np.abs(np.asarray(sc.pursuers)).max())

@@ -37,6 +37,7 @@ from numpy.typing import NDArray
 
 from encircle import capture_bound as _capture_bound
 from encircle import kernels
+from encircle._validate import _short
 from encircle.batch import _sets
 from encircle.batch._common import (
     HEADING_SNAP,
@@ -153,7 +154,8 @@ class ScalarEvaders(BatchEvader):
         arr = numeric_array(u, f"evader {self.name!r} returned")
         if arr.shape != (2,):
             raise ValidationError(
-                f"evader {self.name!r} returned an input of shape {arr.shape}, need (2,)"
+                f"evader {self.name!r} returned an input of shape {arr.shape}, need (2,): "
+                f"{_short(u, 200)}"
             )
         return arr
 

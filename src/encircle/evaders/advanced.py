@@ -32,8 +32,8 @@ from encircle._validate import as_int, as_nonnegative, as_positive
 from encircle.errors import EncircleError, ValidationError
 from encircle.evaders.base import Evader
 from encircle.geometry import TWO_PI, angles
-from encircle.observation import Observation, checked_observation
-from encircle.scenario import Limits, Scenario
+from encircle.observation import Observation, check_observation, checked_observation
+from encircle.scenario import Limits, Scenario, check_limits
 from encircle.sets import InputSet
 from encircle.strategies import STRATEGIES, PursuitStrategy, make_strategy
 from encircle.strategies.direct_charge import direct_charge_inputs
@@ -47,6 +47,7 @@ __all__ = [
     "Zigzag",
     "LookAhead",
     "MODEL_RESETS",
+    "MAX_HEADINGS",
 ]
 
 #: When the model of :class:`LookAhead` is reset: every step, or once per game.
@@ -225,6 +226,12 @@ class Repulsion(Evader):
         return f"Repulsion(power={self.power!r})"
 
 
+#: Most headings ``max-min`` samples: each step compares every candidate with every
+#: pursuer (a ``(4 + headings, N, 2)`` array, some 5 MB at 5 pursuers), so a count in
+#: the millions would exhaust memory rather than refine the search.
+MAX_HEADINGS = 65_536
+
+
 def _candidates(W: InputSet, headings: int, offset: float = 0.0) -> NDArray[np.float64]:
     """The extreme points of ``W`` followed by ``headings`` evenly spaced full-speed moves.
 
@@ -253,7 +260,8 @@ class MaxMin(Evader):
     Parameters
     ----------
     headings : int
-        Number (>= 1) of sampled headings, at angles ``2*pi*k/headings`` (default 16).
+        Number of sampled headings, at angles ``2*pi*k/headings`` (default 16; 1 to
+        :data:`MAX_HEADINGS`).
 
     Notes
     -----
@@ -266,7 +274,7 @@ class MaxMin(Evader):
 
     def __init__(self, headings: int = 16) -> None:
         super().__init__()
-        self.headings = as_int(headings, "headings", minimum=1)
+        self.headings = as_int(headings, "headings", minimum=1, maximum=MAX_HEADINGS)
         self._cand: NDArray[np.float64] | None = None
 
     def reset(self, observation: Observation, limits: Limits, rng: np.random.Generator) -> None:
@@ -547,8 +555,11 @@ class LookAhead(Evader):
         ------
         ValidationError
             The search would cost more than :data:`LOOKAHEAD_MAX_WORK` products a step at
-            this team size (the message gives the numbers).
+            this team size (the message gives the numbers); limits or an observation it
+            cannot act on (:meth:`Evader.reset`).
         """
+        check_observation(observation, self.name)
+        check_limits(limits, self.name)
         n = int(observation.pursuers.shape[0])
         B = 4 + self.headings
         states = B**self.depth * self.horizon

@@ -16,8 +16,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from encircle.errors import UsageError
-from encircle.observation import Observation
-from encircle.scenario import Limits
+from encircle.observation import Observation, check_observation
+from encircle.scenario import Limits, check_limits
 
 __all__ = ["EvaderPolicy", "ResettableEvader", "Evader"]
 
@@ -66,13 +66,30 @@ class Evader:
         self._rng = rng
 
     def reset(self, observation: Observation, limits: Limits, rng: np.random.Generator) -> None:
-        """Store the limits and the generator; subclasses may extend."""
+        """Store the limits and the generator; subclasses may extend.
+
+        Raises
+        ------
+        ValidationError
+            ``limits`` not a :class:`~encircle.scenario.Limits`, or an observation a
+            built-in evader cannot act on (:func:`~encircle.observation.check_observation`).
+        """
+        check_observation(observation, self.name)
+        check_limits(limits, self.name)
         self.limits = limits
         self.rng = rng
 
     def _speed_set(self, observation: Observation) -> Any:
+        """``W``, once the evader is reset and ``observation`` is one it can act on.
+
+        Every built-in evader asks for it first: an observation a caller built by hand
+        (``Observation(...)``, unchecked) with a NaN or a wrong shape is refused, naming
+        the field, before it can become a move (:func:`~encircle.observation.
+        check_observation`; the library's own observations pass at once).
+        """
         if self.limits is None:
             raise UsageError(f"evader {self.name!r} used before reset()")
+        check_observation(observation, self.name)
         return self.limits.evader
 
     def __call__(self, observation: Observation) -> NDArray[np.float64]:

@@ -29,7 +29,7 @@ from numpy.typing import NDArray
 from encircle.errors import UsageError, ValidationError
 from encircle.evaders.base import Evader
 from encircle.geometry import TWO_PI, angles
-from encircle.observation import Observation
+from encircle.observation import Observation, check_observation
 from encircle.scenario import Limits
 from encircle.sets import InputSet
 
@@ -141,6 +141,7 @@ class Straight(Evader):
         """Return full speed along :attr:`heading`."""
         if self._u is None:
             raise UsageError(f"evader {self.name!r} used before reset()")
+        check_observation(observation, self.name)
         u: NDArray[np.float64] = self._u.copy()
         return u
 

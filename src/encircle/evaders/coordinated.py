@@ -47,9 +47,9 @@ from numpy.typing import NDArray
 from encircle._validate import as_int
 from encircle.errors import RegistryError, UsageError, ValidationError
 from encircle.geometry import TWO_PI, angles, hull_margin
-from encircle.observation import Observation
+from encircle.observation import Observation, check_observation
 from encircle.registry import Registry
-from encircle.scenario import Limits
+from encircle.scenario import Limits, check_limits
 from encircle.sets import InputSet
 
 __all__ = [
@@ -391,11 +391,14 @@ class OneEvader:
 
     def reset(self, observation: Observation, limits: Limits, rng: np.random.Generator) -> None:
         """Reset the team policy on the one-evader view."""
+        check_observation(observation, self.name)
+        check_limits(limits, self.name)
         self._speed = float(limits.evader.radius)
         self.policy.reset(self._wrap(observation), limits, rng)
 
     def __call__(self, observation: Observation) -> NDArray[np.float64]:
         """The team policy's row for the one evader."""
+        check_observation(observation, self.name)
         out: NDArray[np.float64] = np.asarray(self.policy(self._wrap(observation)), dtype=float)
         row: NDArray[np.float64] = out[0]
         return row

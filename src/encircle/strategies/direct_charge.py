@@ -15,7 +15,7 @@ from encircle.observation import Observation
 from encircle.scenario import Limits
 from encircle.sets import InputSet
 from encircle.strategies._di_tracking import accel_set, di_velocities, track_velocity
-from encircle.strategies.base import PursuitStrategy, check_observation
+from encircle.strategies.base import PursuitStrategy, check_observation, check_reset
 
 __all__ = ["DirectCharge", "direct_charge_inputs"]
 
@@ -45,6 +45,7 @@ class DirectCharge(PursuitStrategy):
 
     def reset(self, observation: Observation, limits: Limits, rng: np.random.Generator) -> None:
         """Store the pursuers' input set (and acceleration set, for double integrators)."""
+        check_reset(observation, limits, self.name)
         self._U = limits.pursuer
         self._A = accel_set(limits)
 

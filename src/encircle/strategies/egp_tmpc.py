@@ -195,7 +195,7 @@ from encircle.partition import (
 )
 from encircle.scenario import Limits, TubeSettings, as_tube_settings
 from encircle.sets import InputSet
-from encircle.strategies.base import PursuitStrategy, check_observation
+from encircle.strategies.base import PursuitStrategy, check_observation, check_reset
 from encircle.strategies.direct_charge import direct_charge_inputs
 from encircle.tube import TUBE_MARGIN, SectorTube
 from encircle.tube.controller import FORMULATIONS, Formulation
@@ -648,6 +648,7 @@ class EGPTubeMPC(PursuitStrategy):
             does not allow ``limits.encirclement_margin`` (the message gives the largest
             margin that would).
         """
+        check_reset(observation, limits, self.name)
         self._limits = limits
         self._reset_handovers()
         delta = float(limits.encirclement_margin)

@@ -112,7 +112,7 @@ from encircle.partition import EGP, AnglePartition, centred_partition, find_egp
 from encircle.scenario import Limits, TubeSettings
 from encircle.sets import InputSet
 from encircle.strategies._di_tracking import di_velocities, track_velocity
-from encircle.strategies.base import PursuitStrategy, check_observation
+from encircle.strategies.base import PursuitStrategy, check_observation, check_reset
 from encircle.strategies.egp_tmpc import tube_settings
 from encircle.tube.double_integrator import DIStep, DITube
 from encircle.tube.rpi import FEEDBACK_SHARE
@@ -294,6 +294,7 @@ class EGPTubeMPCDI(PursuitStrategy):
         InfeasibleError
             No choice of guardians can start its tubes (module docstring).
         """
+        check_reset(observation, limits, self.name)
         if limits.accel_limit is None:
             raise ValidationError(
                 "the double-integrator egp-tmpc needs limits.accel_limit (double-integrator "

@@ -42,7 +42,7 @@ from encircle.observation import Observation
 from encircle.scenario import Limits
 from encircle.sets import InputSet
 from encircle.strategies._di_tracking import accel_set, di_velocities, track_velocity
-from encircle.strategies.base import PursuitStrategy, check_observation
+from encircle.strategies.base import PursuitStrategy, check_observation, check_reset
 from encircle.voronoi_cells import (
     BOUNDARY,
     DEFAULT_BOX_HALF_SIZE,
@@ -210,6 +210,7 @@ class VoronoiPartition(PursuitStrategy):
         the bisector of a pursuer at the start (:func:`box_unreached`: a box too small for
         the scenario's unit of length).
         """
+        check_reset(observation, limits, self.name)
         if self.warn_box:
             E, P = observation.evader[None], observation.pursuers[None]
             warn_box_unreached(E, P, self.box_half_size)

@@ -38,7 +38,8 @@ not an error path: ``u = z_0 - x`` is then within rounding of ``-w`` and is proj
 ``U`` (a change of a few ulps, absorbed by the ``eps`` tightening of ``X_bar``).
 
 A QP that fails for any other reason (an error status, a non-finite answer, an exception
-raised by the solver, an injected failure) falls back to the same candidates (shifted
+raised by the solver, an "optimal" answer off the QP's rows, an injected failure: answers
+are checked, not trusted) falls back to the same candidates (shifted
 plan, or held nominal) and is counted in :attr:`SectorTube.failures`. A plan is shifted
 only if time has passed since it was computed: a failure at the very state the plan was
 computed (or last used) for, such as the first step after :meth:`SectorTube.reset`, keeps
@@ -113,6 +114,7 @@ paper's distances (tested to 1e-9), not bit for bit: inputs differ from a solver
 
 from __future__ import annotations
 
+import contextlib
 import math
 import numbers
 import struct
@@ -139,6 +141,7 @@ from encircle.tube.sets import (
     tube_sets,
 )
 from encircle.tube.solvers import DEFAULT_SOLVER, SOLVERS, QPBackend, QPResult, make_backend
+from encircle.tube.solvers.base import violates_rows
 
 #: The second backend, where its library is installed (None: DAQP alone).
 FALLBACK_SOLVER: str | None = getattr(_solvers, "FALLBACK_SOLVER", None)
@@ -432,6 +435,41 @@ def _line_crossings(rows: list[tuple[float, float, float]]) -> list[tuple[float,
             if abs(det) > 1e-12:
                 out.append(((bi * c1 - bj * a1) / det, (a0 * bj - c0 * bi) / det))
     return out
+
+
+def _ask(
+    backend: QPBackend,
+    bup: NDArray[np.float64],
+    blo: NDArray[np.float64],
+    A: NDArray[np.float64],
+) -> QPResult:
+    """``backend.solve``, its answer checked, not trusted: anything else is a failed solve.
+
+    A backend may raise, answer something that is not a :class:`QPResult`, or call an
+    answer of another length, with a NaN, or off the QP's rows ``blo <= [y[:ns]; A y]
+    <= bup`` "optimal" (:func:`~encircle.tube.solvers.base.violates_rows`, at the tube's
+    primal tolerance): each is a failed solve here (exit flag -100, or -103 off the rows),
+    so it goes to the second backend or the held plan and is counted, never a move or a
+    traceback. The built-in backends check their own answers too.
+    """
+    try:
+        res = backend.solve(bup, blo)
+        if not isinstance(res, QPResult):
+            raise TypeError(f"a backend answers a QPResult, got {type(res).__name__}")
+        if res.optimal:
+            y = np.asarray(res.y, dtype=float)
+            if y.shape != (A.shape[1],) or not bool(np.isfinite(y).all()):
+                raise ValueError("an optimum of another length or not finite")
+            if violates_rows(y, A, bup, blo, _PRIMAL_TOL):
+                backend.invalidate()
+                return QPResult("failed", None, None, -103, res.backend)
+            if y is not res.y:
+                res = QPResult(res.status, y, res.lam, res.exitflag, res.backend)
+    except Exception:  # a solver error of any kind is a failed solve
+        with contextlib.suppress(Exception):
+            backend.invalidate()
+        return QPResult("failed", None, None, -100, getattr(backend, "name", "backend"))
+    return res
 
 
 class SectorTube:
@@ -1102,7 +1140,10 @@ class SectorTube:
             self._guided_error = int(flag) != -1
             return None
         u0, u1 = float(u[0]), float(u[1])
-        if not (math.isfinite(u0) and math.isfinite(u1)):
+        if not (math.isfinite(u0) and math.isfinite(u1)) or violates_rows(
+            np.asarray(u, dtype=float), self._g_A, up, self._g_lo, _PRIMAL_TOL
+        ):
+            # checked, not trusted: an answer off F(x) is an error, never a move
             self._guided_error = True
             return None
         return x0 + u0, x1 + u1
@@ -1327,11 +1368,11 @@ class SectorTube:
                 self._plan_x = (x.item(0), x.item(1))
                 return True
         bup, blo = self._bounds(x)
-        res = self._backend.solve(bup, blo)
+        res = _ask(self._backend, bup, blo, self._Amat)
         # a certified "infeasible" is final; anything else not optimal goes to the backup
         claimed_empty = res.status == "failed" and res.exitflag == -1
         if res.status == "failed" and self._backup is not None and self._inject_failures == 0:
-            second = self._backup.solve(bup, blo)
+            second = _ask(self._backup, bup, blo, self._Amat)
             if second.optimal:
                 self.rescued += 1
                 res = second

@@ -12,8 +12,10 @@ all ``n_simple + m`` rows (positive: the upper side is active, negative: the low
 which the explicit-law cache (:mod:`encircle.tube.explicit`) turns into active sets.
 
 A backend never raises on a failed solve: whatever goes wrong (an error status, a
-non-finite answer, an exception inside the solver) is a :class:`QPResult` whose
-``status`` is not ``"optimal"``, and the workspace is rebuilt at the next solve.
+non-finite answer, an exception inside the solver, an "optimal" answer that violates the
+rows: :func:`violates_rows`) is a :class:`QPResult` whose ``status`` is not
+``"optimal"``, and the workspace is rebuilt at the next solve. Answers are checked, not
+trusted.
 """
 
 from __future__ import annotations
@@ -25,7 +27,35 @@ from typing import Any, Literal
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["QPResult", "QPBackend", "Status"]
+__all__ = ["QPResult", "QPBackend", "Status", "CHECK_FACTOR", "violates_rows"]
+
+#: An answer violating a row by more than this many primal tolerances (relative to the
+#: row's value, at least 1) is not an optimum (:func:`violates_rows`). The solvers'
+#: measured violations on the tube QPs are about 1e-13, far below.
+CHECK_FACTOR = 10.0
+
+
+def violates_rows(
+    y: NDArray[np.float64],
+    A: NDArray[np.float64],
+    bupper: NDArray[np.float64],
+    blower: NDArray[np.float64],
+    primal_tol: float,
+) -> bool:
+    """Whether ``y`` violates ``blower <= [y[:n_simple]; A y] <= bupper`` beyond tolerance.
+
+    ``n_simple = bupper.size - A.shape[0]`` (DAQP's convention). A row counts as violated
+    when it is off by more than ``CHECK_FACTOR * primal_tol * max(1, |row value|)``; a
+    NaN anywhere is a violation. A solver that claims an optimum it does not have would
+    otherwise become a wrong move that no failure count sees.
+    """
+    ns = bupper.size - A.shape[0]
+    g = np.concatenate([y[:ns], A @ y])
+    tol = CHECK_FACTOR * primal_tol
+    with np.errstate(invalid="ignore"):
+        over = np.maximum(g - bupper, blower - g) - tol * np.maximum(1.0, np.abs(g))
+    return not bool(np.all(over <= 0.0))
+
 
 #: ``"optimal"``: ``y`` is the optimum; ``"infeasible"``: the solver reports an empty
 #: feasible set; ``"failed"``: anything else (error status, NaN, exception).

@@ -23,7 +23,7 @@ import daqp
 import numpy as np
 from numpy.typing import NDArray
 
-from encircle.tube.solvers.base import QPBackend, QPResult, Status
+from encircle.tube.solvers.base import QPBackend, QPResult, Status, violates_rows
 
 __all__ = ["DAQPBackend", "REPLAY_LIMIT"]
 
@@ -115,7 +115,12 @@ class DAQPBackend(QPBackend):
             return QPResult("failed", None, None, -100, self.name)
         exitflag = int(exitflag)
         if exitflag >= 1 and finite:
-            return QPResult("optimal", y, np.asarray(info["lam"], dtype=float), exitflag, self.name)
+            # checked, not trusted: an "optimum" off its rows is a failed solve (-103, as
+            # the HiGHS backend reports it), never a move
+            if not violates_rows(y, self._data[2], self._bu, self._bl, self.primal_tol):
+                lam = np.asarray(info["lam"], dtype=float)
+                return QPResult("optimal", y, lam, exitflag, self.name)
+            exitflag = -103
         self._model = None  # a failed solve can leave the workspace in a bad state
         status: Status = "infeasible" if exitflag == -1 else "failed"
         return QPResult(status, None, None, exitflag, self.name)

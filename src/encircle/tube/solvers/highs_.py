@@ -48,7 +48,7 @@ import highspy
 import numpy as np
 from numpy.typing import NDArray
 
-from encircle.tube.solvers.base import QPBackend, QPResult, Status
+from encircle.tube.solvers.base import QPBackend, QPResult, Status, violates_rows
 
 __all__ = ["HiGHSBackend", "HIGHS_MIN_TOL"]
 
@@ -59,10 +59,6 @@ HIGHS_MIN_TOL = 1e-10
 #: this is reached only by a solver that cycles; it then reports a failed solve.
 _QP_ITERATION_LIMIT = 100_000
 
-#: An optimum violating a row by more than this many tolerances (relative to the row's
-#: value, at least 1) is reported failed: HiGHS's answers are checked, not trusted. Its
-#: measured violations on the tube QPs are ~1e-13.
-_CHECK_FACTOR = 10.0
 
 #: ``highspy.Highs`` prints a banner when constructed; its pybind11 base does not.
 _HighsCore: Any = getattr(getattr(highspy, "_core", None), "_Highs", highspy.Highs)
@@ -189,13 +185,9 @@ class HiGHSBackend(QPBackend):
         if y.shape != (self._n,) or not (np.isfinite(y).all() and np.isfinite(lam).all()):
             self._highs = None
             return QPResult("failed", None, None, int(status), self.name)
-        # the answer is checked, not trusted: every row within _CHECK_FACTOR tolerances
+        # the answer is checked, not trusted: every row within CHECK_FACTOR tolerances
         _, _, A = self._data
-        g = np.concatenate([y[:ns], A @ y])
-        tol = _CHECK_FACTOR * max(self.primal_tol, HIGHS_MIN_TOL)
-        with np.errstate(invalid="ignore"):
-            over = np.maximum(g - bu, bl - g) - tol * np.maximum(1.0, np.abs(g))
-        if np.any(over > 0.0):
+        if violates_rows(y, A, bu, bl, max(self.primal_tol, HIGHS_MIN_TOL)):
             self._highs = None
             return QPResult("failed", None, None, -103, self.name)
         return QPResult("optimal", y, lam, int(status), self.name)
