@@ -227,7 +227,7 @@ class Episode:
             enc += "kept)" if self.margin_kept else "VIOLATED)"
         return (
             f"{self.scenario.name}: {self.strategy} vs {self.evader_policy} (seed {self.seed}): "
-            f"{cap}; {enc}; min hull margin {self.min_hull_margin:.4g}; "
+            f"{cap}; {enc}; min hull margin {self.min_hull_margin + 0.0:.4g}; "
             f"{timing}; "
             f"solver: {self.solver_failures} fallbacks, {self.rescued} rescued by the "
             f"second backend, {self.holds} designed holds"

@@ -387,6 +387,9 @@ def test_the_report_links_each_cells_worst_episode_to_its_viewer(
     text = report.html.read_text("utf-8")
     links = re.findall(r'href="(viewers/[^"]+\.html)"', text)
     assert len(links) == 1
+    # the viewer is among the files the report says it wrote (what --quiet prints)
+    assert report.viewers == (tmp_path / "rep" / links[0],)
+    assert report.files[-1] == tmp_path / "rep" / links[0]
     page = (tmp_path / "rep" / links[0]).read_text("utf-8")
     with ResultStore(store, readonly=True) as s:
         (row,) = s.rows()

@@ -192,10 +192,12 @@ def test_default_output_path(
     assert (tmp_path / "runs" / "tiny.sqlite").is_file()
     assert experiments_main(["report", "runs/tiny.sqlite", "--no-plot", "--quiet"]) == 0
     printed = capsys.readouterr().out.split()
-    assert printed[-2:] == [
-        str(Path("runs/tiny-report/report.md")),
-        str(Path("runs/tiny-report/report.html")),
-    ]
+    # the report, then its worst episodes' viewers: every file it wrote, one per line
+    start = printed.index(str(Path("runs/tiny-report/report.md")))
+    assert printed[start + 1] == str(Path("runs/tiny-report/report.html"))
+    viewers = printed[start + 2 :]
+    written = sorted(str(p) for p in Path("runs/tiny-report/viewers").iterdir())
+    assert viewers and sorted(viewers) == written
 
 
 def test_progress_bar_shows_rate_and_eta(tmp_path: Path, make_plan: Callable[..., Plan]) -> None:

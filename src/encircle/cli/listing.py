@@ -20,19 +20,23 @@ def register(sub: Any) -> None:
 
 
 def _cmd_list(args: argparse.Namespace, out: TextIO) -> int:
-    from encircle.evaders import EVADERS
+    from encircle.evaders import EVADERS, TEAM_EVADERS
     from encircle.experiments.plan import builtin_plans, load_plan
     from encircle.strategies import STRATEGIES
 
     scenarios = builtin_scenarios()
     plans = builtin_plans()
-    width = max(len(n) for n in [*STRATEGIES.names(), *EVADERS.names(), *scenarios, *plans]) + 2
+    names = [*STRATEGIES.names(), *EVADERS.names(), *TEAM_EVADERS.names(), *scenarios, *plans]
+    width = max(len(n) for n in names) + 2
     print("strategies:", file=out)
     for name in STRATEGIES.names():
         print(f"  {name:<{width}}{STRATEGIES.summary(name)}", file=out)
     print("evaders:", file=out)
     for name in EVADERS.names():
         print(f"  {name:<{width}}{EVADERS.summary(name)}", file=out)
+    print("team evaders (scenarios with several evaders):", file=out)
+    for name in TEAM_EVADERS.names():
+        print(f"  {name:<{width}}{TEAM_EVADERS.summary(name)}", file=out)
     print("scenarios:", file=out)
     for name, sc in scenarios.items():
         print(f"  {name:<{width}}{describe_scenario(sc)}", file=out)

@@ -128,11 +128,11 @@ def print_episode(ep: Episode, out: TextIO) -> None:
         bound = f" (capture-time lower bound {low})" if low is not None else ""
         print(f"  not captured in {ep.steps} steps{bound}", file=out)
     if ep.encirclement_kept:
-        print(f"  encirclement kept (min hull margin {ep.min_hull_margin:.3g})", file=out)
+        print(f"  encirclement kept (min hull margin {ep.min_hull_margin + 0.0:.3g})", file=out)
     else:
         print(
             f"  encirclement lost at step {ep.first_violation} "
-            f"(min hull margin {ep.min_hull_margin:.3g})",
+            f"(min hull margin {ep.min_hull_margin + 0.0:.3g})",
             file=out,
         )
     ct = np.asarray(ep.compute_time) * 1e6

@@ -78,6 +78,8 @@ ACTION_BOUND = 1.0
 
 #: The largest float32: observations are float32 and must stay below it in magnitude.
 _F32_MAX = float(np.finfo(np.float32).max)
+#: The smallest normal float32: below it a value keeps fewer than 24 bits (subnormal).
+_F32_TINY = float(np.finfo(np.float32).tiny)
 
 #: How many scenarios a reset draws from a family before giving up, when drawn scenarios
 #: start captured or are rejected by the driving strategy (no EGP, infeasible tube).
@@ -551,6 +553,11 @@ class GameDriver:
         self.evader_options = as_options(evader_options, "evader_options")
         if evader is not None:
             make_evader(evader, **self.evader_options)  # validate the name and options now
+        elif self.evader_options:
+            raise ValidationError(
+                f"evader_options apply only to a scripted evader (evader=<registered name>); "
+                f"the evader is an agent here, got evader_options {self.evader_options!r}"
+            )
         self.rewards = rewards if rewards is not None else Rewards()
         if not isinstance(self.rewards, Rewards):
             raise ValidationError(f"rewards must be a Rewards, got {rewards!r}")
@@ -787,6 +794,17 @@ class GameDriver:
                 f"length_scale must be >= {need:.3g} for scenario {sc.name!r} (|p - e| can "
                 f"reach {reach:.3g} within {limit} steps, and the observations "
                 f"(p - e) / length_scale must stay finite in float32), got "
+                f"{self.length_scale!r}"
+            )
+        # the other end: one move of the slowest agent, divided by length_scale, must stay a
+        # normal float32 (below, observations lose their digits, and far below become 0)
+        move = min(v for v in (float(sc.evader_speed), float(sc.pursuer_speed)) if v > 0.0)
+        if not move / self.length_scale >= _F32_TINY:
+            most = move / _F32_TINY
+            raise ValidationError(
+                f"length_scale must be <= {most:.3g} for scenario {sc.name!r} (a move of "
+                f"{move:.3g} divided by length_scale must stay a normal float32, at least "
+                f"{_F32_TINY:.3g}, or the observations lose their digits), got "
                 f"{self.length_scale!r}"
             )
 

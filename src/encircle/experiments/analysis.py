@@ -779,6 +779,8 @@ class Report:
     bound_markdown : str
         The capture time vs lower bound table as Markdown; empty
         when the store has no bounds.
+    viewers : tuple of Path
+        The worst episodes' viewers, in ``viewers/`` next to the report (linked from it).
     """
 
     markdown: Path
@@ -788,11 +790,12 @@ class Report:
     headline: Any
     headline_markdown: str
     bound_markdown: str = ""
+    viewers: tuple[Path, ...] = ()
 
     @property
     def files(self) -> tuple[Path, ...]:
-        """Every file written."""
-        return (self.markdown, self.html, *self.figures)
+        """Every file written: the report, its figures and its viewers."""
+        return (self.markdown, self.html, *self.figures, *self.viewers)
 
 
 def _claim_sentences(head: Any) -> list[str]:
@@ -822,8 +825,10 @@ MAX_VIEWERS = 48
 _CELL_KEYS = ("strategy", "evader", "family", "n_pursuers", "speed_ratio", "norm")
 
 
-def _worst_episodes(frame: Any, plan: Plan, target: Path, limit: int) -> list[str]:
-    """Replay each cell's worst episode and write its viewer; Markdown list items.
+def _worst_episodes(
+    frame: Any, plan: Plan, target: Path, limit: int
+) -> tuple[list[str], list[Path]]:
+    """Replay each cell's worst episode and write its viewer; Markdown list items, files.
 
     The worst episode of a cell is the played one with the smallest hull margin if any lost
     the encirclement, else one not captured, else the one captured last. Episodes are
@@ -839,10 +844,11 @@ def _worst_episodes(frame: Any, plan: Plan, target: Path, limit: int) -> list[st
 
     played = frame[frame["status"] == "played"]
     if played.empty:
-        return []
+        return [], []
     specs = {spec.id: spec for spec in plan.episodes()}
     keys = [k for k in _CELL_KEYS if k in played.columns]
     items: list[str] = []
+    paths: list[Path] = []
     (target / "viewers").mkdir(exist_ok=True)
     for cell, rows in played.groupby(keys, sort=False):
         if len(items) >= limit:
@@ -873,10 +879,10 @@ def _worst_episodes(frame: Any, plan: Plan, target: Path, limit: int) -> list[st
             seed=spec.seed,
         )
         name = safe_name(spec.id) + ".html"
-        write_viewer(episode, target / "viewers" / name, title=spec.id)
+        paths.append(write_viewer(episode, target / "viewers" / name, title=spec.id))
         label = " / ".join(str(v) for v in (cell if isinstance(cell, tuple) else (cell,)))
         items.append(f"[{label}](viewers/{name}): {why}")
-    return items
+    return items, paths
 
 
 def _step(value: Any) -> str:
@@ -1050,8 +1056,9 @@ def write_report(
         alts = ("capture rate", "success rate", "violation rate", "capture-time distributions")
         for path, alt in zip(written, alts, strict=True):
             doc.img(path, alt)
+    viewer_files: list[Path] = []
     if viewers and plan is not None:
-        items = _worst_episodes(frame, plan, target, MAX_VIEWERS)
+        items, viewer_files = _worst_episodes(frame, plan, target, MAX_VIEWERS)
         if items:
             doc.h(2, "Worst episode of each cell")
             doc.p(
@@ -1078,4 +1085,5 @@ def write_report(
         headline=head,
         headline_markdown=_md_table(head_table),
         bound_markdown=_md_table(bounds) if bounds is not None else "",
+        viewers=tuple(viewer_files),
     )

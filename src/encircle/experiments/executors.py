@@ -697,7 +697,10 @@ class Executor(ABC):
         exc: BaseException | None,
         tb: TracebackType | None,
     ) -> None:
-        self.close()
+        if exc_type is not None and issubclass(exc_type, KeyboardInterrupt):
+            self.abort()
+        else:
+            self.close()
 
     def start(self) -> None:
         """Acquire workers (called by ``__enter__``); subclasses extend."""
@@ -725,6 +728,15 @@ class Executor(ABC):
     def close(self) -> None:
         """Release workers, cancelling chunks not started (called by ``__exit__``)."""
         self.started = False
+
+    def abort(self) -> None:
+        """Stop at once, dropping the chunks that are running (``__exit__`` on Ctrl-C).
+
+        The default is :meth:`close`; an executor whose :meth:`close` waits for running
+        chunks overrides it, so an interrupted sweep exits promptly (what is stored stays
+        stored; the running chunks' episodes are run again by ``--resume``).
+        """
+        self.close()
 
     @abstractmethod
     def imap_unordered(
@@ -863,6 +875,27 @@ class ProcessExecutor(Executor):
             self._pool = None
         self._chunk_cap = None
         super().close()
+
+    def abort(self) -> None:
+        """Stop now: cancel what has not started and end the workers, running chunks and all.
+
+        Workers ignore ``SIGINT`` (:func:`_init_worker`), so after a Ctrl-C a waiting
+        :meth:`close` would let every running chunk (thousands of episodes, a minute and
+        more) finish only to drop its results; the workers are terminated instead.
+        """
+        pool = self._pool
+        if pool is not None:
+            processes = list((getattr(pool, "_processes", None) or {}).values())
+            pool.shutdown(wait=False, cancel_futures=True)
+            for proc in processes:
+                with contextlib.suppress(Exception):
+                    proc.terminate()
+            for proc in processes:
+                with contextlib.suppress(Exception):
+                    proc.join(timeout=5.0)
+            self._pool = None
+        self._chunk_cap = None
+        Executor.close(self)
 
     def imap_unordered(
         self,

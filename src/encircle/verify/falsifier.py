@@ -474,7 +474,8 @@ class FalsifierResult:
                 f"(encirclement kept in all {self.rollouts} rollouts)"
             )
         lines.append(
-            f"  longest survival {self.longest_survival} steps"
+            f"  longest survival {self.longest_survival} steps of the {self.step_limit}-step "
+            "limit"
             + (
                 f" ({self.never_captured} rollouts not captured in {self.step_limit} steps)"
                 if self.never_captured

@@ -142,6 +142,37 @@ def _positive_int(value: Any, name: str) -> int:
     return int(value)
 
 
+#: Highest frame rate of a GIF: its frame delays are whole hundredths of a second, and
+#: browsers and common viewers show a delay below 2 (20 ms) as 100 ms, so a faster GIF
+#: would play slower than asked (10 fps) or at no defined rate (a 0 delay).
+MAX_GIF_FPS = 50
+
+#: Highest frame rate of an MP4 (ffmpeg accepts more; no display shows it).
+MAX_MP4_FPS = 240
+
+
+def check_fps(fps: Any, suffix: str) -> int:
+    """``fps`` as an int the format can play: 1 to MAX_GIF_FPS (GIF) or MAX_MP4_FPS (MP4).
+
+    Raises
+    ------
+    ValidationError
+        Naming ``fps``, its value and the format's bound.
+    """
+    value = _positive_int(fps, "fps")
+    gif = suffix.lower() == ".gif"
+    most = MAX_GIF_FPS if gif else MAX_MP4_FPS
+    if value > most:
+        why = (
+            "a GIF's frame delays are hundredths of a second and viewers play delays below "
+            "20 ms at 100 ms; write an .mp4 for more"
+            if gif
+            else "no display shows more"
+        )
+        raise ValidationError(f"fps must be at most {most} for {suffix} ({why}), got {value}")
+    return value
+
+
 def frame_times(steps: int, stride: int = 1) -> NDArray[np.intp]:
     """The steps shown by an animation: ``0, stride, 2*stride, ...`` and ``steps``.
 
@@ -776,7 +807,8 @@ def animate_episode(
         Output file; its suffix picks the format (``.gif``: Pillow; ``.mp4``: ffmpeg,
         H.264). Missing parent directories are created.
     fps : int
-        Frames per second (>= 1).
+        Frames per second: 1 to :data:`MAX_GIF_FPS` (50) for a GIF, to
+        :data:`MAX_MP4_FPS` (240) for an MP4.
     stride : int
         Show every ``stride``-th step (>= 1); the final state is always shown. The
         animation has :func:`frame_count` ``(episode.steps, stride)`` frames.
@@ -814,7 +846,7 @@ def animate_episode(
             f"path {str(out)!r}: unknown animation format {out.suffix!r}; "
             f"use one of {list(ANIMATION_FORMATS)}"
         )
-    fps_ = _positive_int(fps, "fps")
+    fps_ = check_fps(fps, suffix)
     dpi_ = _positive_int(dpi, "dpi")
     times = frame_times(episode.steps, stride)
     view_ = _check_view(view)

@@ -281,6 +281,13 @@ def run_study(
             raise ValidationError(f"seeds must be ints >= 0, got {s!r}")
     if isinstance(workers, bool) or not isinstance(workers, (int, np.integer)) or workers < 1:
         raise ValidationError(f"workers must be an int >= 1, got {workers!r}")
+    from encircle.experiments.executors import MAX_WORKERS
+
+    if workers > MAX_WORKERS:  # the sweep's bound: a pool starts every process
+        raise ValidationError(
+            f"workers must be at most {MAX_WORKERS} (a pool starts every worker process), "
+            f"got {workers!r}"
+        )
     for m in ms:
         STRATEGIES.get(m)
     for e in es:

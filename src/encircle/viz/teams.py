@@ -30,7 +30,7 @@ from numpy.typing import NDArray
 from encircle.errors import EncoderUnavailableError, ValidationError
 from encircle.geometry import convex_hull
 from encircle.teams.episode import TeamEpisode
-from encircle.viz.animate import find_ffmpeg, frame_times
+from encircle.viz.animate import check_fps, find_ffmpeg, frame_times
 
 __all__ = ["plot_teams", "animate_teams", "TEAM_COLOURS"]
 
@@ -222,6 +222,7 @@ def animate_teams(
     for name, v in (("fps", fps), ("stride", stride), ("dpi", dpi)):
         if isinstance(v, bool) or not isinstance(v, int) or v < 1:
             raise ValidationError(f"{name} must be an int >= 1, got {v!r}")
+    check_fps(fps, suffix)
     ffmpeg = find_ffmpeg() if suffix == ".mp4" else None
     if suffix == ".mp4" and ffmpeg is None:
         raise EncoderUnavailableError(
