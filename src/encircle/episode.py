@@ -709,31 +709,27 @@ def _check_metrics(ep: Episode) -> None:
     with np.errstate(all="ignore"):
         margins, _, nearest = step_metrics(P[frames], E[frames])
         tols = geom_tols(P[frames], E[frames])
-    d = ep.nearest_distance[frames]
-    bad = np.flatnonzero(np.isfinite(d) & ~(np.abs(d - nearest) <= 1e-9 * np.maximum(1.0, nearest)))
-    if bad.size:
-        k = int(bad[0])
-        raise ValidationError(
-            f"nearest_distance[{int(frames[k])}] = {float(d[k])!r} contradicts the positions, "
-            f"which give {float(nearest[k])!r}"
-        )
-    h = ep.hull_margin[frames]
-    bad = np.flatnonzero(np.isfinite(h) & ~(np.abs(h - margins) <= tols))
-    if bad.size:
-        k = int(bad[0])
-        raise ValidationError(
-            f"hull_margin[{int(frames[k])}] = {float(h[k])!r} contradicts the positions, "
-            f"which give {float(margins[k])!r}"
-        )
-    flag = ep.encircled[frames]
+    d, h, flag = ep.nearest_distance[frames], ep.hull_margin[frames], ep.encircled[frames]
     clear_in, clear_out = margins >= 0.0, margins < -2.0 * tols
-    bad = np.flatnonzero((clear_in & ~flag) | (clear_out & flag))
-    if bad.size:
-        k = int(bad[0])
-        raise ValidationError(
-            f"encircled[{int(frames[k])}] = {bool(flag[k])} contradicts the positions, whose "
-            f"hull margin there is {float(margins[k])!r}"
-        )
+    checks = (  # (field, its stored values, the positions' values, where they contradict)
+        (
+            "nearest_distance",
+            d,
+            nearest,
+            np.isfinite(d) & ~(np.abs(d - nearest) <= 1e-9 * np.maximum(1.0, nearest)),
+        ),
+        ("hull_margin", h, margins, np.isfinite(h) & ~(np.abs(h - margins) <= tols)),
+        ("encircled", flag, margins, (clear_in & ~flag) | (clear_out & flag)),
+    )
+    for name, stored, derived, wrong in checks:
+        bad = np.flatnonzero(wrong)
+        if bad.size:
+            k = int(bad[0])
+            said = "whose hull margin there is" if name == "encircled" else "which give"
+            raise ValidationError(
+                f"{name}[{int(frames[k])}] = {stored[k].item()!r} contradicts the positions, "
+                f"{said} {float(derived[k])!r}"
+            )
 
 
 def _loaded_floats(raw: NDArray[Any], name: str, tail: tuple[int, ...]) -> NDArray[np.float64]:
