@@ -663,6 +663,16 @@ def render_report(
         "`encircle.viz.figures.make_all_figures(DIR)`."
     )
     add("")
+    add(
+        "The same seeds give the same numbers bit for bit on one machine. On another CPU "
+        "they can differ: NumPy's OpenBLAS chooses its kernels by CPU, their matrix "
+        "products round differently (by about 1e-13 here), and a game that passes a near-"
+        "tie then ends differently. Measured: `egp-tmpc` against `dominance` (seed 0) is "
+        "captured at t = 78 on the Intel Xeon this report was first generated on and at "
+        "t = 79 on an AMD EPYC (the dominance evader's move at t = 45 flips), where every "
+        "other number of this report is the same."
+    )
+    add("")
     add("## Set-up")
     add("")
     add("The paper scenario of Sec. V-B (`encircle.Scenario.paper()`):")
