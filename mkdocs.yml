@@ -5,7 +5,9 @@ site_description: >-
 docs_dir: docs
 site_dir: site
 strict: true
-# the site works offline and from file:// (no CDN: KaTeX and Pygments' CSS are vendored)
+# the site works offline and from file:// (no CDN: KaTeX and Pygments' CSS are vendored;
+# pages are files, quickstart.html, not folders, so links work without a web server)
+use_directory_urls: false
 validation:
   omitted_files: warn
   absolute_links: warn

@@ -79,3 +79,11 @@ def test_evader_options_without_a_scripted_evader_are_refused() -> None:
     with pytest.raises(ValidationError, match=r"evader_options apply only to a scripted evader"):
         parallel_env(evader_options={"bogus": 1})
     parallel_env(evader="straight", evader_options={"heading": 0.5}).reset(seed=0)
+
+
+def test_run_refuses_the_frame_rate_before_playing(tmp_path, capsys, monkeypatch) -> None:
+    monkeypatch.chdir(tmp_path)
+    rc = main(["run", "--animate", "gif", "--fps", "51", "--out", "out"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 2 and len(err) == 1 and "--fps must be at most 50 for .gif" in err[0]
+    assert not (tmp_path / "out").exists()  # no game was played, no file written

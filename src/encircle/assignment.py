@@ -37,8 +37,8 @@ a chaser of the **nearest covered evader** (Euclidean, ties to the lower index);
 changes the optimum (more members can only lower ``T_j``). Evaders that cannot be covered have
 empty teams, and each gets one line saying why.
 
-Methods
--------
+Algorithms
+----------
 :func:`assign_exact` solves a MILP with HiGHS (:func:`scipy.optimize.milp`) whose binaries
 say which pursuer guards, chases or closes for which evader, with the encirclement of each
 guardian set written as linear covering constraints ("every arc of directions of width

@@ -83,8 +83,8 @@ def _cut(value: Any, width: int) -> str:
 #: the game can reach, as a fraction of its slowest positive speed (or ``accel_limit``).
 #: Beyond it ``p + u`` loses more than a thousandth of a move, and far enough out (``1e16``
 #: with unit speeds) every move is rounded away while the inputs are still recorded. At
-#: the paper's speeds this allows coordinates up to about ``4e12``; egp-tmpc refuses
-#: earlier (about ``7e10``), as its tube margin must cover the rounding.
+#: the paper's speeds this allows coordinates up to ``2**43`` (about ``8.8e12``); egp-tmpc refuses
+#: earlier (about ``1.4e11``), as its tube margin must cover the rounding.
 MAX_MOVE_ROUNDING = 2.0**-10
 
 #: The horizon K of eq. (TMPCOp). The paper does not state it; K = 10 is long enough for

@@ -32,7 +32,10 @@ def _group(pgid: int) -> list[str]:
     return found
 
 
-def test_ctrl_c_ends_a_process_sweep_at_once(tmp_path: Path) -> None:
+@pytest.mark.parametrize("delay", [0.0, 0.3, 0.6, 3.0])
+def test_ctrl_c_ends_a_process_sweep_at_once(tmp_path: Path, delay: float) -> None:
+    # 0 to 0.6 s after the header the fork server and the workers are still starting
+    # (a Ctrl-C then printed their tracebacks, or exit 2); at 3 s they play chunks
     out = tmp_path / "pc.sqlite"
     cmd = [sys.executable, "-m", "encircle", "sweep", "paper-claim", "--workers", "2"]
     proc = subprocess.Popen(
@@ -44,10 +47,10 @@ def test_ctrl_c_ends_a_process_sweep_at_once(tmp_path: Path) -> None:
         preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
     )
     assert proc.stdout is not None
-    header = proc.stdout.readline()  # printed once the workers are up and running
+    header = proc.stdout.readline()  # printed just before the workers start
     assert header.startswith("sweep 'paper-claim': 52800 episodes"), header
-    time.sleep(3.0)
-    assert proc.poll() is None  # still playing its first chunks
+    time.sleep(delay)
+    assert proc.poll() is None  # still starting, or playing its first chunks
     os.killpg(proc.pid, signal.SIGINT)
     t0 = time.monotonic()
     try:

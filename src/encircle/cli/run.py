@@ -107,6 +107,13 @@ def _cmd_run(args: argparse.Namespace, out: TextIO) -> int:
     for flag, value in checks:
         if value < 1:
             raise ValidationError(f"{flag} must be a positive integer, got {value}")
+    if args.animate:  # the format's frame-rate bound, before the game too
+        from encircle.viz.animate import check_fps
+
+        try:
+            check_fps(args.fps, f".{args.animate}")
+        except ValidationError as exc:
+            raise ValidationError(f"--{exc}") from None
     check_out_dir(args.out)  # a file there is refused before the game, not after it
     scenario = load_scenario(args.scenario)
     if args.norm is not None and args.norm != scenario.norm:

@@ -4,11 +4,11 @@ Continuous time ``p'' = a`` with the acceleration held constant over each unit s
 hold). The discretisation is **exact** (no Euler step): integrating over ``[t, t+1]`` with
 ``a`` constant gives
 
-    ``p(t+1) = p(t) + v(t) + a(t) / 2``,    ``v(t+1) = v(t) + a(t)``,
+``p(t+1) = p(t) + v(t) + a(t) / 2``,    ``v(t+1) = v(t) + a(t)``,
 
 i.e. ``x(t+1) = A x(t) + B a(t)`` with ``x = (p, v)`` in ``R^4`` and
 
-    ``A = [[I, I], [0, I]]``,    ``B = [[I/2], [I]]``    (``I`` the 2x2 identity).
+``A = [[I, I], [0, I]]``,    ``B = [[I/2], [I]]``    (``I`` the 2x2 identity).
 
 The bounds (``||a|| <= a_max``, ``||v|| <= u_p``) belong to the game and the controllers
 (:mod:`encircle.tube.double_integrator`), not to the model.

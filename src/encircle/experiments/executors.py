@@ -69,6 +69,7 @@ from abc import ABC, abstractmethod
 from collections.abc import Iterable, Iterator, Sequence
 from concurrent.futures import FIRST_COMPLETED, CancelledError, Future, ProcessPoolExecutor, wait
 from dataclasses import dataclass
+from pathlib import Path
 from types import TracebackType
 from typing import Any, TextIO
 
@@ -515,6 +516,30 @@ def _init_worker(parent_pid: int) -> None:
     threading.Thread(target=watch, name="encircle-parent-watch", daemon=True).start()
 
 
+#: How long :meth:`ProcessExecutor.start` waits for its workers to be up, in seconds.
+_START_TIMEOUT = 120.0
+
+
+def _worker_up(directory: str, count: int, parent: int) -> int:
+    """A worker's first task: say it is up (a file named by its pid), wait for ``count``.
+
+    Returns the worker's pid once ``count`` workers are up; raises :class:`ExecutorError`
+    after :data:`_START_TIMEOUT` seconds (a worker that could not start). Run by the
+    sweep's own process ``parent`` (a pool that runs its tasks in place), it has no
+    peers to wait for and returns at once.
+    """
+    pid = os.getpid()
+    if pid == parent:
+        return pid
+    Path(directory, str(pid)).touch()
+    deadline = time.monotonic() + _START_TIMEOUT
+    while sum(1 for _ in Path(directory).iterdir()) < count:
+        if time.monotonic() > deadline:
+            raise ExecutorError(f"only some of the {count} worker processes started")
+        time.sleep(0.002)
+    return pid
+
+
 def batch_key(spec: EpisodeSpec) -> tuple[Any, ...] | None:
     """What the episodes of one batch share: team size, strategy, evader and their options.
 
@@ -845,13 +870,50 @@ class ProcessExecutor(Executor):
         return self.workers if cap is None else min(self.workers, cap)
 
     def start(self) -> None:
-        """Start the worker processes (all of them, now)."""
+        """Start the worker processes (all of them, now).
+
+        A Ctrl-C while they start is held until they are all up (it would otherwise stop
+        the sweep with a worker half-started, which then failed with a traceback of its
+        own), and then stops the sweep as it does later (:meth:`abort`). The fork server
+        is started with ``SIGINT`` ignored, which it and the workers forked from it
+        inherit (a terminal's Ctrl-C reaches them all; the sweep's process handles it).
+        """
+        import signal
+        import threading
+
+        held: list[int] = []
+        guard = threading.current_thread() is threading.main_thread()
+        before = (
+            signal.signal(signal.SIGINT, lambda sig, frame: held.append(sig)) if guard else None
+        )
+        try:
+            self._start_pool(guard)
+        except ExecutorError:
+            if not held:
+                raise
+        finally:
+            if guard:
+                signal.signal(signal.SIGINT, before)
+        if held:  # a Ctrl-C came while the workers started: it stops the sweep now
+            self.abort()
+            raise KeyboardInterrupt
+
+    def _start_pool(self, main_thread: bool) -> None:
         import multiprocessing
+        import signal
 
         ctx = multiprocessing.get_context(self.start_method)
         if self.start_method == "forkserver":
             # affects only a fork server not started yet (one per process); harmless else
             ctx.set_forkserver_preload(list(WORKER_PRELOAD))
+            if main_thread:  # start it now, ignoring SIGINT, which it keeps through exec
+                from multiprocessing import forkserver
+
+                held = signal.signal(signal.SIGINT, signal.SIG_IGN)
+                try:
+                    forkserver.ensure_running()
+                finally:
+                    signal.signal(signal.SIGINT, held)
         n = self.processes
         self._pool = ProcessPoolExecutor(
             max_workers=n,
@@ -859,10 +921,16 @@ class ProcessExecutor(Executor):
             initializer=_init_worker,
             initargs=(os.getpid(),),
         )
-        # start every worker now, not one per submitted chunk: a trivial task each
+        # start every worker now, not one per submitted chunk: a task each that returns
+        # only once all n are running (one worker cannot take two of them, so none is
+        # left half-started, to fail noisily if the sweep stops at once)
+        import tempfile
+
         try:
-            for future in [self._pool.submit(os.getpid) for _ in range(n)]:
-                future.result()
+            with tempfile.TemporaryDirectory(prefix="encircle-start-") as here:
+                futures = [self._pool.submit(_worker_up, here, n, os.getpid()) for _ in range(n)]
+                for future in futures:
+                    future.result()
         except Exception as exc:
             self.close()
             raise ExecutorError(f"cannot start {n} worker processes: {exc}") from exc

@@ -4,7 +4,7 @@ A single-integrator strategy picks a desired velocity ``v_des`` in ``V = {||v|| 
 (its input of eq. 1). A double integrator with velocity ``v`` in ``V`` and acceleration set
 ``A = {||a|| <= a_max}`` (the same norm) applies
 
-    ``a = sat_A(v_des - v)``,
+``a = sat_A(v_des - v)``,
 
 the Euclidean projection of the velocity error onto ``A``: the acceleration that brings
 the next velocity ``v + a`` closest to ``v_des`` (exactly ``v_des`` when it is within one

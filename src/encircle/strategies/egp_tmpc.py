@@ -9,8 +9,8 @@ other pursuer is a **chaser** and uses Direct Charge. Since each guardian stays 
 closed sector for every evader input, Theorem 1 keeps the evader in the closed hull of the
 guardians, hence of all pursuers, at every step.
 
-Guardian rule (``guardian_rule``)
----------------------------------
+Guardian rule (the option guardian_rule)
+----------------------------------------
 Algorithm 2 picks, inside its loop (every step), "the pursuer farthest from the origin"
 (the evader) of each sector ``P_i`` as the one that solves the sector's QP. Taken
 literally, a switch can hand a sector to a pursuer whose tube QP is infeasible (a chaser

@@ -6,8 +6,8 @@ A guardian is a double integrator (:mod:`encircle.dynamics.double_integrator`), 
 single integrator ``e(t+1) = e(t) + u_e(t)``. In the relative state ``x = (p - e, v)`` in
 ``R^4`` (position relative to the evader, the guardian's own velocity)
 
-    ``x(t+1) = A x + B a + G w``,  ``A = [[I, I], [0, I]]``, ``B = [[I/2], [I]]``,
-    ``G = [[-I], [0]]``,
+``x(t+1) = A x + B a + G w``,  ``A = [[I, I], [0, I]]``, ``B = [[I/2], [I]]``,
+``G = [[-I], [0]]``,
 
 with ``a`` the acceleration and ``w = u_e`` in ``W = {||w|| <= u_e}``. With the nominal
 system ``z(t+1) = A z + B c`` and the control law ``a = c + K (x - z)`` the error
@@ -47,7 +47,7 @@ non-deadbeat ``K``, so the condition never holds; by the support-function identi
 ``h_{A_K F (+) GW}(c) = (1 - alpha)^{-1} [h_{F_s}(c) + h_W(G' A_K^{s}{}' c) - alpha h_W(G' c)]``
 the scaled set is then not RPI either. The sum is closed instead with an RPI *tail*:
 
-    ``F = F_s (+) A_K^s Omega``,  ``Omega`` any RPI set.
+``F = F_s (+) A_K^s Omega``,  ``Omega`` any RPI set.
 
 *F is RPI*: ``A_K F (+) GW = F_s (+) A_K^s (GW (+) A_K Omega) in F_s (+) A_K^s Omega``
 (using ``A_K F_s (+) GW = F_s (+) A_K^s GW`` and ``GW (+) A_K Omega in Omega``).
@@ -82,7 +82,7 @@ Because ``A_K = A_1K (x) I`` and ``G = g_1 (x) I`` with ``g_1 = (-1, 0)``, an er
 by ``w = sum_j xi_j g_j`` splits as ``s = sum_j y_j (x) g_j`` with each ``y_j`` in ``R^2``
 driven by the scalar ``xi_j`` in ``[-1, 1]``. So
 
-    ``F = (+)_j F_1 (x) g_j``,  ``h_F(c) = sum_j h_{F_1}((c_q . g_j, c_v . g_j))``,
+``F = (+)_j F_1 (x) g_j``,  ``h_F(c) = sum_j h_{F_1}((c_q . g_j, c_v . g_j))``,
 
 where ``F_1 = (+)_i [-1, 1] gamma_i`` is the planar set of the scalar system, a zonogon
 with generators ``gamma_i = A_1K^i g_1`` (``i < s``) and the four generators of
