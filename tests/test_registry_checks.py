@@ -165,8 +165,15 @@ def test_a_team_evader_factory_must_build_a_team_evader() -> None:
 
     name = "test-not-a-team-evader"
     TEAM_EVADERS.register(name, lambda **options: 5, replace=True)
-    with pytest.raises(RegistryError, match=r"'test-not-a-team-evader'.*int 5, not a TeamEvader"):
-        make_team_evader(name)
+    try:
+        with pytest.raises(
+            RegistryError, match=r"'test-not-a-team-evader'.*int 5, not a TeamEvader"
+        ):
+            make_team_evader(name)
+    finally:  # not left registered: other tests of this process list the registry's names
+        for table in (TEAM_EVADERS._entries, TEAM_EVADERS._docs, TEAM_EVADERS._serials):
+            table.pop(name, None)
+    assert name not in TEAM_EVADERS
     assert isinstance(make_team_evader("split"), TeamEvader)
 
 

@@ -954,6 +954,11 @@ class ProcessExecutor(Executor):
         pool = self._pool
         if pool is not None:
             processes = list((getattr(pool, "_processes", None) or {}).values())
+            # the queues' feeder threads may be blocked writing a chunk into a pipe that no
+            # worker will read again: exit (and the pool's own clean-up) must not wait for them
+            for name in ("_call_queue", "_result_queue"):
+                with contextlib.suppress(Exception):
+                    getattr(pool, name).cancel_join_thread()
             pool.shutdown(wait=False, cancel_futures=True)
             for proc in processes:
                 with contextlib.suppress(Exception):
