@@ -56,6 +56,7 @@ from encircle._validate import (
     as_positive,
 )
 from encircle.errors import ScenarioError, ValidationError
+from encircle.observation import check_observation
 from encircle.sets import NORMS, InputSet, Norm
 
 __all__ = [
@@ -64,6 +65,7 @@ __all__ = [
     "Limits",
     "NOISE_MODES",
     "check_limits",
+    "check_reset",
     "load_scenario",
     "builtin_scenarios",
 ]
@@ -292,6 +294,18 @@ class Limits:
     def norm(self) -> Norm:
         """The norm shared by both input sets."""
         return self.pursuer.norm
+
+
+def check_reset(observation: Any, limits: Any, who: str) -> None:
+    """Refuse what a built-in ``reset`` cannot start from: a bad observation or limits.
+
+    :func:`~encircle.observation.check_observation` on the observation, then
+    :func:`check_limits`: a strategy or evader driven by hand (the loop of
+    ``docs/extending.md``) gets a :class:`~encircle.errors.ValidationError` naming the
+    field, never an ``AttributeError`` from deep inside.
+    """
+    check_observation(observation, who)
+    check_limits(limits, who)
 
 
 def check_limits(limits: Any, who: str) -> None:

@@ -32,8 +32,8 @@ from encircle._validate import as_int, as_nonnegative, as_positive
 from encircle.errors import EncircleError, ValidationError
 from encircle.evaders.base import Evader
 from encircle.geometry import TWO_PI, angles
-from encircle.observation import Observation, check_observation, checked_observation
-from encircle.scenario import Limits, Scenario, check_limits
+from encircle.observation import Observation, checked_observation
+from encircle.scenario import Limits, Scenario, check_reset
 from encircle.sets import InputSet
 from encircle.strategies import STRATEGIES, PursuitStrategy, make_strategy
 from encircle.strategies.direct_charge import direct_charge_inputs
@@ -558,8 +558,7 @@ class LookAhead(Evader):
             this team size (the message gives the numbers); limits or an observation it
             cannot act on (:meth:`Evader.reset`).
         """
-        check_observation(observation, self.name)
-        check_limits(limits, self.name)
+        check_reset(observation, limits, self.name)
         n = int(observation.pursuers.shape[0])
         B = 4 + self.headings
         states = B**self.depth * self.horizon

@@ -17,7 +17,7 @@ from numpy.typing import NDArray
 
 from encircle.errors import UsageError
 from encircle.observation import Observation, check_observation
-from encircle.scenario import Limits, check_limits
+from encircle.scenario import Limits, check_reset
 
 __all__ = ["EvaderPolicy", "ResettableEvader", "Evader"]
 
@@ -74,8 +74,7 @@ class Evader:
             ``limits`` not a :class:`~encircle.scenario.Limits`, or an observation a
             built-in evader cannot act on (:func:`~encircle.observation.check_observation`).
         """
-        check_observation(observation, self.name)
-        check_limits(limits, self.name)
+        check_reset(observation, limits, self.name)
         self.limits = limits
         self.rng = rng
 

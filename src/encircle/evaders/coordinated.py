@@ -49,7 +49,7 @@ from encircle.errors import RegistryError, UsageError, ValidationError
 from encircle.geometry import TWO_PI, angles, hull_margin
 from encircle.observation import Observation, check_observation
 from encircle.registry import Registry
-from encircle.scenario import Limits, check_limits
+from encircle.scenario import Limits, check_reset
 from encircle.sets import InputSet
 
 __all__ = [
@@ -391,8 +391,7 @@ class OneEvader:
 
     def reset(self, observation: Observation, limits: Limits, rng: np.random.Generator) -> None:
         """Reset the team policy on the one-evader view."""
-        check_observation(observation, self.name)
-        check_limits(limits, self.name)
+        check_reset(observation, limits, self.name)
         self._speed = float(limits.evader.radius)
         self.policy.reset(self._wrap(observation), limits, rng)
 

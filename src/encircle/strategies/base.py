@@ -14,21 +14,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from encircle.observation import Observation, check_observation
-from encircle.scenario import Limits, check_limits
+from encircle.scenario import Limits, check_reset
 
 __all__ = ["PursuitStrategy", "check_observation", "check_reset"]
-
-
-def check_reset(observation: Observation, limits: Limits, who: str) -> None:
-    """Refuse what a built-in ``reset`` cannot start from: a bad observation or limits.
-
-    :func:`~encircle.observation.check_observation` on the observation, then
-    :func:`~encircle.scenario.check_limits`: a strategy driven by hand (the loop of
-    ``docs/extending.md``) gets a :class:`~encircle.errors.ValidationError` naming the
-    field, never an ``AttributeError`` from deep inside.
-    """
-    check_observation(observation, who)
-    check_limits(limits, who)
 
 
 class PursuitStrategy(ABC):
