@@ -1,10 +1,10 @@
 """A solver's answer is checked, not trusted: a wrong "optimum" is a counted failure.
 
 A QP solver that reports an optimum off its own rows, raises, or answers NaN must never
-become a move: the built-in backends check every "optimal" answer against the rows
-(:func:`encircle.tube.solvers.base.violates_rows`), the guided projection checks its
-answer against ``F(x)``, and :class:`~encircle.tube.SectorTube` turns whatever a
-registered backend throws or returns malformed into a failed solve. The lying solvers
+become a move: :class:`~encircle.tube.SectorTube` checks every "optimal" answer of any
+backend against the QP's rows (:func:`encircle.tube.solvers.base.violates_rows`), and
+turns whatever a backend throws or returns malformed into a failed solve; the guided
+projection checks its answer against ``F(x)``. The lying solvers
 here are DAQP itself with its answer moved after the fact; the rows are evaluated by hand.
 """
 
@@ -46,19 +46,23 @@ def _one_row_qp(backend: DAQPBackend) -> None:
     backend.setup(np.eye(2), np.array([-2.0, -2.0]), np.array([[1.0, 1.0]]), 0)
 
 
-def test_daqp_backend_refuses_an_optimum_off_its_rows(monkeypatch) -> None:
+_ROW = np.array([[1.0, 1.0]])
+
+
+def test_an_optimum_off_its_rows_is_a_failed_solve(monkeypatch) -> None:
     bu, bl = np.array([1.0]), np.array([-np.inf])
     honest = DAQPBackend(1e-10)
     _one_row_qp(honest)
-    res = honest.solve(bu, bl)
+    res = controller._ask(honest, bu, bl, _ROW)
     assert res.optimal and np.allclose(res.y, [0.5, 0.5], rtol=0, atol=1e-12)
     counter = {"lies": 0}
     monkeypatch.setattr(daqp_backend, "daqp", _lying_daqp(1e-3, counter))
     lying = DAQPBackend(1e-10)
     _one_row_qp(lying)
-    res = lying.solve(bu, bl)
+    assert lying.solve(bu, bl).optimal  # the backend passes the lie on as it gets it
+    res = controller._ask(lying, bu, bl, _ROW)  # where an answer becomes a move
     # (0.501, 0.501) puts the row at 1.002 > 1 + 10 * 1e-10 * 1.002: not an optimum
-    assert counter["lies"] == 1 and 0.501 + 0.501 > 1 + 10 * 1e-10 * 1.002
+    assert counter["lies"] == 2 and 0.501 + 0.501 > 1 + 10 * 1e-10 * 1.002
     assert res.status == "failed" and res.exitflag == -103 and res.y is None
 
 
@@ -67,7 +71,7 @@ def test_an_error_within_the_solver_tolerance_is_still_an_optimum(monkeypatch) -
     monkeypatch.setattr(daqp_backend, "daqp", _lying_daqp(1e-12, counter))
     b = DAQPBackend(1e-10)
     _one_row_qp(b)
-    res = b.solve(np.array([1.0]), np.array([-np.inf]))
+    res = controller._ask(b, np.array([1.0]), np.array([-np.inf]), _ROW)
     # the row at 1 + 2e-12, within 10 * 1e-10: the check is not stricter than the solver
     assert counter["lies"] == 1 and res.optimal
 

@@ -450,7 +450,8 @@ def _ask(
     <= bup`` "optimal" (:func:`~encircle.tube.solvers.base.violates_rows`, at the tube's
     primal tolerance): each is a failed solve here (exit flag -100, or -103 off the rows),
     so it goes to the second backend or the held plan and is counted, never a move or a
-    traceback. The built-in backends check their own answers too.
+    traceback. This is the one check of the DAQP backend's answers (the HiGHS backend
+    also checks its own, as a standalone solver).
     """
     try:
         res = backend.solve(bup, blo)

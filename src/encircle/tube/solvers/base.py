@@ -12,10 +12,11 @@ all ``n_simple + m`` rows (positive: the upper side is active, negative: the low
 which the explicit-law cache (:mod:`encircle.tube.explicit`) turns into active sets.
 
 A backend never raises on a failed solve: whatever goes wrong (an error status, a
-non-finite answer, an exception inside the solver, an "optimal" answer that violates the
-rows: :func:`violates_rows`) is a :class:`QPResult` whose ``status`` is not
-``"optimal"``, and the workspace is rebuilt at the next solve. Answers are checked, not
-trusted.
+non-finite answer, an exception inside the solver) is a :class:`QPResult` whose
+``status`` is not ``"optimal"``, and the workspace is rebuilt at the next solve. Answers
+are checked, not trusted: :class:`~encircle.tube.SectorTube` refuses an "optimal" answer
+that violates the rows (:func:`violates_rows`), whichever backend gave it (the HiGHS
+backend also checks its own).
 """
 
 from __future__ import annotations

@@ -23,7 +23,7 @@ import daqp
 import numpy as np
 from numpy.typing import NDArray
 
-from encircle.tube.solvers.base import QPBackend, QPResult, Status, violates_rows
+from encircle.tube.solvers.base import QPBackend, QPResult, Status
 
 __all__ = ["DAQPBackend", "REPLAY_LIMIT"]
 
@@ -115,12 +115,9 @@ class DAQPBackend(QPBackend):
             return QPResult("failed", None, None, -100, self.name)
         exitflag = int(exitflag)
         if exitflag >= 1 and finite:
-            # checked, not trusted: an "optimum" off its rows is a failed solve (-103, as
-            # the HiGHS backend reports it), never a move
-            if not violates_rows(y, self._data[2], self._bu, self._bl, self.primal_tol):
-                lam = np.asarray(info["lam"], dtype=float)
-                return QPResult("optimal", y, lam, exitflag, self.name)
-            exitflag = -103
+            # (the answer is checked against the rows where it becomes a move, for every
+            # backend: encircle.tube.controller._ask)
+            return QPResult("optimal", y, np.asarray(info["lam"], dtype=float), exitflag, self.name)
         self._model = None  # a failed solve can leave the workspace in a bad state
         status: Status = "infeasible" if exitflag == -1 else "failed"
         return QPResult(status, None, None, exitflag, self.name)
