@@ -933,13 +933,15 @@ class _SolverClock:
 
 @contextlib.contextmanager
 def _solver_clock() -> Iterator[_SolverClock]:
-    """Time every call into DAQP and HiGHS that the package makes, for the block.
+    """Time the native calls of the game's solvers, for the block.
 
-    The modules that call DAQP (:mod:`encircle.tube.solvers.daqp_`, the tube controller's
-    first-step solve, the partition's EGP QP) see, for the block, a ``daqp`` whose
-    ``Model`` is a subclass timing its native methods and whose ``solve`` is timed; the
-    partition's HiGHS instance is handed out behind a proxy timing ``run``. The solvers'
-    answers are untouched (the results are the same games: ``tests/test_bench.py``); the
+    DAQP: the tube QPs' workspaces (:mod:`encircle.tube.solvers.daqp_`), the tube
+    controller's guided projection and the partition's EGP QP see, for the block, a
+    ``daqp`` whose ``Model`` is a subclass timing ``setup``, ``update`` and ``solve``, and
+    whose ``solve`` is timed. HiGHS: the partition's LP solver (Algorithm 1) is handed out
+    behind a proxy timing ``run``. Not timed: the HiGHS QP backend and the certificate LP
+    of the tube's rescues (rare), so the floor is if anything low and the bound it gives
+    generous. The answers are untouched (the same games: ``tests/test_bench.py``); the
     timers add about a microsecond a call.
     """
     import types
@@ -951,38 +953,28 @@ def _solver_clock() -> Iterator[_SolverClock]:
     import encircle.tube.solvers.daqp_ as daqp_backend
 
     clock = _SolverClock()
-    clk = time.perf_counter
+
+    def clocked(call: Callable[..., Any], args: Any, kwargs: Any, solver: str, count: bool) -> Any:
+        t = time.perf_counter()
+        try:
+            return call(*args, **kwargs)
+        finally:
+            setattr(clock, solver, getattr(clock, solver) + time.perf_counter() - t)
+            if count:
+                setattr(clock, f"{solver}_calls", getattr(clock, f"{solver}_calls") + 1)
 
     class TimedModel(daqp.Model):  # type: ignore[misc]
         def setup(self, *args: Any, **kwargs: Any) -> Any:
-            t = clk()
-            try:
-                return super().setup(*args, **kwargs)
-            finally:
-                clock.daqp += clk() - t
+            return clocked(super().setup, args, kwargs, "daqp", False)
 
         def update(self, *args: Any, **kwargs: Any) -> Any:
-            t = clk()
-            try:
-                return super().update(*args, **kwargs)
-            finally:
-                clock.daqp += clk() - t
+            return clocked(super().update, args, kwargs, "daqp", False)
 
         def solve(self, *args: Any, **kwargs: Any) -> Any:
-            t = clk()
-            try:
-                return super().solve(*args, **kwargs)
-            finally:
-                clock.daqp += clk() - t
-                clock.daqp_calls += 1
+            return clocked(super().solve, args, kwargs, "daqp", True)
 
     def timed_solve(*args: Any, **kwargs: Any) -> Any:
-        t = clk()
-        try:
-            return daqp.solve(*args, **kwargs)
-        finally:
-            clock.daqp += clk() - t
-            clock.daqp_calls += 1
+        return clocked(daqp.solve, args, kwargs, "daqp", True)
 
     class TimedHighs:
         def __init__(self, highs: Any) -> None:
@@ -992,12 +984,7 @@ def _solver_clock() -> Iterator[_SolverClock]:
             return getattr(self._highs, name)
 
         def run(self) -> Any:
-            t = clk()
-            try:
-                return self._highs.run()
-            finally:
-                clock.highs += clk() - t
-                clock.highs_calls += 1
+            return clocked(self._highs.run, (), {}, "highs", True)
 
     timed = types.SimpleNamespace(Model=TimedModel, solve=timed_solve)
     modules = (daqp_backend, controller, partition)
